@@ -1,0 +1,99 @@
+//! Typed errors, one enum per failure domain.
+//!
+//! Bad input is always an `Err` carrying the field, the value and what was expected; a
+//! physical outcome (flutter, divergence, a diverging simulation) is a value, never an error.
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Errors from reading and validating a model file.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// The file could not be read (missing, a directory, no permission).
+    #[error("{path}: cannot read the model file")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The JSON is malformed, has an unknown field, a missing required field or a wrong type.
+    /// serde_json's message (in the source) names the field, line and column.
+    #[error("{path}: invalid model file")]
+    Parse {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A field has a value outside its valid range.
+    #[error("{path}: `{field}` = {value}: expected {expected}")]
+    InvalidField {
+        path: PathBuf,
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// A field needed by the chosen form is absent.
+    #[error("{path}: `{field}` is missing: expected {expected}")]
+    MissingField {
+        path: PathBuf,
+        field: String,
+        expected: String,
+    },
+    /// The section mixes the nondimensional and the dimensional form.
+    #[error(
+        "{path}: `section` mixes the nondimensional field `{nondimensional}` with the dimensional \
+         field `{dimensional}`: use one form (see README, model file format)"
+    )]
+    MixedForms {
+        path: PathBuf,
+        nondimensional: String,
+        dimensional: String,
+    },
+    /// The mass matrix is not positive definite.
+    #[error("{path}: the mass matrix is not positive definite: {detail}: expected {expected}")]
+    MassNotPositiveDefinite {
+        path: PathBuf,
+        detail: String,
+        expected: String,
+    },
+}
+
+/// Errors from the linear algebra kernels.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum LinalgError {
+    /// A matrix that must be inverted is singular to working precision.
+    #[error("the {what} matrix is singular (or nearly so) at {context}")]
+    Singular { what: String, context: String },
+    /// The Schur iteration did not converge.
+    #[error("the eigenvalue solver did not converge for a {size}x{size} matrix at {context}")]
+    EigenNotConverged { size: usize, context: String },
+}
+
+/// Errors from the frequency-domain stability analyses (determinant, p-k, state space).
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum StabilityError {
+    /// An analysis setting is out of range.
+    #[error("`{field}` = {value}: expected {expected}")]
+    InvalidSetting {
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// A linear algebra step failed.
+    #[error(transparent)]
+    Linalg(#[from] LinalgError),
+    /// The p-k frequency matching did not converge.
+    #[error(
+        "p-k frequency matching did not converge for mode `{mode}` at speed {speed} after \
+         {iterations} iterations (last reduced frequency {reduced_frequency})"
+    )]
+    PkNotConverged {
+        mode: String,
+        speed: f64,
+        iterations: usize,
+        reduced_frequency: f64,
+    },
+}

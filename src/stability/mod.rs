@@ -1,0 +1,94 @@
+//! Stability analyses: the frequency-domain references (flutter determinant, p-k) and, built on
+//! the RFA state-space model, eigenvalues versus airspeed.
+//!
+//! Every analysis reports the same things: flutter points (a damping crossing zero) and
+//! divergence points (a real root crossing zero), in the model's speed unit.
+
+pub mod determinant;
+pub mod divergence;
+pub mod pk;
+
+use serde::Serialize;
+
+/// A speed where the damping of a mode crosses zero.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlutterPoint {
+    /// Airspeed (model units: m/s, or U/(bω_θ) for a model with b = ω_θ = 1).
+    pub speed: f64,
+    /// Frequency of the neutral oscillation (rad/s).
+    pub frequency: f64,
+    /// Reduced frequency k = ωb/U.
+    pub reduced_frequency: f64,
+    /// The mode that crosses, named after its wind-off origin.
+    pub mode: String,
+    /// `Some(true)` when the mode becomes unstable with increasing speed, `Some(false)` when it
+    /// becomes stable again; `None` when the method cannot tell (the determinant).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub onset: Option<bool>,
+}
+
+/// A speed where a real root crosses zero (static divergence).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DivergencePoint {
+    pub speed: f64,
+}
+
+/// Relative tolerance on a refined crossing speed or reduced frequency. The issue asks for 1e-8;
+/// the bracketed solver gets to within a few ulps of the root, so 1e-12 costs a few iterations.
+pub const CROSSING_RTOL: f64 = 1e-12;
+
+/// Maximum iterations of the bracketed root finder: Illinois converges superlinearly, and even
+/// pure bisection halves a bracket to 1e-12 of itself in 40 steps.
+const ROOT_MAX_ITERATIONS: usize = 200;
+
+/// Finds a root of `f` in the bracket `[a, b]` where `f(a)` and `f(b)` differ in sign, by the
+/// Illinois variant of regula falsi, to `|Δx| <= rtol·|x|`.
+///
+/// ## References
+/// - M. Dowell, P. Jarratt, *A modified regula falsi method for computing the root of an
+///   equation*, BIT 11 (1971) 168–174.
+pub(crate) fn bracketed_root<E>(
+    mut f: impl FnMut(f64) -> Result<f64, E>,
+    mut a: f64,
+    mut fa: f64,
+    mut b: f64,
+    mut fb: f64,
+    rtol: f64,
+) -> Result<f64, E> {
+    if fa == 0.0 {
+        return Ok(a);
+    }
+    if fb == 0.0 {
+        return Ok(b);
+    }
+    let mut side = 0i8;
+    for _ in 0..ROOT_MAX_ITERATIONS {
+        let mut x = (a * fb - b * fa) / (fb - fa);
+        if !x.is_finite() || x <= a.min(b) || x >= a.max(b) {
+            x = 0.5 * (a + b);
+        }
+        let fx = f(x)?;
+        if fx == 0.0 || (b - a).abs() <= rtol * x.abs().max(f64::MIN_POSITIVE) {
+            return Ok(x);
+        }
+        if (fx > 0.0) == (fb > 0.0) {
+            b = x;
+            fb = fx;
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        } else {
+            a = x;
+            fa = fx;
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        }
+        if (b - a).abs() <= rtol * x.abs() {
+            return Ok(0.5 * (a + b));
+        }
+    }
+    Ok(0.5 * (a + b))
+}

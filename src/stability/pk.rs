@@ -1,0 +1,270 @@
+//! The p-k method with frequency matching (seed lecture 001, eqs. (1) and (2)).
+//!
+//! At airspeed U, for each structural mode, find p and k such that
+//!
+//! ```text
+//! (1)  det[p² M + p C_e + K − ½ρU² Q(k)] = 0
+//! (2)  Im p = k U / b
+//! ```
+//!
+//! `Q(k)` enters complex, as in the seed (Dimitriadis); `p` is the eigenvalue of the companion
+//! matrix nearest to the current estimate, and k is updated until (2) holds (secant iteration on
+//! `k ↦ Im p(k)·b/U − k`, fixed-point as fallback). Damping ratio `ζ = −Re p/|p|`, frequency
+//! `Im p` (rad/s).
+//!
+//! Structural damping: viscous `C` enters as it is; hysteretic `g` as its usual p-k equivalent,
+//! the viscous matrix `C_e = C + gK/ω` at the matched frequency `ω = kU/b`, which equals
+//! `igK` exactly on the flutter boundary `p = iω` (so p-k and the determinant cross at the same
+//! speed). At `k = 0` (a static root) the hysteretic term is dropped.
+//!
+//! ## References
+//! - H. J. Hassig, *An approximate true damping solution of the flutter equation by determinant
+//!   iteration*, J. Aircraft 8 (1971) 885–889.
+//! - G. Dimitriadis, *Introduction to Nonlinear Aeroelasticity*, Wiley, 2017, §4.
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use super::{bracketed_root, FlutterPoint, CROSSING_RTOL};
+use crate::error::{LinalgError, StabilityError};
+use crate::linalg::{eigenvalues_complex, nearest, to_complex};
+use crate::model::Model;
+
+/// Convergence of frequency matching: `|Im p·b/U − k| <= PK_KTOL·max(k, PK_KFLOOR)`.
+/// 1e-13 is ~500 ulps: the secant iteration reaches it in a few steps, and it keeps the
+/// matched k (hence the crossing speed) accurate far beyond the 1e-8 asked for.
+pub const PK_KTOL: f64 = 1e-13;
+/// Floor of the k scale in the test above, so a static root (k → 0) also converges.
+const PK_KFLOOR: f64 = 1e-6;
+/// Iterations allowed for frequency matching before `PkNotConverged`.
+const PK_MAX_ITERATIONS: usize = 200;
+/// A crossing whose matched frequency is below this fraction of the highest wind-off frequency
+/// is a real root through zero (divergence), not flutter.
+const STATIC_ROOT_FRACTION: f64 = 1e-6;
+
+/// One converged p-k root.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PkRoot {
+    /// Eigenvalue p (1/s).
+    pub p: Complex64,
+    /// Matched reduced frequency k = Im(p)·b/U.
+    pub k: f64,
+}
+
+impl PkRoot {
+    /// Frequency Im p (rad/s).
+    pub fn frequency(&self) -> f64 {
+        self.p.im
+    }
+    /// Damping ratio ζ = −Re p/|p| (0 for p = 0).
+    pub fn damping(&self) -> f64 {
+        let n = self.p.norm();
+        if n > 0.0 {
+            -self.p.re / n
+        } else {
+            0.0
+        }
+    }
+}
+
+/// A p-k sweep: each mode's root at each speed, and the crossings.
+#[derive(Debug, Clone)]
+pub struct PkSweep {
+    pub speeds: Vec<f64>,
+    /// Mode names, from the wind-off modes.
+    pub mode_names: Vec<String>,
+    /// `roots[i][j]`: mode j at speed i.
+    pub roots: Vec<Vec<PkRoot>>,
+    /// Zero-damping crossings, sorted by speed.
+    pub flutter: Vec<FlutterPoint>,
+}
+
+/// The p-k problem of one model.
+#[allow(non_snake_case)]
+pub struct PkProblem<'a> {
+    model: &'a Model,
+    Minv: DMatrix<Complex64>,
+    K: DMatrix<Complex64>,
+    C: DMatrix<Complex64>,
+}
+
+impl<'a> PkProblem<'a> {
+    #[allow(non_snake_case)]
+    pub fn new(model: &'a Model) -> Result<Self, StabilityError> {
+        let s = &model.structure;
+        let Minv = s
+            .mass
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| LinalgError::Singular {
+                what: "structural mass".into(),
+                context: "the p-k method".into(),
+            })?;
+        Ok(Self {
+            model,
+            Minv: to_complex(&Minv),
+            K: to_complex(&s.stiffness),
+            C: to_complex(&s.damping),
+        })
+    }
+
+    /// The 2n eigenvalues p of eq. (1) at speed U with Q evaluated at k.
+    #[allow(non_snake_case)]
+    pub fn eigenvalues(&self, speed: f64, k: f64) -> Result<Vec<Complex64>, LinalgError> {
+        let n = self.K.nrows();
+        let b = self.model.semichord();
+        let q = 0.5 * self.model.density * speed * speed;
+        let Keff = &self.K - self.model.aero.q(k) * Complex64::from(q);
+        let omega = k * speed / b;
+        let g = self.model.structure.hysteretic_g;
+        let Ceff = if omega > 0.0 && g > 0.0 {
+            &self.C + &self.K * Complex64::from(g / omega)
+        } else {
+            self.C.clone()
+        };
+        let mut E = DMatrix::<Complex64>::zeros(2 * n, 2 * n);
+        for i in 0..n {
+            E[(i, n + i)] = Complex64::new(1.0, 0.0);
+        }
+        E.view_mut((n, 0), (n, n))
+            .copy_from(&(-(&self.Minv * Keff)));
+        E.view_mut((n, n), (n, n))
+            .copy_from(&(-(&self.Minv * Ceff)));
+        eigenvalues_complex(E, || format!("the p-k problem at U = {speed}, k = {k}"))
+    }
+
+    /// Frequency matching for one mode from the estimate `guess`.
+    pub fn solve(
+        &self,
+        speed: f64,
+        guess: Complex64,
+        mode: &str,
+    ) -> Result<PkRoot, StabilityError> {
+        let b = self.model.semichord();
+        let eval = |k: f64, near: Complex64| -> Result<(Complex64, f64), StabilityError> {
+            let eigs = self.eigenvalues(speed, k)?;
+            let p = eigs[nearest(&eigs, near).unwrap_or(0)];
+            Ok((p, p.im.max(0.0) * b / speed))
+        };
+        let converged = |k: f64, kt: f64| (kt - k).abs() <= PK_KTOL * k.max(PK_KFLOOR);
+        let mut k0 = guess.im.max(0.0) * b / speed;
+        let (p0, mut kt0) = eval(k0, guess)?;
+        if converged(k0, kt0) {
+            return Ok(PkRoot { p: p0, k: kt0 });
+        }
+        let mut k1 = kt0;
+        let (mut p1, mut kt1) = eval(k1, p0)?;
+        for _ in 0..PK_MAX_ITERATIONS {
+            if converged(k1, kt1) {
+                return Ok(PkRoot { p: p1, k: kt1 });
+            }
+            let (g0, g1) = (kt0 - k0, kt1 - k1);
+            let secant = k1 - g1 * (k1 - k0) / (g1 - g0);
+            // Secant when it is defined and stays in k >= 0, else the fixed-point step.
+            let k2 = if secant.is_finite() && secant >= 0.0 {
+                secant
+            } else {
+                kt1.max(0.0)
+            };
+            let (p2, kt2) = eval(k2, p1)?;
+            (k0, kt0) = (k1, kt1);
+            (k1, kt1, p1) = (k2, kt2, p2);
+        }
+        Err(StabilityError::PkNotConverged {
+            mode: mode.into(),
+            speed,
+            iterations: PK_MAX_ITERATIONS,
+            reduced_frequency: k1,
+        })
+    }
+}
+
+/// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,
+/// with every zero crossing of a damping refined to [`CROSSING_RTOL`].
+pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
+    if speeds.is_empty() {
+        return Err(StabilityError::InvalidSetting {
+            field: "speeds".into(),
+            value: "[]".into(),
+            expected: "at least one speed".into(),
+        });
+    }
+    for w in speeds.windows(2) {
+        if !(w[1].is_finite() && w[1] > w[0]) {
+            return Err(StabilityError::InvalidSetting {
+                field: "speeds".into(),
+                value: format!("{} after {}", w[1], w[0]),
+                expected: "strictly increasing speeds".into(),
+            });
+        }
+    }
+    if !(speeds[0].is_finite() && speeds[0] > 0.0) {
+        return Err(StabilityError::InvalidSetting {
+            field: "speeds".into(),
+            value: speeds[0].to_string(),
+            expected: "finite speeds > 0".into(),
+        });
+    }
+    let problem = PkProblem::new(model)?;
+    let modes = model.structure.wind_off_modes()?;
+    let omega_max = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
+    let names: Vec<String> = modes.iter().map(|m| m.name.clone()).collect();
+    let mut roots: Vec<Vec<PkRoot>> = Vec::with_capacity(speeds.len());
+    for (i, &u) in speeds.iter().enumerate() {
+        let mut row = Vec::with_capacity(modes.len());
+        for (j, mode) in modes.iter().enumerate() {
+            let guess = match i {
+                0 => Complex64::new(0.0, mode.frequency),
+                1 => roots[0][j].p,
+                _ => {
+                    // Linear extrapolation in speed keeps branches apart where they approach.
+                    let (a, b) = (roots[i - 2][j].p, roots[i - 1][j].p);
+                    let t = (u - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2]);
+                    b + (b - a) * t
+                }
+            };
+            row.push(problem.solve(u, guess, &mode.name)?);
+        }
+        roots.push(row);
+    }
+    let mut flutter = Vec::new();
+    for j in 0..modes.len() {
+        for i in 1..speeds.len() {
+            let (r0, r1) = (roots[i - 1][j], roots[i][j]);
+            if (r0.p.re > 0.0) == (r1.p.re > 0.0) {
+                continue;
+            }
+            let (u0, u1) = (speeds[i - 1], speeds[i]);
+            let at = |u: f64| -> Result<PkRoot, StabilityError> {
+                let t = (u - u0) / (u1 - u0);
+                problem.solve(u, r0.p + (r1.p - r0.p) * t, &names[j])
+            };
+            let u = bracketed_root(
+                |u| at(u).map(|r| r.p.re),
+                u0,
+                r0.p.re,
+                u1,
+                r1.p.re,
+                CROSSING_RTOL,
+            )?;
+            let r = at(u)?;
+            if r.p.im <= STATIC_ROOT_FRACTION * omega_max {
+                continue; // a real root through zero: divergence, reported by the static analysis
+            }
+            flutter.push(FlutterPoint {
+                speed: u,
+                frequency: r.p.im,
+                reduced_frequency: r.k,
+                mode: names[j].clone(),
+                onset: Some(r1.p.re > 0.0),
+            });
+        }
+    }
+    flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
+    Ok(PkSweep {
+        speeds: speeds.to_vec(),
+        mode_names: names,
+        roots,
+        flutter,
+    })
+}
