@@ -1,0 +1,261 @@
+//! The frequency-domain references: flutter determinant, p-k and static divergence, checked
+//! against each other, against the seed's 2-DOF quadratic, and against published results.
+
+mod common;
+
+use std::f64::consts::PI;
+
+use common::{model, rel, SHIPPED_MODELS};
+use fluttersim::aero::theodorsen::TheodorsenKind;
+use fluttersim::aero::Aero;
+use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
+use fluttersim::stability::divergence::divergence_speeds;
+use fluttersim::stability::pk::{pk_sweep, PkProblem};
+use fluttersim::stability::FlutterPoint;
+use fluttersim::Model;
+use nalgebra::{DMatrix, SymmetricEigen};
+use num_complex::Complex64;
+
+/// Determinant and p-k solve the same condition (a root p = iω with k = ωb/U); both refine to
+/// 1e-12, so 1e-6 (the figure) leaves six orders for the matched-k tolerance.
+const ROUTES_RTOL: f64 = 1e-6;
+
+fn determinant_in_sweep(m: &Model) -> Vec<FlutterPoint> {
+    let s = m.sweep();
+    determinant_flutter(m, &DeterminantSettings::default())
+        .unwrap()
+        .into_iter()
+        .filter(|p| p.speed >= s.start && p.speed <= s.stop)
+        .collect()
+}
+
+#[test]
+fn determinant_and_pk_agree_on_every_crossing_of_every_model() {
+    for name in SHIPPED_MODELS {
+        let m = model(name);
+        let det = determinant_in_sweep(&m);
+        let pk = pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter;
+        assert!(
+            !det.is_empty(),
+            "{name}: every shipped model flutters in its sweep"
+        );
+        assert_eq!(
+            det.len(),
+            pk.len(),
+            "{name}: determinant {det:?} vs p-k {pk:?}"
+        );
+        for (d, p) in det.iter().zip(&pk) {
+            let (eu, ew) = (rel(p.speed, d.speed), rel(p.frequency, d.frequency));
+            println!(
+                "{name:>20}: U_det = {:.9} U_pk = {:.9} (rel {eu:.1e}), w rel {ew:.1e}",
+                d.speed, p.speed
+            );
+            assert!(
+                eu < ROUTES_RTOL && ew < ROUTES_RTOL,
+                "{name}: {d:?} vs {p:?}"
+            );
+            assert!(rel(p.reduced_frequency, d.reduced_frequency) < ROUTES_RTOL);
+        }
+    }
+}
+
+/// The seed lecture's route, written out independently: the 2×2 flutter determinant as a
+/// quadratic Aλ² + Bλ + C in λ = (ω_θ/ω)², with Theodorsen's coefficients derived for h down,
+/// θ nose-up (the seed's signs of ℓ_θ and m_h are garbled; these give the steady lift 2πρU²bθ):
+///
+/// ℓ_h = 1 − 2iC/k,  ℓ_θ = −[a + i/k + 2C/k² + 2i(½ − a)C/k],
+/// m_h = −a + 2i(a + ½)C/k,  m_θ = ⅛ + a² − i(½ − a)/k + 2(a + ½)C/k² + 2i(a + ½)(½ − a)C/k.
+///
+/// Scans k, finds Im λ = 0 on a root with Re λ > 0 by bisection, V = (ω/ω_θ)/k.
+fn seed_quadratic_flutter(
+    mu: f64,
+    r2: f64,
+    sigma: f64,
+    x: f64,
+    a: f64,
+    kind: TheodorsenKind,
+) -> (f64, f64) {
+    let roots = |k: f64| -> [Complex64; 2] {
+        let c = kind.c(k);
+        let i = Complex64::i();
+        let lh = 1.0 - 2.0 * i * c / k;
+        let lt = -(a + i / k + 2.0 * c / (k * k) + 2.0 * i * (0.5 - a) * c / k);
+        let mh = -a + 2.0 * i * (a + 0.5) * c / k;
+        let mt = 0.125 + a * a - i * (0.5 - a) / k
+            + 2.0 * (a + 0.5) * c / (k * k)
+            + 2.0 * i * (a + 0.5) * (0.5 - a) * c / k;
+        let (p, r) = (mu + lh, mu * r2 + mt);
+        let qa = Complex64::from(mu * mu * sigma * sigma * r2);
+        let qb = -(p * mu * r2 + r * mu * sigma * sigma);
+        let qc = p * r - (mu * x + lt) * (mu * x + mh);
+        let d = (qb * qb - 4.0 * qa * qc).sqrt();
+        [(-qb + d) / (2.0 * qa), (-qb - d) / (2.0 * qa)]
+    };
+    // The larger root |λ| is the lower frequency; scan both for a sign change of Im λ.
+    let mut k_prev = 2.0;
+    let mut prev = roots(k_prev);
+    let mut k = k_prev;
+    while k > 0.01 {
+        k *= 0.99;
+        let now = roots(k);
+        for j in 0..2 {
+            if prev[j].re > 0.0 && (prev[j].im > 0.0) != (now[j].im > 0.0) {
+                let (mut lo, mut hi) = (k, k_prev);
+                let f = |k: f64| roots(k)[j].im;
+                let flo = f(lo);
+                for _ in 0..200 {
+                    let mid = 0.5 * (lo + hi);
+                    if (f(mid) > 0.0) == (flo > 0.0) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                let kf = 0.5 * (lo + hi);
+                let w = 1.0 / roots(kf)[j].re.sqrt();
+                return (w / kf, w);
+            }
+        }
+        prev = now;
+        k_prev = k;
+    }
+    panic!("no flutter found by the seed quadratic");
+}
+
+/// The n-DOF companion-matrix determinant against the seed's closed-form quadratic.
+/// Bisection to 2^-200 and a quadratic formula: agreement to round-off, 1e-9 with margin.
+#[test]
+fn determinant_equals_the_seed_quadratic() {
+    const QUADRATIC_RTOL: f64 = 1e-9;
+    for name in ["hodges_pierce", "hodges_pierce_jones"] {
+        let m = model(name);
+        let Aero::Section(aero) = &m.aero else {
+            unreachable!()
+        };
+        let s = &m.section;
+        let (v, w) = seed_quadratic_flutter(
+            s.mass_ratio(m.density),
+            s.r2(),
+            s.omega_h() / s.omega_theta(),
+            s.x_theta(),
+            s.a,
+            aero.kind,
+        );
+        let d = &determinant_in_sweep(&m)[0];
+        println!(
+            "{name}: quadratic V = {v:.10}, w = {w:.10}; determinant {:.10}, {:.10}",
+            d.speed, d.frequency
+        );
+        assert!(rel(d.speed, v) < QUADRATIC_RTOL && rel(d.frequency, w) < QUADRATIC_RTOL);
+    }
+}
+
+/// Hodges & Pierce (2011), fig. 5.23 (p-k on this section): the pitch branch crosses zero
+/// damping between U/(bω_θ) = 2.15 and 2.2 at ω/ω_θ between 0.64 and 0.65
+/// (shared/REFERENCE_CASES.md §1). Read off a figure: the window is the published precision.
+#[test]
+fn hodges_pierce_lies_in_the_published_window() {
+    for name in ["hodges_pierce", "hodges_pierce_jones"] {
+        let m = model(name);
+        let f = &pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter[0];
+        println!("{name}: U_F = {:.5}, w_F = {:.5}", f.speed, f.frequency);
+        assert!((2.15..=2.2).contains(&f.speed), "{name}: {f:?}");
+        assert!((0.64..=0.65).contains(&f.frequency), "{name}: {f:?}");
+        assert_eq!(f.onset, Some(true));
+    }
+}
+
+/// HA145A (shared/REFERENCE_CASES.md §4): published 170 ft/s flutter (CG 45 %), 250 ft/s
+/// flutter and 210 ft/s divergence (CG 37 %), second-hand from the ZAERO theory manual, computed
+/// there with 3-D unsteady aerodynamics (doublet lattice on a finite wing) rather than 2-D
+/// Theodorsen strip theory. Measured with exact Theodorsen: 169.8 (0.1 %), 258.2 (3.3 %) and
+/// 216.5 ft/s (3.1 %). The 3-D finite-span lift is lower than 2-D, which is why our
+/// divergence speed (closed form bω_θ√(μr²/(2(a + ½)))) is a few per cent above theirs.
+/// 4 % bounds the difference of theories; it is not a fit tolerance.
+#[test]
+fn ha145a_is_near_the_published_speeds() {
+    const THEORY_DIFFERENCE: f64 = 0.04;
+    let cg45 = model("ha145a_cg45");
+    let f45 = &determinant_in_sweep(&cg45)[0];
+    println!("CG 45 %: flutter {:.2} ft/s", f45.speed);
+    assert!(rel(f45.speed, 170.0) < THEORY_DIFFERENCE);
+
+    let cg37 = model("ha145a_cg37");
+    let f37 = &determinant_in_sweep(&cg37)[0];
+    let d37 = divergence_speeds(&cg37).unwrap();
+    println!(
+        "CG 37 %: flutter {:.2} ft/s, divergence {:.2} ft/s",
+        f37.speed, d37[0].speed
+    );
+    assert!(rel(f37.speed, 250.0) < THEORY_DIFFERENCE);
+    assert_eq!(d37.len(), 1);
+    assert!(rel(d37[0].speed, 210.0) < THEORY_DIFFERENCE);
+}
+
+/// Static divergence of a section in closed form: U_D² = k_θ/(2πρb²(½ + a)); none for a ≤ −½.
+#[test]
+fn divergence_matches_closed_form() {
+    for name in SHIPPED_MODELS {
+        let m = model(name);
+        let s = &m.section;
+        let d = divergence_speeds(&m).unwrap();
+        if s.a <= -0.5 {
+            assert!(d.is_empty(), "{name}: {d:?}");
+        } else {
+            let closed =
+                (s.k_theta / (2.0 * PI * m.density * s.semichord.powi(2) * (0.5 + s.a))).sqrt();
+            assert_eq!(d.len(), 1);
+            assert!(
+                rel(d[0].speed, closed) < 1e-12,
+                "{name}: {} vs {closed}",
+                d[0].speed
+            );
+        }
+    }
+}
+
+/// As U → 0 at finite ω, k → ∞ and the aerodynamic force tends to the apparent mass
+/// πρb⁴[[1, −a], [−a, ⅛ + a²]]: the p-k roots become the in-air natural frequencies
+/// eig(K, M + M_app). The circulatory remainder is O(1/k) = O(U/(bω)), 1e-6 here.
+/// Structural damping is removed (hysteretic g alone lowers ω by √(1 − g²/4)).
+#[test]
+fn pk_at_vanishing_speed_gives_in_air_frequencies() {
+    for name in SHIPPED_MODELS {
+        let mut m = model(name);
+        m.structure.hysteretic_g = 0.0;
+        let s = &m.section;
+        let b = s.semichord;
+        let app = DMatrix::from_row_slice(2, 2, &[1.0, -s.a, -s.a, 0.125 + s.a * s.a])
+            * (PI * m.density * b.powi(4));
+        let mm = &m.structure.mass + app;
+        let l = mm.clone().cholesky().unwrap().l().try_inverse().unwrap();
+        let eig = SymmetricEigen::new(&l * &m.structure.stiffness * l.transpose());
+        let mut w: Vec<f64> = eig.eigenvalues.iter().map(|e| e.sqrt()).collect();
+        w.sort_by(f64::total_cmp);
+        let u = 1e-6 * b * w[1];
+        let problem = PkProblem::new(&m).unwrap();
+        for (j, wj) in w.iter().enumerate() {
+            let r = problem.solve(u, Complex64::new(0.0, *wj), "mode").unwrap();
+            assert!(
+                rel(r.frequency(), *wj) < 1e-5,
+                "{name} mode {j}: {} vs {wj}",
+                r.frequency()
+            );
+        }
+    }
+}
+
+/// Hysteretic damping moves the crossing: with g the same model flutters later (its damping
+/// is higher). Checked on HA145A, against the same section rebuilt with g = 0.
+#[test]
+fn structural_damping_raises_the_flutter_speed() {
+    let with_g = model("ha145a_cg45");
+    let mut no_g = with_g.clone();
+    no_g.structure.hysteretic_g = 0.0;
+    let u_g = determinant_in_sweep(&with_g)[0].speed;
+    let u_0 = determinant_in_sweep(&no_g)[0].speed;
+    let pk_0 = pk_sweep(&no_g, &no_g.sweep().speeds()).unwrap().flutter[0].speed;
+    println!("HA145A CG 45 %: U_F = {u_0:.3} (g = 0), {u_g:.3} (g = 0.03)");
+    assert!(u_g > u_0);
+    assert!(rel(pk_0, u_0) < ROUTES_RTOL);
+}
