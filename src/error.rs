@@ -97,3 +97,46 @@ pub enum StabilityError {
         reduced_frequency: f64,
     },
 }
+
+/// Errors from the rational-function fitter.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum FitError {
+    /// A fit setting is out of range.
+    #[error("rfa.{field} = {value}: expected {expected}")]
+    InvalidSetting {
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// The samples are unusable.
+    #[error("samples: {field} = {value}: expected {expected}")]
+    InvalidSamples {
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// Fewer real equations than unknown coefficients per element.
+    #[error(
+        "too few samples: {equations} real equations for {unknowns} coefficients per element; \
+         expected at least as many equations (more k samples or fewer lags)"
+    )]
+    TooFewSamples { equations: usize, unknowns: usize },
+    /// Clarabel rejected the problem data.
+    #[error("the QP solver rejected the fit problem")]
+    SolverSetup {
+        #[source]
+        source: clarabel::solver::SolverError,
+    },
+    /// Clarabel did not solve the QP of one element (its status is kept).
+    #[error(
+        "the fit of element ({row}, {col}) did not solve: Clarabel status {status:?} after \
+         {iterations} iterations (contradictory constraints, e.g. a bound below |Q(0)|?)"
+    )]
+    NotSolved {
+        row: usize,
+        col: usize,
+        status: clarabel::solver::SolverStatus,
+        iterations: u32,
+    },
+}

@@ -19,10 +19,11 @@ pub mod aero;
 pub mod error;
 pub mod linalg;
 pub mod model;
+pub mod rfa;
 pub mod stability;
 pub mod structure;
 
-pub use error::{LinalgError, ModelError, StabilityError};
+pub use error::{FitError, LinalgError, ModelError, StabilityError};
 pub use model::{Model, SpeedRange};
 pub use structure::{Structure, TypicalSection};
 

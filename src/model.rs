@@ -10,7 +10,8 @@ use serde::Deserialize;
 
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
 use crate::aero::Aero;
-use crate::error::ModelError;
+use crate::error::{FitError, ModelError};
+use crate::rfa::{self, Fit, FitSettings, Lags, Samples};
 use crate::structure::{Structure, TypicalSection};
 
 /// A sweep of airspeeds `start, start + step, ..., <= stop` (model units, m/s or U/(b ω_θ)).
@@ -101,8 +102,80 @@ pub struct Model {
     pub density: f64,
     /// The default speed sweep of the model, if the file gives one.
     pub speeds: Option<SpeedRange>,
+    /// How to fit the rational function approximation (the file's `rfa` object).
+    pub rfa: RfaSpec,
     /// The raw JSON text, kept for log metadata.
     pub json: String,
+}
+
+/// The model file's `rfa` object, validated. Defaults: 4 lags by the seed's rule, `k_max = 1`,
+/// 40 samples uniformly on `[0, k_max]`, exact at k = 0, no other constraint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RfaSpec {
+    /// Number of lags (when `gammas` is absent).
+    pub lags: usize,
+    /// Largest reduced frequency sampled and the scale of the lag rule.
+    pub k_max: f64,
+    /// Number of samples on `[0, k_max]` (the `exact_at` points are added).
+    pub k_samples: usize,
+    /// Explicit lags, overriding `lags`.
+    pub gammas: Option<Vec<f64>>,
+    pub exact_at: Vec<f64>,
+    pub optimize_lags: bool,
+    pub exact_at_zero: bool,
+    pub bound: Option<f64>,
+}
+
+impl Default for RfaSpec {
+    fn default() -> Self {
+        Self {
+            lags: 4,
+            k_max: 1.0,
+            k_samples: 40,
+            gammas: None,
+            exact_at: Vec::new(),
+            optimize_lags: false,
+            exact_at_zero: true,
+            bound: None,
+        }
+    }
+}
+
+/// Most samples a fit may ask for (each is a QP row pair; 1e5 keeps a fit under a second).
+pub const MAX_RFA_SAMPLES: usize = 100_000;
+
+impl RfaSpec {
+    /// The sample grid: `k_samples` points uniformly on `[0, k_max]` plus the `exact_at` points.
+    pub fn sample_k(&self) -> Vec<f64> {
+        let n = self.k_samples.max(2);
+        let mut k: Vec<f64> = (0..n)
+            .map(|i| self.k_max * i as f64 / (n - 1) as f64)
+            .collect();
+        for &e in &self.exact_at {
+            if !k.iter().any(|&x| (x - e).abs() <= 1e-12) {
+                k.push(e);
+            }
+        }
+        k.sort_by(f64::total_cmp);
+        k
+    }
+
+    /// The fitter settings.
+    pub fn fit_settings(&self) -> FitSettings {
+        FitSettings {
+            lags: match &self.gammas {
+                Some(g) => Lags::Given(g.clone()),
+                None => Lags::Count(self.lags),
+            },
+            k_max: self.k_max,
+            exact_at_zero: self.exact_at_zero,
+            exact_at: self.exact_at.clone(),
+            fixed_a1: None,
+            fixed_a2: None,
+            bound: self.bound,
+            optimize_lags: self.optimize_lags,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -118,6 +191,23 @@ struct RawModel {
     aero: RawAero,
     #[serde(default)]
     speeds: Option<RawSpeeds>,
+    #[serde(default)]
+    rfa: Option<RawRfa>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRfa {
+    lags: Option<usize>,
+    k_max: Option<f64>,
+    k_samples: Option<usize>,
+    gammas: Option<Vec<f64>>,
+    #[serde(default)]
+    exact_at: Vec<f64>,
+    #[serde(default)]
+    optimize_lags: bool,
+    exact_at_zero: Option<bool>,
+    bound: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -174,6 +264,15 @@ impl Checker<'_> {
             path: self.path.to_path_buf(),
             field: field.to_string(),
             value: value.to_string(),
+            expected: expected.to_string(),
+        }
+    }
+
+    fn invalid_text(&self, field: &str, value: String, expected: &str) -> ModelError {
+        ModelError::InvalidField {
+            path: self.path.to_path_buf(),
+            field: field.to_string(),
+            value,
             expected: expected.to_string(),
         }
     }
@@ -267,6 +366,10 @@ impl Model {
                 },
             )?),
         };
+        let rfa = match raw.rfa {
+            None => RfaSpec::default(),
+            Some(r) => rfa_from_raw(&check, r)?,
+        };
         let structure = section.structure();
         let aero = Aero::Section(SectionAero::new(section.semichord, section.a, kind));
         Ok(Self {
@@ -279,8 +382,24 @@ impl Model {
             aero,
             density,
             speeds,
+            rfa,
             json: text.to_string(),
         })
+    }
+
+    /// Samples `Q(k)` on the `rfa` grid.
+    pub fn rfa_samples(&self, spec: &RfaSpec) -> Result<Samples, FitError> {
+        Samples::from_fn(spec.sample_k(), |k| self.aero.q(k))
+    }
+
+    /// Fits the model's `Q(k)` with its `rfa` settings.
+    pub fn fit_rfa(&self) -> Result<Fit, FitError> {
+        self.fit_rfa_with(&self.rfa)
+    }
+
+    /// Fits the model's `Q(k)` with other `rfa` settings.
+    pub fn fit_rfa_with(&self, spec: &RfaSpec) -> Result<Fit, FitError> {
+        rfa::fit(&self.rfa_samples(spec)?, &spec.fit_settings())
     }
 
     /// The reference semichord `b` that defines `k = ωb/U`.
@@ -474,5 +593,69 @@ fn section_from_raw(
         zeta_h,
         zeta_theta,
         g,
+    })
+}
+
+fn rfa_from_raw(check: &Checker, raw: RawRfa) -> Result<RfaSpec, ModelError> {
+    let d = RfaSpec::default();
+    let k_max = check.positive(
+        "rfa.k_max",
+        raw.k_max.unwrap_or(d.k_max),
+        "reduced frequency",
+    )?;
+    let k_samples = raw.k_samples.unwrap_or(d.k_samples);
+    if !(2..=MAX_RFA_SAMPLES).contains(&k_samples) {
+        return Err(check.invalid_text(
+            "rfa.k_samples",
+            k_samples.to_string(),
+            &format!("between 2 and {MAX_RFA_SAMPLES} samples"),
+        ));
+    }
+    let lags = match (&raw.gammas, raw.lags) {
+        (Some(g), Some(n)) if g.len() != n => {
+            return Err(check.invalid_text(
+                "rfa.lags",
+                n.to_string(),
+                &format!("the number of rfa.gammas ({}) or no `lags`", g.len()),
+            ))
+        }
+        (Some(g), _) => g.len(),
+        (None, Some(n)) => n,
+        (None, None) => d.lags,
+    };
+    if lags > 64 {
+        return Err(check.invalid_text("rfa.lags", lags.to_string(), "at most 64 lags"));
+    }
+    if let Some(g) = &raw.gammas {
+        rfa::validate_lags(g).map_err(|e| match e {
+            FitError::InvalidSetting {
+                field,
+                value,
+                expected,
+            } => check.invalid_text(&format!("rfa.{field}"), value, &expected),
+            other => check.invalid_text("rfa.gammas", format!("{g:?}"), &other.to_string()),
+        })?;
+    }
+    for (i, &k) in raw.exact_at.iter().enumerate() {
+        if !(k.is_finite() && k > 0.0 && k <= k_max) {
+            return Err(check.invalid(
+                &format!("rfa.exact_at[{i}]"),
+                k,
+                "a reduced frequency with 0 < k <= rfa.k_max (k = 0 is exact_at_zero)",
+            ));
+        }
+    }
+    if let Some(b) = raw.bound {
+        check.positive("rfa.bound", b, "coefficient bound")?;
+    }
+    Ok(RfaSpec {
+        lags,
+        k_max,
+        k_samples,
+        gammas: raw.gammas,
+        exact_at: raw.exact_at,
+        optimize_lags: raw.optimize_lags,
+        exact_at_zero: raw.exact_at_zero.unwrap_or(true),
+        bound: raw.bound,
     })
 }

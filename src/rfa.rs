@@ -1,0 +1,874 @@
+//! Roger's rational function approximation of a sampled matrix function, fitted as a
+//! constrained least-squares problem solved with Clarabel.
+//!
+//! The fitter knows nothing of aerodynamics: it fits any sampled complex matrix `H(ik)`
+//! (generalized forces, gust columns, tabulated panel-code data) with
+//!
+//! ```text
+//! H(s) ≈ A0 + A1 s + A2 s² + Σ_{j=1..n_l} A_{2+j} s/(s + γ_j),   s = ik,
+//! ```
+//!
+//! real coefficient matrices `A_c` and positive lags `γ_j`. With `s = ik` the basis functions
+//! split into real and imaginary parts
+//!
+//! ```text
+//! 1 → (1, 0)    s → (0, k)    s² → (−k², 0)    s/(s + γ) → (k²/(k² + γ²), kγ/(k² + γ²))
+//! ```
+//!
+//! so each matrix element (i, j) is an independent least-squares problem `min ‖D x − y‖²` in
+//! its `n_l + 3` coefficients, `D` stacking the real and imaginary rows of every sample. It is
+//! posed as the QP `min ½xᵀPx + qᵀx` with `P = 2DᵀD`, `q = −2Dᵀy`; equalities (exact fit at
+//! k = 0, exact fit at chosen k, fixed A1 or A2) go through Clarabel's zero cone, coefficient
+//! bounds `|x_c| <= B` through the nonnegative cone.
+//!
+//! ## References
+//! - K. L. Roger, *Airplane math modeling methods for active control design*, AGARD CP-228, 1977.
+//! - S. H. Tiffany, W. M. Adams, *Nonlinear programming extensions to rational function
+//!   approximation methods for unsteady aerodynamic forces*, NASA TP-2776, 1988 (constraints,
+//!   exact fit at k = 0, lag optimization).
+//! - P. J. Goulart, Y. Chen, *Clarabel: an interior-point solver for conic programs with
+//!   quadratic objectives*, arXiv:2405.12762, 2024.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use serde::Serialize;
+
+use crate::error::FitError;
+
+/// Largest accepted design-matrix condition number before a warning is added to the report
+/// (after column scaling). The seed's lag rule gives about 2e2 and optimized lags about 2e3;
+/// lags close together or far above k_max reach 1e5 and beyond, where the coefficients are
+/// large, cancel, and are determined to five fewer digits (STYLE.md, "Pitfalls").
+pub const CONDITION_WARNING: f64 = 1e5;
+
+/// Clarabel's gap and feasibility tolerances. The defaults (1e-8) limit recovered coefficients
+/// to about 1e-7; the QPs here are small and well scaled, and 1e-12 still converges in ~10
+/// interior-point iterations.
+const SOLVER_TOL: f64 = 1e-12;
+
+/// Two lags closer than this (relative) are "duplicates": their columns are nearly parallel.
+const LAG_DISTINCT_RTOL: f64 = 1e-6;
+
+/// Two sample k closer than this (absolute) are duplicates.
+const K_DISTINCT_ATOL: f64 = 1e-12;
+
+/// Samples `H(ik_m)`, m = 1..M, each a `rows × cols` complex matrix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Samples {
+    k: Vec<f64>,
+    values: Vec<DMatrix<Complex64>>,
+}
+
+impl Samples {
+    /// Validates: at least one sample, every k finite, ≥ 0 and distinct, every value finite and
+    /// of one shape.
+    pub fn new(k: Vec<f64>, values: Vec<DMatrix<Complex64>>) -> Result<Self, FitError> {
+        let bad = |field: &str, value: String, expected: &str| FitError::InvalidSamples {
+            field: field.into(),
+            value,
+            expected: expected.into(),
+        };
+        if k.is_empty() || k.len() != values.len() {
+            return Err(bad(
+                "k",
+                format!(
+                    "{} reduced frequencies for {} matrices",
+                    k.len(),
+                    values.len()
+                ),
+                "one or more samples, one matrix per reduced frequency",
+            ));
+        }
+        for (i, &ki) in k.iter().enumerate() {
+            if !(ki.is_finite() && ki >= 0.0) {
+                return Err(bad(
+                    &format!("k[{i}]"),
+                    ki.to_string(),
+                    "a finite reduced frequency >= 0",
+                ));
+            }
+        }
+        let mut sorted = k.clone();
+        sorted.sort_by(f64::total_cmp);
+        for w in sorted.windows(2) {
+            if w[1] - w[0] <= K_DISTINCT_ATOL {
+                return Err(bad(
+                    "k",
+                    w[1].to_string(),
+                    "distinct reduced frequencies (this one repeats)",
+                ));
+            }
+        }
+        let shape = values[0].shape();
+        for (i, v) in values.iter().enumerate() {
+            if v.shape() != shape {
+                return Err(bad(
+                    &format!("values[{i}]"),
+                    format!("{:?}", v.shape()),
+                    &format!("the shape {shape:?} of the first sample"),
+                ));
+            }
+            if v.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+                return Err(bad(
+                    &format!("values[{i}]"),
+                    format!("at k = {}", k[i]),
+                    "finite entries",
+                ));
+            }
+        }
+        if shape.0 == 0 || shape.1 == 0 {
+            return Err(bad(
+                "values",
+                format!("{shape:?}"),
+                "a matrix with at least one element",
+            ));
+        }
+        Ok(Self { k, values })
+    }
+
+    /// Samples `f` at each `k`.
+    pub fn from_fn(k: Vec<f64>, f: impl Fn(f64) -> DMatrix<Complex64>) -> Result<Self, FitError> {
+        let values = k.iter().map(|&k| f(k)).collect();
+        Self::new(k, values)
+    }
+
+    pub fn k(&self) -> &[f64] {
+        &self.k
+    }
+
+    pub fn values(&self) -> &[DMatrix<Complex64>] {
+        &self.values
+    }
+
+    fn index_of(&self, k: f64) -> Option<usize> {
+        self.k
+            .iter()
+            .position(|&x| (x - k).abs() <= K_DISTINCT_ATOL)
+    }
+}
+
+/// How the lags are chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Lags {
+    /// `n_l` lags by the seed's rule [`default_lags`].
+    Count(usize),
+    /// Given lags γ_j (> 0, distinct).
+    Given(Vec<f64>),
+}
+
+/// Settings of a fit. `Default`: 4 lags by the rule for `k_max = 1`, exact at k = 0, nothing
+/// else constrained, no lag optimization.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitSettings {
+    pub lags: Lags,
+    /// Largest reduced frequency of interest, for the lag rule.
+    pub k_max: f64,
+    /// `A0 = H(0)` exactly (needs a sample at k = 0). On by default (Tiffany & Adams).
+    pub exact_at_zero: bool,
+    /// Reduced frequencies (> 0, each one of the samples) where real and imaginary parts are
+    /// matched exactly.
+    pub exact_at: Vec<f64>,
+    /// Fixed A1 (e.g. aerodynamic damping from theory).
+    pub fixed_a1: Option<DMatrix<f64>>,
+    /// Fixed A2 (e.g. apparent mass from theory).
+    pub fixed_a2: Option<DMatrix<f64>>,
+    /// Bound `|A_c(i, j)| <= bound` on every coefficient that no equality fixes (all but A0
+    /// when `exact_at_zero`, and a fixed A1 or A2), to tame ill-conditioned lag sets.
+    pub bound: Option<f64>,
+    /// Optimize the lags (Nelder–Mead over log γ) starting from the chosen ones.
+    pub optimize_lags: bool,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        Self {
+            lags: Lags::Count(4),
+            k_max: 1.0,
+            exact_at_zero: true,
+            exact_at: Vec::new(),
+            fixed_a1: None,
+            fixed_a2: None,
+            bound: None,
+            optimize_lags: false,
+        }
+    }
+}
+
+/// The seed lecture's lag rule `γ_n = 1.7 k_max n²/(n_l + 1)²`, n = 1..n_l.
+///
+/// ```
+/// let g = fluttersim::rfa::default_lags(4, 1.0);
+/// assert!((g[3] - 1.7 * 16.0 / 25.0).abs() < 1e-15);
+/// ```
+pub fn default_lags(n_lags: usize, k_max: f64) -> Vec<f64> {
+    let d = ((n_lags + 1) * (n_lags + 1)) as f64;
+    (1..=n_lags)
+        .map(|n| 1.7 * k_max * (n * n) as f64 / d)
+        .collect()
+}
+
+/// A fitted Roger approximation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RationalApprox {
+    /// Lags γ_j (in reduced frequency).
+    pub gammas: Vec<f64>,
+    /// `[A0, A1, A2, A3, ..., A_{2+n_l}]`, each `rows × cols`.
+    #[serde(serialize_with = "serialize_matrices")]
+    pub coefficients: Vec<DMatrix<f64>>,
+}
+
+fn serialize_matrices<S: serde::Serializer>(m: &[DMatrix<f64>], s: S) -> Result<S::Ok, S::Error> {
+    let nested: Vec<Vec<Vec<f64>>> = m.iter().map(matrix_rows).collect();
+    serde::Serialize::serialize(&nested, s)
+}
+
+/// A matrix as nested rows (for JSON).
+pub fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+impl RationalApprox {
+    /// Number of lags n_l.
+    pub fn n_lags(&self) -> usize {
+        self.gammas.len()
+    }
+
+    /// `A0`, `A1`, `A2`.
+    pub fn a(&self, c: usize) -> &DMatrix<f64> {
+        &self.coefficients[c]
+    }
+
+    /// Evaluates the approximation at `s` (complex Laplace variable in reduced form).
+    pub fn eval_s(&self, s: Complex64) -> DMatrix<Complex64> {
+        let mut out = self.coefficients[0].map(|x| Complex64::new(x, 0.0));
+        let basis = std::iter::once(s)
+            .chain(std::iter::once(s * s))
+            .chain(self.gammas.iter().map(|&g| s / (s + g)));
+        for (c, phi) in basis.enumerate() {
+            out += self.coefficients[c + 1].map(|x| Complex64::new(x, 0.0)) * phi;
+        }
+        out
+    }
+
+    /// Evaluates at `s = ik`.
+    pub fn eval(&self, k: f64) -> DMatrix<Complex64> {
+        self.eval_s(Complex64::new(0.0, k))
+    }
+}
+
+/// The error of one element of the fit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ElementError {
+    pub row: usize,
+    pub col: usize,
+    /// `max_k |fit − data| / max_k |data|`.
+    pub max_rel_error: f64,
+    /// `sqrt(mean_k |fit − data|²) / max_k |data|`.
+    pub rms_error: f64,
+    /// The sample k of the largest error.
+    pub worst_k: f64,
+}
+
+/// Before and after a lag optimization.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LagOptimization {
+    pub gammas_before: Vec<f64>,
+    /// RMS error (as [`FitReport::rms_error`]) with the starting lags.
+    pub rms_error_before: f64,
+    pub rms_error_after: f64,
+    /// Objective evaluations (each one QP per element).
+    pub evaluations: usize,
+}
+
+/// What a fit reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FitReport {
+    /// Clarabel's status (the worst over elements; `Solved` when all solved).
+    pub status: String,
+    /// Interior-point iterations, the most over elements.
+    pub iterations: u32,
+    /// Largest [`ElementError::max_rel_error`].
+    pub max_rel_error: f64,
+    /// RMS over elements and samples of the normalized error.
+    pub rms_error: f64,
+    /// The sample k of the largest relative error.
+    pub worst_k: f64,
+    pub elements: Vec<ElementError>,
+    /// Condition number of the column-scaled design matrix.
+    pub condition_number: f64,
+    pub warnings: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lag_optimization: Option<LagOptimization>,
+}
+
+/// A fit: the approximation and its report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fit {
+    pub approx: RationalApprox,
+    pub report: FitReport,
+}
+
+/// Real and imaginary parts of the basis at k: `[1, s, s², s/(s+γ_1), ...]`.
+fn basis(k: f64, gammas: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut re = vec![1.0, 0.0, -k * k];
+    let mut im = vec![0.0, k, 0.0];
+    for &g in gammas {
+        let d = k * k + g * g;
+        re.push(k * k / d);
+        im.push(k * g / d);
+    }
+    (re, im)
+}
+
+/// Checks that every lag is finite and positive and that no two are equal.
+pub fn validate_lags(gammas: &[f64]) -> Result<(), FitError> {
+    for (j, &g) in gammas.iter().enumerate() {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(FitError::InvalidSetting {
+                field: format!("gammas[{j}]"),
+                value: g.to_string(),
+                expected: "a finite lag > 0 (a lag <= 0 is an unstable or static pole)".into(),
+            });
+        }
+    }
+    for i in 0..gammas.len() {
+        for j in 0..i {
+            if (gammas[i] - gammas[j]).abs() <= LAG_DISTINCT_RTOL * gammas[i].max(gammas[j]) {
+                return Err(FitError::InvalidSetting {
+                    field: format!("gammas[{i}]"),
+                    value: gammas[i].to_string(),
+                    expected: format!("distinct lags (it repeats gammas[{j}] = {})", gammas[j]),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_fixed(
+    name: &str,
+    m: &Option<DMatrix<f64>>,
+    shape: (usize, usize),
+) -> Result<(), FitError> {
+    if let Some(m) = m {
+        if m.shape() != shape {
+            return Err(FitError::InvalidSetting {
+                field: name.into(),
+                value: format!("a {:?} matrix", m.shape()),
+                expected: format!("the sample shape {shape:?}"),
+            });
+        }
+        if m.iter().any(|x| !x.is_finite()) {
+            return Err(FitError::InvalidSetting {
+                field: name.into(),
+                value: "a non-finite entry".into(),
+                expected: "finite entries".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Everything validated and precomputed that one element's QP needs.
+struct Problem<'a> {
+    samples: &'a Samples,
+    settings: &'a FitSettings,
+    zero_index: Option<usize>,
+    exact_index: Vec<usize>,
+}
+
+/// Result of the QP of one element.
+struct ElementFit {
+    x: Vec<f64>,
+    status: SolverStatus,
+    iterations: u32,
+}
+
+impl Problem<'_> {
+    /// The QP of element (r, c) with the given lags.
+    #[allow(non_snake_case)]
+    fn solve_element(&self, gammas: &[f64], r: usize, c: usize) -> Result<ElementFit, FitError> {
+        let nc = gammas.len() + 3;
+        let s = self.samples;
+        // Design matrix rows and data, real then imaginary per sample (the imaginary row of
+        // k = 0 is identically zero and is skipped).
+        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(2 * s.k.len());
+        let mut y: Vec<f64> = Vec::with_capacity(2 * s.k.len());
+        for (m, &k) in s.k.iter().enumerate() {
+            let (re, im) = basis(k, gammas);
+            let h = s.values[m][(r, c)];
+            rows.push(re);
+            y.push(h.re);
+            if k > 0.0 {
+                rows.push(im);
+                y.push(h.im);
+            }
+        }
+        // P = 2 DᵀD (upper triangle), q = −2 Dᵀy.
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..nc {
+            for j in i..nc {
+                let v: f64 = rows.iter().map(|row| row[i] * row[j]).sum();
+                pi.push(i);
+                pj.push(j);
+                pv.push(2.0 * v);
+            }
+        }
+        let P = CscMatrix::new_from_triplets(nc, nc, pi, pj, pv);
+        let q: Vec<f64> = (0..nc)
+            .map(|i| {
+                -2.0 * rows
+                    .iter()
+                    .zip(&y)
+                    .map(|(row, yi)| row[i] * yi)
+                    .sum::<f64>()
+            })
+            .collect();
+
+        // Equalities (zero cone) then bounds (nonnegative cone): A x + s = b.
+        let mut a_rows: Vec<Vec<f64>> = Vec::new();
+        let mut b: Vec<f64> = Vec::new();
+        let unit = |i: usize| {
+            let mut e = vec![0.0; nc];
+            e[i] = 1.0;
+            e
+        };
+        if let Some(m0) = self.zero_index {
+            a_rows.push(unit(0));
+            b.push(s.values[m0][(r, c)].re);
+        }
+        for &m in &self.exact_index {
+            let (re, im) = basis(s.k[m], gammas);
+            let h = s.values[m][(r, c)];
+            a_rows.push(re);
+            b.push(h.re);
+            a_rows.push(im);
+            b.push(h.im);
+        }
+        for (idx, fixed) in [(1, &self.settings.fixed_a1), (2, &self.settings.fixed_a2)] {
+            if let Some(f) = fixed {
+                a_rows.push(unit(idx));
+                b.push(f[(r, c)]);
+            }
+        }
+        let n_eq = a_rows.len();
+        if let Some(bound) = self.settings.bound {
+            let fixed = [
+                self.zero_index.is_some(),
+                self.settings.fixed_a1.is_some(),
+                self.settings.fixed_a2.is_some(),
+            ];
+            for i in (0..nc).filter(|&i| i >= 3 || !fixed[i]) {
+                a_rows.push(unit(i));
+                b.push(bound);
+                let mut e = vec![0.0; nc];
+                e[i] = -1.0;
+                a_rows.push(e);
+                b.push(bound);
+            }
+        }
+        let n_ineq = a_rows.len() - n_eq;
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, row) in a_rows.iter().enumerate() {
+            for (j, &v) in row.iter().enumerate() {
+                if v != 0.0 {
+                    ai.push(i);
+                    aj.push(j);
+                    av.push(v);
+                }
+            }
+        }
+        let A = CscMatrix::new_from_triplets(a_rows.len(), nc, ai, aj, av);
+        let mut cones = Vec::new();
+        if n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(n_eq));
+        }
+        if n_ineq > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(n_ineq));
+        }
+        let settings = DefaultSettings {
+            verbose: false,
+            tol_gap_abs: SOLVER_TOL,
+            tol_gap_rel: SOLVER_TOL,
+            tol_feas: SOLVER_TOL,
+            ..DefaultSettings::default()
+        };
+        let mut solver = DefaultSolver::new(&P, &q, &A, &b, &cones, settings)
+            .map_err(|e| FitError::SolverSetup { source: e })?;
+        solver.solve();
+        Ok(ElementFit {
+            x: solver.solution.x.clone(),
+            status: solver.solution.status,
+            iterations: solver.solution.iterations,
+        })
+    }
+
+    /// Fits every element with the given lags; `Err` if an element does not solve.
+    fn fit_all(&self, gammas: &[f64]) -> Result<(RationalApprox, String, u32), FitError> {
+        let (rows, cols) = self.samples.values[0].shape();
+        let nc = gammas.len() + 3;
+        let mut coefficients = vec![DMatrix::<f64>::zeros(rows, cols); nc];
+        let mut iterations = 0;
+        let mut status = SolverStatus::Solved;
+        for r in 0..rows {
+            for c in 0..cols {
+                let e = self.solve_element(gammas, r, c)?;
+                match e.status {
+                    SolverStatus::Solved => {}
+                    SolverStatus::AlmostSolved => status = SolverStatus::AlmostSolved,
+                    other => {
+                        return Err(FitError::NotSolved {
+                            row: r,
+                            col: c,
+                            status: other,
+                            iterations: e.iterations,
+                        })
+                    }
+                }
+                iterations = iterations.max(e.iterations);
+                for (i, x) in e.x.iter().enumerate() {
+                    coefficients[i][(r, c)] = *x;
+                }
+            }
+        }
+        Ok((
+            RationalApprox {
+                gammas: gammas.to_vec(),
+                coefficients,
+            },
+            format!("{status:?}"),
+            iterations,
+        ))
+    }
+
+    /// Element errors, normalized by each element's largest |data|.
+    fn errors(&self, approx: &RationalApprox) -> (Vec<ElementError>, f64, f64, f64) {
+        let s = self.samples;
+        let (rows, cols) = s.values[0].shape();
+        let fits: Vec<DMatrix<Complex64>> = s.k.iter().map(|&k| approx.eval(k)).collect();
+        let mut out = Vec::with_capacity(rows * cols);
+        let mut sum_sq = 0.0;
+        for r in 0..rows {
+            for c in 0..cols {
+                let scale = s
+                    .values
+                    .iter()
+                    .map(|v| v[(r, c)].norm())
+                    .fold(0.0, f64::max);
+                let scale = if scale > 0.0 { scale } else { 1.0 };
+                let (mut worst, mut worst_k, mut sq) = (0.0, s.k[0], 0.0);
+                for (m, &k) in s.k.iter().enumerate() {
+                    let e = (fits[m][(r, c)] - s.values[m][(r, c)]).norm() / scale;
+                    sq += e * e;
+                    if e > worst {
+                        worst = e;
+                        worst_k = k;
+                    }
+                }
+                sum_sq += sq;
+                out.push(ElementError {
+                    row: r,
+                    col: c,
+                    max_rel_error: worst,
+                    rms_error: (sq / s.k.len() as f64).sqrt(),
+                    worst_k,
+                });
+            }
+        }
+        let rms = (sum_sq / (s.k.len() * rows * cols) as f64).sqrt();
+        let worst = out
+            .iter()
+            .max_by(|a, b| a.max_rel_error.total_cmp(&b.max_rel_error))
+            .cloned();
+        let (max_rel, worst_k) = worst
+            .map(|w| (w.max_rel_error, w.worst_k))
+            .unwrap_or((0.0, 0.0));
+        (out, rms, max_rel, worst_k)
+    }
+
+    /// Condition number of the column-scaled design matrix (the same for every element).
+    fn condition_number(&self, gammas: &[f64]) -> f64 {
+        let nc = gammas.len() + 3;
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        for &k in &self.samples.k {
+            let (re, im) = basis(k, gammas);
+            rows.push(re);
+            if k > 0.0 {
+                rows.push(im);
+            }
+        }
+        let mut d = DMatrix::from_fn(rows.len(), nc, |i, j| rows[i][j]);
+        for j in 0..nc {
+            let n = d.column(j).norm();
+            if n > 0.0 {
+                d.column_mut(j).unscale_mut(n);
+            }
+        }
+        let sv = d.singular_values();
+        let max = sv.iter().copied().fold(0.0, f64::max);
+        let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
+        if min > 0.0 {
+            max / min
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Fits `samples` with Roger's form under `settings`.
+pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
+    let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
+        field: field.into(),
+        value,
+        expected: expected.into(),
+    };
+    if !(settings.k_max.is_finite() && settings.k_max > 0.0) {
+        return Err(invalid(
+            "k_max",
+            settings.k_max.to_string(),
+            "a finite reduced frequency > 0",
+        ));
+    }
+    let gammas = match &settings.lags {
+        Lags::Count(n) if *n > 64 => {
+            return Err(invalid("lags", n.to_string(), "at most 64 lags"));
+        }
+        Lags::Count(n) => default_lags(*n, settings.k_max),
+        Lags::Given(g) => g.clone(),
+    };
+    validate_lags(&gammas)?;
+    if let Some(b) = settings.bound {
+        if !(b.is_finite() && b > 0.0) {
+            return Err(invalid(
+                "bound",
+                b.to_string(),
+                "a finite coefficient bound > 0",
+            ));
+        }
+    }
+    let shape = samples.values[0].shape();
+    check_fixed("fixed_a1", &settings.fixed_a1, shape)?;
+    check_fixed("fixed_a2", &settings.fixed_a2, shape)?;
+    let zero_index = if settings.exact_at_zero {
+        Some(samples.index_of(0.0).ok_or_else(|| {
+            invalid(
+                "exact_at_zero",
+                "true".into(),
+                "a sample at k = 0 (or exact_at_zero = false)",
+            )
+        })?)
+    } else {
+        None
+    };
+    let mut exact_index = Vec::new();
+    for (i, &k) in settings.exact_at.iter().enumerate() {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(invalid(
+                &format!("exact_at[{i}]"),
+                k.to_string(),
+                "a reduced frequency > 0 (k = 0 is exact_at_zero)",
+            ));
+        }
+        let m = samples.index_of(k).ok_or_else(|| {
+            invalid(
+                &format!("exact_at[{i}]"),
+                k.to_string(),
+                "one of the sampled reduced frequencies",
+            )
+        })?;
+        if exact_index.contains(&m) {
+            return Err(invalid(
+                &format!("exact_at[{i}]"),
+                k.to_string(),
+                "distinct reduced frequencies",
+            ));
+        }
+        exact_index.push(m);
+    }
+    let unknowns = gammas.len() + 3;
+    let equations: usize = samples.k.iter().map(|&k| if k > 0.0 { 2 } else { 1 }).sum();
+    if equations < unknowns {
+        return Err(FitError::TooFewSamples {
+            equations,
+            unknowns,
+        });
+    }
+    let equalities = zero_index.map_or(0, |_| 1)
+        + 2 * exact_index.len()
+        + usize::from(settings.fixed_a1.is_some())
+        + usize::from(settings.fixed_a2.is_some());
+    if equalities > unknowns {
+        return Err(invalid(
+            "exact_at",
+            format!("{equalities} equality constraints"),
+            &format!("at most {unknowns} (the number of coefficients per element)"),
+        ));
+    }
+
+    let problem = Problem {
+        samples,
+        settings,
+        zero_index,
+        exact_index,
+    };
+    let mut lag_optimization = None;
+    let gammas = if settings.optimize_lags && !gammas.is_empty() {
+        let (before, _) = rms_of(&problem, &gammas)?;
+        let (best, evaluations) = optimize_lags(&problem, &gammas, settings.k_max)?;
+        let (after, _) = rms_of(&problem, &best)?;
+        // Keep the starting lags if the optimizer found nothing better.
+        let chosen = if after < before { best } else { gammas.clone() };
+        lag_optimization = Some(LagOptimization {
+            gammas_before: gammas,
+            rms_error_before: before,
+            rms_error_after: after.min(before),
+            evaluations,
+        });
+        chosen
+    } else {
+        gammas
+    };
+    let (approx, status, iterations) = problem.fit_all(&gammas)?;
+    let (elements, rms_error, max_rel_error, worst_k) = problem.errors(&approx);
+    let condition_number = problem.condition_number(&gammas);
+    let mut warnings = Vec::new();
+    if condition_number > CONDITION_WARNING {
+        warnings.push(format!(
+            "the design matrix is ill-conditioned (condition number {condition_number:.2e} > \
+             {CONDITION_WARNING:.0e}): lags close together or far above k_max; the coefficients \
+             may be large and cancel"
+        ));
+    }
+    Ok(Fit {
+        approx,
+        report: FitReport {
+            status,
+            iterations,
+            max_rel_error,
+            rms_error,
+            worst_k,
+            elements,
+            condition_number,
+            warnings,
+            lag_optimization,
+        },
+    })
+}
+
+fn rms_of(problem: &Problem, gammas: &[f64]) -> Result<(f64, RationalApprox), FitError> {
+    let (approx, _, _) = problem.fit_all(gammas)?;
+    let (_, rms, _, _) = problem.errors(&approx);
+    Ok((rms, approx))
+}
+
+/// Objective evaluations allowed to the lag optimizer.
+const LAG_OPT_MAX_EVALUATIONS: usize = 400;
+/// Relative spread of the simplex objective values at which Nelder–Mead stops.
+const LAG_OPT_FTOL: f64 = 1e-10;
+
+/// Nelder–Mead over `log γ`, minimizing the RMS error of the constrained fit. Lags are kept in
+/// `[1e-3, 10]·k_max` and at least 1 % apart (outside: objective +∞).
+///
+/// ## References
+/// - J. A. Nelder, R. Mead, *A simplex method for function minimization*, Comput. J. 7 (1965).
+fn optimize_lags(
+    problem: &Problem,
+    start: &[f64],
+    k_max: f64,
+) -> Result<(Vec<f64>, usize), FitError> {
+    let n = start.len();
+    let evaluations = std::cell::Cell::new(0usize);
+    let objective = |x: &[f64]| -> Result<f64, FitError> {
+        evaluations.set(evaluations.get() + 1);
+        let g: Vec<f64> = x.iter().map(|v| v.exp()).collect();
+        if g.iter()
+            .any(|&v| !(1e-3 * k_max..=10.0 * k_max).contains(&v))
+        {
+            return Ok(f64::INFINITY);
+        }
+        let mut sorted = g.clone();
+        sorted.sort_by(f64::total_cmp);
+        if sorted.windows(2).any(|w| w[1] < 1.01 * w[0]) {
+            return Ok(f64::INFINITY);
+        }
+        match rms_of(problem, &g) {
+            Ok((rms, _)) => Ok(rms),
+            Err(FitError::NotSolved { .. }) => Ok(f64::INFINITY),
+            Err(e) => Err(e),
+        }
+    };
+    let x0: Vec<f64> = start.iter().map(|g| g.ln()).collect();
+    let mut simplex: Vec<Vec<f64>> = vec![x0.clone()];
+    for i in 0..n {
+        let mut x = x0.clone();
+        x[i] += 0.3;
+        simplex.push(x);
+    }
+    let mut values: Vec<f64> = Vec::with_capacity(n + 1);
+    for x in &simplex {
+        values.push(objective(x)?);
+    }
+    while evaluations.get() < LAG_OPT_MAX_EVALUATIONS {
+        let mut order: Vec<usize> = (0..=n).collect();
+        order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+        simplex = order.iter().map(|&i| simplex[i].clone()).collect();
+        values = order.iter().map(|&i| values[i]).collect();
+        let (best, worst) = (values[0], values[n]);
+        if worst.is_finite() && (worst - best) <= LAG_OPT_FTOL * best.abs().max(f64::MIN_POSITIVE) {
+            break;
+        }
+        let centroid: Vec<f64> = (0..n)
+            .map(|d| simplex[..n].iter().map(|x| x[d]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|d| centroid[d] + t * (simplex[n][d] - centroid[d]))
+                .collect()
+        };
+        let xr = along(-1.0);
+        let fr = objective(&xr)?;
+        if fr < values[0] {
+            let xe = along(-2.0);
+            let fe = objective(&xe)?;
+            if fe < fr {
+                simplex[n] = xe;
+                values[n] = fe;
+            } else {
+                simplex[n] = xr;
+                values[n] = fr;
+            }
+        } else if fr < values[n - 1] {
+            simplex[n] = xr;
+            values[n] = fr;
+        } else {
+            let xc = if fr < values[n] {
+                along(-0.5)
+            } else {
+                along(0.5)
+            };
+            let fc = objective(&xc)?;
+            if fc < values[n].min(fr) {
+                simplex[n] = xc;
+                values[n] = fc;
+            } else {
+                for i in 1..=n {
+                    let shrunk: Vec<f64> = (0..n)
+                        .map(|d| simplex[0][d] + 0.5 * (simplex[i][d] - simplex[0][d]))
+                        .collect();
+                    values[i] = objective(&shrunk)?;
+                    simplex[i] = shrunk;
+                }
+            }
+        }
+    }
+    let best = (0..=n)
+        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+        .unwrap_or(0);
+    let mut g: Vec<f64> = simplex[best].iter().map(|v| v.exp()).collect();
+    g.sort_by(f64::total_cmp);
+    Ok((g, evaluations.get()))
+}

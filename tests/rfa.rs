@@ -1,0 +1,426 @@
+//! Roger RFA fitter: recovery of known rational functions, the seed's Jones C(k), the exact
+//! Theodorsen fit quality, every constraint, and bad inputs.
+
+mod common;
+
+use std::f64::consts::PI;
+
+use common::model;
+use fluttersim::rfa::{default_lags, fit, FitSettings, Lags, RationalApprox, Samples};
+use fluttersim::FitError;
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use proptest::prelude::*;
+
+/// Equality constraints are solved by Clarabel's KKT system: round-off of a 7×7 solve with
+/// O(10) entries, 1e-10 with margin.
+const EQUALITY_TOL: f64 = 1e-10;
+/// Recovery of exactly representable data: the issue asks for ~1e-9.
+const RECOVERY_TOL: f64 = 1e-9;
+
+/// xorshift64*: deterministic coefficients without a rand dependency.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+fn random_approx(seed: u64, rows: usize, cols: usize, gammas: &[f64]) -> RationalApprox {
+    let mut rng = Rng(seed.max(1));
+    RationalApprox {
+        gammas: gammas.to_vec(),
+        coefficients: (0..gammas.len() + 3)
+            .map(|_| DMatrix::from_fn(rows, cols, |_, _| rng.next()))
+            .collect(),
+    }
+}
+
+/// Largest |entry| of a complex matrix.
+fn cmax(m: &DMatrix<Complex64>) -> f64 {
+    m.iter().map(|z| z.norm()).fold(0.0, f64::max)
+}
+
+fn grid(k_max: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|i| k_max * i as f64 / (n - 1) as f64).collect()
+}
+
+fn max_coefficient_difference(a: &RationalApprox, b: &RationalApprox) -> f64 {
+    a.coefficients
+        .iter()
+        .zip(&b.coefficients)
+        .map(|(x, y)| (x - y).abs().max())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn recovers_known_coefficients_of_a_rectangular_matrix() {
+    let gammas = [0.05, 0.2, 0.6];
+    let truth = random_approx(7, 3, 2, &gammas);
+    let samples = Samples::from_fn(grid(2.0, 30), |k| truth.eval(k)).unwrap();
+    let settings = FitSettings {
+        lags: Lags::Given(gammas.to_vec()),
+        ..FitSettings::default()
+    };
+    let f = fit(&samples, &settings).unwrap();
+    let diff = max_coefficient_difference(&f.approx, &truth);
+    println!(
+        "recovery: max coefficient error {diff:.2e}, fit error {:.2e}",
+        f.report.max_rel_error
+    );
+    assert!(diff < RECOVERY_TOL);
+    assert_eq!(f.report.status, "Solved");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/rfa.txt",
+        ))),
+        ..ProptestConfig::default()
+    })]
+    /// Any rational function of Roger's form with the fitter's lags is recovered.
+    #[test]
+    fn recovery_property(seed in 1u64..u64::MAX, g1 in 0.02f64..0.2, ratio in 2.0f64..8.0) {
+        let gammas = [g1, g1 * ratio];
+        let truth = random_approx(seed, 2, 2, &gammas);
+        let samples = Samples::from_fn(grid(1.5, 25), |k| truth.eval(k)).unwrap();
+        let f = fit(&samples, &FitSettings { lags: Lags::Given(gammas.to_vec()), ..FitSettings::default() }).unwrap();
+        prop_assert!(max_coefficient_difference(&f.approx, &truth) < RECOVERY_TOL);
+    }
+}
+
+/// The seed's C(k) is R. T. Jones' form with poles −0.0455 and −0.3, so a two-lag Roger fit
+/// of hodges_pierce_jones with those lags is exact: only round-off remains.
+#[test]
+fn jones_section_is_reproduced_to_round_off_with_its_lags() {
+    const ROUND_OFF: f64 = 1e-12;
+    let m = model("hodges_pierce_jones");
+    let mut spec = m.rfa.clone();
+    spec.gammas = Some(vec![0.0455, 0.3]);
+    let f = m.fit_rfa_with(&spec).unwrap();
+    println!(
+        "Jones, 2 lags: max rel error {:.2e}",
+        f.report.max_rel_error
+    );
+    assert!(f.report.max_rel_error < ROUND_OFF);
+    // Off the fitted grid too.
+    for k in [0.013, 0.77, 3.0] {
+        let d = cmax(&(f.approx.eval(k) - m.aero.q(k)));
+        assert!(d < 1e-11, "k = {k}: {d:e}");
+    }
+}
+
+/// Exact Theodorsen, 4 lags by the seed's rule, k_max = 1, 40 samples: below 2 %.
+/// Measured on hodges_pierce: 1.915 % (the worst element is Q_hθ near k = 0.026, where C(k)
+/// turns fastest).
+#[test]
+fn exact_theodorsen_four_lags_is_within_two_percent() {
+    const FOUR_LAG_TOL: f64 = 0.02;
+    for name in common::SHIPPED_MODELS {
+        let m = model(name);
+        let f = m.fit_rfa().unwrap();
+        println!(
+            "{name:>20}: 4 lags, max rel error {:.4} %, rms {:.3e}, cond {:.0}",
+            100.0 * f.report.max_rel_error,
+            f.report.rms_error,
+            f.report.condition_number
+        );
+        assert!(f.report.max_rel_error < FOUR_LAG_TOL, "{name}");
+        assert!(f.report.warnings.is_empty());
+    }
+}
+
+#[test]
+fn exact_at_zero_holds() {
+    let m = model("hodges_pierce");
+    let f = m.fit_rfa().unwrap();
+    let q0 = m.aero.q(0.0).map(|z| z.re);
+    assert!((f.approx.a(0) - q0).abs().max() < EQUALITY_TOL);
+    // Off: A0 differs from Q(0) (the least-squares optimum is not exact there).
+    let mut spec = m.rfa.clone();
+    spec.exact_at_zero = false;
+    let free = m.fit_rfa_with(&spec).unwrap();
+    assert!((free.approx.a(0) - m.aero.q(0.0).map(|z| z.re)).abs().max() > 1e-6);
+    assert!(free.report.rms_error <= f.report.rms_error);
+}
+
+#[test]
+fn exact_at_chosen_reduced_frequencies_holds() {
+    let m = model("hodges_pierce");
+    let mut spec = m.rfa.clone();
+    spec.exact_at = vec![0.3, 0.62];
+    let f = m.fit_rfa_with(&spec).unwrap();
+    for k in [0.3, 0.62] {
+        let d = cmax(&(f.approx.eval(k) - m.aero.q(k)));
+        assert!(d < EQUALITY_TOL, "k = {k}: {d:e}");
+    }
+}
+
+/// Fixing A2 to the theoretical apparent mass: for the section Q → 2πb²k²M̂ as k → ∞ and
+/// s² = −k², so A2 = −2πb²[[1, −a], [−a, ⅛ + a²]].
+#[test]
+fn fixed_a2_and_a1_hold() {
+    let m = model("hodges_pierce");
+    let (b, a) = (m.section.semichord, m.section.a);
+    let a2 = DMatrix::from_row_slice(2, 2, &[1.0, -a, -a, 0.125 + a * a]) * (-2.0 * PI * b * b);
+    let samples = m.rfa_samples(&m.rfa).unwrap();
+    let settings = FitSettings {
+        fixed_a2: Some(a2.clone()),
+        ..m.rfa.fit_settings()
+    };
+    let f = fit(&samples, &settings).unwrap();
+    assert!((f.approx.a(2) - &a2).abs().max() < EQUALITY_TOL);
+    println!(
+        "A2 fixed to theory: max rel error {:.4}",
+        f.report.max_rel_error
+    );
+    let a1 = f.approx.a(1).clone();
+    let settings = FitSettings {
+        fixed_a1: Some(a1.clone()),
+        ..m.rfa.fit_settings()
+    };
+    let g = fit(&samples, &settings).unwrap();
+    assert!((g.approx.a(1) - a1).abs().max() < EQUALITY_TOL);
+}
+
+#[test]
+fn coefficient_bounds_hold_and_are_active() {
+    let m = model("hodges_pierce");
+    let free = m.fit_rfa().unwrap();
+    // A0 is fixed by exact_at_zero and is not bounded; the others are.
+    let largest_free = |f: &fluttersim::rfa::Fit| {
+        f.approx.coefficients[1..]
+            .iter()
+            .map(|c| c.abs().max())
+            .fold(0.0, f64::max)
+    };
+    let biggest = largest_free(&free);
+    let bound = 0.7 * biggest;
+    let mut spec = m.rfa.clone();
+    spec.bound = Some(bound);
+    let f = m.fit_rfa_with(&spec).unwrap();
+    let largest = largest_free(&f);
+    println!(
+        "bound {bound:.4}: largest |A| {largest:.6} (free {biggest:.4}), iterations {}",
+        f.report.iterations
+    );
+    // Interior point: feasible to its tolerance 1e-12 relative to the data scale.
+    assert!(largest <= bound * (1.0 + 1e-8));
+    assert!(largest >= bound * (1.0 - 1e-6), "the bound is active");
+    assert!(f.report.rms_error >= free.report.rms_error);
+}
+
+/// A tiny bound contradicts an exact fit at k = 0.3 and 0.6: Clarabel's status comes back
+/// intact.
+#[test]
+fn contradictory_constraints_keep_the_solver_status() {
+    let m = model("hodges_pierce");
+    let mut spec = m.rfa.clone();
+    spec.bound = Some(1e-3);
+    spec.exact_at = vec![0.3, 0.6];
+    match m.fit_rfa_with(&spec) {
+        Err(FitError::NotSolved {
+            status, row, col, ..
+        }) => {
+            println!("status {status:?} at ({row}, {col})");
+            assert!(matches!(
+                status,
+                clarabel::solver::SolverStatus::PrimalInfeasible
+                    | clarabel::solver::SolverStatus::AlmostPrimalInfeasible
+            ));
+        }
+        other => panic!("expected NotSolved, got {other:?}"),
+    }
+}
+
+#[test]
+fn lag_optimization_reduces_the_error() {
+    let m = model("hodges_pierce");
+    let mut spec = m.rfa.clone();
+    spec.optimize_lags = true;
+    let f = m.fit_rfa_with(&spec).unwrap();
+    let o = f.report.lag_optimization.as_ref().expect("reported");
+    println!(
+        "lag optimization: {:?} -> {:?}, rms {:.3e} -> {:.3e}",
+        o.gammas_before, f.approx.gammas, o.rms_error_before, o.rms_error_after
+    );
+    assert!(o.rms_error_after < 0.5 * o.rms_error_before);
+    assert!((f.report.rms_error - o.rms_error_after).abs() <= 1e-12);
+    assert!(f.approx.gammas.iter().all(|&g| g > 0.0));
+}
+
+#[test]
+fn close_lags_warn_about_conditioning() {
+    let m = model("hodges_pierce");
+    let mut spec = m.rfa.clone();
+    spec.gammas = Some(vec![0.1, 0.10001, 0.5]);
+    let f = m.fit_rfa_with(&spec).unwrap();
+    println!(
+        "close lags: condition number {:.3e}",
+        f.report.condition_number
+    );
+    assert!(f.report.condition_number > fluttersim::rfa::CONDITION_WARNING);
+    assert_eq!(f.report.warnings.len(), 1);
+    let good = m.fit_rfa().unwrap();
+    assert!(good.report.condition_number < 1e4);
+}
+
+#[test]
+fn fitted_lag_poles_are_stable() {
+    // Each lag term s/(s + γ) has its pole at s = −γ < 0 for the validated γ > 0.
+    for g in default_lags(6, 1.0) {
+        assert!(g > 0.0);
+    }
+    assert_eq!(default_lags(4, 1.0), vec![0.068, 0.272, 0.612, 1.088]);
+}
+
+fn q_samples() -> Samples {
+    let m = model("hodges_pierce");
+    m.rfa_samples(&m.rfa).unwrap()
+}
+
+fn expect_setting_error(settings: FitSettings, field: &str) {
+    match fit(&q_samples(), &settings) {
+        Err(e @ FitError::InvalidSetting { .. }) => {
+            let msg = e.to_string();
+            println!("{msg}");
+            assert!(msg.contains(field), "{msg}");
+            assert!(msg.contains("expected"), "{msg}");
+        }
+        other => panic!("expected InvalidSetting for {field}, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_lags_are_rejected() {
+    for (g, field) in [
+        (vec![0.1, 0.1], "gammas[1]"),
+        (vec![0.1, -0.3], "gammas[1]"),
+        (vec![f64::NAN], "gammas[0]"),
+        (vec![0.0], "gammas[0]"),
+    ] {
+        expect_setting_error(
+            FitSettings {
+                lags: Lags::Given(g),
+                ..FitSettings::default()
+            },
+            field,
+        );
+    }
+    expect_setting_error(
+        FitSettings {
+            k_max: 0.0,
+            ..FitSettings::default()
+        },
+        "k_max",
+    );
+    expect_setting_error(
+        FitSettings {
+            bound: Some(-1.0),
+            ..FitSettings::default()
+        },
+        "bound",
+    );
+    expect_setting_error(
+        FitSettings {
+            exact_at: vec![0.123],
+            ..FitSettings::default()
+        },
+        "exact_at[0]",
+    );
+    expect_setting_error(
+        FitSettings {
+            exact_at: vec![0.0],
+            ..FitSettings::default()
+        },
+        "exact_at[0]",
+    );
+    expect_setting_error(
+        FitSettings {
+            fixed_a2: Some(DMatrix::zeros(3, 3)),
+            ..FitSettings::default()
+        },
+        "fixed_a2",
+    );
+}
+
+#[test]
+fn bad_samples_are_rejected() {
+    let z = || DMatrix::from_element(2, 2, Complex64::new(1.0, 0.0));
+    for (k, field) in [
+        (vec![0.0, -0.1], "k[1]"),
+        (vec![0.0, f64::INFINITY], "k[1]"),
+        (vec![0.0, 0.5, 0.5], "distinct"),
+    ] {
+        let n = k.len();
+        let e = Samples::new(k, (0..n).map(|_| z()).collect()).unwrap_err();
+        assert!(e.to_string().contains(field), "{e}");
+    }
+    let e = Samples::new(vec![0.0, 1.0], vec![z(), DMatrix::zeros(3, 2)]).unwrap_err();
+    assert!(e.to_string().contains("shape"), "{e}");
+    let mut bad = z();
+    bad[(0, 1)] = Complex64::new(f64::NAN, 0.0);
+    let e = Samples::new(vec![0.0, 1.0], vec![z(), bad]).unwrap_err();
+    assert!(e.to_string().contains("finite"), "{e}");
+}
+
+#[test]
+fn too_few_samples_and_missing_zero_sample() {
+    let s = Samples::from_fn(vec![0.0, 0.5, 1.0], |_| {
+        DMatrix::from_element(1, 1, Complex64::new(1.0, 0.2))
+    })
+    .unwrap();
+    // 5 real equations for 7 coefficients.
+    assert!(matches!(
+        fit(&s, &FitSettings::default()),
+        Err(FitError::TooFewSamples {
+            equations: 5,
+            unknowns: 7
+        })
+    ));
+    let s = Samples::from_fn(grid(1.0, 20).into_iter().skip(1).collect(), |_| {
+        DMatrix::from_element(1, 1, Complex64::new(1.0, 0.2))
+    })
+    .unwrap();
+    let e = fit(&s, &FitSettings::default()).unwrap_err();
+    assert!(e.to_string().contains("a sample at k = 0"), "{e}");
+}
+
+#[test]
+fn bad_rfa_blocks_in_model_files() {
+    let text = std::fs::read_to_string(common::repo_path("models/hodges_pierce.json")).unwrap();
+    let with = |rfa: &str| text.replacen("\"air\"", &format!("\"rfa\": {rfa},\n  \"air\""), 1);
+    for (rfa, needle) in [
+        (r#"{"gammas": [0.1, 0.1]}"#, "rfa.gammas[1]"),
+        (r#"{"gammas": [0.1, 0.2], "lags": 3}"#, "rfa.lags"),
+        (r#"{"k_max": -1}"#, "rfa.k_max"),
+        (r#"{"k_samples": 1}"#, "rfa.k_samples"),
+        (r#"{"exact_at": [2.0]}"#, "rfa.exact_at[0]"),
+        (r#"{"lag": 4}"#, "unknown field `lag`"),
+    ] {
+        let e = fluttersim::Model::from_json_str(&with(rfa), "m.json").unwrap_err();
+        let msg = format!(
+            "{e}: {}",
+            std::error::Error::source(&e)
+                .map(|s| s.to_string())
+                .unwrap_or_default()
+        );
+        assert!(
+            msg.contains(needle) && msg.contains("m.json"),
+            "{rfa}: {msg}"
+        );
+    }
+    let ok = fluttersim::Model::from_json_str(
+        &with(r#"{"lags": 2, "k_max": 0.8, "k_samples": 30, "exact_at": [0.4]}"#),
+        "m.json",
+    )
+    .unwrap();
+    assert_eq!(ok.rfa.lags, 2);
+    assert_eq!(ok.rfa.sample_k().len(), 31);
+}
