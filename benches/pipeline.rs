@@ -1,1 +1,24 @@
-fn main() {}
+//! Criterion benchmarks of the pipeline stages (figures recorded in the README).
+
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fluttersim::Model;
+
+fn model(name: &str) -> Model {
+    Model::from_path(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.json")))
+        .expect("shipped model")
+}
+
+/// The 2-DOF, 4-lag, 40-sample fit of exact Theodorsen (4 element QPs).
+fn bench_fit(c: &mut Criterion) {
+    let m = model("hodges_pierce");
+    let samples = m.rfa_samples(&m.rfa).unwrap();
+    let settings = m.rfa.fit_settings();
+    c.bench_function("rfa_fit_2dof_4lags_40k", |b| {
+        b.iter(|| fluttersim::rfa::fit(std::hint::black_box(&samples), &settings).unwrap())
+    });
+}
+
+criterion_group!(benches, bench_fit);
+criterion_main!(benches);

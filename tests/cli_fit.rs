@@ -1,0 +1,70 @@
+//! End-to-end tests of the `fit` binary.
+
+mod common;
+
+use std::process::Command;
+
+use common::repo_path;
+
+fn fit(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fit"))
+        .current_dir(repo_path(""))
+        .args(args)
+        .output()
+        .expect("fit binary runs")
+}
+
+#[test]
+fn json_contract() {
+    let out = fit(&["--model", "models/hodges_pierce_jones.json", "--gammas", "0.0455,0.3", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["gammas"], serde_json::json!([0.0455, 0.3]));
+    assert_eq!(v["status"], "Solved");
+    assert!(v["max_rel_error"].as_f64().unwrap() < 1e-12);
+    assert!(v["rms_error"].as_f64().unwrap() < 1e-12);
+    let a = v["A"].as_array().unwrap();
+    assert_eq!(a.len(), 5, "A0, A1, A2 and two lag matrices");
+    assert_eq!(a[0].as_array().unwrap().len(), 2);
+    assert_eq!(a[0][0].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn lags_k_max_and_optimization_options() {
+    let out = fit(&["--model", "models/hodges_pierce.json", "--lags", "3", "--k-max", "0.8", "--optimize-lags", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["gammas"].as_array().unwrap().len(), 3);
+    assert_eq!(v["k_max"], 0.8);
+    let o = &v["lag_optimization"];
+    assert!(o["rms_error_after"].as_f64().unwrap() <= o["rms_error_before"].as_f64().unwrap());
+}
+
+#[test]
+fn human_report_names_the_pieces() {
+    let out = fit(&[]);
+    assert!(out.status.success());
+    let t = String::from_utf8(out.stdout).unwrap();
+    for s in ["lags", "status     Solved", "max relative", "A2 (apparent mass)", "condition"] {
+        assert!(t.contains(s), "{s} in {t}");
+    }
+}
+
+#[test]
+fn bad_options_fail_with_a_message() {
+    for (args, needle) in [
+        (vec!["--gammas", "0.1,0.1"], "gammas[1]"),
+        (vec!["--gammas", "0.1,-2"], "gammas[1]"),
+        (vec!["--k-max", "0"], "--k-max"),
+        (vec!["--k-samples", "1"], "--k-samples"),
+        (vec!["--lags", "30", "--k-samples", "5"], "too few samples"),
+        (vec!["--lags", "2", "--gammas", "0.1"], "cannot be used with"),
+        (vec!["--bound", "1e-6", "--exact-at", "0.5"], "did not solve"),
+    ] {
+        let out = fit(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
