@@ -140,3 +140,64 @@ pub enum FitError {
         iterations: u32,
     },
 }
+
+/// Errors from assembling the state-space model.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum StateSpaceError {
+    #[error("airspeed U = {speed}: expected a finite speed > 0")]
+    InvalidSpeed { speed: f64 },
+    #[error(
+        "hysteretic damping needs a frequency for its viscous equivalent gK/w; got w = \
+         {frequency}: expected a finite frequency > 0 (rad/s)"
+    )]
+    InvalidHystereticFrequency { frequency: f64 },
+    #[error("the rational approximation is {found}x{found}: expected the model's {expected}x{expected}")]
+    ShapeMismatch { expected: usize, found: usize },
+    #[error(transparent)]
+    Linalg(#[from] LinalgError),
+}
+
+/// Errors from writing logs and output files.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum LogError {
+    /// The output file cannot be created (missing directory, no permission, a directory).
+    #[error("cannot create {path} (does the directory exist and is it writable?)")]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing or finishing the file failed.
+    #[error("cannot write {path}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed.
+    #[error("MCAP error while writing {path}")]
+    Mcap {
+        path: PathBuf,
+        #[source]
+        source: mcap::McapError,
+    },
+    /// A message would carry NaN or infinity (serde_json would write `null`).
+    #[error("message on {topic} at t = {t_s} s has a non-finite number in `{field}`: refusing to write null")]
+    NonFinite {
+        topic: String,
+        t_s: f64,
+        field: String,
+    },
+    /// Message times must not decrease.
+    #[error("message on {topic} at t = {t_s} s is earlier than the previous message ({previous_s} s)")]
+    TimeOrder {
+        topic: String,
+        t_s: f64,
+        previous_s: f64,
+    },
+    /// Drawing a plot failed.
+    #[error("cannot draw the plot {path}: {message}")]
+    Plot { path: PathBuf, message: String },
+}

@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use nalgebra::DMatrix;
 use serde::Deserialize;
 
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
@@ -385,6 +386,25 @@ impl Model {
             rfa,
             json: text.to_string(),
         })
+    }
+
+    /// Inputs to generalized forces (n × 2): a plunge force (N/m, positive down, along h) and a
+    /// pitch moment (N·m/m, nose-up) give `F = [P·b, M]` in `q = [h/b, θ]`.
+    pub fn input_map(&self) -> DMatrix<f64> {
+        let b = self.semichord();
+        DMatrix::from_row_slice(2, 2, &[b, 0.0, 0.0, 1.0])
+    }
+
+    /// Generalized coordinates to physical displacements (2 × n): `[h, θ] = [b·q0, q1]`.
+    pub fn output_map(&self) -> DMatrix<f64> {
+        self.input_map().transpose()
+    }
+
+    /// Generalized aerodynamic forces to loads (2 × n): lift `L = −F_h/b` (positive up) and
+    /// moment `M_ea = F_θ` (nose-up).
+    pub fn load_map(&self) -> DMatrix<f64> {
+        let b = self.semichord();
+        DMatrix::from_row_slice(2, 2, &[-1.0 / b, 0.0, 0.0, 1.0])
     }
 
     /// Samples `Q(k)` on the `rfa` grid.

@@ -1,7 +1,8 @@
-//! `flutter`: flutter and divergence speeds of a model by the determinant or p-k method.
+//! `flutter`: flutter and divergence speeds of a model by the RFA state-space eigenvalues, the
+//! p-k method or the classical flutter determinant.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
+use std::io::{IsTerminal, Write as _};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -12,22 +13,26 @@ use serde_json::json;
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
 use fluttersim::stability::pk::pk_sweep;
-use fluttersim::stability::{DivergencePoint, FlutterPoint};
-use fluttersim::{Model, SpeedRange};
+use fluttersim::stability::sweep::statespace_sweep;
+use fluttersim::stability::{DivergencePoint, FlutterPoint, ModeTable};
+use fluttersim::{log, plot, Model, SpeedRange};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Method {
-    /// Classical flutter determinant (harmonic motion, every crossing in the k range).
-    Determinant,
+    /// Eigenvalues of the RFA state-space model, tracked over the sweep.
+    Statespace,
     /// p-k method with frequency matching over the speed sweep.
     Pk,
+    /// Classical flutter determinant (harmonic motion, every crossing in the k range).
+    Determinant,
 }
 
 impl Method {
     fn name(self) -> &'static str {
         match self {
-            Method::Determinant => "determinant",
+            Method::Statespace => "statespace",
             Method::Pk => "pk",
+            Method::Determinant => "determinant",
         }
     }
 }
@@ -40,7 +45,7 @@ struct Args {
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
     /// Analysis method.
-    #[arg(long, value_enum, default_value_t = Method::Pk)]
+    #[arg(long, value_enum, default_value_t = Method::Statespace)]
     method: Method,
     /// Speed sweep START:STOP:STEP in model units (default: the model's `speeds`).
     #[arg(long)]
@@ -48,6 +53,21 @@ struct Args {
     /// Reduced-frequency range KMIN:KMAX searched by the determinant (default 0.002:10).
     #[arg(long)]
     k_range: Option<String>,
+    /// Number of RFA lags for the state-space method (default: the model's `rfa`).
+    #[arg(long)]
+    lags: Option<usize>,
+    /// Write the V-g table (speed, mode, frequency, damping, g, re, im) to this CSV file.
+    #[arg(long)]
+    vg: Option<PathBuf>,
+    /// Draw V-g and V-f plots to this SVG file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Write the sweep to this MCAP file (one /flutter/modes message per speed).
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
     /// Print one JSON object on stdout instead of tables.
     #[arg(long)]
     json: bool,
@@ -64,8 +84,7 @@ fn main() -> ExitCode {
 }
 
 fn parse_k_range(text: &str) -> anyhow::Result<DeterminantSettings> {
-    let bad =
-        || anyhow!("--k-range {text:?}: expected KMIN:KMAX, two numbers with 0 < KMIN < KMAX");
+    let bad = || anyhow!("--k-range {text:?}: expected KMIN:KMAX, two numbers with 0 < KMIN < KMAX");
     let (a, b) = text.split_once(':').ok_or_else(bad)?;
     let k_min: f64 = a.trim().parse().map_err(|_| bad())?;
     let k_max: f64 = b.trim().parse().map_err(|_| bad())?;
@@ -76,6 +95,14 @@ fn parse_k_range(text: &str) -> anyhow::Result<DeterminantSettings> {
     })
 }
 
+/// What a method produced.
+struct Outcome {
+    flutter: Vec<FlutterPoint>,
+    divergence: Vec<DivergencePoint>,
+    table: Option<ModeTable>,
+    extra: serde_json::Value,
+}
+
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
     let sweep = match &args.speeds {
@@ -84,42 +111,110 @@ fn run(args: Args) -> anyhow::Result<()> {
         })?,
         None => model.sweep(),
     };
-    let divergence = divergence_speeds(&model).context("static divergence")?;
-    let (flutter, table) = match args.method {
+    if args.method == Method::Determinant && (args.vg.is_some() || args.plot.is_some() || args.mcap.is_some()) {
+        return Err(anyhow!(
+            "--vg, --plot and --mcap need a speed sweep: use --method statespace or pk"
+        ));
+    }
+    let static_divergence = divergence_speeds(&model).context("static divergence")?;
+    let outcome = match args.method {
         Method::Determinant => {
             let settings = match &args.k_range {
                 Some(t) => parse_k_range(t)?,
                 None => DeterminantSettings::default(),
             };
             let all = determinant_flutter(&model, &settings).context("flutter determinant")?;
-            let inside: Vec<FlutterPoint> = all
-                .into_iter()
-                .filter(|p| p.speed >= sweep.start && p.speed <= sweep.stop)
-                .collect();
-            (inside, None)
+            Outcome {
+                flutter: all
+                    .into_iter()
+                    .filter(|p| p.speed >= sweep.start && p.speed <= sweep.stop)
+                    .collect(),
+                divergence: static_divergence,
+                table: None,
+                extra: json!({"k_range": [settings.k_min, settings.k_max]}),
+            }
         }
         Method::Pk => {
             let result = pk_sweep(&model, &sweep.speeds()).context("p-k sweep")?;
-            (result.flutter.clone(), Some(result))
+            Outcome {
+                flutter: result.flutter.clone(),
+                divergence: static_divergence,
+                table: Some(ModeTable::from(&result)),
+                extra: json!({}),
+            }
+        }
+        Method::Statespace => {
+            let mut spec = model.rfa.clone();
+            if let Some(n) = args.lags {
+                spec.lags = n;
+                spec.gammas = None;
+            }
+            let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
+            let speeds = sweep.speeds();
+            let bar = progress_bar(speeds.len(), args.quiet);
+            let result = statespace_sweep(&model, &fit.approx, &speeds, &mut |i, _| {
+                if let Some(b) = &bar {
+                    b.set_position(i as u64);
+                }
+            })
+            .context("state-space sweep")?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            for w in &fit.report.warnings {
+                eprintln!("warning: {w}");
+            }
+            if !result.ambiguous.is_empty() {
+                eprintln!(
+                    "warning: mode tracking stayed ambiguous at {} speed(s), first at U = {}",
+                    result.ambiguous.len(),
+                    result.ambiguous[0]
+                );
+            }
+            Outcome {
+                flutter: result.flutter.clone(),
+                divergence: result.divergence.clone(),
+                table: Some(ModeTable::from(&result)),
+                extra: json!({
+                    "rfa": {"gammas": fit.approx.gammas, "max_rel_error": fit.report.max_rel_error},
+                    "refinements": result.refinements,
+                    "ambiguous_speeds": result.ambiguous,
+                    "lag_roots_at_stop": result.lag_roots.last().map(|r| r.iter().map(|z| z.re).collect::<Vec<_>>()),
+                }),
+            }
         }
     };
+    if let Some(table) = &outcome.table {
+        if let Some(path) = &args.vg {
+            log::write_atomically(path, table.to_csv().as_bytes())
+                .with_context(|| format!("writing the V-g table {}", path.display()))?;
+        }
+        if let Some(path) = &args.plot {
+            plot::vg_plot(path, &model.name, args.method.name(), table, &outcome.flutter)
+                .with_context(|| format!("drawing {}", path.display()))?;
+        }
+        if let Some(path) = &args.mcap {
+            log::write_sweep_mcap(path, &model, args.method.name(), table, &outcome.flutter)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
     if args.json {
         let mut out = json!({
             "model": model.name,
             "method": args.method.name(),
             "speed_range": {"start": sweep.start, "stop": sweep.stop, "step": sweep.step},
-            "flutter": flutter,
-            "divergence": divergence,
+            "flutter": outcome.flutter,
+            "divergence": outcome.divergence,
         });
-        if let Some(t) = &table {
-            out["sweep"] = t
-                .speeds
-                .iter()
-                .zip(&t.roots)
-                .map(|(u, row)| {
-                    json!({"speed": u, "modes": row.iter().zip(&t.mode_names).map(|(r, n)| json!({
-                        "name": n, "frequency": r.frequency(), "damping": r.damping(),
-                        "reduced_frequency": r.k, "re": r.p.re, "im": r.p.im,
+        if let (Some(map), serde_json::Value::Object(extra)) = (out.as_object_mut(), outcome.extra) {
+            map.extend(extra);
+        }
+        if let Some(t) = &outcome.table {
+            out["sweep"] = (0..t.speeds.len())
+                .map(|i| {
+                    json!({"speed": t.speeds[i], "modes": (0..t.names.len()).map(|j| json!({
+                        "name": t.names[j], "frequency": t.frequency(i, j), "damping": t.damping(i, j),
+                        "re": t.eigenvalues[i][j].re, "im": t.eigenvalues[i][j].im,
                     })).collect::<Vec<_>>()})
                 })
                 .collect();
@@ -129,22 +224,34 @@ fn run(args: Args) -> anyhow::Result<()> {
     let mut text = String::new();
     writeln!(text, "model   {} ({})", model.name, model.path.display())?;
     writeln!(text, "method  {}", args.method.name())?;
-    if let Some(t) = &table {
+    if let Some(t) = &outcome.table {
         write!(text, "\n{:>10}", "speed")?;
-        for n in &t.mode_names {
+        for n in &t.names {
             write!(text, "  {:>12} {:>10}", format!("{n} f rad/s"), "zeta")?;
         }
         writeln!(text)?;
-        for (u, row) in t.speeds.iter().zip(&t.roots) {
-            write!(text, "{u:>10.4}")?;
-            for r in row {
-                write!(text, "  {:>12.5} {:>10.5}", r.frequency(), r.damping())?;
+        for i in 0..t.speeds.len() {
+            write!(text, "{:>10.4}", t.speeds[i])?;
+            for j in 0..t.names.len() {
+                write!(text, "  {:>12.5} {:>10.5}", t.frequency(i, j), t.damping(i, j))?;
             }
             writeln!(text)?;
         }
     }
-    print_points(&mut text, &flutter, &divergence, &sweep)?;
+    print_points(&mut text, &outcome.flutter, &outcome.divergence, &sweep, args.method)?;
     emit(&text)
+}
+
+fn progress_bar(len: usize, quiet: bool) -> Option<indicatif::ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() || len < 200 {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(len as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} speeds {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    Some(bar)
 }
 
 fn print_points(
@@ -152,12 +259,9 @@ fn print_points(
     flutter: &[FlutterPoint],
     divergence: &[DivergencePoint],
     sweep: &SpeedRange,
+    method: Method,
 ) -> std::fmt::Result {
-    writeln!(
-        text,
-        "\nflutter (damping crosses zero) in {}..{}:",
-        sweep.start, sweep.stop
-    )?;
+    writeln!(text, "\nflutter (damping crosses zero) in {}..{}:", sweep.start, sweep.stop)?;
     if flutter.is_empty() {
         writeln!(text, "  none")?;
     }
@@ -173,7 +277,8 @@ fn print_points(
             p.speed, p.frequency, p.reduced_frequency, p.mode, dir
         )?;
     }
-    writeln!(text, "divergence (static, all speeds):")?;
+    let scope = if method == Method::Statespace { "in the sweep" } else { "static, all speeds" };
+    writeln!(text, "divergence ({scope}):")?;
     if divergence.is_empty() {
         writeln!(text, "  none")?;
     }

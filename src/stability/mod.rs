@@ -7,6 +7,7 @@
 pub mod determinant;
 pub mod divergence;
 pub mod pk;
+pub mod sweep;
 
 use serde::Serialize;
 
@@ -91,4 +92,74 @@ pub(crate) fn bracketed_root<E>(
         }
     }
     Ok(0.5 * (a + b))
+}
+
+use num_complex::Complex64;
+
+/// Damping and frequency of every mode at every speed, whichever method produced them: the
+/// common input of tables, CSV, plots and MCAP sweep logs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeTable {
+    pub speeds: Vec<f64>,
+    pub names: Vec<String>,
+    /// `eigenvalues[i][j]`: mode j at speed i (1/s), `Im >= 0`.
+    pub eigenvalues: Vec<Vec<Complex64>>,
+}
+
+impl ModeTable {
+    /// Frequency `|Im λ|` (rad/s).
+    pub fn frequency(&self, i: usize, j: usize) -> f64 {
+        self.eigenvalues[i][j].im.abs()
+    }
+
+    /// Damping ratio `ζ = −Re λ/|λ|` (0 at λ = 0).
+    pub fn damping(&self, i: usize, j: usize) -> f64 {
+        let l = self.eigenvalues[i][j];
+        if l.norm() > 0.0 {
+            -l.re / l.norm()
+        } else {
+            0.0
+        }
+    }
+
+    /// The V-g table as CSV: `speed,mode,frequency,damping,g,re,im`.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from("speed,mode,frequency,damping,g,re,im\n");
+        for (i, u) in self.speeds.iter().enumerate() {
+            for (j, name) in self.names.iter().enumerate() {
+                let l = self.eigenvalues[i][j];
+                let z = self.damping(i, j);
+                s.push_str(&format!(
+                    "{u},{name},{},{z},{},{},{}\n",
+                    self.frequency(i, j),
+                    2.0 * z,
+                    l.re,
+                    l.im
+                ));
+            }
+        }
+        s
+    }
+}
+
+impl From<&pk::PkSweep> for ModeTable {
+    fn from(p: &pk::PkSweep) -> Self {
+        Self {
+            speeds: p.speeds.clone(),
+            names: p.mode_names.clone(),
+            eigenvalues: p.roots.iter().map(|row| row.iter().map(|r| r.p).collect()).collect(),
+        }
+    }
+}
+
+impl From<&sweep::EigenSweep> for ModeTable {
+    fn from(s: &sweep::EigenSweep) -> Self {
+        Self {
+            speeds: s.speeds.clone(),
+            names: s.modes.iter().map(|m| m.name.clone()).collect(),
+            eigenvalues: (0..s.speeds.len())
+                .map(|i| s.modes.iter().map(|m| m.points[i].eigenvalue).collect())
+                .collect(),
+        }
+    }
 }

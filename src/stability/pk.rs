@@ -179,9 +179,8 @@ impl<'a> PkProblem<'a> {
     }
 }
 
-/// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,
-/// with every zero crossing of a damping refined to [`CROSSING_RTOL`].
-pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
+/// Checks a sweep: non-empty, finite, > 0, strictly increasing.
+pub(crate) fn validate_speeds(speeds: &[f64]) -> Result<(), StabilityError> {
     if speeds.is_empty() {
         return Err(StabilityError::InvalidSetting {
             field: "speeds".into(),
@@ -205,6 +204,13 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
             expected: "finite speeds > 0".into(),
         });
     }
+    Ok(())
+}
+
+/// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,
+/// with every zero crossing of a damping refined to [`CROSSING_RTOL`].
+pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
+    validate_speeds(speeds)?;
     let problem = PkProblem::new(model)?;
     let modes = model.structure.wind_off_modes()?;
     let omega_max = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);

@@ -1,0 +1,314 @@
+//! Output files: MCAP logs for Foxglove, and atomic writes of other outputs.
+//!
+//! Every file is written under a temporary name in the destination directory and renamed when
+//! complete, so an interrupted or failed run never leaves a broken file under the final name.
+//! MCAP specifics (see shared/MCAP_FOXGLOVE.md): zstd chunks of 1 MiB, JSON messages with
+//! JSON-Schema schemas, metadata and attachments written before the first schema, `finish()`
+//! called explicitly, times in nanoseconds from t = 0, no `null` in number fields.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde_json::{json, Value};
+
+use crate::error::LogError;
+use crate::model::Model;
+use crate::stability::{FlutterPoint, ModeTable};
+
+/// The program version written into every log's metadata.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// A temporary sibling of `path`: `.NAME.partial-PID`.
+fn temporary_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` via a temporary file and a rename.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
+    let tmp = temporary_path(path);
+    let result = (|| {
+        let mut f = File::create(&tmp).map_err(|source| LogError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        std::fs::rename(&tmp, path).map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Summary of a finished log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogSummary {
+    pub path: PathBuf,
+    pub messages: u64,
+}
+
+/// An MCAP file being written. Dropped without [`McapLog::finish`], it removes its temporary
+/// file and leaves nothing under the final name.
+pub struct McapLog {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    tmp: PathBuf,
+    path: PathBuf,
+    sequence: u32,
+    messages: u64,
+    last_time_ns: u64,
+    topics: BTreeMap<u16, String>,
+}
+
+impl McapLog {
+    /// Creates the log; `metadata` records and `attachments` (name, media type, bytes) are
+    /// written first, before any schema (so no empty chunk stretches the timeline to 0).
+    pub fn create(
+        path: &Path,
+        metadata: &[(&str, BTreeMap<String, String>)],
+        attachments: &[(&str, &str, Vec<u8>)],
+    ) -> Result<Self, LogError> {
+        let tmp = temporary_path(path);
+        let file = File::create(&tmp).map_err(|source| LogError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mcap_err = |source| LogError::Mcap {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut log = Self {
+            writer: None,
+            tmp,
+            path: path.to_path_buf(),
+            sequence: 0,
+            messages: 0,
+            last_time_ns: 0,
+            topics: BTreeMap::new(),
+        };
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(1 << 20))
+            .compression_threads(0)
+            .profile("")
+            .library(format!("fluttersim {VERSION}"))
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
+        let w = log.writer.insert(writer);
+        for (name, map) in metadata {
+            w.write_metadata(&mcap::records::Metadata {
+                name: (*name).to_string(),
+                metadata: map.clone(),
+            })
+            .map_err(mcap_err)?;
+        }
+        for (name, media_type, data) in attachments {
+            w.attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: (*name).to_string(),
+                media_type: (*media_type).to_string(),
+                data: std::borrow::Cow::Borrowed(data),
+            })
+            .map_err(mcap_err)?;
+        }
+        Ok(log)
+    }
+
+    fn writer(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+        self.writer.as_mut().expect("present until finish")
+    }
+
+    /// Adds a JSON channel with a JSON-Schema schema; returns its id.
+    pub fn channel(&mut self, topic: &str, schema_name: &str, schema: &Value) -> Result<u16, LogError> {
+        let path = self.path.clone();
+        let mcap_err = |source| LogError::Mcap { path: path.clone(), source };
+        let bytes = serde_json::to_vec(schema).expect("a Value serializes");
+        let sid = self.writer().add_schema(schema_name, "jsonschema", &bytes).map_err(mcap_err)?;
+        let cid = self
+            .writer()
+            .add_channel(sid, topic, "json", &BTreeMap::new())
+            .map_err(mcap_err)?;
+        self.topics.insert(cid, topic.to_string());
+        Ok(cid)
+    }
+
+    /// Writes one JSON message at time `t_s` (seconds from 0, non-decreasing).
+    pub fn write(&mut self, channel: u16, t_s: f64, message: &Value) -> Result<(), LogError> {
+        let topic = self.topics.get(&channel).cloned().unwrap_or_default();
+        if let Some(field) = find_null(message, "") {
+            return Err(LogError::NonFinite { topic, t_s, field });
+        }
+        let t_ns = (t_s * 1e9).round();
+        if !(t_ns.is_finite() && t_ns >= 0.0 && t_ns < u64::MAX as f64) {
+            return Err(LogError::NonFinite {
+                topic,
+                t_s,
+                field: "log_time".into(),
+            });
+        }
+        let t_ns = t_ns as u64;
+        if t_ns < self.last_time_ns {
+            return Err(LogError::TimeOrder {
+                topic,
+                t_s,
+                previous_s: self.last_time_ns as f64 * 1e-9,
+            });
+        }
+        self.last_time_ns = t_ns;
+        let bytes = serde_json::to_vec(message).expect("a Value serializes");
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        let path = self.path.clone();
+        self.writer()
+            .write_to_known_channel(&header, &bytes)
+            .map_err(|source| LogError::Mcap { path, source })?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Writes the summary and footer, syncs, and renames to the final name.
+    pub fn finish(mut self) -> Result<LogSummary, LogError> {
+        let path = self.path.clone();
+        let mut writer = self.writer.take().expect("present until finish");
+        writer.finish().map_err(|source| LogError::Mcap {
+            path: path.clone(),
+            source,
+        })?;
+        let buf = writer.into_inner();
+        let file = buf.into_inner().map_err(|e| LogError::Io {
+            path: path.clone(),
+            source: e.into_error(),
+        })?;
+        file.sync_all().map_err(|source| LogError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        std::fs::rename(&self.tmp, &path).map_err(|source| LogError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Ok(LogSummary {
+            path,
+            messages: self.messages,
+        })
+    }
+}
+
+impl Drop for McapLog {
+    fn drop(&mut self) {
+        if let Some(w) = self.writer.take() {
+            // Unfinished: discard the partial file (the writer's own drop finishes into it).
+            drop(w);
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// The path of the first `null` in `v` (serde_json's rendering of NaN and infinity).
+fn find_null(v: &Value, at: &str) -> Option<String> {
+    match v {
+        Value::Null => Some(at.to_string()),
+        Value::Array(a) => a.iter().enumerate().find_map(|(i, x)| find_null(x, &format!("{at}[{i}]"))),
+        Value::Object(o) => o.iter().find_map(|(k, x)| {
+            let p = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+            find_null(x, &p)
+        }),
+        _ => None,
+    }
+}
+
+/// A JSON-Schema object with number fields.
+pub fn number_schema(title: &str, fields: &[&str]) -> Value {
+    let props: serde_json::Map<String, Value> =
+        fields.iter().map(|f| ((*f).to_string(), json!({"type": "number"}))).collect();
+    json!({"title": title, "type": "object", "properties": props, "required": fields})
+}
+
+/// The common metadata of every log: program version, model name and file.
+pub fn common_metadata(model: &Model, settings: BTreeMap<String, String>) -> Vec<(&'static str, BTreeMap<String, String>)> {
+    let mut program = BTreeMap::new();
+    program.insert("name".to_string(), "fluttersim".to_string());
+    program.insert("version".to_string(), VERSION.to_string());
+    let mut m = BTreeMap::new();
+    m.insert("name".to_string(), model.name.clone());
+    m.insert("path".to_string(), model.path.display().to_string());
+    m.insert("json".to_string(), model.json.clone());
+    vec![("program", program), ("model", m), ("settings", settings)]
+}
+
+/// Writes a stability sweep: one `/flutter/modes` message per speed
+/// `{speed, modes: [{name, frequency, damping, g, re, im}]}` with the log time equal to the
+/// speed in model units (so Foxglove's timeline reads airspeed), and one `/flutter/crossings`
+/// message after the last speed.
+pub fn write_sweep_mcap(
+    path: &Path,
+    model: &Model,
+    method: &str,
+    table: &ModeTable,
+    flutter: &[FlutterPoint],
+) -> Result<LogSummary, LogError> {
+    let mut settings = BTreeMap::new();
+    settings.insert("method".to_string(), method.to_string());
+    settings.insert("log_time".to_string(), "airspeed in model units, as seconds".to_string());
+    let mut log = McapLog::create(path, &common_metadata(model, settings), &[])?;
+    let mode_schema = json!({
+        "type": "object",
+        "properties": {
+            "name": {"type": "string"}, "frequency": {"type": "number"}, "damping": {"type": "number"},
+            "g": {"type": "number"}, "re": {"type": "number"}, "im": {"type": "number"}
+        }
+    });
+    let modes = log.channel(
+        "/flutter/modes",
+        "fluttersim.FlutterModes",
+        &json!({"title": "fluttersim.FlutterModes", "type": "object", "properties": {
+            "speed": {"type": "number"}, "modes": {"type": "array", "items": mode_schema}}}),
+    )?;
+    let point_schema = json!({"type": "object", "properties": {
+        "speed": {"type": "number"}, "frequency": {"type": "number"},
+        "reduced_frequency": {"type": "number"}, "mode": {"type": "string"}}});
+    let crossings = log.channel(
+        "/flutter/crossings",
+        "fluttersim.FlutterCrossings",
+        &json!({"title": "fluttersim.FlutterCrossings", "type": "object", "properties": {
+            "flutter": {"type": "array", "items": point_schema}}}),
+    )?;
+    for (i, &u) in table.speeds.iter().enumerate() {
+        let ms: Vec<Value> = (0..table.names.len())
+            .map(|j| {
+                let l = table.eigenvalues[i][j];
+                json!({"name": table.names[j], "frequency": table.frequency(i, j),
+                       "damping": table.damping(i, j), "g": 2.0 * table.damping(i, j),
+                       "re": l.re, "im": l.im})
+            })
+            .collect();
+        log.write(modes, u, &json!({"speed": u, "modes": ms}))?;
+    }
+    let last = table.speeds.last().copied().unwrap_or(0.0);
+    let points: Vec<Value> = flutter
+        .iter()
+        .map(|p| json!({"speed": p.speed, "frequency": p.frequency,
+                         "reduced_frequency": p.reduced_frequency, "mode": p.mode}))
+        .collect();
+    log.write(crossings, last, &json!({"flutter": points}))?;
+    log.finish()
+}

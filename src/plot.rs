@@ -1,0 +1,115 @@
+//! SVG plots (plotters): V-g / V-f diagrams and time histories.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::error::LogError;
+use crate::log::write_atomically;
+use crate::stability::{FlutterPoint, ModeTable};
+
+/// One colour per mode, cycling.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn plot_err(path: &Path, e: impl std::fmt::Display) -> LogError {
+    LogError::Plot {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// `[min, max]` of finite values, widened to a non-empty interval with 5 % margins.
+pub fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.5 * lo.abs().max(1.0) };
+    (lo - pad, hi + pad)
+}
+
+/// V-g (damping ratio against speed, with the zero-damping line) above V-f (frequency against
+/// speed), one colour per tracked mode, flutter points marked.
+pub fn vg_plot(
+    path: &Path,
+    model: &str,
+    method: &str,
+    table: &ModeTable,
+    flutter: &[FlutterPoint],
+) -> Result<(), LogError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 800)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let (top, bottom) = root.split_vertically(400);
+        let (u0, u1) = range_of(table.speeds.iter().copied());
+        let n = table.names.len();
+        let series = |f: &dyn Fn(usize, usize) -> f64, j: usize| -> Vec<(f64, f64)> {
+            (0..table.speeds.len()).map(|i| (table.speeds[i], f(i, j))).collect()
+        };
+        let damping = |i: usize, j: usize| table.damping(i, j);
+        let frequency = |i: usize, j: usize| table.frequency(i, j);
+        for (area, f, label, is_damping) in [
+            (&top, &damping as &dyn Fn(usize, usize) -> f64, "damping ratio zeta", true),
+            (&bottom, &frequency as &dyn Fn(usize, usize) -> f64, "frequency (rad/s)", false),
+        ] {
+            let all = (0..n).flat_map(|j| series(f, j).into_iter().map(|p| p.1));
+            let (y0, y1) = range_of(all.chain(std::iter::once(0.0)));
+            let title = if is_damping {
+                format!("{model}: V-g ({method})")
+            } else {
+                format!("{model}: V-f ({method})")
+            };
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(60)
+                .build_cartesian_2d(u0..u1, y0..y1)
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("speed")
+                .y_desc(label)
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+            if is_damping {
+                chart
+                    .draw_series(LineSeries::new([(u0, 0.0), (u1, 0.0)], BLACK.stroke_width(1)))
+                    .map_err(|e| plot_err(path, e))?;
+            }
+            for j in 0..n {
+                let colour = PALETTE[j % PALETTE.len()];
+                chart
+                    .draw_series(LineSeries::new(series(f, j), colour.stroke_width(2)))
+                    .map_err(|e| plot_err(path, e))?
+                    .label(table.names[j].clone())
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+            }
+            let marks = flutter.iter().map(|p| {
+                let y = if is_damping { 0.0 } else { p.frequency };
+                Circle::new((p.speed, y), 5, BLACK.filled())
+            });
+            chart.draw_series(marks).map_err(|e| plot_err(path, e))?;
+            chart
+                .configure_series_labels()
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.8))
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+        }
+        root.present().map_err(|e| plot_err(path, e))?;
+    }
+    write_atomically(path, svg.as_bytes())
+}
