@@ -152,7 +152,9 @@ pub enum StateSpaceError {
          {frequency}: expected a finite frequency > 0 (rad/s)"
     )]
     InvalidHystereticFrequency { frequency: f64 },
-    #[error("the rational approximation is {found}x{found}: expected the model's {expected}x{expected}")]
+    #[error(
+        "the rational approximation is {found}x{found}: expected the model's {expected}x{expected}"
+    )]
     ShapeMismatch { expected: usize, found: usize },
     #[error(transparent)]
     Linalg(#[from] LinalgError),
@@ -191,7 +193,9 @@ pub enum LogError {
         field: String,
     },
     /// Message times must not decrease.
-    #[error("message on {topic} at t = {t_s} s is earlier than the previous message ({previous_s} s)")]
+    #[error(
+        "message on {topic} at t = {t_s} s is earlier than the previous message ({previous_s} s)"
+    )]
     TimeOrder {
         topic: String,
         t_s: f64,

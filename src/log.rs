@@ -22,7 +22,10 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// A temporary sibling of `path`: `.NAME.partial-PID`.
 fn temporary_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
 }
 
@@ -34,10 +37,12 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
             path: path.to_path_buf(),
             source,
         })?;
-        f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|source| LogError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        f.write_all(bytes)
+            .and_then(|()| f.sync_all())
+            .map_err(|source| LogError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         std::fs::rename(&tmp, path).map_err(|source| LogError::Io {
             path: path.to_path_buf(),
             source,
@@ -128,11 +133,22 @@ impl McapLog {
     }
 
     /// Adds a JSON channel with a JSON-Schema schema; returns its id.
-    pub fn channel(&mut self, topic: &str, schema_name: &str, schema: &Value) -> Result<u16, LogError> {
+    pub fn channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: &Value,
+    ) -> Result<u16, LogError> {
         let path = self.path.clone();
-        let mcap_err = |source| LogError::Mcap { path: path.clone(), source };
+        let mcap_err = |source| LogError::Mcap {
+            path: path.clone(),
+            source,
+        };
         let bytes = serde_json::to_vec(schema).expect("a Value serializes");
-        let sid = self.writer().add_schema(schema_name, "jsonschema", &bytes).map_err(mcap_err)?;
+        let sid = self
+            .writer()
+            .add_schema(schema_name, "jsonschema", &bytes)
+            .map_err(mcap_err)?;
         let cid = self
             .writer()
             .add_channel(sid, topic, "json", &BTreeMap::new())
@@ -227,9 +243,16 @@ impl Drop for McapLog {
 fn find_null(v: &Value, at: &str) -> Option<String> {
     match v {
         Value::Null => Some(at.to_string()),
-        Value::Array(a) => a.iter().enumerate().find_map(|(i, x)| find_null(x, &format!("{at}[{i}]"))),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, x)| find_null(x, &format!("{at}[{i}]"))),
         Value::Object(o) => o.iter().find_map(|(k, x)| {
-            let p = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+            let p = if at.is_empty() {
+                k.clone()
+            } else {
+                format!("{at}.{k}")
+            };
             find_null(x, &p)
         }),
         _ => None,
@@ -238,13 +261,18 @@ fn find_null(v: &Value, at: &str) -> Option<String> {
 
 /// A JSON-Schema object with number fields.
 pub fn number_schema(title: &str, fields: &[&str]) -> Value {
-    let props: serde_json::Map<String, Value> =
-        fields.iter().map(|f| ((*f).to_string(), json!({"type": "number"}))).collect();
+    let props: serde_json::Map<String, Value> = fields
+        .iter()
+        .map(|f| ((*f).to_string(), json!({"type": "number"})))
+        .collect();
     json!({"title": title, "type": "object", "properties": props, "required": fields})
 }
 
 /// The common metadata of every log: program version, model name and file.
-pub fn common_metadata(model: &Model, settings: BTreeMap<String, String>) -> Vec<(&'static str, BTreeMap<String, String>)> {
+pub fn common_metadata(
+    model: &Model,
+    settings: BTreeMap<String, String>,
+) -> Vec<(&'static str, BTreeMap<String, String>)> {
     let mut program = BTreeMap::new();
     program.insert("name".to_string(), "fluttersim".to_string());
     program.insert("version".to_string(), VERSION.to_string());
@@ -268,7 +296,10 @@ pub fn write_sweep_mcap(
 ) -> Result<LogSummary, LogError> {
     let mut settings = BTreeMap::new();
     settings.insert("method".to_string(), method.to_string());
-    settings.insert("log_time".to_string(), "airspeed in model units, as seconds".to_string());
+    settings.insert(
+        "log_time".to_string(),
+        "airspeed in model units, as seconds".to_string(),
+    );
     let mut log = McapLog::create(path, &common_metadata(model, settings), &[])?;
     let mode_schema = json!({
         "type": "object",
@@ -306,8 +337,10 @@ pub fn write_sweep_mcap(
     let last = table.speeds.last().copied().unwrap_or(0.0);
     let points: Vec<Value> = flutter
         .iter()
-        .map(|p| json!({"speed": p.speed, "frequency": p.frequency,
-                         "reduced_frequency": p.reduced_frequency, "mode": p.mode}))
+        .map(|p| {
+            json!({"speed": p.speed, "frequency": p.frequency,
+                         "reduced_frequency": p.reduced_frequency, "mode": p.mode})
+        })
         .collect();
     log.write(crossings, last, &json!({"flutter": points}))?;
     log.finish()

@@ -35,7 +35,11 @@ pub fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     if !lo.is_finite() {
         return (-1.0, 1.0);
     }
-    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.5 * lo.abs().max(1.0) };
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.5 * lo.abs().max(1.0)
+    };
     (lo - pad, hi + pad)
 }
 
@@ -56,13 +60,25 @@ pub fn vg_plot(
         let (u0, u1) = range_of(table.speeds.iter().copied());
         let n = table.names.len();
         let series = |f: &dyn Fn(usize, usize) -> f64, j: usize| -> Vec<(f64, f64)> {
-            (0..table.speeds.len()).map(|i| (table.speeds[i], f(i, j))).collect()
+            (0..table.speeds.len())
+                .map(|i| (table.speeds[i], f(i, j)))
+                .collect()
         };
         let damping = |i: usize, j: usize| table.damping(i, j);
         let frequency = |i: usize, j: usize| table.frequency(i, j);
         for (area, f, label, is_damping) in [
-            (&top, &damping as &dyn Fn(usize, usize) -> f64, "damping ratio zeta", true),
-            (&bottom, &frequency as &dyn Fn(usize, usize) -> f64, "frequency (rad/s)", false),
+            (
+                &top,
+                &damping as &dyn Fn(usize, usize) -> f64,
+                "damping ratio zeta",
+                true,
+            ),
+            (
+                &bottom,
+                &frequency as &dyn Fn(usize, usize) -> f64,
+                "frequency (rad/s)",
+                false,
+            ),
         ] {
             let all = (0..n).flat_map(|j| series(f, j).into_iter().map(|p| p.1));
             let (y0, y1) = range_of(all.chain(std::iter::once(0.0)));
@@ -86,7 +102,10 @@ pub fn vg_plot(
                 .map_err(|e| plot_err(path, e))?;
             if is_damping {
                 chart
-                    .draw_series(LineSeries::new([(u0, 0.0), (u1, 0.0)], BLACK.stroke_width(1)))
+                    .draw_series(LineSeries::new(
+                        [(u0, 0.0), (u1, 0.0)],
+                        BLACK.stroke_width(1),
+                    ))
                     .map_err(|e| plot_err(path, e))?;
             }
             for j in 0..n {
@@ -95,7 +114,9 @@ pub fn vg_plot(
                     .draw_series(LineSeries::new(series(f, j), colour.stroke_width(2)))
                     .map_err(|e| plot_err(path, e))?
                     .label(table.names[j].clone())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                    });
             }
             let marks = flutter.iter().map(|p| {
                 let y = if is_damping { 0.0 } else { p.frequency };

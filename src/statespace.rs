@@ -123,7 +123,8 @@ impl StateSpace {
         A.view_mut((0, n), (n, n)).copy_from(&(-&Minv * &Kbar));
         for j in 0..nl {
             let Aj = approx.a(3 + j) * (-qd);
-            A.view_mut((0, (2 + j) * n), (n, n)).copy_from(&(-&Minv * Aj));
+            A.view_mut((0, (2 + j) * n), (n, n))
+                .copy_from(&(-&Minv * Aj));
         }
         for i in 0..n {
             A[(n + i, i)] = 1.0;
@@ -135,7 +136,8 @@ impl StateSpace {
         }
         let Bf = model.input_map();
         let mut B = DMatrix::<f64>::zeros(ns, Bf.ncols());
-        B.view_mut((0, 0), (n, Bf.ncols())).copy_from(&(&Minv * &Bf));
+        B.view_mut((0, 0), (n, Bf.ncols()))
+            .copy_from(&(&Minv * &Bf));
 
         // Outputs: physical displacements and rates, then aerodynamic loads.
         let out = model.output_map();
@@ -160,9 +162,11 @@ impl StateSpace {
         }
         let Fd = &app * B.view((0, 0), (n, B.ncols()));
         let loads = model.load_map();
-        Cy.view_mut((2 * no, 0), (2, ns)).copy_from(&(&loads * Faero));
+        Cy.view_mut((2 * no, 0), (2, ns))
+            .copy_from(&(&loads * Faero));
         let mut D = DMatrix::<f64>::zeros(2 * no + 2, B.ncols());
-        D.view_mut((2 * no, 0), (2, B.ncols())).copy_from(&(&loads * Fd));
+        D.view_mut((2 * no, 0), (2, B.ncols()))
+            .copy_from(&(&loads * Fd));
         Ok(Self {
             a: A,
             b: B,

@@ -16,8 +16,18 @@ fn fit(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn json_contract() {
-    let out = fit(&["--model", "models/hodges_pierce_jones.json", "--gammas", "0.0455,0.3", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = fit(&[
+        "--model",
+        "models/hodges_pierce_jones.json",
+        "--gammas",
+        "0.0455,0.3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["gammas"], serde_json::json!([0.0455, 0.3]));
     assert_eq!(v["status"], "Solved");
@@ -31,8 +41,21 @@ fn json_contract() {
 
 #[test]
 fn lags_k_max_and_optimization_options() {
-    let out = fit(&["--model", "models/hodges_pierce.json", "--lags", "3", "--k-max", "0.8", "--optimize-lags", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = fit(&[
+        "--model",
+        "models/hodges_pierce.json",
+        "--lags",
+        "3",
+        "--k-max",
+        "0.8",
+        "--optimize-lags",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["gammas"].as_array().unwrap().len(), 3);
     assert_eq!(v["k_max"], 0.8);
@@ -45,7 +68,13 @@ fn human_report_names_the_pieces() {
     let out = fit(&[]);
     assert!(out.status.success());
     let t = String::from_utf8(out.stdout).unwrap();
-    for s in ["lags", "status     Solved", "max relative", "A2 (apparent mass)", "condition"] {
+    for s in [
+        "lags",
+        "status     Solved",
+        "max relative",
+        "A2 (apparent mass)",
+        "condition",
+    ] {
         assert!(t.contains(s), "{s} in {t}");
     }
 }
@@ -58,8 +87,14 @@ fn bad_options_fail_with_a_message() {
         (vec!["--k-max", "0"], "--k-max"),
         (vec!["--k-samples", "1"], "--k-samples"),
         (vec!["--lags", "30", "--k-samples", "5"], "too few samples"),
-        (vec!["--lags", "2", "--gammas", "0.1"], "cannot be used with"),
-        (vec!["--bound", "1e-6", "--exact-at", "0.5"], "did not solve"),
+        (
+            vec!["--lags", "2", "--gammas", "0.1"],
+            "cannot be used with",
+        ),
+        (
+            vec!["--bound", "1e-6", "--exact-at", "0.5"],
+            "did not solve",
+        ),
     ] {
         let out = fit(&args);
         let err = String::from_utf8_lossy(&out.stderr);

@@ -124,7 +124,9 @@ fn exact_theodorsen_four_lags_is_within_two_percent() {
     const FOUR_LAG_TOL: f64 = 0.02;
     for name in common::SHIPPED_MODELS {
         let m = model(name);
-        let f = m.fit_rfa().unwrap();
+        let spec = fluttersim::model::RfaSpec::default();
+        assert_eq!((spec.lags, spec.k_max, spec.k_samples), (4, 1.0, 40));
+        let f = m.fit_rfa_with(&spec).unwrap();
         println!(
             "{name:>20}: 4 lags, max rel error {:.4} %, rms {:.3e}, cond {:.0}",
             100.0 * f.report.max_rel_error,

@@ -84,7 +84,8 @@ fn main() -> ExitCode {
 }
 
 fn parse_k_range(text: &str) -> anyhow::Result<DeterminantSettings> {
-    let bad = || anyhow!("--k-range {text:?}: expected KMIN:KMAX, two numbers with 0 < KMIN < KMAX");
+    let bad =
+        || anyhow!("--k-range {text:?}: expected KMIN:KMAX, two numbers with 0 < KMIN < KMAX");
     let (a, b) = text.split_once(':').ok_or_else(bad)?;
     let k_min: f64 = a.trim().parse().map_err(|_| bad())?;
     let k_max: f64 = b.trim().parse().map_err(|_| bad())?;
@@ -111,7 +112,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         })?,
         None => model.sweep(),
     };
-    if args.method == Method::Determinant && (args.vg.is_some() || args.plot.is_some() || args.mcap.is_some()) {
+    if args.method == Method::Determinant
+        && (args.vg.is_some() || args.plot.is_some() || args.mcap.is_some())
+    {
         return Err(anyhow!(
             "--vg, --plot and --mcap need a speed sweep: use --method statespace or pk"
         ));
@@ -190,8 +193,14 @@ fn run(args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("writing the V-g table {}", path.display()))?;
         }
         if let Some(path) = &args.plot {
-            plot::vg_plot(path, &model.name, args.method.name(), table, &outcome.flutter)
-                .with_context(|| format!("drawing {}", path.display()))?;
+            plot::vg_plot(
+                path,
+                &model.name,
+                args.method.name(),
+                table,
+                &outcome.flutter,
+            )
+            .with_context(|| format!("drawing {}", path.display()))?;
         }
         if let Some(path) = &args.mcap {
             log::write_sweep_mcap(path, &model, args.method.name(), table, &outcome.flutter)
@@ -206,7 +215,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             "flutter": outcome.flutter,
             "divergence": outcome.divergence,
         });
-        if let (Some(map), serde_json::Value::Object(extra)) = (out.as_object_mut(), outcome.extra) {
+        if let (Some(map), serde_json::Value::Object(extra)) = (out.as_object_mut(), outcome.extra)
+        {
             map.extend(extra);
         }
         if let Some(t) = &outcome.table {
@@ -233,12 +243,23 @@ fn run(args: Args) -> anyhow::Result<()> {
         for i in 0..t.speeds.len() {
             write!(text, "{:>10.4}", t.speeds[i])?;
             for j in 0..t.names.len() {
-                write!(text, "  {:>12.5} {:>10.5}", t.frequency(i, j), t.damping(i, j))?;
+                write!(
+                    text,
+                    "  {:>12.5} {:>10.5}",
+                    t.frequency(i, j),
+                    t.damping(i, j)
+                )?;
             }
             writeln!(text)?;
         }
     }
-    print_points(&mut text, &outcome.flutter, &outcome.divergence, &sweep, args.method)?;
+    print_points(
+        &mut text,
+        &outcome.flutter,
+        &outcome.divergence,
+        &sweep,
+        args.method,
+    )?;
     emit(&text)
 }
 
@@ -261,7 +282,11 @@ fn print_points(
     sweep: &SpeedRange,
     method: Method,
 ) -> std::fmt::Result {
-    writeln!(text, "\nflutter (damping crosses zero) in {}..{}:", sweep.start, sweep.stop)?;
+    writeln!(
+        text,
+        "\nflutter (damping crosses zero) in {}..{}:",
+        sweep.start, sweep.stop
+    )?;
     if flutter.is_empty() {
         writeln!(text, "  none")?;
     }
@@ -277,7 +302,11 @@ fn print_points(
             p.speed, p.frequency, p.reduced_frequency, p.mode, dir
         )?;
     }
-    let scope = if method == Method::Statespace { "in the sweep" } else { "static, all speeds" };
+    let scope = if method == Method::Statespace {
+        "in the sweep"
+    } else {
+        "static, all speeds"
+    };
     writeln!(text, "divergence ({scope}):")?;
     if divergence.is_empty() {
         writeln!(text, "  none")?;

@@ -147,7 +147,11 @@ impl From<&pk::PkSweep> for ModeTable {
         Self {
             speeds: p.speeds.clone(),
             names: p.mode_names.clone(),
-            eigenvalues: p.roots.iter().map(|row| row.iter().map(|r| r.p).collect()).collect(),
+            eigenvalues: p
+                .roots
+                .iter()
+                .map(|row| row.iter().map(|r| r.p).collect())
+                .collect(),
         }
     }
 }

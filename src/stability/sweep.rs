@@ -116,13 +116,19 @@ struct Candidate {
 /// Eigenvalues with `Im >= 0` (one of each conjugate pair, the real ones once) and shapes.
 fn candidates(ss: &StateSpace) -> Result<Vec<Candidate>, StabilityError> {
     let speed = ss.speed;
-    let eig = eigenvalues_real(ss.a.clone(), || format!("the state-space model at U = {speed}"))?;
+    let eig = eigenvalues_real(ss.a.clone(), || {
+        format!("the state-space model at U = {speed}")
+    })?;
     let scale = eig.iter().map(|z| z.norm()).fold(0.0, f64::max);
     Ok(eig
         .into_iter()
         .filter(|z| z.im >= -1e-12 * scale)
         .map(|z| {
-            let z = if z.im < 0.0 { Complex64::new(z.re, 0.0) } else { z };
+            let z = if z.im < 0.0 {
+                Complex64::new(z.re, 0.0)
+            } else {
+                z
+            };
             Candidate {
                 lambda: z,
                 shape: ss.mode_shape(z),
@@ -132,7 +138,12 @@ fn candidates(ss: &StateSpace) -> Result<Vec<Candidate>, StabilityError> {
 }
 
 /// The candidate of least cost for `mode`, and whether the choice is ambiguous.
-fn best_candidate(mode: &ModeState, predicted: Complex64, cands: &[Candidate], floor: f64) -> (usize, bool) {
+fn best_candidate(
+    mode: &ModeState,
+    predicted: Complex64,
+    cands: &[Candidate],
+    floor: f64,
+) -> (usize, bool) {
     let mut costs: Vec<(f64, usize)> = cands
         .iter()
         .enumerate()
@@ -144,7 +155,8 @@ fn best_candidate(mode: &ModeState, predicted: Complex64, cands: &[Candidate], f
 }
 
 fn cost(mode: &ModeState, predicted: Complex64, c: &Candidate, floor: f64) -> f64 {
-    (1.0 - mac(&mode.shape, &c.shape)) + (c.lambda - predicted).norm() / mode.lambda.norm().max(floor)
+    (1.0 - mac(&mode.shape, &c.shape))
+        + (c.lambda - predicted).norm() / mode.lambda.norm().max(floor)
 }
 
 impl Tracker<'_> {
@@ -164,7 +176,8 @@ impl Tracker<'_> {
     fn step(&self, from: &State, speed: f64) -> Result<(State, bool), StabilityError> {
         let du = speed - from.speed;
         let floor = 1e-3 * self.omega_ref;
-        let predicted: Vec<Complex64> = from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
+        let predicted: Vec<Complex64> =
+            from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
         let hysteretic = self.model.structure.hysteretic_g > 0.0;
         let mut ambiguous = false;
         let mut modes = Vec::with_capacity(from.modes.len());
@@ -200,7 +213,11 @@ impl Tracker<'_> {
                 modes.push(ModeState {
                     lambda: c.lambda,
                     shape: c.shape.clone(),
-                    slope: if du != 0.0 { (c.lambda - from.modes[i].lambda) / du } else { from.modes[i].slope },
+                    slope: if du != 0.0 {
+                        (c.lambda - from.modes[i].lambda) / du
+                    } else {
+                        from.modes[i].slope
+                    },
                 });
                 used.push(c.lambda);
             }
@@ -229,7 +246,11 @@ impl Tracker<'_> {
                 modes.push(ModeState {
                     lambda: c.lambda,
                     shape: c.shape.clone(),
-                    slope: if du != 0.0 { (c.lambda - m.lambda) / du } else { m.slope },
+                    slope: if du != 0.0 {
+                        (c.lambda - m.lambda) / du
+                    } else {
+                        m.slope
+                    },
                 });
                 used.push(c.lambda);
                 if i == 0 {
@@ -237,10 +258,35 @@ impl Tracker<'_> {
                 }
             }
         }
+        // A static mode (a real root, e.g. past divergence) follows the most unstable real root
+        // of the pair it split into, so that its damping shows the instability.
+        for mode in modes.iter_mut() {
+            if mode.lambda.im.abs() > STATIC_FRACTION * self.omega_ref {
+                continue;
+            }
+            let free = all_candidates.iter().filter(|c| {
+                c.lambda.im.abs() <= STATIC_FRACTION * self.omega_ref
+                    && c.lambda.re > mode.lambda.re.max(0.0)
+                    && !used
+                        .iter()
+                        .any(|u| (u - c.lambda).norm() <= 1e-12 * c.lambda.norm())
+            });
+            if let Some(c) = free.max_by(|a, b| a.lambda.re.total_cmp(&b.lambda.re)) {
+                if let Some(u) = used.iter_mut().find(|u| (**u - mode.lambda).norm() == 0.0) {
+                    *u = c.lambda;
+                }
+                mode.lambda = c.lambda;
+                mode.shape = c.shape.clone();
+            }
+        }
         let lag_roots = all_candidates
             .iter()
             .map(|c| c.lambda)
-            .filter(|z| !used.iter().any(|u| (u - z).norm() <= 1e-9 * z.norm().max(floor)))
+            .filter(|z| {
+                !used
+                    .iter()
+                    .any(|u| (u - z).norm() <= 1e-9 * z.norm().max(floor))
+            })
             .collect();
         Ok((
             State {
@@ -253,7 +299,12 @@ impl Tracker<'_> {
     }
 
     /// Advances from `from` to `speed`, halving the step while the tracking is ambiguous.
-    fn advance(&mut self, from: &State, speed: f64, depth: u32) -> Result<Vec<State>, StabilityError> {
+    fn advance(
+        &mut self,
+        from: &State,
+        speed: f64,
+        depth: u32,
+    ) -> Result<Vec<State>, StabilityError> {
         let (next, ambiguous) = self.step(from, speed)?;
         if !ambiguous {
             return Ok(vec![next]);
@@ -272,7 +323,7 @@ impl Tracker<'_> {
 }
 
 /// Eigenvalues of the RFA state-space model of `model` with `approx` over `speeds` (ascending,
-/// > 0), tracked, with flutter and divergence points. `progress(i, n)` is called after each
+/// positive), tracked, with flutter and divergence points. `progress(i, n)` is called after each
 /// requested speed.
 pub fn statespace_sweep(
     model: &Model,
@@ -340,7 +391,7 @@ pub fn statespace_sweep(
 
     // Flutter: sign changes of Re λ of a tracked mode between consecutive kept speeds.
     let mut flutter = Vec::new();
-    for m in 0..names.len() {
+    for (m, name) in names.iter().enumerate() {
         for w in states.windows(2) {
             let (l0, l1) = (w[0].modes[m].lambda, w[1].modes[m].lambda);
             if (l0.re > 0.0) == (l1.re > 0.0) {
@@ -352,7 +403,14 @@ pub fn statespace_sweep(
                 let (s, _) = tracker.step(left, u)?;
                 Ok(s.modes[m].lambda)
             };
-            let u = bracketed_root(|u| at(u).map(|l| l.re), w[0].speed, l0.re, w[1].speed, l1.re, CROSSING_RTOL)?;
+            let u = bracketed_root(
+                |u| at(u).map(|l| l.re),
+                w[0].speed,
+                l0.re,
+                w[1].speed,
+                l1.re,
+                CROSSING_RTOL,
+            )?;
             let l = at(u)?;
             if l.im.abs() <= STATIC_FRACTION * omega_ref {
                 continue; // a real root through zero: divergence, found below
@@ -361,7 +419,7 @@ pub fn statespace_sweep(
                 speed: u,
                 frequency: l.im.abs(),
                 reduced_frequency: l.im.abs() * b / u,
-                mode: names[m].clone(),
+                mode: name.clone(),
                 onset: Some(l1.re > 0.0),
             });
         }
@@ -376,7 +434,14 @@ pub fn statespace_sweep(
     for w in states.windows(2) {
         let (d0, d1) = (det(w[0].speed), det(w[1].speed));
         if (d0 > 0.0) != (d1 > 0.0) {
-            let u = bracketed_root(|u| Ok::<f64, StabilityError>(det(u)), w[0].speed, d0, w[1].speed, d1, CROSSING_RTOL)?;
+            let u = bracketed_root(
+                |u| Ok::<f64, StabilityError>(det(u)),
+                w[0].speed,
+                d0,
+                w[1].speed,
+                d1,
+                CROSSING_RTOL,
+            )?;
             divergence.push(DivergencePoint { speed: u });
         }
     }

@@ -1,0 +1,291 @@
+//! The RFA state-space model and its eigenvalues versus airspeed, against the frequency-domain
+//! references (determinant, p-k) and closed forms.
+
+mod common;
+
+use common::{model, rel, SHIPPED_MODELS};
+use fluttersim::model::RfaSpec;
+use fluttersim::rfa::RationalApprox;
+use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
+use fluttersim::stability::divergence::divergence_speeds;
+use fluttersim::stability::pk::pk_sweep;
+use fluttersim::stability::sweep::{statespace_sweep, EigenSweep};
+use fluttersim::statespace::StateSpace;
+use fluttersim::{Model, StateSpaceError};
+use nalgebra::DMatrix;
+
+fn sweep(m: &Model, approx: &RationalApprox) -> EigenSweep {
+    statespace_sweep(m, approx, &m.sweep().speeds(), &mut |_, _| {}).unwrap()
+}
+
+fn first_determinant_flutter(m: &Model) -> fluttersim::stability::FlutterPoint {
+    let s = m.sweep();
+    determinant_flutter(m, &DeterminantSettings::default())
+        .unwrap()
+        .into_iter()
+        .find(|p| p.speed >= s.start && p.speed <= s.stop)
+        .unwrap()
+}
+
+/// As U → 0 the structural eigenvalues are the in-air ones, ±iω with ω² the roots of
+/// det(K − ω²M̄), M̄ = M − ½ρb²A2 (closed form: a quadratic in ω² for the 2-DOF section).
+/// The aerodynamic damping and stiffness are O(U): 1e-6 at U = 1e-7·bω_θ.
+#[test]
+fn vanishing_speed_gives_the_in_air_eigenvalues() {
+    const SMALL_U_RTOL: f64 = 1e-6;
+    for name in ["hodges_pierce", "wind_tunnel_wing", "dimitriadis_dn"] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let b = m.semichord();
+        let mbar = &m.structure.mass - fit.approx.a(2) * (0.5 * m.density * b * b);
+        let k = &m.structure.stiffness;
+        // det(K − w²M̄) = a w⁴ − c w² + d = 0.
+        let a = mbar[(0, 0)] * mbar[(1, 1)] - mbar[(0, 1)] * mbar[(1, 0)];
+        let c = k[(0, 0)] * mbar[(1, 1)] + k[(1, 1)] * mbar[(0, 0)];
+        let d = k[(0, 0)] * k[(1, 1)];
+        let disc = (c * c - 4.0 * a * d).sqrt();
+        let w2 = [(c - disc) / (2.0 * a), (c + disc) / (2.0 * a)];
+        let u = 1e-7 * b * m.section.omega_theta();
+        let ss = StateSpace::assemble(&m, &fit.approx, u, None).unwrap();
+        let eig = ss.a.clone().complex_eigenvalues();
+        for w2 in w2 {
+            let w = w2.sqrt();
+            let nearest = eig
+                .iter()
+                .map(|z| (z.im - w).abs() + z.re.abs())
+                .fold(f64::INFINITY, f64::min);
+            println!("{name}: in-air w = {w:.9}, nearest eigenvalue off by {nearest:.2e}");
+            assert!(nearest < SMALL_U_RTOL * w);
+        }
+        assert_eq!(ss.states(), (4 + 2) * 2);
+    }
+}
+
+/// The seed's C(k) is exactly Roger's form with lags 0.0455 and 0.3, so the state-space model
+/// is the same physics as the determinant: the flutter speed and frequency agree to the
+/// refinement tolerances (1e-12), checked at the 1e-6.
+#[test]
+fn jones_statespace_equals_the_determinant() {
+    const SAME_PHYSICS_RTOL: f64 = 1e-6;
+    let m = model("hodges_pierce_jones");
+    let spec = RfaSpec {
+        gammas: Some(vec![0.0455, 0.3]),
+        lags: 2,
+        ..m.rfa.clone()
+    };
+    let fit = m.fit_rfa_with(&spec).unwrap();
+    let s = sweep(&m, &fit.approx);
+    let d = first_determinant_flutter(&m);
+    let f = &s.flutter[0];
+    println!(
+        "Jones: state space U = {:.12} w = {:.12}; determinant U = {:.12} w = {:.12}",
+        f.speed, f.frequency, d.speed, d.frequency
+    );
+    assert!(rel(f.speed, d.speed) < SAME_PHYSICS_RTOL);
+    assert!(rel(f.frequency, d.frequency) < SAME_PHYSICS_RTOL);
+    assert_eq!(f.onset, Some(true));
+}
+
+/// Flutter speed error of the 4-lag RFA (k_max = 1) against the exact-Theodorsen determinant:
+/// the 0.5 % (speed) and 3 % (frequency). Measured: at most 0.32 % (hodges_pierce_jones,
+/// whose 4-lag fit of the Jones C is not its exact 2-lag form) on the speed; frequency at most
+/// 0.33 % except dimitriadis_book: 3.34 %. That model flutters at k = 0.064, below the first lag
+/// of the k_max = 1 rule (0.068), where a 4-lag fit cannot follow C(k); its shipped model file
+/// therefore fits on k_max = 0.5, which brings the frequency to 0.35 % (checked below).
+#[test]
+fn four_lag_statespace_is_close_to_the_references_for_every_model() {
+    const SPEED_RTOL: f64 = 0.005;
+    const FREQUENCY_RTOL: f64 = 0.03;
+    for name in SHIPPED_MODELS {
+        let m = model(name);
+        let d = first_determinant_flutter(&m);
+        let spec = RfaSpec {
+            lags: 4,
+            k_max: 1.0,
+            gammas: None,
+            ..m.rfa.clone()
+        };
+        let fit = m.fit_rfa_with(&spec).unwrap();
+        let f = sweep(&m, &fit.approx).flutter[0].clone();
+        let (eu, ew) = (rel(f.speed, d.speed), rel(f.frequency, d.frequency));
+        println!(
+            "{name:>20}: k_max = 1: U error {:.3} %, w error {:.3} % (k_F = {:.3})",
+            100.0 * eu,
+            100.0 * ew,
+            d.reduced_frequency
+        );
+        assert!(eu < SPEED_RTOL, "{name}");
+        if d.reduced_frequency >= fit.approx.gammas[0] {
+            assert!(ew < FREQUENCY_RTOL, "{name}");
+        } else {
+            // Below the lag range: the shipped rfa block must cover it.
+            let own = m.fit_rfa().unwrap();
+            let g = sweep(&m, &own.approx).flutter[0].clone();
+            let (gu, gw) = (rel(g.speed, d.speed), rel(g.frequency, d.frequency));
+            println!(
+                "{name:>20}: shipped k_max = {}: U error {:.3} %, w error {:.3} %",
+                m.rfa.k_max,
+                100.0 * gu,
+                100.0 * gw
+            );
+            assert!(
+                d.reduced_frequency >= own.approx.gammas[0],
+                "{name}: the shipped rfa must cover k_F"
+            );
+            assert!(gu < SPEED_RTOL && gw < FREQUENCY_RTOL, "{name}");
+        }
+    }
+}
+
+/// Divergence of the state-space model is det(K − ½ρU²A0) = 0; with A0 = Q(0) exactly it is the
+/// static divergence (closed form for the section) to the refinement tolerance.
+#[test]
+fn statespace_divergence_is_the_static_one() {
+    for name in ["hodges_pierce", "ha145a_cg37"] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let s = sweep(&m, &fit.approx);
+        let stat = divergence_speeds(&m).unwrap();
+        println!("{name}: state space {:?} static {:?}", s.divergence, stat);
+        assert_eq!(s.divergence.len(), 1);
+        assert!(rel(s.divergence[0].speed, stat[0].speed) < 1e-10);
+    }
+}
+
+/// Mode identities through the HA145A sweep, where the two branches approach: the state-space
+/// tracking (eigenvector correlation) and the p-k continuation (frequency matching) are
+/// independent; at every speed each state-space eigenvalue must be nearer (in the complex
+/// plane) to the p-k root of the same name than to any other. A tolerance on the difference
+/// would test p-k rather than tracking: p-k's root of a heavily damped mode is itself
+/// approximate (6 % off in frequency for HA145A's plunge branch at ζ = 0.27, more past
+/// flutter, where the two branches even cross in frequency). The same branch must flutter.
+#[test]
+fn tracking_keeps_identities_through_ha145a() {
+    for name in [
+        "ha145a_cg45",
+        "ha145a_cg37",
+        "hodges_pierce",
+        "wind_tunnel_wing",
+    ] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let s = sweep(&m, &fit.approx);
+        let speeds: Vec<f64> = s.speeds.clone();
+        let pk = pk_sweep(&m, &speeds).unwrap();
+        println!(
+            "{name}: {} speeds, {} refinements, ambiguous at {:?}",
+            s.speeds.len(),
+            s.refinements,
+            s.ambiguous
+        );
+        for (j, mode) in s.modes.iter().enumerate() {
+            assert_eq!(mode.name, pk.mode_names[j]);
+            for (i, p) in mode.points.iter().enumerate() {
+                // Past divergence static roots have no frequency to compare.
+                if pk.roots[i].iter().any(|r| r.k < 1e-6) || p.frequency() < 1e-6 {
+                    continue;
+                }
+                let own = (p.eigenvalue - pk.roots[i][j].p).norm();
+                for (o, other) in pk.roots[i].iter().enumerate() {
+                    if o != j {
+                        let d = (p.eigenvalue - other.p).norm();
+                        assert!(
+                            own < d,
+                            "{name} {} at U = {}: own {own} other {d}",
+                            mode.name,
+                            p.speed
+                        );
+                    }
+                }
+            }
+        }
+        let f = &s.flutter[0];
+        assert_eq!(f.mode, pk.flutter[0].mode, "{name}");
+        assert!(s.ambiguous.is_empty(), "{name}");
+    }
+}
+
+/// Lag roots are reported apart: n·n_l of them, real at every speed, negative below the
+/// divergence speed (past it, the real root that crossed zero at divergence is one of them:
+/// with lag states the static instability can arrive through an aerodynamic root), and at low
+/// speed (U below half the flutter speed, where the aerodynamic coupling is weak) each within
+/// 25 % of one of the poles −(U/b)γ_j.
+#[test]
+fn lag_roots_are_real_and_near_the_lags() {
+    const LOW_SPEED_SHIFT: f64 = 0.25;
+    let m = model("hodges_pierce");
+    let fit = m.fit_rfa().unwrap();
+    let s = sweep(&m, &fit.approx);
+    let b = m.semichord();
+    let u_f = s.flutter[0].speed;
+    let u_d = s.divergence[0].speed;
+    for (i, &u) in s.speeds.iter().enumerate() {
+        let roots = &s.lag_roots[i];
+        assert!(roots.iter().filter(|r| r.re > 0.0).count() <= usize::from(u > u_d));
+        assert_eq!(
+            roots.len(),
+            fit.approx.n_lags() * m.structure.dof(),
+            "at U = {u}"
+        );
+        for r in roots {
+            assert!(r.im.abs() < 1e-9, "U = {u}: {r}");
+            assert!(r.re < 0.0 || u > u_d, "U = {u}: {r}");
+            let near = fit.approx.gammas.iter().any(|g| {
+                let pole = -u / b * g;
+                (r.re - pole).abs() < LOW_SPEED_SHIFT * pole.abs()
+            });
+            assert!(
+                near || u > 0.5 * u_f,
+                "U = {u}: lag root {r} not near any -(U/b)gamma"
+            );
+        }
+    }
+}
+
+#[test]
+fn assembly_rejects_bad_input() {
+    let m = model("hodges_pierce");
+    let fit = m.fit_rfa().unwrap();
+    for u in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            StateSpace::assemble(&m, &fit.approx, u, None),
+            Err(StateSpaceError::InvalidSpeed { .. })
+        ));
+    }
+    // A2 that cancels the structural mass: M̄ = M − ½ρb²A2 singular.
+    let mut bad = fit.approx.clone();
+    bad.coefficients[2] = &m.structure.mass * (2.0 / (m.density * m.semichord().powi(2)));
+    let e = StateSpace::assemble(&m, &bad, 1.0, None).unwrap_err();
+    assert!(e.to_string().contains("singular"), "{e}");
+    let mut wrong = fit.approx.clone();
+    wrong.coefficients[0] = DMatrix::zeros(3, 3);
+    assert!(matches!(
+        StateSpace::assemble(&m, &wrong, 1.0, None),
+        Err(StateSpaceError::ShapeMismatch { .. })
+    ));
+    let g = model("ha145a_cg45");
+    let gfit = g.fit_rfa().unwrap();
+    assert!(matches!(
+        StateSpace::assemble(&g, &gfit.approx, 100.0, Some(0.0)),
+        Err(StateSpaceError::InvalidHystereticFrequency { .. })
+    ));
+}
+
+#[test]
+fn every_model_has_a_finite_tracked_sweep() {
+    for name in SHIPPED_MODELS {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let s = sweep(&m, &fit.approx);
+        assert_eq!(
+            s.requested.iter().filter(|r| **r).count(),
+            m.sweep().speeds().len()
+        );
+        for mode in &s.modes {
+            assert!(mode
+                .points
+                .iter()
+                .all(|p| p.eigenvalue.re.is_finite() && p.eigenvalue.im.is_finite()));
+        }
+    }
+}
