@@ -20,5 +20,17 @@ fn bench_fit(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_fit);
+/// A 1000-speed state-space sweep with mode tracking and crossing refinement (2 DOF, 4 lags).
+fn bench_sweep(c: &mut Criterion) {
+    let m = model("hodges_pierce");
+    let fit = m.fit_rfa().unwrap();
+    let speeds: Vec<f64> = (1..=1000).map(|i| 3.0 * i as f64 / 1000.0).collect();
+    c.bench_function("statespace_sweep_1000_speeds_2dof_4lags", |b| {
+        b.iter(|| {
+            fluttersim::stability::sweep::statespace_sweep(&m, &fit.approx, &speeds, &mut |_, _| {}).unwrap()
+        })
+    });
+}
+
+criterion_group!(benches, bench_fit, bench_sweep);
 criterion_main!(benches);

@@ -110,3 +110,82 @@ fn bad_inputs_exit_non_zero_with_a_message() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+fn tmpdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("fluttersim-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn statespace_is_the_default_and_keeps_the_contract() {
+    let v = json_of(&["--model", "models/hodges_pierce.json", "--json", "--quiet"]);
+    assert_eq!(v["method"], "statespace");
+    let f = &v["flutter"][0];
+    assert!(rel(f["speed"].as_f64().unwrap(), 2.18391) < 0.005);
+    assert!(v["divergence"][0]["speed"].is_f64());
+    assert_eq!(v["rfa"]["gammas"].as_array().unwrap().len(), 4);
+    let sweep = v["sweep"].as_array().unwrap();
+    assert!(sweep.len() >= 60);
+    let m = &sweep[0]["modes"][0];
+    for key in ["name", "frequency", "damping", "re", "im"] {
+        assert!(!m[key].is_null(), "{key}");
+    }
+}
+
+#[test]
+fn vg_csv_plot_and_mcap_outputs() {
+    let d = tmpdir("outputs");
+    let (csv, svg, mcap) = (d.join("vg.csv"), d.join("vg.svg"), d.join("sweep.mcap"));
+    let out = flutter(&[
+        "--model", "models/ha145a_cg45.json", "--quiet",
+        "--vg", csv.to_str().unwrap(), "--plot", svg.to_str().unwrap(), "--mcap", mcap.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("speed,mode,frequency,damping,g,re,im"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len() % 2, 0);
+    assert!(rows[0].contains(",plunge,") && rows[1].contains(",pitch,"));
+    let svg_text = std::fs::read_to_string(&svg).unwrap();
+    assert!(svg_text.starts_with("<svg") && svg_text.contains("V-g") && svg_text.contains("V-f"));
+
+    let bytes = std::fs::read(&mcap).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let stats = summary.stats.expect("statistics");
+    let speeds = rows.len() / 2;
+    assert_eq!(stats.message_count as usize, speeds + 1, "one message per speed and the crossings");
+    let mut last = 0;
+    let mut n = 0;
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        assert!(msg.log_time >= last);
+        last = msg.log_time;
+        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        if msg.channel.topic == "/flutter/modes" {
+            assert_eq!(v["modes"].as_array().unwrap().len(), 2);
+            assert!(v["modes"][1]["damping"].is_f64());
+            n += 1;
+        } else {
+            assert_eq!(msg.channel.topic, "/flutter/crossings");
+            assert!(v["flutter"][0]["speed"].is_f64());
+        }
+    }
+    assert_eq!(n, speeds);
+    // No partial files left beside the outputs.
+    let leftovers: Vec<_> = std::fs::read_dir(&d).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains("partial")).collect();
+    assert!(leftovers.is_empty());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn unwritable_output_fails_cleanly() {
+    let out = flutter(&["--mcap", "/no/such/dir/sweep.mcap", "--quiet"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot create /no/such/dir/sweep.mcap"), "{err}");
+    let out = flutter(&["--method", "determinant", "--vg", "x.csv"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("need a speed sweep"));
+}
