@@ -422,6 +422,24 @@ impl Model {
         rfa::fit(&self.rfa_samples(spec)?, &spec.fit_settings())
     }
 
+    /// Fits the gust column `Q_G(k)` with the lags of `motion` (the same states' time scales),
+    /// `A1 = A2 = 0` (no gust-rate inputs) and an exact fit at k = 0 (the quasi-steady lift).
+    pub fn fit_gust(&self, spec: &RfaSpec, motion: &crate::rfa::RationalApprox) -> Result<Fit, FitError> {
+        let samples = Samples::from_fn(spec.sample_k(), |k| self.aero.gust_column(k))?;
+        let n = self.structure.dof();
+        let settings = FitSettings {
+            lags: Lags::Given(motion.gammas.clone()),
+            k_max: spec.k_max,
+            exact_at_zero: true,
+            exact_at: Vec::new(),
+            fixed_a1: Some(DMatrix::zeros(n, 1)),
+            fixed_a2: Some(DMatrix::zeros(n, 1)),
+            bound: None,
+            optimize_lags: false,
+        };
+        rfa::fit(&samples, &settings)
+    }
+
     /// The reference semichord `b` that defines `k = ωb/U`.
     pub fn semichord(&self) -> f64 {
         self.aero.semichord()

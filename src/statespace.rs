@@ -37,8 +37,8 @@ use crate::rfa::RationalApprox;
 
 /// Names of the outputs, in the order of the rows of `C`.
 pub const OUTPUT_NAMES: [&str; 6] = ["h", "theta", "h_dot", "theta_dot", "lift", "moment"];
-/// Names of the inputs, in the order of the columns of `B`.
-pub const INPUT_NAMES: [&str; 2] = ["plunge_force", "pitch_moment"];
+/// Names of the inputs, in the order of the columns of `B` (the gust column only with a gust).
+pub const INPUT_NAMES: [&str; 3] = ["plunge_force", "pitch_moment", "gust_velocity"];
 
 /// A linear time-invariant aeroelastic model at one airspeed: `ẋ = Ax + Bu`, `y = Cx + Du`.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,10 +70,30 @@ impl StateSpace {
     /// Assembles the model at `speed` from the structure of `model` and a fitted `approx` of its
     /// `Q(k)`. `hysteretic_frequency` is ω_g of the module doc (> 0; ignored when g = 0;
     /// `None` leaves hysteretic damping out, as for a static root at zero frequency).
-    #[allow(non_snake_case)]
     pub fn assemble(
         model: &Model,
         approx: &RationalApprox,
+        speed: f64,
+        hysteretic_frequency: Option<f64>,
+    ) -> Result<Self, StateSpaceError> {
+        Self::assemble_with_gust(model, approx, None, speed, hysteretic_frequency)
+    }
+
+    /// As [`StateSpace::assemble`], with a gust input when `gust` (a fit of the gust column
+    /// `Q_G(k)`, n×1, with `A1 = A2 = 0`) is given. Writing the gust lag terms with the states
+    /// `z_j = (Uγ_j/b)/(p + Uγ_j/b)·(w/U)`, so that no gust rate is needed,
+    ///
+    /// ```text
+    /// F_G = ½ρU (A_G0 + Σ A_G,2+j) w − ½ρU² Σ A_G,2+j z_j,     ż_j = (Uγ_j/b)(w/U − z_j),
+    /// ```
+    ///
+    /// appended after the motion states; the input `gust_velocity` (m/s, up, at the leading
+    /// edge) is the last column of `B`.
+    #[allow(non_snake_case)]
+    pub fn assemble_with_gust(
+        model: &Model,
+        approx: &RationalApprox,
+        gust: Option<&RationalApprox>,
         speed: f64,
         hysteretic_frequency: Option<f64>,
     ) -> Result<Self, StateSpaceError> {
@@ -88,7 +108,16 @@ impl StateSpace {
                 found: approx.coefficients.first().map_or(0, |m| m.nrows()),
             });
         }
+        if let Some(g) = gust {
+            if g.coefficients.len() < 3 || g.coefficients[0].shape() != (n, 1) {
+                return Err(StateSpaceError::ShapeMismatch {
+                    expected: n,
+                    found: g.coefficients.first().map_or(0, |m| m.nrows()),
+                });
+            }
+        }
         let nl = approx.n_lags();
+        let ng = gust.map_or(0, |g| g.n_lags());
         let b = model.semichord();
         let rho = model.density;
         let qd = 0.5 * rho * speed * speed;
@@ -100,8 +129,6 @@ impl StateSpace {
             C += &s.stiffness * (s.hysteretic_g / w);
         }
         let Mbar = &s.mass - approx.a(2) * (0.5 * rho * b * b);
-        let Cbar = C - approx.a(1) * (0.5 * rho * speed * b);
-        let Kbar = &s.stiffness - approx.a(0) * qd;
         let sv = Mbar.clone().singular_values();
         let (smax, smin) = (sv.max(), sv.min());
         if !(smin > 0.0 && smax / smin < MASS_CONDITION_LIMIT) {
@@ -117,15 +144,49 @@ impl StateSpace {
             what: "aeroelastic mass M - ½ρb²A2".into(),
             context: format!("U = {speed}"),
         })?;
-        let ns = (nl + 2) * n;
-        let mut A = DMatrix::<f64>::zeros(ns, ns);
-        A.view_mut((0, 0), (n, n)).copy_from(&(-&Minv * &Cbar));
-        A.view_mut((0, n), (n, n)).copy_from(&(-&Minv * &Kbar));
+        let nm = (nl + 2) * n;
+        let ns = nm + ng;
+        let Bf = model.input_map();
+        let ni = Bf.ncols() + usize::from(gust.is_some());
+
+        // Generalized aerodynamic force as a row block over [state | input]:
+        // F_aero = ½ρUbA1 q̇ + ½ρU²A0 q + Σ ½ρU²A_{2+j} x_j + F_G (without the A2 q̈ term).
+        let mut Fx = DMatrix::<f64>::zeros(n, ns);
+        let mut Fu = DMatrix::<f64>::zeros(n, ni);
+        Fx.view_mut((0, 0), (n, n)).copy_from(&(approx.a(1) * (0.5 * rho * speed * b)));
+        Fx.view_mut((0, n), (n, n)).copy_from(&(approx.a(0) * qd));
         for j in 0..nl {
-            let Aj = approx.a(3 + j) * (-qd);
-            A.view_mut((0, (2 + j) * n), (n, n))
-                .copy_from(&(-&Minv * Aj));
+            Fx.view_mut((0, (2 + j) * n), (n, n)).copy_from(&(approx.a(3 + j) * qd));
         }
+        if let Some(g) = gust {
+            let mut direct = g.a(0).clone();
+            for j in 0..ng {
+                direct += g.a(3 + j);
+                Fx.view_mut((0, nm + j), (n, 1)).copy_from(&(g.a(3 + j) * (-qd)));
+            }
+            Fu.view_mut((0, ni - 1), (n, 1)).copy_from(&(direct * (0.5 * rho * speed)));
+        }
+
+        // M̄ q̈ = B_f u − C q̇ − K q + F_aero, i.e. the first block row is
+        // M̄⁻¹[−C̄, −K̄, −Ā_1 … | gust] and M̄⁻¹[B_f | gust direct].
+        let mut A = DMatrix::<f64>::zeros(ns, ns);
+        let mut B = DMatrix::<f64>::zeros(ns, ni);
+        let mut rhs = Fx.clone();
+        {
+            let mut v = rhs.view_mut((0, 0), (n, n));
+            v -= &C;
+        }
+        {
+            let mut v = rhs.view_mut((0, n), (n, n));
+            v -= &s.stiffness;
+        }
+        A.view_mut((0, 0), (n, ns)).copy_from(&(&Minv * &rhs));
+        let mut rhs_u = Fu.clone();
+        {
+            let mut v = rhs_u.view_mut((0, 0), (n, Bf.ncols()));
+            v += &Bf;
+        }
+        B.view_mut((0, 0), (n, ni)).copy_from(&(&Minv * &rhs_u));
         for i in 0..n {
             A[(n + i, i)] = 1.0;
             for j in 0..nl {
@@ -134,39 +195,27 @@ impl StateSpace {
                 A[(r, r)] = -speed / b * approx.gammas[j];
             }
         }
-        let Bf = model.input_map();
-        let mut B = DMatrix::<f64>::zeros(ns, Bf.ncols());
-        B.view_mut((0, 0), (n, Bf.ncols()))
-            .copy_from(&(&Minv * &Bf));
+        if let Some(g) = gust {
+            for j in 0..ng {
+                A[(nm + j, nm + j)] = -speed / b * g.gammas[j];
+                B[(nm + j, ni - 1)] = g.gammas[j] / b;
+            }
+        }
 
-        // Outputs: physical displacements and rates, then aerodynamic loads.
+        // Outputs: physical displacements and rates, then loads L = −F_h/b, M = F_θ with the
+        // apparent-mass term ½ρb²A2 q̈ included (q̈ = first block row of A and B).
         let out = model.output_map();
         let no = out.nrows();
         let mut Cy = DMatrix::<f64>::zeros(2 * no + 2, ns);
         Cy.view_mut((0, n), (no, n)).copy_from(&out);
         Cy.view_mut((no, 0), (no, n)).copy_from(&out);
-        // F_aero = ½ρb²A2 q̈ + ½ρUbA1 q̇ + ½ρU²A0 q + Σ ½ρU²A_{2+j} x_j, q̈ = first block row.
         let app = approx.a(2) * (0.5 * rho * b * b);
-        let mut Faero = &app * A.view((0, 0), (n, ns));
-        {
-            let mut v = Faero.view_mut((0, 0), (n, n));
-            v += approx.a(1) * (0.5 * rho * speed * b);
-        }
-        {
-            let mut v = Faero.view_mut((0, n), (n, n));
-            v += approx.a(0) * qd;
-        }
-        for j in 0..nl {
-            let mut v = Faero.view_mut((0, (2 + j) * n), (n, n));
-            v += approx.a(3 + j) * qd;
-        }
-        let Fd = &app * B.view((0, 0), (n, B.ncols()));
         let loads = model.load_map();
-        Cy.view_mut((2 * no, 0), (2, ns))
-            .copy_from(&(&loads * Faero));
-        let mut D = DMatrix::<f64>::zeros(2 * no + 2, B.ncols());
-        D.view_mut((2 * no, 0), (2, B.ncols()))
-            .copy_from(&(&loads * Fd));
+        let Ftot_x = &app * A.view((0, 0), (n, ns)) + &Fx;
+        let Ftot_u = &app * B.view((0, 0), (n, ni)) + &Fu;
+        Cy.view_mut((2 * no, 0), (2, ns)).copy_from(&(&loads * Ftot_x));
+        let mut D = DMatrix::<f64>::zeros(2 * no + 2, ni);
+        D.view_mut((2 * no, 0), (2, ni)).copy_from(&(&loads * Ftot_u));
         Ok(Self {
             a: A,
             b: B,

@@ -34,6 +34,14 @@ impl Aero {
         }
     }
 
+    /// Gust column `Q_G(k)` (n×1): `F = ½ρU² Q_G(k) (w/U)` for a vertical gust w at the
+    /// leading edge (see [`SectionAero::gust_column`]).
+    pub fn gust_column(&self, k: f64) -> DMatrix<Complex64> {
+        match self {
+            Aero::Section(s) => s.gust_column(k),
+        }
+    }
+
     /// Reference semichord `b` defining `k = ωb/U`.
     pub fn semichord(&self) -> f64 {
         match self {

@@ -149,3 +149,35 @@ impl SectionAero {
         DMatrix::from_fn(2, 2, |i, j| qh[i][j] * scale)
     }
 }
+
+/// Sears' function for a sinusoidal vertical gust referred to the **mid-chord**:
+/// `S(k) = [J₀(k) − iJ₁(k)] C(k) + iJ₁(k)`, with the given C(k). S(0) = 1; |S| → 0 as k → ∞.
+///
+/// ```
+/// use fluttersim::aero::theodorsen::{sears, TheodorsenKind};
+/// assert!((sears(0.0, TheodorsenKind::Exact).re - 1.0).abs() < 1e-15);
+/// ```
+///
+/// ## References
+/// - W. R. Sears, *Some aspects of non-stationary airfoil theory and its practical application*,
+///   J. Aeronaut. Sci. 8 (1941) 104–108; Bisplinghoff, Ashley & Halfman (1955) eq. 5-347.
+pub fn sears(k: f64, kind: TheodorsenKind) -> Complex64 {
+    if k < 0.0 {
+        return sears(-k, kind).conj();
+    }
+    let (j0, j1) = (libm::j0(k), libm::j1(k));
+    Complex64::new(j0, -j1) * kind.c(k) + Complex64::new(0.0, j1)
+}
+
+impl SectionAero {
+    /// Gust column `Q_G(k)` (2×1): the generalized force of a vertical gust w (positive up) whose
+    /// front reaches the **leading edge** at t = 0, `F = ½ρU² Q_G(k) (w/U)` with w the gust
+    /// velocity at the leading edge. Lift `2πρUb S(k) e^{−ik} w` acts at the quarter chord:
+    /// `Q_G = 4πb² S(k) e^{−ik} [−1, ½ + a]ᵀ`. At k = 0 it is the quasi-steady lift of an angle
+    /// of attack w/U.
+    pub fn gust_column(&self, k: f64) -> DMatrix<Complex64> {
+        let s = sears(k, self.kind) * Complex64::from_polar(1.0, -k);
+        let scale = 4.0 * PI * self.semichord * self.semichord;
+        DMatrix::from_column_slice(2, 1, &[-s * scale, s * scale * (0.5 + self.a)])
+    }
+}
