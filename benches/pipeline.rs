@@ -27,7 +27,8 @@ fn bench_sweep(c: &mut Criterion) {
     let speeds: Vec<f64> = (1..=1000).map(|i| 3.0 * i as f64 / 1000.0).collect();
     c.bench_function("statespace_sweep_1000_speeds_2dof_4lags", |b| {
         b.iter(|| {
-            fluttersim::stability::sweep::statespace_sweep(&m, &fit.approx, &speeds, &mut |_, _| {}).unwrap()
+            fluttersim::stability::sweep::statespace_sweep(&m, &fit.approx, &speeds, &mut |_, _| {})
+                .unwrap()
         })
     });
 }

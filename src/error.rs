@@ -205,3 +205,30 @@ pub enum LogError {
     #[error("cannot draw the plot {path}: {message}")]
     Plot { path: PathBuf, message: String },
 }
+
+/// Errors from time integration.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A setting is out of range.
+    #[error("`{field}` = {value}: expected {expected}")]
+    InvalidSetting {
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// A gust file has a bad row.
+    #[error("{path}, line {line}: {content:?}: expected {expected}")]
+    GustFile {
+        path: String,
+        line: usize,
+        content: String,
+        expected: String,
+    },
+    /// The Runge-Kutta integrator failed.
+    #[error("the Dopri5 integrator failed at t = {t_s} s: {message}")]
+    Integration { t_s: f64, message: String },
+    /// The recorder failed (the log could not be written).
+    #[error(transparent)]
+    Log(#[from] LogError),
+}

@@ -17,16 +17,20 @@
 
 pub mod aero;
 pub mod error;
+pub mod job;
 pub mod linalg;
 pub mod log;
 pub mod model;
 pub mod plot;
 pub mod rfa;
+pub mod sim;
 pub mod stability;
 pub mod statespace;
 pub mod structure;
 
-pub use error::{FitError, LinalgError, LogError, ModelError, StabilityError, StateSpaceError};
+pub use error::{
+    FitError, LinalgError, LogError, ModelError, SimError, StabilityError, StateSpaceError,
+};
 pub use model::{Model, SpeedRange};
 pub use structure::{Structure, TypicalSection};
 

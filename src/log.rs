@@ -163,10 +163,17 @@ impl McapLog {
         if let Some(field) = find_null(message, "") {
             return Err(LogError::NonFinite { topic, t_s, field });
         }
+        let bytes = serde_json::to_vec(message).expect("a Value serializes");
+        self.write_bytes(channel, t_s, &bytes)
+    }
+
+    /// Writes one pre-serialized JSON message (the caller guarantees a JSON object with no
+    /// non-finite number); times as in [`McapLog::write`].
+    pub fn write_bytes(&mut self, channel: u16, t_s: f64, bytes: &[u8]) -> Result<(), LogError> {
         let t_ns = (t_s * 1e9).round();
         if !(t_ns.is_finite() && t_ns >= 0.0 && t_ns < u64::MAX as f64) {
             return Err(LogError::NonFinite {
-                topic,
+                topic: self.topics.get(&channel).cloned().unwrap_or_default(),
                 t_s,
                 field: "log_time".into(),
             });
@@ -174,13 +181,12 @@ impl McapLog {
         let t_ns = t_ns as u64;
         if t_ns < self.last_time_ns {
             return Err(LogError::TimeOrder {
-                topic,
+                topic: self.topics.get(&channel).cloned().unwrap_or_default(),
                 t_s,
                 previous_s: self.last_time_ns as f64 * 1e-9,
             });
         }
         self.last_time_ns = t_ns;
-        let bytes = serde_json::to_vec(message).expect("a Value serializes");
         let header = mcap::records::MessageHeader {
             channel_id: channel,
             sequence: self.sequence,
@@ -190,7 +196,7 @@ impl McapLog {
         self.sequence = self.sequence.wrapping_add(1);
         let path = self.path.clone();
         self.writer()
-            .write_to_known_channel(&header, &bytes)
+            .write_to_known_channel(&header, bytes)
             .map_err(|source| LogError::Mcap { path, source })?;
         self.messages += 1;
         Ok(())
@@ -344,4 +350,281 @@ pub fn write_sweep_mcap(
         .collect();
     log.write(crossings, last, &json!({"flutter": points}))?;
     log.finish()
+}
+
+/// The JSON Schema of `foxglove.FrameTransform` (from `@foxglove/schemas`, MIT).
+pub fn frame_transform_schema() -> Value {
+    let vec3 = json!({"title": "foxglove.Vector3", "type": "object", "properties": {
+        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
+    json!({"title": "foxglove.FrameTransform",
+        "description": "A transform between two reference frames in 3D space",
+        "type": "object", "properties": {
+        "timestamp": {"type": "object", "title": "time", "properties": {
+            "sec": {"type": "integer", "minimum": 0},
+            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}},
+        "parent_frame_id": {"type": "string"},
+        "child_frame_id": {"type": "string"},
+        "translation": vec3,
+        "rotation": {"title": "foxglove.Quaternion", "type": "object", "properties": {
+            "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"},
+            "w": {"type": "number"}}}}})
+}
+
+/// The JSON Schema of `foxglove.SceneUpdate`, with the fields this program fills (cubes) spelt
+/// out and the other primitive arrays as arrays of objects (from `@foxglove/schemas`, MIT).
+pub fn scene_update_schema() -> Value {
+    let num = json!({"type": "number"});
+    let vec3 = json!({"type": "object", "properties": {"x": num, "y": num, "z": num}});
+    let quat = json!({"type": "object", "properties": {"x": num, "y": num, "z": num, "w": num}});
+    let time = json!({"type": "object", "properties": {
+        "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}});
+    let objects = json!({"type": "array", "items": {"type": "object"}});
+    json!({"title": "foxglove.SceneUpdate", "type": "object", "properties": {
+        "deletions": objects,
+        "entities": {"type": "array", "items": {"type": "object", "properties": {
+            "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
+            "lifetime": time, "frame_locked": {"type": "boolean"},
+            "metadata": objects, "arrows": objects, "spheres": objects, "cylinders": objects,
+            "lines": objects, "triangles": objects, "texts": objects, "models": objects,
+            "cubes": {"type": "array", "items": {"type": "object", "properties": {
+                "pose": {"type": "object", "properties": {"position": vec3, "orientation": quat}},
+                "size": vec3,
+                "color": {"type": "object", "properties": {"r": num, "g": num, "b": num, "a": num}}}}}}}}}})
+}
+
+/// Records a section simulation to MCAP: `/section/state` `{t, h, theta, h_dot, theta_dot}`,
+/// `/section/loads` `{t, lift, moment}`, `/section/aero_states` `{t, x: [...]}`, `/gust`
+/// `{t, w}` (gust runs), `/tf` (`foxglove.FrameTransform` world → section: plunge as −z, pitch
+/// nose-up about the span axis) and one `/scene` (`foxglove.SceneUpdate`, a flat plate of the
+/// chord locked to the `section` frame).
+pub struct McapRecorder {
+    log: McapLog,
+    channels: [u16; 5],
+    gust: bool,
+    dof: usize,
+    buf: Vec<u8>,
+}
+
+#[derive(serde::Serialize)]
+struct Time {
+    sec: u64,
+    nsec: u64,
+}
+
+impl Time {
+    fn of(t_s: f64) -> Self {
+        let ns = (t_s * 1e9).round().max(0.0) as u64;
+        Self {
+            sec: ns / 1_000_000_000,
+            nsec: ns % 1_000_000_000,
+        }
+    }
+}
+
+#[derive(serde::Serialize)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(serde::Serialize)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(serde::Serialize)]
+struct FrameTransform {
+    timestamp: Time,
+    parent_frame_id: &'static str,
+    child_frame_id: &'static str,
+    translation: Vector3,
+    rotation: Quaternion,
+}
+
+#[derive(serde::Serialize)]
+struct StateMsg {
+    t: f64,
+    h: f64,
+    theta: f64,
+    h_dot: f64,
+    theta_dot: f64,
+}
+
+#[derive(serde::Serialize)]
+struct LoadsMsg {
+    t: f64,
+    lift: f64,
+    moment: f64,
+}
+
+#[derive(serde::Serialize)]
+struct AeroMsg<'a> {
+    t: f64,
+    x: &'a [f64],
+}
+
+#[derive(serde::Serialize)]
+struct GustMsg {
+    t: f64,
+    w: f64,
+}
+
+impl McapRecorder {
+    /// Opens the log with the given metadata and attachments, adds the channels and writes the
+    /// scene at t = 0. `a` is the elastic-axis position (semichords aft of mid-chord), `dof`
+    /// the number of generalized coordinates (the lag states follow `[q̇, q]`).
+    pub fn create(
+        path: &Path,
+        metadata: &[(&str, BTreeMap<String, String>)],
+        attachments: &[(&str, &str, Vec<u8>)],
+        semichord: f64,
+        a: f64,
+        dof: usize,
+        gust: bool,
+    ) -> Result<Self, LogError> {
+        let mut log = McapLog::create(path, metadata, attachments)?;
+        let state = log.channel(
+            "/section/state",
+            "fluttersim.SectionState",
+            &number_schema(
+                "fluttersim.SectionState",
+                &["t", "h", "theta", "h_dot", "theta_dot"],
+            ),
+        )?;
+        let loads = log.channel(
+            "/section/loads",
+            "fluttersim.SectionLoads",
+            &number_schema("fluttersim.SectionLoads", &["t", "lift", "moment"]),
+        )?;
+        let aero = log.channel(
+            "/section/aero_states",
+            "fluttersim.AeroStates",
+            &json!({"title": "fluttersim.AeroStates", "type": "object", "properties": {
+                "t": {"type": "number"}, "x": {"type": "array", "items": {"type": "number"}}},
+                "required": ["t", "x"]}),
+        )?;
+        let tf = log.channel("/tf", "foxglove.FrameTransform", &frame_transform_schema())?;
+        let g = if gust {
+            log.channel(
+                "/gust",
+                "fluttersim.Gust",
+                &number_schema("fluttersim.Gust", &["t", "w"]),
+            )?
+        } else {
+            u16::MAX
+        };
+        let scene = log.channel("/scene", "foxglove.SceneUpdate", &scene_update_schema())?;
+        let b = semichord;
+        let plate = json!({"deletions": [], "entities": [{
+            "timestamp": {"sec": 0, "nsec": 0}, "frame_id": "section", "id": "chord",
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+            "arrows": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [],
+            "texts": [], "models": [],
+            "cubes": [{"pose": {"position": {"x": a * b, "y": 0.0, "z": 0.0},
+                                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                       "size": {"x": 2.0 * b, "y": 4.0 * b, "z": 0.04 * b},
+                       "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9}}]}]});
+        log.write(scene, 0.0, &plate)?;
+        Ok(Self {
+            log,
+            channels: [state, loads, aero, tf, g],
+            gust,
+            dof,
+            buf: Vec::with_capacity(512),
+        })
+    }
+
+    fn put<T: serde::Serialize>(
+        &mut self,
+        channel: u16,
+        t_s: f64,
+        msg: &T,
+    ) -> Result<(), LogError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).expect("plain structs serialize");
+        let bytes = std::mem::take(&mut self.buf);
+        let r = self.log.write_bytes(channel, t_s, &bytes);
+        self.buf = bytes;
+        r
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.log.messages()
+    }
+
+    /// Finishes the file (summary, footer, rename).
+    pub fn finish(self) -> Result<LogSummary, LogError> {
+        self.log.finish()
+    }
+}
+
+impl crate::sim::Recorder for McapRecorder {
+    /// Writes one sample; refuses non-finite numbers (the simulation stops before them).
+    fn record(&mut self, s: &crate::sim::Sample) -> Result<(), LogError> {
+        let t = s.t_s;
+        let y = s.outputs;
+        if let Some(i) = y.iter().chain(s.state).position(|v| !v.is_finite()) {
+            return Err(LogError::NonFinite {
+                topic: "/section".into(),
+                t_s: t,
+                field: format!("value {i}"),
+            });
+        }
+        let [state, loads, aero, tf, gust] = self.channels;
+        self.put(
+            state,
+            t,
+            &StateMsg {
+                t,
+                h: y[0],
+                theta: y[1],
+                h_dot: y[2],
+                theta_dot: y[3],
+            },
+        )?;
+        self.put(
+            loads,
+            t,
+            &LoadsMsg {
+                t,
+                lift: y[4],
+                moment: y[5],
+            },
+        )?;
+        let lag_states = &s.state[2 * self.dof..];
+        self.put(aero, t, &AeroMsg { t, x: lag_states })?;
+        if self.gust {
+            self.put(
+                gust,
+                t,
+                &GustMsg {
+                    t,
+                    w: s.gust_m_s.unwrap_or(0.0),
+                },
+            )?;
+        }
+        let half = -0.5 * y[1]; // nose-up θ is a rotation of −θ about +y (x forward, z up)
+        let frame = FrameTransform {
+            timestamp: Time::of(t),
+            parent_frame_id: "world",
+            child_frame_id: "section",
+            translation: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: -y[0],
+            },
+            rotation: Quaternion {
+                x: 0.0,
+                y: half.sin(),
+                z: 0.0,
+                w: half.cos(),
+            },
+        };
+        self.put(tf, t, &frame)
+    }
 }

@@ -424,7 +424,11 @@ impl Model {
 
     /// Fits the gust column `Q_G(k)` with the lags of `motion` (the same states' time scales),
     /// `A1 = A2 = 0` (no gust-rate inputs) and an exact fit at k = 0 (the quasi-steady lift).
-    pub fn fit_gust(&self, spec: &RfaSpec, motion: &crate::rfa::RationalApprox) -> Result<Fit, FitError> {
+    pub fn fit_gust(
+        &self,
+        spec: &RfaSpec,
+        motion: &crate::rfa::RationalApprox,
+    ) -> Result<Fit, FitError> {
         let samples = Samples::from_fn(spec.sample_k(), |k| self.aero.gust_column(k))?;
         let n = self.structure.dof();
         let settings = FitSettings {

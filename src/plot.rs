@@ -134,3 +134,77 @@ pub fn vg_plot(
     }
     write_atomically(path, svg.as_bytes())
 }
+
+/// Time histories of h, θ, lift and moment (rows `[t, h, θ, L, M]`), each with the envelope
+/// `±A e^{σt}` of the predicted growth rate σ, A = max_t |y(t)| e^{−σt} (the envelope touches
+/// the response from outside).
+pub fn time_plot(
+    path: &Path,
+    title: &str,
+    history: &[[f64; 5]],
+    sigma: f64,
+) -> Result<(), LogError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 1000)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let root = root
+            .titled(title, ("sans-serif", 20))
+            .map_err(|e| plot_err(path, e))?;
+        let panels = root.split_evenly((4, 1));
+        let labels = [
+            "h (m, down)",
+            "theta (rad, nose-up)",
+            "lift (N/m, up)",
+            "moment (N m/m, nose-up)",
+        ];
+        let (t0, t1) = range_of(history.iter().map(|r| r[0]));
+        for (p, area) in panels.iter().enumerate() {
+            let col = p + 1;
+            let amp = history
+                .iter()
+                .map(|r| r[col].abs() * (-sigma * r[0]).exp())
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
+            let env: Vec<(f64, f64)> = history
+                .iter()
+                .map(|r| (r[0], amp * (sigma * r[0]).exp()))
+                .collect();
+            let (y0, y1) = range_of(
+                history
+                    .iter()
+                    .map(|r| r[col])
+                    .chain(env.iter().map(|e| e.1))
+                    .chain(env.iter().map(|e| -e.1)),
+            );
+            let mut chart = ChartBuilder::on(area)
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(70)
+                .build_cartesian_2d(t0..t1, y0..y1)
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("t (s)")
+                .y_desc(labels[p])
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(LineSeries::new(
+                    history.iter().map(|r| (r[0], r[col])),
+                    PALETTE[0].stroke_width(1),
+                ))
+                .map_err(|e| plot_err(path, e))?;
+            for sign in [1.0, -1.0] {
+                chart
+                    .draw_series(LineSeries::new(
+                        env.iter().map(|e| (e.0, sign * e.1)),
+                        PALETTE[1].stroke_width(1),
+                    ))
+                    .map_err(|e| plot_err(path, e))?;
+            }
+        }
+        root.present().map_err(|e| plot_err(path, e))?;
+    }
+    write_atomically(path, svg.as_bytes())
+}

@@ -153,18 +153,22 @@ impl StateSpace {
         // F_aero = ½ρUbA1 q̇ + ½ρU²A0 q + Σ ½ρU²A_{2+j} x_j + F_G (without the A2 q̈ term).
         let mut Fx = DMatrix::<f64>::zeros(n, ns);
         let mut Fu = DMatrix::<f64>::zeros(n, ni);
-        Fx.view_mut((0, 0), (n, n)).copy_from(&(approx.a(1) * (0.5 * rho * speed * b)));
+        Fx.view_mut((0, 0), (n, n))
+            .copy_from(&(approx.a(1) * (0.5 * rho * speed * b)));
         Fx.view_mut((0, n), (n, n)).copy_from(&(approx.a(0) * qd));
         for j in 0..nl {
-            Fx.view_mut((0, (2 + j) * n), (n, n)).copy_from(&(approx.a(3 + j) * qd));
+            Fx.view_mut((0, (2 + j) * n), (n, n))
+                .copy_from(&(approx.a(3 + j) * qd));
         }
         if let Some(g) = gust {
             let mut direct = g.a(0).clone();
             for j in 0..ng {
                 direct += g.a(3 + j);
-                Fx.view_mut((0, nm + j), (n, 1)).copy_from(&(g.a(3 + j) * (-qd)));
+                Fx.view_mut((0, nm + j), (n, 1))
+                    .copy_from(&(g.a(3 + j) * (-qd)));
             }
-            Fu.view_mut((0, ni - 1), (n, 1)).copy_from(&(direct * (0.5 * rho * speed)));
+            Fu.view_mut((0, ni - 1), (n, 1))
+                .copy_from(&(direct * (0.5 * rho * speed)));
         }
 
         // M̄ q̈ = B_f u − C q̇ − K q + F_aero, i.e. the first block row is
@@ -213,9 +217,11 @@ impl StateSpace {
         let loads = model.load_map();
         let Ftot_x = &app * A.view((0, 0), (n, ns)) + &Fx;
         let Ftot_u = &app * B.view((0, 0), (n, ni)) + &Fu;
-        Cy.view_mut((2 * no, 0), (2, ns)).copy_from(&(&loads * Ftot_x));
+        Cy.view_mut((2 * no, 0), (2, ns))
+            .copy_from(&(&loads * Ftot_x));
         let mut D = DMatrix::<f64>::zeros(2 * no + 2, ni);
-        D.view_mut((2 * no, 0), (2, ni)).copy_from(&(&loads * Ftot_u));
+        D.view_mut((2 * no, 0), (2, ni))
+            .copy_from(&(&loads * Ftot_u));
         Ok(Self {
             a: A,
             b: B,

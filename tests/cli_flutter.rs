@@ -138,10 +138,21 @@ fn vg_csv_plot_and_mcap_outputs() {
     let d = tmpdir("outputs");
     let (csv, svg, mcap) = (d.join("vg.csv"), d.join("vg.svg"), d.join("sweep.mcap"));
     let out = flutter(&[
-        "--model", "models/ha145a_cg45.json", "--quiet",
-        "--vg", csv.to_str().unwrap(), "--plot", svg.to_str().unwrap(), "--mcap", mcap.to_str().unwrap(),
+        "--model",
+        "models/ha145a_cg45.json",
+        "--quiet",
+        "--vg",
+        csv.to_str().unwrap(),
+        "--plot",
+        svg.to_str().unwrap(),
+        "--mcap",
+        mcap.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("speed,mode,frequency,damping,g,re,im"));
@@ -155,7 +166,11 @@ fn vg_csv_plot_and_mcap_outputs() {
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
     let stats = summary.stats.expect("statistics");
     let speeds = rows.len() / 2;
-    assert_eq!(stats.message_count as usize, speeds + 1, "one message per speed and the crossings");
+    assert_eq!(
+        stats.message_count as usize,
+        speeds + 1,
+        "one message per speed and the crossings"
+    );
     let mut last = 0;
     let mut n = 0;
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
@@ -174,7 +189,11 @@ fn vg_csv_plot_and_mcap_outputs() {
     }
     assert_eq!(n, speeds);
     // No partial files left beside the outputs.
-    let leftovers: Vec<_> = std::fs::read_dir(&d).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains("partial")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
     assert!(leftovers.is_empty());
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -184,7 +203,10 @@ fn unwritable_output_fails_cleanly() {
     let out = flutter(&["--mcap", "/no/such/dir/sweep.mcap", "--quiet"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("cannot create /no/such/dir/sweep.mcap"), "{err}");
+    assert!(
+        err.contains("cannot create /no/such/dir/sweep.mcap"),
+        "{err}"
+    );
     let out = flutter(&["--method", "determinant", "--vg", "x.csv"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("need a speed sweep"));

@@ -1,1 +1,248 @@
-fn main() {}
+//! `simulate`: time response of the RFA state-space model at one airspeed, logged to MCAP.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{anyhow, Context};
+use clap::{Parser, ValueEnum};
+
+use fluttersim::job::{self, InputKind, JobSettings};
+use fluttersim::sim::{Gust, Integrator};
+use fluttersim::{plot, Model};
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Input {
+    /// Unit impulse of plunge force (N·s/m, down).
+    ImpulsePlunge,
+    /// Unit impulse of pitch moment (N·m·s/m, nose-up).
+    ImpulsePitch,
+    /// Vertical 1-cosine gust (--gust-length, --gust-velocity).
+    Gust1cos,
+    /// Gust velocity history from a CSV file of `t,w` rows (--gust-file).
+    GustFile,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum IntegratorArg {
+    /// Matrix exponential, first-order hold on inputs.
+    Exact,
+    /// ode_solvers' Dormand-Prince 5(4), rtol = atol = 1e-10.
+    Dopri5,
+}
+
+/// Impulse or gust response of a model at one airspeed, written to an MCAP log for Foxglove.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    /// Airspeed (model units: m/s, or U/(b ω_θ) for a nondimensional model).
+    #[arg(long)]
+    speed: f64,
+    /// Model file (JSON, see README).
+    #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
+    model: PathBuf,
+    /// Simulated time (s).
+    #[arg(long, default_value_t = job::DEFAULT_DURATION_S)]
+    duration: f64,
+    /// Output step (s).
+    #[arg(long, default_value_t = job::DEFAULT_DT_S)]
+    dt: f64,
+    /// Excitation.
+    #[arg(long, value_enum, default_value_t = Input::ImpulsePlunge)]
+    input: Input,
+    /// Impulse magnitude (N·s/m or N·m·s/m).
+    #[arg(long, default_value_t = 1.0)]
+    impulse: f64,
+    /// 1-cosine gust gradient length H (m; the gust lasts 2H of travel). Default: 10 semichords.
+    #[arg(long)]
+    gust_length: Option<f64>,
+    /// 1-cosine gust design velocity (m/s, up). Default: 1 % of the airspeed (0.01 rad).
+    #[arg(long)]
+    gust_velocity: Option<f64>,
+    /// Gust velocity history, CSV rows `t,w` (s, m/s).
+    #[arg(long)]
+    gust_file: Option<PathBuf>,
+    /// Integrator.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Exact)]
+    integrator: IntegratorArg,
+    /// Stop when max(|h|/b, |θ|) exceeds this (a diverging run is an outcome, not an error).
+    #[arg(long, default_value_t = job::DEFAULT_MAX_AMPLITUDE)]
+    max_amplitude: f64,
+    /// MCAP output (default logs/<model>_<speed>.mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Also draw h, θ, lift and moment against time with the predicted envelope (SVG).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn positive(name: &str, v: f64, unit: &str) -> anyhow::Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(anyhow!(
+            "--{name} {v}: expected a finite number > 0 ({unit})"
+        ))
+    }
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let model = Model::from_path(&args.model)?;
+    let speed = positive(
+        "speed",
+        args.speed,
+        "airspeed in model units; U = 0 has no aerodynamics",
+    )?;
+    let b = model.semichord();
+    let input = match args.input {
+        Input::ImpulsePlunge => InputKind::ImpulsePlunge,
+        Input::ImpulsePitch => InputKind::ImpulsePitch,
+        Input::Gust1cos => InputKind::Gust(Gust::OneMinusCosine {
+            gradient_m: positive("gust-length", args.gust_length.unwrap_or(10.0 * b), "m")?,
+            velocity_m_s: match args.gust_velocity {
+                Some(w) if w.is_finite() => w,
+                Some(w) => {
+                    return Err(anyhow!(
+                        "--gust-velocity {w}: expected a finite velocity (m/s)"
+                    ))
+                }
+                None => 0.01 * speed,
+            },
+            speed,
+        }),
+        Input::GustFile => {
+            let path = args
+                .gust_file
+                .as_ref()
+                .ok_or_else(|| anyhow!("--input gust-file needs --gust-file FILE.csv"))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("{}: cannot read the gust file", path.display()))?;
+            InputKind::Gust(Gust::from_csv(&text, &path.display().to_string())?)
+        }
+    };
+    let out = match &args.out {
+        Some(p) => p.clone(),
+        None => {
+            let p = job::default_log_path(&model, speed);
+            if let Some(dir) = p.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            p
+        }
+    };
+    if out.is_dir() {
+        return Err(anyhow!(
+            "--out {}: is a directory; expected a file path",
+            out.display()
+        ));
+    }
+    let settings = JobSettings {
+        speed,
+        input,
+        impulse: args.impulse,
+        duration_s: args.duration,
+        dt_s: args.dt,
+        integrator: match args.integrator {
+            IntegratorArg::Exact => Integrator::Exact,
+            IntegratorArg::Dopri5 => Integrator::Dopri5,
+        },
+        max_amplitude: args.max_amplitude,
+        out,
+    };
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+    let report = job::run(&model, &settings, Some(&INTERRUPTED))?;
+    if let Some(path) = &args.plot {
+        let title = format!(
+            "{} at U = {} ({}), predicted growth rate {:.4} 1/s",
+            model.name, speed, report.input, report.predicted_growth_rate
+        );
+        plot::time_plot(path, &title, &report.history, report.predicted_growth_rate)
+            .with_context(|| format!("drawing {}", path.display()))?;
+    }
+    if args.json {
+        return emit(&(serde_json::to_string_pretty(&report)? + "\n"));
+    }
+    let c = &report.critical_mode;
+    let mut t = String::new();
+    writeln!(t, "model      {} ({})", model.name, model.path.display())?;
+    writeln!(t, "speed      {speed} (model units)")?;
+    writeln!(
+        t,
+        "input      {}; {} integrator, dt = {} s, duration {} s",
+        report.input, report.integrator, settings.dt_s, settings.duration_s
+    )?;
+    for m in &report.modes {
+        writeln!(
+            t,
+            "mode       {:<8} lambda = {:+.6} {:+.6}i 1/s  (zeta = {:+.5}, {:.4} rad/s = {:.4} Hz)",
+            m.name,
+            m.re,
+            m.im,
+            m.damping,
+            m.frequency,
+            m.frequency / std::f64::consts::TAU
+        )?;
+    }
+    let verdict = if report.stable { "decays" } else { "GROWS" };
+    let measured = report
+        .measured_growth_rate
+        .map_or("not measurable (fewer than 4 peaks)".to_string(), |g| {
+            format!("{g:.6} 1/s (peaks of {})", report.measured_on)
+        });
+    writeln!(t, "critical   {}: the response {verdict}", c.name)?;
+    writeln!(
+        t,
+        "growth     predicted {:.6} 1/s, measured {measured}",
+        report.predicted_growth_rate
+    )?;
+    match report.stop_time_s {
+        None => writeln!(
+            t,
+            "stop       {} at t = {} s ({} samples)",
+            report.stop_reason, report.t_end_s, report.samples
+        )?,
+        Some(ts) => writeln!(
+            t,
+            "stop       {} at t = {ts} s ({} samples)",
+            report.stop_reason, report.samples
+        )?,
+    }
+    writeln!(
+        t,
+        "log        {} ({} messages)",
+        report.out.display(),
+        report.messages
+    )?;
+    if let Some(p) = &args.plot {
+        writeln!(t, "plot       {}", p.display())?;
+    }
+    emit(&t)
+}
+
+/// Writes to stdout; a closed pipe is not an error.
+fn emit(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
+}

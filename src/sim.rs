@@ -1,0 +1,555 @@
+//! Time integration of the state-space model, streaming every sample to a [`Recorder`].
+//!
+//! Two integrators:
+//! - **exact**: the zero-input response is `x_{k+1} = Φ x_k` with `Φ = e^{AΔt}`; an input is
+//!   interpolated linearly over each step (first-order hold), `x_{k+1} = Φx_k + Γ₀u_k +
+//!   Γ₁(u_{k+1} − u_k)`, with `Φ, Γ₀, Γ₁` from one matrix exponential of
+//!   `[[A, B, 0], [0, 0, I/Δt], [0, 0, 0]]·Δt`. Exact at the samples for inputs linear over a step.
+//! - **dopri5**: ode_solvers' Dormand–Prince 5(4), restarted at every output sample so that each
+//!   sample is a step end (dense output is much less accurate, STYLE.md) with `rtol = atol =`
+//!   [`DOPRI_TOL`].
+//!
+//! An impulse `I` on input `i` is the initial condition `x(0+) = B_i·I` (a velocity
+//! `q̇(0+) = M̄⁻¹B_f I`); a gust is the input `w(t)` (m/s, up, at the leading edge).
+//!
+//! A run whose amplitude `max_i w_i|y_i|` exceeds [`SimSettings::max_amplitude`] (by default
+//! `max(|h|/b, |θ|) > 100`, far past where a linear model means anything) or stops being finite
+//! ends with a [`StopReason`]: an outcome, not an error. No sample with a non-finite number is
+//! ever recorded.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{LogError, SimError};
+use crate::statespace::StateSpace;
+
+/// Relative and absolute tolerance of Dopri5 (states are O(1e-3..1) in model units).
+pub const DOPRI_TOL: f64 = 1e-10;
+
+/// Most samples a run may have (10⁸ at 1 kHz is 28 hours; beyond that a request is a typo).
+pub const MAX_SAMPLES: u64 = 100_000_000;
+
+/// Which integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    Exact,
+    Dopri5,
+}
+
+/// A gust velocity profile w(t) at the leading edge (m/s, positive up).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Gust {
+    /// `w = (w₀/2)(1 − cos(π U t / H))` for `0 <= Ut <= 2H`, else 0 (CS/FAR 25.341).
+    OneMinusCosine {
+        gradient_m: f64,
+        velocity_m_s: f64,
+        speed: f64,
+    },
+    /// A table `(t, w)` with increasing t, interpolated linearly, 0 outside.
+    Table { t: Vec<f64>, w: Vec<f64> },
+}
+
+impl Gust {
+    /// w(t).
+    pub fn velocity(&self, t: f64) -> f64 {
+        match self {
+            Gust::OneMinusCosine {
+                gradient_m,
+                velocity_m_s,
+                speed,
+            } => {
+                let x = speed * t;
+                if (0.0..=2.0 * gradient_m).contains(&x) {
+                    0.5 * velocity_m_s * (1.0 - (std::f64::consts::PI * x / gradient_m).cos())
+                } else {
+                    0.0
+                }
+            }
+            Gust::Table { t: ts, w } => {
+                if ts.is_empty() || t < ts[0] || t > ts[ts.len() - 1] {
+                    return 0.0;
+                }
+                let i = ts.partition_point(|&x| x <= t).clamp(1, ts.len() - 1);
+                let (t0, t1) = (ts[i - 1], ts[i]);
+                if t1 > t0 {
+                    w[i - 1] + (w[i] - w[i - 1]) * (t - t0) / (t1 - t0)
+                } else {
+                    w[i]
+                }
+            }
+        }
+    }
+
+    /// Parses a CSV gust file: one `t,w` pair per line (s, m/s), optional header line, `#`
+    /// comments; times finite, >= 0 and strictly increasing; velocities finite.
+    pub fn from_csv(text: &str, path: &str) -> Result<Self, SimError> {
+        let (mut t, mut w) = (Vec::new(), Vec::new());
+        for (n, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let bad = |what: &str| SimError::GustFile {
+                path: path.into(),
+                line: n + 1,
+                content: line.chars().take(80).collect(),
+                expected: what.into(),
+            };
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            if fields.len() != 2 {
+                return Err(bad("two comma-separated numbers `t,w` (s, m/s)"));
+            }
+            let (tv, wv) = match (fields[0].parse::<f64>(), fields[1].parse::<f64>()) {
+                (Ok(a), Ok(b)) => (a, b),
+                _ if t.is_empty() && n == 0 => continue, // a header line
+                _ => return Err(bad("two numbers `t,w` (s, m/s)")),
+            };
+            if !(tv.is_finite() && tv >= 0.0) {
+                return Err(bad("a finite time >= 0"));
+            }
+            if !wv.is_finite() {
+                return Err(bad("a finite gust velocity"));
+            }
+            if let Some(&last) = t.last() {
+                if tv <= last {
+                    return Err(bad(&format!(
+                        "a time greater than the previous one ({last})"
+                    )));
+                }
+            }
+            t.push(tv);
+            w.push(wv);
+        }
+        if t.len() < 2 {
+            return Err(SimError::GustFile {
+                path: path.into(),
+                line: 0,
+                content: String::new(),
+                expected: "at least two `t,w` rows".into(),
+            });
+        }
+        Ok(Gust::Table { t, w })
+    }
+}
+
+/// The excitation of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Excitation {
+    /// An impulse of `magnitude` (N·s/m or N·m·s/m) on input column `input`.
+    Impulse { input: usize, magnitude: f64 },
+    /// A gust on the last input column (the model must be assembled with a gust).
+    Gust(Gust),
+}
+
+/// Settings of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    pub duration_s: f64,
+    /// Output (and exact-integrator) step.
+    pub dt_s: f64,
+    pub integrator: Integrator,
+    /// Stop when `max_i amplitude_weights[i]·|y_i|` exceeds this.
+    pub max_amplitude: f64,
+    /// One weight per output (0 to ignore an output).
+    pub amplitude_weights: Vec<f64>,
+}
+
+impl SimSettings {
+    /// Validates durations, steps and the sample count.
+    pub fn validate(&self) -> Result<u64, SimError> {
+        let bad = |field: &str, value: f64, expected: &str| SimError::InvalidSetting {
+            field: field.into(),
+            value: value.to_string(),
+            expected: expected.into(),
+        };
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return Err(bad(
+                "duration",
+                self.duration_s,
+                "a finite duration > 0 (s)",
+            ));
+        }
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
+            return Err(bad("dt", self.dt_s, "a finite time step > 0 (s)"));
+        }
+        let n = (self.duration_s / self.dt_s).round();
+        if n > MAX_SAMPLES as f64 {
+            return Err(bad(
+                "dt",
+                self.dt_s,
+                &format!("a step giving at most {MAX_SAMPLES} samples (duration/dt = {n:.3e})"),
+            ));
+        }
+        if n < 1.0 {
+            return Err(bad("dt", self.dt_s, "a step no longer than the duration"));
+        }
+        if !(self.max_amplitude.is_finite() && self.max_amplitude > 0.0) {
+            return Err(bad(
+                "max_amplitude",
+                self.max_amplitude,
+                "a finite bound > 0",
+            ));
+        }
+        Ok(n as u64)
+    }
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StopReason {
+    /// The whole duration was integrated.
+    Completed,
+    /// The amplitude bound was exceeded at `t_s`.
+    Diverged { t_s: f64, amplitude: f64 },
+    /// A state stopped being finite at `t_s` (not recorded).
+    NonFinite { t_s: f64 },
+    /// Interrupted (Ctrl-C, SIGTERM) at `t_s`.
+    Interrupted { t_s: f64 },
+}
+
+impl StopReason {
+    /// A short name: `completed`, `diverged`, `non_finite`, `interrupted`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            StopReason::Completed => "completed",
+            StopReason::Diverged { .. } => "diverged",
+            StopReason::NonFinite { .. } => "non_finite",
+            StopReason::Interrupted { .. } => "interrupted",
+        }
+    }
+}
+
+/// One recorded sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    pub t_s: f64,
+    pub state: &'a [f64],
+    /// `y = Cx + Du` (h, θ, ḣ, θ̇, lift, moment).
+    pub outputs: &'a [f64],
+    /// Gust velocity, for gust runs.
+    pub gust_m_s: Option<f64>,
+}
+
+/// Receives the samples of a run (an observer: the simulation knows nothing of files).
+pub trait Recorder {
+    fn record(&mut self, sample: &Sample) -> Result<(), LogError>;
+}
+
+/// Keeps every sample in memory (for tests and small runs).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MemoryRecorder {
+    pub t: Vec<f64>,
+    pub states: Vec<Vec<f64>>,
+    pub outputs: Vec<Vec<f64>>,
+    pub gust: Vec<f64>,
+}
+
+impl Recorder for MemoryRecorder {
+    fn record(&mut self, s: &Sample) -> Result<(), LogError> {
+        self.t.push(s.t_s);
+        self.states.push(s.state.to_vec());
+        self.outputs.push(s.outputs.to_vec());
+        self.gust.push(s.gust_m_s.unwrap_or(0.0));
+        Ok(())
+    }
+}
+
+/// Sends each sample to two recorders.
+pub struct Tee<'a, 'b>(pub &'a mut dyn Recorder, pub &'b mut dyn Recorder);
+
+impl Recorder for Tee<'_, '_> {
+    fn record(&mut self, s: &Sample) -> Result<(), LogError> {
+        self.0.record(s)?;
+        self.1.record(s)
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOutcome {
+    pub samples: u64,
+    pub t_end_s: f64,
+    pub stop_reason: StopReason,
+}
+
+/// `Φ, Γ₀, Γ₁` of the first-order-hold discretization (module doc).
+#[allow(non_snake_case)]
+pub fn discretize(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut big = DMatrix::<f64>::zeros(n + 2 * m, n + 2 * m);
+    big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    big.view_mut((0, n), (n, m)).copy_from(&(b * dt));
+    for i in 0..m {
+        big[(n + i, n + m + i)] = 1.0;
+    }
+    let e = big.exp();
+    let Phi = e.view((0, 0), (n, n)).into_owned();
+    let G0 = e.view((0, n), (n, m)).into_owned();
+    let G1 = e.view((0, n + m), (n, m)).into_owned();
+    (Phi, G0, G1)
+}
+
+struct Rhs<'a> {
+    a: &'a DMatrix<f64>,
+    b: &'a DMatrix<f64>,
+    gust: Option<&'a Gust>,
+}
+
+impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
+    fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
+        dy.gemv(1.0, self.a, y, 0.0);
+        if let Some(g) = self.gust {
+            let w = g.velocity(t);
+            let col = self.b.ncols() - 1;
+            dy.axpy(w, &self.b.column(col), 1.0);
+        }
+    }
+}
+
+/// Integrates `ss` under `excitation`, recording the sample at t = 0 and every `dt` after it.
+/// `interrupt`, when set (e.g. by a Ctrl-C handler), ends the run cleanly at the next sample.
+pub fn simulate(
+    ss: &StateSpace,
+    excitation: &Excitation,
+    settings: &SimSettings,
+    recorder: &mut dyn Recorder,
+    interrupt: Option<&AtomicBool>,
+) -> Result<SimOutcome, SimError> {
+    let n_steps = settings.validate()?;
+    let ns = ss.states();
+    let ni = ss.b.ncols();
+    if settings.amplitude_weights.len() != ss.c.nrows() {
+        return Err(SimError::InvalidSetting {
+            field: "amplitude_weights".into(),
+            value: settings.amplitude_weights.len().to_string(),
+            expected: format!("one weight per output ({})", ss.c.nrows()),
+        });
+    }
+    let mut x = DVector::<f64>::zeros(ns);
+    let gust = match excitation {
+        Excitation::Impulse { input, magnitude } => {
+            if *input >= ni {
+                return Err(SimError::InvalidSetting {
+                    field: "input".into(),
+                    value: input.to_string(),
+                    expected: format!("an input column < {ni}"),
+                });
+            }
+            if !magnitude.is_finite() {
+                return Err(SimError::InvalidSetting {
+                    field: "impulse".into(),
+                    value: magnitude.to_string(),
+                    expected: "a finite impulse".into(),
+                });
+            }
+            x.axpy(*magnitude, &ss.b.column(*input), 0.0);
+            None
+        }
+        Excitation::Gust(g) => Some(g),
+    };
+    let u_at = |t: f64| -> DVector<f64> {
+        let mut u = DVector::zeros(ni);
+        if let Some(g) = gust {
+            u[ni - 1] = g.velocity(t);
+        }
+        u
+    };
+    let dt = settings.dt_s;
+    let mut y = DVector::<f64>::zeros(ss.c.nrows());
+    let mut emit = |k: u64,
+                    x: &DVector<f64>,
+                    recorder: &mut dyn Recorder|
+     -> Result<Option<StopReason>, SimError> {
+        let t = k as f64 * dt;
+        let u = u_at(t);
+        y.gemv(1.0, &ss.c, x, 0.0);
+        y.gemv(1.0, &ss.d, &u, 1.0);
+        if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
+            return Ok(Some(StopReason::NonFinite { t_s: t }));
+        }
+        let amplitude = y
+            .iter()
+            .zip(&settings.amplitude_weights)
+            .map(|(v, w)| (v * w).abs())
+            .fold(0.0, f64::max);
+        recorder.record(&Sample {
+            t_s: t,
+            state: x.as_slice(),
+            outputs: y.as_slice(),
+            gust_m_s: gust.map(|g| g.velocity(t)),
+        })?;
+        if amplitude > settings.max_amplitude {
+            return Ok(Some(StopReason::Diverged { t_s: t, amplitude }));
+        }
+        Ok(None)
+    };
+    let finish = |k: u64, reason: StopReason| SimOutcome {
+        samples: k + 1,
+        t_end_s: k as f64 * dt,
+        stop_reason: reason,
+    };
+    if let Some(r) = emit(0, &x, recorder)? {
+        let k = if matches!(r, StopReason::NonFinite { .. }) {
+            0
+        } else {
+            1
+        };
+        return Ok(SimOutcome {
+            samples: k,
+            t_end_s: 0.0,
+            stop_reason: r,
+        });
+    }
+    match settings.integrator {
+        Integrator::Exact => {
+            #[allow(non_snake_case)]
+            let (Phi, G0, G1) = discretize(&ss.a, &ss.b, dt);
+            let mut next = DVector::<f64>::zeros(ns);
+            let mut u0 = u_at(0.0);
+            for k in 1..=n_steps {
+                if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                    return Ok(finish(
+                        k - 1,
+                        StopReason::Interrupted {
+                            t_s: (k - 1) as f64 * dt,
+                        },
+                    ));
+                }
+                next.gemv(1.0, &Phi, &x, 0.0);
+                if gust.is_some() {
+                    let u1 = u_at(k as f64 * dt);
+                    next.gemv(1.0, &G0, &u0, 1.0);
+                    next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
+                    u0 = u1;
+                }
+                std::mem::swap(&mut x, &mut next);
+                if let Some(r) = emit(k, &x, recorder)? {
+                    let k = if matches!(r, StopReason::NonFinite { .. }) {
+                        k - 1
+                    } else {
+                        k
+                    };
+                    return Ok(finish(k, r));
+                }
+            }
+        }
+        Integrator::Dopri5 => {
+            for k in 1..=n_steps {
+                if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                    return Ok(finish(
+                        k - 1,
+                        StopReason::Interrupted {
+                            t_s: (k - 1) as f64 * dt,
+                        },
+                    ));
+                }
+                let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
+                let rhs = Rhs {
+                    a: &ss.a,
+                    b: &ss.b,
+                    gust,
+                };
+                let mut solver = ode_solvers::Dopri5::from_param(
+                    rhs,
+                    t0,
+                    t1,
+                    0.0,
+                    x.clone(),
+                    DOPRI_TOL,
+                    DOPRI_TOL,
+                    0.9,
+                    0.04,
+                    0.2,
+                    10.0,
+                    dt,
+                    0.0,
+                    100_000,
+                    1000,
+                    ode_solvers::dop_shared::OutputType::Sparse,
+                );
+                solver.integrate().map_err(|e| SimError::Integration {
+                    t_s: t0,
+                    message: e.to_string(),
+                })?;
+                x = solver
+                    .y_out()
+                    .last()
+                    .cloned()
+                    .ok_or(SimError::Integration {
+                        t_s: t0,
+                        message: "no output".into(),
+                    })?;
+                if let Some(r) = emit(k, &x, recorder)? {
+                    let k = if matches!(r, StopReason::NonFinite { .. }) {
+                        k - 1
+                    } else {
+                        k
+                    };
+                    return Ok(finish(k, r));
+                }
+            }
+        }
+    }
+    Ok(finish(n_steps, StopReason::Completed))
+}
+
+/// Peaks of a sampled signal found online: local maxima of `|y|` refined by a parabola through
+/// the three samples around each, so memory grows with the number of peaks, not of samples.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PeakTracker {
+    prev: [(f64, f64); 2],
+    seen: usize,
+    /// `(t, |y|)` of each peak.
+    pub peaks: Vec<(f64, f64)>,
+}
+
+impl PeakTracker {
+    pub fn push(&mut self, t: f64, y: f64) {
+        let y = y.abs();
+        if self.seen >= 2 {
+            let [(t0, y0), (t1, y1)] = self.prev;
+            if y1 > y0 && y1 >= y && y1 > 0.0 {
+                // Parabola through (t0, y0), (t1, y1), (t, y): vertex.
+                let h = t1 - t0;
+                let denom = y0 - 2.0 * y1 + y;
+                let (tp, yp) = if denom < 0.0 {
+                    let d = 0.5 * (y0 - y) / denom;
+                    (t1 + d * h, y1 - 0.25 * (y0 - y) * d)
+                } else {
+                    (t1, y1)
+                };
+                self.peaks.push((tp, yp));
+            }
+        }
+        self.prev = [self.prev[1], (t, y)];
+        self.seen += 1;
+    }
+
+    /// Growth rate σ (1/s) of `|y| ~ e^{σt}` from a least-squares line through `ln(peak)`
+    /// over the peaks with `t >= t_from`; `None` with fewer than 4 such peaks.
+    pub fn growth_rate(&self, t_from: f64) -> Option<f64> {
+        let pts: Vec<(f64, f64)> = self
+            .peaks
+            .iter()
+            .filter(|p| p.0 >= t_from && p.1 > 0.0)
+            .map(|&(t, y)| (t, y.ln()))
+            .collect();
+        if pts.len() < 4 {
+            return None;
+        }
+        let n = pts.len() as f64;
+        let (st, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+        let (mt, my) = (st / n, sy / n);
+        let (mut sxx, mut sxy) = (0.0, 0.0);
+        for (t, y) in &pts {
+            sxx += (t - mt) * (t - mt);
+            sxy += (t - mt) * (y - my);
+        }
+        (sxx > 0.0).then(|| sxy / sxx)
+    }
+}
