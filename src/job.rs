@@ -234,14 +234,34 @@ pub fn run(
         settings.speed,
         omega_g,
     )?;
-    // The prediction is the eigenvalue of the very model integrated nearest to the tracked one.
+    // The prediction is the eigenvalue of the very model integrated with the largest real
+    // part: the tracked critical mode, or a static root past divergence (which the tracked
+    // oscillatory modes do not show).
     let target = Complex64::new(critical.re, critical.im);
     let eig = ss.a.clone().complex_eigenvalues();
-    let predicted = eig
+    let nearest = eig
         .iter()
         .copied()
         .min_by(|a, b| (a - target).norm().total_cmp(&(b - target).norm()))
         .unwrap_or(target);
+    let top = eig
+        .iter()
+        .copied()
+        .max_by(|a, b| a.re.total_cmp(&b.re))
+        .unwrap_or(target);
+    let static_root =
+        top.re > nearest.re && top.im.abs() <= 1e-9 * top.norm().max(f64::MIN_POSITIVE);
+    let (predicted, critical) = if static_root {
+        (
+            top,
+            CriticalMode {
+                name: "divergence (static root)".into(),
+                ..critical
+            },
+        )
+    } else {
+        (nearest, critical)
+    };
 
     let excitation = match &settings.input {
         InputKind::ImpulsePlunge => Excitation::Impulse {
@@ -331,15 +351,28 @@ pub fn run(
     };
     let summary = log.finish()?;
 
-    // Measure on the coordinate the critical mode moves most (h/b against θ).
+    // Measure on the coordinate the critical mode moves most (h/b against θ, both
+    // nondimensional in q): from the peaks of an oscillation, or from ln|y| itself for a
+    // static (monotonic) root.
     let shape = ss.mode_shape(predicted);
     let on_theta = shape.len() < 2 || shape[1].norm() >= shape[0].norm();
-    let (tracker, measured_on) = if on_theta {
-        (&observer.theta, "theta")
+    let (tracker, measured_on, column) = if on_theta {
+        (&observer.theta, "theta", 2)
     } else {
-        (&observer.h, "h")
+        (&observer.h, "h", 1)
     };
-    let measured = tracker.growth_rate(GROWTH_FIT_FROM * outcome.t_end_s);
+    let t_from = GROWTH_FIT_FROM * outcome.t_end_s;
+    let measured = if static_root {
+        log_slope(
+            observer
+                .history
+                .iter()
+                .filter(|r| r[0] >= t_from)
+                .map(|r| (r[0], r[column])),
+        )
+    } else {
+        tracker.growth_rate(t_from)
+    };
     let stop_time_s = match outcome.stop_reason {
         StopReason::Completed => None,
         StopReason::Diverged { t_s, .. }
@@ -377,6 +410,23 @@ pub fn run(
         gust_fit_max_rel_error: gust_fit.map(|g| g.report.max_rel_error),
         history: observer.history,
     })
+}
+
+/// Least-squares slope of `ln|y|` against t (None with fewer than 4 non-zero points).
+fn log_slope(points: impl Iterator<Item = (f64, f64)>) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = points
+        .filter(|p| p.1 != 0.0)
+        .map(|(t, y)| (t, y.abs().ln()))
+        .collect();
+    if pts.len() < 4 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mt = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mt) * (p.0 - mt)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
 }
 
 /// The default log path `logs/<model>_<speed>.mcap` (speed with `.` as `p`: 25 → `25`,

@@ -181,7 +181,7 @@ impl SimSettings {
                 &format!("a step giving at most {MAX_SAMPLES} samples (duration/dt = {n:.3e})"),
             ));
         }
-        if n < 1.0 {
+        if self.dt_s > self.duration_s {
             return Err(bad("dt", self.dt_s, "a step no longer than the duration"));
         }
         if !(self.max_amplitude.is_finite() && self.max_amplitude > 0.0) {

@@ -85,6 +85,8 @@ struct Args {
 
 fn main() -> ExitCode {
     match run(Args::parse()) {
+        // An interrupted run has finished its log; say so in the exit code, as shells do.
+        Ok(()) if INTERRUPTED.load(Ordering::Relaxed) => ExitCode::from(130),
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -1,0 +1,510 @@
+//! Time-domain regression tests: growth and decay of the impulse response against the
+//! state-space eigenvalues, the two integrators against each other, gust aerodynamics against
+//! quasi-steady theory and Küssner's function, and the MCAP log read back.
+
+mod common;
+
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+use common::{model, rel, SHIPPED_MODELS};
+use fluttersim::job::{self, InputKind, JobSettings};
+use fluttersim::sim::{simulate, Excitation, Gust, Integrator, MemoryRecorder, SimSettings};
+use fluttersim::stability::sweep::statespace_sweep;
+use fluttersim::statespace::StateSpace;
+use fluttersim::Model;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fluttersim-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn flutter_speed(m: &Model) -> f64 {
+    let fit = m.fit_rfa().unwrap();
+    statespace_sweep(m, &fit.approx, &m.sweep().speeds(), &mut |_, _| {})
+        .unwrap()
+        .flutter[0]
+        .speed
+}
+
+fn settings(m: &Model, speed: f64, out: PathBuf) -> JobSettings {
+    // 40 periods of the critical mode at 200 samples a period; a growing run may stop earlier
+    // at the amplitude bound, which still leaves tens of peaks.
+    let fit = m.fit_rfa().unwrap();
+    let modes = job::modes_at(m, &fit, speed).unwrap();
+    let crit = modes.iter().max_by(|a, b| a.re.total_cmp(&b.re)).unwrap();
+    let period = 2.0 * PI / crit.frequency;
+    JobSettings {
+        speed,
+        input: InputKind::ImpulsePlunge,
+        impulse: 1e-3,
+        duration_s: 40.0 * period,
+        dt_s: period / 200.0,
+        integrator: Integrator::Exact,
+        max_amplitude: job::DEFAULT_MAX_AMPLITUDE,
+        out,
+    }
+}
+
+/// The design card's regression: for every shipped model the impulse response decays at 0.9
+/// times the first instability speed (flutter or divergence) and grows at 1.1 times the
+/// state-space flutter speed, and the growth rate measured from the
+/// peaks of the logged response matches Re λ of the critical eigenvalue within 2 % (the
+/// issue's figure; the residual is the other mode's and the lag states' contamination of the
+/// peaks, which decays by the time the fit starts at 30 % of the run).
+#[test]
+fn impulse_response_grows_above_and_decays_below_flutter() {
+    const GROWTH_RTOL: f64 = 0.02;
+    for name in SHIPPED_MODELS {
+        let m = model(name);
+        let uf = flutter_speed(&m);
+        // Below the first instability: flutter, or divergence where it comes first (HA145A at
+        // CG 37 %: divergence 216.5 ft/s, flutter 258 ft/s).
+        let first = fluttersim::stability::divergence::divergence_speeds(&m)
+            .unwrap()
+            .first()
+            .map_or(uf, |d| d.speed.min(uf));
+        for (speed, factor, grows) in [(0.9 * first, 0.9, false), (1.1 * uf, 1.1, true)] {
+            let s = settings(&m, speed, tmp(&format!("{name}_{factor}.mcap")));
+            let r = job::run(&m, &s, None).unwrap();
+            let measured = r.measured_growth_rate.expect("enough peaks");
+            println!(
+                "{name:>20} at U = {:.4} ({factor} x first instability or flutter): predicted {:+.6}, measured {:+.6} 1/s ({:.3} %, on {}, {})",
+                s.speed,
+                r.predicted_growth_rate,
+                measured,
+                100.0 * rel(measured, r.predicted_growth_rate),
+                r.measured_on,
+                r.stop_reason
+            );
+            assert_eq!(r.stable, !grows, "{name} at {factor} U_F");
+            assert_eq!(measured > 0.0, grows, "{name} at {factor} U_F");
+            assert!(
+                rel(measured, r.predicted_growth_rate) < GROWTH_RTOL,
+                "{name} at {factor} U_F"
+            );
+            let _ = std::fs::remove_file(&r.out);
+        }
+    }
+}
+
+/// The seed lecture's picture (Dimitriadis, lecture 001): the default wing decays at 15 m/s and
+/// grows at 25 m/s.
+#[test]
+fn default_model_decays_at_15_and_grows_at_25() {
+    let m = model("wind_tunnel_wing");
+    for (u, grows) in [(15.0, false), (25.0, true)] {
+        let mut s = settings(&m, u, tmp(&format!("wtw_{u}.mcap")));
+        s.duration_s = 5.0;
+        s.dt_s = 1e-3;
+        let r = job::run(&m, &s, None).unwrap();
+        assert_eq!(r.stable, !grows);
+        assert_eq!(r.measured_growth_rate.unwrap() > 0.0, grows);
+        let _ = std::fs::remove_file(&r.out);
+    }
+}
+
+/// Exact discretization and Dopri5 (restarted at every sample, rtol = atol = 1e-10) give the
+/// same samples, for an impulse and for a gust that is linear between samples (where the
+/// first-order hold is exact; for a smooth gust the hold itself errs by O((ωΔt)²)): measured
+/// 3e-10 of the peak over 2000 steps; 1e-7 leaves room for what Dopri5 accumulates over longer
+/// runs.
+#[test]
+fn exact_and_dopri5_agree() {
+    const INTEGRATORS_RTOL: f64 = 1e-7;
+    let m = model("wind_tunnel_wing");
+    let fit = m.fit_rfa().unwrap();
+    let gust_fit = m.fit_gust(&m.rfa, &fit.approx).unwrap();
+    let ss = StateSpace::assemble_with_gust(&m, &fit.approx, Some(&gust_fit.approx), 20.0, None)
+        .unwrap();
+    for excitation in [
+        Excitation::Impulse {
+            input: 0,
+            magnitude: 1.0,
+        },
+        Excitation::Gust(Gust::Table {
+            t: vec![0.0, 0.05, 0.15, 0.3],
+            w: vec![0.0, 0.2, -0.1, 0.0],
+        }),
+    ] {
+        let mut runs = Vec::new();
+        for integrator in [Integrator::Exact, Integrator::Dopri5] {
+            let settings = SimSettings {
+                duration_s: 2.0,
+                dt_s: 1e-3,
+                integrator,
+                max_amplitude: 1e9,
+                amplitude_weights: vec![0.0; 6],
+            };
+            let mut rec = MemoryRecorder::default();
+            simulate(&ss, &excitation, &settings, &mut rec, None).unwrap();
+            runs.push(rec);
+        }
+        let peak = runs[0]
+            .states
+            .iter()
+            .flatten()
+            .map(|v| v.abs())
+            .fold(0.0, f64::max);
+        let diff = runs[0]
+            .states
+            .iter()
+            .zip(&runs[1].states)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+            .fold(0.0, f64::max);
+        println!(
+            "{excitation:?}: max |exact - dopri5| / peak = {:.2e}",
+            diff / peak
+        );
+        assert_eq!(runs[0].t.len(), 2001);
+        assert!(diff / peak < INTEGRATORS_RTOL);
+    }
+}
+
+/// A stiffened copy of the default wing barely moves, so its lift is the gust's alone.
+fn rigid(m: &Model) -> Model {
+    let mut r = m.clone();
+    r.structure.stiffness *= 1e8;
+    r
+}
+
+/// A slowly varying gust (1-cosine over 2000 semichords) is quasi-steady: the peak lift is
+/// that of an angle of attack w₀/U, 2πρUb·w₀. The unsteady lag is O(k) with k = πb/H ≈ 0.003:
+/// 1 % bounds it.
+#[test]
+fn slow_gust_gives_quasi_steady_lift() {
+    const QUASI_STEADY_RTOL: f64 = 0.01;
+    let m = rigid(&model("wind_tunnel_wing"));
+    let (u, w0, b) = (20.0, 0.2, m.semichord());
+    let h = 1000.0 * b;
+    let fit = m.fit_rfa().unwrap();
+    let gust_fit = m.fit_gust(&m.rfa, &fit.approx).unwrap();
+    let ss =
+        StateSpace::assemble_with_gust(&m, &fit.approx, Some(&gust_fit.approx), u, None).unwrap();
+    let settings = SimSettings {
+        duration_s: 2.0 * h / u,
+        dt_s: 1e-3,
+        integrator: Integrator::Exact,
+        max_amplitude: 1e9,
+        amplitude_weights: vec![0.0; 6],
+    };
+    let mut rec = MemoryRecorder::default();
+    simulate(
+        &ss,
+        &Excitation::Gust(Gust::OneMinusCosine {
+            gradient_m: h,
+            velocity_m_s: w0,
+            speed: u,
+        }),
+        &settings,
+        &mut rec,
+        None,
+    )
+    .unwrap();
+    let peak = rec
+        .outputs
+        .iter()
+        .map(|y| y[4])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let quasi_steady = 2.0 * PI * m.density * u * b * w0;
+    println!("slow gust: peak lift {peak:.6} N/m, quasi-steady {quasi_steady:.6} N/m");
+    assert!(rel(peak, quasi_steady) < QUASI_STEADY_RTOL);
+}
+
+/// A sharp-edged gust (the front reaches the leading edge at t = 0) gives Küssner's function:
+/// L(s)/(2πρUbw) = ψ(s), s = Ut/b, with R. T. Jones' approximation
+/// ψ(s) ≈ 1 − 0.5e^{−0.13s} − 0.5e^{−s} (shared/REFERENCE_CASES.md, "Gusts"). Compared for
+/// s ≥ 2, where the step has been smoothed over a chord-crossing by the fit; the tolerance is
+/// the accuracy of Jones' two-term form and of the 4-lag fit of Sears' function together.
+#[test]
+fn sharp_edged_gust_follows_kussner() {
+    const KUSSNER_TOL: f64 = 0.03;
+    let m = rigid(&model("wind_tunnel_wing"));
+    let (u, w0, b) = (20.0, 0.1, m.semichord());
+    let fit = m.fit_rfa().unwrap();
+    let gust_fit = m.fit_gust(&m.rfa, &fit.approx).unwrap();
+    println!(
+        "gust column fit: max rel error {:.4}",
+        gust_fit.report.max_rel_error
+    );
+    let ss =
+        StateSpace::assemble_with_gust(&m, &fit.approx, Some(&gust_fit.approx), u, None).unwrap();
+    let dt = 1e-4;
+    let table = Gust::Table {
+        t: vec![0.0, dt, 10.0],
+        w: vec![0.0, w0, w0],
+    };
+    let settings = SimSettings {
+        duration_s: 30.0 * b / u,
+        dt_s: dt,
+        integrator: Integrator::Exact,
+        max_amplitude: 1e9,
+        amplitude_weights: vec![0.0; 6],
+    };
+    let mut rec = MemoryRecorder::default();
+    simulate(&ss, &Excitation::Gust(table), &settings, &mut rec, None).unwrap();
+    let l_inf = 2.0 * PI * m.density * u * b * w0;
+    let mut worst: f64 = 0.0;
+    for (t, y) in rec.t.iter().zip(&rec.outputs) {
+        let s = u * t / b;
+        if s >= 2.0 {
+            let psi = 1.0 - 0.5 * (-0.13 * s).exp() - 0.5 * (-s).exp();
+            worst = worst.max((y[4] / l_inf - psi).abs());
+        }
+    }
+    println!("sharp-edged gust: max |L/L_inf - psi| for s >= 2: {worst:.4}");
+    assert!(worst < KUSSNER_TOL);
+}
+
+/// The log read back with the mcap crate: summary and statistics present, message counts per
+/// topic, non-decreasing times, no chunk before the first message, every payload a JSON object
+/// with the schema's fields, metadata and the RFA attachment.
+#[test]
+fn mcap_log_reads_back() {
+    let m = model("wind_tunnel_wing");
+    let out = tmp("readback.mcap");
+    let s = JobSettings {
+        speed: 20.0,
+        input: InputKind::Gust(Gust::OneMinusCosine {
+            gradient_m: 1.0,
+            velocity_m_s: 0.2,
+            speed: 20.0,
+        }),
+        impulse: 1.0,
+        duration_s: 1.0,
+        dt_s: 1e-3,
+        integrator: Integrator::Exact,
+        max_amplitude: job::DEFAULT_MAX_AMPLITUDE,
+        out: out.clone(),
+    };
+    let r = job::run(&m, &s, None).unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
+    let stats = summary.stats.as_ref().unwrap();
+    assert_eq!(stats.message_count, r.messages);
+    let samples = 1001u64;
+    let mut counts = std::collections::BTreeMap::new();
+    let mut last = 0u64;
+    let first_time = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .log_time;
+    for ci in &summary.chunk_indexes {
+        assert!(ci.message_start_time >= first_time);
+    }
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        assert!(msg.log_time >= last);
+        last = msg.log_time;
+        let schema = msg.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "jsonschema");
+        assert_eq!(msg.channel.message_encoding, "json");
+        let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        assert!(v.is_object());
+        assert_eq!(schema["type"], "object");
+        for (k, spec) in schema["properties"].as_object().unwrap() {
+            let field = &v[k];
+            match spec["type"].as_str().unwrap() {
+                "number" => assert!(
+                    field.is_f64() || field.is_i64() || field.is_u64(),
+                    "{}: {k}",
+                    msg.channel.topic
+                ),
+                "integer" => assert!(field.is_u64(), "{k}"),
+                "string" => assert!(field.is_string(), "{k}"),
+                "array" => assert!(field.is_array(), "{k}"),
+                "object" => assert!(field.is_object(), "{k}"),
+                "boolean" => assert!(field.is_boolean(), "{k}"),
+                other => panic!("unexpected type {other}"),
+            }
+        }
+        *counts.entry(msg.channel.topic.clone()).or_insert(0u64) += 1;
+    }
+    for topic in [
+        "/section/state",
+        "/section/loads",
+        "/section/aero_states",
+        "/tf",
+        "/gust",
+    ] {
+        assert_eq!(counts[topic], samples, "{topic}");
+    }
+    assert_eq!(counts["/scene"], 1);
+    let names: Vec<String> = summary
+        .metadata_indexes
+        .iter()
+        .map(|i| i.name.clone())
+        .collect();
+    for n in ["program", "model", "settings", "eigenvalues"] {
+        assert!(names.contains(&n.to_string()), "{names:?}");
+    }
+    assert_eq!(summary.attachment_indexes.len(), 1);
+    assert_eq!(summary.attachment_indexes[0].name, "rfa.json");
+    let _ = std::fs::remove_file(&out);
+}
+
+/// Above flutter the run stops at the amplitude bound: an outcome with a finished log, no
+/// non-finite number written.
+#[test]
+fn divergent_run_stops_cleanly() {
+    let m = model("wind_tunnel_wing");
+    let out = tmp("diverge.mcap");
+    let s = JobSettings {
+        speed: 30.0,
+        input: InputKind::ImpulsePlunge,
+        impulse: 1.0,
+        duration_s: 1000.0,
+        dt_s: 1e-3,
+        integrator: Integrator::Exact,
+        max_amplitude: job::DEFAULT_MAX_AMPLITUDE,
+        out: out.clone(),
+    };
+    let r = job::run(&m, &s, None).unwrap();
+    assert_eq!(r.stop_reason, "diverged");
+    assert!(r.stop_time_s.unwrap() < 1000.0);
+    let bytes = std::fs::read(&out).unwrap();
+    let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
+    assert_eq!(stats.message_count, r.messages);
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let text = String::from_utf8(msg.unwrap().data.to_vec()).unwrap();
+        assert!(!text.contains("null") && !text.contains("NaN") && !text.contains("inf"));
+    }
+    let _ = std::fs::remove_file(&out);
+}
+
+#[test]
+fn gust_files_parse_and_reject_bad_rows() {
+    let g = Gust::from_csv("t,w\n0,0\n0.5,1.0\n# note\n1.0,0\n", "g.csv").unwrap();
+    assert!((g.velocity(0.25) - 0.5).abs() < 1e-15);
+    assert!(g.velocity(2.0).abs() < 1e-15);
+    for (text, needle) in [
+        ("0,0\n1,x\n", "line 2"),
+        ("0,0\n1,2,3\n", "two comma-separated"),
+        ("0,0\n0,2\n", "greater than the previous"),
+        ("-1,0\n1,2\n", "time >= 0"),
+        ("0,0\n1,inf\n", "finite gust velocity"),
+        ("0,0\n", "at least two"),
+        ("", "at least two"),
+    ] {
+        let e = Gust::from_csv(text, "g.csv").unwrap_err().to_string();
+        assert!(e.contains(needle) && e.contains("g.csv"), "{text:?}: {e}");
+    }
+}
+
+#[test]
+fn bad_simulation_settings_are_errors() {
+    let m = model("wind_tunnel_wing");
+    let base = JobSettings {
+        speed: 20.0,
+        input: InputKind::ImpulsePlunge,
+        impulse: 1.0,
+        duration_s: 1.0,
+        dt_s: 1e-3,
+        integrator: Integrator::Exact,
+        max_amplitude: 100.0,
+        out: tmp("never.mcap"),
+    };
+    for (s, needle) in [
+        (
+            JobSettings {
+                speed: 0.0,
+                ..base.clone()
+            },
+            "speed",
+        ),
+        (
+            JobSettings {
+                speed: f64::NAN,
+                ..base.clone()
+            },
+            "speed",
+        ),
+        (
+            JobSettings {
+                duration_s: 0.0,
+                ..base.clone()
+            },
+            "duration",
+        ),
+        (
+            JobSettings {
+                dt_s: -1e-3,
+                ..base.clone()
+            },
+            "dt",
+        ),
+        (
+            JobSettings {
+                dt_s: 1e-12,
+                duration_s: 1.0,
+                ..base.clone()
+            },
+            "at most",
+        ),
+        (
+            JobSettings {
+                dt_s: 2.0,
+                ..base.clone()
+            },
+            "no longer than the duration",
+        ),
+        (
+            JobSettings {
+                impulse: 0.0,
+                ..base.clone()
+            },
+            "impulse",
+        ),
+        (
+            JobSettings {
+                max_amplitude: 0.0,
+                ..base.clone()
+            },
+            "max_amplitude",
+        ),
+        (
+            JobSettings {
+                out: PathBuf::from("/no/such/dir/x.mcap"),
+                ..base.clone()
+            },
+            "cannot create",
+        ),
+    ] {
+        let e = job::run(&m, &s, None).unwrap_err();
+        let mut msg = e.to_string();
+        let mut src = std::error::Error::source(&e);
+        while let Some(c) = src {
+            msg.push_str(": ");
+            msg.push_str(&c.to_string());
+            src = c.source();
+        }
+        assert!(msg.contains(needle), "{needle}: {msg}");
+    }
+    assert!(!tmp("never.mcap").exists());
+}
+
+/// Between divergence (216.5 ft/s) and flutter (258 ft/s) HA145A at CG 37 % grows through a
+/// static root: the prediction must be that real root (the tracked oscillatory modes are
+/// stable there), measured from ln|y| since there are no peaks.
+#[test]
+fn static_divergence_is_the_critical_root_between_divergence_and_flutter() {
+    const GROWTH_RTOL: f64 = 0.02;
+    let m = model("ha145a_cg37");
+    let mut s = settings(&m, 240.0, tmp("cg37_240.mcap"));
+    s.duration_s = 5.0;
+    s.dt_s = 1e-3;
+    let r = job::run(&m, &s, None).unwrap();
+    println!(
+        "HA145A CG 37 % at 240 ft/s: {:?}, predicted {:+.6}, measured {:?}",
+        r.critical_mode.name, r.predicted_growth_rate, r.measured_growth_rate
+    );
+    assert!(!r.stable);
+    assert!(r.critical_mode.name.contains("divergence"));
+    assert!(r.critical_mode.im.abs() < 1e-9);
+    assert!(rel(r.measured_growth_rate.unwrap(), r.predicted_growth_rate) < GROWTH_RTOL);
+    let _ = std::fs::remove_file(&r.out);
+}
