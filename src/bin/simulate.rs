@@ -22,6 +22,7 @@ enum Input {
     /// Unit impulse of pitch moment (N·m·s/m, nose-up).
     ImpulsePitch,
     /// Vertical 1-cosine gust (--gust-length, --gust-velocity).
+    #[value(name = "gust-1cos")]
     Gust1cos,
     /// Gust velocity history from a CSV file of `t,w` rows (--gust-file).
     GustFile,
@@ -37,7 +38,7 @@ enum IntegratorArg {
 
 /// Impulse or gust response of a model at one airspeed, written to an MCAP log for Foxglove.
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version, about, allow_negative_numbers = true)]
 struct Args {
     /// Airspeed (model units: m/s, or U/(b ω_θ) for a nondimensional model).
     #[arg(long)]

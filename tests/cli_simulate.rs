@@ -1,0 +1,312 @@
+//! End-to-end tests of the `simulate` binary: the design card's `simulate --speed 25`, the
+//! JSON summary, bad inputs, and an interrupted run.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+use common::repo_path;
+
+fn simulate(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_simulate"))
+        .current_dir(repo_path(""))
+        .args(args)
+        .output()
+        .expect("simulate runs")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fluttersim-cli-sim-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn no_partial_files(dir: &std::path::Path) {
+    let partial: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
+    assert!(partial.is_empty(), "{partial:?}");
+}
+
+#[test]
+fn speed_25_grows_and_15_decays_with_the_json_contract() {
+    let d = tmpdir("contract");
+    for (speed, stable) in [("25", false), ("15", true)] {
+        let out = d.join(format!("wtw_{speed}.mcap"));
+        let o = simulate(&["--speed", speed, "--out", out.to_str().unwrap(), "--json"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for key in [
+            "speed",
+            "predicted_growth_rate",
+            "measured_growth_rate",
+            "stable",
+            "out",
+            "messages",
+            "stop_reason",
+        ] {
+            assert!(!v[key].is_null(), "{key} in {v}");
+        }
+        assert_eq!(v["stable"], stable);
+        let (p, m) = (
+            v["predicted_growth_rate"].as_f64().unwrap(),
+            v["measured_growth_rate"].as_f64().unwrap(),
+        );
+        assert!((p - m).abs() < 0.02 * p.abs());
+        assert_eq!(v["stop_reason"], "completed");
+        assert!(out.exists());
+        let bytes = std::fs::read(&out).unwrap();
+        let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
+        assert_eq!(stats.message_count, v["messages"].as_u64().unwrap());
+    }
+    no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn default_log_path_and_human_summary() {
+    let o = simulate(&["--speed", "17.5", "--duration", "0.5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    for s in [
+        "wind_tunnel_wing",
+        "critical",
+        "predicted",
+        "measured",
+        "logs/wind_tunnel_wing_17p5.mcap",
+    ] {
+        assert!(text.contains(s), "{s} in {text}");
+    }
+    let path = repo_path("logs/wind_tunnel_wing_17p5.mcap");
+    assert!(path.exists());
+    let _ = std::fs::remove_file(path);
+}
+
+#[test]
+fn every_input_and_integrator_runs_with_a_plot() {
+    let d = tmpdir("inputs");
+    let gust = d.join("gust.csv");
+    std::fs::write(&gust, "t,w\n0,0\n0.05,0.3\n0.2,0\n").unwrap();
+    for args in [
+        vec!["--input", "impulse-pitch", "--impulse", "0.01"],
+        vec![
+            "--input",
+            "gust-1cos",
+            "--gust-length",
+            "2",
+            "--gust-velocity",
+            "0.5",
+        ],
+        vec![
+            "--input",
+            "gust-file",
+            "--gust-file",
+            gust.to_str().unwrap(),
+        ],
+        vec!["--integrator", "dopri5"],
+    ] {
+        let out = d.join("run.mcap");
+        let svg = d.join("run.svg");
+        let mut all = vec![
+            "--speed",
+            "20",
+            "--duration",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "--plot",
+            svg.to_str().unwrap(),
+            "--json",
+        ];
+        all.extend(&args);
+        let o = simulate(&all);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["stop_reason"], "completed");
+        assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    }
+    no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn divergent_run_is_an_outcome_not_an_error() {
+    let d = tmpdir("diverge");
+    let out = d.join("d.mcap");
+    let o = simulate(&[
+        "--speed",
+        "35",
+        "--duration",
+        "1000",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["stop_reason"], "diverged");
+    assert_eq!(v["stable"], false);
+    assert!(mcap::Summary::read(&std::fs::read(&out).unwrap())
+        .unwrap()
+        .is_some());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_inputs_fail_with_a_message_and_leave_no_file() {
+    let d = tmpdir("bad");
+    let out = d.join("never.mcap");
+    let o = out.to_str().unwrap();
+    let bad_gust = d.join("bad.csv");
+    std::fs::write(&bad_gust, "0,0\n0.1,abc\n").unwrap();
+    let dir = d.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--speed", "0", "--out", o], "--speed 0"),
+        (vec!["--speed", "-5", "--out", o], "--speed -5"),
+        (vec!["--speed", "NaN", "--out", o], "--speed NaN"),
+        (vec!["--speed", "20", "--dt", "0", "--out", o], "`dt` = 0"),
+        (
+            vec!["--speed", "20", "--duration", "0", "--out", o],
+            "`duration` = 0",
+        ),
+        (
+            vec![
+                "--speed",
+                "20",
+                "--duration",
+                "1e9",
+                "--dt",
+                "1e-3",
+                "--out",
+                o,
+            ],
+            "at most",
+        ),
+        (
+            vec!["--speed", "20", "--input", "gust-file", "--out", o],
+            "needs --gust-file",
+        ),
+        (
+            vec![
+                "--speed",
+                "20",
+                "--input",
+                "gust-file",
+                "--gust-file",
+                bad_gust.to_str().unwrap(),
+                "--out",
+                o,
+            ],
+            "line 2",
+        ),
+        (
+            vec![
+                "--speed",
+                "20",
+                "--input",
+                "gust-file",
+                "--gust-file",
+                "no/such.csv",
+                "--out",
+                o,
+            ],
+            "cannot read the gust file",
+        ),
+        (
+            vec![
+                "--speed",
+                "20",
+                "--input",
+                "gust-1cos",
+                "--gust-length",
+                "0",
+                "--out",
+                o,
+            ],
+            "--gust-length 0",
+        ),
+        (
+            vec!["--speed", "20", "--out", "/no/such/dir/x.mcap"],
+            "cannot create",
+        ),
+        (vec!["--speed", "20", "--out", dir], "is a directory"),
+        (
+            vec!["--speed", "20", "--model", "tests/data", "--out", o],
+            "cannot read the model file",
+        ),
+        (
+            vec![
+                "--speed",
+                "20",
+                "--model",
+                "tests/data/typo_field.json",
+                "--out",
+                o,
+            ],
+            "unknown field `semichrod`",
+        ),
+        (vec!["--out", o], "--speed"),
+    ] {
+        let r = simulate(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{args:?}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?}");
+    }
+    no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// SIGINT to the real binary mid-run: exit code 130, the log finished under its final name
+/// with the samples up to the interruption, no partial file.
+#[test]
+fn interrupted_run_finishes_its_log() {
+    let d = tmpdir("sigint");
+    let out = d.join("long.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_simulate"))
+        .current_dir(repo_path(""))
+        .args([
+            "--speed",
+            "20",
+            "--duration",
+            "100000",
+            "--dt",
+            "1e-3",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["stop_reason"], "interrupted");
+    let bytes = std::fs::read(&out).unwrap();
+    let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
+    assert_eq!(stats.message_count, v["messages"].as_u64().unwrap());
+    assert!(stats.message_count > 100);
+    no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
+}
