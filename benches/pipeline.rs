@@ -33,5 +33,29 @@ fn bench_sweep(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_fit, bench_sweep);
+/// The simulate job: 10 s at 1 kHz (10 001 samples, 5 topics) written to MCAP, including the
+/// fit and the eigenvalues at the speed.
+fn bench_simulate(c: &mut Criterion) {
+    let m = model("wind_tunnel_wing");
+    let out = std::env::temp_dir().join(format!("fluttersim-bench-{}.mcap", std::process::id()));
+    let settings = fluttersim::job::JobSettings {
+        speed: 20.0,
+        input: fluttersim::job::InputKind::ImpulsePlunge,
+        impulse: 1.0,
+        duration_s: 10.0,
+        dt_s: 1e-3,
+        integrator: fluttersim::sim::Integrator::Exact,
+        max_amplitude: fluttersim::job::DEFAULT_MAX_AMPLITUDE,
+        out: out.clone(),
+    };
+    let mut group = c.benchmark_group("simulate");
+    group.sample_size(20);
+    group.bench_function("simulate_10s_1khz_to_mcap", |b| {
+        b.iter(|| fluttersim::job::run(&m, &settings, None).unwrap())
+    });
+    group.finish();
+    let _ = std::fs::remove_file(out);
+}
+
+criterion_group!(benches, bench_fit, bench_sweep, bench_simulate);
 criterion_main!(benches);

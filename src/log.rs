@@ -2,7 +2,7 @@
 //!
 //! Every file is written under a temporary name in the destination directory and renamed when
 //! complete, so an interrupted or failed run never leaves a broken file under the final name.
-//! MCAP specifics (see shared/MCAP_FOXGLOVE.md): zstd chunks of 1 MiB, JSON messages with
+//! MCAP specifics (see shared/MCAP_FOXGLOVE.md): zstd (level 1) chunks of 1 MiB, JSON messages with
 //! JSON-Schema schemas, metadata and attachments written before the first schema, `finish()`
 //! called explicitly, times in nanoseconds from t = 0, no `null` in number fields.
 
@@ -103,6 +103,9 @@ impl McapLog {
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(1 << 20))
             .compression_threads(0)
+            // zstd level 1: measured 40 ms for 10 s at 1 kHz against 54 ms at the default
+            // level 3, files a few per cent larger.
+            .compression_level(1)
             .profile("")
             .library(format!("fluttersim {VERSION}"))
             .create(BufWriter::new(file))
