@@ -17,6 +17,7 @@
 
 pub mod aero;
 pub mod error;
+pub mod frf;
 pub mod job;
 pub mod linalg;
 pub mod log;

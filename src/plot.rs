@@ -208,3 +208,119 @@ pub fn time_plot(
     }
     write_atomically(path, svg.as_bytes())
 }
+
+/// Magnitude (log scale) and phase (degrees) of the four FRFs, exact and RFA overlaid:
+/// rows h/F, h/M, θ/F, θ/M. `exact[i]`, `rfa[i]` are the 2×2 FRFs at `omegas[i]`.
+pub fn frf_plot(
+    path: &Path,
+    title: &str,
+    omegas: &[f64],
+    exact: &[nalgebra::DMatrix<num_complex::Complex64>],
+    rfa: &[nalgebra::DMatrix<num_complex::Complex64>],
+) -> Result<(), LogError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1100, 1100)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let root = root
+            .titled(title, ("sans-serif", 20))
+            .map_err(|e| plot_err(path, e))?;
+        let panels = root.split_evenly((4, 2));
+        let names = [
+            "h / plunge force",
+            "h / pitch moment",
+            "theta / plunge force",
+            "theta / pitch moment",
+        ];
+        let (w0, w1) = (
+            omegas.first().copied().unwrap_or(0.0),
+            omegas.last().copied().unwrap_or(1.0),
+        );
+        for (p, name) in names.iter().enumerate() {
+            let (r, c) = (p / 2, p % 2);
+            let mag = |g: &[nalgebra::DMatrix<num_complex::Complex64>]| -> Vec<(f64, f64)> {
+                omegas
+                    .iter()
+                    .zip(g)
+                    .map(|(w, m)| (*w, m[(r, c)].norm().max(f64::MIN_POSITIVE)))
+                    .collect()
+            };
+            let phase = |g: &[nalgebra::DMatrix<num_complex::Complex64>]| -> Vec<(f64, f64)> {
+                omegas
+                    .iter()
+                    .zip(g)
+                    .map(|(w, m)| (*w, m[(r, c)].arg().to_degrees()))
+                    .collect()
+            };
+            let (me, mr) = (mag(exact), mag(rfa));
+            let hi = me
+                .iter()
+                .chain(&mr)
+                .map(|p| p.1)
+                .fold(0.0, f64::max)
+                .max(f64::MIN_POSITIVE);
+            // A zero of the FRF (e.g. θ/F at ω = 0 with the elastic axis at the quarter chord)
+            // would stretch a log axis over hundreds of decades: show six below the maximum.
+            let lo = me
+                .iter()
+                .chain(&mr)
+                .map(|p| p.1)
+                .fold(f64::INFINITY, f64::min)
+                .max(hi * 1e-6);
+            let mut chart = ChartBuilder::on(&panels[2 * p])
+                .caption(format!("|{name}|"), ("sans-serif", 14))
+                .margin(6)
+                .x_label_area_size(28)
+                .y_label_area_size(70)
+                .build_cartesian_2d(w0..w1, (lo * 0.8..hi * 1.25).log_scale())
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("omega (rad/s)")
+                .y_labels(6)
+                .y_label_formatter(&|v| format!("{v:.1e}"))
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(LineSeries::new(me, PALETTE[0].stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?
+                .label("exact Theodorsen")
+                .legend(|(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], PALETTE[0].stroke_width(2))
+                });
+            chart
+                .draw_series(LineSeries::new(mr, PALETTE[1].stroke_width(1)))
+                .map_err(|e| plot_err(path, e))?
+                .label("RFA state space")
+                .legend(|(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], PALETTE[1].stroke_width(1))
+                });
+            chart
+                .configure_series_labels()
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.8))
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+            let mut chart = ChartBuilder::on(&panels[2 * p + 1])
+                .caption(format!("phase of {name} (deg)"), ("sans-serif", 14))
+                .margin(6)
+                .x_label_area_size(28)
+                .y_label_area_size(50)
+                .build_cartesian_2d(w0..w1, -180.0..180.0)
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("omega (rad/s)")
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(LineSeries::new(phase(exact), PALETTE[0].stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(LineSeries::new(phase(rfa), PALETTE[1].stroke_width(1)))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        root.present().map_err(|e| plot_err(path, e))?;
+    }
+    write_atomically(path, svg.as_bytes())
+}

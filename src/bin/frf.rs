@@ -1,0 +1,292 @@
+//! `frf`: frequency response with exact Theodorsen aerodynamics against the RFA model, and the
+//! impulse response by inverse FFT logged to MCAP on the topics of `simulate`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{anyhow, Context};
+use clap::{Parser, ValueEnum};
+use serde_json::json;
+
+use fluttersim::frf::{exact_frf, impulse_response_fft, peaks, rfa_frf};
+use fluttersim::log::{common_metadata, write_atomically, McapRecorder};
+use fluttersim::sim::{Recorder, Sample};
+use fluttersim::statespace::StateSpace;
+use fluttersim::{job, plot, Model};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Input {
+    /// Unit impulse of plunge force.
+    ImpulsePlunge,
+    /// Unit impulse of pitch moment.
+    ImpulsePitch,
+}
+
+/// Frequency response (exact Theodorsen and RFA) and the impulse response by inverse FFT.
+#[derive(Debug, Parser)]
+#[command(version, about, allow_negative_numbers = true)]
+struct Args {
+    /// Airspeed (model units); must be below the first instability.
+    #[arg(long)]
+    speed: f64,
+    /// Model file (JSON, see README).
+    #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
+    model: PathBuf,
+    /// Impulse of the logged response.
+    #[arg(long, value_enum, default_value_t = Input::ImpulsePlunge)]
+    input: Input,
+    /// Length of the logged impulse response (s).
+    #[arg(long, default_value_t = job::DEFAULT_DURATION_S)]
+    duration: f64,
+    /// Time step of the impulse response (s); the FFT resolves frequencies up to π/dt.
+    #[arg(long, default_value_t = job::DEFAULT_DT_S)]
+    dt: f64,
+    /// Highest frequency of the FRF table and plot (rad/s; default 2.5 × the highest in-air
+    /// frequency).
+    #[arg(long)]
+    omega_max: Option<f64>,
+    /// Frequencies in the FRF table and plot.
+    #[arg(long, default_value_t = 2000)]
+    points: usize,
+    /// MCAP output for the FFT impulse response (default logs/<model>_<speed>_fft.mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// FRF table: omega, then |G| and phase (deg) of h/F, h/M, theta/F, theta/M, exact and RFA.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Magnitude and phase plots of the four FRFs, exact and RFA overlaid (SVG).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+const NAMES: [&str; 4] = ["h_F", "h_M", "theta_F", "theta_M"];
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let model = Model::from_path(&args.model)?;
+    let speed = args.speed;
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(anyhow!(
+            "--speed {speed}: expected a finite airspeed > 0 (model units)"
+        ));
+    }
+    if !(2..=1_000_000).contains(&args.points) {
+        return Err(anyhow!(
+            "--points {}: expected between 2 and 1000000",
+            args.points
+        ));
+    }
+    let fit = model.fit_rfa().context("rational function fit")?;
+    let modes = job::modes_at(&model, &fit, speed).context("eigenvalues at the speed")?;
+    let omega_g = (model.structure.hysteretic_g > 0.0)
+        .then(|| modes.iter().map(|m| m.frequency).fold(0.0, f64::max));
+    let ss = StateSpace::assemble(&model, &fit.approx, speed, omega_g.filter(|w| *w > 0.0))?;
+    let sigma =
+        ss.a.clone()
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+    let omega_max = match args.omega_max {
+        Some(w) if w.is_finite() && w > 0.0 => w,
+        Some(w) => {
+            return Err(anyhow!(
+                "--omega-max {w}: expected a finite frequency > 0 (rad/s)"
+            ))
+        }
+        None => {
+            2.5 * modes
+                .iter()
+                .map(|m| m.frequency)
+                .fold(0.0, f64::max)
+                .max(1e-9)
+        }
+    };
+    let omegas: Vec<f64> = (0..args.points)
+        .map(|i| omega_max * i as f64 / (args.points - 1) as f64)
+        .collect();
+    let exact: Vec<_> = omegas
+        .iter()
+        .map(|&w| exact_frf(&model, speed, w))
+        .collect::<Result<_, _>>()?;
+    let rfa: Vec<_> = omegas
+        .iter()
+        .map(|&w| rfa_frf(&ss, w))
+        .collect::<Result<_, _>>()?;
+
+    let input = match args.input {
+        Input::ImpulsePlunge => 0,
+        Input::ImpulsePitch => 1,
+    };
+    let fft = impulse_response_fft(&model, speed, input, args.duration, args.dt, sigma)
+        .context("impulse response by inverse FFT")?;
+    let out = match &args.out {
+        Some(p) => p.clone(),
+        None => {
+            let p = job::default_log_path(&model, speed).with_extension("");
+            let p = PathBuf::from(format!("{}_fft.mcap", p.display()));
+            if let Some(dir) = p.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            p
+        }
+    };
+    if out.is_dir() {
+        return Err(anyhow!(
+            "--out {}: is a directory; expected a file path",
+            out.display()
+        ));
+    }
+    let mut settings = BTreeMap::new();
+    settings.insert("speed".to_string(), speed.to_string());
+    settings.insert(
+        "method".to_string(),
+        "inverse FFT of the exact-Theodorsen FRF".to_string(),
+    );
+    settings.insert("input".to_string(), format!("{:?}", args.input));
+    settings.insert("dt_s".to_string(), args.dt.to_string());
+    settings.insert("duration_s".to_string(), args.duration.to_string());
+    settings.insert("fft_points".to_string(), fft.points.to_string());
+    let b = model.semichord();
+    let mut log = McapRecorder::create(
+        &out,
+        &common_metadata(&model, settings),
+        &[],
+        b,
+        model.section.a,
+        2,
+        false,
+    )?;
+    for (i, y) in fft.outputs.iter().enumerate() {
+        let state = [y[2] / b, y[3], y[0] / b, y[1]];
+        log.record(&Sample {
+            t_s: i as f64 * fft.dt_s,
+            state: &state,
+            outputs: y,
+            gust_m_s: None,
+        })?;
+    }
+    let summary = log.finish()?;
+
+    let mut table_peaks = serde_json::Map::new();
+    for (p, name) in NAMES.iter().enumerate() {
+        let (r, c) = (p / 2, p % 2);
+        let mag: Vec<f64> = exact.iter().map(|g| g[(r, c)].norm()).collect();
+        let pk: Vec<serde_json::Value> = peaks(&omegas, &mag)
+            .iter()
+            .map(|(w, m)| json!({"frequency": w, "magnitude": m}))
+            .collect();
+        table_peaks.insert((*name).to_string(), serde_json::Value::Array(pk));
+    }
+    if let Some(path) = &args.csv {
+        let mut s = String::from("omega");
+        for n in NAMES {
+            write!(
+                s,
+                ",{n}_exact_mag,{n}_exact_phase_deg,{n}_rfa_mag,{n}_rfa_phase_deg"
+            )?;
+        }
+        s.push('\n');
+        for (i, w) in omegas.iter().enumerate() {
+            write!(s, "{w}")?;
+            for p in 0..4 {
+                let (r, c) = (p / 2, p % 2);
+                let (e, a) = (exact[i][(r, c)], rfa[i][(r, c)]);
+                write!(
+                    s,
+                    ",{},{},{},{}",
+                    e.norm(),
+                    e.arg().to_degrees(),
+                    a.norm(),
+                    a.arg().to_degrees()
+                )?;
+            }
+            s.push('\n');
+        }
+        write_atomically(path, s.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        let title = format!(
+            "{} at U = {speed}: FRF, exact Theodorsen and {}-lag RFA",
+            model.name,
+            fit.approx.n_lags()
+        );
+        plot::frf_plot(path, &title, &omegas, &exact, &rfa)
+            .with_context(|| format!("drawing {}", path.display()))?;
+    }
+    let report = json!({
+        "model": model.name,
+        "speed": speed,
+        "critical_growth_rate": sigma,
+        "modes": modes,
+        "fft_points": fft.points,
+        "record_s": fft.points as f64 * fft.dt_s,
+        "peaks": table_peaks,
+        "out": summary.path,
+        "messages": summary.messages,
+    });
+    if args.json {
+        return emit(&(serde_json::to_string_pretty(&report)? + "\n"));
+    }
+    let mut t = String::new();
+    writeln!(t, "model      {} ({})", model.name, model.path.display())?;
+    writeln!(
+        t,
+        "speed      {speed} (model units), critical growth rate {sigma:.6} 1/s"
+    )?;
+    for m in &modes {
+        writeln!(
+            t,
+            "mode       {:<8} {:.5} rad/s, zeta {:+.5}",
+            m.name, m.frequency, m.damping
+        )?;
+    }
+    for (name, pk) in &table_peaks {
+        let list: Vec<String> = pk
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|p| format!("{:.4} rad/s", p["frequency"].as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        writeln!(t, "peaks      |{name}|: {}", list.join(", "))?;
+    }
+    writeln!(
+        t,
+        "fft        {} points, record {} s",
+        fft.points,
+        fft.points as f64 * fft.dt_s
+    )?;
+    writeln!(
+        t,
+        "log        {} ({} messages)",
+        summary.path.display(),
+        summary.messages
+    )?;
+    emit(&t)
+}
+
+/// Writes to stdout; a closed pipe is not an error.
+fn emit(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
+}

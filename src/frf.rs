@@ -1,0 +1,204 @@
+//! Frequency response of the section with exact aerodynamics, and the impulse response as its
+//! inverse Fourier transform (seed lecture 001: `H(ω) q₀ = F`, FRF = `H⁻¹(ω)`).
+//!
+//! Exact: `H(ω) = −ω²M + iωC + (1 + i g sgn ω)K − ½ρU² Q(ωb/U)`, with Q evaluated at negative k
+//! as `conj Q(|k|)` (a real system) and hysteretic damping odd in ω; the FRF from the inputs
+//! (plunge force, pitch moment) to `[h, θ]` is `G = O H⁻¹ B_f`. RFA: `G = C (iωI − A)⁻¹ B + D`
+//! of the state-space model, rows h and θ.
+//!
+//! Impulse response: on the grid `ω_k = kΔω`, `Δω = 2π/T`, `T = N Δt`, `k = 0..N/2` (negative
+//! frequencies by conjugate symmetry), `y(nΔt) = (1/T) Σ_k G(ω_k) e^{iω_k nΔt}` by one inverse FFT
+//! of length N. N is the next power of two above `max(4·duration, 16/|σ|)/Δt`, σ the critical
+//! growth rate, so the response has decayed to e⁻¹⁶ before it wraps around; Δt is the output
+//! step, so the highest frequency resolved is the Nyquist frequency `π/Δt`. Valid for stable
+//! speeds only (an unstable response has no Fourier transform).
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use rustfft::FftPlanner;
+
+use crate::error::{LinalgError, SimError};
+use crate::linalg::to_complex;
+use crate::model::Model;
+use crate::statespace::StateSpace;
+
+/// Largest FFT length (2²⁴ points: 256 MiB of complex samples for six signals).
+pub const MAX_FFT_POINTS: usize = 1 << 24;
+
+/// The exact FRF `[h, θ] / [plunge force, pitch moment]` (2×2) at ω (rad/s), speed U > 0.
+#[allow(non_snake_case)]
+pub fn exact_frf(model: &Model, speed: f64, omega: f64) -> Result<DMatrix<Complex64>, LinalgError> {
+    let H = dynamic_stiffness(model, speed, omega);
+    let Hinv = H.try_inverse().ok_or_else(|| LinalgError::Singular {
+        what: "dynamic stiffness H(ω)".into(),
+        context: format!("ω = {omega}, U = {speed}"),
+    })?;
+    Ok(to_complex(&model.output_map()) * Hinv * to_complex(&model.input_map()))
+}
+
+/// `H(ω)` of the module doc (generalized coordinates).
+#[allow(non_snake_case)]
+pub fn dynamic_stiffness(model: &Model, speed: f64, omega: f64) -> DMatrix<Complex64> {
+    let s = &model.structure;
+    let k = omega * model.semichord() / speed;
+    let q = model.aero.q(k);
+    let g = s.hysteretic_g * omega.signum();
+    let i = Complex64::i();
+    to_complex(&s.mass) * Complex64::from(-omega * omega)
+        + to_complex(&s.damping) * (i * omega)
+        + to_complex(&s.stiffness) * Complex64::new(1.0, g)
+        - q * Complex64::from(0.5 * model.density * speed * speed)
+}
+
+/// The RFA model's FRF from inputs 0 and 1 to outputs h and θ (2×2) at ω.
+pub fn rfa_frf(ss: &StateSpace, omega: f64) -> Result<DMatrix<Complex64>, LinalgError> {
+    let n = ss.states();
+    let a = to_complex(&ss.a);
+    let m = DMatrix::<Complex64>::identity(n, n) * Complex64::new(0.0, omega) - a;
+    let b = to_complex(&ss.b.columns(0, 2).into_owned());
+    let x = m.lu().solve(&b).ok_or_else(|| LinalgError::Singular {
+        what: "iωI − A".into(),
+        context: format!("ω = {omega}"),
+    })?;
+    let c = to_complex(&ss.c.rows(0, 2).into_owned());
+    let d = to_complex(&ss.d.view((0, 0), (2, 2)).into_owned());
+    Ok(c * x + d)
+}
+
+/// An impulse response computed by inverse FFT: rows `[h, θ, ḣ, θ̇, lift, moment]` at
+/// `t = nΔt`, n = 0..samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FftImpulse {
+    pub dt_s: f64,
+    /// FFT length N (the record length is N·Δt).
+    pub points: usize,
+    /// `outputs[n]`: the six outputs at `nΔt`, for `nΔt <= duration`.
+    pub outputs: Vec<[f64; 6]>,
+}
+
+/// The impulse response to a unit impulse on input `input` (0 plunge force, 1 pitch moment) by
+/// inverse FFT of the exact FRF; loads from `½ρU²Q(k)q(ω)`. `growth_rate` (σ < 0, 1/s) sets
+/// the record length.
+#[allow(non_snake_case)]
+pub fn impulse_response_fft(
+    model: &Model,
+    speed: f64,
+    input: usize,
+    duration_s: f64,
+    dt_s: f64,
+    growth_rate: f64,
+) -> Result<FftImpulse, SimError> {
+    let bad = |field: &str, value: f64, expected: &str| SimError::InvalidSetting {
+        field: field.into(),
+        value: value.to_string(),
+        expected: expected.into(),
+    };
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(bad("speed", speed, "a finite airspeed > 0"));
+    }
+    if !(duration_s.is_finite() && duration_s > 0.0) {
+        return Err(bad("duration", duration_s, "a finite duration > 0 (s)"));
+    }
+    if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= duration_s) {
+        return Err(bad("dt", dt_s, "a finite step with 0 < dt <= duration (s)"));
+    }
+    if !(growth_rate.is_finite() && growth_rate < 0.0) {
+        return Err(bad(
+            "speed",
+            speed,
+            &format!("a stable speed (the critical growth rate is {growth_rate} 1/s; an unstable response has no Fourier transform)"),
+        ));
+    }
+    if input > 1 {
+        return Err(bad(
+            "input",
+            input as f64,
+            "0 (plunge force) or 1 (pitch moment)",
+        ));
+    }
+    let record = (4.0 * duration_s).max(16.0 / -growth_rate);
+    let want = (record / dt_s).ceil();
+    if want > MAX_FFT_POINTS as f64 {
+        return Err(bad(
+            "dt",
+            dt_s,
+            &format!("a step giving at most {MAX_FFT_POINTS} FFT points (record {record:.3e} s needs {want:.3e})"),
+        ));
+    }
+    let n = (want as usize).next_power_of_two().max(16);
+    let t_total = n as f64 * dt_s;
+    let dw = 2.0 * std::f64::consts::PI / t_total;
+    let b = model.semichord();
+    let out = to_complex(&model.output_map());
+    let loads = to_complex(&model.load_map());
+    let bf = to_complex(&model.input_map());
+    let qd = 0.5 * model.density * speed * speed;
+    let mut spectra = vec![vec![Complex64::new(0.0, 0.0); n]; 6];
+    for k in 0..=n / 2 {
+        let w = k as f64 * dw;
+        let H = dynamic_stiffness(model, speed, w);
+        let q = H
+            .lu()
+            .solve(&bf.column(input).into_owned())
+            .ok_or_else(|| SimError::InvalidSetting {
+                field: "speed".into(),
+                value: speed.to_string(),
+                expected: format!("a speed where H(ω) is regular (singular at ω = {w})"),
+            })?;
+        let y = &out * &q;
+        let f = model.aero.q(w * b / speed) * Complex64::from(qd) * &q;
+        let l = &loads * f;
+        let iw = Complex64::new(0.0, w);
+        let vals = [y[0], y[1], iw * y[0], iw * y[1], l[0], l[1]];
+        for (s, v) in spectra.iter_mut().zip(vals) {
+            s[k] = v;
+            if k > 0 && k < n / 2 {
+                s[n - k] = v.conj();
+            }
+        }
+    }
+    // The Nyquist bin of a real signal is real.
+    for s in &mut spectra {
+        s[n / 2] = Complex64::new(s[n / 2].re, 0.0);
+    }
+    let fft = FftPlanner::new().plan_fft_inverse(n);
+    for s in &mut spectra {
+        fft.process(s);
+    }
+    let samples = (duration_s / dt_s).round() as usize + 1;
+    let outputs = (0..samples.min(n))
+        .map(|i| {
+            let mut row = [0.0; 6];
+            for (r, s) in row.iter_mut().zip(&spectra) {
+                *r = s[i].re / t_total;
+            }
+            row
+        })
+        .collect();
+    Ok(FftImpulse {
+        dt_s,
+        points: n,
+        outputs,
+    })
+}
+
+/// Local maxima of `|values|` on an increasing grid, refined by a parabola through the three
+/// samples around each: `(ω, |G|)` pairs.
+pub fn peaks(omegas: &[f64], values: &[f64]) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for i in 1..values.len().saturating_sub(1) {
+        let (a, b, c) = (values[i - 1], values[i], values[i + 1]);
+        if b > a && b >= c {
+            let denom = a - 2.0 * b + c;
+            let h = omegas[i + 1] - omegas[i];
+            let (w, m) = if denom < 0.0 {
+                let d = 0.5 * (a - c) / denom;
+                (omegas[i] + d * h, b - 0.25 * (a - c) * d)
+            } else {
+                (omegas[i], b)
+            };
+            out.push((w, m));
+        }
+    }
+    out
+}

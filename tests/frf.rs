@@ -1,0 +1,188 @@
+//! Frequency response with exact Theodorsen aerodynamics against the RFA model, and the impulse
+//! response by inverse FFT against the time-domain simulation: the independent route that checks
+//! the time-domain model against exact theory.
+
+mod common;
+
+use common::{model, rel};
+use fluttersim::frf::{exact_frf, impulse_response_fft, peaks, rfa_frf};
+use fluttersim::model::RfaSpec;
+use fluttersim::sim::{simulate, Excitation, Integrator, MemoryRecorder, SimSettings};
+use fluttersim::statespace::StateSpace;
+use fluttersim::Model;
+
+const SPEED: f64 = 15.0;
+
+fn statespace(m: &Model, lags: usize) -> StateSpace {
+    let spec = RfaSpec {
+        lags,
+        ..m.rfa.clone()
+    };
+    let fit = m.fit_rfa_with(&spec).unwrap();
+    StateSpace::assemble(m, &fit.approx, SPEED, None).unwrap()
+}
+
+fn growth_rate(ss: &StateSpace) -> f64 {
+    ss.a.clone()
+        .complex_eigenvalues()
+        .iter()
+        .filter(|z| z.im.abs() > 1.0)
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// RMS over the first 3 s of the difference between the FFT impulse response (exact
+/// aerodynamics) and the simulated one (RFA), relative to the peak, for h and θ.
+fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
+    let ss = statespace(m, lags);
+    let (duration, dt) = (3.0, 1e-3);
+    let fft = impulse_response_fft(m, SPEED, 0, duration, dt, growth_rate(&ss)).unwrap();
+    let settings = SimSettings {
+        duration_s: duration,
+        dt_s: dt,
+        integrator: Integrator::Exact,
+        max_amplitude: 1e9,
+        amplitude_weights: vec![0.0; 6],
+    };
+    let mut rec = MemoryRecorder::default();
+    simulate(
+        &ss,
+        &Excitation::Impulse {
+            input: 0,
+            magnitude: 1.0,
+        },
+        &settings,
+        &mut rec,
+        None,
+    )
+    .unwrap();
+    assert_eq!(rec.outputs.len(), fft.outputs.len());
+    let mut out = [0.0; 2];
+    for (col, slot) in out.iter_mut().enumerate() {
+        let peak = rec.outputs.iter().map(|y| y[col].abs()).fold(0.0, f64::max);
+        let ms = rec
+            .outputs
+            .iter()
+            .zip(&fft.outputs)
+            .map(|(a, b)| (a[col] - b[col]).powi(2))
+            .sum::<f64>()
+            / rec.outputs.len() as f64;
+        *slot = ms.sqrt() / peak;
+    }
+    out
+}
+
+/// The FFT impulse response of the exact model and `simulate`'s response of the RFA model
+/// agree, and the better the fit the closer: measured RMS/peak 8.0e-3 (2 lags), 7.0e-4 (4),
+/// 1.5e-4 (6), 8.3e-5 (8) on h for the default wing at 15 m/s. Bounds: each at most twice the
+/// measured value and each smaller than the one before.
+#[test]
+fn fft_impulse_response_matches_simulation_and_converges_with_lags() {
+    let m = model("wind_tunnel_wing");
+    let bounds = [(2, 1.6e-2), (4, 1.4e-3), (6, 3.0e-4), (8, 1.7e-4)];
+    let mut previous = f64::INFINITY;
+    for (lags, bound) in bounds {
+        let [eh, et] = fft_vs_simulation(&m, lags);
+        println!("{lags} lags: RMS/peak h {eh:.2e}, theta {et:.2e} (bound {bound:.1e})");
+        assert!(eh < bound && et < bound, "{lags} lags");
+        assert!(eh < previous, "{lags} lags must beat fewer");
+        previous = eh;
+    }
+}
+
+/// At a stable speed the FRF has a peak at the frequency of each structural eigenvalue: a
+/// resonance of a mode λ = −ζω_n ± iω_n√(1 − ζ²) peaks at ω_n√(1 − 2ζ²) (single-mode theory);
+/// the other mode's tail tilts it a little (measured: at most 0.08 %; 0.5 % bounds it).
+#[test]
+fn frf_peaks_sit_at_the_eigenfrequencies() {
+    const PEAK_RTOL: f64 = 0.005;
+    for name in ["wind_tunnel_wing", "dimitriadis_dn", "hodges_pierce"] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let sweep = fluttersim::stability::sweep::statespace_sweep(
+            &m,
+            &fit.approx,
+            &m.sweep().speeds(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let speed = 0.6 * sweep.flutter[0].speed;
+        let ss = StateSpace::assemble(&m, &fit.approx, speed, None).unwrap();
+        let modes = fluttersim::job::modes_at(&m, &fit, speed).unwrap();
+        let wmax = 2.0 * modes.iter().map(|x| x.frequency).fold(0.0, f64::max);
+        let omegas: Vec<f64> = (0..4000).map(|i| wmax * i as f64 / 3999.0).collect();
+        let g: Vec<_> = omegas
+            .iter()
+            .map(|&w| exact_frf(&m, speed, w).unwrap())
+            .collect();
+        for mode in &modes {
+            let omega_n = mode.re.hypot(mode.im);
+            let expected = omega_n * (1.0 - 2.0 * mode.damping * mode.damping).sqrt();
+            let mut best = f64::INFINITY;
+            for (r, c) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                let mag: Vec<f64> = g.iter().map(|x| x[(r, c)].norm()).collect();
+                for (w, _) in peaks(&omegas, &mag) {
+                    best = best.min(rel(w, expected));
+                }
+            }
+            println!("{name} at U = {speed:.3}: mode {} at {:.4} rad/s (zeta {:.3}): nearest FRF peak {:.3} % away", mode.name, mode.frequency, mode.damping, 100.0 * best);
+            assert!(best < PEAK_RTOL, "{name} {}", mode.name);
+        }
+        assert!(growth_rate(&ss) < 0.0);
+    }
+}
+
+/// Near the resonance peaks the exact and RFA FRFs differ by about the RFA's fit error (1.9 %
+/// max relative on Q for 4 lags): checked within the fit error at each peak of |h/F| and
+/// |θ/M| (measured below 0.5 %).
+#[test]
+fn exact_and_rfa_frf_agree_near_the_peaks() {
+    let m = model("wind_tunnel_wing");
+    let fit = m.fit_rfa().unwrap();
+    let ss = StateSpace::assemble(&m, &fit.approx, SPEED, None).unwrap();
+    let omegas: Vec<f64> = (0..3000).map(|i| 120.0 * i as f64 / 2999.0).collect();
+    for (r, c) in [(0, 0), (1, 1)] {
+        let mag: Vec<f64> = omegas
+            .iter()
+            .map(|&w| exact_frf(&m, SPEED, w).unwrap()[(r, c)].norm())
+            .collect();
+        for (w, _) in peaks(&omegas, &mag) {
+            let e = exact_frf(&m, SPEED, w).unwrap()[(r, c)];
+            let a = rfa_frf(&ss, w).unwrap()[(r, c)];
+            let d = (e - a).norm() / e.norm();
+            println!("G({r},{c}) peak at {w:.3} rad/s: |exact - rfa| / |exact| = {:.3} % (fit error {:.2} %)", 100.0 * d, 100.0 * fit.report.max_rel_error);
+            assert!(d < fit.report.max_rel_error);
+        }
+    }
+}
+
+/// Static limit: at ω = 0 the FRF is the static flexibility `(K − ½ρU²Q(0))⁻¹`, the same for
+/// the exact and the RFA model (A0 = Q(0) exactly).
+#[test]
+fn static_frf_is_the_same_for_both() {
+    let m = model("hodges_pierce");
+    let fit = m.fit_rfa().unwrap();
+    let ss = StateSpace::assemble(&m, &fit.approx, 1.5, None).unwrap();
+    let e = exact_frf(&m, 1.5, 0.0).unwrap();
+    let a = rfa_frf(&ss, 0.0).unwrap();
+    let d = (&e - &a).iter().map(|z| z.norm()).fold(0.0, f64::max)
+        / e.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    assert!(d < 1e-10, "{d:e}");
+}
+
+#[test]
+fn unstable_speeds_and_bad_grids_are_errors() {
+    let m = model("wind_tunnel_wing");
+    for (speed, duration, dt, sigma, needle) in [
+        (25.0, 3.0, 1e-3, 1.4, "stable speed"),
+        (0.0, 3.0, 1e-3, -1.0, "speed"),
+        (15.0, 0.0, 1e-3, -1.0, "duration"),
+        (15.0, 3.0, 0.0, -1.0, "dt"),
+        (15.0, 3.0, 1e-9, -1.0, "FFT points"),
+    ] {
+        let e = impulse_response_fft(&m, speed, 0, duration, dt, sigma)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}
