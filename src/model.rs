@@ -372,6 +372,16 @@ impl Model {
             Some(r) => rfa_from_raw(&check, r)?,
         };
         let structure = section.structure();
+        let finite = |m: &DMatrix<f64>| m.iter().all(|v| v.is_finite());
+        if !(finite(&structure.mass) && finite(&structure.stiffness) && finite(&structure.damping))
+        {
+            return Err(ModelError::InvalidField {
+                path: path.to_path_buf(),
+                field: "section".into(),
+                value: "values whose products overflow (e.g. k_h * semichord^2)".into(),
+                expected: "magnitudes that keep M, C and K finite (use consistent units)".into(),
+            });
+        }
         let aero = Aero::Section(SectionAero::new(section.semichord, section.a, kind));
         Ok(Self {
             name: raw.name,

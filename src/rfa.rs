@@ -62,8 +62,8 @@ pub struct Samples {
 }
 
 impl Samples {
-    /// Validates: at least one sample, every k finite, ≥ 0 and distinct, every value finite and
-    /// of one shape.
+    /// Validates: at least one sample, every k finite, ≥ 0 and strictly increasing, every value
+    /// finite and of one shape.
     pub fn new(k: Vec<f64>, values: Vec<DMatrix<Complex64>>) -> Result<Self, FitError> {
         let bad = |field: &str, value: String, expected: &str| FitError::InvalidSamples {
             field: field.into(),
@@ -90,14 +90,12 @@ impl Samples {
                 ));
             }
         }
-        let mut sorted = k.clone();
-        sorted.sort_by(f64::total_cmp);
-        for w in sorted.windows(2) {
+        for (i, w) in k.windows(2).enumerate() {
             if w[1] - w[0] <= K_DISTINCT_ATOL {
                 return Err(bad(
-                    "k",
+                    &format!("k[{}]", i + 1),
                     w[1].to_string(),
-                    "distinct reduced frequencies (this one repeats)",
+                    &format!("reduced frequencies in increasing order, each greater than the one before ({})", w[0]),
                 ));
             }
         }

@@ -135,6 +135,17 @@ impl Structure {
     #[allow(non_snake_case)]
     pub fn wind_off_modes(&self) -> Result<Vec<WindOffMode>, LinalgError> {
         let n = self.dof();
+        if self
+            .mass
+            .iter()
+            .chain(self.stiffness.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(LinalgError::EigenNotConverged {
+                size: n,
+                context: "the wind-off modes (a mass or stiffness entry is not finite)".into(),
+            });
+        }
         let L = self
             .mass
             .clone()
@@ -153,7 +164,12 @@ impl Structure {
             })?;
         let Ks = &Linv * &self.stiffness * Linv.transpose();
         let Ks = (&Ks + Ks.transpose()) * 0.5;
-        let eig = SymmetricEigen::new(Ks);
+        let eig = SymmetricEigen::try_new(Ks, f64::EPSILON, 1000 * n.max(1)).ok_or_else(|| {
+            LinalgError::EigenNotConverged {
+                size: n,
+                context: "the wind-off modes".into(),
+            }
+        })?;
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
         let mut modes: Vec<WindOffMode> = Vec::with_capacity(n);

@@ -265,11 +265,16 @@ fn bad_inputs_fail_with_a_message_and_leave_no_file() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// SIGINT to the real binary mid-run: exit code 130, the log finished under its final name
-/// with the samples up to the interruption, no partial file.
+/// SIGINT (Ctrl-C) and SIGTERM to the real binary mid-run: exit code 130, the log finished
+/// under its final name with the samples up to the interruption, no partial file.
 #[test]
 fn interrupted_run_finishes_its_log() {
-    let d = tmpdir("sigint");
+    interrupt_with("-INT");
+    interrupt_with("-TERM");
+}
+
+fn interrupt_with(signal: &str) {
+    let d = tmpdir(&format!("signal{signal}"));
     let out = d.join("long.mcap");
     let child = Command::new(env!("CARGO_BIN_EXE_simulate"))
         .current_dir(repo_path(""))

@@ -358,7 +358,9 @@ fn bad_samples_are_rejected() {
     for (k, field) in [
         (vec![0.0, -0.1], "k[1]"),
         (vec![0.0, f64::INFINITY], "k[1]"),
-        (vec![0.0, 0.5, 0.5], "distinct"),
+        (vec![0.0, 0.5, 0.5], "increasing order"),
+        (vec![0.0, 0.5, 0.2], "increasing order"),
+        (vec![], "one or more samples"),
     ] {
         let n = k.len();
         let e = Samples::new(k, (0..n).map(|_| z()).collect()).unwrap_err();

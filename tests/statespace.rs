@@ -289,3 +289,16 @@ fn every_model_has_a_finite_tracked_sweep() {
         }
     }
 }
+
+/// Numerical safety: a matrix with a non-finite entry is reported as an eigenvalue failure,
+/// never answered with NaN eigenvalues.
+#[test]
+fn eigen_solver_failures_are_reported() {
+    let mut a = DMatrix::<f64>::identity(4, 4);
+    a[(1, 2)] = f64::NAN;
+    let e = fluttersim::linalg::eigenvalues_real(a, || "a test matrix".into()).unwrap_err();
+    assert!(
+        e.to_string().contains("did not converge") && e.to_string().contains("non-finite"),
+        "{e}"
+    );
+}
