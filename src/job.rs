@@ -388,11 +388,7 @@ pub fn run(
             re: predicted.re,
             im: predicted.im.abs(),
             frequency: predicted.im.abs(),
-            damping: if predicted.norm() > 0.0 {
-                -predicted.re / predicted.norm()
-            } else {
-                0.0
-            },
+            damping: crate::stability::damping_ratio(predicted),
             ..critical
         },
         modes,

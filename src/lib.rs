@@ -16,6 +16,7 @@
 #![deny(clippy::float_cmp)]
 
 pub mod aero;
+pub mod cli;
 pub mod error;
 pub mod frf;
 pub mod job;

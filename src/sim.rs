@@ -311,6 +311,9 @@ impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
     }
 }
 
+/// One integrator step `x(t_{k−1}) → x(t_k)` for sample k.
+type StepFn<'a> = dyn FnMut(u64, &mut DVector<f64>) -> Result<(), SimError> + 'a;
+
 /// Integrates `ss` under `excitation`, recording the sample at t = 0 and every `dt` after it.
 /// `interrupt`, when set (e.g. by a Ctrl-C handler), ends the run cleanly at the next sample.
 pub fn simulate(
@@ -405,94 +408,79 @@ pub fn simulate(
             stop_reason: r,
         });
     }
-    match settings.integrator {
+    // One step x(t_{k-1}) -> x(t_k) of the chosen integrator.
+    let mut step: Box<StepFn<'_>> = match settings.integrator {
         Integrator::Exact => {
             #[allow(non_snake_case)]
             let (Phi, G0, G1) = discretize(&ss.a, &ss.b, dt);
             let mut next = DVector::<f64>::zeros(ns);
             let mut u0 = u_at(0.0);
-            for k in 1..=n_steps {
-                if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
-                    return Ok(finish(
-                        k - 1,
-                        StopReason::Interrupted {
-                            t_s: (k - 1) as f64 * dt,
-                        },
-                    ));
-                }
-                next.gemv(1.0, &Phi, &x, 0.0);
+            Box::new(move |k, x| {
+                next.gemv(1.0, &Phi, x, 0.0);
                 if gust.is_some() {
                     let u1 = u_at(k as f64 * dt);
                     next.gemv(1.0, &G0, &u0, 1.0);
                     next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
                     u0 = u1;
                 }
-                std::mem::swap(&mut x, &mut next);
-                if let Some(r) = emit(k, &x, recorder)? {
-                    let k = if matches!(r, StopReason::NonFinite { .. }) {
-                        k - 1
-                    } else {
-                        k
-                    };
-                    return Ok(finish(k, r));
-                }
-            }
+                std::mem::swap(x, &mut next);
+                Ok(())
+            })
         }
-        Integrator::Dopri5 => {
-            for k in 1..=n_steps {
-                if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
-                    return Ok(finish(
-                        k - 1,
-                        StopReason::Interrupted {
-                            t_s: (k - 1) as f64 * dt,
-                        },
-                    ));
-                }
-                let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-                let rhs = Rhs {
-                    a: &ss.a,
-                    b: &ss.b,
-                    gust,
-                };
-                let mut solver = ode_solvers::Dopri5::from_param(
-                    rhs,
-                    t0,
-                    t1,
-                    0.0,
-                    x.clone(),
-                    DOPRI_TOL,
-                    DOPRI_TOL,
-                    0.9,
-                    0.04,
-                    0.2,
-                    10.0,
-                    dt,
-                    0.0,
-                    100_000,
-                    1000,
-                    ode_solvers::dop_shared::OutputType::Sparse,
-                );
-                solver.integrate().map_err(|e| SimError::Integration {
+        Integrator::Dopri5 => Box::new(move |k, x| {
+            let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
+            let rhs = Rhs {
+                a: &ss.a,
+                b: &ss.b,
+                gust,
+            };
+            let mut solver = ode_solvers::Dopri5::from_param(
+                rhs,
+                t0,
+                t1,
+                0.0,
+                x.clone(),
+                DOPRI_TOL,
+                DOPRI_TOL,
+                0.9,
+                0.04,
+                0.2,
+                10.0,
+                dt,
+                0.0,
+                100_000,
+                1000,
+                ode_solvers::dop_shared::OutputType::Sparse,
+            );
+            solver.integrate().map_err(|e| SimError::Integration {
+                t_s: t0,
+                message: e.to_string(),
+            })?;
+            *x = solver
+                .y_out()
+                .last()
+                .cloned()
+                .ok_or(SimError::Integration {
                     t_s: t0,
-                    message: e.to_string(),
+                    message: "no output".into(),
                 })?;
-                x = solver
-                    .y_out()
-                    .last()
-                    .cloned()
-                    .ok_or(SimError::Integration {
-                        t_s: t0,
-                        message: "no output".into(),
-                    })?;
-                if let Some(r) = emit(k, &x, recorder)? {
-                    let k = if matches!(r, StopReason::NonFinite { .. }) {
-                        k - 1
-                    } else {
-                        k
-                    };
-                    return Ok(finish(k, r));
-                }
-            }
+            Ok(())
+        }),
+    };
+    for k in 1..=n_steps {
+        if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            let t_s = (k - 1) as f64 * dt;
+            return Ok(finish(k - 1, StopReason::Interrupted { t_s }));
+        }
+        step(k, &mut x)?;
+        if let Some(r) = emit(k, &x, recorder)? {
+            // A non-finite state is not recorded: the last sample is the previous one.
+            let last = if matches!(r, StopReason::NonFinite { .. }) {
+                k - 1
+            } else {
+                k
+            };
+            return Ok(finish(last, r));
         }
     }
     Ok(finish(n_steps, StopReason::Completed))

@@ -1,7 +1,6 @@
 //! `fit`: Roger rational-function approximation of a model's Q(k), solved with Clarabel.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -52,10 +51,7 @@ struct Args {
 fn main() -> ExitCode {
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => fluttersim::cli::report_error(e.as_ref()),
     }
 }
 
@@ -116,7 +112,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             "lag_optimization": r.lag_optimization,
             "A": a.coefficients.iter().map(matrix_rows).collect::<Vec<_>>(),
         });
-        return emit(&(serde_json::to_string_pretty(&out)? + "\n"));
+        return Ok(fluttersim::cli::emit(
+            &(serde_json::to_string_pretty(&out)? + "\n"),
+        )?);
     }
     let mut t = String::new();
     writeln!(t, "model      {} ({})", model.name, model.path.display())?;
@@ -171,14 +169,6 @@ fn run(args: Args) -> anyhow::Result<()> {
     for w in &r.warnings {
         writeln!(t, "warning: {w}")?;
     }
-    emit(&t)
-}
-
-/// Writes to stdout; a closed pipe is not an error.
-fn emit(text: &str) -> anyhow::Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        r => Ok(r?),
-    }
+    fluttersim::cli::emit(&t)?;
+    Ok(())
 }

@@ -2,7 +2,7 @@
 //! p-k method or the classical flutter determinant.
 
 use std::fmt::Write as _;
-use std::io::{IsTerminal, Write as _};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -76,10 +76,7 @@ struct Args {
 fn main() -> ExitCode {
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => fluttersim::cli::report_error(e.as_ref()),
     }
 }
 
@@ -229,7 +226,9 @@ fn run(args: Args) -> anyhow::Result<()> {
                 })
                 .collect();
         }
-        return emit(&(serde_json::to_string_pretty(&out)? + "\n"));
+        return Ok(fluttersim::cli::emit(
+            &(serde_json::to_string_pretty(&out)? + "\n"),
+        )?);
     }
     let mut text = String::new();
     writeln!(text, "model   {} ({})", model.name, model.path.display())?;
@@ -260,7 +259,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         &sweep,
         args.method,
     )?;
-    emit(&text)
+    fluttersim::cli::emit(&text)?;
+    Ok(())
 }
 
 fn progress_bar(len: usize, quiet: bool) -> Option<indicatif::ProgressBar> {
@@ -315,13 +315,4 @@ fn print_points(
         writeln!(text, "  U = {:.8}", d.speed)?;
     }
     Ok(())
-}
-
-/// Writes to stdout; a closed pipe (`flutter | head`) is not an error.
-fn emit(text: &str) -> anyhow::Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        r => Ok(r?),
-    }
 }

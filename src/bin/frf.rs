@@ -3,7 +3,6 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -68,10 +67,7 @@ struct Args {
 fn main() -> ExitCode {
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => fluttersim::cli::report_error(e.as_ref()),
     }
 }
 
@@ -135,24 +131,15 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let fft = impulse_response_fft(&model, speed, input, args.duration, args.dt, sigma)
         .context("impulse response by inverse FFT")?;
-    let out = match &args.out {
-        Some(p) => p.clone(),
-        None => {
-            let p = job::default_log_path(&model, speed).with_extension("");
-            let p = PathBuf::from(format!("{}_fft.mcap", p.display()));
-            if let Some(dir) = p.parent() {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-            p
-        }
-    };
-    if out.is_dir() {
-        return Err(anyhow!(
-            "--out {}: is a directory; expected a file path",
-            out.display()
-        ));
-    }
+    let out = fluttersim::cli::output_path(
+        args.out.as_deref(),
+        PathBuf::from(format!(
+            "{}_fft.mcap",
+            job::default_log_path(&model, speed)
+                .with_extension("")
+                .display()
+        )),
+    )?;
     let mut settings = BTreeMap::new();
     settings.insert("speed".to_string(), speed.to_string());
     settings.insert(
@@ -243,7 +230,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         "messages": summary.messages,
     });
     if args.json {
-        return emit(&(serde_json::to_string_pretty(&report)? + "\n"));
+        return Ok(fluttersim::cli::emit(
+            &(serde_json::to_string_pretty(&report)? + "\n"),
+        )?);
     }
     let mut t = String::new();
     writeln!(t, "model      {} ({})", model.name, model.path.display())?;
@@ -279,14 +268,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         summary.path.display(),
         summary.messages
     )?;
-    emit(&t)
-}
-
-/// Writes to stdout; a closed pipe is not an error.
-fn emit(text: &str) -> anyhow::Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        r => Ok(r?),
-    }
+    fluttersim::cli::emit(&t)?;
+    Ok(())
 }

@@ -1,7 +1,6 @@
 //! `simulate`: time response of the RFA state-space model at one airspeed, logged to MCAP.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -89,10 +88,7 @@ fn main() -> ExitCode {
         // An interrupted run has finished its log; say so in the exit code, as shells do.
         Ok(()) if INTERRUPTED.load(Ordering::Relaxed) => ExitCode::from(130),
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => fluttersim::cli::report_error(e.as_ref()),
     }
 }
 
@@ -140,23 +136,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             InputKind::Gust(Gust::from_csv(&text, &path.display().to_string())?)
         }
     };
-    let out = match &args.out {
-        Some(p) => p.clone(),
-        None => {
-            let p = job::default_log_path(&model, speed);
-            if let Some(dir) = p.parent() {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-            p
-        }
-    };
-    if out.is_dir() {
-        return Err(anyhow!(
-            "--out {}: is a directory; expected a file path",
-            out.display()
-        ));
-    }
+    let out =
+        fluttersim::cli::output_path(args.out.as_deref(), job::default_log_path(&model, speed))?;
     let settings = JobSettings {
         speed,
         input,
@@ -182,7 +163,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("drawing {}", path.display()))?;
     }
     if args.json {
-        return emit(&(serde_json::to_string_pretty(&report)? + "\n"));
+        return Ok(fluttersim::cli::emit(
+            &(serde_json::to_string_pretty(&report)? + "\n"),
+        )?);
     }
     let c = &report.critical_mode;
     let mut t = String::new();
@@ -238,14 +221,6 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = &args.plot {
         writeln!(t, "plot       {}", p.display())?;
     }
-    emit(&t)
-}
-
-/// Writes to stdout; a closed pipe is not an error.
-fn emit(text: &str) -> anyhow::Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        r => Ok(r?),
-    }
+    fluttersim::cli::emit(&t)?;
+    Ok(())
 }

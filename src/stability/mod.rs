@@ -11,6 +11,22 @@ pub mod sweep;
 
 use serde::Serialize;
 
+/// Damping ratio `ζ = −Re λ/|λ|` of an eigenvalue (0 for λ = 0); Nastran's `g = 2ζ`.
+///
+/// ```
+/// use num_complex::Complex64;
+/// let l = Complex64::from_polar(2.0, std::f64::consts::PI - 0.1); // ζ = cos(0.1)
+/// assert!((fluttersim::stability::damping_ratio(l) - 0.1f64.cos()).abs() < 1e-15);
+/// ```
+pub fn damping_ratio(lambda: num_complex::Complex64) -> f64 {
+    let n = lambda.norm();
+    if n > 0.0 {
+        -lambda.re / n
+    } else {
+        0.0
+    }
+}
+
 /// A speed where the damping of a mode crosses zero.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FlutterPoint {
@@ -114,12 +130,7 @@ impl ModeTable {
 
     /// Damping ratio `ζ = −Re λ/|λ|` (0 at λ = 0).
     pub fn damping(&self, i: usize, j: usize) -> f64 {
-        let l = self.eigenvalues[i][j];
-        if l.norm() > 0.0 {
-            -l.re / l.norm()
-        } else {
-            0.0
-        }
+        damping_ratio(self.eigenvalues[i][j])
     }
 
     /// The V-g table as CSV: `speed,mode,frequency,damping,g,re,im`.

@@ -58,12 +58,7 @@ impl PkRoot {
     }
     /// Damping ratio ζ = −Re p/|p| (0 for p = 0).
     pub fn damping(&self) -> f64 {
-        let n = self.p.norm();
-        if n > 0.0 {
-            -self.p.re / n
-        } else {
-            0.0
-        }
+        super::damping_ratio(self.p)
     }
 }
 

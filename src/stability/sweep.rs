@@ -49,12 +49,7 @@ impl ModePoint {
     }
     /// `ζ = −Re λ/|λ|`.
     pub fn damping(&self) -> f64 {
-        let n = self.eigenvalue.norm();
-        if n > 0.0 {
-            -self.eigenvalue.re / n
-        } else {
-            0.0
-        }
+        super::damping_ratio(self.eigenvalue)
     }
 }
 
