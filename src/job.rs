@@ -80,10 +80,16 @@ pub struct JobSettings {
     pub out: PathBuf,
 }
 
-/// Default duration (s): several periods of a 1–10 Hz section.
+/// Default duration (s): several periods of a 1–10 Hz section (longer for slow models, see
+/// [`default_timing`]).
 pub const DEFAULT_DURATION_S: f64 = 5.0;
-/// Default output step (s): 1 kHz.
+/// Default output step (s): 1 kHz (shorter for fast models, see [`default_timing`]).
 pub const DEFAULT_DT_S: f64 = 1e-3;
+/// Periods of the slowest structural mode a default run covers at least.
+pub const DEFAULT_PERIODS: f64 = 20.0;
+/// Samples per period of the fastest structural mode a default step gives at least and at
+/// most (1 kHz unless that falls outside).
+pub const DEFAULT_SAMPLES_PER_PERIOD: (f64, f64) = (50.0, 1000.0);
 /// Default divergence bound on `max(|h|/b, |θ|)`: a linear model means nothing long before.
 pub const DEFAULT_MAX_AMPLITUDE: f64 = 100.0;
 
@@ -182,6 +188,33 @@ pub fn modes_at(model: &Model, fit: &Fit, speed: f64) -> Result<Vec<CriticalMode
             }
         })
         .collect())
+}
+
+/// Default duration and step from the modes at the speed: 5 s at 1 kHz, the duration
+/// lengthened to cover [`DEFAULT_PERIODS`] periods of the slowest mode and the step adjusted so
+/// the fastest mode gets between 50 and 1000 samples per period ([`DEFAULT_SAMPLES_PER_PERIOD`]):
+/// a nondimensional model with ω_θ = 1 has periods of about 6 time units, far from 1 kHz.
+pub fn default_timing(modes: &[CriticalMode]) -> (f64, f64) {
+    let tau = std::f64::consts::TAU;
+    let slowest = modes
+        .iter()
+        .map(|m| m.frequency)
+        .filter(|w| *w > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let fastest = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
+    let duration = if slowest.is_finite() {
+        DEFAULT_DURATION_S.max(DEFAULT_PERIODS * tau / slowest)
+    } else {
+        DEFAULT_DURATION_S
+    };
+    let dt = if fastest > 0.0 {
+        let period = tau / fastest;
+        let (lo, hi) = DEFAULT_SAMPLES_PER_PERIOD;
+        DEFAULT_DT_S.clamp(period / hi, period / lo)
+    } else {
+        DEFAULT_DT_S
+    };
+    (duration, dt)
 }
 
 /// Runs the job; the MCAP log is complete under `settings.out` when this returns `Ok`.

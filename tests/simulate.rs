@@ -508,3 +508,29 @@ fn static_divergence_is_the_critical_root_between_divergence_and_flutter() {
     assert!(rel(r.measured_growth_rate.unwrap(), r.predicted_growth_rate) < GROWTH_RTOL);
     let _ = std::fs::remove_file(&r.out);
 }
+
+/// Default timing: 5 s at 1 kHz for the wind-tunnel wing (4.8 and 8.7 Hz modes), and for the
+/// nondimensional Hodges–Pierce section (periods near 10) at least 20 periods of the slowest
+/// mode with 50 to 1000 samples per period of the fastest.
+#[test]
+fn default_timing_fits_the_model() {
+    let m = model("wind_tunnel_wing");
+    let fit = m.fit_rfa().unwrap();
+    let (d, dt) = job::default_timing(&job::modes_at(&m, &fit, 15.0).unwrap());
+    assert_eq!((d, dt), (job::DEFAULT_DURATION_S, job::DEFAULT_DT_S));
+    let hp = model("hodges_pierce");
+    let fit = hp.fit_rfa().unwrap();
+    let modes = job::modes_at(&hp, &fit, 1.5).unwrap();
+    let (d, dt) = job::default_timing(&modes);
+    let slow = modes
+        .iter()
+        .map(|x| x.frequency)
+        .fold(f64::INFINITY, f64::min);
+    let fast = modes.iter().map(|x| x.frequency).fold(0.0, f64::max);
+    assert!(d >= 20.0 * 2.0 * PI / slow * (1.0 - 1e-12));
+    let per_period = 2.0 * PI / fast / dt;
+    assert!(
+        (50.0 * (1.0 - 1e-12)..=1000.0 * (1.0 + 1e-12)).contains(&per_period),
+        "{per_period}"
+    );
+}

@@ -37,12 +37,13 @@ struct Args {
     /// Impulse of the logged response.
     #[arg(long, value_enum, default_value_t = Input::ImpulsePlunge)]
     input: Input,
-    /// Length of the logged impulse response (s).
-    #[arg(long, default_value_t = job::DEFAULT_DURATION_S)]
-    duration: f64,
-    /// Time step of the impulse response (s); the FFT resolves frequencies up to π/dt.
-    #[arg(long, default_value_t = job::DEFAULT_DT_S)]
-    dt: f64,
+    /// Length of the logged impulse response (s) [default: 5, or 20 periods of the slowest mode].
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Time step of the impulse response (s); the FFT resolves frequencies up to π/dt
+    /// [default: 0.001, between 1/1000 and 1/50 of the fastest mode's period].
+    #[arg(long)]
+    dt: Option<f64>,
     /// Highest frequency of the FRF table and plot (rad/s; default 2.5 × the highest in-air
     /// frequency).
     #[arg(long)]
@@ -129,7 +130,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         Input::ImpulsePlunge => 0,
         Input::ImpulsePitch => 1,
     };
-    let fft = impulse_response_fft(&model, speed, input, args.duration, args.dt, sigma)
+    let (dd, dt) = job::default_timing(&modes);
+    let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
+    let fft = impulse_response_fft(&model, speed, input, duration, dt, sigma)
         .context("impulse response by inverse FFT")?;
     let out = fluttersim::cli::output_path(
         args.out.as_deref(),
@@ -147,8 +150,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         "inverse FFT of the exact-Theodorsen FRF".to_string(),
     );
     settings.insert("input".to_string(), format!("{:?}", args.input));
-    settings.insert("dt_s".to_string(), args.dt.to_string());
-    settings.insert("duration_s".to_string(), args.duration.to_string());
+    settings.insert("dt_s".to_string(), dt.to_string());
+    settings.insert("duration_s".to_string(), duration.to_string());
     settings.insert("fft_points".to_string(), fft.points.to_string());
     let b = model.semichord();
     let mut log = McapRecorder::create(

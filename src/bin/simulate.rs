@@ -45,12 +45,12 @@ struct Args {
     /// Model file (JSON, see README).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
-    /// Simulated time (s).
-    #[arg(long, default_value_t = job::DEFAULT_DURATION_S)]
-    duration: f64,
-    /// Output step (s).
-    #[arg(long, default_value_t = job::DEFAULT_DT_S)]
-    dt: f64,
+    /// Simulated time (s) [default: 5, or 20 periods of the slowest mode if longer].
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Output step (s) [default: 0.001, between 1/1000 and 1/50 of the fastest mode's period].
+    #[arg(long)]
+    dt: Option<f64>,
     /// Excitation.
     #[arg(long, value_enum, default_value_t = Input::ImpulsePlunge)]
     input: Input,
@@ -138,12 +138,20 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let out =
         fluttersim::cli::output_path(args.out.as_deref(), job::default_log_path(&model, speed))?;
+    let (duration_s, dt_s) = match (args.duration, args.dt) {
+        (Some(d), Some(t)) => (d, t),
+        (d, t) => {
+            let fit = model.fit_rfa().context("rational function fit")?;
+            let (dd, dt) = job::default_timing(&job::modes_at(&model, &fit, speed)?);
+            (d.unwrap_or(dd), t.unwrap_or(dt))
+        }
+    };
     let settings = JobSettings {
         speed,
         input,
         impulse: args.impulse,
-        duration_s: args.duration,
-        dt_s: args.dt,
+        duration_s,
+        dt_s,
         integrator: match args.integrator {
             IntegratorArg::Exact => Integrator::Exact,
             IntegratorArg::Dopri5 => Integrator::Dopri5,
@@ -173,7 +181,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     writeln!(t, "speed      {speed} (model units)")?;
     writeln!(
         t,
-        "input      {}; {} integrator, dt = {} s, duration {} s",
+        "input      {}; {} integrator, dt = {:.6} s, duration {:.6} s",
         report.input, report.integrator, settings.dt_s, settings.duration_s
     )?;
     for m in &report.modes {
@@ -203,12 +211,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     match report.stop_time_s {
         None => writeln!(
             t,
-            "stop       {} at t = {} s ({} samples)",
+            "stop       {} at t = {:.6} s ({} samples)",
             report.stop_reason, report.t_end_s, report.samples
         )?,
         Some(ts) => writeln!(
             t,
-            "stop       {} at t = {ts} s ({} samples)",
+            "stop       {} at t = {ts:.6} s ({} samples)",
             report.stop_reason, report.samples
         )?,
     }
