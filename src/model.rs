@@ -125,6 +125,10 @@ pub struct RfaSpec {
     pub optimize_lags: bool,
     pub exact_at_zero: bool,
     pub bound: Option<f64>,
+    /// A1 fixed to this matrix (n×n).
+    pub fixed_a1: Option<DMatrix<f64>>,
+    /// A2 fixed to this matrix (n×n), e.g. the apparent mass ([`Model::apparent_mass_a2`]).
+    pub fixed_a2: Option<DMatrix<f64>>,
 }
 
 impl Default for RfaSpec {
@@ -138,6 +142,8 @@ impl Default for RfaSpec {
             optimize_lags: false,
             exact_at_zero: true,
             bound: None,
+            fixed_a1: None,
+            fixed_a2: None,
         }
     }
 }
@@ -171,8 +177,8 @@ impl RfaSpec {
             k_max: self.k_max,
             exact_at_zero: self.exact_at_zero,
             exact_at: self.exact_at.clone(),
-            fixed_a1: None,
-            fixed_a2: None,
+            fixed_a1: self.fixed_a1.clone(),
+            fixed_a2: self.fixed_a2.clone(),
             bound: self.bound,
             optimize_lags: self.optimize_lags,
         }
@@ -209,6 +215,10 @@ struct RawRfa {
     optimize_lags: bool,
     exact_at_zero: Option<bool>,
     bound: Option<f64>,
+    fixed_a1: Option<Vec<Vec<f64>>>,
+    fixed_a2: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    apparent_mass_a2: bool,
 }
 
 #[derive(Deserialize, Default)]
@@ -369,7 +379,7 @@ impl Model {
         };
         let rfa = match raw.rfa {
             None => RfaSpec::default(),
-            Some(r) => rfa_from_raw(&check, r)?,
+            Some(r) => rfa_from_raw(&check, r, &section)?,
         };
         let structure = section.structure();
         let finite = |m: &DMatrix<f64>| m.iter().all(|v| v.is_finite());
@@ -648,7 +658,44 @@ fn section_from_raw(
     })
 }
 
-fn rfa_from_raw(check: &Checker, raw: RawRfa) -> Result<RfaSpec, ModelError> {
+/// The apparent-mass A2 of a section: as k → ∞, Q → 2πb²k²[[1, −a], [−a, ⅛ + a²]] and
+/// s² = −k², so A2 = −2πb²[[1, −a], [−a, ⅛ + a²]].
+pub fn section_apparent_mass_a2(section: &TypicalSection) -> DMatrix<f64> {
+    let (b, a) = (section.semichord, section.a);
+    DMatrix::from_row_slice(2, 2, &[1.0, -a, -a, 0.125 + a * a])
+        * (-2.0 * std::f64::consts::PI * b * b)
+}
+
+fn matrix_from_raw(
+    check: &Checker,
+    field: &str,
+    rows: &[Vec<f64>],
+    n: usize,
+) -> Result<DMatrix<f64>, ModelError> {
+    if rows.len() != n || rows.iter().any(|r| r.len() != n) {
+        return Err(check.invalid_text(
+            field,
+            format!(
+                "{} rows of lengths {:?}",
+                rows.len(),
+                rows.iter().map(Vec::len).collect::<Vec<_>>()
+            ),
+            &format!("a {n}x{n} matrix as nested rows"),
+        ));
+    }
+    for (i, r) in rows.iter().enumerate() {
+        for (j, v) in r.iter().enumerate() {
+            check.finite(&format!("{field}[{i}][{j}]"), *v, "coefficient")?;
+        }
+    }
+    Ok(DMatrix::from_fn(n, n, |i, j| rows[i][j]))
+}
+
+fn rfa_from_raw(
+    check: &Checker,
+    raw: RawRfa,
+    section: &TypicalSection,
+) -> Result<RfaSpec, ModelError> {
     let d = RfaSpec::default();
     let k_max = check.positive(
         "rfa.k_max",
@@ -700,6 +747,24 @@ fn rfa_from_raw(check: &Checker, raw: RawRfa) -> Result<RfaSpec, ModelError> {
     if let Some(b) = raw.bound {
         check.positive("rfa.bound", b, "coefficient bound")?;
     }
+    let n = 2;
+    let fixed_a1 = raw
+        .fixed_a1
+        .as_deref()
+        .map(|m| matrix_from_raw(check, "rfa.fixed_a1", m, n))
+        .transpose()?;
+    let fixed_a2 = match (raw.fixed_a2.as_deref(), raw.apparent_mass_a2) {
+        (Some(_), true) => {
+            return Err(check.invalid_text(
+                "rfa.apparent_mass_a2",
+                "true".into(),
+                "either rfa.fixed_a2 or rfa.apparent_mass_a2, not both",
+            ))
+        }
+        (Some(m), false) => Some(matrix_from_raw(check, "rfa.fixed_a2", m, n)?),
+        (None, true) => Some(section_apparent_mass_a2(section)),
+        (None, false) => None,
+    };
     Ok(RfaSpec {
         lags,
         k_max,
@@ -709,5 +774,7 @@ fn rfa_from_raw(check: &Checker, raw: RawRfa) -> Result<RfaSpec, ModelError> {
         optimize_lags: raw.optimize_lags,
         exact_at_zero: raw.exact_at_zero.unwrap_or(true),
         bound: raw.bound,
+        fixed_a1,
+        fixed_a2,
     })
 }

@@ -407,6 +407,11 @@ fn bad_rfa_blocks_in_model_files() {
         (r#"{"k_samples": 1}"#, "rfa.k_samples"),
         (r#"{"exact_at": [2.0]}"#, "rfa.exact_at[0]"),
         (r#"{"lag": 4}"#, "unknown field `lag`"),
+        (r#"{"fixed_a1": [[1, 2]]}"#, "rfa.fixed_a1"),
+        (
+            r#"{"fixed_a2": [[1, 0], [0, 1]], "apparent_mass_a2": true}"#,
+            "rfa.apparent_mass_a2",
+        ),
     ] {
         let e = fluttersim::Model::from_json_str(&with(rfa), "m.json").unwrap_err();
         let msg = format!(
@@ -427,4 +432,25 @@ fn bad_rfa_blocks_in_model_files() {
     .unwrap();
     assert_eq!(ok.rfa.lags, 2);
     assert_eq!(ok.rfa.sample_k().len(), 31);
+    // The apparent mass from the file equals the independent formula of `fixed_a2_and_a1_hold`
+    // and is honoured by the fit.
+    let am =
+        fluttersim::Model::from_json_str(&with(r#"{"apparent_mass_a2": true}"#), "m.json").unwrap();
+    let (b, a) = (am.section.semichord, am.section.a);
+    let theory = DMatrix::from_row_slice(2, 2, &[1.0, -a, -a, 0.125 + a * a]) * (-2.0 * PI * b * b);
+    assert!((am.rfa.fixed_a2.as_ref().unwrap() - &theory).abs().max() < 1e-14);
+    let f = am.fit_rfa().unwrap();
+    assert!((f.approx.a(2) - &theory).abs().max() < EQUALITY_TOL);
+    let fixed = fluttersim::Model::from_json_str(
+        &with(r#"{"fixed_a1": [[0.5, 0], [0, -0.25]]}"#),
+        "m.json",
+    )
+    .unwrap();
+    let f = fixed.fit_rfa().unwrap();
+    assert!(
+        (f.approx.a(1) - DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, -0.25]))
+            .abs()
+            .max()
+            < EQUALITY_TOL
+    );
 }

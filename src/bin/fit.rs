@@ -40,6 +40,9 @@ struct Args {
     /// Bound |A(i,j)| <= BOUND on every coefficient.
     #[arg(long)]
     bound: Option<f64>,
+    /// Fix A2 to the section's apparent mass -2πb²[[1, -a], [-a, 1/8 + a²]].
+    #[arg(long)]
+    apparent_mass: bool,
     /// Optimize the lags (Nelder-Mead over log γ), reporting the error before and after.
     #[arg(long)]
     optimize_lags: bool,
@@ -93,6 +96,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         spec.bound = args.bound;
     }
     spec.optimize_lags |= args.optimize_lags;
+    if args.apparent_mass {
+        spec.fixed_a2 = Some(fluttersim::model::section_apparent_mass_a2(&model.section));
+    }
     let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
     let (a, r) = (&fit.approx, &fit.report);
     if args.json {
