@@ -131,6 +131,10 @@ fn statespace_is_the_default_and_keeps_the_contract() {
     for key in ["name", "frequency", "damping", "re", "im"] {
         assert!(!m[key].is_null(), "{key}");
     }
+    // 4 lags x 2 DOF real aerodynamic roots, apart from the modes, all stable at low speed.
+    let lag = sweep[0]["lag_roots"].as_array().unwrap();
+    assert_eq!(lag.len(), 8);
+    assert!(lag.iter().all(|r| r.as_f64().unwrap() < 0.0));
 }
 
 #[test]

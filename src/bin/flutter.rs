@@ -179,7 +179,8 @@ fn run(args: Args) -> anyhow::Result<()> {
                     "rfa": {"gammas": fit.approx.gammas, "max_rel_error": fit.report.max_rel_error},
                     "refinements": result.refinements,
                     "ambiguous_speeds": result.ambiguous,
-                    "lag_roots_at_stop": result.lag_roots.last().map(|r| r.iter().map(|z| z.re).collect::<Vec<_>>()),
+                    // Aerodynamic (real) roots at each speed of `sweep`, apart from the modes.
+                    "lag_roots": result.lag_roots.iter().map(|r| r.iter().map(|z| z.re).collect::<Vec<_>>()).collect::<Vec<_>>(),
                 }),
             }
         }
@@ -216,13 +217,18 @@ fn run(args: Args) -> anyhow::Result<()> {
         {
             map.extend(extra);
         }
+        let lag_roots = out.as_object_mut().and_then(|m| m.remove("lag_roots"));
         if let Some(t) = &outcome.table {
             out["sweep"] = (0..t.speeds.len())
                 .map(|i| {
-                    json!({"speed": t.speeds[i], "modes": (0..t.names.len()).map(|j| json!({
+                    let mut entry = json!({"speed": t.speeds[i], "modes": (0..t.names.len()).map(|j| json!({
                         "name": t.names[j], "frequency": t.frequency(i, j), "damping": t.damping(i, j),
                         "re": t.eigenvalues[i][j].re, "im": t.eigenvalues[i][j].im,
-                    })).collect::<Vec<_>>()})
+                    })).collect::<Vec<_>>()});
+                    if let Some(roots) = lag_roots.as_ref().and_then(|r| r.get(i)) {
+                        entry["lag_roots"] = roots.clone();
+                    }
+                    entry
                 })
                 .collect();
         }
