@@ -20,6 +20,20 @@ pub fn report_error(e: &dyn std::error::Error) -> ExitCode {
     ExitCode::from(EXIT_ERROR)
 }
 
+/// The exit code of a binary's `run`: success, or the error chain printed as one line and
+/// [`EXIT_ERROR`].
+pub fn exit<E: AsRef<dyn std::error::Error + Send + Sync + 'static>>(
+    result: Result<(), E>,
+) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let e: &(dyn std::error::Error + 'static) = e.as_ref();
+            report_error(e)
+        }
+    }
+}
+
 /// Writes `text` to stdout; a closed pipe (`flutter | head`) is not an error.
 pub fn emit(text: &str) -> std::io::Result<()> {
     let mut out = std::io::stdout().lock();

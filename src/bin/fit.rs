@@ -52,10 +52,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fluttersim::cli::report_error(e.as_ref()),
-    }
+    fluttersim::cli::exit(run(Args::parse()))
 }
 
 fn run(args: Args) -> anyhow::Result<()> {

@@ -74,10 +74,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fluttersim::cli::report_error(e.as_ref()),
-    }
+    fluttersim::cli::exit(run(Args::parse()))
 }
 
 fn parse_k_range(text: &str) -> anyhow::Result<DeterminantSettings> {

@@ -66,10 +66,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fluttersim::cli::report_error(e.as_ref()),
-    }
+    fluttersim::cli::exit(run(Args::parse()))
 }
 
 const NAMES: [&str; 4] = ["h_F", "h_M", "theta_F", "theta_M"];

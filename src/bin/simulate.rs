@@ -84,12 +84,12 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        // An interrupted run has finished its log; say so in the exit code, as shells do.
-        Ok(()) if INTERRUPTED.load(Ordering::Relaxed) => ExitCode::from(130),
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fluttersim::cli::report_error(e.as_ref()),
+    let result = run(Args::parse());
+    // An interrupted run has finished its log; say so in the exit code, as shells do.
+    if result.is_ok() && INTERRUPTED.load(Ordering::Relaxed) {
+        return ExitCode::from(130);
     }
+    fluttersim::cli::exit(result)
 }
 
 fn positive(name: &str, v: f64, unit: &str) -> anyhow::Result<f64> {
