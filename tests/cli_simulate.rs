@@ -293,7 +293,7 @@ fn interrupt_with(signal: &str) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    std::thread::sleep(std::time::Duration::from_millis(700));
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

@@ -103,6 +103,9 @@ fn positive(name: &str, v: f64, unit: &str) -> anyhow::Result<f64> {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    // First, so that a signal at any time after start finishes the log instead of killing.
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
     let model = Model::from_path(&args.model)?;
     let speed = positive(
         "speed",
@@ -159,8 +162,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         max_amplitude: args.max_amplitude,
         out,
     };
-    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")?;
     let report = job::run(&model, &settings, Some(&INTERRUPTED))?;
     if let Some(path) = &args.plot {
         let title = format!(
