@@ -102,6 +102,14 @@ fn bad_inputs_exit_non_zero_with_a_message() {
         (vec!["--speeds", "1:10"], "START:STOP:STEP"),
         (vec!["--method", "determinant", "--k-range", "0:1"], "k_min"),
         (vec!["--method", "magic"], "invalid value 'magic'"),
+        (
+            vec!["--method", "pk", "--lags", "3"],
+            "--lags applies to --method statespace only",
+        ),
+        (
+            vec!["--k-range", "0.01:1"],
+            "--k-range applies to --method determinant only",
+        ),
     ] {
         let out = flutter(&args);
         let err = String::from_utf8_lossy(&out.stderr);

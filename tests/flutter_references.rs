@@ -259,3 +259,39 @@ fn structural_damping_raises_the_flutter_speed() {
     assert!(u_g > u_0);
     assert!(rel(pk_0, u_0) < ROUTES_RTOL);
 }
+
+/// Viscous structural damping (no shipped model has it): the determinant's companion form with
+/// iωC and p-k's pC are the same condition on the flutter boundary, so they still agree to
+/// ROUTES_RTOL; damping raises the flutter speed; the 4-lag state space stays within 0.5 %.
+#[test]
+fn viscous_damping_routes_agree() {
+    const SPEED_RTOL: f64 = 0.005;
+    let text = std::fs::read_to_string(common::repo_path("models/wind_tunnel_wing.json")).unwrap();
+    let damped = text.replace(
+        "\"k_theta\": 37.3",
+        "\"k_theta\": 37.3,\n    \"zeta_h\": 0.02,\n    \"zeta_theta\": 0.03",
+    );
+    let m = Model::from_json_str(&damped, "damped.json").unwrap();
+    assert!(m.structure.damping.norm() > 0.0);
+    let d = determinant_in_sweep(&m);
+    let p = pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter;
+    let fit = m.fit_rfa().unwrap();
+    let s = fluttersim::stability::sweep::statespace_sweep(
+        &m,
+        &fit.approx,
+        &m.sweep().speeds(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let undamped = determinant_in_sweep(&model("wind_tunnel_wing"))[0].speed;
+    println!(
+        "viscous damping: determinant {:.9}, p-k {:.9}, state space {:.6} (undamped {:.6})",
+        d[0].speed, p[0].speed, s.flutter[0].speed, undamped
+    );
+    assert!(
+        rel(p[0].speed, d[0].speed) < ROUTES_RTOL
+            && rel(p[0].frequency, d[0].frequency) < ROUTES_RTOL
+    );
+    assert!(d[0].speed > undamped);
+    assert!(rel(s.flutter[0].speed, d[0].speed) < SPEED_RTOL);
+}

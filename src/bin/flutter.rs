@@ -113,6 +113,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             "--vg, --plot and --mcap need a speed sweep: use --method statespace or pk"
         ));
     }
+    if args.lags.is_some() && args.method != Method::Statespace {
+        return Err(anyhow!("--lags applies to --method statespace only"));
+    }
+    if args.k_range.is_some() && args.method != Method::Determinant {
+        return Err(anyhow!("--k-range applies to --method determinant only"));
+    }
     let static_divergence = divergence_speeds(&model).context("static divergence")?;
     let outcome = match args.method {
         Method::Determinant => {
