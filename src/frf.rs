@@ -26,6 +26,18 @@ use crate::statespace::StateSpace;
 pub const MAX_FFT_POINTS: usize = 1 << 24;
 
 /// The exact FRF `[h, θ] / [plunge force, pitch moment]` (2×2) at ω (rad/s), speed U > 0.
+///
+/// At ω = 0 it is the static flexibility `O (K − ½ρU²Q(0))⁻¹ B_f`; wind-off-like low speed
+/// gives `h/F = 1/k_h` for a section whose elastic axis is at the quarter chord (no aerodynamic
+/// moment, no coupling in K):
+///
+/// ```
+/// let m = fluttersim::Model::from_json_str(r#"{"name": "s", "section": {"semichord": 0.1,
+///     "a": -0.5, "mass": 3.0, "static_moment": 0.05, "inertia": 0.01, "k_h": 2000.0,
+///     "k_theta": 30.0}, "air": {"density": 1.2}, "aero": {"theodorsen": "exact"}}"#, "s.json").unwrap();
+/// let g = fluttersim::frf::exact_frf(&m, 10.0, 0.0).unwrap();
+/// assert!((g[(0, 0)].re - 1.0 / 2000.0).abs() < 1e-15);
+/// ```
 #[allow(non_snake_case)]
 pub fn exact_frf(model: &Model, speed: f64, omega: f64) -> Result<DMatrix<Complex64>, LinalgError> {
     let H = dynamic_stiffness(model, speed, omega);

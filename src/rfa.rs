@@ -618,6 +618,21 @@ impl Problem<'_> {
 }
 
 /// Fits `samples` with Roger's form under `settings`.
+///
+/// ```
+/// use fluttersim::rfa::{fit, FitSettings, Lags, Samples};
+/// use nalgebra::DMatrix;
+/// use num_complex::Complex64;
+/// // H(s) = 2 + 0.5 s + 3 s/(s + 0.2) is recovered exactly with the lag 0.2.
+/// let h = |k: f64| {
+///     let s = Complex64::new(0.0, k);
+///     DMatrix::from_element(1, 1, 2.0 + 0.5 * s + 3.0 * s / (s + 0.2))
+/// };
+/// let samples = Samples::from_fn((0..20).map(|i| i as f64 * 0.05).collect(), h).unwrap();
+/// let f = fit(&samples, &FitSettings { lags: Lags::Given(vec![0.2]), ..FitSettings::default() }).unwrap();
+/// assert!((f.approx.a(0)[(0, 0)] - 2.0).abs() < 1e-9 && (f.approx.a(3)[(0, 0)] - 3.0).abs() < 1e-9);
+/// assert_eq!(f.report.status, "Solved");
+/// ```
 pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
         field: field.into(),

@@ -274,6 +274,21 @@ pub struct SimOutcome {
 }
 
 /// `Φ, Γ₀, Γ₁` of the first-order-hold discretization (module doc).
+///
+/// `Φ = e^{AΔt}`, `Γ₀ = ∫₀^Δt e^{Aσ}dσ B`, `Γ₁ = (1/Δt)∫₀^Δt e^{Aσ}(Δt − σ)dσ B`. For `A = 0`:
+/// `Φ = I`, `Γ₀ = BΔt`, `Γ₁ = BΔt/2` (the trapezoid of a linear input).
+///
+/// ```
+/// use nalgebra::DMatrix;
+/// let (phi, g0, g1) = fluttersim::sim::discretize(&DMatrix::zeros(1, 1), &DMatrix::from_element(1, 1, 2.0), 0.1);
+/// assert!((phi[(0, 0)] - 1.0).abs() < 1e-15);
+/// assert!((g0[(0, 0)] - 0.2).abs() < 1e-15 && (g1[(0, 0)] - 0.1).abs() < 1e-15);
+/// ```
+///
+/// ## References
+/// - G. F. Franklin, J. D. Powell, M. Workman, *Digital Control of Dynamic Systems*, 3rd ed.,
+///   1998, §6.3 (triangle-hold equivalent); C. Van Loan, *Computing integrals involving the
+///   matrix exponential*, IEEE TAC 23 (1978).
 #[allow(non_snake_case)]
 pub fn discretize(
     a: &DMatrix<f64>,
@@ -520,6 +535,15 @@ impl PeakTracker {
 
     /// Growth rate σ (1/s) of `|y| ~ e^{σt}` from a least-squares line through `ln(peak)`
     /// over the peaks with `t >= t_from`; `None` with fewer than 4 such peaks.
+    ///
+    /// ```
+    /// let mut p = fluttersim::sim::PeakTracker::default();
+    /// for i in 0..20_000 {
+    ///     let t = i as f64 * 1e-3;
+    ///     p.push(t, (-0.3 * t).exp() * (7.0 * t).cos());
+    /// }
+    /// assert!((p.growth_rate(2.0).unwrap() + 0.3).abs() < 1e-4);
+    /// ```
     pub fn growth_rate(&self, t_from: f64) -> Option<f64> {
         let pts: Vec<(f64, f64)> = self
             .peaks

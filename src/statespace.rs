@@ -305,7 +305,21 @@ fn null_vector(d: DMatrix<Complex64>) -> Vec<Complex64> {
     v.iter().map(|z| z * phase / norm).collect()
 }
 
-/// Modal assurance criterion `|aᴴb|² / (|a|²|b|²)` of two complex shapes.
+/// Modal assurance criterion `|aᴴb|² / (|a|²|b|²)` of two complex shapes: 1 for parallel
+/// shapes (whatever their complex scale), 0 for orthogonal ones.
+///
+/// ```
+/// use num_complex::Complex64 as C;
+/// use fluttersim::statespace::mac;
+/// let a = [C::new(1.0, 0.0), C::new(0.0, 2.0)];
+/// let b = [C::new(0.0, 3.0), C::new(-6.0, 0.0)]; // 3i·a
+/// assert!((mac(&a, &b) - 1.0).abs() < 1e-15);
+/// assert!(mac(&a, &[C::new(2.0, 0.0), C::new(0.0, 1.0)]) < 1.0);
+/// ```
+///
+/// ## References
+/// - R. J. Allemang, D. L. Brown, *A correlation coefficient for modal vector analysis*, 1st
+///   IMAC, 1982.
 pub fn mac(a: &[Complex64], b: &[Complex64]) -> f64 {
     let dot: Complex64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
     let na: f64 = a.iter().map(|z| z.norm_sqr()).sum();

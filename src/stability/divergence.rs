@@ -16,6 +16,19 @@ const REAL_ROOT_RTOL: f64 = 1e-9;
 ///
 /// For the typical section this is the closed form `U_D² = k_θ / (2πρb²(½ + a))`
 /// (no divergence when the elastic axis is at or ahead of the quarter chord, `a <= −½`).
+///
+/// ```
+/// let m = fluttersim::Model::from_json_str(r#"{"name": "s", "section": {"semichord": 1.0,
+///     "a": -0.2, "x_theta": 0.1, "mass_ratio": 20.0, "r2": 0.24, "omega_h": 0.4,
+///     "omega_theta": 1.0}, "air": {"density": 1.0}, "aero": {"theodorsen": "exact"}}"#, "hp.json").unwrap();
+/// let d = fluttersim::stability::divergence::divergence_speeds(&m).unwrap();
+/// let k_theta = m.section.k_theta; // μπρb²·r²b²·ω_θ² = 20π·0.24
+/// let closed = (k_theta / (2.0 * std::f64::consts::PI * 0.3)).sqrt(); // √8 = 2.828…
+/// assert!((d[0].speed - closed).abs() < 1e-12 && (closed - 8f64.sqrt()).abs() < 1e-12);
+/// ```
+///
+/// ## References
+/// - Hodges & Pierce (2011) §3.1 (divergence of a typical section).
 #[allow(non_snake_case)]
 pub fn divergence_speeds(model: &Model) -> Result<Vec<DivergencePoint>, StabilityError> {
     let K = &model.structure.stiffness;
