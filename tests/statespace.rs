@@ -271,6 +271,8 @@ fn assembly_rejects_bad_input() {
     ));
 }
 
+/// Every shipped model sweeps with finite eigenvalues, every requested speed kept, and no
+/// tracking ambiguity left.
 #[test]
 fn every_model_has_a_finite_tracked_sweep() {
     for name in SHIPPED_MODELS {

@@ -174,7 +174,7 @@ impl Tracker<'_> {
         let predicted: Vec<Complex64> =
             from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
         let hysteretic = self.model.structure.hysteretic_g > 0.0;
-        let mut ambiguous = false;
+        let mut ambiguous = vec![false; from.modes.len()];
         let mut modes = Vec::with_capacity(from.modes.len());
         let mut used: Vec<Complex64> = Vec::new();
         let mut all_candidates: Vec<Candidate> = Vec::new();
@@ -190,7 +190,7 @@ impl Tracker<'_> {
                     .collect();
                 costs.sort_by(|a, b| a.0.total_cmp(&b.0));
                 if costs.len() > 1 && costs[0].0 > AMBIGUITY_RATIO * costs[1].0 {
-                    ambiguous = true;
+                    ambiguous[i] = true;
                 }
                 pairs.extend(costs.into_iter().map(|(c, j)| (c, i, j)));
             }
@@ -236,7 +236,7 @@ impl Tracker<'_> {
                     }
                 }
                 let (best, amb, cands) = result.expect("at least one iteration");
-                ambiguous |= amb;
+                ambiguous[i] = amb;
                 let c = &cands[best];
                 modes.push(ModeState {
                     lambda: c.lambda,
@@ -253,27 +253,42 @@ impl Tracker<'_> {
                 }
             }
         }
-        // A static mode (a real root, e.g. past divergence) follows the most unstable real root
-        // of the pair it split into, so that its damping shows the instability.
-        for mode in modes.iter_mut() {
-            if mode.lambda.im.abs() > STATIC_FRACTION * self.omega_ref {
+        // A complex pair that reaches the real axis splits into two real roots, both equally
+        // good continuations (an exceptional point, not an ambiguity to refine): the mode
+        // follows the more unstable one, so that its damping shows a static instability.
+        let is_static = |z: Complex64| z.im.abs() <= STATIC_FRACTION * self.omega_ref;
+        for (i, mode) in modes.iter_mut().enumerate() {
+            let prev = from.modes[i].lambda;
+            if !is_static(mode.lambda) || is_static(prev) {
                 continue;
             }
-            let free = all_candidates.iter().filter(|c| {
-                c.lambda.im.abs() <= STATIC_FRACTION * self.omega_ref
-                    && c.lambda.re > mode.lambda.re.max(0.0)
-                    && !used
-                        .iter()
-                        .any(|u| (u - c.lambda).norm() <= 1e-12 * c.lambda.norm())
-            });
-            if let Some(c) = free.max_by(|a, b| a.lambda.re.total_cmp(&b.lambda.re)) {
-                if let Some(u) = used.iter_mut().find(|u| (**u - mode.lambda).norm() == 0.0) {
+            ambiguous[i] = false;
+            let reach = 2.0 * prev.im.abs() + (mode.lambda - prev).norm();
+            let partner = all_candidates
+                .iter()
+                .filter(|c| {
+                    is_static(c.lambda)
+                        && c.lambda.re > mode.lambda.re
+                        && (c.lambda - mode.lambda).norm() <= reach
+                        && !used
+                            .iter()
+                            .any(|u| (u - c.lambda).norm() <= 1e-12 * c.lambda.norm())
+                })
+                .max_by(|a, b| a.lambda.re.total_cmp(&b.lambda.re));
+            if let Some(c) = partner {
+                if let Some(u) = used.iter_mut().find(|u| **u == mode.lambda) {
                     *u = c.lambda;
                 }
                 mode.lambda = c.lambda;
                 mode.shape = c.shape.clone();
+                mode.slope = if du != 0.0 {
+                    (c.lambda - prev) / du
+                } else {
+                    mode.slope
+                };
             }
         }
+        let ambiguous = ambiguous.iter().any(|a| *a);
         let lag_roots = all_candidates
             .iter()
             .map(|c| c.lambda)
