@@ -87,8 +87,15 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let fit = model.fit_rfa().context("rational function fit")?;
     let modes = job::modes_at(&model, &fit, speed).context("eigenvalues at the speed")?;
+    // Hysteretic damping at the critical (least damped) mode's frequency, as in `simulate`.
     let omega_g = (model.structure.hysteretic_g > 0.0)
-        .then(|| modes.iter().map(|m| m.frequency).fold(0.0, f64::max));
+        .then(|| {
+            modes
+                .iter()
+                .max_by(|a, b| a.re.total_cmp(&b.re))
+                .map(|m| m.frequency)
+        })
+        .flatten();
     let ss = StateSpace::assemble(&model, &fit.approx, speed, omega_g.filter(|w| *w > 0.0))?;
     let sigma =
         ss.a.clone()
