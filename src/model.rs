@@ -127,7 +127,7 @@ pub struct RfaSpec {
     pub bound: Option<f64>,
     /// A1 fixed to this matrix (n×n).
     pub fixed_a1: Option<DMatrix<f64>>,
-    /// A2 fixed to this matrix (n×n), e.g. the apparent mass ([`Model::apparent_mass_a2`]).
+    /// A2 fixed to this matrix (n×n), e.g. the apparent mass ([`section_apparent_mass_a2`]).
     pub fixed_a2: Option<DMatrix<f64>>,
 }
 

@@ -51,7 +51,7 @@ struct Args {
     /// Frequencies in the FRF table and plot.
     #[arg(long, default_value_t = 2000)]
     points: usize,
-    /// MCAP output for the FFT impulse response (default logs/<model>_<speed>_fft.mcap).
+    /// MCAP output for the FFT impulse response (default `logs/<model>_<speed>_fft.mcap`).
     #[arg(long)]
     out: Option<PathBuf>,
     /// FRF table: omega, then |G| and phase (deg) of h/F, h/M, theta/F, theta/M, exact and RFA.

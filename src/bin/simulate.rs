@@ -72,7 +72,7 @@ struct Args {
     /// Stop when max(|h|/b, |θ|) exceeds this (a diverging run is an outcome, not an error).
     #[arg(long, default_value_t = job::DEFAULT_MAX_AMPLITUDE)]
     max_amplitude: f64,
-    /// MCAP output (default logs/<model>_<speed>.mcap).
+    /// MCAP output (default `logs/<model>_<speed>.mcap`).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Also draw h, θ, lift and moment against time with the predicted envelope (SVG).

@@ -15,7 +15,7 @@
 //!
 //! The search scans a logarithmic grid of k from `k_max` down to `k_min` (increasing speed),
 //! follows each root by continuity, and refines each sign change of `Im ω` to
-//! [`CROSSING_RTOL`](super::CROSSING_RTOL). Every crossing in the range is reported.
+//! [`super::CROSSING_RTOL`]. Every crossing in the range is reported.
 //!
 //! ## References
 //! - D. H. Hodges, G. A. Pierce, *Introduction to Structural Dynamics and Aeroelasticity*, 2011,

@@ -10,7 +10,7 @@
 //! [`MAX_REFINEMENTS`] times. Frequency `|Im λ|`, damping ratio `ζ = −Re λ/|λ|`, `g = 2ζ`.
 //!
 //! Flutter: a structural mode's `Re λ` changes sign (refined to
-//! [`CROSSING_RTOL`](super::CROSSING_RTOL)); divergence: `det(K − ½ρU²A0)` changes sign (a real
+//! [`super::CROSSING_RTOL`]); divergence: `det(K − ½ρU²A0)` changes sign (a real
 //! eigenvalue through zero). With hysteretic damping each mode's `gK/ω_g` is matched to its own
 //! frequency (`ω_g = Im λ`, iterated), so at a crossing it is exactly `igK`, as in the
 //! determinant.
