@@ -85,6 +85,12 @@ pub enum StabilityError {
     /// A linear algebra step failed.
     #[error(transparent)]
     Linalg(#[from] LinalgError),
+    /// Two p-k modes kept converging to one root even with a much finer step.
+    #[error(
+        "p-k: two modes converge to the same root at speed {speed} even after halving the step \
+         {step} eight times: use a finer --speeds step or --method statespace"
+    )]
+    PkBranchesMerged { speed: f64, step: f64 },
     /// The p-k frequency matching did not converge.
     #[error(
         "p-k frequency matching did not converge for mode `{mode}` at speed {speed} after \

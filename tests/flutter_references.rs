@@ -295,3 +295,16 @@ fn viscous_damping_routes_agree() {
     assert!(d[0].speed > undamped);
     assert!(rel(s.flutter[0].speed, d[0].speed) < SPEED_RTOL);
 }
+
+/// A coarse p-k sweep still finds the same crossing (finer sub-steps keep the branches apart
+/// when two modes would match one root), and an absurd one is an error, not a wrong answer.
+#[test]
+fn coarse_pk_sweeps_are_rescued_or_refused() {
+    let m = model("wind_tunnel_wing");
+    let fine = pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter;
+    let coarse = pk_sweep(&m, &[1.0, 12.0, 23.0, 34.0]).unwrap().flutter;
+    assert_eq!(coarse.len(), fine.len());
+    assert!(rel(coarse[0].speed, fine[0].speed) < ROUTES_RTOL);
+    let e = pk_sweep(&m, &[1.0, 100_001.0]).unwrap_err();
+    assert!(e.to_string().contains("finer --speeds step"), "{e}");
+}

@@ -38,6 +38,17 @@ pub const PK_KTOL: f64 = 1e-13;
 const PK_KFLOOR: f64 = 1e-6;
 /// Iterations allowed for frequency matching before `PkNotConverged`.
 const PK_MAX_ITERATIONS: usize = 200;
+/// Step halvings allowed when two modes converge to one root before the sweep gives up.
+const PK_MAX_HALVINGS: u32 = 8;
+
+/// Whether two modes of a row sit on the same root (to 1e-8 of the frequency scale).
+fn merged(row: &[PkRoot], omega_max: f64) -> bool {
+    let tol = 1e-8 * omega_max.max(f64::MIN_POSITIVE);
+    row.iter()
+        .enumerate()
+        .any(|(a, ra)| row[a + 1..].iter().any(|rb| (ra.p - rb.p).norm() <= tol))
+}
+
 /// A crossing whose matched frequency is below this fraction of the highest wind-off frequency
 /// is a real root through zero (divergence), not flutter.
 const STATIC_ROOT_FRACTION: f64 = 1e-6;
@@ -211,11 +222,17 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
     let omega_max = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
     let names: Vec<String> = modes.iter().map(|m| m.name.clone()).collect();
     let mut roots: Vec<Vec<PkRoot>> = Vec::with_capacity(speeds.len());
+    let solve_row = |u: f64, guesses: &[Complex64]| -> Result<Vec<PkRoot>, StabilityError> {
+        modes
+            .iter()
+            .zip(guesses)
+            .map(|(mode, g)| problem.solve(u, *g, &mode.name))
+            .collect()
+    };
     for (i, &u) in speeds.iter().enumerate() {
-        let mut row = Vec::with_capacity(modes.len());
-        for (j, mode) in modes.iter().enumerate() {
-            let guess = match i {
-                0 => Complex64::new(0.0, mode.frequency),
+        let guesses: Vec<Complex64> = (0..modes.len())
+            .map(|j| match i {
+                0 => Complex64::new(0.0, modes[j].frequency),
                 1 => roots[0][j].p,
                 _ => {
                     // Linear extrapolation in speed keeps branches apart where they approach.
@@ -223,8 +240,28 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
                     let t = (u - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2]);
                     b + (b - a) * t
                 }
-            };
-            row.push(problem.solve(u, guess, &mode.name)?);
+            })
+            .collect();
+        let mut row = solve_row(u, &guesses)?;
+        // Two modes matched to one root: the step was too coarse for the continuation. March
+        // from the previous speed in finer sub-steps (not recorded) to keep the branches apart.
+        let mut halvings = 0;
+        while i > 0 && merged(&row, omega_max) {
+            halvings += 1;
+            if halvings > PK_MAX_HALVINGS {
+                return Err(StabilityError::PkBranchesMerged {
+                    speed: u,
+                    step: u - speeds[i - 1],
+                });
+            }
+            let n = 1usize << halvings;
+            let u0 = speeds[i - 1];
+            let mut prev: Vec<Complex64> = roots[i - 1].iter().map(|r| r.p).collect();
+            for m in 1..=n {
+                let um = u0 + (u - u0) * m as f64 / n as f64;
+                row = solve_row(um, &prev)?;
+                prev = row.iter().map(|r| r.p).collect();
+            }
         }
         roots.push(row);
     }
