@@ -87,13 +87,13 @@ pub enum StabilityError {
     Linalg(#[from] LinalgError),
     /// Two p-k modes kept converging to one root even with a much finer step.
     #[error(
-        "p-k: two modes converge to the same root at speed {speed} even after halving the step \
+        "p-k: two modes converge to the same root at speed {speed:?} even after halving the step \
          {step} eight times: use a finer --speeds step or --method statespace"
     )]
     PkBranchesMerged { speed: f64, step: f64 },
     /// The p-k frequency matching did not converge.
     #[error(
-        "p-k frequency matching did not converge for mode `{mode}` at speed {speed} after \
+        "p-k frequency matching did not converge for mode `{mode}` at speed {speed:?} after \
          {iterations} iterations (last reduced frequency {reduced_frequency})"
     )]
     PkNotConverged {
@@ -151,7 +151,7 @@ pub enum FitError {
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum StateSpaceError {
-    #[error("airspeed U = {speed}: expected a finite speed > 0")]
+    #[error("airspeed U = {speed:?}: expected a finite speed > 0")]
     InvalidSpeed { speed: f64 },
     #[error(
         "hysteretic damping needs a frequency for its viscous equivalent gK/w; got w = \

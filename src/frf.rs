@@ -43,7 +43,7 @@ pub fn exact_frf(model: &Model, speed: f64, omega: f64) -> Result<DMatrix<Comple
     let H = dynamic_stiffness(model, speed, omega);
     let Hinv = H.try_inverse().ok_or_else(|| LinalgError::Singular {
         what: "dynamic stiffness H(ω)".into(),
-        context: format!("ω = {omega}, U = {speed}"),
+        context: format!("ω = {omega:?}, U = {speed:?}"),
     })?;
     Ok(to_complex(&model.output_map()) * Hinv * to_complex(&model.input_map()))
 }
@@ -70,7 +70,7 @@ pub fn rfa_frf(ss: &StateSpace, omega: f64) -> Result<DMatrix<Complex64>, Linalg
     let b = to_complex(&ss.b.columns(0, 2).into_owned());
     let x = m.lu().solve(&b).ok_or_else(|| LinalgError::Singular {
         what: "iωI − A".into(),
-        context: format!("ω = {omega}"),
+        context: format!("ω = {omega:?}"),
     })?;
     let c = to_complex(&ss.c.rows(0, 2).into_owned());
     let d = to_complex(&ss.d.view((0, 0), (2, 2)).into_owned());
@@ -102,7 +102,7 @@ pub fn impulse_response_fft(
 ) -> Result<FftImpulse, SimError> {
     let bad = |field: &str, value: f64, expected: &str| SimError::InvalidSetting {
         field: field.into(),
-        value: value.to_string(),
+        value: format!("{value:?}"),
         expected: expected.into(),
     };
     if !(speed.is_finite() && speed > 0.0) {
@@ -155,7 +155,7 @@ pub fn impulse_response_fft(
             .ok_or_else(|| SimError::InvalidSetting {
                 field: "speed".into(),
                 value: speed.to_string(),
-                expected: format!("a speed where H(ω) is regular (singular at ω = {w})"),
+                expected: format!("a speed where H(ω) is regular (singular at ω = {w:?})"),
             })?;
         let y = &out * &q;
         let f = model.aero.q(w * b / speed) * Complex64::from(qd) * &q;

@@ -226,14 +226,14 @@ pub fn run(
     if !(settings.speed.is_finite() && settings.speed > 0.0) {
         return Err(JobError::InvalidSetting {
             field: "speed".into(),
-            value: settings.speed.to_string(),
+            value: format!("{:?}", settings.speed),
             expected: "a finite airspeed > 0 (model units)".into(),
         });
     }
     if !(settings.impulse.is_finite() && settings.impulse != 0.0) {
         return Err(JobError::InvalidSetting {
             field: "impulse".into(),
-            value: settings.impulse.to_string(),
+            value: format!("{:?}", settings.impulse),
             expected: "a finite, non-zero impulse".into(),
         });
     }

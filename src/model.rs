@@ -34,25 +34,29 @@ impl SpeedRange {
         if !(start.is_finite() && start > 0.0) {
             return Err((
                 "start".into(),
-                start.to_string(),
+                format!("{start:?}"),
                 "a finite speed > 0 (the aerodynamic model is singular at U = 0)".into(),
             ));
         }
         if !(stop.is_finite() && stop > start) {
             return Err((
                 "stop".into(),
-                stop.to_string(),
+                format!("{stop:?}"),
                 format!("a finite speed greater than start = {start}"),
             ));
         }
         if !(step.is_finite() && step > 0.0) {
-            return Err(("step".into(), step.to_string(), "a finite step > 0".into()));
+            return Err((
+                "step".into(),
+                format!("{step:?}"),
+                "a finite step > 0".into(),
+            ));
         }
         let n = ((stop - start) / step).floor() + 1.0;
         if n > MAX_SWEEP_SPEEDS as f64 {
             return Err((
                 "step".into(),
-                step.to_string(),
+                format!("{step:?}"),
                 format!("a step giving at most {MAX_SWEEP_SPEEDS} speeds (this one gives {n:.3e})"),
             ));
         }
@@ -274,7 +278,7 @@ impl Checker<'_> {
         ModelError::InvalidField {
             path: self.path.to_path_buf(),
             field: field.to_string(),
-            value: value.to_string(),
+            value: format!("{value:?}"),
             expected: expected.to_string(),
         }
     }

@@ -85,7 +85,7 @@ impl Samples {
             if !(ki.is_finite() && ki >= 0.0) {
                 return Err(bad(
                     &format!("k[{i}]"),
-                    ki.to_string(),
+                    format!("{ki:?}"),
                     "a finite reduced frequency >= 0",
                 ));
             }
@@ -328,7 +328,7 @@ pub fn validate_lags(gammas: &[f64]) -> Result<(), FitError> {
         if !(g.is_finite() && g > 0.0) {
             return Err(FitError::InvalidSetting {
                 field: format!("gammas[{j}]"),
-                value: g.to_string(),
+                value: format!("{g:?}"),
                 expected: "a finite lag > 0 (a lag <= 0 is an unstable or static pole)".into(),
             });
         }
@@ -642,7 +642,7 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     if !(settings.k_max.is_finite() && settings.k_max > 0.0) {
         return Err(invalid(
             "k_max",
-            settings.k_max.to_string(),
+            format!("{:?}", settings.k_max),
             "a finite reduced frequency > 0",
         ));
     }
@@ -658,7 +658,7 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         if !(b.is_finite() && b > 0.0) {
             return Err(invalid(
                 "bound",
-                b.to_string(),
+                format!("{b:?}"),
                 "a finite coefficient bound > 0",
             ));
         }
@@ -682,21 +682,21 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         if !(k.is_finite() && k > 0.0) {
             return Err(invalid(
                 &format!("exact_at[{i}]"),
-                k.to_string(),
+                format!("{k:?}"),
                 "a reduced frequency > 0 (k = 0 is exact_at_zero)",
             ));
         }
         let m = samples.index_of(k).ok_or_else(|| {
             invalid(
                 &format!("exact_at[{i}]"),
-                k.to_string(),
+                format!("{k:?}"),
                 "one of the sampled reduced frequencies",
             )
         })?;
         if exact_index.contains(&m) {
             return Err(invalid(
                 &format!("exact_at[{i}]"),
-                k.to_string(),
+                format!("{k:?}"),
                 "distinct reduced frequencies",
             ));
         }

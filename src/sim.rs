@@ -160,7 +160,7 @@ impl SimSettings {
     pub fn validate(&self) -> Result<u64, SimError> {
         let bad = |field: &str, value: f64, expected: &str| SimError::InvalidSetting {
             field: field.into(),
-            value: value.to_string(),
+            value: format!("{value:?}"),
             expected: expected.into(),
         };
         if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
@@ -361,7 +361,7 @@ pub fn simulate(
             if !magnitude.is_finite() {
                 return Err(SimError::InvalidSetting {
                     field: "impulse".into(),
-                    value: magnitude.to_string(),
+                    value: format!("{magnitude:?}"),
                     expected: "a finite impulse".into(),
                 });
             }

@@ -137,12 +137,12 @@ impl StateSpace {
                     "aeroelastic mass M - ½ρb²A2 (condition number {:.3e})",
                     smax / smin.max(f64::MIN_POSITIVE)
                 ),
-                context: format!("U = {speed}"),
+                context: format!("U = {speed:?}"),
             }));
         }
         let Minv = Mbar.try_inverse().ok_or_else(|| LinalgError::Singular {
             what: "aeroelastic mass M - ½ρb²A2".into(),
-            context: format!("U = {speed}"),
+            context: format!("U = {speed:?}"),
         })?;
         let nm = (nl + 2) * n;
         let ns = nm + ng;

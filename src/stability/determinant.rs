@@ -57,7 +57,7 @@ impl DeterminantSettings {
     fn validate(&self) -> Result<(), StabilityError> {
         let bad = |field: &str, value: f64, expected: &str| StabilityError::InvalidSetting {
             field: field.into(),
-            value: value.to_string(),
+            value: format!("{value:?}"),
             expected: expected.into(),
         };
         if !(self.k_min.is_finite() && self.k_min > 0.0) {
@@ -113,7 +113,7 @@ impl<'a> Determinant<'a> {
     fn roots(&self, k: f64) -> Result<Vec<Complex64>, LinalgError> {
         let n = self.M.nrows();
         let b = self.model.semichord();
-        let ctx = || format!("the flutter determinant at k = {k}");
+        let ctx = || format!("the flutter determinant at k = {k:?}");
         let A = &self.M
             + self.model.aero.q(k) * Complex64::from(0.5 * self.model.density * b * b / (k * k));
         let Ainv = inverse_complex(A, "aeroelastic inertia A(k) = M + ½ρb²Q/k²", ctx)?;

@@ -136,7 +136,7 @@ impl<'a> PkProblem<'a> {
             .copy_from(&(-(&self.Minv * Keff)));
         E.view_mut((n, n), (n, n))
             .copy_from(&(-(&self.Minv * Ceff)));
-        eigenvalues_complex(E, || format!("the p-k problem at U = {speed}, k = {k}"))
+        eigenvalues_complex(E, || format!("the p-k problem at U = {speed:?}, k = {k:?}"))
     }
 
     /// Frequency matching for one mode from the estimate `guess`.

@@ -112,7 +112,7 @@ struct Candidate {
 fn candidates(ss: &StateSpace) -> Result<Vec<Candidate>, StabilityError> {
     let speed = ss.speed;
     let eig = eigenvalues_real(ss.a.clone(), || {
-        format!("the state-space model at U = {speed}")
+        format!("the state-space model at U = {speed:?}")
     })?;
     let scale = eig.iter().map(|z| z.norm()).fold(0.0, f64::max);
     Ok(eig
