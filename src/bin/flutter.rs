@@ -39,7 +39,7 @@ impl Method {
 
 /// Flutter and divergence speeds of an aeroelastic model.
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version)]
 struct Args {
     /// Model file (JSON, see README "Model file format").
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]

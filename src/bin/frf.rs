@@ -26,7 +26,7 @@ enum Input {
 
 /// Frequency response (exact Theodorsen and RFA) and the impulse response by inverse FFT.
 #[derive(Debug, Parser)]
-#[command(version, about, allow_negative_numbers = true)]
+#[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Airspeed (model units); must be below the first instability.
     #[arg(long)]

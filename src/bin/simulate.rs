@@ -37,7 +37,7 @@ enum IntegratorArg {
 
 /// Impulse or gust response of a model at one airspeed, written to an MCAP log for Foxglove.
 #[derive(Debug, Parser)]
-#[command(version, about, allow_negative_numbers = true)]
+#[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Airspeed (model units: m/s, or U/(b ω_θ) for a nondimensional model).
     #[arg(long)]
