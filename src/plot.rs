@@ -25,6 +25,31 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> LogError {
     }
 }
 
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// Draws on a white SVG canvas (titled when `title` is given) and writes the file atomically.
+fn svg_file(
+    path: &Path,
+    size: (u32, u32),
+    title: Option<&str>,
+    draw: impl FnOnce(&Area) -> Result<(), LogError>,
+) -> Result<(), LogError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let area = match title {
+            Some(t) => root
+                .titled(t, ("sans-serif", 20))
+                .map_err(|e| plot_err(path, e))?,
+            None => root.clone(),
+        };
+        draw(&area)?;
+        root.present().map_err(|e| plot_err(path, e))?;
+    }
+    write_atomically(path, svg.as_bytes())
+}
+
 /// `[min, max]` of finite values, widened to a non-empty interval with 5 % margins.
 pub fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -52,10 +77,7 @@ pub fn vg_plot(
     table: &ModeTable,
     flutter: &[FlutterPoint],
 ) -> Result<(), LogError> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (900, 800)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    svg_file(path, (900, 800), None, |root| {
         let (top, bottom) = root.split_vertically(400);
         let (u0, u1) = range_of(table.speeds.iter().copied());
         let n = table.names.len();
@@ -130,9 +152,8 @@ pub fn vg_plot(
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
         }
-        root.present().map_err(|e| plot_err(path, e))?;
-    }
-    write_atomically(path, svg.as_bytes())
+        Ok(())
+    })
 }
 
 /// Time histories of h, θ, lift and moment (rows `[t, h, θ, L, M]`), each with the envelope
@@ -144,13 +165,7 @@ pub fn time_plot(
     history: &[[f64; 5]],
     sigma: f64,
 ) -> Result<(), LogError> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (900, 1000)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-        let root = root
-            .titled(title, ("sans-serif", 20))
-            .map_err(|e| plot_err(path, e))?;
+    svg_file(path, (900, 1000), Some(title), |root| {
         let panels = root.split_evenly((4, 1));
         let labels = [
             "h (m, down)",
@@ -204,9 +219,8 @@ pub fn time_plot(
                     .map_err(|e| plot_err(path, e))?;
             }
         }
-        root.present().map_err(|e| plot_err(path, e))?;
-    }
-    write_atomically(path, svg.as_bytes())
+        Ok(())
+    })
 }
 
 /// Magnitude (log scale) and phase (degrees) of the four FRFs, exact and RFA overlaid:
@@ -218,13 +232,7 @@ pub fn frf_plot(
     exact: &[nalgebra::DMatrix<num_complex::Complex64>],
     rfa: &[nalgebra::DMatrix<num_complex::Complex64>],
 ) -> Result<(), LogError> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (1100, 1100)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-        let root = root
-            .titled(title, ("sans-serif", 20))
-            .map_err(|e| plot_err(path, e))?;
+    svg_file(path, (1100, 1100), Some(title), |root| {
         let panels = root.split_evenly((4, 2));
         let names = [
             "h / plunge force",
@@ -320,7 +328,6 @@ pub fn frf_plot(
                 .draw_series(LineSeries::new(phase(rfa), PALETTE[1].stroke_width(1)))
                 .map_err(|e| plot_err(path, e))?;
         }
-        root.present().map_err(|e| plot_err(path, e))?;
-    }
-    write_atomically(path, svg.as_bytes())
+        Ok(())
+    })
 }
