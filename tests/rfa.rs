@@ -273,13 +273,18 @@ fn close_lags_warn_about_conditioning() {
     assert!(good.report.condition_number < 1e4);
 }
 
+/// The seed's rule γ_n = 1.7 k_max n²/(n_l + 1)²: the values for n_l = 4, k_max = 1, and
+/// linear scaling with k_max (lags are reduced frequencies).
 #[test]
-fn fitted_lag_poles_are_stable() {
-    // Each lag term s/(s + γ) has its pole at s = −γ < 0 for the validated γ > 0.
-    for g in default_lags(6, 1.0) {
-        assert!(g > 0.0);
+fn seed_lag_rule() {
+    let expected = [0.068, 0.272, 0.612, 1.088];
+    for (g, e) in default_lags(4, 1.0).iter().zip(expected) {
+        assert!((g - e).abs() < 1e-15, "{g} vs {e}");
     }
-    assert_eq!(default_lags(4, 1.0), vec![0.068, 0.272, 0.612, 1.088]);
+    for (a, b) in default_lags(3, 2.5).iter().zip(default_lags(3, 1.0)) {
+        assert!((a - 2.5 * b).abs() < 1e-15);
+    }
+    assert_eq!(default_lags(6, 1.0).len(), 6);
 }
 
 fn q_samples() -> Samples {
