@@ -13,8 +13,9 @@ fn model(name: &str) -> Model {
 /// The 2-DOF, 4-lag, 40-sample fit of exact Theodorsen (4 element QPs).
 fn bench_fit(c: &mut Criterion) {
     let m = model("hodges_pierce");
-    let samples = m.rfa_samples(&m.rfa).unwrap();
-    let settings = m.rfa.fit_settings();
+    let k = m.rfa().sample_k(m.system());
+    let samples = fluttersim::rfa::Samples::from_fn(k.clone(), |k| m.system().q(k)).unwrap();
+    let settings = m.rfa().fit_settings(m.system(), &k);
     c.bench_function("rfa_fit_2dof_4lags_40k", |b| {
         b.iter(|| fluttersim::rfa::fit(std::hint::black_box(&samples), &settings).unwrap())
     });
@@ -27,8 +28,13 @@ fn bench_sweep(c: &mut Criterion) {
     let speeds: Vec<f64> = (1..=1000).map(|i| 3.0 * i as f64 / 1000.0).collect();
     c.bench_function("statespace_sweep_1000_speeds_2dof_4lags", |b| {
         b.iter(|| {
-            fluttersim::stability::sweep::statespace_sweep(&m, &fit.approx, &speeds, &mut |_, _| {})
-                .unwrap()
+            fluttersim::stability::sweep::statespace_sweep(
+                m.system(),
+                &fit.realization,
+                &speeds,
+                &mut |_, _| {},
+            )
+            .unwrap()
         })
     });
 }
@@ -40,7 +46,7 @@ fn bench_simulate(c: &mut Criterion) {
     let out = std::env::temp_dir().join(format!("fluttersim-bench-{}.mcap", std::process::id()));
     let settings = fluttersim::job::JobSettings {
         speed: 20.0,
-        input: fluttersim::job::InputKind::ImpulsePlunge,
+        input: fluttersim::job::InputKind::impulse_plunge(),
         impulse: 1.0,
         duration_s: 10.0,
         dt_s: 1e-3,

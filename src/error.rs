@@ -57,6 +57,42 @@ pub enum ModelError {
         detail: String,
         expected: String,
     },
+    /// The parts of the file do not make a valid aeroelastic system (the source says which
+    /// field and why).
+    #[error("{path}")]
+    System {
+        path: PathBuf,
+        #[source]
+        source: SystemError,
+    },
+}
+
+/// Errors from building an aeroelastic system (structure, aerodynamics, I/O maps) out of its
+/// parts: wrong shapes, values out of range, a mass matrix that is not positive definite.
+/// `field` names the offending part as the builder calls it (e.g. `modal.stiffness`).
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SystemError {
+    /// A matrix or list has the wrong size.
+    #[error("`{field}` is {found}: expected {expected}")]
+    Shape {
+        field: String,
+        found: String,
+        expected: String,
+    },
+    /// A value is out of range.
+    #[error("`{field}` = {value}: expected {expected}")]
+    InvalidValue {
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// The mass matrix is not positive definite.
+    #[error("the mass matrix is not positive definite: {detail}")]
+    MassNotPositiveDefinite { detail: String },
+    /// A linear algebra step failed while building (e.g. the wind-off modes).
+    #[error(transparent)]
+    Linalg(#[from] LinalgError),
 }
 
 /// Errors from the linear algebra kernels.
@@ -134,6 +170,12 @@ pub enum FitError {
         #[source]
         source: clarabel::solver::SolverError,
     },
+    /// The fitted coefficients are not finite (data whose magnitudes overflow the fit).
+    #[error(
+        "the fit of element ({row}, {col}) has non-finite coefficients: expected data of \
+         magnitudes whose squares stay finite (use consistent units)"
+    )]
+    NonFinite { row: usize, col: usize },
     /// Clarabel did not solve the QP of one element (its status is kept).
     #[error(
         "the fit of element ({row}, {col}) did not solve: Clarabel status {status:?} after \
@@ -158,10 +200,12 @@ pub enum StateSpaceError {
          {frequency}: expected a finite frequency > 0 (rad/s)"
     )]
     InvalidHystereticFrequency { frequency: f64 },
-    #[error(
-        "the rational approximation is {found}x{found}: expected the model's {expected}x{expected}"
-    )]
-    ShapeMismatch { expected: usize, found: usize },
+    #[error("{what} is {found}: expected {expected}")]
+    ShapeMismatch {
+        what: String,
+        found: String,
+        expected: String,
+    },
     #[error(transparent)]
     Linalg(#[from] LinalgError),
 }

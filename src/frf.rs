@@ -1,10 +1,10 @@
-//! Frequency response of the section with exact aerodynamics, and the impulse response as its
+//! Frequency response with the exact (unfitted) aerodynamics, and the impulse response as its
 //! inverse Fourier transform (seed lecture 001: `H(ω) q₀ = F`, FRF = `H⁻¹(ω)`).
 //!
 //! Exact: `H(ω) = −ω²M + iωC + (1 + i g sgn ω)K − ½ρU² Q(ωb/U)`, with Q evaluated at negative k
-//! as `conj Q(|k|)` (a real system) and hysteretic damping odd in ω; the FRF from the inputs
-//! (plunge force, pitch moment) to `[h, θ]` is `G = O H⁻¹ B_f`. RFA: `G = C (iωI − A)⁻¹ B + D`
-//! of the state-space model, rows h and θ.
+//! as `conj Q(|k|)` (a real system) and hysteretic damping odd in ω; the FRF from the system's
+//! inputs to its displacement outputs is `G = O H⁻¹ B_f`. RFA: `G = C (iωI − A)⁻¹ B + D` of the
+//! state-space model, its displacement rows and force columns.
 //!
 //! Impulse response: on the grid `ω_k = kΔω`, `Δω = 2π/T`, `T = N Δt`, `k = 0..N/2` (negative
 //! frequencies by conjugate symmetry), `y(nΔt) = (1/T) Σ_k G(ω_k) e^{iω_k nΔt}` by one inverse FFT
@@ -19,81 +19,95 @@ use rustfft::FftPlanner;
 
 use crate::error::{LinalgError, SimError};
 use crate::linalg::to_complex;
-use crate::model::Model;
 use crate::statespace::StateSpace;
+use crate::system::AeroelasticSystem;
 
 /// Largest FFT length (2²⁴ points: 256 MiB of complex samples for six signals).
 pub const MAX_FFT_POINTS: usize = 1 << 24;
 
-/// The exact FRF `[h, θ] / [plunge force, pitch moment]` (2×2) at ω (rad/s), speed U > 0.
+/// The exact FRF from the inputs to the displacement outputs (outputs × inputs; a section's
+/// `[h, θ] / [plunge force, pitch moment]`) at ω (rad/s), speed U > 0.
 ///
-/// At ω = 0 it is the static flexibility `O (K − ½ρU²Q(0))⁻¹ B_f`; wind-off-like low speed
-/// gives `h/F = 1/k_h` for a section whose elastic axis is at the quarter chord (no aerodynamic
-/// moment, no coupling in K):
+/// At ω = 0 it is the static flexibility `O (K − ½ρU²Q(0))⁻¹ B_f`; it gives `h/F = 1/k_h` for a
+/// section whose elastic axis is at the quarter chord (no aerodynamic moment, no coupling in
+/// K):
 ///
 /// ```
 /// let m = fluttersim::Model::from_json_str(r#"{"name": "s", "section": {"semichord": 0.1,
 ///     "a": -0.5, "mass": 3.0, "static_moment": 0.05, "inertia": 0.01, "k_h": 2000.0,
 ///     "k_theta": 30.0}, "air": {"density": 1.2}, "aero": {"theodorsen": "exact"}}"#, "s.json").unwrap();
-/// let g = fluttersim::frf::exact_frf(&m, 10.0, 0.0).unwrap();
+/// let g = fluttersim::frf::exact_frf(m.system(), 10.0, 0.0).unwrap();
 /// assert!((g[(0, 0)].re - 1.0 / 2000.0).abs() < 1e-15);
 /// ```
 #[allow(non_snake_case)]
-pub fn exact_frf(model: &Model, speed: f64, omega: f64) -> Result<DMatrix<Complex64>, LinalgError> {
-    let H = dynamic_stiffness(model, speed, omega);
-    let Hinv = H.try_inverse().ok_or_else(|| LinalgError::Singular {
-        what: "dynamic stiffness H(ω)".into(),
-        context: format!("ω = {omega:?}, U = {speed:?}"),
-    })?;
-    Ok(to_complex(&model.output_map()) * Hinv * to_complex(&model.input_map()))
+pub fn exact_frf(
+    system: &AeroelasticSystem,
+    speed: f64,
+    omega: f64,
+) -> Result<DMatrix<Complex64>, LinalgError> {
+    let H = dynamic_stiffness(system, speed, omega);
+    let x = H
+        .lu()
+        .solve(&to_complex(system.io().input_map()))
+        .ok_or_else(|| LinalgError::Singular {
+            what: "dynamic stiffness H(ω)".into(),
+            context: format!("ω = {omega:?}, U = {speed:?}"),
+        })?;
+    Ok(to_complex(system.io().output_map()) * x)
 }
 
 /// `H(ω)` of the module doc (generalized coordinates).
 #[allow(non_snake_case)]
-pub fn dynamic_stiffness(model: &Model, speed: f64, omega: f64) -> DMatrix<Complex64> {
-    let s = &model.structure;
-    let k = omega * model.semichord() / speed;
-    let q = model.aero.q(k);
-    let g = s.hysteretic_g * omega.signum();
+pub fn dynamic_stiffness(system: &AeroelasticSystem, speed: f64, omega: f64) -> DMatrix<Complex64> {
+    let s = system.structure();
+    let k = omega * system.semichord() / speed;
+    let q = system.q(k);
+    let g = s.hysteretic_g() * omega.signum();
     let i = Complex64::i();
-    to_complex(&s.mass) * Complex64::from(-omega * omega)
-        + to_complex(&s.damping) * (i * omega)
-        + to_complex(&s.stiffness) * Complex64::new(1.0, g)
-        - q * Complex64::from(0.5 * model.density * speed * speed)
+    to_complex(s.mass()) * Complex64::from(-omega * omega)
+        + to_complex(s.damping()) * (i * omega)
+        + to_complex(s.stiffness()) * Complex64::new(1.0, g)
+        - q * Complex64::from(0.5 * system.density() * speed * speed)
 }
 
-/// The RFA model's FRF from inputs 0 and 1 to outputs h and θ (2×2) at ω.
-pub fn rfa_frf(ss: &StateSpace, omega: f64) -> Result<DMatrix<Complex64>, LinalgError> {
+/// The RFA model's FRF from its first `inputs` inputs to its first `outputs` outputs at ω (the
+/// displacement outputs and force inputs of the system, as [`exact_frf`]).
+pub fn rfa_frf(
+    ss: &StateSpace,
+    omega: f64,
+    outputs: usize,
+    inputs: usize,
+) -> Result<DMatrix<Complex64>, LinalgError> {
     let n = ss.states();
-    let a = to_complex(&ss.a);
+    let a = to_complex(ss.a());
     let m = DMatrix::<Complex64>::identity(n, n) * Complex64::new(0.0, omega) - a;
-    let b = to_complex(&ss.b.columns(0, 2).into_owned());
+    let b = to_complex(&ss.b().columns(0, inputs).into_owned());
     let x = m.lu().solve(&b).ok_or_else(|| LinalgError::Singular {
         what: "iωI − A".into(),
         context: format!("ω = {omega:?}"),
     })?;
-    let c = to_complex(&ss.c.rows(0, 2).into_owned());
-    let d = to_complex(&ss.d.view((0, 0), (2, 2)).into_owned());
+    let c = to_complex(&ss.c().rows(0, outputs).into_owned());
+    let d = to_complex(&ss.d().view((0, 0), (outputs, inputs)).into_owned());
     Ok(c * x + d)
 }
 
-/// An impulse response computed by inverse FFT: rows `[h, θ, ḣ, θ̇, lift, moment]` at
-/// `t = nΔt`, n = 0..samples.
+/// An impulse response computed by inverse FFT: rows of every output of the system
+/// (displacements, rates, loads; the state-space outputs' order) at `t = nΔt`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FftImpulse {
     pub dt_s: f64,
     /// FFT length N (the record length is N·Δt).
     pub points: usize,
-    /// `outputs[n]`: the six outputs at `nΔt`, for `nΔt <= duration`.
-    pub outputs: Vec<[f64; 6]>,
+    /// `outputs[n]`: the outputs at `nΔt`, for `nΔt <= duration`.
+    pub outputs: Vec<Vec<f64>>,
 }
 
-/// The impulse response to a unit impulse on input `input` (0 plunge force, 1 pitch moment) by
-/// inverse FFT of the exact FRF; loads from `½ρU²Q(k)q(ω)`. `growth_rate` (σ < 0, 1/s) sets
+/// The impulse response to a unit impulse on input `input` (an index into the system's inputs)
+/// by inverse FFT of the exact FRF; loads from `½ρU²Q(k)q(ω)`. `growth_rate` (σ < 0, 1/s) sets
 /// the record length.
 #[allow(non_snake_case)]
 pub fn impulse_response_fft(
-    model: &Model,
+    system: &AeroelasticSystem,
     speed: f64,
     input: usize,
     duration_s: f64,
@@ -121,11 +135,12 @@ pub fn impulse_response_fft(
             &format!("a stable speed (the critical growth rate is {growth_rate} 1/s; an unstable response has no Fourier transform)"),
         ));
     }
-    if input > 1 {
+    let ni = system.io().inputs().len();
+    if input >= ni {
         return Err(bad(
             "input",
             input as f64,
-            "0 (plunge force) or 1 (pitch moment)",
+            &format!("an input index < {ni}"),
         ));
     }
     let record = (4.0 * duration_s).max(16.0 / -growth_rate);
@@ -140,15 +155,19 @@ pub fn impulse_response_fft(
     let n = (want as usize).next_power_of_two().max(16);
     let t_total = n as f64 * dt_s;
     let dw = 2.0 * std::f64::consts::PI / t_total;
-    let b = model.semichord();
-    let out = to_complex(&model.output_map());
-    let loads = to_complex(&model.load_map());
-    let bf = to_complex(&model.input_map());
-    let qd = 0.5 * model.density * speed * speed;
-    let mut spectra = vec![vec![Complex64::new(0.0, 0.0); n]; 6];
+    let b = system.semichord();
+    let io = system.io();
+    let out = to_complex(io.output_map());
+    let loads = to_complex(io.load_map());
+    let bf = to_complex(io.input_map());
+    let qd = 0.5 * system.density() * speed * speed;
+    let (no, nl) = (out.nrows(), loads.nrows());
+    let signals = 2 * no + nl;
+    let mut spectra = vec![vec![Complex64::new(0.0, 0.0); n]; signals];
+    let mut vals = vec![Complex64::new(0.0, 0.0); signals];
     for k in 0..=n / 2 {
         let w = k as f64 * dw;
-        let H = dynamic_stiffness(model, speed, w);
+        let H = dynamic_stiffness(system, speed, w);
         let q = H
             .lu()
             .solve(&bf.column(input).into_owned())
@@ -158,12 +177,18 @@ pub fn impulse_response_fft(
                 expected: format!("a speed where H(ω) is regular (singular at ω = {w:?})"),
             })?;
         let y = &out * &q;
-        let f = model.aero.q(w * b / speed) * Complex64::from(qd) * &q;
+        let f = system.q_full(w * b / speed) * Complex64::from(qd) * &q;
         let l = &loads * f;
         let iw = Complex64::new(0.0, w);
-        let vals = [y[0], y[1], iw * y[0], iw * y[1], l[0], l[1]];
-        for (s, v) in spectra.iter_mut().zip(vals) {
-            s[k] = v;
+        for i in 0..no {
+            vals[i] = y[i];
+            vals[no + i] = iw * y[i];
+        }
+        for i in 0..nl {
+            vals[2 * no + i] = l[i];
+        }
+        for (s, v) in spectra.iter_mut().zip(&vals) {
+            s[k] = *v;
             if k > 0 && k < n / 2 {
                 s[n - k] = v.conj();
             }
@@ -179,13 +204,7 @@ pub fn impulse_response_fft(
     }
     let samples = (duration_s / dt_s).round() as usize + 1;
     let outputs = (0..samples.min(n))
-        .map(|i| {
-            let mut row = [0.0; 6];
-            for (r, s) in row.iter_mut().zip(&spectra) {
-                *r = s[i].re / t_total;
-            }
-            row
-        })
+        .map(|i| spectra.iter().map(|s| s[i].re / t_total).collect())
         .collect();
     Ok(FftImpulse {
         dt_s,

@@ -1,7 +1,8 @@
 //! The `simulate` job: fit, assemble at one speed, predict, integrate, log, measure.
 //!
 //! Shared by the `simulate` binary and the regression tests, so that what the tests check is
-//! what a user runs.
+//! what a user runs. Works on any [`AeroelasticSystem`]: inputs and outputs are the system's
+//! named ones.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -13,15 +14,17 @@ use serde_json::json;
 use thiserror::Error;
 
 use crate::error::{FitError, LogError, SimError, StabilityError, StateSpaceError};
-use crate::log::{common_metadata, McapRecorder};
-use crate::model::Model;
-use crate::rfa::{matrix_rows, Fit};
+use crate::io::model_file::Model;
+use crate::linalg::eigenvalues_real;
+use crate::log::{common_metadata, McapRecorder, RecorderOptions};
+use crate::rfa::{matrix_rows, Fit, Realization};
 use crate::sim::{
     simulate, Excitation, Gust, Integrator, PeakTracker, Recorder, Sample, SimSettings, StopReason,
     Tee,
 };
 use crate::stability::sweep::statespace_sweep;
-use crate::statespace::StateSpace;
+use crate::statespace::{Hysteretic, StateSpace};
+use crate::system::AeroelasticSystem;
 
 /// Everything that can stop a simulate job.
 #[derive(Debug, Error)]
@@ -45,21 +48,68 @@ pub enum JobError {
     },
 }
 
-/// What excites the section.
+/// What excites the system.
 #[derive(Debug, Clone, PartialEq)]
 pub enum InputKind {
-    ImpulsePlunge,
-    ImpulsePitch,
+    /// An impulse on the input named `input` (one of the system's inputs); `label` is how the
+    /// user asked for it (`impulse-plunge`, `impulse:mode2`).
+    Impulse { input: String, label: String },
+    /// A gust velocity w(t) (the system needs a gust column).
     Gust(Gust),
 }
 
 impl InputKind {
-    pub fn name(&self) -> &'static str {
+    /// The section's plunge-force impulse.
+    pub fn impulse_plunge() -> Self {
+        Self::Impulse {
+            input: "plunge_force".into(),
+            label: "impulse-plunge".into(),
+        }
+    }
+
+    /// The section's pitch-moment impulse.
+    pub fn impulse_pitch() -> Self {
+        Self::Impulse {
+            input: "pitch_moment".into(),
+            label: "impulse-pitch".into(),
+        }
+    }
+
+    /// An impulse on the named input or mode of `system`: the input of that name, or the
+    /// generalized force `force:NAME` on a mode.
+    pub fn impulse_on(system: &AeroelasticSystem, name: &str) -> Result<Self, JobError> {
+        let io = system.io();
+        let candidates = [
+            name.to_string(),
+            format!("force:{name}"),
+            format!("{name}_force"),
+        ];
+        let input = candidates
+            .iter()
+            .find(|c| io.input_index(c).is_some())
+            .ok_or_else(|| JobError::InvalidSetting {
+                field: "input".into(),
+                value: format!("impulse:{name}"),
+                expected: format!(
+                    "an impulse on one of the model's inputs or modes: {}",
+                    io.inputs()
+                        .iter()
+                        .map(|s| s.name.strip_prefix("force:").unwrap_or(&s.name).to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            })?;
+        Ok(Self::Impulse {
+            input: input.clone(),
+            label: format!("impulse:{name}"),
+        })
+    }
+
+    pub fn name(&self) -> String {
         match self {
-            InputKind::ImpulsePlunge => "impulse-plunge",
-            InputKind::ImpulsePitch => "impulse-pitch",
-            InputKind::Gust(Gust::OneMinusCosine { .. }) => "gust-1cos",
-            InputKind::Gust(Gust::Table { .. }) => "gust-file",
+            InputKind::Impulse { label, .. } => label.clone(),
+            InputKind::Gust(Gust::OneMinusCosine { .. }) => "gust-1cos".into(),
+            InputKind::Gust(Gust::Table { .. }) => "gust-file".into(),
         }
     }
 }
@@ -69,12 +119,12 @@ impl InputKind {
 pub struct JobSettings {
     pub speed: f64,
     pub input: InputKind,
-    /// Impulse magnitude (N·s/m for plunge, N·m·s/m for pitch).
+    /// Impulse magnitude (in the input's unit times seconds).
     pub impulse: f64,
     pub duration_s: f64,
     pub dt_s: f64,
     pub integrator: Integrator,
-    /// Divergence bound on `max(|h|/b, |θ|)`.
+    /// Divergence bound on the weighted displacement outputs (`max(|h|/b, |θ|)` for a section).
     pub max_amplitude: f64,
     /// MCAP output path.
     pub out: PathBuf,
@@ -90,10 +140,11 @@ pub const DEFAULT_PERIODS: f64 = 20.0;
 /// Samples per period of the fastest structural mode a default step gives at least and at
 /// most (1 kHz unless that falls outside).
 pub const DEFAULT_SAMPLES_PER_PERIOD: (f64, f64) = (50.0, 1000.0);
-/// Default divergence bound on `max(|h|/b, |θ|)`: a linear model means nothing long before.
+/// Default divergence bound on the weighted displacement outputs: a linear model means nothing
+/// long before.
 pub const DEFAULT_MAX_AMPLITUDE: f64 = 100.0;
 
-/// The least-damped structural mode at the job's speed.
+/// A structural mode's eigenvalue at the job's speed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CriticalMode {
     pub name: String,
@@ -120,7 +171,7 @@ pub struct JobReport {
     pub measured_growth_rate: Option<f64>,
     /// `predicted_growth_rate < 0`.
     pub stable: bool,
-    /// The signal the growth rate was measured on (`h` or `theta`).
+    /// The output the growth rate was measured on (`h`, `theta`, a mode).
     pub measured_on: String,
     pub out: PathBuf,
     pub messages: u64,
@@ -133,9 +184,12 @@ pub struct JobReport {
     pub rfa_max_rel_error: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gust_fit_max_rel_error: Option<f64>,
-    /// Decimated time histories for plots: `[t, h, θ, lift, moment]` rows.
+    /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output.
     #[serde(skip)]
-    pub history: Vec<[f64; 5]>,
+    pub history: Vec<Vec<f64>>,
+    /// Names of the outputs in `history` (after t).
+    #[serde(skip)]
+    pub history_names: Vec<String>,
 }
 
 /// Growth-rate measurement uses the peaks after this fraction of the run, when the lag
@@ -144,48 +198,61 @@ pub const GROWTH_FIT_FROM: f64 = 0.3;
 /// Points kept for plots.
 const PLOT_POINTS: u64 = 4000;
 
-/// Collects peaks and a decimated history while samples stream to the log.
+/// Collects peaks of every displacement output and a decimated history while samples stream
+/// to the log.
 struct Observer {
-    h: PeakTracker,
-    theta: PeakTracker,
-    history: Vec<[f64; 5]>,
+    peaks: Vec<PeakTracker>,
+    history: Vec<Vec<f64>>,
     every: u64,
     count: u64,
 }
 
 impl Recorder for Observer {
     fn record(&mut self, s: &Sample) -> Result<(), LogError> {
-        let y = s.outputs;
-        self.h.push(s.t_s, y[0]);
-        self.theta.push(s.t_s, y[1]);
+        for (p, y) in self.peaks.iter_mut().zip(s.outputs) {
+            p.push(s.t_s, *y);
+        }
         if self.count % self.every == 0 {
-            self.history.push([s.t_s, y[0], y[1], y[4], y[5]]);
+            let mut row = Vec::with_capacity(s.outputs.len() + 1);
+            row.push(s.t_s);
+            row.extend_from_slice(s.outputs);
+            self.history.push(row);
         }
         self.count += 1;
         Ok(())
     }
 }
 
-/// Eigenvalues of the structural modes at `speed`, tracked from low speed (named), and the
-/// critical one.
-pub fn modes_at(model: &Model, fit: &Fit, speed: f64) -> Result<Vec<CriticalMode>, JobError> {
+/// Eigenvalues of the structural modes at `speed`, tracked from low speed (named).
+pub fn modes_at(
+    system: &AeroelasticSystem,
+    realization: &Realization,
+    speed: f64,
+) -> Result<Vec<CriticalMode>, JobError> {
     const LADDER: usize = 40;
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(JobError::InvalidSetting {
+            field: "speed".into(),
+            value: format!("{speed:?}"),
+            expected: "a finite airspeed > 0 (model units)".into(),
+        });
+    }
     let speeds: Vec<f64> = (1..=LADDER)
         .map(|i| speed * i as f64 / LADDER as f64)
         .collect();
-    let sweep = statespace_sweep(model, &fit.approx, &speeds, &mut |_, _| {})?;
+    let sweep = statespace_sweep(system, realization, &speeds, &mut |_, _| {})?;
     Ok(sweep
         .modes
         .iter()
-        .map(|m| {
-            let p = m.points.last().expect("non-empty sweep");
-            CriticalMode {
+        .filter_map(|m| {
+            let p = m.points.last()?;
+            Some(CriticalMode {
                 name: m.name.clone(),
                 re: p.eigenvalue.re,
                 im: p.eigenvalue.im,
                 frequency: p.frequency(),
                 damping: p.damping(),
-            }
+            })
         })
         .collect())
 }
@@ -217,12 +284,29 @@ pub fn default_timing(modes: &[CriticalMode]) -> (f64, f64) {
     (duration, dt)
 }
 
+/// The amplitude weights of a run: the system's own (`|h|/b`, `|θ|` for a section), else 1 on
+/// every displacement output; 0 on rates and loads.
+fn amplitude_weights(system: &AeroelasticSystem) -> Vec<f64> {
+    let io = system.io();
+    let no = io.outputs().len();
+    let mut w = vec![0.0; 2 * no + io.loads().len()];
+    if io.amplitude().is_empty() {
+        w[..no].iter_mut().for_each(|v| *v = 1.0);
+    } else {
+        for &(i, x) in io.amplitude() {
+            w[i] = x;
+        }
+    }
+    w
+}
+
 /// Runs the job; the MCAP log is complete under `settings.out` when this returns `Ok`.
 pub fn run(
     model: &Model,
     settings: &JobSettings,
     interrupt: Option<&AtomicBool>,
 ) -> Result<JobReport, JobError> {
+    let system = model.system();
     if !(settings.speed.is_finite() && settings.speed > 0.0) {
         return Err(JobError::InvalidSetting {
             field: "speed".into(),
@@ -237,41 +321,70 @@ pub fn run(
             expected: "a finite, non-zero impulse".into(),
         });
     }
-    let b = model.semichord();
+    let weights = amplitude_weights(system);
     let sim_settings = SimSettings {
         duration_s: settings.duration_s,
         dt_s: settings.dt_s,
         integrator: settings.integrator,
         max_amplitude: settings.max_amplitude,
-        amplitude_weights: vec![1.0 / b, 1.0, 0.0, 0.0, 0.0, 0.0],
+        amplitude_weights: weights,
     };
     let n_samples = sim_settings.validate()? + 1;
+    let excitation_input = match &settings.input {
+        InputKind::Impulse { input, .. } => Some(system.io().input_index(input).ok_or_else(
+            || JobError::InvalidSetting {
+                field: "input".into(),
+                value: input.clone(),
+                expected: "one of the model's inputs".into(),
+            },
+        )?),
+        InputKind::Gust(_) => {
+            if !system.has_gust() {
+                return Err(JobError::InvalidSetting {
+                    field: "input".into(),
+                    value: settings.input.name(),
+                    expected: "an impulse: this model has no gust column (aero.gust)".into(),
+                });
+            }
+            None
+        }
+    };
     let fit = model.fit_rfa()?;
-    let modes = modes_at(model, &fit, settings.speed)?;
+    let modes = modes_at(system, &fit.realization, settings.speed)?;
     let critical = modes
         .iter()
         .max_by(|a, b| a.re.total_cmp(&b.re))
         .cloned()
-        .expect("at least one mode");
+        .ok_or_else(|| JobError::InvalidSetting {
+            field: "model".into(),
+            value: system.name().into(),
+            expected: "at least one structural mode".into(),
+        })?;
     let gust_fit = match &settings.input {
-        InputKind::Gust(_) => Some(model.fit_gust(&model.rfa, &fit.approx)?),
+        InputKind::Gust(_) => Some(model.fit_gust(model.rfa(), &fit.realization)?),
         _ => None,
     };
     // Hysteretic damping at the critical mode's frequency (module statespace).
-    let omega_g = (model.structure.hysteretic_g > 0.0 && critical.frequency > 0.0)
-        .then_some(critical.frequency);
-    let ss = StateSpace::assemble_with_gust(
-        model,
-        &fit.approx,
-        gust_fit.as_ref().map(|g| &g.approx),
+    let hysteretic = if system.structure().hysteretic_g() > 0.0 && critical.frequency > 0.0 {
+        Hysteretic::AtFrequency(critical.frequency)
+    } else {
+        Hysteretic::Omit
+    };
+    let ss = StateSpace::assemble(
+        system,
+        &fit.realization,
+        gust_fit.as_ref().map(|g| &g.realization),
         settings.speed,
-        omega_g,
+        hysteretic,
     )?;
     // The prediction is the eigenvalue of the very model integrated with the largest real
     // part: the tracked critical mode, or a static root past divergence (which the tracked
     // oscillatory modes do not show).
     let target = Complex64::new(critical.re, critical.im);
-    let eig = ss.a.clone().complex_eigenvalues();
+    let eig = eigenvalues_real(ss.a(), || {
+        format!("the state-space model at U = {}", settings.speed)
+    })
+    .map_err(StabilityError::from)?;
     let nearest = eig
         .iter()
         .copied()
@@ -296,84 +409,36 @@ pub fn run(
         (nearest, critical)
     };
 
-    let excitation = match &settings.input {
-        InputKind::ImpulsePlunge => Excitation::Impulse {
-            input: 0,
+    let excitation = match (&settings.input, excitation_input) {
+        (InputKind::Gust(g), _) => Excitation::Gust(g.clone()),
+        (_, Some(i)) => Excitation::Impulse {
+            input: i,
             magnitude: settings.impulse,
         },
-        InputKind::ImpulsePitch => Excitation::Impulse {
-            input: 1,
-            magnitude: settings.impulse,
-        },
-        InputKind::Gust(g) => Excitation::Gust(g.clone()),
+        (_, None) => unreachable!("an impulse has its input index"),
     };
 
-    let mut sim_meta = BTreeMap::new();
-    for (k, v) in [
-        ("speed", settings.speed.to_string()),
-        ("input", settings.input.name().to_string()),
-        ("impulse", settings.impulse.to_string()),
-        ("duration_s", settings.duration_s.to_string()),
-        ("dt_s", settings.dt_s.to_string()),
-        (
-            "integrator",
-            format!("{:?}", settings.integrator).to_lowercase(),
-        ),
-        ("max_amplitude", settings.max_amplitude.to_string()),
-        (
-            "hysteretic_frequency",
-            omega_g.map_or("none".into(), |w| w.to_string()),
-        ),
-    ] {
-        sim_meta.insert(k.to_string(), v);
-    }
-    let mut metadata = common_metadata(model, sim_meta);
-    let mut eig_meta = BTreeMap::new();
-    eig_meta.insert(
-        "critical".to_string(),
-        serde_json::to_string(&critical).expect("serializes"),
-    );
-    eig_meta.insert(
-        "modes".to_string(),
-        serde_json::to_string(&modes).expect("serializes"),
-    );
-    eig_meta.insert(
-        "all".to_string(),
-        serde_json::to_string(&eig.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>())
-            .expect("serializes"),
-    );
-    metadata.push(("eigenvalues", eig_meta));
-    let mut rfa_json = json!({
-        "normalization": "F = 1/2 rho U^2 Q(s) q, s = i k, k = omega b / U, q = [h/b, theta]",
-        "gammas": fit.approx.gammas,
-        "A": fit.approx.coefficients.iter().map(matrix_rows).collect::<Vec<_>>(),
-        "report": fit.report,
-    });
-    if let Some(g) = &gust_fit {
-        rfa_json["gust"] = json!({
-            "normalization": "F = 1/2 rho U^2 Q_G(s) w/U, w at the leading edge",
-            "gammas": g.approx.gammas,
-            "A": g.approx.coefficients.iter().map(matrix_rows).collect::<Vec<_>>(),
-            "report": g.report,
-        });
-    }
+    let metadata = job_metadata(model, settings, hysteretic, &critical, &modes, &eig);
+    let rfa_json = rfa_attachment(&fit, gust_fit.as_ref());
     let attachments = [(
         "rfa.json",
         "application/json",
-        serde_json::to_vec_pretty(&rfa_json).expect("serializes"),
+        serde_json::to_vec_pretty(&rfa_json).unwrap_or_default(),
     )];
     let mut log = McapRecorder::create(
         &settings.out,
         &metadata,
         &attachments,
-        b,
-        model.section.a,
-        model.structure.dof(),
-        gust_fit.is_some(),
+        system,
+        &ss,
+        RecorderOptions {
+            gust: gust_fit.is_some(),
+            ..RecorderOptions::default()
+        },
     )?;
+    let no = system.io().outputs().len();
     let mut observer = Observer {
-        h: PeakTracker::default(),
-        theta: PeakTracker::default(),
+        peaks: vec![PeakTracker::default(); no],
         history: Vec::new(),
         every: (n_samples / PLOT_POINTS).max(1),
         count: 0,
@@ -384,16 +449,22 @@ pub fn run(
     };
     let summary = log.finish()?;
 
-    // Measure on the coordinate the critical mode moves most (h/b against θ, both
-    // nondimensional in q): from the peaks of an oscillation, or from ln|y| itself for a
+    // Measure on the displacement output the critical mode moves most (weighted as the
+    // amplitude bound weighs them): from the peaks of an oscillation, or from ln|y| itself for a
     // static (monotonic) root.
     let shape = ss.mode_shape(predicted);
-    let on_theta = shape.len() < 2 || shape[1].norm() >= shape[0].norm();
-    let (tracker, measured_on, column) = if on_theta {
-        (&observer.theta, "theta", 2)
-    } else {
-        (&observer.h, "h", 1)
-    };
+    let o = system.io().output_map();
+    let w = &sim_settings.amplitude_weights;
+    let column = (0..no)
+        .max_by(|&a, &b| {
+            let size = |i: usize| {
+                let s: Complex64 = (0..shape.len()).map(|j| shape[j] * o[(i, j)]).sum();
+                s.norm() * w[i].abs().max(f64::MIN_POSITIVE)
+            };
+            size(a).total_cmp(&size(b))
+        })
+        .unwrap_or(0);
+    let measured_on = system.io().outputs()[column].name.clone();
     let t_from = GROWTH_FIT_FROM * outcome.t_end_s;
     let measured = if static_root {
         log_slope(
@@ -401,10 +472,10 @@ pub fn run(
                 .history
                 .iter()
                 .filter(|r| r[0] >= t_from)
-                .map(|r| (r[0], r[column])),
+                .map(|r| (r[0], r[column + 1])),
         )
     } else {
-        tracker.growth_rate(t_from)
+        observer.peaks[column].growth_rate(t_from)
     };
     let stop_time_s = match outcome.stop_reason {
         StopReason::Completed => None,
@@ -413,9 +484,9 @@ pub fn run(
         | StopReason::Interrupted { t_s } => Some(t_s),
     };
     Ok(JobReport {
-        model: model.name.clone(),
+        model: model.name().to_string(),
         speed: settings.speed,
-        input: settings.input.name().to_string(),
+        input: settings.input.name(),
         integrator: format!("{:?}", settings.integrator).to_lowercase(),
         critical_mode: CriticalMode {
             re: predicted.re,
@@ -428,7 +499,7 @@ pub fn run(
         predicted_growth_rate: predicted.re,
         measured_growth_rate: measured,
         stable: predicted.re < 0.0,
-        measured_on: measured_on.to_string(),
+        measured_on,
         out: summary.path,
         messages: summary.messages,
         samples: outcome.samples,
@@ -438,7 +509,80 @@ pub fn run(
         rfa_max_rel_error: fit.report.max_rel_error,
         gust_fit_max_rel_error: gust_fit.map(|g| g.report.max_rel_error),
         history: observer.history,
+        history_names: ss.outputs().iter().map(|s| s.name.clone()).collect(),
     })
+}
+
+/// The metadata records of a simulate log.
+fn job_metadata(
+    model: &Model,
+    settings: &JobSettings,
+    hysteretic: Hysteretic,
+    critical: &CriticalMode,
+    modes: &[CriticalMode],
+    eig: &[Complex64],
+) -> Vec<(&'static str, BTreeMap<String, String>)> {
+    let mut sim_meta = BTreeMap::new();
+    for (k, v) in [
+        ("speed", settings.speed.to_string()),
+        ("input", settings.input.name()),
+        ("impulse", settings.impulse.to_string()),
+        ("duration_s", settings.duration_s.to_string()),
+        ("dt_s", settings.dt_s.to_string()),
+        (
+            "integrator",
+            format!("{:?}", settings.integrator).to_lowercase(),
+        ),
+        ("max_amplitude", settings.max_amplitude.to_string()),
+        (
+            "hysteretic_frequency",
+            match hysteretic {
+                Hysteretic::AtFrequency(w) => w.to_string(),
+                _ => "none".into(),
+            },
+        ),
+    ] {
+        sim_meta.insert(k.to_string(), v);
+    }
+    let mut metadata = common_metadata(model, sim_meta);
+    let mut eig_meta = BTreeMap::new();
+    eig_meta.insert(
+        "critical".to_string(),
+        serde_json::to_string(critical).unwrap_or_default(),
+    );
+    eig_meta.insert(
+        "modes".to_string(),
+        serde_json::to_string(modes).unwrap_or_default(),
+    );
+    eig_meta.insert(
+        "all".to_string(),
+        serde_json::to_string(&eig.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>())
+            .unwrap_or_default(),
+    );
+    metadata.push(("eigenvalues", eig_meta));
+    metadata
+}
+
+/// The `rfa.json` attachment: lags, coefficient matrices and fit reports.
+pub fn rfa_attachment(fit: &Fit, gust: Option<&Fit>) -> serde_json::Value {
+    let describe = |f: &Fit| {
+        let mut v = json!({
+            "method": f.realization.method(),
+            "gammas": f.realization.lags(),
+            "report": f.report,
+        });
+        if let Some(r) = f.realization.as_roger() {
+            v["A"] = json!(r.coefficients.iter().map(matrix_rows).collect::<Vec<_>>());
+        }
+        v
+    };
+    let mut out = describe(fit);
+    out["normalization"] = json!("F = 1/2 rho U^2 Q(s) q, s = i k, k = omega b / U");
+    if let Some(g) = gust {
+        out["gust"] = describe(g);
+        out["gust"]["normalization"] = json!("F = 1/2 rho U^2 Q_G(s) w/U, w at the leading edge");
+    }
+    out
 }
 
 /// Least-squares slope of `ln|y|` against t (None with fewer than 4 non-zero points).
@@ -447,20 +591,13 @@ fn log_slope(points: impl Iterator<Item = (f64, f64)>) -> Option<f64> {
         .filter(|p| p.1 != 0.0)
         .map(|(t, y)| (t, y.abs().ln()))
         .collect();
-    if pts.len() < 4 {
-        return None;
-    }
-    let n = pts.len() as f64;
-    let mt = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mt) * (p.0 - mt)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
-    (sxx > 0.0).then(|| sxy / sxx)
+    crate::sim::least_squares_slope(&pts)
 }
 
-/// The default log path `logs/<model>_<speed>.mcap` (speed with `.` as `p`: 25 → `25`,
-/// 17.5 → `17p5`).
-pub fn default_log_path(model: &Model, speed: f64) -> PathBuf {
+/// The default log path `logs/<model>_<speed>_<input>.mcap` (speed with `.` as `p`: 25 →
+/// `25`, 17.5 → `17p5`; `:` in the input as `-`).
+pub fn default_log_path(model: &Model, speed: f64, input: &str) -> PathBuf {
     let s = format!("{speed}").replace('.', "p").replace('-', "m");
-    Path::new("logs").join(format!("{}_{s}.mcap", model.name))
+    let input = input.replace([':', '/', ' '], "-");
+    Path::new("logs").join(format!("{}_{s}_{input}.mcap", model.name()))
 }

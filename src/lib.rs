@@ -1,27 +1,28 @@
 //! # fluttersim
 //!
-//! Aeroelastic flutter analysis of pitch-plunge sections (and, by design, n-coordinate modal
-//! models) in the frequency and time domains.
+//! Aeroelastic flutter analysis in the frequency and time domains, for typical sections and
+//! n-coordinate modal models.
 //!
 //! ## Brief overview
-//! - [`Model`]: a validated model file (structure, aerodynamics, air density).
-//! - [`Structure`]: `M q̈ + C q̇ + K q = F` in generalized coordinates.
-//! - [`aero::Aero`]: generalized aerodynamic forces `F = ½ρU² Q(k) q`, k = ωb/U;
-//!   [`aero::theodorsen`] for the typical section.
-//! - [`rfa::fit`] → [`rfa::RationalApprox`]: Roger's approximation of any sampled `H(ik)`,
-//!   a least-squares QP solved with Clarabel, with exact-fit and bound constraints.
+//! - [`Model`]: a validated model file (`section` or `modal` form), which builds an
+//!   [`AeroelasticSystem`]: structure ([`Structure`]: `M q̈ + C q̇ + K q = F`), aerodynamics
+//!   ([`aero::Aero`]: `F = ½ρU² Q(k) q`, k = ωb/U; Theodorsen's section or a table), air density,
+//!   reference semichord and named I/O maps. Every analysis takes the system.
+//! - [`rfa`] → [`rfa::Realization`]: Roger's approximation of any sampled `H(ik)`, a
+//!   least-squares QP solved with Clarabel, with exact-fit and bound constraints.
 //! - [`statespace::StateSpace`]: the (n_l + 2)·n-state model at an airspeed (plus gust states).
 //! - [`stability`]: eigenvalues versus airspeed with mode tracking
 //!   ([`stability::sweep::statespace_sweep`]) and the frequency-domain references: the flutter
 //!   determinant ([`stability::determinant`]), p-k ([`stability::pk`]), static divergence.
 //! - [`sim::simulate`]: exact or Dopri5 integration streaming to a [`sim::Recorder`];
 //!   [`log::McapRecorder`] writes MCAP for Foxglove; [`job::run`] is the `simulate` job.
-//! - [`frf`]: exact-Theodorsen and RFA frequency responses; the impulse response by inverse FFT.
+//! - [`frf`]: exact and RFA frequency responses; the impulse response by inverse FFT.
 //!
-//! The pipeline is aero → rfa → statespace → sim / stability → log; every layer below
-//! [`Model`] works in n generalized coordinates.
+//! The pipeline is model file → system → rfa → statespace → sim / stability → log; nothing
+//! below [`AeroelasticSystem`] knows what the coordinates mean (the section's builder,
+//! [`section`], is the only place that knows h and θ).
 //!
-//! Conventions: h positive down, θ positive nose-up, lift positive up, `q = [h/b, θ]`,
+//! Section conventions: h positive down, θ positive nose-up, lift positive up, `q = [h/b, θ]`,
 //! `F = ½ρU² Q(k) q` with k = ωb/U on the semichord.
 //!
 //! ```
@@ -30,7 +31,7 @@
 //! let model = fluttersim::Model::from_path(path).unwrap();
 //! let fit = model.fit_rfa().unwrap();
 //! let speeds: Vec<f64> = (1..=30).map(f64::from).collect();
-//! let sweep = fluttersim::stability::sweep::statespace_sweep(&model, &fit.approx, &speeds, &mut |_, _| {}).unwrap();
+//! let sweep = fluttersim::stability::sweep::statespace_sweep(model.system(), &fit.realization, &speeds, &mut |_, _| {}).unwrap();
 //! assert!((15.0..25.0).contains(&sweep.flutter[0].speed));
 //! ```
 
@@ -40,22 +41,29 @@ pub mod aero;
 pub mod cli;
 pub mod error;
 pub mod frf;
+pub mod io;
 pub mod job;
 pub mod linalg;
 pub mod log;
-pub mod model;
 pub mod plot;
 pub mod rfa;
+pub mod section;
 pub mod sim;
 pub mod stability;
 pub mod statespace;
 pub mod structure;
+pub mod system;
+pub mod units;
 
 pub use error::{
     FitError, LinalgError, LogError, ModelError, SimError, StabilityError, StateSpaceError,
+    SystemError,
 };
-pub use model::{Model, SpeedRange};
-pub use structure::{Structure, TypicalSection};
+pub use io::model_file::{Model, ModelForm, RfaSpec, SpeedRange};
+pub use section::TypicalSection;
+pub use structure::Structure;
+pub use system::AeroelasticSystem;
+pub use units::UnitSystem;
 
 /// The default model, relative to the repository root.
 pub const DEFAULT_MODEL: &str = "models/wind_tunnel_wing.json";

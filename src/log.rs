@@ -14,8 +14,10 @@ use std::path::{Path, PathBuf};
 use serde_json::{json, Value};
 
 use crate::error::LogError;
-use crate::model::Model;
+use crate::io::model_file::Model;
 use crate::stability::{FlutterPoint, ModeTable};
+use crate::statespace::StateSpace;
+use crate::system::{AeroelasticSystem, TopicLayout, Visual};
 
 /// The program version written into every log's metadata.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -286,9 +288,9 @@ pub fn common_metadata(
     program.insert("name".to_string(), "fluttersim".to_string());
     program.insert("version".to_string(), VERSION.to_string());
     let mut m = BTreeMap::new();
-    m.insert("name".to_string(), model.name.clone());
-    m.insert("path".to_string(), model.path.display().to_string());
-    m.insert("json".to_string(), model.json.clone());
+    m.insert("name".to_string(), model.name().to_string());
+    m.insert("path".to_string(), model.path().display().to_string());
+    m.insert("json".to_string(), model.json().to_string());
     vec![("program", program), ("model", m), ("settings", settings)]
 }
 
@@ -395,16 +397,88 @@ pub fn scene_update_schema() -> Value {
                 "color": {"type": "object", "properties": {"r": num, "g": num, "b": num, "a": num}}}}}}}}}})
 }
 
-/// Records a section simulation to MCAP: `/section/state` `{t, h, theta, h_dot, theta_dot}`,
-/// `/section/loads` `{t, lift, moment}`, `/section/aero_states` `{t, x: [...]}`, `/gust`
-/// `{t, w}` (gust runs), `/tf` (`foxglove.FrameTransform` world → section: plunge as −z, pitch
-/// nose-up about the span axis) and one `/scene` (`foxglove.SceneUpdate`, a flat plate of the
+/// What a simulation log carries besides the system's topics.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RecorderOptions {
+    /// A `/gust` topic with the gust velocity.
+    pub gust: bool,
+    /// A `/<prefix>/aero_states` topic with every aerodynamic state (`None`: only when there
+    /// are at most [`AERO_STATES_LOGGED`] of them, so that large models' logs stay lean).
+    pub aero_states: Option<bool>,
+}
+
+/// Aerodynamic states logged by default (a 2-DOF section with 8 lags has 16).
+pub const AERO_STATES_LOGGED: usize = 32;
+
+/// One topic's message template: the JSON written for each sample from the outputs.
+struct TopicWriter {
+    channel: u16,
+    kind: TopicKind,
+}
+
+enum TopicKind {
+    /// `,"name":` prefixes and the output index of each field.
+    Fields(Vec<(Vec<u8>, usize)>),
+    /// The `"names":[...]` fragment, then `,"key":` prefixes with their output indices.
+    Arrays {
+        names: Vec<u8>,
+        arrays: Vec<(Vec<u8>, Vec<usize>)>,
+    },
+}
+
+fn json_key(name: &str) -> Vec<u8> {
+    let mut v = b",".to_vec();
+    v.extend(serde_json::to_vec(name).unwrap_or_default());
+    v.push(b':');
+    v
+}
+
+fn push_number(buf: &mut Vec<u8>, x: f64) {
+    // Non-finite numbers never reach a recorder (the simulation stops first); a finite f64
+    // always serializes.
+    let _ = serde_json::to_writer(&mut *buf, &x);
+}
+
+/// The JSON Schema of a topic, generated from the same layout the messages are written from,
+/// so that they cannot disagree.
+pub fn topic_schema(schema: &str, layout: &TopicLayout) -> Value {
+    let num = json!({"type": "number"});
+    let mut props = serde_json::Map::new();
+    props.insert("t".into(), num.clone());
+    let mut required = vec!["t".to_string()];
+    match layout {
+        TopicLayout::Fields(f) => {
+            for (name, _) in f {
+                props.insert(name.clone(), num.clone());
+                required.push(name.clone());
+            }
+        }
+        TopicLayout::Arrays { arrays, .. } => {
+            props.insert(
+                "names".into(),
+                json!({"type": "array", "items": {"type": "string"}}),
+            );
+            required.push("names".into());
+            for (key, _) in arrays {
+                props.insert(key.clone(), json!({"type": "array", "items": num}));
+                required.push(key.clone());
+            }
+        }
+    }
+    json!({"title": schema, "type": "object", "properties": props, "required": required})
+}
+
+/// Records a simulation to MCAP: the system's topics (`/section/state`, `/modal/state`, ...,
+/// from its I/O maps), `/<prefix>/aero_states` `{t, x: [...]}`, `/gust` `{t, w}` (gust runs),
+/// and for a section `/tf` (`foxglove.FrameTransform` world → section: plunge as −z, pitch
+/// nose-up about the span axis) with one `/scene` (`foxglove.SceneUpdate`, a flat plate of the
 /// chord locked to the `section` frame).
 pub struct McapRecorder {
     log: McapLog,
-    channels: [u16; 5],
-    gust: bool,
-    dof: usize,
+    topics: Vec<TopicWriter>,
+    aero: Option<(u16, usize, usize)>,
+    gust: Option<u16>,
+    tf: Option<u16>,
     buf: Vec<u8>,
 }
 
@@ -449,22 +523,6 @@ struct FrameTransform {
 }
 
 #[derive(serde::Serialize)]
-struct StateMsg {
-    t: f64,
-    h: f64,
-    theta: f64,
-    h_dot: f64,
-    theta_dot: f64,
-}
-
-#[derive(serde::Serialize)]
-struct LoadsMsg {
-    t: f64,
-    lift: f64,
-    moment: f64,
-}
-
-#[derive(serde::Serialize)]
 struct AeroMsg<'a> {
     t: f64,
     x: &'a [f64],
@@ -477,66 +535,81 @@ struct GustMsg {
 }
 
 impl McapRecorder {
-    /// Opens the log with the given metadata and attachments, adds the channels and writes the
-    /// scene at t = 0. `a` is the elastic-axis position (semichords aft of mid-chord), `dof`
-    /// the number of generalized coordinates (the lag states follow `[q̇, q]`).
+    /// Opens the log with the given metadata and attachments, adds the channels of `system`
+    /// (its outputs as `ss` orders them) and, for a section, writes the scene at t = 0.
     pub fn create(
         path: &Path,
         metadata: &[(&str, BTreeMap<String, String>)],
         attachments: &[(&str, &str, Vec<u8>)],
-        semichord: f64,
-        a: f64,
-        dof: usize,
-        gust: bool,
+        system: &AeroelasticSystem,
+        ss: &StateSpace,
+        options: RecorderOptions,
     ) -> Result<Self, LogError> {
         let mut log = McapLog::create(path, metadata, attachments)?;
-        let state = log.channel(
-            "/section/state",
-            "fluttersim.SectionState",
-            &number_schema(
-                "fluttersim.SectionState",
-                &["t", "h", "theta", "h_dot", "theta_dot"],
-            ),
-        )?;
-        let loads = log.channel(
-            "/section/loads",
-            "fluttersim.SectionLoads",
-            &number_schema("fluttersim.SectionLoads", &["t", "lift", "moment"]),
-        )?;
-        let aero = log.channel(
-            "/section/aero_states",
-            "fluttersim.AeroStates",
-            &json!({"title": "fluttersim.AeroStates", "type": "object", "properties": {
-                "t": {"type": "number"}, "x": {"type": "array", "items": {"type": "number"}}},
-                "required": ["t", "x"]}),
-        )?;
-        let tf = log.channel("/tf", "foxglove.FrameTransform", &frame_transform_schema())?;
-        let g = if gust {
-            log.channel(
+        let mut topics = Vec::new();
+        for t in system.io().topics() {
+            let channel = log.channel(&t.topic, &t.schema, &topic_schema(&t.schema, &t.layout))?;
+            let kind = match &t.layout {
+                TopicLayout::Fields(f) => {
+                    TopicKind::Fields(f.iter().map(|(n, i)| (json_key(n), *i)).collect())
+                }
+                TopicLayout::Arrays { names, arrays } => {
+                    let mut frag = b",\"names\":".to_vec();
+                    frag.extend(serde_json::to_vec(names).unwrap_or_default());
+                    TopicKind::Arrays {
+                        names: frag,
+                        arrays: arrays
+                            .iter()
+                            .map(|(k, ix)| (json_key(k), ix.clone()))
+                            .collect(),
+                    }
+                }
+            };
+            topics.push(TopicWriter { channel, kind });
+        }
+        let na = ss.aero_states() + ss.gust_states();
+        let aero = if options.aero_states.unwrap_or(na <= AERO_STATES_LOGGED) {
+            let id = log.channel(
+                &format!("/{}/aero_states", system.prefix()),
+                "fluttersim.AeroStates",
+                &json!({"title": "fluttersim.AeroStates", "type": "object", "properties": {
+                    "t": {"type": "number"}, "x": {"type": "array", "items": {"type": "number"}}},
+                    "required": ["t", "x"]}),
+            )?;
+            Some((id, 2 * ss.dof(), na))
+        } else {
+            None
+        };
+        let gust = if options.gust {
+            Some(log.channel(
                 "/gust",
                 "fluttersim.Gust",
                 &number_schema("fluttersim.Gust", &["t", "w"]),
-            )?
+            )?)
         } else {
-            u16::MAX
+            None
         };
-        let scene = log.channel("/scene", "foxglove.SceneUpdate", &scene_update_schema())?;
-        let b = semichord;
-        let plate = json!({"deletions": [], "entities": [{
-            "timestamp": {"sec": 0, "nsec": 0}, "frame_id": "section", "id": "chord",
-            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
-            "arrows": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [],
-            "texts": [], "models": [],
-            "cubes": [{"pose": {"position": {"x": a * b, "y": 0.0, "z": 0.0},
-                                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-                       "size": {"x": 2.0 * b, "y": 4.0 * b, "z": 0.04 * b},
-                       "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9}}]}]});
-        log.write(scene, 0.0, &plate)?;
+        let mut tf = None;
+        if let Visual::Section { semichord: b, a } = system.visual() {
+            tf = Some(log.channel("/tf", "foxglove.FrameTransform", &frame_transform_schema())?);
+            let scene = log.channel("/scene", "foxglove.SceneUpdate", &scene_update_schema())?;
+            let plate = json!({"deletions": [], "entities": [{
+                "timestamp": {"sec": 0, "nsec": 0}, "frame_id": "section", "id": "chord",
+                "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+                "arrows": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [],
+                "texts": [], "models": [],
+                "cubes": [{"pose": {"position": {"x": a * b, "y": 0.0, "z": 0.0},
+                                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                           "size": {"x": 2.0 * b, "y": 4.0 * b, "z": 0.04 * b},
+                           "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9}}]}]});
+            log.write(scene, 0.0, &plate)?;
+        }
         Ok(Self {
             log,
-            channels: [state, loads, aero, tf, g],
+            topics,
+            aero,
             gust,
-            dof,
+            tf,
             buf: Vec::with_capacity(512),
         })
     }
@@ -548,7 +621,8 @@ impl McapRecorder {
         msg: &T,
     ) -> Result<(), LogError> {
         self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).expect("plain structs serialize");
+        // Plain structs of numbers and strings always serialize.
+        let _ = serde_json::to_writer(&mut self.buf, msg);
         let bytes = std::mem::take(&mut self.buf);
         let r = self.log.write_bytes(channel, t_s, &bytes);
         self.buf = bytes;
@@ -573,37 +647,56 @@ impl crate::sim::Recorder for McapRecorder {
         let y = s.outputs;
         if let Some(i) = y.iter().chain(s.state).position(|v| !v.is_finite()) {
             return Err(LogError::NonFinite {
-                topic: "/section".into(),
+                topic: "outputs".into(),
                 t_s: t,
                 field: format!("value {i}"),
             });
         }
-        let [state, loads, aero, tf, gust] = self.channels;
-        self.put(
-            state,
-            t,
-            &StateMsg {
-                t,
-                h: y[0],
-                theta: y[1],
-                h_dot: y[2],
-                theta_dot: y[3],
-            },
-        )?;
-        self.put(
-            loads,
-            t,
-            &LoadsMsg {
-                t,
-                lift: y[4],
-                moment: y[5],
-            },
-        )?;
-        let lag_states = &s.state[2 * self.dof..];
-        self.put(aero, t, &AeroMsg { t, x: lag_states })?;
-        if self.gust {
+        for k in 0..self.topics.len() {
+            let mut buf = std::mem::take(&mut self.buf);
+            buf.clear();
+            buf.extend_from_slice(b"{\"t\":");
+            push_number(&mut buf, t);
+            match &self.topics[k].kind {
+                TopicKind::Fields(fields) => {
+                    for (key, i) in fields {
+                        buf.extend_from_slice(key);
+                        push_number(&mut buf, y[*i]);
+                    }
+                }
+                TopicKind::Arrays { names, arrays } => {
+                    buf.extend_from_slice(names);
+                    for (key, ix) in arrays {
+                        buf.extend_from_slice(key);
+                        buf.push(b'[');
+                        for (j, i) in ix.iter().enumerate() {
+                            if j > 0 {
+                                buf.push(b',');
+                            }
+                            push_number(&mut buf, y[*i]);
+                        }
+                        buf.push(b']');
+                    }
+                }
+            }
+            buf.push(b'}');
+            let r = self.log.write_bytes(self.topics[k].channel, t, &buf);
+            self.buf = buf;
+            r?;
+        }
+        if let Some((id, from, len)) = self.aero {
             self.put(
-                gust,
+                id,
+                t,
+                &AeroMsg {
+                    t,
+                    x: &s.state[from..from + len],
+                },
+            )?;
+        }
+        if let Some(id) = self.gust {
+            self.put(
+                id,
                 t,
                 &GustMsg {
                     t,
@@ -611,23 +704,26 @@ impl crate::sim::Recorder for McapRecorder {
                 },
             )?;
         }
-        let half = -0.5 * y[1]; // nose-up θ is a rotation of −θ about +y (x forward, z up)
-        let frame = FrameTransform {
-            timestamp: Time::of(t),
-            parent_frame_id: "world",
-            child_frame_id: "section",
-            translation: Vector3 {
-                x: 0.0,
-                y: 0.0,
-                z: -y[0],
-            },
-            rotation: Quaternion {
-                x: 0.0,
-                y: half.sin(),
-                z: 0.0,
-                w: half.cos(),
-            },
-        };
-        self.put(tf, t, &frame)
+        if let Some(id) = self.tf {
+            let half = -0.5 * y[1]; // nose-up θ is a rotation of −θ about +y (x forward, z up)
+            let frame = FrameTransform {
+                timestamp: Time::of(t),
+                parent_frame_id: "world",
+                child_frame_id: "section",
+                translation: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: -y[0],
+                },
+                rotation: Quaternion {
+                    x: 0.0,
+                    y: half.sin(),
+                    z: 0.0,
+                    w: half.cos(),
+                },
+            };
+            self.put(id, t, &frame)?;
+        }
+        Ok(())
     }
 }

@@ -156,41 +156,48 @@ pub fn vg_plot(
     })
 }
 
-/// Time histories of h, θ, lift and moment (rows `[t, h, θ, L, M]`), each with the envelope
-/// `±A e^{σt}` of the predicted growth rate σ, A = max_t |y(t)| e^{−σt} (the envelope touches
-/// the response from outside).
+/// One panel of a time plot: a y-axis label and the series drawn on it (name, column of the
+/// history rows).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    pub label: String,
+    pub series: Vec<(String, usize)>,
+}
+
+/// Time histories (rows `[t, ...]`), one panel each, every series with the envelope `±A e^{σt}`
+/// of the predicted growth rate σ, A = max_t |y(t)| e^{−σt} (the envelope touches the response
+/// from outside).
 pub fn time_plot(
     path: &Path,
     title: &str,
-    history: &[[f64; 5]],
+    time_label: &str,
+    panels: &[Panel],
+    history: &[Vec<f64>],
     sigma: f64,
 ) -> Result<(), LogError> {
-    svg_file(path, (900, 1000), Some(title), |root| {
-        let panels = root.split_evenly((4, 1));
-        let labels = [
-            "h (m, down)",
-            "theta (rad, nose-up)",
-            "lift (N/m, up)",
-            "moment (N m/m, nose-up)",
-        ];
+    let height = (250 * panels.len().max(1)) as u32;
+    svg_file(path, (900, height.max(300)), Some(title), |root| {
+        let areas = root.split_evenly((panels.len().max(1), 1));
         let (t0, t1) = range_of(history.iter().map(|r| r[0]));
-        for (p, area) in panels.iter().enumerate() {
-            let col = p + 1;
-            let amp = history
-                .iter()
-                .map(|r| r[col].abs() * (-sigma * r[0]).exp())
-                .filter(|v| v.is_finite())
-                .fold(0.0, f64::max);
-            let env: Vec<(f64, f64)> = history
-                .iter()
-                .map(|r| (r[0], amp * (sigma * r[0]).exp()))
-                .collect();
-            let (y0, y1) = range_of(
+        for (panel, area) in panels.iter().zip(areas.iter()) {
+            let envelope = |col: usize| -> Vec<(f64, f64)> {
+                let amp = history
+                    .iter()
+                    .map(|r| r[col].abs() * (-sigma * r[0]).exp())
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max);
                 history
                     .iter()
-                    .map(|r| r[col])
-                    .chain(env.iter().map(|e| e.1))
-                    .chain(env.iter().map(|e| -e.1)),
+                    .map(|r| (r[0], amp * (sigma * r[0]).exp()))
+                    .collect()
+            };
+            let envs: Vec<Vec<(f64, f64)>> = panel.series.iter().map(|s| envelope(s.1)).collect();
+            let (y0, y1) = range_of(
+                panel
+                    .series
+                    .iter()
+                    .flat_map(|s| history.iter().map(move |r| r[s.1]))
+                    .chain(envs.iter().flatten().flat_map(|e| [e.1, -e.1])),
             );
             let mut chart = ChartBuilder::on(area)
                 .margin(8)
@@ -200,22 +207,37 @@ pub fn time_plot(
                 .map_err(|e| plot_err(path, e))?;
             chart
                 .configure_mesh()
-                .x_desc("t (s)")
-                .y_desc(labels[p])
+                .x_desc(time_label)
+                .y_desc(panel.label.as_str())
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
-            chart
-                .draw_series(LineSeries::new(
-                    history.iter().map(|r| (r[0], r[col])),
-                    PALETTE[0].stroke_width(1),
-                ))
-                .map_err(|e| plot_err(path, e))?;
-            for sign in [1.0, -1.0] {
+            for (k, (name, col)) in panel.series.iter().enumerate() {
+                let colour = PALETTE[k % PALETTE.len()];
                 chart
                     .draw_series(LineSeries::new(
-                        env.iter().map(|e| (e.0, sign * e.1)),
-                        PALETTE[1].stroke_width(1),
+                        history.iter().map(|r| (r[0], r[*col])),
+                        colour.stroke_width(1),
                     ))
+                    .map_err(|e| plot_err(path, e))?
+                    .label(name.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                    });
+                for sign in [1.0, -1.0] {
+                    chart
+                        .draw_series(LineSeries::new(
+                            envs[k].iter().map(|e| (e.0, sign * e.1)),
+                            colour.mix(0.4).stroke_width(1),
+                        ))
+                        .map_err(|e| plot_err(path, e))?;
+                }
+            }
+            if panel.series.len() > 1 {
+                chart
+                    .configure_series_labels()
+                    .border_style(BLACK)
+                    .background_style(WHITE.mix(0.8))
+                    .draw()
                     .map_err(|e| plot_err(path, e))?;
             }
         }
@@ -223,29 +245,26 @@ pub fn time_plot(
     })
 }
 
-/// Magnitude (log scale) and phase (degrees) of the four FRFs, exact and RFA overlaid:
-/// rows h/F, h/M, θ/F, θ/M. `exact[i]`, `rfa[i]` are the 2×2 FRFs at `omegas[i]`.
+/// Magnitude (log scale) and phase (degrees) of FRFs, exact and RFA overlaid, one row per
+/// pair `(name, output row, input column)`; `exact[i]`, `rfa[i]` are the FRF matrices at
+/// `omegas[i]`.
 pub fn frf_plot(
     path: &Path,
     title: &str,
     omegas: &[f64],
+    pairs: &[(String, usize, usize)],
     exact: &[nalgebra::DMatrix<num_complex::Complex64>],
     rfa: &[nalgebra::DMatrix<num_complex::Complex64>],
 ) -> Result<(), LogError> {
-    svg_file(path, (1100, 1100), Some(title), |root| {
-        let panels = root.split_evenly((4, 2));
-        let names = [
-            "h / plunge force",
-            "h / pitch moment",
-            "theta / plunge force",
-            "theta / pitch moment",
-        ];
+    let height = (275 * pairs.len().max(1)) as u32;
+    svg_file(path, (1100, height.max(300)), Some(title), |root| {
+        let panels = root.split_evenly((pairs.len().max(1), 2));
         let (w0, w1) = (
             omegas.first().copied().unwrap_or(0.0),
             omegas.last().copied().unwrap_or(1.0),
         );
-        for (p, name) in names.iter().enumerate() {
-            let (r, c) = (p / 2, p % 2);
+        for (p, (name, r, c)) in pairs.iter().enumerate() {
+            let (r, c) = (*r, *c);
             let mag = |g: &[nalgebra::DMatrix<num_complex::Complex64>]| -> Vec<(f64, f64)> {
                 omegas
                     .iter()

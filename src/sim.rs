@@ -73,7 +73,10 @@ impl Gust {
                 let i = ts.partition_point(|&x| x <= t).clamp(1, ts.len() - 1);
                 let (t0, t1) = (ts[i - 1], ts[i]);
                 if t1 > t0 {
-                    w[i - 1] + (w[i] - w[i - 1]) * (t - t0) / (t1 - t0)
+                    // A convex combination: finite for any finite w (the difference w₁ − w₀
+                    // of ±1e308 overflows).
+                    let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+                    w[i - 1] * (1.0 - s) + w[i] * s
                 } else {
                     w[i]
                 }
@@ -225,7 +228,7 @@ impl StopReason {
 pub struct Sample<'a> {
     pub t_s: f64,
     pub state: &'a [f64],
-    /// `y = Cx + Du` (h, θ, ḣ, θ̇, lift, moment).
+    /// `y = Cx + Du`: the system's outputs (displacements, rates, loads; [`StateSpace::outputs`]).
     pub outputs: &'a [f64],
     /// Gust velocity, for gust runs.
     pub gust_m_s: Option<f64>,
@@ -340,12 +343,12 @@ pub fn simulate(
 ) -> Result<SimOutcome, SimError> {
     let n_steps = settings.validate()?;
     let ns = ss.states();
-    let ni = ss.b.ncols();
-    if settings.amplitude_weights.len() != ss.c.nrows() {
+    let ni = ss.b().ncols();
+    if settings.amplitude_weights.len() != ss.c().nrows() {
         return Err(SimError::InvalidSetting {
             field: "amplitude_weights".into(),
             value: settings.amplitude_weights.len().to_string(),
-            expected: format!("one weight per output ({})", ss.c.nrows()),
+            expected: format!("one weight per output ({})", ss.c().nrows()),
         });
     }
     let mut x = DVector::<f64>::zeros(ns);
@@ -365,7 +368,7 @@ pub fn simulate(
                     expected: "a finite impulse".into(),
                 });
             }
-            x.axpy(*magnitude, &ss.b.column(*input), 0.0);
+            x.axpy(*magnitude, &ss.b().column(*input), 0.0);
             None
         }
         Excitation::Gust(g) => Some(g),
@@ -378,15 +381,15 @@ pub fn simulate(
         u
     };
     let dt = settings.dt_s;
-    let mut y = DVector::<f64>::zeros(ss.c.nrows());
+    let mut y = DVector::<f64>::zeros(ss.c().nrows());
     let mut emit = |k: u64,
                     x: &DVector<f64>,
                     recorder: &mut dyn Recorder|
      -> Result<Option<StopReason>, SimError> {
         let t = k as f64 * dt;
         let u = u_at(t);
-        y.gemv(1.0, &ss.c, x, 0.0);
-        y.gemv(1.0, &ss.d, &u, 1.0);
+        y.gemv(1.0, ss.c(), x, 0.0);
+        y.gemv(1.0, ss.d(), &u, 1.0);
         if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
             return Ok(Some(StopReason::NonFinite { t_s: t }));
         }
@@ -427,7 +430,7 @@ pub fn simulate(
     let mut step: Box<StepFn<'_>> = match settings.integrator {
         Integrator::Exact => {
             #[allow(non_snake_case)]
-            let (Phi, G0, G1) = discretize(&ss.a, &ss.b, dt);
+            let (Phi, G0, G1) = discretize(ss.a(), ss.b(), dt);
             let mut next = DVector::<f64>::zeros(ns);
             let mut u0 = u_at(0.0);
             Box::new(move |k, x| {
@@ -445,8 +448,8 @@ pub fn simulate(
         Integrator::Dopri5 => Box::new(move |k, x| {
             let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
             let rhs = Rhs {
-                a: &ss.a,
-                b: &ss.b,
+                a: ss.a(),
+                b: ss.b(),
                 gust,
             };
             let mut solver = ode_solvers::Dopri5::from_param(
@@ -551,17 +554,26 @@ impl PeakTracker {
             .filter(|p| p.0 >= t_from && p.1 > 0.0)
             .map(|&(t, y)| (t, y.ln()))
             .collect();
-        if pts.len() < 4 {
-            return None;
-        }
-        let n = pts.len() as f64;
-        let (st, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-        let (mt, my) = (st / n, sy / n);
-        let (mut sxx, mut sxy) = (0.0, 0.0);
-        for (t, y) in &pts {
-            sxx += (t - mt) * (t - mt);
-            sxy += (t - mt) * (y - my);
-        }
-        (sxx > 0.0).then(|| sxy / sxx)
+        least_squares_slope(&pts)
     }
+}
+
+/// Slope of the least-squares line through `(x, y)` points; `None` with fewer than 4 points or
+/// all x equal.
+///
+/// ```
+/// let pts: Vec<(f64, f64)> = (0..10).map(|i| (i as f64, 3.0 - 0.5 * i as f64)).collect();
+/// assert!((fluttersim::sim::least_squares_slope(&pts).unwrap() + 0.5).abs() < 1e-14);
+/// assert!(fluttersim::sim::least_squares_slope(&pts[..3]).is_none());
+/// ```
+pub fn least_squares_slope(pts: &[(f64, f64)]) -> Option<f64> {
+    if pts.len() < 4 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mt = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mt) * (p.0 - mt)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
 }

@@ -1,60 +1,70 @@
-//! The (n_l + 2)·n-state aeroelastic model of Roger's approximation (seed lecture 001).
+//! The linear state-space aeroelastic model at one airspeed (seed lecture 001).
 //!
-//! With `F = ½ρU² Q(s) q`, `s = ik = pb/U` (p the Laplace variable in 1/s) and
-//! `Q(s) ≈ A0 + A1 s + A2 s² + Σ A_{2+j} s/(s + γ_j)`:
-//!
-//! ```text
-//! M̄ q̈ + C̄ q̇ + K̄ q + Σ Ā_j x_j = B_f u,        ẋ_j = q̇ − (U/b) γ_j x_j,
-//! M̄ = M − ½ρb² A2,   C̄ = C + C_g − ½ρUb A1,   K̄ = K − ½ρU² A0,   Ā_j = −½ρU² A_{2+j},
-//! ```
-//!
-//! where the lag state `x_j = p/(p + Uγ_j/b) q` (so `½ρU² A_{2+j} x_j` is the lag force) and
-//! `B_f` maps the inputs (external plunge force, pitch moment) to generalized forces. State
-//! order **`[q̇, q, x_1, …, x_nl]`**:
+//! With `F = ½ρU² Q(s) q`, `s = ik = pb/U` (p the Laplace variable) and a realization
+//! `Q(s) ≈ A0 + A1 s + A2 s² + D (sI − R)⁻¹ E s` ([`crate::rfa`]):
 //!
 //! ```text
-//!     ┌ −M̄⁻¹C̄  −M̄⁻¹K̄  −M̄⁻¹Ā_1 … −M̄⁻¹Ā_nl ┐        ┌ M̄⁻¹B_f ┐
-//! A = │   I       0       0     …    0      │    B = │   0    │
-//!     │   I       0   −(U/b)γ_1 …    0      │        │   0    │
-//!     └   I       0       0     … −(U/b)γ_nl┘        └   0    ┘
+//! M̄ q̈ + C̄ q̇ + K̄ q − ½ρU² D x_a = B_f u,         ẋ_a = (U/b) R x_a + E q̇,
+//! M̄ = M − ½ρb² A2,   C̄ = C + C_g − ½ρUb A1,   K̄ = K − ½ρU² A0,
 //! ```
 //!
-//! Hysteretic damping `g` has no exact time-domain form; it enters as the viscous
-//! `C_g = gK/ω_g` at a chosen frequency ω_g (the same equivalent the p-k method uses), which is
-//! `igK` exactly for motion at ω_g. The stability sweep matches ω_g to each mode's own frequency;
-//! a simulation uses the critical mode's frequency at its speed.
+//! where the aerodynamic states are `x_a = (sI − R)⁻¹ E s q`. For Roger's form these are the
+//! n·n_l lag states `x_j = s/(s + γ_j) q`, `ẋ_j = q̇ − (U/b)γ_j x_j`; for Karpel's minimum state
+//! there are n_l of them. State order **`[q̇, q, x_a]`** (then the gust states):
 //!
-//! Outputs (rows of `C`, `D`): h (m, positive down), θ (rad, nose-up), ḣ, θ̇, lift L (positive
-//! up) and moment M_ea (nose-up), per unit span; the aerodynamic force includes the apparent-mass
-//! term `½ρb²A2 q̈`, hence the feed-through `D`.
+//! ```text
+//!     ┌ −M̄⁻¹C̄  −M̄⁻¹K̄  ½ρU² M̄⁻¹D ┐        ┌ M̄⁻¹B_f ┐
+//! A = │   I       0        0      │    B = │   0    │
+//!     └   E       0     (U/b) R   ┘        └   0    ┘
+//! ```
+//!
+//! Hysteretic damping `g` has no exact time-domain form; it enters as a viscous `C_g`
+//! ([`Hysteretic`]): `gK/ω_g` at one frequency (exactly `igK` for motion at ω_g), or `g ω_i` on
+//! each mass-normalised mode at its own wind-off frequency (one matrix for all modes).
+//!
+//! Outputs (rows of `C`, `D`), from the system's I/O maps: the displacement outputs `O q`, their
+//! rates `O q̇`, and the loads `L F_aero`, where `F_aero` (all rows of Q) includes the
+//! apparent-mass term `½ρb²A2 q̈`, hence the feed-through `D`.
+//!
+//! A gust w (positive up) with a fitted gust column `Q_G ≈ A_G0 + D_G (sI − R_G)⁻¹ E_G s` (A1 =
+//! A2 = 0) adds states `z = (sI − R_G)⁻¹ E_G (w/U)`, `ż = (U/b) R_G z + E_G w/b`, and the force
+//! `F_G = ½ρU (A_G0 + D_G E_G) w + ½ρU² D_G R_G z`; w is the last input.
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::error::{LinalgError, StateSpaceError};
-use crate::model::Model;
-use crate::rfa::RationalApprox;
+use crate::rfa::Realization;
+use crate::system::{AeroelasticSystem, Signal};
 
-/// Names of the outputs, in the order of the rows of `C`.
-pub const OUTPUT_NAMES: [&str; 6] = ["h", "theta", "h_dot", "theta_dot", "lift", "moment"];
-/// Names of the inputs, in the order of the columns of `B` (the gust column only with a gust).
-pub const INPUT_NAMES: [&str; 3] = ["plunge_force", "pitch_moment", "gust_velocity"];
+/// How hysteretic damping enters a time-domain model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hysteretic {
+    /// Left out (also for a static root at zero frequency).
+    Omit,
+    /// `C_g = gK/ω`: exact for motion at ω (> 0).
+    AtFrequency(f64),
+    /// `C_g = g M Φ diag(ω_i) Φᵀ M`: each wind-off mode at its own frequency.
+    Modal,
+}
 
 /// A linear time-invariant aeroelastic model at one airspeed: `ẋ = Ax + Bu`, `y = Cx + Du`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateSpace {
-    pub a: DMatrix<f64>,
-    pub b: DMatrix<f64>,
-    pub c: DMatrix<f64>,
-    pub d: DMatrix<f64>,
-    /// Airspeed U.
-    pub speed: f64,
-    /// Degrees of freedom n.
-    pub dof: usize,
-    /// Lags n_l.
-    pub lags: usize,
-    /// `M̄⁻¹`, kept for impulse initial conditions (`q̇(0+) = M̄⁻¹ B_f · impulse`).
-    pub mass_inverse: DMatrix<f64>,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    c: DMatrix<f64>,
+    d: DMatrix<f64>,
+    speed: f64,
+    dof: usize,
+    aero_states: usize,
+    gust_states: usize,
+    mass_inverse: DMatrix<f64>,
+    /// The lag part of `A`'s first block row grouped by pole: `(time-domain pole, M̄⁻¹·½ρU²·W)`.
+    poles: Vec<(f64, DMatrix<f64>)>,
+    state_names: Vec<String>,
+    input_names: Vec<String>,
+    outputs: Vec<Signal>,
 }
 
 /// Relative size below which `M̄`'s smallest singular value makes it "singular": beyond 1e12
@@ -62,73 +72,63 @@ pub struct StateSpace {
 const MASS_CONDITION_LIMIT: f64 = 1e12;
 
 impl StateSpace {
-    /// Number of states `(n_l + 2)·n`.
-    pub fn states(&self) -> usize {
-        self.a.nrows()
-    }
-
-    /// Assembles the model at `speed` from the structure of `model` and a fitted `approx` of its
-    /// `Q(k)`. `hysteretic_frequency` is ω_g of the module doc (> 0; ignored when g = 0;
-    /// `None` leaves hysteretic damping out, as for a static root at zero frequency).
-    pub fn assemble(
-        model: &Model,
-        approx: &RationalApprox,
-        speed: f64,
-        hysteretic_frequency: Option<f64>,
-    ) -> Result<Self, StateSpaceError> {
-        Self::assemble_with_gust(model, approx, None, speed, hysteretic_frequency)
-    }
-
-    /// As [`StateSpace::assemble`], with a gust input when `gust` (a fit of the gust column
-    /// `Q_G(k)`, n×1, with `A1 = A2 = 0`) is given. Writing the gust lag terms with the states
-    /// `z_j = (Uγ_j/b)/(p + Uγ_j/b)·(w/U)`, so that no gust rate is needed,
-    ///
-    /// ```text
-    /// F_G = ½ρU (A_G0 + Σ A_G,2+j) w − ½ρU² Σ A_G,2+j z_j,     ż_j = (Uγ_j/b)(w/U − z_j),
-    /// ```
-    ///
-    /// appended after the motion states; the input `gust_velocity` (m/s, up, at the leading
-    /// edge) is the last column of `B`.
+    /// Assembles the model of `system` at `speed` from a realization of its Q(k) (and of its
+    /// gust column, when `gust` is given).
     #[allow(non_snake_case)]
-    pub fn assemble_with_gust(
-        model: &Model,
-        approx: &RationalApprox,
-        gust: Option<&RationalApprox>,
+    pub fn assemble(
+        system: &AeroelasticSystem,
+        motion: &Realization,
+        gust: Option<&Realization>,
         speed: f64,
-        hysteretic_frequency: Option<f64>,
+        hysteretic: Hysteretic,
     ) -> Result<Self, StateSpaceError> {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(StateSpaceError::InvalidSpeed { speed });
         }
-        let s = &model.structure;
+        let s = system.structure();
         let n = s.dof();
-        if approx.coefficients.len() < 3 || approx.coefficients[0].shape() != (n, n) {
+        let rows = system.aero().rows();
+        if motion.shape() != (rows, n) {
             return Err(StateSpaceError::ShapeMismatch {
-                expected: n,
-                found: approx.coefficients.first().map_or(0, |m| m.nrows()),
+                what: "the rational approximation".into(),
+                found: format!("{:?}", motion.shape()),
+                expected: format!("({rows}, {n}), the rows and columns of the model's Q"),
             });
         }
         if let Some(g) = gust {
-            if g.coefficients.len() < 3 || g.coefficients[0].shape() != (n, 1) {
+            if g.shape() != (rows, 1) {
                 return Err(StateSpaceError::ShapeMismatch {
-                    expected: n,
-                    found: g.coefficients.first().map_or(0, |m| m.nrows()),
+                    what: "the gust approximation".into(),
+                    found: format!("{:?}", g.shape()),
+                    expected: format!("({rows}, 1), a column of the model's Q rows"),
                 });
             }
         }
-        let nl = approx.n_lags();
-        let ng = gust.map_or(0, |g| g.n_lags());
-        let b = model.semichord();
-        let rho = model.density;
+        let b = system.semichord();
+        let rho = system.density();
         let qd = 0.5 * rho * speed * speed;
-        let mut C = s.damping.clone();
-        if let (true, Some(w)) = (s.hysteretic_g > 0.0, hysteretic_frequency) {
-            if !(w.is_finite() && w > 0.0) {
-                return Err(StateSpaceError::InvalidHystereticFrequency { frequency: w });
+        let mut C = s.damping().clone();
+        if s.hysteretic_g() > 0.0 {
+            match hysteretic {
+                Hysteretic::Omit => {}
+                Hysteretic::AtFrequency(w) => {
+                    if !(w.is_finite() && w > 0.0) {
+                        return Err(StateSpaceError::InvalidHystereticFrequency { frequency: w });
+                    }
+                    C += s.stiffness() * (s.hysteretic_g() / w);
+                }
+                Hysteretic::Modal => C += system.hysteretic_modal_damping(),
             }
-            C += &s.stiffness * (s.hysteretic_g / w);
         }
-        let Mbar = &s.mass - approx.a(2) * (0.5 * rho * b * b);
+        let top = |m: &DMatrix<f64>| m.rows(0, n).into_owned();
+        let (A0, A1, A2) = (motion.a0(), motion.a1(), motion.a2());
+        let Mbar = s.mass() - top(A2) * (0.5 * rho * b * b);
+        if Mbar.iter().any(|v| !v.is_finite()) {
+            return Err(StateSpaceError::Linalg(LinalgError::Singular {
+                what: "aeroelastic mass M - ½ρb²A2 (a non-finite entry)".into(),
+                context: format!("U = {speed:?}"),
+            }));
+        }
         let sv = Mbar.clone().singular_values();
         let (smax, smin) = (sv.max(), sv.min());
         if !(smin > 0.0 && smax / smin < MASS_CONDITION_LIMIT) {
@@ -144,84 +144,100 @@ impl StateSpace {
             what: "aeroelastic mass M - ½ρb²A2".into(),
             context: format!("U = {speed:?}"),
         })?;
-        let nm = (nl + 2) * n;
+        let lag = motion.lag_form();
+        let na = lag.states();
+        let (glag, ga0) = match gust {
+            Some(g) => (Some(g.lag_form()), Some(g.a0().clone())),
+            None => (None, None),
+        };
+        let ng = glag.as_ref().map_or(0, |g| g.states());
+        let nm = 2 * n + na;
         let ns = nm + ng;
-        let Bf = model.input_map();
-        let ni = Bf.ncols() + usize::from(gust.is_some());
+        let Bf = system.io().input_map();
+        let nf = Bf.ncols();
+        let ni = nf + usize::from(gust.is_some());
 
-        // Generalized aerodynamic force as a row block over [state | input]:
-        // F_aero = ½ρUbA1 q̇ + ½ρU²A0 q + Σ ½ρU²A_{2+j} x_j + F_G (without the A2 q̈ term).
-        let mut Fx = DMatrix::<f64>::zeros(n, ns);
-        let mut Fu = DMatrix::<f64>::zeros(n, ni);
-        Fx.view_mut((0, 0), (n, n))
-            .copy_from(&(approx.a(1) * (0.5 * rho * speed * b)));
-        Fx.view_mut((0, n), (n, n)).copy_from(&(approx.a(0) * qd));
-        for j in 0..nl {
-            Fx.view_mut((0, (2 + j) * n), (n, n))
-                .copy_from(&(approx.a(3 + j) * qd));
-        }
-        if let Some(g) = gust {
-            let mut direct = g.a(0).clone();
-            for j in 0..ng {
-                direct += g.a(3 + j);
-                Fx.view_mut((0, nm + j), (n, 1))
-                    .copy_from(&(g.a(3 + j) * (-qd)));
-            }
-            Fu.view_mut((0, ni - 1), (n, 1))
+        // Aerodynamic force on all rows, without the A2 q̈ term, over [state | input]:
+        // F = ½ρUbA1 q̇ + ½ρU²A0 q + ½ρU² D x_a + F_G.
+        let mut Fx = DMatrix::<f64>::zeros(rows, ns);
+        let mut Fu = DMatrix::<f64>::zeros(rows, ni);
+        Fx.view_mut((0, 0), (rows, n))
+            .copy_from(&(A1 * (0.5 * rho * speed * b)));
+        Fx.view_mut((0, n), (rows, n)).copy_from(&(A0 * qd));
+        Fx.view_mut((0, 2 * n), (rows, na))
+            .copy_from(&(&lag.d * qd));
+        if let (Some(g), Some(a0)) = (&glag, &ga0) {
+            // ½ρU (A_G0 + D_G E_G) w and ½ρU² D_G R_G z.
+            let direct = a0 + &g.d * &g.e;
+            Fu.view_mut((0, ni - 1), (rows, 1))
                 .copy_from(&(direct * (0.5 * rho * speed)));
+            let dr = &g.d * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(g.r.clone()));
+            Fx.view_mut((0, nm), (rows, ng)).copy_from(&(dr * qd));
         }
 
-        // M̄ q̈ = B_f u − C q̇ − K q + F_aero, i.e. the first block row is
-        // M̄⁻¹[−C̄, −K̄, −Ā_1 … | gust] and M̄⁻¹[B_f | gust direct].
+        // M̄ q̈ = B_f u − C q̇ − K q + F (top n rows).
         let mut A = DMatrix::<f64>::zeros(ns, ns);
         let mut B = DMatrix::<f64>::zeros(ns, ni);
-        let mut rhs = Fx.clone();
+        let mut rhs = top(&Fx);
         {
             let mut v = rhs.view_mut((0, 0), (n, n));
             v -= &C;
         }
         {
             let mut v = rhs.view_mut((0, n), (n, n));
-            v -= &s.stiffness;
+            v -= s.stiffness();
         }
         A.view_mut((0, 0), (n, ns)).copy_from(&(&Minv * &rhs));
-        let mut rhs_u = Fu.clone();
+        let mut rhs_u = top(&Fu);
         {
-            let mut v = rhs_u.view_mut((0, 0), (n, Bf.ncols()));
-            v += &Bf;
+            let mut v = rhs_u.view_mut((0, 0), (n, nf));
+            v += Bf;
         }
         B.view_mut((0, 0), (n, ni)).copy_from(&(&Minv * &rhs_u));
         for i in 0..n {
             A[(n + i, i)] = 1.0;
-            for j in 0..nl {
-                let r = (2 + j) * n + i;
-                A[(r, i)] = 1.0;
-                A[(r, r)] = -speed / b * approx.gammas[j];
-            }
         }
-        if let Some(g) = gust {
-            for j in 0..ng {
-                A[(nm + j, nm + j)] = -speed / b * g.gammas[j];
-                B[(nm + j, ni - 1)] = g.gammas[j] / b;
+        A.view_mut((2 * n, 0), (na, n)).copy_from(&lag.e);
+        for (i, &r) in lag.r.iter().enumerate() {
+            A[(2 * n + i, 2 * n + i)] = speed / b * r;
+        }
+        if let Some(g) = &glag {
+            for (i, &r) in g.r.iter().enumerate() {
+                A[(nm + i, nm + i)] = speed / b * r;
+                B[(nm + i, ni - 1)] = g.e[(i, 0)] / b;
             }
         }
 
-        // Outputs: physical displacements and rates, then loads L = −F_h/b, M = F_θ with the
-        // apparent-mass term ½ρb²A2 q̈ included (q̈ = first block row of A and B).
-        let out = model.output_map();
-        let no = out.nrows();
-        let mut Cy = DMatrix::<f64>::zeros(2 * no + 2, ns);
-        Cy.view_mut((0, n), (no, n)).copy_from(&out);
-        Cy.view_mut((no, 0), (no, n)).copy_from(&out);
-        let app = approx.a(2) * (0.5 * rho * b * b);
-        let loads = model.load_map();
+        // Outputs: O q, O q̇, then L (½ρb²A2 q̈ + F).
+        let io = system.io();
+        let O = io.output_map();
+        let no = O.nrows();
+        let nl = io.loads().len();
+        let mut Cy = DMatrix::<f64>::zeros(2 * no + nl, ns);
+        Cy.view_mut((0, n), (no, n)).copy_from(O);
+        Cy.view_mut((no, 0), (no, n)).copy_from(O);
+        let app = A2 * (0.5 * rho * b * b);
+        let L = io.load_map();
         let Ftot_x = &app * A.view((0, 0), (n, ns)) + &Fx;
         let Ftot_u = &app * B.view((0, 0), (n, ni)) + &Fu;
-        Cy.view_mut((2 * no, 0), (2, ns))
-            .copy_from(&(&loads * Ftot_x));
-        let mut D = DMatrix::<f64>::zeros(2 * no + 2, ni);
-        D.view_mut((2 * no, 0), (2, ni))
-            .copy_from(&(&loads * Ftot_u));
+        Cy.view_mut((2 * no, 0), (nl, ns)).copy_from(&(L * Ftot_x));
+        let mut D = DMatrix::<f64>::zeros(2 * no + nl, ni);
+        D.view_mut((2 * no, 0), (nl, ni)).copy_from(&(L * Ftot_u));
+
+        let poles = lag
+            .pole_groups()
+            .into_iter()
+            .map(|(r, w)| (speed / b * r, &Minv * top(&w) * qd))
+            .collect();
+        let names = system.structure().names();
+        let mut state_names: Vec<String> = names.iter().map(|m| format!("{m}_dot")).collect();
+        state_names.extend(names.iter().cloned());
+        state_names.extend((0..na).map(|i| format!("aero_{i}")));
+        state_names.extend((0..ng).map(|i| format!("gust_{i}")));
+        let mut input_names: Vec<String> = io.inputs().iter().map(|s| s.name.clone()).collect();
+        if gust.is_some() {
+            input_names.push("gust_velocity".into());
+        }
         Ok(Self {
             a: A,
             b: B,
@@ -229,46 +245,106 @@ impl StateSpace {
             d: D,
             speed,
             dof: n,
-            lags: nl,
+            aero_states: na,
+            gust_states: ng,
             mass_inverse: Minv,
+            poles,
+            state_names,
+            input_names,
+            outputs: io.all_outputs(system.units()),
         })
     }
 
-    /// The generalized-coordinate part `q` of the eigenvector of eigenvalue λ: the null vector
-    /// of `λ²M̄ + λC̄ + K̄ + Σ Ā_j λ/(λ + Uγ_j/b)`, computed from `A`'s first block row as the
-    /// right singular vector of the smallest singular value. Normalized to unit length with
-    /// its largest entry real and positive.
-    pub fn mode_shape(&self, lambda: Complex64) -> Vec<Complex64> {
+    /// `A` (states × states).
+    pub fn a(&self) -> &DMatrix<f64> {
+        &self.a
+    }
+    /// `B` (states × inputs): the system's inputs, then the gust velocity if assembled with one.
+    pub fn b(&self) -> &DMatrix<f64> {
+        &self.b
+    }
+    /// `C` (outputs × states).
+    pub fn c(&self) -> &DMatrix<f64> {
+        &self.c
+    }
+    /// `D` (outputs × inputs).
+    pub fn d(&self) -> &DMatrix<f64> {
+        &self.d
+    }
+    /// Airspeed U.
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+    /// Degrees of freedom n.
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+    /// Aerodynamic (lag) states.
+    pub fn aero_states(&self) -> usize {
+        self.aero_states
+    }
+    /// Gust states.
+    pub fn gust_states(&self) -> usize {
+        self.gust_states
+    }
+    /// Number of states `2n + n_a + n_g`.
+    pub fn states(&self) -> usize {
+        self.a.nrows()
+    }
+    /// `M̄⁻¹` (`q̇(0+) = M̄⁻¹ B_f · impulse`).
+    pub fn mass_inverse(&self) -> &DMatrix<f64> {
+        &self.mass_inverse
+    }
+    pub fn state_names(&self) -> &[String] {
+        &self.state_names
+    }
+    pub fn input_names(&self) -> &[String] {
+        &self.input_names
+    }
+    /// The output signals, in the order of the rows of C.
+    pub fn outputs(&self) -> &[Signal] {
+        &self.outputs
+    }
+
+    /// The matrix `T(λ) = λ²I − λR₀ − R₁ − Σ_p λ/(λ − p) W_p` (n × n) whose null vectors are the
+    /// generalized-coordinate parts of the eigenvectors of `A` (the motion states; gust states do
+    /// not feed back): `q̈ = R₀q̇ + R₁q + lag terms` is `A`'s first block row.
+    pub fn t_matrix(&self, lambda: Complex64) -> DMatrix<Complex64> {
         let n = self.dof;
-        // First block row of A: q̈ = R0 q̇ + R1 q + Σ Rj x_j, with q̇ = λq, x_j = λ/(λ + a_j) q.
-        let mut d = DMatrix::<Complex64>::zeros(n, n);
+        let mut t = DMatrix::<Complex64>::zeros(n, n);
         for i in 0..n {
-            d[(i, i)] = lambda * lambda;
+            t[(i, i)] = lambda * lambda;
         }
-        let r0 = self.a.view((0, 0), (n, n));
-        let r1 = self.a.view((0, n), (n, n));
         for i in 0..n {
             for k in 0..n {
-                d[(i, k)] -= lambda * r0[(i, k)] + r1[(i, k)];
+                t[(i, k)] -= lambda * self.a[(i, k)] + self.a[(i, n + k)];
             }
         }
-        for j in 0..self.lags {
-            let aj = -self.a[((2 + j) * n, (2 + j) * n)];
-            let f = lambda / (lambda + aj);
-            let rj = self.a.view((0, (2 + j) * n), (n, n));
+        for (p, w) in &self.poles {
+            let f = lambda / (lambda - p);
             for i in 0..n {
                 for k in 0..n {
-                    d[(i, k)] -= f * rj[(i, k)];
+                    t[(i, k)] -= f * w[(i, k)];
                 }
             }
         }
-        null_vector(d)
+        t
+    }
+
+    /// The generalized-coordinate part `q` of the eigenvector of eigenvalue λ: the null vector
+    /// of [`StateSpace::t_matrix`], unit length with its largest entry real and positive.
+    pub fn mode_shape(&self, lambda: Complex64) -> Vec<Complex64> {
+        null_vector(self.t_matrix(lambda))
     }
 }
 
-/// Unit null vector of a (nearly) singular complex matrix, phase-normalized.
-fn null_vector(d: DMatrix<Complex64>) -> Vec<Complex64> {
+/// Unit null vector of a (nearly) singular complex matrix, phase-normalized: the right singular
+/// vector of the smallest singular value (closed form for 1×1 and 2×2).
+pub fn null_vector(d: DMatrix<Complex64>) -> Vec<Complex64> {
     let n = d.nrows();
+    if d.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+        return normalize_shape(Vec::new(), n);
+    }
     let v: Vec<Complex64> = if n == 1 {
         vec![Complex64::new(1.0, 0.0)]
     } else if n == 2 {
@@ -284,16 +360,28 @@ fn null_vector(d: DMatrix<Complex64>) -> Vec<Complex64> {
         }
     } else {
         let svd = d.svd(false, true);
-        let vt = svd.v_t.expect("requested");
-        let i = (0..n)
-            .min_by(|&a, &b| svd.singular_values[a].total_cmp(&svd.singular_values[b]))
-            .unwrap_or(0);
-        vt.row(i).iter().map(|z| z.conj()).collect()
+        match svd.v_t {
+            Some(vt) => {
+                let i = (0..n)
+                    .min_by(|&a, &b| svd.singular_values[a].total_cmp(&svd.singular_values[b]))
+                    .unwrap_or(0);
+                vt.row(i).iter().map(|z| z.conj()).collect()
+            }
+            None => Vec::new(),
+        }
     };
+    normalize_shape(v, n)
+}
+
+/// Unit length, largest entry real and positive; the first unit vector if `v` is zero or not
+/// finite.
+pub fn normalize_shape(v: Vec<Complex64>, n: usize) -> Vec<Complex64> {
     let norm = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-    if !(norm.is_finite() && norm > 0.0) {
+    if v.len() != n || !(norm.is_finite() && norm > 0.0) {
         let mut e = vec![Complex64::new(0.0, 0.0); n];
-        e[0] = Complex64::new(1.0, 0.0);
+        if n > 0 {
+            e[0] = Complex64::new(1.0, 0.0);
+        }
         return e;
     }
     let big = v

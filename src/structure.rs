@@ -1,115 +1,34 @@
-//! Structural mass, damping and stiffness in generalized coordinates.
+//! Linear structure `M q̈ + C q̇ + K q = F` in n generalized coordinates.
 //!
-//! The typical section uses `q = [h/b, θ]` (h positive down, θ positive nose-up, both about the
-//! elastic axis), so that the work-conjugate generalized forces are `[-L·b, M_ea]` and every
-//! entry of `M`, `C`, `K` has the unit of a moment (N·m per unit span for `K`).
+//! The coordinates mean whatever the builder made them mean: `[h/b, θ]` for a typical section
+//! ([`crate::section`]), the amplitudes of assumed modes for a wing, the normal modes of a panel-code
+//! model. Nothing here knows which.
+//!
+//! Invariants, checked once by [`Structure::new`]: M, C, K square n×n, finite; M symmetric
+//! positive definite; K symmetric positive semidefinite (zero-stiffness rigid-body modes are
+//! allowed); hysteretic g finite and ≥ 0; one distinct, non-empty name per coordinate.
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use crate::error::LinalgError;
+use crate::error::{LinalgError, SystemError};
 
-/// Dimensional typical-section parameters (per unit span).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TypicalSection {
-    /// Semichord b (m).
-    pub semichord: f64,
-    /// Elastic axis aft of mid-chord (semichords).
-    pub a: f64,
-    /// Mass per unit span m (kg/m).
-    pub mass: f64,
-    /// Static moment about the elastic axis S = m·b·x_θ (kg·m/m), positive for the centre of
-    /// mass aft of the elastic axis.
-    pub static_moment: f64,
-    /// Pitch inertia about the elastic axis I_θ (kg·m²/m).
-    pub inertia: f64,
-    /// Plunge stiffness k_h (N/m per m).
-    pub k_h: f64,
-    /// Pitch stiffness k_θ (N·m/rad per m).
-    pub k_theta: f64,
-    /// Viscous damping ratio of the uncoupled plunge spring.
-    pub zeta_h: f64,
-    /// Viscous damping ratio of the uncoupled pitch spring.
-    pub zeta_theta: f64,
-    /// Hysteretic (Nastran-style) structural damping: stiffness `K(1 + ig)`.
-    pub g: f64,
-}
+/// Relative asymmetry `‖X − Xᵀ‖ / ‖X‖` accepted in M and K: round-off of a product of
+/// generalized matrices (Nastran prints 7 to 16 digits; ΦᵀMΦ in double precision is
+/// symmetric to ~1e-15).
+pub const SYMMETRY_RTOL: f64 = 1e-8;
 
-impl TypicalSection {
-    /// Centre of mass aft of the elastic axis, x_θ = S/(m b) (semichords).
-    pub fn x_theta(&self) -> f64 {
-        self.static_moment / (self.mass * self.semichord)
-    }
+/// A wind-off eigenvalue `ω²` below this fraction of the largest is a rigid-body mode (ω = 0):
+/// a free plunge of mass-normalised stiffness 0 computes as ±1e-13·ω_max² in double precision.
+pub const RIGID_BODY_RTOL: f64 = 1e-10;
 
-    /// Squared radius of gyration r² = I/(m b²).
-    pub fn r2(&self) -> f64 {
-        self.inertia / (self.mass * self.semichord * self.semichord)
-    }
-
-    /// Uncoupled plunge frequency ω_h = √(k_h/m) (rad/s).
-    pub fn omega_h(&self) -> f64 {
-        (self.k_h / self.mass).sqrt()
-    }
-
-    /// Uncoupled pitch frequency ω_θ = √(k_θ/I) (rad/s).
-    pub fn omega_theta(&self) -> f64 {
-        (self.k_theta / self.inertia).sqrt()
-    }
-
-    /// Mass ratio μ = m/(πρb²).
-    pub fn mass_ratio(&self, density: f64) -> f64 {
-        self.mass / (std::f64::consts::PI * density * self.semichord * self.semichord)
-    }
-
-    /// `M`, `C`, `K` in `q = [h/b, θ]`:
-    ///
-    /// ```text
-    /// M = [[m b², S b], [S b, I]],  K = diag(k_h b², k_θ),
-    /// C = diag(2 ζ_h √(k_h m) b², 2 ζ_θ √(k_θ I))
-    /// ```
-    #[allow(non_snake_case)]
-    pub fn structure(&self) -> Structure {
-        let b = self.semichord;
-        let M = DMatrix::from_row_slice(
-            2,
-            2,
-            &[
-                self.mass * b * b,
-                self.static_moment * b,
-                self.static_moment * b,
-                self.inertia,
-            ],
-        );
-        let K = DMatrix::from_row_slice(2, 2, &[self.k_h * b * b, 0.0, 0.0, self.k_theta]);
-        let C = DMatrix::from_row_slice(
-            2,
-            2,
-            &[
-                2.0 * self.zeta_h * (self.k_h * self.mass).sqrt() * b * b,
-                0.0,
-                0.0,
-                2.0 * self.zeta_theta * (self.k_theta * self.inertia).sqrt(),
-            ],
-        );
-        Structure {
-            mass: M,
-            damping: C,
-            stiffness: K,
-            hysteretic_g: self.g,
-            dof_names: vec!["plunge".into(), "pitch".into()],
-        }
-    }
-}
-
-/// Linear structure `M q̈ + C q̇ + K q = F` in n generalized coordinates, with optional
-/// hysteretic damping `g` (stiffness `K(1 + ig)` in harmonic motion).
+/// Linear structure in generalized coordinates, validated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Structure {
-    pub mass: DMatrix<f64>,
-    pub damping: DMatrix<f64>,
-    pub stiffness: DMatrix<f64>,
-    pub hysteretic_g: f64,
-    /// One name per coordinate ("plunge", "pitch", or "mode1", ...).
-    pub dof_names: Vec<String>,
+    mass: DMatrix<f64>,
+    damping: DMatrix<f64>,
+    stiffness: DMatrix<f64>,
+    hysteretic_g: f64,
+    names: Vec<String>,
 }
 
 /// An undamped wind-off normal mode.
@@ -117,51 +36,269 @@ pub struct Structure {
 pub struct WindOffMode {
     /// Name from the coordinate that carries most of its kinetic energy.
     pub name: String,
-    /// Natural frequency (rad/s).
+    /// Natural frequency (rad/s in the model's time unit); 0 for a rigid-body mode.
     pub frequency: f64,
     /// Mass-normalized shape (φᵀ M φ = 1).
     pub shape: Vec<f64>,
+    /// Zero stiffness (ω² below [`RIGID_BODY_RTOL`] of the largest).
+    pub rigid: bool,
+    /// The coordinate with the largest share of its kinetic energy (the source of the name).
+    pub dominant: usize,
+}
+
+fn is_finite(m: &DMatrix<f64>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+/// `‖X − Xᵀ‖_F / ‖X‖_F` (0 for the zero matrix).
+fn asymmetry(m: &DMatrix<f64>) -> f64 {
+    let n = m.norm();
+    if n > 0.0 {
+        (m - m.transpose()).norm() / n
+    } else {
+        0.0
+    }
 }
 
 impl Structure {
+    /// Validates and builds a structure. `field` prefixes the field names in messages (e.g.
+    /// `modal` gives `modal.mass`).
+    #[allow(non_snake_case)]
+    pub fn new(
+        mass: DMatrix<f64>,
+        damping: DMatrix<f64>,
+        stiffness: DMatrix<f64>,
+        hysteretic_g: f64,
+        names: Vec<String>,
+        field: &str,
+    ) -> Result<Self, SystemError> {
+        let n = mass.nrows();
+        let f = |name: &str| {
+            if field.is_empty() {
+                name.to_string()
+            } else {
+                format!("{field}.{name}")
+            }
+        };
+        if n == 0 {
+            return Err(SystemError::Shape {
+                field: f("mass"),
+                found: "0x0".into(),
+                expected: "at least one coordinate".into(),
+            });
+        }
+        for (name, m) in [
+            ("mass", &mass),
+            ("damping", &damping),
+            ("stiffness", &stiffness),
+        ] {
+            if m.shape() != (n, n) {
+                return Err(SystemError::Shape {
+                    field: f(name),
+                    found: format!("{}x{}", m.nrows(), m.ncols()),
+                    expected: format!("{n}x{n}, as the mass matrix"),
+                });
+            }
+            if !is_finite(m) {
+                return Err(SystemError::InvalidValue {
+                    field: f(name),
+                    value: "a non-finite entry (or entries whose products overflow)".into(),
+                    expected: "finite numbers in consistent units".into(),
+                });
+            }
+        }
+        if names.len() != n {
+            return Err(SystemError::Shape {
+                field: f("names"),
+                found: format!("{} names", names.len()),
+                expected: format!("one name per coordinate ({n})"),
+            });
+        }
+        for (i, name) in names.iter().enumerate() {
+            if name.trim().is_empty() {
+                return Err(SystemError::InvalidValue {
+                    field: f(&format!("names[{i}]")),
+                    value: format!("{name:?}"),
+                    expected: "a non-empty name".into(),
+                });
+            }
+            if let Some(j) = names[..i].iter().position(|x| x == name) {
+                return Err(SystemError::InvalidValue {
+                    field: f(&format!("names[{i}]")),
+                    value: format!("{name:?}"),
+                    expected: format!("distinct names (it repeats names[{j}])"),
+                });
+            }
+        }
+        if !(hysteretic_g.is_finite() && hysteretic_g >= 0.0) {
+            return Err(SystemError::InvalidValue {
+                field: f("g"),
+                value: format!("{hysteretic_g:?}"),
+                expected: "a finite hysteretic damping >= 0".into(),
+            });
+        }
+        for (name, m) in [("mass", &mass), ("stiffness", &stiffness)] {
+            let a = asymmetry(m);
+            if a > SYMMETRY_RTOL {
+                return Err(SystemError::InvalidValue {
+                    field: f(name),
+                    value: format!("a matrix with relative asymmetry {a:.3e}"),
+                    expected: format!("a symmetric matrix (to {SYMMETRY_RTOL:e})"),
+                });
+            }
+        }
+        let M = (&mass + mass.transpose()) * 0.5;
+        let K = (&stiffness + stiffness.transpose()) * 0.5;
+        let L = M
+            .clone()
+            .cholesky()
+            .ok_or_else(|| SystemError::MassNotPositiveDefinite {
+                detail: format!(
+                    "`{}` has a pivot <= 0 in its Cholesky factorization",
+                    f("mass")
+                ),
+            })?
+            .l();
+        // K positive semidefinite: eigenvalues of L⁻¹KL⁻ᵀ >= −tol·max.
+        let Ks = mass_normalised(&L, &K).ok_or_else(|| SystemError::MassNotPositiveDefinite {
+            detail: format!("`{}` is singular to working precision", f("mass")),
+        })?;
+        let eig = Ks.symmetric_eigenvalues();
+        let top = eig.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        if let Some(i) = eig
+            .iter()
+            .position(|&v| v < -RIGID_BODY_RTOL * top.max(f64::MIN_POSITIVE))
+        {
+            return Err(SystemError::InvalidValue {
+                field: f("stiffness"),
+                value: format!(
+                    "a matrix with the negative eigenvalue {:.6e} (mass-normalised)",
+                    eig[i]
+                ),
+                expected:
+                    "a positive semidefinite stiffness (zero for rigid-body modes, never negative)"
+                        .into(),
+            });
+        }
+        Ok(Self {
+            mass: M,
+            damping,
+            stiffness: K,
+            hysteretic_g,
+            names,
+        })
+    }
+
     /// Number of degrees of freedom n.
     pub fn dof(&self) -> usize {
         self.mass.nrows()
     }
 
-    /// Undamped normal modes of `K φ = ω² M φ`, sorted by frequency, each named after the
-    /// coordinate with the largest share of its kinetic energy (`φ_i (Mφ)_i`); a repeated name
-    /// gets a suffix `_2`, `_3`.
+    pub fn mass(&self) -> &DMatrix<f64> {
+        &self.mass
+    }
+
+    pub fn damping(&self) -> &DMatrix<f64> {
+        &self.damping
+    }
+
+    pub fn stiffness(&self) -> &DMatrix<f64> {
+        &self.stiffness
+    }
+
+    /// Hysteretic (Nastran-style) structural damping g: stiffness `K(1 + ig)` in harmonic motion.
+    pub fn hysteretic_g(&self) -> f64 {
+        self.hysteretic_g
+    }
+
+    /// One name per coordinate.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The same structure with viscous damping from modal damping ratios ζ_i added:
+    /// `C += M Φ diag(2ζ_i ω_i) Φᵀ M` with Φ the mass-normalised wind-off modes (ζ_i of a
+    /// rigid-body mode has no effect). `zeta` has one ratio per coordinate: each wind-off mode
+    /// takes the ratio of its dominant coordinate (for modal coordinates, its own).
+    pub fn with_modal_damping(&self, zeta: &[f64], field: &str) -> Result<Self, SystemError> {
+        let n = self.dof();
+        if zeta.len() != n {
+            return Err(SystemError::Shape {
+                field: field.into(),
+                found: format!("{} ratios", zeta.len()),
+                expected: format!("one damping ratio per mode ({n})"),
+            });
+        }
+        for (i, &z) in zeta.iter().enumerate() {
+            if !(z.is_finite() && z >= 0.0) {
+                return Err(SystemError::InvalidValue {
+                    field: format!("{field}[{i}]"),
+                    value: format!("{z:?}"),
+                    expected: "a finite damping ratio >= 0".into(),
+                });
+            }
+        }
+        let modes = self.wind_off_modes()?;
+        let c = self.modal_matrix(&modes, |_, m| 2.0 * zeta[m.dominant] * m.frequency);
+        let mut s = self.clone();
+        s.damping += c;
+        Ok(s)
+    }
+
+    /// `M Φ diag(d_i) Φᵀ M`: the matrix that acts as `d_i` on mass-normalised mode i.
+    pub fn modal_matrix(
+        &self,
+        modes: &[WindOffMode],
+        d: impl Fn(usize, &WindOffMode) -> f64,
+    ) -> DMatrix<f64> {
+        let n = self.dof();
+        let mut out = DMatrix::zeros(n, n);
+        for (i, m) in modes.iter().enumerate() {
+            let phi = nalgebra::DVector::from_column_slice(&m.shape);
+            let mphi = &self.mass * &phi;
+            out += &mphi * mphi.transpose() * d(i, m);
+        }
+        out
+    }
+
+    /// The viscous equivalent of hysteretic damping, one value per mode: `C_g = g M Φ diag(ω_i)
+    /// Φᵀ M` acts on mass-normalised mode i as `g ω_i` (its `g K/ω` at its own wind-off
+    /// frequency). Zero when g = 0. One matrix for all modes, so that a stability sweep solves
+    /// one eigenproblem per speed.
+    pub fn hysteretic_modal_damping(&self) -> Result<DMatrix<f64>, LinalgError> {
+        let n = self.dof();
+        if self.hysteretic_g <= 0.0 {
+            return Ok(DMatrix::zeros(n, n));
+        }
+        let modes = self.wind_off_modes()?;
+        Ok(self.modal_matrix(&modes, |_, m| self.hysteretic_g * m.frequency))
+    }
+
+    /// The structure in coordinates `q = Φ η`: `ΦᵀMΦ`, `ΦᵀCΦ`, `ΦᵀKΦ`, with new names.
+    pub fn transformed(&self, phi: &DMatrix<f64>, names: Vec<String>) -> Result<Self, SystemError> {
+        let t = |m: &DMatrix<f64>| phi.transpose() * m * phi;
+        Self::new(
+            t(&self.mass),
+            t(&self.damping),
+            t(&self.stiffness),
+            self.hysteretic_g,
+            names,
+            "",
+        )
+    }
+
+    /// Undamped normal modes of `K φ = ω² M φ`, sorted by frequency (rigid-body modes first),
+    /// each named after the coordinate with the largest share of its kinetic energy
+    /// (`φ_i (Mφ)_i`); a repeated name gets a suffix `_2`, `_3`.
     #[allow(non_snake_case)]
     pub fn wind_off_modes(&self) -> Result<Vec<WindOffMode>, LinalgError> {
         let n = self.dof();
-        if self
-            .mass
-            .iter()
-            .chain(self.stiffness.iter())
-            .any(|v| !v.is_finite())
-        {
-            return Err(LinalgError::EigenNotConverged {
-                size: n,
-                context: "the wind-off modes (a mass or stiffness entry is not finite)".into(),
-            });
-        }
-        let L = self
-            .mass
-            .clone()
-            .cholesky()
-            .ok_or_else(|| LinalgError::Singular {
-                what: "structural mass (not positive definite)".into(),
-                context: "the wind-off modes".into(),
-            })?
-            .l();
-        let Linv = L
-            .clone()
-            .try_inverse()
-            .ok_or_else(|| LinalgError::Singular {
-                what: "structural mass".into(),
-                context: "the wind-off modes".into(),
-            })?;
+        let singular = || LinalgError::Singular {
+            what: "structural mass (not positive definite)".into(),
+            context: "the wind-off modes".into(),
+        };
+        let L = self.mass.clone().cholesky().ok_or_else(singular)?.l();
+        let Linv = L.clone().try_inverse().ok_or_else(singular)?;
         let Ks = &Linv * &self.stiffness * Linv.transpose();
         let Ks = (&Ks + Ks.transpose()) * 0.5;
         let eig = SymmetricEigen::try_new(Ks, f64::EPSILON, 1000 * n.max(1)).ok_or_else(|| {
@@ -170,6 +307,7 @@ impl Structure {
                 context: "the wind-off modes".into(),
             }
         })?;
+        let top = eig.eigenvalues.iter().map(|v| v.abs()).fold(0.0, f64::max);
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
         let mut modes: Vec<WindOffMode> = Vec::with_capacity(n);
@@ -183,7 +321,9 @@ impl Structure {
                         .total_cmp(&(phi[b] * mphi[b]).abs())
                 })
                 .unwrap_or(0);
-            let base = self.dof_names[dominant].clone();
+            // Sign convention: the dominant entry positive.
+            let sign = if phi[dominant] < 0.0 { -1.0 } else { 1.0 };
+            let base = self.names[dominant].clone();
             let count = modes
                 .iter()
                 .filter(|m| m.name == base || m.name.starts_with(&format!("{base}_")))
@@ -193,12 +333,98 @@ impl Structure {
             } else {
                 format!("{base}_{}", count + 1)
             };
+            let w2 = eig.eigenvalues[i];
+            let rigid = w2 <= RIGID_BODY_RTOL * top;
             modes.push(WindOffMode {
                 name,
-                frequency: eig.eigenvalues[i].max(0.0).sqrt(),
-                shape: phi.iter().copied().collect(),
+                frequency: if rigid { 0.0 } else { w2.sqrt() },
+                shape: phi.iter().map(|v| v * sign).collect(),
+                rigid,
+                dominant,
             });
         }
         Ok(modes)
+    }
+}
+
+/// `L⁻¹ K L⁻ᵀ` (symmetrized), or None if L is singular.
+#[allow(non_snake_case)]
+fn mass_normalised(L: &DMatrix<f64>, K: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let Linv = L.clone().try_inverse()?;
+    let Ks = &Linv * K * Linv.transpose();
+    Some((&Ks + Ks.transpose()) * 0.5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(n: usize) -> Vec<String> {
+        (0..n).map(|i| format!("q{i}")).collect()
+    }
+
+    #[test]
+    fn rigid_body_modes_come_first_with_zero_frequency() {
+        let m = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![2.0, 1.0, 3.0]));
+        let k = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![0.0, 4.0, 0.0]));
+        let s = Structure::new(m, DMatrix::zeros(3, 3), k, 0.0, names(3), "").unwrap();
+        let modes = s.wind_off_modes().unwrap();
+        assert!(modes[0].rigid && modes[1].rigid && !modes[2].rigid);
+        assert!(modes[0].frequency.abs() < f64::MIN_POSITIVE);
+        assert!((modes[2].frequency - 2.0).abs() < 1e-14);
+        assert_eq!(modes[2].name, "q1");
+    }
+
+    #[test]
+    fn bad_matrices_are_errors_naming_the_field() {
+        let i2 = DMatrix::<f64>::identity(2, 2);
+        let neg = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
+        let e = Structure::new(i2.clone(), i2.clone(), neg, 0.0, names(2), "modal").unwrap_err();
+        assert!(e.to_string().contains("modal.stiffness"), "{e}");
+        let asym = DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.0, 1.0]);
+        let e = Structure::new(asym, i2.clone(), i2.clone(), 0.0, names(2), "modal").unwrap_err();
+        assert!(e.to_string().contains("modal.mass") && e.to_string().contains("symmetric"));
+        let e = Structure::new(neg_def(), i2.clone(), i2.clone(), 0.0, names(2), "m").unwrap_err();
+        assert!(matches!(e, SystemError::MassNotPositiveDefinite { .. }));
+        let e = Structure::new(
+            i2.clone(),
+            i2.clone(),
+            i2.clone(),
+            0.0,
+            vec!["a".into(), "a".into()],
+            "m",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("distinct"));
+        let e = Structure::new(
+            i2.clone(),
+            DMatrix::zeros(3, 3),
+            i2,
+            f64::NAN,
+            names(2),
+            "m",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("m.damping"));
+    }
+
+    fn neg_def() -> DMatrix<f64> {
+        DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])
+    }
+
+    #[test]
+    fn modal_damping_gives_the_ratio_of_each_mode() {
+        let m = DMatrix::from_row_slice(2, 2, &[2.0, 0.3, 0.3, 1.0]);
+        let k = DMatrix::from_row_slice(2, 2, &[8.0, -1.0, -1.0, 9.0]);
+        let s = Structure::new(m, DMatrix::zeros(2, 2), k, 0.0, names(2), "")
+            .unwrap()
+            .with_modal_damping(&[0.01, 0.05], "zeta")
+            .unwrap();
+        for mode in s.wind_off_modes().unwrap().iter() {
+            let phi = nalgebra::DVector::from_column_slice(&mode.shape);
+            let c = (phi.transpose() * s.damping() * &phi)[(0, 0)];
+            let zeta = c / (2.0 * mode.frequency);
+            assert!((zeta - [0.01, 0.05][mode.dominant]).abs() < 1e-14, "{zeta}");
+        }
     }
 }

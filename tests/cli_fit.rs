@@ -59,8 +59,11 @@ fn lags_k_max_and_optimization_options() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["gammas"].as_array().unwrap().len(), 3);
     assert_eq!(v["k_max"], 0.8);
+    // What the optimizer found, not the better of start and end: it must have improved on the
+    // seed's lags (measured: objective 3.5e-3 -> 2.6e-4).
     let o = &v["lag_optimization"];
-    assert!(o["rms_error_after"].as_f64().unwrap() <= o["rms_error_before"].as_f64().unwrap());
+    assert_eq!(o["improved"], true);
+    assert!(o["objective_after"].as_f64().unwrap() < 0.5 * o["objective_before"].as_f64().unwrap());
 }
 
 #[test]

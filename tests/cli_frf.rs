@@ -37,10 +37,12 @@ fn outputs_and_the_mcap_overlay_simulate_topics() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["critical_growth_rate"].as_f64().unwrap() < 0.0);
-    assert!(!v["peaks"]["h_F"].as_array().unwrap().is_empty());
+    assert!(!v["peaks"]["h/plunge_force"].as_array().unwrap().is_empty());
     let text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(text.lines().count(), 501);
-    assert!(text.starts_with("omega,h_F_exact_mag,h_F_exact_phase_deg,h_F_rfa_mag"));
+    assert!(text.starts_with(
+        "omega,h/plunge_force_exact_mag,h/plunge_force_exact_phase_deg,h/plunge_force_rfa_mag"
+    ));
     assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
     let bytes = std::fs::read(&mcap).unwrap();
     let mut topics = std::collections::BTreeSet::new();

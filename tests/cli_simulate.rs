@@ -76,11 +76,11 @@ fn default_log_path_and_human_summary() {
         "critical",
         "predicted",
         "measured",
-        "logs/wind_tunnel_wing_17p5.mcap",
+        "logs/wind_tunnel_wing_17p5_impulse-plunge.mcap",
     ] {
         assert!(text.contains(s), "{s} in {text}");
     }
-    let path = repo_path("logs/wind_tunnel_wing_17p5.mcap");
+    let path = repo_path("logs/wind_tunnel_wing_17p5_impulse-plunge.mcap");
     assert!(path.exists());
     let _ = std::fs::remove_file(path);
 }

@@ -22,10 +22,10 @@ const ROUTES_RTOL: f64 = 1e-6;
 
 fn determinant_in_sweep(m: &Model) -> Vec<FlutterPoint> {
     let s = m.sweep();
-    determinant_flutter(m, &DeterminantSettings::default())
+    determinant_flutter(m.system(), &DeterminantSettings::default())
         .unwrap()
         .into_iter()
-        .filter(|p| p.speed >= s.start && p.speed <= s.stop)
+        .filter(|p| p.speed >= s.start() && p.speed <= s.stop())
         .collect()
 }
 
@@ -34,7 +34,7 @@ fn determinant_and_pk_agree_on_every_crossing_of_every_model() {
     for name in SHIPPED_MODELS {
         let m = model(name);
         let det = determinant_in_sweep(&m);
-        let pk = pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter;
+        let pk = pk_sweep(m.system(), &m.sweep().speeds()).unwrap().flutter;
         assert!(
             !det.is_empty(),
             "{name}: every shipped model flutters in its sweep"
@@ -129,12 +129,12 @@ fn determinant_equals_the_seed_quadratic() {
     const QUADRATIC_RTOL: f64 = 1e-9;
     for name in ["hodges_pierce", "hodges_pierce_jones"] {
         let m = model(name);
-        let Aero::Section(aero) = &m.aero else {
+        let Aero::Section(aero) = m.system().aero() else {
             unreachable!()
         };
-        let s = &m.section;
+        let s = m.section().unwrap();
         let (v, w) = seed_quadratic_flutter(
-            s.mass_ratio(m.density),
+            s.mass_ratio(m.system().density()),
             s.r2(),
             s.omega_h() / s.omega_theta(),
             s.x_theta(),
@@ -157,7 +157,7 @@ fn determinant_equals_the_seed_quadratic() {
 fn hodges_pierce_lies_in_the_published_window() {
     for name in ["hodges_pierce", "hodges_pierce_jones"] {
         let m = model(name);
-        let f = &pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter[0];
+        let f = &pk_sweep(m.system(), &m.sweep().speeds()).unwrap().flutter[0];
         println!("{name}: U_F = {:.5}, w_F = {:.5}", f.speed, f.frequency);
         assert!((2.15..=2.2).contains(&f.speed), "{name}: {f:?}");
         assert!((0.64..=0.65).contains(&f.frequency), "{name}: {f:?}");
@@ -182,7 +182,7 @@ fn ha145a_is_near_the_published_speeds() {
 
     let cg37 = model("ha145a_cg37");
     let f37 = &determinant_in_sweep(&cg37)[0];
-    let d37 = divergence_speeds(&cg37).unwrap();
+    let d37 = divergence_speeds(cg37.system()).unwrap();
     println!(
         "CG 37 %: flutter {:.2} ft/s, divergence {:.2} ft/s",
         f37.speed, d37[0].speed
@@ -197,13 +197,14 @@ fn ha145a_is_near_the_published_speeds() {
 fn divergence_matches_closed_form() {
     for name in SHIPPED_MODELS {
         let m = model(name);
-        let s = &m.section;
-        let d = divergence_speeds(&m).unwrap();
+        let s = m.section().unwrap();
+        let d = divergence_speeds(m.system()).unwrap();
         if s.a <= -0.5 {
             assert!(d.is_empty(), "{name}: {d:?}");
         } else {
-            let closed =
-                (s.k_theta / (2.0 * PI * m.density * s.semichord.powi(2) * (0.5 + s.a))).sqrt();
+            let closed = (s.k_theta
+                / (2.0 * PI * m.system().density() * s.semichord.powi(2) * (0.5 + s.a)))
+                .sqrt();
             assert_eq!(d.len(), 1);
             assert!(
                 rel(d[0].speed, closed) < 1e-12,
@@ -221,19 +222,18 @@ fn divergence_matches_closed_form() {
 #[test]
 fn pk_at_vanishing_speed_gives_in_air_frequencies() {
     for name in SHIPPED_MODELS {
-        let mut m = model(name);
-        m.structure.hysteretic_g = 0.0;
-        let s = &m.section;
+        let m = common::without_g(name);
+        let s = m.section().unwrap();
         let b = s.semichord;
         let app = DMatrix::from_row_slice(2, 2, &[1.0, -s.a, -s.a, 0.125 + s.a * s.a])
-            * (PI * m.density * b.powi(4));
-        let mm = &m.structure.mass + app;
+            * (PI * m.system().density() * b.powi(4));
+        let mm = m.system().structure().mass() + app;
         let l = mm.clone().cholesky().unwrap().l().try_inverse().unwrap();
-        let eig = SymmetricEigen::new(&l * &m.structure.stiffness * l.transpose());
+        let eig = SymmetricEigen::new(&l * m.system().structure().stiffness() * l.transpose());
         let mut w: Vec<f64> = eig.eigenvalues.iter().map(|e| e.sqrt()).collect();
         w.sort_by(f64::total_cmp);
         let u = 1e-6 * b * w[1];
-        let problem = PkProblem::new(&m).unwrap();
+        let problem = PkProblem::new(m.system()).unwrap();
         for (j, wj) in w.iter().enumerate() {
             let r = problem.solve(u, Complex64::new(0.0, *wj), "mode").unwrap();
             assert!(
@@ -250,11 +250,13 @@ fn pk_at_vanishing_speed_gives_in_air_frequencies() {
 #[test]
 fn structural_damping_raises_the_flutter_speed() {
     let with_g = model("ha145a_cg45");
-    let mut no_g = with_g.clone();
-    no_g.structure.hysteretic_g = 0.0;
+    let no_g = common::without_g("ha145a_cg45");
     let u_g = determinant_in_sweep(&with_g)[0].speed;
     let u_0 = determinant_in_sweep(&no_g)[0].speed;
-    let pk_0 = pk_sweep(&no_g, &no_g.sweep().speeds()).unwrap().flutter[0].speed;
+    let pk_0 = pk_sweep(no_g.system(), &no_g.sweep().speeds())
+        .unwrap()
+        .flutter[0]
+        .speed;
     println!("HA145A CG 45 %: U_F = {u_0:.3} (g = 0), {u_g:.3} (g = 0.03)");
     assert!(u_g > u_0);
     assert!(rel(pk_0, u_0) < ROUTES_RTOL);
@@ -272,13 +274,13 @@ fn viscous_damping_routes_agree() {
         "\"k_theta\": 37.3,\n    \"zeta_h\": 0.02,\n    \"zeta_theta\": 0.03",
     );
     let m = Model::from_json_str(&damped, "damped.json").unwrap();
-    assert!(m.structure.damping.norm() > 0.0);
+    assert!(m.system().structure().damping().norm() > 0.0);
     let d = determinant_in_sweep(&m);
-    let p = pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter;
+    let p = pk_sweep(m.system(), &m.sweep().speeds()).unwrap().flutter;
     let fit = m.fit_rfa().unwrap();
     let s = fluttersim::stability::sweep::statespace_sweep(
-        &m,
-        &fit.approx,
+        m.system(),
+        &fit.realization,
         &m.sweep().speeds(),
         &mut |_, _| {},
     )
@@ -301,10 +303,12 @@ fn viscous_damping_routes_agree() {
 #[test]
 fn coarse_pk_sweeps_are_rescued_or_refused() {
     let m = model("wind_tunnel_wing");
-    let fine = pk_sweep(&m, &m.sweep().speeds()).unwrap().flutter;
-    let coarse = pk_sweep(&m, &[1.0, 12.0, 23.0, 34.0]).unwrap().flutter;
+    let fine = pk_sweep(m.system(), &m.sweep().speeds()).unwrap().flutter;
+    let coarse = pk_sweep(m.system(), &[1.0, 12.0, 23.0, 34.0])
+        .unwrap()
+        .flutter;
     assert_eq!(coarse.len(), fine.len());
     assert!(rel(coarse[0].speed, fine[0].speed) < ROUTES_RTOL);
-    let e = pk_sweep(&m, &[1.0, 100_001.0]).unwrap_err();
+    let e = pk_sweep(m.system(), &[1.0, 100_001.0]).unwrap_err();
     assert!(e.to_string().contains("finer --speeds step"), "{e}");
 }

@@ -71,8 +71,8 @@ fn layout_paths_resolve_in_real_logs() {
     .unwrap();
     let fit = m.fit_rfa().unwrap();
     let sweep = fluttersim::stability::sweep::statespace_sweep(
-        &m,
-        &fit.approx,
+        m.system(),
+        &fit.realization,
         &m.sweep().speeds(),
         &mut |_, _| {},
     )

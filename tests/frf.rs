@@ -6,7 +6,6 @@ mod common;
 
 use common::{model, rel};
 use fluttersim::frf::{exact_frf, impulse_response_fft, peaks, rfa_frf};
-use fluttersim::model::RfaSpec;
 use fluttersim::sim::{simulate, Excitation, Integrator, MemoryRecorder, SimSettings};
 use fluttersim::statespace::StateSpace;
 use fluttersim::Model;
@@ -14,16 +13,22 @@ use fluttersim::Model;
 const SPEED: f64 = 15.0;
 
 fn statespace(m: &Model, lags: usize) -> StateSpace {
-    let spec = RfaSpec {
-        lags,
-        ..m.rfa.clone()
-    };
+    let mut spec = m.rfa().clone();
+    spec.set_lags(lags).unwrap();
     let fit = m.fit_rfa_with(&spec).unwrap();
-    StateSpace::assemble(m, &fit.approx, SPEED, None).unwrap()
+    StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        None,
+        SPEED,
+        fluttersim::statespace::Hysteretic::Omit,
+    )
+    .unwrap()
 }
 
 fn growth_rate(ss: &StateSpace) -> f64 {
-    ss.a.clone()
+    ss.a()
+        .clone()
         .complex_eigenvalues()
         .iter()
         .filter(|z| z.im.abs() > 1.0)
@@ -36,7 +41,7 @@ fn growth_rate(ss: &StateSpace) -> f64 {
 fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
     let ss = statespace(m, lags);
     let (duration, dt) = (3.0, 1e-3);
-    let fft = impulse_response_fft(m, SPEED, 0, duration, dt, growth_rate(&ss)).unwrap();
+    let fft = impulse_response_fft(m.system(), SPEED, 0, duration, dt, growth_rate(&ss)).unwrap();
     let settings = SimSettings {
         duration_s: duration,
         dt_s: dt,
@@ -100,20 +105,27 @@ fn frf_peaks_sit_at_the_eigenfrequencies() {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
         let sweep = fluttersim::stability::sweep::statespace_sweep(
-            &m,
-            &fit.approx,
+            m.system(),
+            &fit.realization,
             &m.sweep().speeds(),
             &mut |_, _| {},
         )
         .unwrap();
         let speed = 0.6 * sweep.flutter[0].speed;
-        let ss = StateSpace::assemble(&m, &fit.approx, speed, None).unwrap();
-        let modes = fluttersim::job::modes_at(&m, &fit, speed).unwrap();
+        let ss = StateSpace::assemble(
+            m.system(),
+            &fit.realization,
+            None,
+            speed,
+            fluttersim::statespace::Hysteretic::Omit,
+        )
+        .unwrap();
+        let modes = fluttersim::job::modes_at(m.system(), &fit.realization, speed).unwrap();
         let wmax = 2.0 * modes.iter().map(|x| x.frequency).fold(0.0, f64::max);
         let omegas: Vec<f64> = (0..4000).map(|i| wmax * i as f64 / 3999.0).collect();
         let g: Vec<_> = omegas
             .iter()
-            .map(|&w| exact_frf(&m, speed, w).unwrap())
+            .map(|&w| exact_frf(m.system(), speed, w).unwrap())
             .collect();
         for mode in &modes {
             let omega_n = mode.re.hypot(mode.im);
@@ -139,16 +151,23 @@ fn frf_peaks_sit_at_the_eigenfrequencies() {
 fn exact_and_rfa_frf_agree_near_the_peaks() {
     let m = model("wind_tunnel_wing");
     let fit = m.fit_rfa().unwrap();
-    let ss = StateSpace::assemble(&m, &fit.approx, SPEED, None).unwrap();
+    let ss = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        None,
+        SPEED,
+        fluttersim::statespace::Hysteretic::Omit,
+    )
+    .unwrap();
     let omegas: Vec<f64> = (0..3000).map(|i| 120.0 * i as f64 / 2999.0).collect();
     for (r, c) in [(0, 0), (1, 1)] {
         let mag: Vec<f64> = omegas
             .iter()
-            .map(|&w| exact_frf(&m, SPEED, w).unwrap()[(r, c)].norm())
+            .map(|&w| exact_frf(m.system(), SPEED, w).unwrap()[(r, c)].norm())
             .collect();
         for (w, _) in peaks(&omegas, &mag) {
-            let e = exact_frf(&m, SPEED, w).unwrap()[(r, c)];
-            let a = rfa_frf(&ss, w).unwrap()[(r, c)];
+            let e = exact_frf(m.system(), SPEED, w).unwrap()[(r, c)];
+            let a = rfa_frf(&ss, w, 2, 2).unwrap()[(r, c)];
             let d = (e - a).norm() / e.norm();
             println!("G({r},{c}) peak at {w:.3} rad/s: |exact - rfa| / |exact| = {:.3} % (fit error {:.2} %)", 100.0 * d, 100.0 * fit.report.max_rel_error);
             assert!(d < fit.report.max_rel_error);
@@ -162,9 +181,16 @@ fn exact_and_rfa_frf_agree_near_the_peaks() {
 fn static_frf_is_the_same_for_both() {
     let m = model("hodges_pierce");
     let fit = m.fit_rfa().unwrap();
-    let ss = StateSpace::assemble(&m, &fit.approx, 1.5, None).unwrap();
-    let e = exact_frf(&m, 1.5, 0.0).unwrap();
-    let a = rfa_frf(&ss, 0.0).unwrap();
+    let ss = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        None,
+        1.5,
+        fluttersim::statespace::Hysteretic::Omit,
+    )
+    .unwrap();
+    let e = exact_frf(m.system(), 1.5, 0.0).unwrap();
+    let a = rfa_frf(&ss, 0.0, 2, 2).unwrap();
     let d = (&e - &a).iter().map(|z| z.norm()).fold(0.0, f64::max)
         / e.iter().map(|z| z.norm()).fold(0.0, f64::max);
     assert!(d < 1e-10, "{d:e}");
@@ -180,7 +206,7 @@ fn unstable_speeds_and_bad_grids_are_errors() {
         (15.0, 3.0, 0.0, -1.0, "dt"),
         (15.0, 3.0, 1e-9, -1.0, "FFT points"),
     ] {
-        let e = impulse_response_fft(&m, speed, 0, duration, dt, sigma)
+        let e = impulse_response_fft(m.system(), speed, 0, duration, dt, sigma)
             .unwrap_err()
             .to_string();
         assert!(e.contains(needle), "{needle}: {e}");

@@ -90,15 +90,21 @@ fn exercise(text: &str) -> bool {
     let Ok(m) = Model::from_json_str(text, "fuzz.json") else {
         return false;
     };
-    let _ = divergence_speeds(&m);
+    let _ = divergence_speeds(m.system());
     let Ok(fit) = m.fit_rfa() else { return true };
     let s = m.sweep();
     let speeds: Vec<f64> = (1..=4)
-        .map(|i| s.start + (s.stop - s.start) * i as f64 / 4.0)
+        .map(|i| s.start() + (s.stop() - s.start()) * i as f64 / 4.0)
         .collect();
-    let _ = statespace_sweep(&m, &fit.approx, &speeds, &mut |_, _| {});
-    let _ = StateSpace::assemble(&m, &fit.approx, speeds[0], Some(1.0));
-    let _ = m.fit_gust(&m.rfa, &fit.approx);
+    let _ = statespace_sweep(m.system(), &fit.realization, &speeds, &mut |_, _| {});
+    let _ = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        None,
+        speeds[0],
+        fluttersim::statespace::Hysteretic::AtFrequency(1.0),
+    );
+    let _ = m.fit_gust(m.rfa(), &fit.realization);
     true
 }
 

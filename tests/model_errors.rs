@@ -178,6 +178,6 @@ fn missing_file_and_directory_are_read_errors() {
 fn every_shipped_model_loads() {
     for name in common::SHIPPED_MODELS {
         let m = common::model(name);
-        assert_eq!(m.name, name);
+        assert_eq!(m.name(), name);
     }
 }

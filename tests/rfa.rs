@@ -67,7 +67,7 @@ fn recovers_known_coefficients_of_a_rectangular_matrix() {
         ..FitSettings::default()
     };
     let f = fit(&samples, &settings).unwrap();
-    let diff = max_coefficient_difference(&f.approx, &truth);
+    let diff = max_coefficient_difference(f.realization.as_roger().unwrap(), &truth);
     println!(
         "recovery: max coefficient error {diff:.2e}, fit error {:.2e}",
         f.report.max_rel_error
@@ -91,7 +91,7 @@ proptest! {
         let truth = random_approx(seed, 2, 2, &gammas);
         let samples = Samples::from_fn(grid(1.5, 25), |k| truth.eval(k)).unwrap();
         let f = fit(&samples, &FitSettings { lags: Lags::Given(gammas.to_vec()), ..FitSettings::default() }).unwrap();
-        prop_assert!(max_coefficient_difference(&f.approx, &truth) < RECOVERY_TOL);
+        prop_assert!(max_coefficient_difference(f.realization.as_roger().unwrap(), &truth) < RECOVERY_TOL);
     }
 }
 
@@ -101,8 +101,8 @@ proptest! {
 fn jones_section_is_reproduced_to_round_off_with_its_lags() {
     const ROUND_OFF: f64 = 1e-12;
     let m = model("hodges_pierce_jones");
-    let mut spec = m.rfa.clone();
-    spec.gammas = Some(vec![0.0455, 0.3]);
+    let mut spec = m.rfa().clone();
+    spec.set_gammas(vec![0.0455, 0.3]).unwrap();
     let f = m.fit_rfa_with(&spec).unwrap();
     println!(
         "Jones, 2 lags: max rel error {:.2e}",
@@ -111,7 +111,7 @@ fn jones_section_is_reproduced_to_round_off_with_its_lags() {
     assert!(f.report.max_rel_error < ROUND_OFF);
     // Off the fitted grid too.
     for k in [0.013, 0.77, 3.0] {
-        let d = cmax(&(f.approx.eval(k) - m.aero.q(k)));
+        let d = cmax(&(f.realization.eval(k) - m.system().q(k)));
         assert!(d < 1e-11, "k = {k}: {d:e}");
     }
 }
@@ -124,8 +124,11 @@ fn exact_theodorsen_four_lags_is_within_two_percent() {
     const FOUR_LAG_TOL: f64 = 0.02;
     for name in common::SHIPPED_MODELS {
         let m = model(name);
-        let spec = fluttersim::model::RfaSpec::default();
-        assert_eq!((spec.lags, spec.k_max, spec.k_samples), (4, 1.0, 40));
+        let spec = fluttersim::RfaSpec::default();
+        assert_eq!(
+            (spec.lags(), spec.k_max(m.system()), spec.k_samples()),
+            (4, 1.0, 40)
+        );
         let f = m.fit_rfa_with(&spec).unwrap();
         println!(
             "{name:>20}: 4 lags, max rel error {:.4} %, rms {:.3e}, cond {:.0}",
@@ -142,24 +145,24 @@ fn exact_theodorsen_four_lags_is_within_two_percent() {
 fn exact_at_zero_holds() {
     let m = model("hodges_pierce");
     let f = m.fit_rfa().unwrap();
-    let q0 = m.aero.q(0.0).map(|z| z.re);
-    assert!((f.approx.a(0) - q0).abs().max() < EQUALITY_TOL);
+    let q0 = m.system().q0();
+    assert!((f.realization.a0() - q0).abs().max() < EQUALITY_TOL);
     // Off: A0 differs from Q(0) (the least-squares optimum is not exact there).
-    let mut spec = m.rfa.clone();
-    spec.exact_at_zero = false;
+    let mut spec = m.rfa().clone();
+    spec.set_exact_at_zero(false);
     let free = m.fit_rfa_with(&spec).unwrap();
-    assert!((free.approx.a(0) - m.aero.q(0.0).map(|z| z.re)).abs().max() > 1e-6);
+    assert!((free.realization.a0() - m.system().q0()).abs().max() > 1e-6);
     assert!(free.report.rms_error <= f.report.rms_error);
 }
 
 #[test]
 fn exact_at_chosen_reduced_frequencies_holds() {
     let m = model("hodges_pierce");
-    let mut spec = m.rfa.clone();
-    spec.exact_at = vec![0.3, 0.62];
+    let mut spec = m.rfa().clone();
+    spec.set_exact_at(vec![0.3, 0.62]).unwrap();
     let f = m.fit_rfa_with(&spec).unwrap();
     for k in [0.3, 0.62] {
-        let d = cmax(&(f.approx.eval(k) - m.aero.q(k)));
+        let d = cmax(&(f.realization.eval(k) - m.system().q(k)));
         assert!(d < EQUALITY_TOL, "k = {k}: {d:e}");
     }
 }
@@ -169,26 +172,26 @@ fn exact_at_chosen_reduced_frequencies_holds() {
 #[test]
 fn fixed_a2_and_a1_hold() {
     let m = model("hodges_pierce");
-    let (b, a) = (m.section.semichord, m.section.a);
+    let (b, a) = (m.section().unwrap().semichord, m.section().unwrap().a);
     let a2 = DMatrix::from_row_slice(2, 2, &[1.0, -a, -a, 0.125 + a * a]) * (-2.0 * PI * b * b);
-    let samples = m.rfa_samples(&m.rfa).unwrap();
+    let (samples, base) = q_samples_and_settings();
     let settings = FitSettings {
         fixed_a2: Some(a2.clone()),
-        ..m.rfa.fit_settings()
+        ..base.clone()
     };
     let f = fit(&samples, &settings).unwrap();
-    assert!((f.approx.a(2) - &a2).abs().max() < EQUALITY_TOL);
+    assert!((f.realization.a2() - &a2).abs().max() < EQUALITY_TOL);
     println!(
         "A2 fixed to theory: max rel error {:.4}",
         f.report.max_rel_error
     );
-    let a1 = f.approx.a(1).clone();
+    let a1 = f.realization.a1().clone();
     let settings = FitSettings {
         fixed_a1: Some(a1.clone()),
-        ..m.rfa.fit_settings()
+        ..base
     };
     let g = fit(&samples, &settings).unwrap();
-    assert!((g.approx.a(1) - a1).abs().max() < EQUALITY_TOL);
+    assert!((g.realization.a1() - a1).abs().max() < EQUALITY_TOL);
 }
 
 #[test]
@@ -197,15 +200,15 @@ fn coefficient_bounds_hold_and_are_active() {
     let free = m.fit_rfa().unwrap();
     // A0 is fixed by exact_at_zero and is not bounded; the others are.
     let largest_free = |f: &fluttersim::rfa::Fit| {
-        f.approx.coefficients[1..]
+        f.realization.as_roger().unwrap().coefficients[1..]
             .iter()
             .map(|c| c.abs().max())
             .fold(0.0, f64::max)
     };
     let biggest = largest_free(&free);
     let bound = 0.7 * biggest;
-    let mut spec = m.rfa.clone();
-    spec.bound = Some(bound);
+    let mut spec = m.rfa().clone();
+    spec.set_bound(bound).unwrap();
     let f = m.fit_rfa_with(&spec).unwrap();
     let largest = largest_free(&f);
     println!(
@@ -223,9 +226,9 @@ fn coefficient_bounds_hold_and_are_active() {
 #[test]
 fn contradictory_constraints_keep_the_solver_status() {
     let m = model("hodges_pierce");
-    let mut spec = m.rfa.clone();
-    spec.bound = Some(1e-3);
-    spec.exact_at = vec![0.3, 0.6];
+    let mut spec = m.rfa().clone();
+    spec.set_bound(1e-3).unwrap();
+    spec.set_exact_at(vec![0.3, 0.6]).unwrap();
     match m.fit_rfa_with(&spec) {
         Err(FitError::NotSolved {
             status, row, col, ..
@@ -244,24 +247,27 @@ fn contradictory_constraints_keep_the_solver_status() {
 #[test]
 fn lag_optimization_reduces_the_error() {
     let m = model("hodges_pierce");
-    let mut spec = m.rfa.clone();
-    spec.optimize_lags = true;
+    let mut spec = m.rfa().clone();
+    spec.set_optimize_lags(true);
     let f = m.fit_rfa_with(&spec).unwrap();
     let o = f.report.lag_optimization.as_ref().expect("reported");
     println!(
-        "lag optimization: {:?} -> {:?}, rms {:.3e} -> {:.3e}",
-        o.gammas_before, f.approx.gammas, o.rms_error_before, o.rms_error_after
+        "lag optimization: {:?} -> {:?}, objective {:.3e} -> {:.3e}",
+        o.gammas_before,
+        f.realization.lags(),
+        o.objective_before,
+        o.objective_after
     );
-    assert!(o.rms_error_after < 0.5 * o.rms_error_before);
-    assert!((f.report.rms_error - o.rms_error_after).abs() <= 1e-12);
-    assert!(f.approx.gammas.iter().all(|&g| g > 0.0));
+    assert!(o.improved);
+    assert!(o.objective_after < 0.5 * o.objective_before);
+    assert!(f.realization.lags().iter().all(|&g| g > 0.0));
 }
 
 #[test]
 fn close_lags_warn_about_conditioning() {
     let m = model("hodges_pierce");
-    let mut spec = m.rfa.clone();
-    spec.gammas = Some(vec![0.1, 0.10001, 0.5]);
+    let mut spec = m.rfa().clone();
+    spec.set_gammas(vec![0.1, 0.10001, 0.5]).unwrap();
     let f = m.fit_rfa_with(&spec).unwrap();
     println!(
         "close lags: condition number {:.3e}",
@@ -287,9 +293,15 @@ fn seed_lag_rule() {
     assert_eq!(default_lags(6, 1.0).len(), 6);
 }
 
-fn q_samples() -> Samples {
+fn q_samples_and_settings() -> (Samples, FitSettings) {
     let m = model("hodges_pierce");
-    m.rfa_samples(&m.rfa).unwrap()
+    let k = m.rfa().sample_k(m.system());
+    let samples = Samples::from_fn(k.clone(), |k| m.system().q(k)).unwrap();
+    (samples, m.rfa().fit_settings(m.system(), &k))
+}
+
+fn q_samples() -> Samples {
+    q_samples_and_settings().0
 }
 
 fn expect_setting_error(settings: FitSettings, field: &str) {
@@ -435,17 +447,17 @@ fn bad_rfa_blocks_in_model_files() {
         "m.json",
     )
     .unwrap();
-    assert_eq!(ok.rfa.lags, 2);
-    assert_eq!(ok.rfa.sample_k().len(), 31);
+    assert_eq!(ok.rfa().lags(), 2);
+    assert_eq!(ok.rfa().sample_k(ok.system()).len(), 31);
     // The apparent mass from the file equals the independent formula of `fixed_a2_and_a1_hold`
     // and is honoured by the fit.
     let am =
         fluttersim::Model::from_json_str(&with(r#"{"apparent_mass_a2": true}"#), "m.json").unwrap();
-    let (b, a) = (am.section.semichord, am.section.a);
+    let (b, a) = (am.section().unwrap().semichord, am.section().unwrap().a);
     let theory = DMatrix::from_row_slice(2, 2, &[1.0, -a, -a, 0.125 + a * a]) * (-2.0 * PI * b * b);
-    assert!((am.rfa.fixed_a2.as_ref().unwrap() - &theory).abs().max() < 1e-14);
+    assert!((am.rfa().fixed_a2().unwrap() - &theory).abs().max() < 1e-14);
     let f = am.fit_rfa().unwrap();
-    assert!((f.approx.a(2) - &theory).abs().max() < EQUALITY_TOL);
+    assert!((f.realization.a2() - &theory).abs().max() < EQUALITY_TOL);
     let fixed = fluttersim::Model::from_json_str(
         &with(r#"{"fixed_a1": [[0.5, 0], [0, -0.25]]}"#),
         "m.json",
@@ -453,7 +465,7 @@ fn bad_rfa_blocks_in_model_files() {
     .unwrap();
     let f = fixed.fit_rfa().unwrap();
     assert!(
-        (f.approx.a(1) - DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, -0.25]))
+        (f.realization.a1() - DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, -0.25]))
             .abs()
             .max()
             < EQUALITY_TOL

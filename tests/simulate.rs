@@ -11,7 +11,7 @@ use common::{model, rel, SHIPPED_MODELS};
 use fluttersim::job::{self, InputKind, JobSettings};
 use fluttersim::sim::{simulate, Excitation, Gust, Integrator, MemoryRecorder, SimSettings};
 use fluttersim::stability::sweep::statespace_sweep;
-use fluttersim::statespace::StateSpace;
+use fluttersim::statespace::{Hysteretic, StateSpace};
 use fluttersim::Model;
 
 fn tmp(name: &str) -> PathBuf {
@@ -22,9 +22,14 @@ fn tmp(name: &str) -> PathBuf {
 
 fn flutter_speed(m: &Model) -> f64 {
     let fit = m.fit_rfa().unwrap();
-    statespace_sweep(m, &fit.approx, &m.sweep().speeds(), &mut |_, _| {})
-        .unwrap()
-        .flutter[0]
+    statespace_sweep(
+        m.system(),
+        &fit.realization,
+        &m.sweep().speeds(),
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .flutter[0]
         .speed
 }
 
@@ -32,12 +37,12 @@ fn settings(m: &Model, speed: f64, out: PathBuf) -> JobSettings {
     // 40 periods of the critical mode at 200 samples a period; a growing run may stop earlier
     // at the amplitude bound, which still leaves tens of peaks.
     let fit = m.fit_rfa().unwrap();
-    let modes = job::modes_at(m, &fit, speed).unwrap();
+    let modes = job::modes_at(m.system(), &fit.realization, speed).unwrap();
     let crit = modes.iter().max_by(|a, b| a.re.total_cmp(&b.re)).unwrap();
     let period = 2.0 * PI / crit.frequency;
     JobSettings {
         speed,
-        input: InputKind::ImpulsePlunge,
+        input: InputKind::impulse_plunge(),
         impulse: 1e-3,
         duration_s: 40.0 * period,
         dt_s: period / 200.0,
@@ -61,7 +66,7 @@ fn impulse_response_grows_above_and_decays_below_flutter() {
         let uf = flutter_speed(&m);
         // Below the first instability: flutter, or divergence where it comes first (HA145A at
         // CG 37 %: divergence 216.5 ft/s, flutter 258 ft/s).
-        let first = fluttersim::stability::divergence::divergence_speeds(&m)
+        let first = fluttersim::stability::divergence::divergence_speeds(m.system())
             .unwrap()
             .first()
             .map_or(uf, |d| d.speed.min(uf));
@@ -115,9 +120,15 @@ fn exact_and_dopri5_agree() {
     const INTEGRATORS_RTOL: f64 = 1e-7;
     let m = model("wind_tunnel_wing");
     let fit = m.fit_rfa().unwrap();
-    let gust_fit = m.fit_gust(&m.rfa, &fit.approx).unwrap();
-    let ss = StateSpace::assemble_with_gust(&m, &fit.approx, Some(&gust_fit.approx), 20.0, None)
-        .unwrap();
+    let gust_fit = m.fit_gust(m.rfa(), &fit.realization).unwrap();
+    let ss = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        Some(&gust_fit.realization),
+        20.0,
+        Hysteretic::Omit,
+    )
+    .unwrap();
     for excitation in [
         Excitation::Impulse {
             input: 0,
@@ -163,10 +174,13 @@ fn exact_and_dopri5_agree() {
 }
 
 /// A stiffened copy of the default wing barely moves, so its lift is the gust's alone.
-fn rigid(m: &Model) -> Model {
-    let mut r = m.clone();
-    r.structure.stiffness *= 1e8;
-    r
+fn rigid(name: &str) -> Model {
+    common::model_edited(name, |v| {
+        for k in ["k_h", "k_theta"] {
+            let x = v["section"][k].as_f64().unwrap();
+            v["section"][k] = serde_json::json!(x * 1e8);
+        }
+    })
 }
 
 /// A slowly varying gust (1-cosine over 2000 semichords) is quasi-steady: the peak lift is
@@ -175,13 +189,19 @@ fn rigid(m: &Model) -> Model {
 #[test]
 fn slow_gust_gives_quasi_steady_lift() {
     const QUASI_STEADY_RTOL: f64 = 0.01;
-    let m = rigid(&model("wind_tunnel_wing"));
+    let m = rigid("wind_tunnel_wing");
     let (u, w0, b) = (20.0, 0.2, m.semichord());
     let h = 1000.0 * b;
     let fit = m.fit_rfa().unwrap();
-    let gust_fit = m.fit_gust(&m.rfa, &fit.approx).unwrap();
-    let ss =
-        StateSpace::assemble_with_gust(&m, &fit.approx, Some(&gust_fit.approx), u, None).unwrap();
+    let gust_fit = m.fit_gust(m.rfa(), &fit.realization).unwrap();
+    let ss = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        Some(&gust_fit.realization),
+        u,
+        Hysteretic::Omit,
+    )
+    .unwrap();
     let settings = SimSettings {
         duration_s: 2.0 * h / u,
         dt_s: 1e-3,
@@ -207,7 +227,7 @@ fn slow_gust_gives_quasi_steady_lift() {
         .iter()
         .map(|y| y[4])
         .fold(f64::NEG_INFINITY, f64::max);
-    let quasi_steady = 2.0 * PI * m.density * u * b * w0;
+    let quasi_steady = 2.0 * PI * m.system().density() * u * b * w0;
     println!("slow gust: peak lift {peak:.6} N/m, quasi-steady {quasi_steady:.6} N/m");
     assert!(rel(peak, quasi_steady) < QUASI_STEADY_RTOL);
 }
@@ -220,16 +240,22 @@ fn slow_gust_gives_quasi_steady_lift() {
 #[test]
 fn sharp_edged_gust_follows_kussner() {
     const KUSSNER_TOL: f64 = 0.03;
-    let m = rigid(&model("wind_tunnel_wing"));
+    let m = rigid("wind_tunnel_wing");
     let (u, w0, b) = (20.0, 0.1, m.semichord());
     let fit = m.fit_rfa().unwrap();
-    let gust_fit = m.fit_gust(&m.rfa, &fit.approx).unwrap();
+    let gust_fit = m.fit_gust(m.rfa(), &fit.realization).unwrap();
     println!(
         "gust column fit: max rel error {:.4}",
         gust_fit.report.max_rel_error
     );
-    let ss =
-        StateSpace::assemble_with_gust(&m, &fit.approx, Some(&gust_fit.approx), u, None).unwrap();
+    let ss = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        Some(&gust_fit.realization),
+        u,
+        Hysteretic::Omit,
+    )
+    .unwrap();
     let dt = 1e-4;
     let table = Gust::Table {
         t: vec![0.0, dt, 10.0],
@@ -244,7 +270,7 @@ fn sharp_edged_gust_follows_kussner() {
     };
     let mut rec = MemoryRecorder::default();
     simulate(&ss, &Excitation::Gust(table), &settings, &mut rec, None).unwrap();
-    let l_inf = 2.0 * PI * m.density * u * b * w0;
+    let l_inf = 2.0 * PI * m.system().density() * u * b * w0;
     let mut worst: f64 = 0.0;
     for (t, y) in rec.t.iter().zip(&rec.outputs) {
         let s = u * t / b;
@@ -355,7 +381,7 @@ fn divergent_run_stops_cleanly() {
     let out = tmp("diverge.mcap");
     let s = JobSettings {
         speed: 30.0,
-        input: InputKind::ImpulsePlunge,
+        input: InputKind::impulse_plunge(),
         impulse: 1.0,
         duration_s: 1000.0,
         dt_s: 1e-3,
@@ -400,7 +426,7 @@ fn bad_simulation_settings_are_errors() {
     let m = model("wind_tunnel_wing");
     let base = JobSettings {
         speed: 20.0,
-        input: InputKind::ImpulsePlunge,
+        input: InputKind::impulse_plunge(),
         impulse: 1.0,
         duration_s: 1.0,
         dt_s: 1e-3,
@@ -516,11 +542,11 @@ fn static_divergence_is_the_critical_root_between_divergence_and_flutter() {
 fn default_timing_fits_the_model() {
     let m = model("wind_tunnel_wing");
     let fit = m.fit_rfa().unwrap();
-    let (d, dt) = job::default_timing(&job::modes_at(&m, &fit, 15.0).unwrap());
+    let (d, dt) = job::default_timing(&job::modes_at(m.system(), &fit.realization, 15.0).unwrap());
     assert_eq!((d, dt), (job::DEFAULT_DURATION_S, job::DEFAULT_DT_S));
     let hp = model("hodges_pierce");
     let fit = hp.fit_rfa().unwrap();
-    let modes = job::modes_at(&hp, &fit, 1.5).unwrap();
+    let modes = job::modes_at(hp.system(), &fit.realization, 1.5).unwrap();
     let (d, dt) = job::default_timing(&modes);
     let slow = modes
         .iter()

@@ -4,8 +4,7 @@
 mod common;
 
 use common::{model, rel, SHIPPED_MODELS};
-use fluttersim::model::RfaSpec;
-use fluttersim::rfa::RationalApprox;
+use fluttersim::rfa::Realization;
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
 use fluttersim::stability::pk::pk_sweep;
@@ -14,16 +13,16 @@ use fluttersim::statespace::StateSpace;
 use fluttersim::{Model, StateSpaceError};
 use nalgebra::DMatrix;
 
-fn sweep(m: &Model, approx: &RationalApprox) -> EigenSweep {
-    statespace_sweep(m, approx, &m.sweep().speeds(), &mut |_, _| {}).unwrap()
+fn sweep(m: &Model, approx: &Realization) -> EigenSweep {
+    statespace_sweep(m.system(), approx, &m.sweep().speeds(), &mut |_, _| {}).unwrap()
 }
 
 fn first_determinant_flutter(m: &Model) -> fluttersim::stability::FlutterPoint {
     let s = m.sweep();
-    determinant_flutter(m, &DeterminantSettings::default())
+    determinant_flutter(m.system(), &DeterminantSettings::default())
         .unwrap()
         .into_iter()
-        .find(|p| p.speed >= s.start && p.speed <= s.stop)
+        .find(|p| p.speed >= s.start() && p.speed <= s.stop())
         .unwrap()
 }
 
@@ -37,17 +36,25 @@ fn vanishing_speed_gives_the_in_air_eigenvalues() {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
         let b = m.semichord();
-        let mbar = &m.structure.mass - fit.approx.a(2) * (0.5 * m.density * b * b);
-        let k = &m.structure.stiffness;
+        let mbar = m.system().structure().mass()
+            - fit.realization.a2() * (0.5 * m.system().density() * b * b);
+        let k = &m.system().structure().stiffness();
         // det(K − w²M̄) = a w⁴ − c w² + d = 0.
         let a = mbar[(0, 0)] * mbar[(1, 1)] - mbar[(0, 1)] * mbar[(1, 0)];
         let c = k[(0, 0)] * mbar[(1, 1)] + k[(1, 1)] * mbar[(0, 0)];
         let d = k[(0, 0)] * k[(1, 1)];
         let disc = (c * c - 4.0 * a * d).sqrt();
         let w2 = [(c - disc) / (2.0 * a), (c + disc) / (2.0 * a)];
-        let u = 1e-7 * b * m.section.omega_theta();
-        let ss = StateSpace::assemble(&m, &fit.approx, u, None).unwrap();
-        let eig = ss.a.clone().complex_eigenvalues();
+        let u = 1e-7 * b * m.section().unwrap().omega_theta();
+        let ss = StateSpace::assemble(
+            m.system(),
+            &fit.realization,
+            None,
+            u,
+            fluttersim::statespace::Hysteretic::Omit,
+        )
+        .unwrap();
+        let eig = ss.a().clone().complex_eigenvalues();
         for w2 in w2 {
             let w = w2.sqrt();
             let nearest = eig
@@ -68,13 +75,10 @@ fn vanishing_speed_gives_the_in_air_eigenvalues() {
 fn jones_statespace_equals_the_determinant() {
     const SAME_PHYSICS_RTOL: f64 = 1e-6;
     let m = model("hodges_pierce_jones");
-    let spec = RfaSpec {
-        gammas: Some(vec![0.0455, 0.3]),
-        lags: 2,
-        ..m.rfa.clone()
-    };
+    let mut spec = m.rfa().clone();
+    spec.set_gammas(vec![0.0455, 0.3]).unwrap();
     let fit = m.fit_rfa_with(&spec).unwrap();
-    let s = sweep(&m, &fit.approx);
+    let s = sweep(&m, &fit.realization);
     let d = first_determinant_flutter(&m);
     let f = &s.flutter[0];
     println!(
@@ -99,14 +103,11 @@ fn four_lag_statespace_is_close_to_the_references_for_every_model() {
     for name in SHIPPED_MODELS {
         let m = model(name);
         let d = first_determinant_flutter(&m);
-        let spec = RfaSpec {
-            lags: 4,
-            k_max: 1.0,
-            gammas: None,
-            ..m.rfa.clone()
-        };
+        let mut spec = m.rfa().clone();
+        spec.set_lags(4).unwrap();
+        spec.set_k_max(1.0).unwrap();
         let fit = m.fit_rfa_with(&spec).unwrap();
-        let f = sweep(&m, &fit.approx).flutter[0].clone();
+        let f = sweep(&m, &fit.realization).flutter[0].clone();
         let (eu, ew) = (rel(f.speed, d.speed), rel(f.frequency, d.frequency));
         println!(
             "{name:>20}: k_max = 1: U error {:.3} %, w error {:.3} % (k_F = {:.3})",
@@ -115,21 +116,21 @@ fn four_lag_statespace_is_close_to_the_references_for_every_model() {
             d.reduced_frequency
         );
         assert!(eu < SPEED_RTOL, "{name}");
-        if d.reduced_frequency >= fit.approx.gammas[0] {
+        if d.reduced_frequency >= fit.realization.lags()[0] {
             assert!(ew < FREQUENCY_RTOL, "{name}");
         } else {
             // Below the lag range: the shipped rfa block must cover it.
             let own = m.fit_rfa().unwrap();
-            let g = sweep(&m, &own.approx).flutter[0].clone();
+            let g = sweep(&m, &own.realization).flutter[0].clone();
             let (gu, gw) = (rel(g.speed, d.speed), rel(g.frequency, d.frequency));
             println!(
                 "{name:>20}: shipped k_max = {}: U error {:.3} %, w error {:.3} %",
-                m.rfa.k_max,
+                m.rfa().k_max(m.system()),
                 100.0 * gu,
                 100.0 * gw
             );
             assert!(
-                d.reduced_frequency >= own.approx.gammas[0],
+                d.reduced_frequency >= own.realization.lags()[0],
                 "{name}: the shipped rfa must cover k_F"
             );
             assert!(gu < SPEED_RTOL && gw < FREQUENCY_RTOL, "{name}");
@@ -144,8 +145,8 @@ fn statespace_divergence_is_the_static_one() {
     for name in ["hodges_pierce", "ha145a_cg37"] {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
-        let s = sweep(&m, &fit.approx);
-        let stat = divergence_speeds(&m).unwrap();
+        let s = sweep(&m, &fit.realization);
+        let stat = divergence_speeds(m.system()).unwrap();
         println!("{name}: state space {:?} static {:?}", s.divergence, stat);
         assert_eq!(s.divergence.len(), 1);
         assert!(rel(s.divergence[0].speed, stat[0].speed) < 1e-10);
@@ -169,9 +170,9 @@ fn tracking_keeps_identities_through_ha145a() {
     ] {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
-        let s = sweep(&m, &fit.approx);
+        let s = sweep(&m, &fit.realization);
         let speeds: Vec<f64> = s.speeds.clone();
-        let pk = pk_sweep(&m, &speeds).unwrap();
+        let pk = pk_sweep(m.system(), &speeds).unwrap();
         println!(
             "{name}: {} speeds, {} refinements, ambiguous at {:?}",
             s.speeds.len(),
@@ -215,7 +216,7 @@ fn lag_roots_are_real_and_near_the_lags() {
     const LOW_SPEED_SHIFT: f64 = 0.25;
     let m = model("hodges_pierce");
     let fit = m.fit_rfa().unwrap();
-    let s = sweep(&m, &fit.approx);
+    let s = sweep(&m, &fit.realization);
     let b = m.semichord();
     let u_f = s.flutter[0].speed;
     let u_d = s.divergence[0].speed;
@@ -224,13 +225,13 @@ fn lag_roots_are_real_and_near_the_lags() {
         assert!(roots.iter().filter(|r| r.re > 0.0).count() <= usize::from(u > u_d));
         assert_eq!(
             roots.len(),
-            fit.approx.n_lags() * m.structure.dof(),
+            fit.realization.n_lags() * m.system().structure().dof(),
             "at U = {u}"
         );
         for r in roots {
             assert!(r.im.abs() < 1e-9, "U = {u}: {r}");
             assert!(r.re < 0.0 || u > u_d, "U = {u}: {r}");
-            let near = fit.approx.gammas.iter().any(|g| {
+            let near = fit.realization.lags().iter().any(|g| {
                 let pole = -u / b * g;
                 (r.re - pole).abs() < LOW_SPEED_SHIFT * pole.abs()
             });
@@ -244,29 +245,44 @@ fn lag_roots_are_real_and_near_the_lags() {
 
 #[test]
 fn assembly_rejects_bad_input() {
+    use fluttersim::rfa::{RationalApprox, Realization};
+    use fluttersim::statespace::Hysteretic;
     let m = model("hodges_pierce");
     let fit = m.fit_rfa().unwrap();
     for u in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(matches!(
-            StateSpace::assemble(&m, &fit.approx, u, None),
+            StateSpace::assemble(m.system(), &fit.realization, None, u, Hysteretic::Omit),
             Err(StateSpaceError::InvalidSpeed { .. })
         ));
     }
+    let roger = fit.realization.as_roger().unwrap();
     // A2 that cancels the structural mass: M̄ = M − ½ρb²A2 singular.
-    let mut bad = fit.approx.clone();
-    bad.coefficients[2] = &m.structure.mass * (2.0 / (m.density * m.semichord().powi(2)));
-    let e = StateSpace::assemble(&m, &bad, 1.0, None).unwrap_err();
+    let mut c = roger.coefficients.clone();
+    c[2] = m.system().structure().mass() * (2.0 / (m.system().density() * m.semichord().powi(2)));
+    let bad = Realization::Roger(RationalApprox::new(roger.gammas.clone(), c).unwrap());
+    let e = StateSpace::assemble(m.system(), &bad, None, 1.0, Hysteretic::Omit).unwrap_err();
     assert!(e.to_string().contains("singular"), "{e}");
-    let mut wrong = fit.approx.clone();
-    wrong.coefficients[0] = DMatrix::zeros(3, 3);
+    let wrong = Realization::Roger(
+        RationalApprox::new(
+            roger.gammas.clone(),
+            vec![DMatrix::zeros(3, 3); roger.gammas.len() + 3],
+        )
+        .unwrap(),
+    );
     assert!(matches!(
-        StateSpace::assemble(&m, &wrong, 1.0, None),
+        StateSpace::assemble(m.system(), &wrong, None, 1.0, Hysteretic::Omit),
         Err(StateSpaceError::ShapeMismatch { .. })
     ));
     let g = model("ha145a_cg45");
     let gfit = g.fit_rfa().unwrap();
     assert!(matches!(
-        StateSpace::assemble(&g, &gfit.approx, 100.0, Some(0.0)),
+        StateSpace::assemble(
+            g.system(),
+            &gfit.realization,
+            None,
+            100.0,
+            Hysteretic::AtFrequency(0.0)
+        ),
         Err(StateSpaceError::InvalidHystereticFrequency { .. })
     ));
 }
@@ -278,7 +294,7 @@ fn every_model_has_a_finite_tracked_sweep() {
     for name in SHIPPED_MODELS {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
-        let s = sweep(&m, &fit.approx);
+        let s = sweep(&m, &fit.realization);
         assert_eq!(
             s.requested.iter().filter(|r| **r).count(),
             m.sweep().speeds().len()
@@ -298,7 +314,7 @@ fn every_model_has_a_finite_tracked_sweep() {
 fn eigen_solver_failures_are_reported() {
     let mut a = DMatrix::<f64>::identity(4, 4);
     a[(1, 2)] = f64::NAN;
-    let e = fluttersim::linalg::eigenvalues_real(a, || "a test matrix".into()).unwrap_err();
+    let e = fluttersim::linalg::eigenvalues_real(&a, || "a test matrix".into()).unwrap_err();
     assert!(
         e.to_string().contains("did not converge") && e.to_string().contains("non-finite"),
         "{e}"

@@ -43,6 +43,9 @@ struct Args {
     /// Fix A2 to the section's apparent mass -2πb²[[1, -a], [-a, 1/8 + a²]].
     #[arg(long)]
     apparent_mass: bool,
+    /// Weighting of the samples: relative (each by the size of Q at its k) or uniform.
+    #[arg(long)]
+    weighting: Option<String>,
     /// Optimize the lags (Nelder-Mead over log γ), reporting the error before and after.
     #[arg(long)]
     optimize_lags: bool,
@@ -57,84 +60,123 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
-    let mut spec = model.rfa.clone();
+    let system = model.system();
+    let mut spec = model.rfa().clone();
     if let Some(n) = args.lags {
-        spec.lags = n;
-        spec.gammas = None;
+        spec.set_lags(n).context("--lags")?;
     }
     if let Some(g) = args.gammas {
-        spec.lags = g.len();
-        spec.gammas = Some(g);
+        spec.set_gammas(g).context("--gammas")?;
     }
     if let Some(k) = args.k_max {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(anyhow!(
-                "--k-max {k}: expected a finite reduced frequency > 0"
-            ));
-        }
-        spec.k_max = k;
+        spec.set_k_max(k).context("--k-max")?;
     }
     if let Some(n) = args.k_samples {
-        if !(2..=fluttersim::model::MAX_RFA_SAMPLES).contains(&n) {
-            return Err(anyhow!(
-                "--k-samples {n}: expected between 2 and {}",
-                fluttersim::model::MAX_RFA_SAMPLES
-            ));
-        }
-        spec.k_samples = n;
+        spec.set_k_samples(n).context("--k-samples")?;
     }
     if let Some(e) = args.exact_at {
-        spec.exact_at = e;
+        spec.set_exact_at(e).context("--exact-at")?;
     }
     if args.no_exact_at_zero {
-        spec.exact_at_zero = false;
+        spec.set_exact_at_zero(false);
     }
-    if args.bound.is_some() {
-        spec.bound = args.bound;
+    if let Some(b) = args.bound {
+        spec.set_bound(b).context("--bound")?;
     }
-    spec.optimize_lags |= args.optimize_lags;
+    if args.optimize_lags {
+        spec.set_optimize_lags(true);
+    }
+    if let Some(w) = &args.weighting {
+        spec.set_weighting(
+            fluttersim::rfa::spec::Weighting::parse(w)
+                .ok_or_else(|| anyhow!("--weighting {w}: expected relative or uniform"))?,
+        );
+    }
     if args.apparent_mass {
-        spec.fixed_a2 = Some(fluttersim::model::section_apparent_mass_a2(&model.section));
+        let section = model.section().ok_or_else(|| {
+            anyhow!("--apparent-mass: only a `section` model has a known apparent mass")
+        })?;
+        spec.set_fixed_a2(section.apparent_mass_a2());
     }
     let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
-    let (a, r) = (&fit.approx, &fit.report);
+    let (a, r) = (&fit.realization, &fit.report);
+    let k = spec.sample_k(system);
+    let coefficients: Vec<(String, &nalgebra::DMatrix<f64>)> = match a.as_roger() {
+        Some(roger) => roger
+            .coefficients
+            .iter()
+            .enumerate()
+            .map(|(c, m)| {
+                let what = match c {
+                    0 => "stiffness".to_string(),
+                    1 => "damping".to_string(),
+                    2 => "apparent mass".to_string(),
+                    j => format!("lag {:.6}", roger.gammas[j - 3]),
+                };
+                (format!("A{c} ({what})"), m)
+            })
+            .collect(),
+        None => vec![
+            ("A0 (stiffness)".into(), a.a0()),
+            ("A1 (damping)".into(), a.a1()),
+            ("A2 (apparent mass)".into(), a.a2()),
+        ],
+    };
     if args.json {
         let out = json!({
-            "model": model.name,
-            "k_max": spec.k_max,
-            "k_samples": spec.sample_k().len(),
-            "gammas": a.gammas,
+            "model": model.name(),
+            "method": a.method(),
+            "k_max": spec.k_max(system),
+            "k_samples": k.len(),
+            "weighting": spec.weighting().name(),
+            "gammas": a.lags(),
             "max_rel_error": r.max_rel_error,
             "rms_error": r.rms_error,
             "worst_k": r.worst_k,
+            "worst_element": r.worst_element,
             "status": r.status,
             "iterations": r.iterations,
             "condition_number": r.condition_number,
             "warnings": r.warnings,
             "elements": r.elements,
             "lag_optimization": r.lag_optimization,
-            "A": a.coefficients.iter().map(matrix_rows).collect::<Vec<_>>(),
+            "A": coefficients.iter().map(|(_, m)| matrix_rows(m)).collect::<Vec<_>>(),
         });
         return Ok(fluttersim::cli::emit(
             &(serde_json::to_string_pretty(&out)? + "\n"),
         )?);
     }
     let mut t = String::new();
-    writeln!(t, "model      {} ({})", model.name, model.path.display())?;
     writeln!(
         t,
-        "samples    {} on [0, {}]   exact at k = 0: {}   exact at: {:?}",
-        spec.sample_k().len(),
-        spec.k_max,
-        spec.exact_at_zero,
-        spec.exact_at
+        "model      {} ({})",
+        model.name(),
+        model.path().display()
     )?;
-    writeln!(t, "lags       {:?}", a.gammas)?;
+    writeln!(t, "aero       {}", system.aero().describe())?;
+    writeln!(
+        t,
+        "samples    {} on [0, {}]   exact at k = 0: {}   exact at: {:?}   weighting: {}",
+        k.len(),
+        spec.k_max(system),
+        spec.exact_at_zero(),
+        spec.exact_at(),
+        spec.weighting().name()
+    )?;
+    writeln!(t, "lags       {:?}", a.lags())?;
     if let Some(o) = &r.lag_optimization {
         writeln!(
             t,
-            "optimized  from {:?}: rms error {:.4e} -> {:.4e} ({} evaluations)",
-            o.gammas_before, o.rms_error_before, o.rms_error_after, o.evaluations
+            "optimized  from {:?}: objective {:.4e} -> {:.4e} ({} evaluations){}",
+            o.gammas_before,
+            o.objective_before,
+            o.objective_after,
+            o.evaluations,
+            if o.improved {
+                ""
+            } else {
+                ", not better: starting lags kept"
+            }
         )?;
     }
     writeln!(
@@ -145,8 +187,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     writeln!(t, "condition  {:.3e}", r.condition_number)?;
     writeln!(
         t,
-        "error      max relative {:.4e} (at k = {}), rms {:.4e}",
-        r.max_rel_error, r.worst_k, r.rms_error
+        "error      max relative {:.4e} (element {:?} at k = {}), rms {:.4e}",
+        r.max_rel_error, r.worst_element, r.worst_k, r.rms_error
     )?;
     writeln!(t, "\nelement   max rel error   rms error    worst k")?;
     for e in &r.elements {
@@ -156,14 +198,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             e.row, e.col, e.max_rel_error, e.rms_error, e.worst_k
         )?;
     }
-    for (c, m) in a.coefficients.iter().enumerate() {
-        let what = match c {
-            0 => "stiffness".to_string(),
-            1 => "damping".to_string(),
-            2 => "apparent mass".to_string(),
-            j => format!("lag {:.6}", a.gammas[j - 3]),
-        };
-        writeln!(t, "\nA{c} ({what})")?;
+    for (what, m) in &coefficients {
+        writeln!(t, "\n{what}")?;
         for row in matrix_rows(m) {
             let cells: Vec<String> = row.iter().map(|x| format!("{x:>15.7e}")).collect();
             writeln!(t, "  {}", cells.join(" "))?;

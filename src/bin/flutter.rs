@@ -119,18 +119,19 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.k_range.is_some() && args.method != Method::Determinant {
         return Err(anyhow!("--k-range applies to --method determinant only"));
     }
-    let static_divergence = divergence_speeds(&model).context("static divergence")?;
+    let system = model.system();
+    let static_divergence = divergence_speeds(system).context("static divergence")?;
     let outcome = match args.method {
         Method::Determinant => {
             let settings = match &args.k_range {
                 Some(t) => parse_k_range(t)?,
                 None => DeterminantSettings::default(),
             };
-            let all = determinant_flutter(&model, &settings).context("flutter determinant")?;
+            let all = determinant_flutter(system, &settings).context("flutter determinant")?;
             Outcome {
                 flutter: all
                     .into_iter()
-                    .filter(|p| p.speed >= sweep.start && p.speed <= sweep.stop)
+                    .filter(|p| p.speed >= sweep.start() && p.speed <= sweep.stop())
                     .collect(),
                 divergence: static_divergence,
                 table: None,
@@ -138,7 +139,10 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Method::Pk => {
-            let result = pk_sweep(&model, &sweep.speeds()).context("p-k sweep")?;
+            let result = pk_sweep(system, &sweep.speeds()).context("p-k sweep")?;
+            for w in &result.warnings {
+                eprintln!("warning: {w}");
+            }
             Outcome {
                 flutter: result.flutter.clone(),
                 divergence: static_divergence,
@@ -147,15 +151,14 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Method::Statespace => {
-            let mut spec = model.rfa.clone();
+            let mut spec = model.rfa().clone();
             if let Some(n) = args.lags {
-                spec.lags = n;
-                spec.gammas = None;
+                spec.set_lags(n).context("--lags")?;
             }
             let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
             let speeds = sweep.speeds();
             let bar = progress_bar(speeds.len(), args.quiet);
-            let result = statespace_sweep(&model, &fit.approx, &speeds, &mut |i, _| {
+            let result = statespace_sweep(system, &fit.realization, &speeds, &mut |i, _| {
                 if let Some(b) = &bar {
                     b.set_position(i as u64);
                 }
@@ -165,6 +168,9 @@ fn run(args: Args) -> anyhow::Result<()> {
                 b.finish_and_clear();
             }
             for w in &fit.report.warnings {
+                eprintln!("warning: {w}");
+            }
+            for w in &result.warnings {
                 eprintln!("warning: {w}");
             }
             if !result.ambiguous.is_empty() {
@@ -179,7 +185,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 divergence: result.divergence.clone(),
                 table: Some(ModeTable::from(&result)),
                 extra: json!({
-                    "rfa": {"gammas": fit.approx.gammas, "max_rel_error": fit.report.max_rel_error},
+                    "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(), "max_rel_error": fit.report.max_rel_error},
                     "refinements": result.refinements,
                     "ambiguous_speeds": result.ambiguous,
                     // Aerodynamic (real) roots at each speed of `sweep`, apart from the modes.
@@ -196,7 +202,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         if let Some(path) = &args.plot {
             plot::vg_plot(
                 path,
-                &model.name,
+                model.name(),
                 args.method.name(),
                 table,
                 &outcome.flutter,
@@ -210,9 +216,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.json {
         let mut out = json!({
-            "model": model.name,
+            "model": model.name(),
             "method": args.method.name(),
-            "speed_range": {"start": sweep.start, "stop": sweep.stop, "step": sweep.step},
+            "speed_range": {"start": sweep.start(), "stop": sweep.stop(), "step": sweep.step()},
             "flutter": outcome.flutter,
             "divergence": outcome.divergence,
         });
@@ -240,7 +246,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         )?);
     }
     let mut text = String::new();
-    writeln!(text, "model   {} ({})", model.name, model.path.display())?;
+    writeln!(
+        text,
+        "model   {} ({})",
+        model.name(),
+        model.path().display()
+    )?;
     writeln!(text, "method  {}", args.method.name())?;
     if let Some(t) = &outcome.table {
         write!(text, "\n{:>10}", "speed")?;
@@ -294,7 +305,8 @@ fn print_points(
     writeln!(
         text,
         "\nflutter (damping crosses zero) in {}..{}:",
-        sweep.start, sweep.stop
+        sweep.start(),
+        sweep.stop()
     )?;
     if flutter.is_empty() {
         writeln!(text, "  none")?;

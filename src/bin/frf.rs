@@ -7,22 +7,16 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{anyhow, Context};
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use serde_json::json;
 
 use fluttersim::frf::{exact_frf, impulse_response_fft, peaks, rfa_frf};
-use fluttersim::log::{common_metadata, write_atomically, McapRecorder};
+use fluttersim::job::InputKind;
+use fluttersim::linalg::eigenvalues_real;
+use fluttersim::log::{common_metadata, write_atomically, McapRecorder, RecorderOptions};
 use fluttersim::sim::{Recorder, Sample};
-use fluttersim::statespace::StateSpace;
+use fluttersim::statespace::{Hysteretic, StateSpace};
 use fluttersim::{job, plot, Model};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Input {
-    /// Unit impulse of plunge force.
-    ImpulsePlunge,
-    /// Unit impulse of pitch moment.
-    ImpulsePitch,
-}
 
 /// Frequency response (exact Theodorsen and RFA) and the impulse response by inverse FFT.
 #[derive(Debug, Parser)]
@@ -34,9 +28,10 @@ struct Args {
     /// Model file (JSON, see README).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
-    /// Impulse of the logged response.
-    #[arg(long, value_enum, default_value_t = Input::ImpulsePlunge)]
-    input: Input,
+    /// Impulse of the logged response: impulse-plunge | impulse-pitch (a section), or
+    /// impulse:NAME on an input or mode [default: the first input].
+    #[arg(long)]
+    input: Option<String>,
     /// Length of the logged impulse response (s) [default: 5, or 20 periods of the slowest mode].
     #[arg(long)]
     duration: Option<f64>,
@@ -54,7 +49,8 @@ struct Args {
     /// MCAP output for the FFT impulse response (default `logs/<model>_<speed>_fft.mcap`).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// FRF table: omega, then |G| and phase (deg) of h/F, h/M, theta/F, theta/M, exact and RFA.
+    /// FRF table: omega, then |G| and phase (deg) of every output/input pair (a section's h/F,
+    /// h/M, theta/F, theta/M), exact and RFA.
     #[arg(long)]
     csv: Option<PathBuf>,
     /// Magnitude and phase plots of the four FRFs, exact and RFA overlaid (SVG).
@@ -69,10 +65,13 @@ fn main() -> ExitCode {
     fluttersim::cli::exit(run(Args::parse()))
 }
 
-const NAMES: [&str; 4] = ["h_F", "h_M", "theta_F", "theta_M"];
+/// Output/input pairs shown when a model has more than this many (the rest: each output from
+/// the impulse's input).
+const MAX_PAIRS: usize = 16;
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
+    let system = model.system();
     let speed = args.speed;
     if !(speed.is_finite() && speed > 0.0) {
         return Err(anyhow!(
@@ -85,24 +84,47 @@ fn run(args: Args) -> anyhow::Result<()> {
             args.points
         ));
     }
+    let io = system.io();
+    let input_text = args.input.clone().unwrap_or_else(|| match model.section() {
+        Some(_) => "impulse-plunge".into(),
+        None => format!("impulse:{}", io.inputs()[0].name),
+    });
+    let kind = match input_text.as_str() {
+        "impulse-plunge" if model.section().is_some() => InputKind::impulse_plunge(),
+        "impulse-pitch" if model.section().is_some() => InputKind::impulse_pitch(),
+        other => match other.strip_prefix("impulse:") {
+            Some(name) => InputKind::impulse_on(system, name)?,
+            None => {
+                return Err(anyhow!(
+                    "--input {other}: expected impulse-plunge, impulse-pitch (a section) or \
+                     impulse:NAME"
+                ))
+            }
+        },
+    };
+    let input = match &kind {
+        InputKind::Impulse { input, .. } => io.input_index(input).unwrap_or(0),
+        InputKind::Gust(_) => 0,
+    };
     let fit = model.fit_rfa().context("rational function fit")?;
-    let modes = job::modes_at(&model, &fit, speed).context("eigenvalues at the speed")?;
+    let modes =
+        job::modes_at(system, &fit.realization, speed).context("eigenvalues at the speed")?;
     // Hysteretic damping at the critical (least damped) mode's frequency, as in `simulate`.
-    let omega_g = (model.structure.hysteretic_g > 0.0)
-        .then(|| {
-            modes
-                .iter()
-                .max_by(|a, b| a.re.total_cmp(&b.re))
-                .map(|m| m.frequency)
-        })
-        .flatten();
-    let ss = StateSpace::assemble(&model, &fit.approx, speed, omega_g.filter(|w| *w > 0.0))?;
-    let sigma =
-        ss.a.clone()
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| z.re)
-            .fold(f64::NEG_INFINITY, f64::max);
+    let critical_frequency = modes
+        .iter()
+        .max_by(|a, b| a.re.total_cmp(&b.re))
+        .map(|m| m.frequency)
+        .unwrap_or(0.0);
+    let hysteretic = if system.structure().hysteretic_g() > 0.0 && critical_frequency > 0.0 {
+        Hysteretic::AtFrequency(critical_frequency)
+    } else {
+        Hysteretic::Omit
+    };
+    let ss = StateSpace::assemble(system, &fit.realization, None, speed, hysteretic)?;
+    let sigma = eigenvalues_real(ss.a(), || format!("the state-space model at U = {speed}"))?
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max);
     let omega_max = match args.omega_max {
         Some(w) if w.is_finite() && w > 0.0 => w,
         Some(w) => {
@@ -121,28 +143,47 @@ fn run(args: Args) -> anyhow::Result<()> {
     let omegas: Vec<f64> = (0..args.points)
         .map(|i| omega_max * i as f64 / (args.points - 1) as f64)
         .collect();
+    let (no, ni) = (io.outputs().len(), io.inputs().len());
     let exact: Vec<_> = omegas
         .iter()
-        .map(|&w| exact_frf(&model, speed, w))
+        .map(|&w| exact_frf(system, speed, w))
         .collect::<Result<_, _>>()?;
     let rfa: Vec<_> = omegas
         .iter()
-        .map(|&w| rfa_frf(&ss, w))
+        .map(|&w| rfa_frf(&ss, w, no, ni))
         .collect::<Result<_, _>>()?;
-
-    let input = match args.input {
-        Input::ImpulsePlunge => 0,
-        Input::ImpulsePitch => 1,
+    let pairs: Vec<(String, usize, usize)> = if no * ni <= MAX_PAIRS {
+        (0..no)
+            .flat_map(|r| (0..ni).map(move |c| (r, c)))
+            .map(|(r, c)| {
+                (
+                    format!("{}/{}", io.outputs()[r].name, io.inputs()[c].name),
+                    r,
+                    c,
+                )
+            })
+            .collect()
+    } else {
+        (0..no)
+            .map(|r| {
+                (
+                    format!("{}/{}", io.outputs()[r].name, io.inputs()[input].name),
+                    r,
+                    input,
+                )
+            })
+            .collect()
     };
+
     let (dd, dt) = job::default_timing(&modes);
     let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
-    let fft = impulse_response_fft(&model, speed, input, duration, dt, sigma)
+    let fft = impulse_response_fft(system, speed, input, duration, dt, sigma)
         .context("impulse response by inverse FFT")?;
     let out = fluttersim::cli::output_path(
         args.out.as_deref(),
         PathBuf::from(format!(
             "{}_fft.mcap",
-            job::default_log_path(&model, speed)
+            job::default_log_path(&model, speed, &kind.name())
                 .with_extension("")
                 .display()
         )),
@@ -151,27 +192,27 @@ fn run(args: Args) -> anyhow::Result<()> {
     settings.insert("speed".to_string(), speed.to_string());
     settings.insert(
         "method".to_string(),
-        "inverse FFT of the exact-Theodorsen FRF".to_string(),
+        "inverse FFT of the exact FRF".to_string(),
     );
-    settings.insert("input".to_string(), format!("{:?}", args.input));
+    settings.insert("input".to_string(), kind.name());
     settings.insert("dt_s".to_string(), dt.to_string());
     settings.insert("duration_s".to_string(), duration.to_string());
     settings.insert("fft_points".to_string(), fft.points.to_string());
-    let b = model.semichord();
     let mut log = McapRecorder::create(
         &out,
         &common_metadata(&model, settings),
         &[],
-        b,
-        model.section.a,
-        2,
-        false,
+        system,
+        &ss,
+        RecorderOptions {
+            gust: false,
+            aero_states: Some(false),
+        },
     )?;
     for (i, y) in fft.outputs.iter().enumerate() {
-        let state = [y[2] / b, y[3], y[0] / b, y[1]];
         log.record(&Sample {
             t_s: i as f64 * fft.dt_s,
-            state: &state,
+            state: &[],
             outputs: y,
             gust_m_s: None,
         })?;
@@ -179,18 +220,17 @@ fn run(args: Args) -> anyhow::Result<()> {
     let summary = log.finish()?;
 
     let mut table_peaks = serde_json::Map::new();
-    for (p, name) in NAMES.iter().enumerate() {
-        let (r, c) = (p / 2, p % 2);
-        let mag: Vec<f64> = exact.iter().map(|g| g[(r, c)].norm()).collect();
+    for (name, r, c) in &pairs {
+        let mag: Vec<f64> = exact.iter().map(|g| g[(*r, *c)].norm()).collect();
         let pk: Vec<serde_json::Value> = peaks(&omegas, &mag)
             .iter()
             .map(|(w, m)| json!({"frequency": w, "magnitude": m}))
             .collect();
-        table_peaks.insert((*name).to_string(), serde_json::Value::Array(pk));
+        table_peaks.insert(name.clone(), serde_json::Value::Array(pk));
     }
     if let Some(path) = &args.csv {
         let mut s = String::from("omega");
-        for n in NAMES {
+        for (n, _, _) in &pairs {
             write!(
                 s,
                 ",{n}_exact_mag,{n}_exact_phase_deg,{n}_rfa_mag,{n}_rfa_phase_deg"
@@ -199,9 +239,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         s.push('\n');
         for (i, w) in omegas.iter().enumerate() {
             write!(s, "{w}")?;
-            for p in 0..4 {
-                let (r, c) = (p / 2, p % 2);
-                let (e, a) = (exact[i][(r, c)], rfa[i][(r, c)]);
+            for (_, r, c) in &pairs {
+                let (e, a) = (exact[i][(*r, *c)], rfa[i][(*r, *c)]);
                 write!(
                     s,
                     ",{},{},{},{}",
@@ -218,15 +257,15 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(path) = &args.plot {
         let title = format!(
-            "{} at U = {speed}: FRF, exact Theodorsen and {}-lag RFA",
-            model.name,
-            fit.approx.n_lags()
+            "{} at U = {speed}: FRF, exact and {}-lag RFA",
+            model.name(),
+            fit.realization.n_lags()
         );
-        plot::frf_plot(path, &title, &omegas, &exact, &rfa)
+        plot::frf_plot(path, &title, &omegas, &pairs, &exact, &rfa)
             .with_context(|| format!("drawing {}", path.display()))?;
     }
     let report = json!({
-        "model": model.name,
+        "model": model.name(),
         "speed": speed,
         "critical_growth_rate": sigma,
         "modes": modes,
@@ -242,7 +281,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         )?);
     }
     let mut t = String::new();
-    writeln!(t, "model      {} ({})", model.name, model.path.display())?;
+    writeln!(
+        t,
+        "model      {} ({})",
+        model.name(),
+        model.path().display()
+    )?;
     writeln!(
         t,
         "speed      {speed} (model units), critical growth rate {sigma:.6} 1/s"

@@ -9,23 +9,15 @@ use anyhow::{anyhow, Context};
 use clap::{Parser, ValueEnum};
 
 use fluttersim::job::{self, InputKind, JobSettings};
+use fluttersim::plot::Panel;
 use fluttersim::sim::{Gust, Integrator};
 use fluttersim::{plot, Model};
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Input {
-    /// Unit impulse of plunge force (N·s/m, down).
-    ImpulsePlunge,
-    /// Unit impulse of pitch moment (N·m·s/m, nose-up).
-    ImpulsePitch,
-    /// Vertical 1-cosine gust (--gust-length, --gust-velocity).
-    #[value(name = "gust-1cos")]
-    Gust1cos,
-    /// Gust velocity history from a CSV file of `t,w` rows (--gust-file).
-    GustFile,
-}
+/// The inputs `--input` accepts, for messages.
+const INPUTS: &str = "impulse-plunge, impulse-pitch (a section), impulse:NAME (an input or mode \
+                      of the model), gust-1cos, gust-file";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum IntegratorArg {
@@ -51,9 +43,11 @@ struct Args {
     /// Output step (s) [default: 0.001, between 1/1000 and 1/50 of the fastest mode's period].
     #[arg(long)]
     dt: Option<f64>,
-    /// Excitation.
-    #[arg(long, value_enum, default_value_t = Input::ImpulsePlunge)]
-    input: Input,
+    /// Excitation: impulse-plunge | impulse-pitch (a section); impulse:NAME on an input or mode
+    /// of the model (e.g. impulse:mode2); gust-1cos (--gust-length, --gust-velocity); gust-file
+    /// (--gust-file) [default: impulse-plunge for a section, else an impulse on the first mode].
+    #[arg(long)]
+    input: Option<String>,
     /// Impulse magnitude (N·s/m or N·m·s/m).
     #[arg(long, default_value_t = 1.0)]
     impulse: f64,
@@ -107,45 +101,66 @@ fn run(args: Args) -> anyhow::Result<()> {
     ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
     let model = Model::from_path(&args.model)?;
+    let system = model.system();
     let speed = positive(
         "speed",
         args.speed,
         "airspeed in model units; U = 0 has no aerodynamics",
     )?;
     let b = model.semichord();
-    let input = match args.input {
-        Input::ImpulsePlunge => InputKind::ImpulsePlunge,
-        Input::ImpulsePitch => InputKind::ImpulsePitch,
-        Input::Gust1cos => InputKind::Gust(Gust::OneMinusCosine {
-            gradient_m: positive("gust-length", args.gust_length.unwrap_or(10.0 * b), "m")?,
-            velocity_m_s: match args.gust_velocity {
-                Some(w) if w.is_finite() => w,
-                Some(w) => {
-                    return Err(anyhow!(
-                        "--gust-velocity {w}: expected a finite velocity (m/s)"
-                    ))
-                }
-                None => 0.01 * speed,
-            },
-            speed,
-        }),
-        Input::GustFile => {
-            let path = args
-                .gust_file
-                .as_ref()
-                .ok_or_else(|| anyhow!("--input gust-file needs --gust-file FILE.csv"))?;
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("{}: cannot read the gust file", path.display()))?;
-            InputKind::Gust(Gust::from_csv(&text, &path.display().to_string())?)
-        }
+    let default_input = if model.section().is_some() {
+        "impulse-plunge".to_string()
+    } else {
+        format!("impulse:{}", system.structure().names()[0])
     };
-    let out =
-        fluttersim::cli::output_path(args.out.as_deref(), job::default_log_path(&model, speed))?;
+    let input_text = args.input.clone().unwrap_or(default_input);
+    let input =
+        match input_text.as_str() {
+            "impulse-plunge" | "impulse-pitch" if model.section().is_none() => {
+                return Err(anyhow!(
+                "--input {input_text}: expected impulse:NAME for a model that is not a section \
+                 (its inputs: {})",
+                system.io().inputs().iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+            ))
+            }
+            "impulse-plunge" => InputKind::impulse_plunge(),
+            "impulse-pitch" => InputKind::impulse_pitch(),
+            "gust-1cos" => InputKind::Gust(Gust::OneMinusCosine {
+                gradient_m: positive("gust-length", args.gust_length.unwrap_or(10.0 * b), "m")?,
+                velocity_m_s: match args.gust_velocity {
+                    Some(w) if w.is_finite() => w,
+                    Some(w) => {
+                        return Err(anyhow!(
+                            "--gust-velocity {w}: expected a finite velocity (m/s)"
+                        ))
+                    }
+                    None => 0.01 * speed,
+                },
+                speed,
+            }),
+            "gust-file" => {
+                let path = args
+                    .gust_file
+                    .as_ref()
+                    .ok_or_else(|| anyhow!("--input gust-file needs --gust-file FILE.csv"))?;
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("{}: cannot read the gust file", path.display()))?;
+                InputKind::Gust(Gust::from_csv(&text, &path.display().to_string())?)
+            }
+            other => match other.strip_prefix("impulse:") {
+                Some(name) => InputKind::impulse_on(system, name)?,
+                None => return Err(anyhow!("--input {other}: expected one of {INPUTS}")),
+            },
+        };
+    let out = fluttersim::cli::output_path(
+        args.out.as_deref(),
+        job::default_log_path(&model, speed, &input.name()),
+    )?;
     let (duration_s, dt_s) = match (args.duration, args.dt) {
         (Some(d), Some(t)) => (d, t),
         (d, t) => {
             let fit = model.fit_rfa().context("rational function fit")?;
-            let (dd, dt) = job::default_timing(&job::modes_at(&model, &fit, speed)?);
+            let (dd, dt) = job::default_timing(&job::modes_at(system, &fit.realization, speed)?);
             (d.unwrap_or(dd), t.unwrap_or(dt))
         }
     };
@@ -164,12 +179,25 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let report = job::run(&model, &settings, Some(&INTERRUPTED))?;
     if let Some(path) = &args.plot {
+        let units = system.units();
         let title = format!(
-            "{} at U = {} ({}), predicted growth rate {:.4} 1/s",
-            model.name, speed, report.input, report.predicted_growth_rate
+            "{} at U = {} {} ({}), predicted growth rate {:.4} {}",
+            model.name(),
+            speed,
+            units.speed(),
+            report.input,
+            report.predicted_growth_rate,
+            units.rate()
         );
-        plot::time_plot(path, &title, &report.history, report.predicted_growth_rate)
-            .with_context(|| format!("drawing {}", path.display()))?;
+        plot::time_plot(
+            path,
+            &title,
+            &format!("t ({})", units.time()),
+            &time_panels(&model),
+            &report.history,
+            report.predicted_growth_rate,
+        )
+        .with_context(|| format!("drawing {}", path.display()))?;
     }
     if args.json {
         return Ok(fluttersim::cli::emit(
@@ -178,7 +206,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let c = &report.critical_mode;
     let mut t = String::new();
-    writeln!(t, "model      {} ({})", model.name, model.path.display())?;
+    writeln!(
+        t,
+        "model      {} ({})",
+        model.name(),
+        model.path().display()
+    )?;
     writeln!(t, "speed      {speed} (model units)")?;
     writeln!(
         t,
@@ -232,4 +265,55 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     fluttersim::cli::emit(&t)?;
     Ok(())
+}
+
+/// The panels of the time plot: each displacement output and each load on its own panel for a
+/// small model (a section: h, θ, lift, moment), all displacements on one and all loads on
+/// another for a larger one.
+fn time_panels(model: &Model) -> Vec<Panel> {
+    let io = model.system().io();
+    let no = io.outputs().len();
+    let label = |s: &fluttersim::system::Signal| {
+        if s.unit.is_empty() {
+            s.name.clone()
+        } else {
+            format!("{} ({})", s.name, s.unit)
+        }
+    };
+    let loads: Vec<(String, usize)> = io
+        .loads()
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.name.clone(), 1 + 2 * no + i))
+        .collect();
+    if no + loads.len() <= 6 {
+        io.outputs()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Panel {
+                label: label(s),
+                series: vec![(s.name.clone(), 1 + i)],
+            })
+            .chain(io.loads().iter().zip(&loads).map(|(s, l)| Panel {
+                label: label(s),
+                series: vec![l.clone()],
+            }))
+            .collect()
+    } else {
+        vec![
+            Panel {
+                label: "displacement outputs".into(),
+                series: io
+                    .outputs()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| (s.name.clone(), 1 + i))
+                    .collect(),
+            },
+            Panel {
+                label: "loads".into(),
+                series: loads,
+            },
+        ]
+    }
 }

@@ -28,7 +28,7 @@ use num_complex::Complex64;
 use super::{bracketed_root, FlutterPoint, CROSSING_RTOL};
 use crate::error::{LinalgError, StabilityError};
 use crate::linalg::{eigenvalues_complex, inverse_complex, nearest, to_complex};
-use crate::model::Model;
+use crate::system::AeroelasticSystem;
 
 /// Search range of the determinant method in reduced frequency.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,7 +88,7 @@ const REAL_ROOT_RTOL: f64 = 1e-7;
 /// The roots ω(k) of the flutter determinant, scaled by a reference frequency.
 #[allow(non_snake_case)]
 struct Determinant<'a> {
-    model: &'a Model,
+    system: &'a AeroelasticSystem,
     /// `(1 + ig) K / ω_ref²`
     K: DMatrix<Complex64>,
     /// `i C / ω_ref`
@@ -97,14 +97,14 @@ struct Determinant<'a> {
 }
 
 impl<'a> Determinant<'a> {
-    fn new(model: &'a Model, omega_ref: f64) -> Self {
-        let s = &model.structure;
-        let g = Complex64::new(1.0, s.hysteretic_g);
+    fn new(system: &'a AeroelasticSystem, omega_ref: f64) -> Self {
+        let s = system.structure();
+        let g = Complex64::new(1.0, s.hysteretic_g());
         Self {
-            model,
-            K: to_complex(&s.stiffness) * (g / (omega_ref * omega_ref)),
-            C: to_complex(&s.damping) * Complex64::new(0.0, 1.0 / omega_ref),
-            M: to_complex(&s.mass),
+            system,
+            K: to_complex(s.stiffness()) * (g / (omega_ref * omega_ref)),
+            C: to_complex(s.damping()) * Complex64::new(0.0, 1.0 / omega_ref),
+            M: to_complex(s.mass()),
         }
     }
 
@@ -112,10 +112,10 @@ impl<'a> Determinant<'a> {
     #[allow(non_snake_case)]
     fn roots(&self, k: f64) -> Result<Vec<Complex64>, LinalgError> {
         let n = self.M.nrows();
-        let b = self.model.semichord();
+        let b = self.system.semichord();
         let ctx = || format!("the flutter determinant at k = {k:?}");
         let A = &self.M
-            + self.model.aero.q(k) * Complex64::from(0.5 * self.model.density * b * b / (k * k));
+            + self.system.q(k) * Complex64::from(0.5 * self.system.density() * b * b / (k * k));
         let Ainv = inverse_complex(A, "aeroelastic inertia A(k) = M + ½ρb²Q/k²", ctx)?;
         let mut E = DMatrix::<Complex64>::zeros(2 * n, 2 * n);
         for i in 0..n {
@@ -150,12 +150,12 @@ pub(crate) fn match_roots(prev: &[Complex64], next: &[Complex64]) -> Vec<Complex
 
 /// Every flutter crossing of the determinant in `[k_min, k_max]`, sorted by speed.
 pub fn determinant_flutter(
-    model: &Model,
+    system: &AeroelasticSystem,
     settings: &DeterminantSettings,
 ) -> Result<Vec<FlutterPoint>, StabilityError> {
     settings.validate()?;
-    let modes = model.structure.wind_off_modes()?;
-    let omega_ref = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
+    let modes = system.wind_off_modes();
+    let omega_ref = system.omega_max();
     if !(omega_ref.is_finite() && omega_ref > 0.0) {
         return Err(LinalgError::Singular {
             what: "structural stiffness (no elastic mode)".into(),
@@ -163,7 +163,7 @@ pub fn determinant_flutter(
         }
         .into());
     }
-    let det = Determinant::new(model, omega_ref);
+    let det = Determinant::new(system, omega_ref);
     let ratio = (settings.k_min / settings.k_max).powf(1.0 / (settings.points - 1) as f64);
     let ks: Vec<f64> = (0..settings.points)
         .map(|i| settings.k_max * ratio.powi(i as i32))
@@ -209,7 +209,7 @@ pub fn determinant_flutter(
             if w.re > 0.0 && w.im.abs() <= REAL_ROOT_RTOL * w.norm() {
                 let omega = w.re * omega_ref;
                 let point = FlutterPoint {
-                    speed: omega * model.semichord() / k,
+                    speed: omega * system.semichord() / k,
                     frequency: omega,
                     reduced_frequency: k,
                     mode: names[branch].clone(),

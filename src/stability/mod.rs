@@ -50,6 +50,11 @@ pub struct DivergencePoint {
     pub speed: f64,
 }
 
+/// A sign change of a damping ratio counts as a crossing only if the damping at one end of the
+/// step exceeds this: an aerodynamically inert, undamped mode has |ζ| ~ 1e-16 of round-off,
+/// any physical crossing between sweep points has |ζ| far above 1e-9 at one end.
+pub const ZETA_NOISE: f64 = 1e-9;
+
 /// Relative tolerance on a refined crossing speed or reduced frequency. The issue asks for 1e-8;
 /// the bracketed solver gets to within a few ulps of the root, so 1e-12 costs a few iterations.
 pub const CROSSING_RTOL: f64 = 1e-12;

@@ -17,6 +17,9 @@
 //! `igK` exactly on the flutter boundary `p = iω` (so p-k and the determinant cross at the same
 //! speed). At `k = 0` (a static root) the hysteretic term is dropped.
 //!
+//! Rigid-body modes (zero stiffness) start from p = 0: at the first speed each mode takes the
+//! root whose shape best matches its wind-off shape (MAC, optimal assignment), not the nearest.
+//!
 //! ## References
 //! - H. J. Hassig, *An approximate true damping solution of the flutter equation by determinant
 //!   iteration*, J. Aircraft 8 (1971) 885–889.
@@ -25,21 +28,29 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{bracketed_root, FlutterPoint, CROSSING_RTOL};
+use super::{bracketed_root, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
 use crate::error::{LinalgError, StabilityError};
-use crate::linalg::{eigenvalues_complex, nearest, to_complex};
-use crate::model::Model;
+use crate::linalg::{assignment, eigenvalues_complex, nearest, to_complex};
+use crate::statespace::{mac, null_vector};
+use crate::system::AeroelasticSystem;
 
-/// Convergence of frequency matching: `|Im p·b/U − k| <= PK_KTOL·max(k, PK_KFLOOR)`.
-/// 1e-13 is ~500 ulps: the secant iteration reaches it in a few steps, and it keeps the
-/// matched k (hence the crossing speed) accurate far beyond the 1e-8 asked for.
+/// Convergence of frequency matching: `|Im p·b/U − k| <= tol·max(k, PK_KFLOOR)` with
+/// `tol = max(PK_KTOL, PK_EPS_FACTOR·ε·ω_max/|p|)`. 1e-13 is ~500 ulps for a mode near the top
+/// of the spectrum; a mode far below it (ω_θ/ω_h = 18) has its eigenvalue only to about
+/// `ε·ω_max/ω` relative, and asking for more never converges.
 pub const PK_KTOL: f64 = 1e-13;
+/// Multiple of `ε·ω_max/|p|` the matching tolerance never goes below (measured: the matched k
+/// of a mode 18× below the highest scatters by 20 ε·ω_max/ω).
+const PK_EPS_FACTOR: f64 = 256.0;
 /// Floor of the k scale in the test above, so a static root (k → 0) also converges.
 const PK_KFLOOR: f64 = 1e-6;
 /// Iterations allowed for frequency matching before `PkNotConverged`.
 const PK_MAX_ITERATIONS: usize = 200;
 /// Step halvings allowed when two modes converge to one root before the sweep gives up.
 const PK_MAX_HALVINGS: u32 = 8;
+/// A refined crossing must have `|Re p| <= CROSSING_RESIDUAL·|p|` (the bracket's tolerance is
+/// 1e-12 of the speed; Re p is then ~1e-12 of |p| times dRe p/dU·U/|p| = O(1)).
+pub const CROSSING_RESIDUAL: f64 = 1e-8;
 
 /// Whether two modes of a row sit on the same root (to 1e-8 of the frequency scale).
 fn merged(row: &[PkRoot], omega_max: f64) -> bool {
@@ -83,60 +94,86 @@ pub struct PkSweep {
     pub roots: Vec<Vec<PkRoot>>,
     /// Zero-damping crossings, sorted by speed.
     pub flutter: Vec<FlutterPoint>,
+    /// Largest matched k of the sweep (to compare with a table's range).
+    pub k_max_used: f64,
+    /// Things the user should know (a crossing whose residual failed, a mode without
+    /// aerodynamic coupling).
+    pub warnings: Vec<String>,
 }
 
-/// The p-k problem of one model.
+/// The p-k problem of one system. Frequencies are scaled by ω_ref (the highest wind-off
+/// frequency) so that the companion matrix is O(1).
 #[allow(non_snake_case)]
 pub struct PkProblem<'a> {
-    model: &'a Model,
+    system: &'a AeroelasticSystem,
     Minv: DMatrix<Complex64>,
     K: DMatrix<Complex64>,
     C: DMatrix<Complex64>,
+    omega_ref: f64,
 }
 
 impl<'a> PkProblem<'a> {
     #[allow(non_snake_case)]
-    pub fn new(model: &'a Model) -> Result<Self, StabilityError> {
-        let s = &model.structure;
+    pub fn new(system: &'a AeroelasticSystem) -> Result<Self, StabilityError> {
+        let s = system.structure();
         let Minv = s
-            .mass
+            .mass()
             .clone()
             .try_inverse()
             .ok_or_else(|| LinalgError::Singular {
                 what: "structural mass".into(),
                 context: "the p-k method".into(),
             })?;
+        let omega_ref = system.frequency_scale()?;
         Ok(Self {
-            model,
+            system,
             Minv: to_complex(&Minv),
-            K: to_complex(&s.stiffness),
-            C: to_complex(&s.damping),
+            K: to_complex(s.stiffness()),
+            C: to_complex(s.damping()),
+            omega_ref,
         })
+    }
+
+    /// `p²M + pC_e + K − ½ρU²Q(k)` at (U, k), for shapes.
+    #[allow(non_snake_case)]
+    fn matrices(&self, speed: f64, k: f64) -> (DMatrix<Complex64>, DMatrix<Complex64>) {
+        let b = self.system.semichord();
+        let q = 0.5 * self.system.density() * speed * speed;
+        let Keff = &self.K - self.system.q(k) * Complex64::from(q);
+        let omega = k * speed / b;
+        let g = self.system.structure().hysteretic_g();
+        let Ceff = if omega > 0.0 && g > 0.0 {
+            &self.C + &self.K * Complex64::from(g / omega)
+        } else {
+            self.C.clone()
+        };
+        (Keff, Ceff)
     }
 
     /// The 2n eigenvalues p of eq. (1) at speed U with Q evaluated at k.
     #[allow(non_snake_case)]
     pub fn eigenvalues(&self, speed: f64, k: f64) -> Result<Vec<Complex64>, LinalgError> {
         let n = self.K.nrows();
-        let b = self.model.semichord();
-        let q = 0.5 * self.model.density * speed * speed;
-        let Keff = &self.K - self.model.aero.q(k) * Complex64::from(q);
-        let omega = k * speed / b;
-        let g = self.model.structure.hysteretic_g;
-        let Ceff = if omega > 0.0 && g > 0.0 {
-            &self.C + &self.K * Complex64::from(g / omega)
-        } else {
-            self.C.clone()
-        };
+        let (Keff, Ceff) = self.matrices(speed, k);
+        let w = self.omega_ref;
         let mut E = DMatrix::<Complex64>::zeros(2 * n, 2 * n);
         for i in 0..n {
             E[(i, n + i)] = Complex64::new(1.0, 0.0);
         }
         E.view_mut((n, 0), (n, n))
-            .copy_from(&(-(&self.Minv * Keff)));
+            .copy_from(&(-(&self.Minv * Keff) / Complex64::from(w * w)));
         E.view_mut((n, n), (n, n))
-            .copy_from(&(-(&self.Minv * Ceff)));
-        eigenvalues_complex(E, || format!("the p-k problem at U = {speed:?}, k = {k:?}"))
+            .copy_from(&(-(&self.Minv * Ceff) / Complex64::from(w)));
+        let p = eigenvalues_complex(E, || format!("the p-k problem at U = {speed:?}, k = {k:?}"))?;
+        Ok(p.into_iter().map(|z| z * w).collect())
+    }
+
+    /// The shape (generalized coordinates) of root p at (U, k).
+    #[allow(non_snake_case)]
+    pub fn shape(&self, speed: f64, k: f64, p: Complex64) -> Vec<Complex64> {
+        let (Keff, Ceff) = self.matrices(speed, k);
+        let m = to_complex(self.system.structure().mass());
+        null_vector(m * (p * p) + Ceff * p + Keff)
     }
 
     /// Frequency matching for one mode from the estimate `guess`.
@@ -146,22 +183,42 @@ impl<'a> PkProblem<'a> {
         guess: Complex64,
         mode: &str,
     ) -> Result<PkRoot, StabilityError> {
-        let b = self.model.semichord();
+        self.solve_with(
+            speed,
+            guess,
+            mode,
+            &|eigs: &[Complex64], near: Complex64| nearest(eigs, near).unwrap_or(0),
+        )
+    }
+
+    /// Frequency matching, choosing the root among the eigenvalues with `pick`.
+    fn solve_with(
+        &self,
+        speed: f64,
+        guess: Complex64,
+        mode: &str,
+        pick: &dyn Fn(&[Complex64], Complex64) -> usize,
+    ) -> Result<PkRoot, StabilityError> {
+        let b = self.system.semichord();
         let eval = |k: f64, near: Complex64| -> Result<(Complex64, f64), StabilityError> {
             let eigs = self.eigenvalues(speed, k)?;
-            let p = eigs[nearest(&eigs, near).unwrap_or(0)];
+            let p = eigs[pick(&eigs, near)];
             Ok((p, p.im.max(0.0) * b / speed))
         };
-        let converged = |k: f64, kt: f64| (kt - k).abs() <= PK_KTOL * k.max(PK_KFLOOR);
+        let converged = |k: f64, kt: f64, p: Complex64| {
+            let tol =
+                PK_KTOL.max(PK_EPS_FACTOR * f64::EPSILON * self.omega_ref / p.norm().max(1e-300));
+            (kt - k).abs() <= tol * k.max(PK_KFLOOR)
+        };
         let mut k0 = guess.im.max(0.0) * b / speed;
         let (p0, mut kt0) = eval(k0, guess)?;
-        if converged(k0, kt0) {
+        if converged(k0, kt0, p0) {
             return Ok(PkRoot { p: p0, k: kt0 });
         }
         let mut k1 = kt0;
         let (mut p1, mut kt1) = eval(k1, p0)?;
         for _ in 0..PK_MAX_ITERATIONS {
-            if converged(k1, kt1) {
+            if converged(k1, kt1, p1) {
                 return Ok(PkRoot { p: p1, k: kt1 });
             }
             let (g0, g1) = (kt0 - k0, kt1 - k1);
@@ -182,6 +239,77 @@ impl<'a> PkProblem<'a> {
             iterations: PK_MAX_ITERATIONS,
             reduced_frequency: k1,
         })
+    }
+
+    /// The roots of every wind-off mode at the first speed of a sweep: each mode takes the root
+    /// whose shape matches its wind-off shape (MAC, optimal assignment over the roots with
+    /// `Im p >= 0`), then matches frequency from there.
+    fn first_row(&self, speed: f64) -> Result<Vec<PkRoot>, StabilityError> {
+        let modes = self.system.wind_off_modes();
+        let b = self.system.semichord();
+        // Candidates at each mode's wind-off reduced frequency.
+        let mut guesses = Vec::with_capacity(modes.len());
+        for (j, m) in modes.iter().enumerate() {
+            let k = m.frequency * b / speed;
+            let eigs = self.eigenvalues(speed, k)?;
+            let cands: Vec<Complex64> = eigs
+                .into_iter()
+                .filter(|p| p.im >= -1e-12 * self.omega_ref)
+                .collect();
+            let phi: Vec<Complex64> = m.shape.iter().map(|&v| Complex64::new(v, 0.0)).collect();
+            let cost: Vec<f64> = cands
+                .iter()
+                .map(|&p| {
+                    let s = self.shape(speed, k, p);
+                    (1.0 - mac(&phi, &s))
+                        + (p - Complex64::new(0.0, m.frequency)).norm() / self.omega_ref
+                })
+                .collect();
+            guesses.push((j, cands, cost));
+        }
+        // Each mode takes its cheapest root; modes that share a candidate set (the same k, as
+        // rigid-body modes all at k = 0) take distinct roots by an optimal assignment.
+        let mut pick: Vec<usize> = guesses
+            .iter()
+            .map(|(_, _, cost)| {
+                (0..cost.len())
+                    .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
+                    .unwrap_or(0)
+            })
+            .collect();
+        let ks: Vec<f64> = modes.iter().map(|m| m.frequency * b / speed).collect();
+        let mut done = vec![false; modes.len()];
+        for j in 0..modes.len() {
+            if done[j] {
+                continue;
+            }
+            // The same k, bit for bit (rigid-body modes all have k = 0).
+            let group: Vec<usize> = (j..modes.len())
+                .filter(|&i| ks[i].to_bits() == ks[j].to_bits())
+                .collect();
+            for &i in &group {
+                done[i] = true;
+            }
+            let ncand = guesses[j].1.len();
+            if group.len() > 1 && group.len() <= ncand {
+                let cost = DMatrix::from_fn(group.len(), ncand, |r, c| guesses[group[r]].2[c]);
+                for (r, c) in assignment(&cost).into_iter().enumerate() {
+                    pick[group[r]] = c;
+                }
+            }
+        }
+        modes
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                let guess = guesses[j]
+                    .1
+                    .get(pick[j])
+                    .copied()
+                    .unwrap_or(Complex64::new(0.0, m.frequency));
+                self.solve(speed, guess, &m.name)
+            })
+            .collect()
     }
 }
 
@@ -214,13 +342,14 @@ pub(crate) fn validate_speeds(speeds: &[f64]) -> Result<(), StabilityError> {
 }
 
 /// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,
-/// with every zero crossing of a damping refined to [`CROSSING_RTOL`].
-pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
+/// with every zero crossing of a damping refined to [`CROSSING_RTOL`] and checked.
+pub fn pk_sweep(system: &AeroelasticSystem, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
     validate_speeds(speeds)?;
-    let problem = PkProblem::new(model)?;
-    let modes = model.structure.wind_off_modes()?;
-    let omega_max = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
+    let problem = PkProblem::new(system)?;
+    let modes = system.wind_off_modes();
+    let omega_max = system.omega_max();
     let names: Vec<String> = modes.iter().map(|m| m.name.clone()).collect();
+    let inert = system.aero_inert_modes(&inert_probe(system));
     let mut roots: Vec<Vec<PkRoot>> = Vec::with_capacity(speeds.len());
     let solve_row = |u: f64, guesses: &[Complex64]| -> Result<Vec<PkRoot>, StabilityError> {
         modes
@@ -230,19 +359,22 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
             .collect()
     };
     for (i, &u) in speeds.iter().enumerate() {
-        let guesses: Vec<Complex64> = (0..modes.len())
-            .map(|j| match i {
-                0 => Complex64::new(0.0, modes[j].frequency),
-                1 => roots[0][j].p,
-                _ => {
-                    // Linear extrapolation in speed keeps branches apart where they approach.
-                    let (a, b) = (roots[i - 2][j].p, roots[i - 1][j].p);
-                    let t = (u - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2]);
-                    b + (b - a) * t
-                }
-            })
-            .collect();
-        let mut row = solve_row(u, &guesses)?;
+        let mut row = if i == 0 {
+            problem.first_row(u)?
+        } else {
+            let guesses: Vec<Complex64> = (0..modes.len())
+                .map(|j| match i {
+                    1 => roots[0][j].p,
+                    _ => {
+                        // Linear extrapolation in speed keeps branches apart where they approach.
+                        let (a, b) = (roots[i - 2][j].p, roots[i - 1][j].p);
+                        let t = (u - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2]);
+                        b + (b - a) * t
+                    }
+                })
+                .collect();
+            solve_row(u, &guesses)?
+        };
         // Two modes matched to one root: the step was too coarse for the continuation. March
         // from the previous speed in finer sub-steps (not recorded) to keep the branches apart.
         let mut halvings = 0;
@@ -266,10 +398,16 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
         roots.push(row);
     }
     let mut flutter = Vec::new();
+    let mut warnings = Vec::new();
     for j in 0..modes.len() {
+        if inert[j] {
+            continue;
+        }
         for i in 1..speeds.len() {
             let (r0, r1) = (roots[i - 1][j], roots[i][j]);
-            if (r0.p.re > 0.0) == (r1.p.re > 0.0) {
+            if (r0.p.re > 0.0) == (r1.p.re > 0.0)
+                || r0.damping().abs().max(r1.damping().abs()) <= ZETA_NOISE
+            {
                 continue;
             }
             let (u0, u1) = (speeds[i - 1], speeds[i]);
@@ -289,6 +427,15 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
             if r.p.im <= STATIC_ROOT_FRACTION * omega_max {
                 continue; // a real root through zero: divergence, reported by the static analysis
             }
+            if r.p.re.abs() > CROSSING_RESIDUAL * r.p.norm() {
+                warnings.push(format!(
+                    "p-k: a sign change of the damping of `{}` between U = {u0} and {u1} did not \
+                     refine to a crossing (Re p = {:.3e} at U = {u}): a jump between roots, not \
+                     reported",
+                    names[j], r.p.re
+                ));
+                continue;
+            }
             flutter.push(FlutterPoint {
                 speed: u,
                 frequency: r.p.im,
@@ -298,11 +445,27 @@ pub fn pk_sweep(model: &Model, speeds: &[f64]) -> Result<PkSweep, StabilityError
             });
         }
     }
+    for (j, _) in inert.iter().enumerate().filter(|x| *x.1) {
+        warnings.push(format!(
+            "mode `{}` has no aerodynamic coupling: its damping is the structural one and no \
+             crossing of it is flutter",
+            names[j]
+        ));
+    }
     flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
+    let k_max_used = roots.iter().flatten().map(|r| r.k).fold(0.0, f64::max);
     Ok(PkSweep {
         speeds: speeds.to_vec(),
         mode_names: names,
         roots,
         flutter,
+        k_max_used,
+        warnings,
     })
+}
+
+/// Reduced frequencies at which aerodynamic coupling is probed (inside a table's range).
+pub(crate) fn inert_probe(system: &AeroelasticSystem) -> Vec<f64> {
+    let top = system.aero().k_max().unwrap_or(1.0);
+    [0.0, 0.05, 0.2, 0.5, 1.0].iter().map(|f| f * top).collect()
 }

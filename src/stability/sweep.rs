@@ -2,32 +2,45 @@
 //!
 //! At each speed the eigenvalues λ of `A` split into structural modes (tracked, n of them, each
 //! represented by its root with `Im λ >= 0`) and aerodynamic lag roots (real, near −(U/b)γ_j).
-//! Tracking starts at a speed so low that every structural root sits at its in-air frequency and
-//! follows each mode by the cost `(1 − MAC) + |λ − λ_pred|/|λ_prev|`, MAC being the modal
-//! assurance criterion of the generalized-coordinate shapes and `λ_pred` the linear
-//! extrapolation from the previous step. Where the best candidate is not clearly better than the
-//! second (cost ratio above [`AMBIGUITY_RATIO`]) the step is halved, up to
-//! [`MAX_REFINEMENTS`] times. Frequency `|Im λ|`, damping ratio `ζ = −Re λ/|λ|`, `g = 2ζ`.
+//! Tracking starts at a speed so low that every structural root sits at its in-air frequency,
+//! where each wind-off mode takes the root whose shape matches its own (MAC, optimal
+//! assignment). From step to step the modes take the roots of least total cost
+//! `(1 − MAC) + |λ − λ_pred|/|λ_prev|` (Hungarian method), MAC being the modal assurance
+//! criterion of the generalized-coordinate shapes and `λ_pred` the linear extrapolation from
+//! the previous step. Where a mode's root is not clearly better than its second choice (cost
+//! ratio above [`AMBIGUITY_RATIO`]) the step is halved, up to [`MAX_HALVINGS`] times per step
+//! and within a budget of [`REFINEMENT_BUDGET`] extra speeds per requested speed.
 //!
-//! Flutter: a structural mode's `Re λ` changes sign (refined to
-//! [`super::CROSSING_RTOL`]); divergence: `det(K − ½ρU²A0)` changes sign (a real
-//! eigenvalue through zero). With hysteretic damping each mode's `gK/ω_g` is matched to its own
-//! frequency (`ω_g = Im λ`, iterated), so at a crossing it is exactly `igK`, as in the
-//! determinant.
+//! Flutter: a structural mode's `Re λ` changes sign (refined to [`super::CROSSING_RTOL`], then
+//! checked: `|Re λ| <= CROSSING_RESIDUAL·|λ|` at the returned speed, else reported as a
+//! warning); modes without aerodynamic coupling and sign changes at round-off level
+//! ([`super::ZETA_NOISE`]) are not flutter. Divergence: the real roots of `det(K − ½ρU²A0) = 0`
+//! in the sweep's range (every one, double roots included; [`super::divergence::divergence_of`]).
+//!
+//! Hysteretic damping enters the sweep as one viscous matrix, `g ω_i` on each mass-normalised
+//! wind-off mode ([`Hysteretic::Modal`]): one eigenproblem per speed. At a crossing it is
+//! refined with `gK/ω` at the crossing mode's own frequency (iterated), which is `igK` exactly
+//! there, as in the determinant and p-k.
 
+use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{bracketed_root, DivergencePoint, FlutterPoint, CROSSING_RTOL};
+use super::{bracketed_root, DivergencePoint, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
 use crate::error::StabilityError;
-use crate::linalg::eigenvalues_real;
-use crate::model::Model;
-use crate::rfa::RationalApprox;
-use crate::statespace::{mac, StateSpace};
+use crate::linalg::{assignment, eigen_real, eigenvalues_real, FAER_ABOVE};
+use crate::rfa::Realization;
+use crate::statespace::{mac, normalize_shape, Hysteretic, StateSpace};
+use crate::system::AeroelasticSystem;
 
-/// A step is refined when the best candidate's cost exceeds this fraction of the second best's.
+/// A step is refined when a mode's cost exceeds this fraction of its second-best candidate's.
 pub const AMBIGUITY_RATIO: f64 = 0.5;
-/// Halvings allowed per requested step.
-pub const MAX_REFINEMENTS: u32 = 10;
+/// Halvings allowed per requested step (the finest step is the requested one / 2¹⁰).
+pub const MAX_HALVINGS: u32 = 10;
+/// Extra speeds the refinement may insert, per requested speed, over the whole sweep.
+pub const REFINEMENT_BUDGET: usize = 4;
+/// A refined crossing must have `|Re λ| <= CROSSING_RESIDUAL·|λ|`: the bracket is 1e-12 of the
+/// speed wide, so a true crossing has |Re λ|/|λ| of order 1e-12.
+pub const CROSSING_RESIDUAL: f64 = 1e-8;
 /// Fixed-point iterations for the hysteretic frequency; it converges like p-k's k matching.
 const HYSTERETIC_MAX_ITERATIONS: usize = 100;
 /// Convergence of the hysteretic frequency (relative), as p-k's matched k.
@@ -56,10 +69,12 @@ impl ModePoint {
 /// A tracked structural mode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackedMode {
-    /// The wind-off mode it starts from ("plunge", "pitch").
+    /// The wind-off mode it starts from ("plunge", "pitch", "mode3").
     pub name: String,
     /// One point per entry of [`EigenSweep::speeds`].
     pub points: Vec<ModePoint>,
+    /// No aerodynamic coupling: never reported as flutter.
+    pub inert: bool,
 }
 
 /// Result of a state-space stability sweep.
@@ -76,8 +91,10 @@ pub struct EigenSweep {
     pub divergence: Vec<DivergencePoint>,
     /// Steps halved to resolve ambiguous tracking.
     pub refinements: usize,
-    /// Speeds where tracking stayed ambiguous after [`MAX_REFINEMENTS`] halvings.
+    /// Speeds where tracking stayed ambiguous (halvings or budget exhausted).
     pub ambiguous: Vec<f64>,
+    /// What the user should know: crossings whose residual failed, inert modes.
+    pub warnings: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -95,68 +112,24 @@ struct State {
     lag_roots: Vec<Complex64>,
 }
 
-struct Tracker<'a> {
-    model: &'a Model,
-    approx: &'a RationalApprox,
-    omega_ref: f64,
-    refinements: usize,
-    ambiguous: Vec<f64>,
-}
-
 struct Candidate {
     lambda: Complex64,
     shape: Vec<Complex64>,
 }
 
-/// Eigenvalues with `Im >= 0` (one of each conjugate pair, the real ones once) and shapes.
-fn candidates(ss: &StateSpace) -> Result<Vec<Candidate>, StabilityError> {
-    let speed = ss.speed;
-    let eig = eigenvalues_real(ss.a.clone(), || {
-        format!("the state-space model at U = {speed:?}")
-    })?;
-    let scale = eig.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    Ok(eig
-        .into_iter()
-        .filter(|z| z.im >= -1e-12 * scale)
-        .map(|z| {
-            let z = if z.im < 0.0 {
-                Complex64::new(z.re, 0.0)
-            } else {
-                z
-            };
-            Candidate {
-                lambda: z,
-                shape: ss.mode_shape(z),
-            }
-        })
-        .collect())
-}
-
-/// The candidate of least cost for `mode`, and whether the choice is ambiguous.
-fn best_candidate(
-    mode: &ModeState,
-    predicted: Complex64,
-    cands: &[Candidate],
-    floor: f64,
-) -> (usize, bool) {
-    let mut costs: Vec<(f64, usize)> = cands
-        .iter()
-        .enumerate()
-        .map(|(j, c)| (cost(mode, predicted, c, floor), j))
-        .collect();
-    costs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let ambiguous = costs.len() > 1 && costs[0].0 > AMBIGUITY_RATIO * costs[1].0;
-    (costs[0].1, ambiguous)
-}
-
-fn cost(mode: &ModeState, predicted: Complex64, c: &Candidate, floor: f64) -> f64 {
-    (1.0 - mac(&mode.shape, &c.shape))
-        + (c.lambda - predicted).norm() / mode.lambda.norm().max(floor)
+struct Tracker<'a> {
+    system: &'a AeroelasticSystem,
+    realization: &'a Realization,
+    omega_ref: f64,
+    hysteretic: bool,
+    refinements: usize,
+    budget: usize,
+    ambiguous: Vec<f64>,
 }
 
 impl Tracker<'_> {
-    fn assemble(&self, speed: f64, omega_g: Option<f64>) -> Result<StateSpace, StabilityError> {
-        StateSpace::assemble(self.model, self.approx, speed, omega_g).map_err(|e| match e {
+    fn assemble(&self, speed: f64, h: Hysteretic) -> Result<StateSpace, StabilityError> {
+        StateSpace::assemble(self.system, self.realization, None, speed, h).map_err(|e| match e {
             crate::error::StateSpaceError::Linalg(l) => StabilityError::Linalg(l),
             other => StabilityError::InvalidSetting {
                 field: "speed".into(),
@@ -166,137 +139,139 @@ impl Tracker<'_> {
         })
     }
 
-    /// Evaluates `speed` continuing from `from`; returns the new state and whether the
-    /// assignment was ambiguous.
-    fn step(&self, from: &State, speed: f64) -> Result<(State, bool), StabilityError> {
+    /// The sweep's own hysteretic treatment: one matrix for all modes.
+    fn sweep_hysteresis(&self) -> Hysteretic {
+        if self.hysteretic {
+            Hysteretic::Modal
+        } else {
+            Hysteretic::Omit
+        }
+    }
+
+    /// Eigenvalues with `Im >= 0` (one of each conjugate pair, the real ones once) and their
+    /// generalized-coordinate shapes: null vectors of T(λ) for small models, faer's
+    /// eigenvectors (their q block) for large ones.
+    fn candidates(&self, ss: &StateSpace) -> Result<Vec<Candidate>, StabilityError> {
+        let speed = ss.speed();
+        let ctx = || format!("the state-space model at U = {speed:?}");
+        let n = ss.dof();
+        let (values, vectors) = if ss.states() <= FAER_ABOVE {
+            (eigenvalues_real(ss.a(), ctx)?, None)
+        } else {
+            let (v, u) = eigen_real(ss.a(), ctx)?;
+            (v, Some(u))
+        };
+        let scale = values.iter().map(|z| z.norm()).fold(0.0, f64::max);
+        let mut out = Vec::with_capacity(values.len() / 2 + 1);
+        for (i, z) in values.iter().enumerate() {
+            if z.im < -1e-12 * scale {
+                continue;
+            }
+            let z = if z.im < 0.0 {
+                Complex64::new(z.re, 0.0)
+            } else {
+                *z
+            };
+            let shape = match &vectors {
+                None => ss.mode_shape(z),
+                Some(u) => normalize_shape((0..n).map(|r| u[(n + r, i)]).collect(), n),
+            };
+            out.push(Candidate { lambda: z, shape });
+        }
+        Ok(out)
+    }
+
+    /// Evaluates `speed` continuing from `from` with hysteretic treatment `h`; returns the new
+    /// state and whether the assignment was ambiguous.
+    fn step(
+        &self,
+        from: &State,
+        speed: f64,
+        h: Hysteretic,
+    ) -> Result<(State, bool), StabilityError> {
         let du = speed - from.speed;
         let floor = 1e-3 * self.omega_ref;
+        let cands = self.candidates(&self.assemble(speed, h)?)?;
+        let nm = from.modes.len();
+        if cands.len() < nm {
+            return Err(StabilityError::InvalidSetting {
+                field: "speed".into(),
+                value: speed.to_string(),
+                expected: format!(
+                    "{nm} structural roots (found {} roots with Im >= 0)",
+                    cands.len()
+                ),
+            });
+        }
         let predicted: Vec<Complex64> =
             from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
-        let hysteretic = self.model.structure.hysteretic_g > 0.0;
-        let mut ambiguous = vec![false; from.modes.len()];
-        let mut modes = Vec::with_capacity(from.modes.len());
-        let mut used: Vec<Complex64> = Vec::new();
-        let mut all_candidates: Vec<Candidate> = Vec::new();
-        if !hysteretic {
-            let cands = candidates(&self.assemble(speed, None)?)?;
-            // Greedy assignment by cost over all (mode, candidate) pairs.
-            let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-            for (i, m) in from.modes.iter().enumerate() {
-                let mut costs: Vec<(f64, usize)> = cands
-                    .iter()
-                    .enumerate()
-                    .map(|(j, c)| (cost(m, predicted[i], c, floor), j))
-                    .collect();
-                costs.sort_by(|a, b| a.0.total_cmp(&b.0));
-                if costs.len() > 1 && costs[0].0 > AMBIGUITY_RATIO * costs[1].0 {
-                    ambiguous[i] = true;
-                }
-                pairs.extend(costs.into_iter().map(|(c, j)| (c, i, j)));
+        let cost = DMatrix::from_fn(nm, cands.len(), |i, j| {
+            let m = &from.modes[i];
+            (1.0 - mac(&m.shape, &cands[j].shape))
+                + (cands[j].lambda - predicted[i]).norm() / m.lambda.norm().max(floor)
+        });
+        let mut pick = assignment(&cost);
+        let mut ambiguous = false;
+        for (i, &j) in pick.iter().enumerate() {
+            let second = (0..cands.len())
+                .filter(|&c| c != j)
+                .map(|c| cost[(i, c)])
+                .fold(f64::INFINITY, f64::min);
+            if second.is_finite() && cost[(i, j)] > AMBIGUITY_RATIO * second {
+                ambiguous = true;
             }
-            pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut pick = vec![usize::MAX; from.modes.len()];
-            let mut taken = vec![false; cands.len()];
-            for (_, i, j) in pairs {
-                if pick[i] == usize::MAX && !taken[j] {
-                    pick[i] = j;
-                    taken[j] = true;
-                }
-            }
-            for (i, &j) in pick.iter().enumerate() {
-                let c = &cands[j];
-                modes.push(ModeState {
-                    lambda: c.lambda,
-                    shape: c.shape.clone(),
-                    slope: if du != 0.0 {
-                        (c.lambda - from.modes[i].lambda) / du
-                    } else {
-                        from.modes[i].slope
-                    },
-                });
-                used.push(c.lambda);
-            }
-            all_candidates = cands;
-        } else {
-            let static_root = |w: f64| w <= STATIC_FRACTION * self.omega_ref;
-            for (i, m) in from.modes.iter().enumerate() {
-                let mut w = predicted[i].im.abs();
-                let mut result = None;
-                for _ in 0..HYSTERETIC_MAX_ITERATIONS {
-                    let omega_g = (!static_root(w)).then_some(w);
-                    let cands = candidates(&self.assemble(speed, omega_g)?)?;
-                    let (best, amb) = best_candidate(m, predicted[i], &cands, floor);
-                    let w_new = cands[best].lambda.im.abs();
-                    let done = (w_new - w).abs() <= HYSTERETIC_RTOL * w.max(floor)
-                        || (static_root(w) && static_root(w_new));
-                    w = w_new;
-                    result = Some((best, amb, cands));
-                    if done {
-                        break;
-                    }
-                }
-                let (best, amb, cands) = result.expect("at least one iteration");
-                ambiguous[i] = amb;
-                let c = &cands[best];
-                modes.push(ModeState {
-                    lambda: c.lambda,
-                    shape: c.shape.clone(),
-                    slope: if du != 0.0 {
-                        (c.lambda - m.lambda) / du
-                    } else {
-                        m.slope
-                    },
-                });
-                used.push(c.lambda);
-                if i == 0 {
-                    all_candidates = cands;
-                }
-            }
+        }
+        let mut taken = vec![false; cands.len()];
+        let mut modes: Vec<ModeState> = Vec::with_capacity(nm);
+        for (i, &j) in pick.iter().enumerate() {
+            taken[j] = true;
+            let c = &cands[j];
+            modes.push(ModeState {
+                lambda: c.lambda,
+                shape: c.shape.clone(),
+                slope: if du != 0.0 {
+                    (c.lambda - from.modes[i].lambda) / du
+                } else {
+                    from.modes[i].slope
+                },
+            });
         }
         // A complex pair that reaches the real axis splits into two real roots, both equally
         // good continuations (an exceptional point, not an ambiguity to refine): the mode
         // follows the more unstable one, so that its damping shows a static instability.
         let is_static = |z: Complex64| z.im.abs() <= STATIC_FRACTION * self.omega_ref;
+        let mut split = false;
         for (i, mode) in modes.iter_mut().enumerate() {
             let prev = from.modes[i].lambda;
             if !is_static(mode.lambda) || is_static(prev) {
                 continue;
             }
-            ambiguous[i] = false;
+            split = true;
             let reach = 2.0 * prev.im.abs() + (mode.lambda - prev).norm();
-            let partner = all_candidates
-                .iter()
-                .filter(|c| {
-                    is_static(c.lambda)
-                        && c.lambda.re > mode.lambda.re
-                        && (c.lambda - mode.lambda).norm() <= reach
-                        && !used
-                            .iter()
-                            .any(|u| (u - c.lambda).norm() <= 1e-12 * c.lambda.norm())
+            let partner = (0..cands.len())
+                .filter(|&c| {
+                    !taken[c]
+                        && is_static(cands[c].lambda)
+                        && cands[c].lambda.re > mode.lambda.re
+                        && (cands[c].lambda - mode.lambda).norm() <= reach
                 })
-                .max_by(|a, b| a.lambda.re.total_cmp(&b.lambda.re));
+                .max_by(|&a, &b| cands[a].lambda.re.total_cmp(&cands[b].lambda.re));
             if let Some(c) = partner {
-                if let Some(u) = used.iter_mut().find(|u| **u == mode.lambda) {
-                    *u = c.lambda;
-                }
-                mode.lambda = c.lambda;
-                mode.shape = c.shape.clone();
+                taken[pick[i]] = false;
+                taken[c] = true;
+                pick[i] = c;
+                mode.lambda = cands[c].lambda;
+                mode.shape = cands[c].shape.clone();
                 mode.slope = if du != 0.0 {
-                    (c.lambda - prev) / du
+                    (mode.lambda - prev) / du
                 } else {
                     mode.slope
                 };
             }
         }
-        let ambiguous = ambiguous.iter().any(|a| *a);
-        let lag_roots = all_candidates
-            .iter()
-            .map(|c| c.lambda)
-            .filter(|z| {
-                !used
-                    .iter()
-                    .any(|u| (u - z).norm() <= 1e-9 * z.norm().max(floor))
-            })
+        let lag_roots = (0..cands.len())
+            .filter(|&c| !taken[c])
+            .map(|c| cands[c].lambda)
             .collect();
         Ok((
             State {
@@ -304,72 +279,120 @@ impl Tracker<'_> {
                 modes,
                 lag_roots,
             },
-            ambiguous,
+            ambiguous && !split,
         ))
     }
 
-    /// Advances from `from` to `speed`, halving the step while the tracking is ambiguous.
-    fn advance(
-        &mut self,
-        from: &State,
-        speed: f64,
-        depth: u32,
-    ) -> Result<Vec<State>, StabilityError> {
-        let (next, ambiguous) = self.step(from, speed)?;
-        if !ambiguous {
-            return Ok(vec![next]);
+    /// Advances from `from` to `target`, halving the step while the tracking is ambiguous (at
+    /// most [`MAX_HALVINGS`] deep, within the budget); returns the states, the target last.
+    fn advance(&mut self, from: &State, target: f64) -> Result<Vec<State>, StabilityError> {
+        let min_step = (target - from.speed).abs() / f64::from(1u32 << MAX_HALVINGS);
+        let h = self.sweep_hysteresis();
+        let mut stack = vec![target];
+        let mut out = Vec::new();
+        let mut current = from.clone();
+        while let Some(&u) = stack.last() {
+            let (next, ambiguous) = self.step(&current, u, h)?;
+            let half = 0.5 * (u - current.speed);
+            if ambiguous && half.abs() >= min_step && self.refinements < self.budget {
+                self.refinements += 1;
+                stack.push(current.speed + half);
+                continue;
+            }
+            if ambiguous {
+                self.ambiguous.push(u);
+            }
+            stack.pop();
+            current = next.clone();
+            out.push(next);
         }
-        if depth >= MAX_REFINEMENTS {
-            self.ambiguous.push(speed);
-            return Ok(vec![next]);
-        }
-        self.refinements += 1;
-        let mid = 0.5 * (from.speed + speed);
-        let mut out = self.advance(from, mid, depth + 1)?;
-        let last = out.last().cloned().expect("non-empty");
-        out.extend(self.advance(&last, speed, depth + 1)?);
         Ok(out)
+    }
+
+    /// λ of mode `m` at `speed` from `left` with hysteretic damping matched to its own
+    /// frequency (`gK/ω`, ω = |Im λ| iterated); without hysteretic damping, the plain step.
+    fn matched(&self, left: &State, speed: f64, m: usize) -> Result<Complex64, StabilityError> {
+        if !self.hysteretic {
+            return Ok(self.step(left, speed, Hysteretic::Omit)?.0.modes[m].lambda);
+        }
+        let floor = 1e-3 * self.omega_ref;
+        let static_root = |w: f64| w <= STATIC_FRACTION * self.omega_ref;
+        let mut w = left.modes[m].lambda.im.abs();
+        let mut lambda = left.modes[m].lambda;
+        for _ in 0..HYSTERETIC_MAX_ITERATIONS {
+            let h = if static_root(w) {
+                Hysteretic::Omit
+            } else {
+                Hysteretic::AtFrequency(w)
+            };
+            lambda = self.step(left, speed, h)?.0.modes[m].lambda;
+            let w_new = lambda.im.abs();
+            let done = (w_new - w).abs() <= HYSTERETIC_RTOL * w.max(floor)
+                || (static_root(w) && static_root(w_new));
+            w = w_new;
+            if done {
+                break;
+            }
+        }
+        Ok(lambda)
     }
 }
 
-/// Eigenvalues of the RFA state-space model of `model` with `approx` over `speeds` (ascending,
-/// positive), tracked, with flutter and divergence points. `progress(i, n)` is called after each
-/// requested speed.
+/// Eigenvalues of the RFA state-space model of `system` with `realization` over `speeds`
+/// (ascending, positive), tracked, with flutter and divergence points. `progress(i, n)` is
+/// called after each requested speed.
 pub fn statespace_sweep(
-    model: &Model,
-    approx: &RationalApprox,
+    system: &AeroelasticSystem,
+    realization: &Realization,
     speeds: &[f64],
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EigenSweep, StabilityError> {
     super::pk::validate_speeds(speeds)?;
-    let wind_off = model.structure.wind_off_modes()?;
+    let wind_off = system.wind_off_modes();
     let names: Vec<String> = wind_off.iter().map(|m| m.name.clone()).collect();
-    let omega_ref = wind_off.iter().map(|m| m.frequency).fold(0.0, f64::max);
+    let omega_ref = system.frequency_scale()?;
+    let inert = system.aero_inert_modes(&super::pk::inert_probe(system));
     let mut tracker = Tracker {
-        model,
-        approx,
+        system,
+        realization,
         omega_ref,
+        hysteretic: system.structure().hysteretic_g() > 0.0,
         refinements: 0,
+        budget: REFINEMENT_BUDGET * speeds.len().max(50),
         ambiguous: Vec::new(),
     };
     // Start where the lag roots are tiny and each structural root is at its in-air frequency:
-    // pick the n candidates with the largest Im λ, in increasing frequency = wind-off order.
-    let b = model.semichord();
+    // each wind-off mode takes the root whose shape is most like its own (and whose frequency is
+    // nearest), by an optimal assignment.
+    let b = system.semichord();
     let u0 = (1e-4 * b * omega_ref).min(0.5 * speeds[0]);
-    let start_state = {
-        let hysteretic = model.structure.hysteretic_g > 0.0;
-        let ss = tracker.assemble(u0, hysteretic.then_some(wind_off[0].frequency))?;
-        let mut c = candidates(&ss)?;
-        c.sort_by(|a, b| b.lambda.im.total_cmp(&a.lambda.im));
-        c.truncate(names.len());
-        c.reverse();
+    let start = {
+        let ss = tracker.assemble(u0, tracker.sweep_hysteresis())?;
+        let c = tracker.candidates(&ss)?;
+        if c.len() < wind_off.len() {
+            return Err(StabilityError::InvalidSetting {
+                field: "speed".into(),
+                value: u0.to_string(),
+                expected: format!("{} structural roots at vanishing speed", wind_off.len()),
+            });
+        }
+        let cost = DMatrix::from_fn(wind_off.len(), c.len(), |i, j| {
+            let phi: Vec<Complex64> = wind_off[i]
+                .shape
+                .iter()
+                .map(|&v| Complex64::new(v, 0.0))
+                .collect();
+            (1.0 - mac(&phi, &c[j].shape))
+                + (c[j].lambda - Complex64::new(0.0, wind_off[i].frequency)).norm() / omega_ref
+        });
+        let pick = assignment(&cost);
         State {
             speed: u0,
-            modes: c
-                .into_iter()
-                .map(|c| ModeState {
-                    lambda: c.lambda,
-                    shape: c.shape,
+            modes: pick
+                .iter()
+                .map(|&j| ModeState {
+                    lambda: c[j].lambda,
+                    shape: c[j].shape.clone(),
                     slope: Complex64::new(0.0, 0.0),
                 })
                 .collect(),
@@ -377,84 +400,48 @@ pub fn statespace_sweep(
         }
     };
     // Ladder up to the first requested speed (geometric, not recorded).
-    let mut state = start_state;
+    let mut state = start;
     let ladder = 24;
     for i in 1..=ladder {
         let u = u0 * (speeds[0] / u0).powf(i as f64 / ladder as f64);
         if u >= speeds[0] {
             break;
         }
-        state = tracker.advance(&state, u, 0)?.pop().expect("non-empty");
+        if let Some(s) = tracker.advance(&state, u)?.pop() {
+            state = s;
+        }
     }
     let mut states: Vec<State> = Vec::with_capacity(speeds.len());
     let mut requested = Vec::with_capacity(speeds.len());
     for (i, &u) in speeds.iter().enumerate() {
-        let seq = tracker.advance(&state, u, 0)?;
+        let seq = tracker.advance(&state, u)?;
         let count = seq.len();
         for (j, s) in seq.into_iter().enumerate() {
             requested.push(j + 1 == count);
             states.push(s);
         }
-        state = states.last().cloned().expect("non-empty");
+        if let Some(s) = states.last() {
+            state = s.clone();
+        }
         progress(i + 1, speeds.len());
     }
 
-    // Flutter: sign changes of Re λ of a tracked mode between consecutive kept speeds.
-    let mut flutter = Vec::new();
-    for (m, name) in names.iter().enumerate() {
-        for w in states.windows(2) {
-            let (l0, l1) = (w[0].modes[m].lambda, w[1].modes[m].lambda);
-            if (l0.re > 0.0) == (l1.re > 0.0) {
-                continue;
-            }
-            let left = &w[0];
-            let at = |u: f64| -> Result<Complex64, StabilityError> {
-                // Tracking from the left end of the bracket, one modes' root.
-                let (s, _) = tracker.step(left, u)?;
-                Ok(s.modes[m].lambda)
-            };
-            let u = bracketed_root(
-                |u| at(u).map(|l| l.re),
-                w[0].speed,
-                l0.re,
-                w[1].speed,
-                l1.re,
-                CROSSING_RTOL,
-            )?;
-            let l = at(u)?;
-            if l.im.abs() <= STATIC_FRACTION * omega_ref {
-                continue; // a real root through zero: divergence, found below
-            }
-            flutter.push(FlutterPoint {
-                speed: u,
-                frequency: l.im.abs(),
-                reduced_frequency: l.im.abs() * b / u,
-                mode: name.clone(),
-                onset: Some(l1.re > 0.0),
-            });
-        }
+    let (flutter, mut warnings) = crossings(&tracker, &states, &names, &inert)?;
+    for (j, name) in names.iter().enumerate().filter(|(j, _)| inert[*j]) {
+        let _ = j;
+        warnings.push(format!(
+            "mode `{name}` has no aerodynamic coupling: its damping is the structural one and \
+             no crossing of it is flutter"
+        ));
     }
-    flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
-
-    // Divergence: det(K − ½ρU²A0) through zero.
-    let det = |u: f64| -> f64 {
-        (&model.structure.stiffness - approx.a(0) * (0.5 * model.density * u * u)).determinant()
-    };
-    let mut divergence = Vec::new();
-    for w in states.windows(2) {
-        let (d0, d1) = (det(w[0].speed), det(w[1].speed));
-        if (d0 > 0.0) != (d1 > 0.0) {
-            let u = bracketed_root(
-                |u| Ok::<f64, StabilityError>(det(u)),
-                w[0].speed,
-                d0,
-                w[1].speed,
-                d1,
-                CROSSING_RTOL,
-            )?;
-            divergence.push(DivergencePoint { speed: u });
-        }
-    }
+    let n = system.dof();
+    let a0 = realization.a0().rows(0, n).into_owned();
+    let (lo, hi) = (speeds[0], speeds[speeds.len() - 1]);
+    let divergence =
+        super::divergence::divergence_of(system.structure().stiffness(), &a0, system.density())?
+            .into_iter()
+            .filter(|d| d.speed >= lo && d.speed <= hi)
+            .collect();
 
     let modes = names
         .iter()
@@ -468,6 +455,7 @@ pub fn statespace_sweep(
                     eigenvalue: s.modes[m].lambda,
                 })
                 .collect(),
+            inert: inert[m],
         })
         .collect();
     Ok(EigenSweep {
@@ -479,5 +467,80 @@ pub fn statespace_sweep(
         divergence,
         refinements: tracker.refinements,
         ambiguous: tracker.ambiguous,
+        warnings,
     })
+}
+
+/// Sign changes of `Re λ` of each coupled mode between consecutive kept speeds, refined and
+/// checked.
+fn crossings(
+    tracker: &Tracker,
+    states: &[State],
+    names: &[String],
+    inert: &[bool],
+) -> Result<(Vec<FlutterPoint>, Vec<String>), StabilityError> {
+    let omega_ref = tracker.omega_ref;
+    let b = tracker.system.semichord();
+    let mut flutter = Vec::new();
+    let mut warnings = Vec::new();
+    for (m, name) in names.iter().enumerate() {
+        if inert[m] {
+            continue;
+        }
+        for w in states.windows(2) {
+            let (l0, l1) = (w[0].modes[m].lambda, w[1].modes[m].lambda);
+            let zeta = super::damping_ratio(l0)
+                .abs()
+                .max(super::damping_ratio(l1).abs());
+            if (l0.re > 0.0) == (l1.re > 0.0) || zeta <= ZETA_NOISE {
+                continue;
+            }
+            if l0.im.abs().max(l1.im.abs()) <= STATIC_FRACTION * omega_ref {
+                continue; // a real root through zero: divergence, found from the pencil
+            }
+            let left = &w[0];
+            let at = |u: f64| tracker.matched(left, u, m);
+            // With hysteretic damping the matched ends may differ from the sweep's modal ones.
+            let (f0, f1) = (at(w[0].speed)?.re, at(w[1].speed)?.re);
+            if (f0 > 0.0) == (f1 > 0.0) {
+                warnings.push(format!(
+                    "mode `{name}`: the damping changes sign between U = {} and {} with modal \
+                     hysteretic damping but not with gK/ω at the mode's frequency; no crossing \
+                     reported there",
+                    w[0].speed, w[1].speed
+                ));
+                continue;
+            }
+            let u = bracketed_root(
+                |u| at(u).map(|l| l.re),
+                w[0].speed,
+                f0,
+                w[1].speed,
+                f1,
+                CROSSING_RTOL,
+            )?;
+            let l = at(u)?;
+            if l.im.abs() <= STATIC_FRACTION * omega_ref {
+                continue;
+            }
+            if l.re.abs() > CROSSING_RESIDUAL * l.norm() {
+                warnings.push(format!(
+                    "mode `{name}`: a sign change of the damping between U = {} and {} did not \
+                     refine to a crossing (Re λ = {:.3e} at U = {u}): a jump between roots, not \
+                     reported",
+                    w[0].speed, w[1].speed, l.re
+                ));
+                continue;
+            }
+            flutter.push(FlutterPoint {
+                speed: u,
+                frequency: l.im.abs(),
+                reduced_frequency: l.im.abs() * b / u,
+                mode: name.clone(),
+                onset: Some(l1.re > 0.0),
+            });
+        }
+    }
+    flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
+    Ok((flutter, warnings))
 }

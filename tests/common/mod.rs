@@ -29,3 +29,20 @@ pub fn model(name: &str) -> Model {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
+
+/// A shipped model with its JSON changed by `edit` (e.g. a field removed), loaded again: the
+/// way to get a variant of a validated model.
+pub fn model_edited(name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> Model {
+    let text = std::fs::read_to_string(repo_path(&format!("models/{name}.json"))).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edit(&mut v);
+    Model::from_json_str(&v.to_string(), format!("{name}-edited.json"))
+        .unwrap_or_else(|e| panic!("edited {name} must load: {e}"))
+}
+
+/// The shipped model without its hysteretic damping.
+pub fn without_g(name: &str) -> Model {
+    model_edited(name, |v| {
+        v["section"].as_object_mut().unwrap().remove("g");
+    })
+}

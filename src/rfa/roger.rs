@@ -37,6 +37,11 @@ use serde::Serialize;
 
 use crate::error::FitError;
 
+use super::{
+    default_lags, validate_lags, ElementError, Fit, FitReport, FitSettings, LagForm,
+    LagOptimization, Lags, Realization, Samples,
+};
+
 /// Largest accepted design-matrix condition number before a warning is added to the report
 /// (after column scaling). The seed's lag rule gives about 2e2 and optimized lags about 2e3;
 /// lags close together or far above k_max reach 1e5 and beyond, where the coefficients are
@@ -47,165 +52,6 @@ pub const CONDITION_WARNING: f64 = 1e5;
 /// to about 1e-7; the QPs here are small and well scaled, and 1e-12 still converges in ~10
 /// interior-point iterations.
 const SOLVER_TOL: f64 = 1e-12;
-
-/// Two lags closer than this (relative) are "duplicates": their columns are nearly parallel.
-const LAG_DISTINCT_RTOL: f64 = 1e-6;
-
-/// Two sample k closer than this (absolute) are duplicates.
-const K_DISTINCT_ATOL: f64 = 1e-12;
-
-/// Samples `H(ik_m)`, m = 1..M, each a `rows × cols` complex matrix.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Samples {
-    k: Vec<f64>,
-    values: Vec<DMatrix<Complex64>>,
-}
-
-impl Samples {
-    /// Validates: at least one sample, every k finite, ≥ 0 and strictly increasing, every value
-    /// finite and of one shape.
-    pub fn new(k: Vec<f64>, values: Vec<DMatrix<Complex64>>) -> Result<Self, FitError> {
-        let bad = |field: &str, value: String, expected: &str| FitError::InvalidSamples {
-            field: field.into(),
-            value,
-            expected: expected.into(),
-        };
-        if k.is_empty() || k.len() != values.len() {
-            return Err(bad(
-                "k",
-                format!(
-                    "{} reduced frequencies for {} matrices",
-                    k.len(),
-                    values.len()
-                ),
-                "one or more samples, one matrix per reduced frequency",
-            ));
-        }
-        for (i, &ki) in k.iter().enumerate() {
-            if !(ki.is_finite() && ki >= 0.0) {
-                return Err(bad(
-                    &format!("k[{i}]"),
-                    format!("{ki:?}"),
-                    "a finite reduced frequency >= 0",
-                ));
-            }
-        }
-        for (i, w) in k.windows(2).enumerate() {
-            if w[1] - w[0] <= K_DISTINCT_ATOL {
-                return Err(bad(
-                    &format!("k[{}]", i + 1),
-                    w[1].to_string(),
-                    &format!("reduced frequencies in increasing order, each greater than the one before ({})", w[0]),
-                ));
-            }
-        }
-        let shape = values[0].shape();
-        for (i, v) in values.iter().enumerate() {
-            if v.shape() != shape {
-                return Err(bad(
-                    &format!("values[{i}]"),
-                    format!("{:?}", v.shape()),
-                    &format!("the shape {shape:?} of the first sample"),
-                ));
-            }
-            if v.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-                return Err(bad(
-                    &format!("values[{i}]"),
-                    format!("at k = {}", k[i]),
-                    "finite entries",
-                ));
-            }
-        }
-        if shape.0 == 0 || shape.1 == 0 {
-            return Err(bad(
-                "values",
-                format!("{shape:?}"),
-                "a matrix with at least one element",
-            ));
-        }
-        Ok(Self { k, values })
-    }
-
-    /// Samples `f` at each `k`.
-    pub fn from_fn(k: Vec<f64>, f: impl Fn(f64) -> DMatrix<Complex64>) -> Result<Self, FitError> {
-        let values = k.iter().map(|&k| f(k)).collect();
-        Self::new(k, values)
-    }
-
-    pub fn k(&self) -> &[f64] {
-        &self.k
-    }
-
-    pub fn values(&self) -> &[DMatrix<Complex64>] {
-        &self.values
-    }
-
-    fn index_of(&self, k: f64) -> Option<usize> {
-        self.k
-            .iter()
-            .position(|&x| (x - k).abs() <= K_DISTINCT_ATOL)
-    }
-}
-
-/// How the lags are chosen.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Lags {
-    /// `n_l` lags by the seed's rule [`default_lags`].
-    Count(usize),
-    /// Given lags γ_j (> 0, distinct).
-    Given(Vec<f64>),
-}
-
-/// Settings of a fit. `Default`: 4 lags by the rule for `k_max = 1`, exact at k = 0, nothing
-/// else constrained, no lag optimization.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FitSettings {
-    pub lags: Lags,
-    /// Largest reduced frequency of interest, for the lag rule.
-    pub k_max: f64,
-    /// `A0 = H(0)` exactly (needs a sample at k = 0). On by default (Tiffany & Adams).
-    pub exact_at_zero: bool,
-    /// Reduced frequencies (> 0, each one of the samples) where real and imaginary parts are
-    /// matched exactly.
-    pub exact_at: Vec<f64>,
-    /// Fixed A1 (e.g. aerodynamic damping from theory).
-    pub fixed_a1: Option<DMatrix<f64>>,
-    /// Fixed A2 (e.g. apparent mass from theory).
-    pub fixed_a2: Option<DMatrix<f64>>,
-    /// Bound `|A_c(i, j)| <= bound` on every coefficient that no equality fixes (all but A0
-    /// when `exact_at_zero`, and a fixed A1 or A2), to tame ill-conditioned lag sets.
-    pub bound: Option<f64>,
-    /// Optimize the lags (Nelder–Mead over log γ) starting from the chosen ones.
-    pub optimize_lags: bool,
-}
-
-impl Default for FitSettings {
-    fn default() -> Self {
-        Self {
-            lags: Lags::Count(4),
-            k_max: 1.0,
-            exact_at_zero: true,
-            exact_at: Vec::new(),
-            fixed_a1: None,
-            fixed_a2: None,
-            bound: None,
-            optimize_lags: false,
-        }
-    }
-}
-
-/// The seed lecture's lag rule `γ_n = 1.7 k_max n²/(n_l + 1)²`, n = 1..n_l.
-///
-/// ```
-/// let g = fluttersim::rfa::default_lags(4, 1.0);
-/// assert!((g[3] - 1.7 * 16.0 / 25.0).abs() < 1e-15);
-/// ```
-pub fn default_lags(n_lags: usize, k_max: f64) -> Vec<f64> {
-    let d = ((n_lags + 1) * (n_lags + 1)) as f64;
-    (1..=n_lags)
-        .map(|n| 1.7 * k_max * (n * n) as f64 / d)
-        .collect()
-}
 
 /// A fitted Roger approximation.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -218,18 +64,67 @@ pub struct RationalApprox {
 }
 
 fn serialize_matrices<S: serde::Serializer>(m: &[DMatrix<f64>], s: S) -> Result<S::Ok, S::Error> {
-    let nested: Vec<Vec<Vec<f64>>> = m.iter().map(matrix_rows).collect();
+    let nested: Vec<Vec<Vec<f64>>> = m.iter().map(super::matrix_rows).collect();
     serde::Serialize::serialize(&nested, s)
 }
 
-/// A matrix as nested rows (for JSON).
-pub fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| m.row(i).iter().copied().collect())
-        .collect()
-}
-
 impl RationalApprox {
+    /// Validates: lags positive and distinct, `n_l + 3` coefficient matrices of one shape, all
+    /// finite.
+    pub fn new(gammas: Vec<f64>, coefficients: Vec<DMatrix<f64>>) -> Result<Self, FitError> {
+        validate_lags(&gammas)?;
+        let bad = |value: String, expected: String| FitError::InvalidSetting {
+            field: "coefficients".into(),
+            value,
+            expected,
+        };
+        if coefficients.len() != gammas.len() + 3 {
+            return Err(bad(
+                format!("{} matrices", coefficients.len()),
+                format!("A0, A1, A2 and one per lag ({})", gammas.len() + 3),
+            ));
+        }
+        let shape = coefficients[0].shape();
+        if shape.0 == 0 || shape.1 == 0 || coefficients.iter().any(|c| c.shape() != shape) {
+            return Err(bad(
+                "matrices of different shapes".into(),
+                "one shape".into(),
+            ));
+        }
+        if coefficients
+            .iter()
+            .any(|c| c.iter().any(|v| !v.is_finite()))
+        {
+            return Err(bad(
+                "a non-finite coefficient".into(),
+                "finite coefficients".into(),
+            ));
+        }
+        Ok(Self {
+            gammas,
+            coefficients,
+        })
+    }
+
+    /// The lag part as `D (sI − R)⁻¹ E s`: `D = [A3 … A_{2+n_l}]`, `R = diag(−γ_j I_cols)`,
+    /// `E = [I; …; I]`, one block of `cols` states per lag.
+    pub fn lag_form(&self) -> LagForm {
+        let (rows, cols) = self.coefficients[0].shape();
+        let nl = self.gammas.len();
+        let mut d = DMatrix::zeros(rows, nl * cols);
+        let mut e = DMatrix::zeros(nl * cols, cols);
+        let mut r = Vec::with_capacity(nl * cols);
+        for (j, &g) in self.gammas.iter().enumerate() {
+            d.view_mut((0, j * cols), (rows, cols))
+                .copy_from(&self.coefficients[3 + j]);
+            for i in 0..cols {
+                e[(j * cols + i, i)] = 1.0;
+                r.push(-g);
+            }
+        }
+        LagForm { d, r, e }
+    }
+
     /// Number of lags n_l.
     pub fn n_lags(&self) -> usize {
         self.gammas.len()
@@ -258,58 +153,6 @@ impl RationalApprox {
     }
 }
 
-/// The error of one element of the fit.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ElementError {
-    pub row: usize,
-    pub col: usize,
-    /// `max_k |fit − data| / max_k |data|`.
-    pub max_rel_error: f64,
-    /// `sqrt(mean_k |fit − data|²) / max_k |data|`.
-    pub rms_error: f64,
-    /// The sample k of the largest error.
-    pub worst_k: f64,
-}
-
-/// Before and after a lag optimization.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct LagOptimization {
-    pub gammas_before: Vec<f64>,
-    /// RMS error (as [`FitReport::rms_error`]) with the starting lags.
-    pub rms_error_before: f64,
-    pub rms_error_after: f64,
-    /// Objective evaluations (each one QP per element).
-    pub evaluations: usize,
-}
-
-/// What a fit reports.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FitReport {
-    /// Clarabel's status (the worst over elements; `Solved` when all solved).
-    pub status: String,
-    /// Interior-point iterations, the most over elements.
-    pub iterations: u32,
-    /// Largest [`ElementError::max_rel_error`].
-    pub max_rel_error: f64,
-    /// RMS over elements and samples of the normalized error.
-    pub rms_error: f64,
-    /// The sample k of the largest relative error.
-    pub worst_k: f64,
-    pub elements: Vec<ElementError>,
-    /// Condition number of the column-scaled design matrix.
-    pub condition_number: f64,
-    pub warnings: Vec<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub lag_optimization: Option<LagOptimization>,
-}
-
-/// A fit: the approximation and its report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Fit {
-    pub approx: RationalApprox,
-    pub report: FitReport,
-}
-
 /// Real and imaginary parts of the basis at k: `[1, s, s², s/(s+γ_1), ...]`.
 fn basis(k: f64, gammas: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let mut re = vec![1.0, 0.0, -k * k];
@@ -320,31 +163,6 @@ fn basis(k: f64, gammas: &[f64]) -> (Vec<f64>, Vec<f64>) {
         im.push(k * g / d);
     }
     (re, im)
-}
-
-/// Checks that every lag is finite and positive and that no two are equal.
-pub fn validate_lags(gammas: &[f64]) -> Result<(), FitError> {
-    for (j, &g) in gammas.iter().enumerate() {
-        if !(g.is_finite() && g > 0.0) {
-            return Err(FitError::InvalidSetting {
-                field: format!("gammas[{j}]"),
-                value: format!("{g:?}"),
-                expected: "a finite lag > 0 (a lag <= 0 is an unstable or static pole)".into(),
-            });
-        }
-    }
-    for i in 0..gammas.len() {
-        for j in 0..i {
-            if (gammas[i] - gammas[j]).abs() <= LAG_DISTINCT_RTOL * gammas[i].max(gammas[j]) {
-                return Err(FitError::InvalidSetting {
-                    field: format!("gammas[{i}]"),
-                    value: gammas[i].to_string(),
-                    expected: format!("distinct lags (it repeats gammas[{j}] = {})", gammas[j]),
-                });
-            }
-        }
-    }
-    Ok(())
 }
 
 fn check_fixed(
@@ -379,6 +197,13 @@ struct Problem<'a> {
     exact_index: Vec<usize>,
 }
 
+impl Problem<'_> {
+    /// The weight of sample m (1 without weights).
+    fn weight(&self, m: usize) -> f64 {
+        self.settings.weights.as_ref().map_or(1.0, |w| w[m])
+    }
+}
+
 /// Result of the QP of one element.
 struct ElementFit {
     x: Vec<f64>,
@@ -394,16 +219,17 @@ impl Problem<'_> {
         let s = self.samples;
         // Design matrix rows and data, real then imaginary per sample (the imaginary row of
         // k = 0 is identically zero and is skipped).
-        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(2 * s.k.len());
-        let mut y: Vec<f64> = Vec::with_capacity(2 * s.k.len());
-        for (m, &k) in s.k.iter().enumerate() {
+        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(2 * s.k().len());
+        let mut y: Vec<f64> = Vec::with_capacity(2 * s.k().len());
+        for (m, &k) in s.k().iter().enumerate() {
             let (re, im) = basis(k, gammas);
-            let h = s.values[m][(r, c)];
-            rows.push(re);
-            y.push(h.re);
+            let h = s.values()[m][(r, c)];
+            let w = self.weight(m);
+            rows.push(re.iter().map(|v| v * w).collect());
+            y.push(h.re * w);
             if k > 0.0 {
-                rows.push(im);
-                y.push(h.im);
+                rows.push(im.iter().map(|v| v * w).collect());
+                y.push(h.im * w);
             }
         }
         // P = 2 DᵀD (upper triangle), q = −2 Dᵀy.
@@ -437,11 +263,11 @@ impl Problem<'_> {
         };
         if let Some(m0) = self.zero_index {
             a_rows.push(unit(0));
-            b.push(s.values[m0][(r, c)].re);
+            b.push(s.values()[m0][(r, c)].re);
         }
         for &m in &self.exact_index {
-            let (re, im) = basis(s.k[m], gammas);
-            let h = s.values[m][(r, c)];
+            let (re, im) = basis(s.k()[m], gammas);
+            let h = s.values()[m][(r, c)];
             a_rows.push(re);
             b.push(h.re);
             a_rows.push(im);
@@ -507,7 +333,7 @@ impl Problem<'_> {
 
     /// Fits every element with the given lags; `Err` if an element does not solve.
     fn fit_all(&self, gammas: &[f64]) -> Result<(RationalApprox, String, u32), FitError> {
-        let (rows, cols) = self.samples.values[0].shape();
+        let (rows, cols) = self.samples.shape();
         let nc = gammas.len() + 3;
         let mut coefficients = vec![DMatrix::<f64>::zeros(rows, cols); nc];
         let mut iterations = 0;
@@ -528,6 +354,9 @@ impl Problem<'_> {
                     }
                 }
                 iterations = iterations.max(e.iterations);
+                if e.x.iter().any(|x| !x.is_finite()) {
+                    return Err(FitError::NonFinite { row: r, col: c });
+                }
                 for (i, x) in e.x.iter().enumerate() {
                     coefficients[i][(r, c)] = *x;
                 }
@@ -544,23 +373,27 @@ impl Problem<'_> {
     }
 
     /// Element errors, normalized by each element's largest |data|.
-    fn errors(&self, approx: &RationalApprox) -> (Vec<ElementError>, f64, f64, f64) {
+    #[allow(clippy::type_complexity)]
+    fn errors(
+        &self,
+        approx: &RationalApprox,
+    ) -> (Vec<ElementError>, f64, f64, f64, (usize, usize)) {
         let s = self.samples;
-        let (rows, cols) = s.values[0].shape();
-        let fits: Vec<DMatrix<Complex64>> = s.k.iter().map(|&k| approx.eval(k)).collect();
+        let (rows, cols) = s.shape();
+        let fits: Vec<DMatrix<Complex64>> = s.k().iter().map(|&k| approx.eval(k)).collect();
         let mut out = Vec::with_capacity(rows * cols);
         let mut sum_sq = 0.0;
         for r in 0..rows {
             for c in 0..cols {
                 let scale = s
-                    .values
+                    .values()
                     .iter()
                     .map(|v| v[(r, c)].norm())
                     .fold(0.0, f64::max);
                 let scale = if scale > 0.0 { scale } else { 1.0 };
-                let (mut worst, mut worst_k, mut sq) = (0.0, s.k[0], 0.0);
-                for (m, &k) in s.k.iter().enumerate() {
-                    let e = (fits[m][(r, c)] - s.values[m][(r, c)]).norm() / scale;
+                let (mut worst, mut worst_k, mut sq) = (0.0, s.k()[0], 0.0);
+                for (m, &k) in s.k().iter().enumerate() {
+                    let e = (fits[m][(r, c)] - s.values()[m][(r, c)]).norm() / scale;
                     sq += e * e;
                     if e > worst {
                         worst = e;
@@ -572,31 +405,55 @@ impl Problem<'_> {
                     row: r,
                     col: c,
                     max_rel_error: worst,
-                    rms_error: (sq / s.k.len() as f64).sqrt(),
+                    rms_error: (sq / s.k().len() as f64).sqrt(),
                     worst_k,
                 });
             }
         }
-        let rms = (sum_sq / (s.k.len() * rows * cols) as f64).sqrt();
+        let rms = (sum_sq / (s.k().len() * rows * cols) as f64).sqrt();
         let worst = out
             .iter()
             .max_by(|a, b| a.max_rel_error.total_cmp(&b.max_rel_error))
             .cloned();
-        let (max_rel, worst_k) = worst
-            .map(|w| (w.max_rel_error, w.worst_k))
-            .unwrap_or((0.0, 0.0));
-        (out, rms, max_rel, worst_k)
+        let (max_rel, worst_k, at) = worst
+            .map(|w| (w.max_rel_error, w.worst_k, (w.row, w.col)))
+            .unwrap_or((0.0, 0.0, (0, 0)));
+        (out, rms, max_rel, worst_k, at)
+    }
+
+    /// The weighted least-squares objective the lag optimizer minimizes: the RMS over elements
+    /// and samples of `w_m |fit − data|`, each element normalized by its largest `w_m |data|`
+    /// (the plain normalized RMS error when the weights are uniform).
+    fn objective(&self, approx: &RationalApprox) -> f64 {
+        let s = self.samples;
+        let (rows, cols) = s.shape();
+        let fits: Vec<DMatrix<Complex64>> = s.k().iter().map(|&k| approx.eval(k)).collect();
+        let mut sum_sq = 0.0;
+        for r in 0..rows {
+            for c in 0..cols {
+                let scale = (0..s.k().len())
+                    .map(|m| self.weight(m) * s.values()[m][(r, c)].norm())
+                    .fold(0.0, f64::max);
+                let scale = if scale > 0.0 { scale } else { 1.0 };
+                for (m, fit) in fits.iter().enumerate() {
+                    let e = self.weight(m) * (fit[(r, c)] - s.values()[m][(r, c)]).norm() / scale;
+                    sum_sq += e * e;
+                }
+            }
+        }
+        (sum_sq / (s.k().len() * rows * cols) as f64).sqrt()
     }
 
     /// Condition number of the column-scaled design matrix (the same for every element).
     fn condition_number(&self, gammas: &[f64]) -> f64 {
         let nc = gammas.len() + 3;
         let mut rows: Vec<Vec<f64>> = Vec::new();
-        for &k in &self.samples.k {
+        for (m, &k) in self.samples.k().iter().enumerate() {
             let (re, im) = basis(k, gammas);
-            rows.push(re);
+            let w = self.weight(m);
+            rows.push(re.iter().map(|v| v * w).collect());
             if k > 0.0 {
-                rows.push(im);
+                rows.push(im.iter().map(|v| v * w).collect());
             }
         }
         let mut d = DMatrix::from_fn(rows.len(), nc, |i, j| rows[i][j]);
@@ -630,7 +487,8 @@ impl Problem<'_> {
 /// };
 /// let samples = Samples::from_fn((0..20).map(|i| i as f64 * 0.05).collect(), h).unwrap();
 /// let f = fit(&samples, &FitSettings { lags: Lags::Given(vec![0.2]), ..FitSettings::default() }).unwrap();
-/// assert!((f.approx.a(0)[(0, 0)] - 2.0).abs() < 1e-9 && (f.approx.a(3)[(0, 0)] - 3.0).abs() < 1e-9);
+/// let a = f.realization.as_roger().unwrap();
+/// assert!((a.a(0)[(0, 0)] - 2.0).abs() < 1e-9 && (a.a(3)[(0, 0)] - 3.0).abs() < 1e-9);
 /// assert_eq!(f.report.status, "Solved");
 /// ```
 pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
@@ -663,7 +521,23 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
             ));
         }
     }
-    let shape = samples.values[0].shape();
+    if let Some(w) = &settings.weights {
+        if w.len() != samples.k().len() {
+            return Err(invalid(
+                "weights",
+                format!("{} weights", w.len()),
+                &format!("one weight per sample ({})", samples.k().len()),
+            ));
+        }
+        if let Some(i) = w.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(invalid(
+                &format!("weights[{i}]"),
+                format!("{:?}", w[i]),
+                "a finite weight > 0",
+            ));
+        }
+    }
+    let shape = samples.shape();
     check_fixed("fixed_a1", &settings.fixed_a1, shape)?;
     check_fixed("fixed_a2", &settings.fixed_a2, shape)?;
     let zero_index = if settings.exact_at_zero {
@@ -703,7 +577,11 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         exact_index.push(m);
     }
     let unknowns = gammas.len() + 3;
-    let equations: usize = samples.k.iter().map(|&k| if k > 0.0 { 2 } else { 1 }).sum();
+    let equations: usize = samples
+        .k()
+        .iter()
+        .map(|&k| if k > 0.0 { 2 } else { 1 })
+        .sum();
     if equations < unknowns {
         return Err(FitError::TooFewSamples {
             equations,
@@ -730,15 +608,18 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     };
     let mut lag_optimization = None;
     let gammas = if settings.optimize_lags && !gammas.is_empty() {
-        let (before, _) = rms_of(&problem, &gammas)?;
+        let before = objective_of(&problem, &gammas)?;
         let (best, evaluations) = optimize_lags(&problem, &gammas, settings.k_max)?;
-        let (after, _) = rms_of(&problem, &best)?;
-        // Keep the starting lags if the optimizer found nothing better.
-        let chosen = if after < before { best } else { gammas.clone() };
+        let after = objective_of(&problem, &best)?;
+        // Keep the starting lags if the optimizer found nothing better (Nelder–Mead from an
+        // infeasible start, or a start at a local minimum).
+        let improved = after < before;
+        let chosen = if improved { best } else { gammas.clone() };
         lag_optimization = Some(LagOptimization {
             gammas_before: gammas,
-            rms_error_before: before,
-            rms_error_after: after.min(before),
+            objective_before: before,
+            objective_after: after,
+            improved,
             evaluations,
         });
         chosen
@@ -746,7 +627,7 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         gammas
     };
     let (approx, status, iterations) = problem.fit_all(&gammas)?;
-    let (elements, rms_error, max_rel_error, worst_k) = problem.errors(&approx);
+    let (elements, rms_error, max_rel_error, worst_k, worst_element) = problem.errors(&approx);
     let condition_number = problem.condition_number(&gammas);
     let mut warnings = Vec::new();
     if condition_number > CONDITION_WARNING {
@@ -757,13 +638,15 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         ));
     }
     Ok(Fit {
-        approx,
+        realization: Realization::Roger(approx),
         report: FitReport {
+            method: "roger".into(),
             status,
             iterations,
             max_rel_error,
             rms_error,
             worst_k,
+            worst_element,
             elements,
             condition_number,
             warnings,
@@ -772,10 +655,9 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     })
 }
 
-fn rms_of(problem: &Problem, gammas: &[f64]) -> Result<(f64, RationalApprox), FitError> {
+fn objective_of(problem: &Problem, gammas: &[f64]) -> Result<f64, FitError> {
     let (approx, _, _) = problem.fit_all(gammas)?;
-    let (_, rms, _, _) = problem.errors(&approx);
-    Ok((rms, approx))
+    Ok(problem.objective(&approx))
 }
 
 /// Objective evaluations allowed to the lag optimizer.
@@ -808,8 +690,8 @@ fn optimize_lags(
         if sorted.windows(2).any(|w| w[1] < 1.01 * w[0]) {
             return Ok(f64::INFINITY);
         }
-        match rms_of(problem, &g) {
-            Ok((rms, _)) => Ok(rms),
+        match objective_of(problem, &g) {
+            Ok(v) => Ok(v),
             Err(FitError::NotSolved { .. }) => Ok(f64::INFINITY),
             Err(e) => Err(e),
         }

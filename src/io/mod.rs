@@ -1,0 +1,4 @@
+//! The file layer: model files (and, later, Nastran's OUTPUT4 files and exports). Only this
+//! layer knows file formats; it builds an [`crate::system::AeroelasticSystem`].
+
+pub mod model_file;

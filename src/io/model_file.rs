@@ -1,0 +1,938 @@
+//! Model files: raw JSON structs (unknown fields rejected) turned into a validated [`Model`].
+//!
+//! The format is documented in `docs/model-files.md`. A raw struct mirrors the JSON;
+//! [`Model::from_json_str`] is the one fallible constructor, after which the invariants hold. A
+//! file has exactly one structural form, each with a builder of its own:
+//! - `section`: a pitch-plunge typical section with Theodorsen aerodynamics
+//!   ([`crate::section`]);
+//! - `modal`: generalized mass, stiffness and damping of n modes, with `aero.table` a table of
+//!   Q(k) (e.g. a panel code's QHH).
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use serde::Deserialize;
+use serde_json::Value;
+
+use crate::aero::table::{AeroTable, Interpolation, Tabulated};
+use crate::aero::theodorsen::TheodorsenKind;
+use crate::aero::Aero;
+use crate::error::{FitError, ModelError, SystemError};
+use crate::rfa::{Fit, Realization};
+use crate::section::TypicalSection;
+use crate::structure::Structure;
+use crate::system::{AeroelasticSystem, IoMaps, Signal, Visual};
+use crate::units::UnitSystem;
+
+pub use crate::rfa::spec::{RfaSpec, Weighting, MAX_RFA_SAMPLES};
+
+/// A sweep of airspeeds `start, start + step, ..., <= stop` (model units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedRange {
+    start: f64,
+    stop: f64,
+    step: f64,
+}
+
+/// Largest number of speeds a sweep may have (a guard against `--speeds 1:1e9:1e-9`).
+pub const MAX_SWEEP_SPEEDS: usize = 1_000_000;
+
+impl SpeedRange {
+    /// Validates a range: `0 < start < stop`, `step > 0`, at most [`MAX_SWEEP_SPEEDS`] points.
+    ///
+    /// On failure returns `(field, value, expected)` for the caller to wrap in its error type.
+    pub fn new(start: f64, stop: f64, step: f64) -> Result<Self, (String, String, String)> {
+        if !(start.is_finite() && start > 0.0) {
+            return Err((
+                "start".into(),
+                format!("{start:?}"),
+                "a finite speed > 0 (the aerodynamic model is singular at U = 0)".into(),
+            ));
+        }
+        if !(stop.is_finite() && stop > start) {
+            return Err((
+                "stop".into(),
+                format!("{stop:?}"),
+                format!("a finite speed greater than start = {start}"),
+            ));
+        }
+        if !(step.is_finite() && step > 0.0) {
+            return Err((
+                "step".into(),
+                format!("{step:?}"),
+                "a finite step > 0".into(),
+            ));
+        }
+        let n = ((stop - start) / step).floor() + 1.0;
+        if n > MAX_SWEEP_SPEEDS as f64 {
+            return Err((
+                "step".into(),
+                format!("{step:?}"),
+                format!("a step giving at most {MAX_SWEEP_SPEEDS} speeds (this one gives {n:.3e})"),
+            ));
+        }
+        Ok(Self { start, stop, step })
+    }
+
+    pub fn start(&self) -> f64 {
+        self.start
+    }
+    pub fn stop(&self) -> f64 {
+        self.stop
+    }
+    pub fn step(&self) -> f64 {
+        self.step
+    }
+
+    /// The speeds of the sweep, `stop` included when it falls on the grid (to 1e-9 of a step).
+    pub fn speeds(&self) -> Vec<f64> {
+        let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize + 1;
+        (0..n).map(|i| self.start + i as f64 * self.step).collect()
+    }
+
+    /// Parses `START:STOP:STEP`.
+    pub fn parse(text: &str) -> Result<Self, (String, String, String)> {
+        let parts: Vec<&str> = text.split(':').collect();
+        let expected = "START:STOP:STEP, three numbers, e.g. 5:30:0.5".to_string();
+        if parts.len() != 3 {
+            return Err(("speeds".into(), text.into(), expected));
+        }
+        let mut v = [0.0; 3];
+        for (slot, part) in v.iter_mut().zip(&parts) {
+            *slot = part
+                .trim()
+                .parse::<f64>()
+                .map_err(|_| ("speeds".to_string(), text.to_string(), expected.clone()))?;
+        }
+        Self::new(v[0], v[1], v[2])
+    }
+}
+
+/// Which structural form the file used, with the builder's parameters.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ModelForm {
+    /// A typical section.
+    Section(TypicalSection),
+    /// Modal matrices and a table of Q(k).
+    Modal,
+}
+
+/// A validated model file: an aeroelastic system plus what the file says about analysing it.
+#[derive(Debug, Clone)]
+pub struct Model {
+    name: String,
+    description: String,
+    source: String,
+    path: PathBuf,
+    json: String,
+    form: ModelForm,
+    system: AeroelasticSystem,
+    speeds: Option<SpeedRange>,
+    rfa: RfaSpec,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    source: String,
+    units: Option<String>,
+    section: Option<RawSection>,
+    modal: Option<RawModal>,
+    air: RawAir,
+    aero: RawAero,
+    #[serde(default)]
+    speeds: Option<RawSpeeds>,
+    #[serde(default)]
+    rfa: Option<crate::rfa::spec::RawRfa>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawSection {
+    semichord: Option<f64>,
+    a: Option<f64>,
+    // nondimensional form
+    x_theta: Option<f64>,
+    mass_ratio: Option<f64>,
+    r2: Option<f64>,
+    omega_h: Option<f64>,
+    omega_theta: Option<f64>,
+    // dimensional form
+    mass: Option<f64>,
+    static_moment: Option<f64>,
+    inertia: Option<f64>,
+    k_h: Option<f64>,
+    k_theta: Option<f64>,
+    // damping, either form
+    zeta_h: Option<f64>,
+    zeta_theta: Option<f64>,
+    g: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModal {
+    names: Option<Vec<String>>,
+    mass: Value,
+    stiffness: Value,
+    damping: Option<Value>,
+    zeta: Option<Vec<f64>>,
+    g: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAir {
+    density: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAero {
+    theodorsen: Option<String>,
+    semichord: Option<f64>,
+    table: Option<RawTable>,
+    gust: Option<RawGust>,
+    interpolation: Option<String>,
+    load_rows: Option<Vec<String>>,
+}
+
+/// `k` (nk), `real` and `imag` (nk × rows × n).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTable {
+    k: Vec<f64>,
+    real: Vec<Vec<Vec<f64>>>,
+    imag: Vec<Vec<Vec<f64>>>,
+}
+
+/// `k` (nk), `real` and `imag` (nk × rows).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGust {
+    k: Vec<f64>,
+    real: Vec<Vec<f64>>,
+    imag: Vec<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpeeds {
+    start: f64,
+    stop: f64,
+    step: f64,
+}
+
+/// Field checks that carry the file path into the error.
+pub(crate) struct Checker<'a> {
+    pub(crate) path: &'a Path,
+}
+
+impl Checker<'_> {
+    pub(crate) fn invalid(&self, field: &str, value: f64, expected: &str) -> ModelError {
+        ModelError::InvalidField {
+            path: self.path.to_path_buf(),
+            field: field.to_string(),
+            value: format!("{value:?}"),
+            expected: expected.to_string(),
+        }
+    }
+
+    pub(crate) fn invalid_text(&self, field: &str, value: String, expected: &str) -> ModelError {
+        ModelError::InvalidField {
+            path: self.path.to_path_buf(),
+            field: field.to_string(),
+            value,
+            expected: expected.to_string(),
+        }
+    }
+
+    fn missing(&self, field: &str, expected: &str) -> ModelError {
+        ModelError::MissingField {
+            path: self.path.to_path_buf(),
+            field: field.to_string(),
+            expected: expected.to_string(),
+        }
+    }
+
+    fn required<T>(&self, field: &str, value: Option<T>, expected: &str) -> Result<T, ModelError> {
+        value.ok_or_else(|| self.missing(field, expected))
+    }
+
+    /// Finite and strictly positive.
+    pub(crate) fn positive(&self, field: &str, value: f64, unit: &str) -> Result<f64, ModelError> {
+        if value.is_finite() && value > 0.0 {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, value, &format!("a finite number > 0 ({unit})")))
+        }
+    }
+
+    /// Finite and not negative.
+    fn non_negative(&self, field: &str, value: f64, unit: &str) -> Result<f64, ModelError> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, value, &format!("a finite number >= 0 ({unit})")))
+        }
+    }
+
+    pub(crate) fn finite(&self, field: &str, value: f64, unit: &str) -> Result<f64, ModelError> {
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, value, &format!("a finite number ({unit})")))
+        }
+    }
+
+    fn system(&self, source: SystemError) -> ModelError {
+        ModelError::System {
+            path: self.path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+impl Model {
+    /// Reads and validates a model file.
+    pub fn from_path(path: impl AsRef<Path>) -> Result<Self, ModelError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_json_str(&text, path)
+    }
+
+    /// Parses and validates model JSON; `path` is used in messages only.
+    pub fn from_json_str(text: &str, path: impl AsRef<Path>) -> Result<Self, ModelError> {
+        let path = path.as_ref();
+        let raw: RawModel = serde_json::from_str(text).map_err(|source| ModelError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let check = Checker { path };
+        if raw.name.trim().is_empty() {
+            return Err(check.invalid_text("name", format!("{:?}", raw.name), "a non-empty name"));
+        }
+        let units = match &raw.units {
+            None => UnitSystem::Si,
+            Some(u) => UnitSystem::parse(u)
+                .ok_or_else(|| check.invalid_text("units", format!("{u:?}"), UnitSystem::NAMES))?,
+        };
+        let density = check.positive("air.density", raw.air.density, units.density())?;
+        let (form, system) =
+            match (raw.section, raw.modal) {
+                (Some(s), None) => {
+                    let section = section_from_raw(&check, &s, density)?;
+                    let kind = theodorsen_kind(&check, &raw.aero)?;
+                    let system = section
+                        .system(&raw.name, kind, density, units)
+                        .map_err(|e| check.system(e))?;
+                    (ModelForm::Section(section), system)
+                }
+                (None, Some(m)) => {
+                    let system = modal_from_raw(&check, &raw.name, &m, &raw.aero, density, units)?;
+                    (ModelForm::Modal, system)
+                }
+                (Some(_), Some(_)) => {
+                    return Err(check.invalid_text(
+                        "modal",
+                        "a model with both `section` and `modal`".into(),
+                        "exactly one structural form: `section` or `modal`",
+                    ))
+                }
+                (None, None) => return Err(check.missing(
+                    "section",
+                    "a structural form: `section` (typical section) or `modal` (modal matrices)",
+                )),
+            };
+        let speeds = match raw.speeds {
+            None => None,
+            Some(s) => Some(SpeedRange::new(s.start, s.stop, s.step).map_err(
+                |(field, value, expected)| {
+                    check.invalid_text(&format!("speeds.{field}"), value, &expected)
+                },
+            )?),
+        };
+        let apparent_mass = match &form {
+            ModelForm::Section(s) => Some(s.apparent_mass_a2()),
+            ModelForm::Modal => None,
+        };
+        let rfa = match raw.rfa {
+            None => RfaSpec::default(),
+            Some(r) => RfaSpec::from_raw(&check, r, &system, apparent_mass.as_ref())?,
+        };
+        Ok(Self {
+            name: raw.name,
+            description: raw.description,
+            source: raw.source,
+            path: path.to_path_buf(),
+            json: text.to_string(),
+            form,
+            system,
+            speeds,
+            rfa,
+        })
+    }
+
+    /// Short identifier, used in outputs and log names.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+    /// Where the numbers come from.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+    /// The file it was read from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+    /// The raw JSON text, kept for log metadata.
+    pub fn json(&self) -> &str {
+        &self.json
+    }
+    pub fn form(&self) -> &ModelForm {
+        &self.form
+    }
+    /// The typical section's parameters, for a `section` model.
+    pub fn section(&self) -> Option<&TypicalSection> {
+        match &self.form {
+            ModelForm::Section(s) => Some(s),
+            _ => None,
+        }
+    }
+    /// The aeroelastic system every analysis takes.
+    pub fn system(&self) -> &AeroelasticSystem {
+        &self.system
+    }
+    /// The file's default speed sweep, if it gives one.
+    pub fn speeds(&self) -> Option<SpeedRange> {
+        self.speeds
+    }
+    /// The file's `rfa` settings (defaults where absent).
+    pub fn rfa(&self) -> &RfaSpec {
+        &self.rfa
+    }
+
+    /// The same model with another aeroelastic system (a density override, a coordinate change).
+    pub fn with_system(&self, system: AeroelasticSystem) -> Self {
+        Self {
+            system,
+            ..self.clone()
+        }
+    }
+
+    /// Fits the model's `Q(k)` with its `rfa` settings.
+    pub fn fit_rfa(&self) -> Result<Fit, FitError> {
+        self.rfa.fit(&self.system)
+    }
+
+    /// Fits the model's `Q(k)` with other `rfa` settings.
+    pub fn fit_rfa_with(&self, spec: &RfaSpec) -> Result<Fit, FitError> {
+        spec.fit(&self.system)
+    }
+
+    /// Fits the gust column with the lags of `motion` ([`RfaSpec::fit_gust`]).
+    pub fn fit_gust(&self, spec: &RfaSpec, motion: &Realization) -> Result<Fit, FitError> {
+        spec.fit_gust(&self.system, motion)
+    }
+
+    /// The reference semichord `b` that defines `k = ωb/U`.
+    pub fn semichord(&self) -> f64 {
+        self.system.semichord()
+    }
+
+    /// The model's speed sweep, or a default `[0.05, 6] × b·ω_max` in 120 steps, which covers
+    /// the flutter speeds of classical sections (U_F/(bω_θ) of about 1.5 to 4).
+    pub fn sweep(&self) -> SpeedRange {
+        if let Some(s) = self.speeds {
+            return s;
+        }
+        let omega_max = self.system.omega_max().max(f64::MIN_POSITIVE);
+        let stop = 6.0 * self.semichord() * omega_max;
+        SpeedRange {
+            start: stop / 120.0,
+            stop,
+            step: stop / 120.0,
+        }
+    }
+}
+
+fn theodorsen_kind(check: &Checker, aero: &RawAero) -> Result<TheodorsenKind, ModelError> {
+    for (field, present) in [
+        ("aero.semichord", aero.semichord.is_some()),
+        ("aero.table", aero.table.is_some()),
+        ("aero.gust", aero.gust.is_some()),
+        ("aero.interpolation", aero.interpolation.is_some()),
+        ("aero.load_rows", aero.load_rows.is_some()),
+    ] {
+        if present {
+            return Err(check.invalid_text(
+                field,
+                "given for a `section` model".into(),
+                "only `aero.theodorsen` for a section (the semichord is `section.semichord`)",
+            ));
+        }
+    }
+    let name = check.required(
+        "aero.theodorsen",
+        aero.theodorsen.as_deref(),
+        "\"exact\" or \"jones\", the Theodorsen function of the section",
+    )?;
+    match name {
+        "exact" => Ok(TheodorsenKind::Exact),
+        "jones" => Ok(TheodorsenKind::Jones),
+        other => Err(check.invalid_text(
+            "aero.theodorsen",
+            format!("{other:?}"),
+            "\"exact\" (Hankel functions) or \"jones\" (R. T. Jones' two-lag form)",
+        )),
+    }
+}
+
+const NONDIMENSIONAL: [&str; 5] = ["x_theta", "mass_ratio", "r2", "omega_h", "omega_theta"];
+const DIMENSIONAL: [&str; 5] = ["mass", "static_moment", "inertia", "k_h", "k_theta"];
+
+fn section_from_raw(
+    check: &Checker,
+    raw: &RawSection,
+    density: f64,
+) -> Result<TypicalSection, ModelError> {
+    let nd = [
+        raw.x_theta,
+        raw.mass_ratio,
+        raw.r2,
+        raw.omega_h,
+        raw.omega_theta,
+    ];
+    let dim = [
+        raw.mass,
+        raw.static_moment,
+        raw.inertia,
+        raw.k_h,
+        raw.k_theta,
+    ];
+    let first_nd = nd.iter().position(Option::is_some);
+    let first_dim = dim.iter().position(Option::is_some);
+    let b = check.positive(
+        "section.semichord",
+        check.required("section.semichord", raw.semichord, "the semichord b (m)")?,
+        "m",
+    )?;
+    let a = check.finite(
+        "section.a",
+        check.required(
+            "section.a",
+            raw.a,
+            "the elastic axis position aft of mid-chord (semichords)",
+        )?,
+        "semichords",
+    )?;
+    if !(-1.0..=1.0).contains(&a) {
+        return Err(check.invalid(
+            "section.a",
+            a,
+            "an elastic axis on the chord, -1 <= a <= 1 (semichords aft of mid-chord)",
+        ));
+    }
+    let zeta_h = check.non_negative("section.zeta_h", raw.zeta_h.unwrap_or(0.0), "ratio")?;
+    let zeta_theta =
+        check.non_negative("section.zeta_theta", raw.zeta_theta.unwrap_or(0.0), "ratio")?;
+    let g = check.non_negative("section.g", raw.g.unwrap_or(0.0), "hysteretic damping")?;
+
+    let (mass, static_moment, inertia, k_h, k_theta) = match (first_nd, first_dim) {
+        (Some(i), Some(j)) => {
+            return Err(ModelError::MixedForms {
+                path: check.path.to_path_buf(),
+                nondimensional: format!("section.{}", NONDIMENSIONAL[i]),
+                dimensional: format!("section.{}", DIMENSIONAL[j]),
+            })
+        }
+        (Some(_), None) => {
+            let need = |i: usize, what: &str| {
+                check.required(&format!("section.{}", NONDIMENSIONAL[i]), nd[i], what)
+            };
+            let x_theta = check.finite(
+                "section.x_theta",
+                need(0, "centre of mass aft of the elastic axis (semichords)")?,
+                "semichords",
+            )?;
+            let mu = check.positive(
+                "section.mass_ratio",
+                need(1, "the mass ratio m/(pi rho b^2)")?,
+                "dimensionless",
+            )?;
+            let r2 = check.positive(
+                "section.r2",
+                need(2, "squared radius of gyration about the elastic axis")?,
+                "semichords^2",
+            )?;
+            let omega_h = check.positive(
+                "section.omega_h",
+                need(3, "the uncoupled plunge frequency (rad/s)")?,
+                "rad/s",
+            )?;
+            let omega_theta = check.positive(
+                "section.omega_theta",
+                need(4, "the uncoupled pitch frequency (rad/s)")?,
+                "rad/s",
+            )?;
+            if r2 <= x_theta * x_theta {
+                return Err(ModelError::MassNotPositiveDefinite {
+                    path: check.path.to_path_buf(),
+                    detail: format!(
+                        "section.r2 = {r2} <= section.x_theta^2 = {}",
+                        x_theta * x_theta
+                    ),
+                    expected: "r2 > x_theta^2 (radius of gyration about the elastic axis larger \
+                               than the offset of the centre of mass)"
+                        .into(),
+                });
+            }
+            let m = mu * std::f64::consts::PI * density * b * b;
+            let inertia = m * b * b * r2;
+            (
+                m,
+                m * b * x_theta,
+                inertia,
+                m * omega_h * omega_h,
+                inertia * omega_theta * omega_theta,
+            )
+        }
+        (None, _) => {
+            let need = |i: usize, what: &str| {
+                check.required(&format!("section.{}", DIMENSIONAL[i]), dim[i], what)
+            };
+            let m = check.positive(
+                "section.mass",
+                need(0, "mass per unit span (kg/m)")?,
+                "kg/m",
+            )?;
+            let s = check.finite(
+                "section.static_moment",
+                need(
+                    1,
+                    "static moment m b x_theta about the elastic axis (kg m/m)",
+                )?,
+                "kg m/m",
+            )?;
+            let inertia = check.positive(
+                "section.inertia",
+                need(2, "pitch inertia about the elastic axis (kg m^2/m)")?,
+                "kg m^2/m",
+            )?;
+            let k_h = check.positive(
+                "section.k_h",
+                need(3, "plunge stiffness (N/m per m)")?,
+                "N/m/m",
+            )?;
+            let k_theta = check.positive(
+                "section.k_theta",
+                need(4, "pitch stiffness (N m/rad per m)")?,
+                "N m/rad/m",
+            )?;
+            if m * inertia <= s * s {
+                return Err(ModelError::MassNotPositiveDefinite {
+                    path: check.path.to_path_buf(),
+                    detail: format!(
+                        "section.mass * section.inertia = {} <= section.static_moment^2 = {}",
+                        m * inertia,
+                        s * s
+                    ),
+                    expected: "mass * inertia > static_moment^2".into(),
+                });
+            }
+            (m, s, inertia, k_h, k_theta)
+        }
+    };
+    let section = TypicalSection {
+        semichord: b,
+        a,
+        mass,
+        static_moment,
+        inertia,
+        k_h,
+        k_theta,
+        zeta_h,
+        zeta_theta,
+        g,
+    };
+    // Products that overflow (k_h·b² with k_h = 1e300) are caught here, by name.
+    let finite = [
+        mass * b * b,
+        static_moment * b,
+        inertia,
+        k_h * b * b,
+        k_theta,
+        2.0 * zeta_h * (k_h * mass).sqrt() * b * b,
+        2.0 * zeta_theta * (k_theta * inertia).sqrt(),
+    ]
+    .iter()
+    .all(|v| v.is_finite());
+    if !finite {
+        return Err(check.invalid_text(
+            "section",
+            "values whose products overflow (e.g. k_h * semichord^2)".into(),
+            "magnitudes that keep M, C and K finite (use consistent units)",
+        ));
+    }
+    Ok(section)
+}
+
+/// A matrix field: nested rows (n × n) or a list of n numbers (a diagonal).
+pub(crate) fn matrix_value(
+    check: &Checker,
+    field: &str,
+    value: &Value,
+    n: Option<usize>,
+) -> Result<DMatrix<f64>, ModelError> {
+    let number = |v: &Value, at: String| -> Result<f64, ModelError> {
+        let x = v
+            .as_f64()
+            .ok_or_else(|| check.invalid_text(&at, v.to_string(), "a number"))?;
+        check.finite(&at, x, "coefficient")
+    };
+    let arr = value.as_array().ok_or_else(|| {
+        check.invalid_text(
+            field,
+            value.to_string().chars().take(60).collect(),
+            "a matrix as nested rows [[...], ...] or its diagonal as a list [...]",
+        )
+    })?;
+    let m = if arr.iter().all(Value::is_number) {
+        let d: Vec<f64> = arr
+            .iter()
+            .enumerate()
+            .map(|(i, v)| number(v, format!("{field}[{i}]")))
+            .collect::<Result<_, _>>()?;
+        DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d))
+    } else {
+        let rows: Vec<&Vec<Value>> = arr
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.as_array().ok_or_else(|| {
+                    check.invalid_text(&format!("{field}[{i}]"), r.to_string(), "a row of numbers")
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        let cols = rows.first().map_or(0, |r| r.len());
+        if rows.iter().any(|r| r.len() != cols) || cols != rows.len() {
+            return Err(check.invalid_text(
+                field,
+                format!(
+                    "{} rows of lengths {:?}",
+                    rows.len(),
+                    rows.iter().map(|r| r.len()).collect::<Vec<_>>()
+                ),
+                "a square matrix as nested rows",
+            ));
+        }
+        let mut m = DMatrix::zeros(rows.len(), cols);
+        for (i, r) in rows.iter().enumerate() {
+            for (j, v) in r.iter().enumerate() {
+                m[(i, j)] = number(v, format!("{field}[{i}][{j}]"))?;
+            }
+        }
+        m
+    };
+    if let Some(n) = n {
+        if m.nrows() != n {
+            return Err(check.invalid_text(
+                field,
+                format!("{}x{}", m.nrows(), m.ncols()),
+                &format!("a {n}x{n} matrix (or {n} diagonal entries), as `modal.mass`"),
+            ));
+        }
+    }
+    if m.nrows() == 0 {
+        return Err(check.invalid_text(field, "an empty matrix".into(), "at least one mode"));
+    }
+    Ok(m)
+}
+
+fn modal_from_raw(
+    check: &Checker,
+    name: &str,
+    raw: &RawModal,
+    aero: &RawAero,
+    density: f64,
+    units: UnitSystem,
+) -> Result<AeroelasticSystem, ModelError> {
+    let mass = matrix_value(check, "modal.mass", &raw.mass, None)?;
+    let n = mass.nrows();
+    let stiffness = matrix_value(check, "modal.stiffness", &raw.stiffness, Some(n))?;
+    let damping = match &raw.damping {
+        Some(v) => matrix_value(check, "modal.damping", v, Some(n))?,
+        None => DMatrix::zeros(n, n),
+    };
+    let names = match &raw.names {
+        Some(names) => names.clone(),
+        None => (1..=n).map(|i| format!("mode{i}")).collect(),
+    };
+    let g = check.non_negative("modal.g", raw.g.unwrap_or(0.0), "hysteretic damping")?;
+    let mut structure = Structure::new(mass, damping, stiffness, g, names.clone(), "modal")
+        .map_err(|e| check.system(e))?;
+    if let Some(z) = &raw.zeta {
+        structure = structure
+            .with_modal_damping(z, "modal.zeta")
+            .map_err(|e| check.system(e))?;
+    }
+    if aero.theodorsen.is_some() {
+        return Err(check.invalid_text(
+            "aero.theodorsen",
+            "given for a `modal` model".into(),
+            "`aero.semichord` and `aero.table` (Theodorsen's function belongs to a `section`)",
+        ));
+    }
+    let semichord = check.positive(
+        "aero.semichord",
+        check.required(
+            "aero.semichord",
+            aero.semichord,
+            "the reference semichord b of k = omega b / U (Nastran: REFC/2)",
+        )?,
+        units.length(),
+    )?;
+    let interpolation = match &aero.interpolation {
+        None => Interpolation::Spline,
+        Some(t) => Interpolation::parse(t).ok_or_else(|| {
+            check.invalid_text(
+                "aero.interpolation",
+                format!("{t:?}"),
+                "\"spline\" (cubic) or \"linear\"",
+            )
+        })?,
+    };
+    let table = check.required(
+        "aero.table",
+        aero.table.as_ref(),
+        "the generalized aerodynamic forces {\"k\": [...], \"real\": [...], \"imag\": [...]}",
+    )?;
+    let q = table_from_raw(check, table, n, interpolation)?;
+    let rows = q.shape().0;
+    let extra: Vec<Signal> = match &aero.load_rows {
+        Some(names) if names.len() == rows - n => {
+            names.iter().map(|s| Signal::new(s.clone(), "")).collect()
+        }
+        Some(names) => {
+            return Err(check.invalid_text(
+                "aero.load_rows",
+                format!("{} names", names.len()),
+                &format!(
+                    "one name per table row beyond the {n} generalized forces ({})",
+                    rows - n
+                ),
+            ))
+        }
+        None if rows > n => {
+            return Err(check.invalid_text(
+                "aero.table",
+                format!("{rows} rows"),
+                &format!("{n} rows (one per mode), or name the extra load rows in aero.load_rows"),
+            ))
+        }
+        None => Vec::new(),
+    };
+    let gust = match &aero.gust {
+        None => None,
+        Some(g) => Some(gust_from_raw(check, g, rows, interpolation)?),
+    };
+    let io = IoMaps::modal(&names, rows, &extra, "modal", units);
+    AeroelasticSystem::new(
+        name,
+        structure,
+        Aero::Table(AeroTable::new(q, gust).map_err(|e| check.system(e))?),
+        density,
+        semichord,
+        io,
+        units,
+        Visual::None,
+        "modal",
+    )
+    .map_err(|e| check.system(e))
+}
+
+fn table_from_raw(
+    check: &Checker,
+    raw: &RawTable,
+    n: usize,
+    interpolation: Interpolation,
+) -> Result<Tabulated, ModelError> {
+    let nk = raw.k.len();
+    for (part, v) in [("real", &raw.real), ("imag", &raw.imag)] {
+        if v.len() != nk {
+            return Err(check.invalid_text(
+                &format!("aero.table.{part}"),
+                format!("{} matrices", v.len()),
+                &format!("one matrix per reduced frequency ({nk})"),
+            ));
+        }
+    }
+    let rows = raw.real.first().map_or(0, |m| m.len());
+    let mut values = Vec::with_capacity(nk);
+    for i in 0..nk {
+        let (re, im) = (&raw.real[i], &raw.imag[i]);
+        if re.len() != rows || im.len() != rows || re.iter().chain(im).any(|r| r.len() != n) {
+            return Err(check.invalid_text(
+                &format!("aero.table (k = {})", raw.k[i]),
+                format!(
+                    "real {}x{:?}, imag {}x{:?}",
+                    re.len(),
+                    re.iter().map(Vec::len).collect::<Vec<_>>(),
+                    im.len(),
+                    im.iter().map(Vec::len).collect::<Vec<_>>()
+                ),
+                &format!("{rows} rows of {n} numbers each (n = {n} modes), as the first k"),
+            ));
+        }
+        values.push(DMatrix::from_fn(rows, n, |r, c| {
+            Complex64::new(re[r][c], im[r][c])
+        }));
+    }
+    Tabulated::new(raw.k.clone(), values, interpolation, "aero.table").map_err(|e| check.system(e))
+}
+
+fn gust_from_raw(
+    check: &Checker,
+    raw: &RawGust,
+    rows: usize,
+    interpolation: Interpolation,
+) -> Result<Tabulated, ModelError> {
+    let nk = raw.k.len();
+    if raw.real.len() != nk || raw.imag.len() != nk {
+        return Err(check.invalid_text(
+            "aero.gust",
+            format!(
+                "{} real and {} imag columns",
+                raw.real.len(),
+                raw.imag.len()
+            ),
+            &format!("one column per reduced frequency ({nk})"),
+        ));
+    }
+    let mut values = Vec::with_capacity(nk);
+    for i in 0..nk {
+        if raw.real[i].len() != rows || raw.imag[i].len() != rows {
+            return Err(check.invalid_text(
+                &format!("aero.gust (k = {})", raw.k[i]),
+                format!("{} and {} entries", raw.real[i].len(), raw.imag[i].len()),
+                &format!("{rows} entries, one per row of aero.table"),
+            ));
+        }
+        values.push(DMatrix::from_fn(rows, 1, |r, _| {
+            Complex64::new(raw.real[i][r], raw.imag[i][r])
+        }));
+    }
+    Tabulated::new(raw.k.clone(), values, interpolation, "aero.gust").map_err(|e| check.system(e))
+}

@@ -1,0 +1,407 @@
+//! Rational function approximations of sampled matrix functions `H(ik)`, and the aerodynamic
+//! realization the state-space assembler uses.
+//!
+//! The fitters know nothing of aerodynamics: they fit any sampled complex matrix (generalized
+//! forces, gust columns, tabulated panel-code data). Roger's form ([`roger`]):
+//!
+//! ```text
+//! H(s) ≈ A0 + A1 s + A2 s² + Σ_{j=1..n_l} A_{2+j} s/(s + γ_j),   s = ik.
+//! ```
+//!
+//! Every fit result is a [`Realization`]: the polynomial part `A0, A1, A2` and a lag part in
+//! state-space form, `D (sI − R)⁻¹ E s` with R diagonal and negative ([`LagForm`]). For Roger's
+//! form `D = [A3 … A_{2+n_l}]`, `R = diag(−γ_j I)`, `E = [I; …; I]`: n·n_l aerodynamic states.
+//! The assembler only sees the lag form, so another realization (Karpel's minimum state, n_l
+//! states in all) plugs in without touching it.
+
+pub mod roger;
+pub mod spec;
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use serde::Serialize;
+
+use crate::error::FitError;
+
+pub use roger::{fit, RationalApprox, CONDITION_WARNING};
+
+/// Two lags closer than this (relative) are "duplicates": their columns are nearly parallel.
+const LAG_DISTINCT_RTOL: f64 = 1e-6;
+
+/// Two sample k closer than this (absolute) are duplicates.
+pub(crate) const K_DISTINCT_ATOL: f64 = 1e-12;
+
+/// Samples `H(ik_m)`, m = 1..M, each a `rows × cols` complex matrix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Samples {
+    k: Vec<f64>,
+    values: Vec<DMatrix<Complex64>>,
+}
+
+impl Samples {
+    /// Validates: at least one sample, every k finite, ≥ 0 and strictly increasing, every value
+    /// finite and of one shape.
+    pub fn new(k: Vec<f64>, values: Vec<DMatrix<Complex64>>) -> Result<Self, FitError> {
+        let bad = |field: &str, value: String, expected: &str| FitError::InvalidSamples {
+            field: field.into(),
+            value,
+            expected: expected.into(),
+        };
+        if k.is_empty() || k.len() != values.len() {
+            return Err(bad(
+                "k",
+                format!(
+                    "{} reduced frequencies for {} matrices",
+                    k.len(),
+                    values.len()
+                ),
+                "one or more samples, one matrix per reduced frequency",
+            ));
+        }
+        for (i, &ki) in k.iter().enumerate() {
+            if !(ki.is_finite() && ki >= 0.0) {
+                return Err(bad(
+                    &format!("k[{i}]"),
+                    format!("{ki:?}"),
+                    "a finite reduced frequency >= 0",
+                ));
+            }
+        }
+        for (i, w) in k.windows(2).enumerate() {
+            if w[1] - w[0] <= K_DISTINCT_ATOL {
+                return Err(bad(
+                    &format!("k[{}]", i + 1),
+                    w[1].to_string(),
+                    &format!("reduced frequencies in increasing order, each greater than the one before ({})", w[0]),
+                ));
+            }
+        }
+        let shape = values[0].shape();
+        for (i, v) in values.iter().enumerate() {
+            if v.shape() != shape {
+                return Err(bad(
+                    &format!("values[{i}]"),
+                    format!("{:?}", v.shape()),
+                    &format!("the shape {shape:?} of the first sample"),
+                ));
+            }
+            if v.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+                return Err(bad(
+                    &format!("values[{i}]"),
+                    format!("at k = {}", k[i]),
+                    "finite entries",
+                ));
+            }
+        }
+        if shape.0 == 0 || shape.1 == 0 {
+            return Err(bad(
+                "values",
+                format!("{shape:?}"),
+                "a matrix with at least one element",
+            ));
+        }
+        Ok(Self { k, values })
+    }
+
+    /// Samples `f` at each `k`.
+    pub fn from_fn(k: Vec<f64>, f: impl Fn(f64) -> DMatrix<Complex64>) -> Result<Self, FitError> {
+        let values = k.iter().map(|&k| f(k)).collect();
+        Self::new(k, values)
+    }
+
+    pub fn k(&self) -> &[f64] {
+        &self.k
+    }
+
+    pub fn values(&self) -> &[DMatrix<Complex64>] {
+        &self.values
+    }
+
+    /// `(rows, cols)` of every sample.
+    pub fn shape(&self) -> (usize, usize) {
+        self.values[0].shape()
+    }
+
+    pub(crate) fn index_of(&self, k: f64) -> Option<usize> {
+        self.k
+            .iter()
+            .position(|&x| (x - k).abs() <= K_DISTINCT_ATOL)
+    }
+}
+
+/// How the lags are chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Lags {
+    /// `n_l` lags by the seed's rule [`default_lags`].
+    Count(usize),
+    /// Given lags γ_j (> 0, distinct).
+    Given(Vec<f64>),
+}
+
+/// Settings of a fit. `Default`: 4 lags by the rule for `k_max = 1`, exact at k = 0, nothing
+/// else constrained, no lag optimization, uniform weights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitSettings {
+    pub lags: Lags,
+    /// Largest reduced frequency of interest, for the lag rule.
+    pub k_max: f64,
+    /// `A0 = H(0)` exactly (needs a sample at k = 0). On by default (Tiffany & Adams).
+    pub exact_at_zero: bool,
+    /// Reduced frequencies (> 0, each one of the samples) where real and imaginary parts are
+    /// matched exactly.
+    pub exact_at: Vec<f64>,
+    /// Fixed A1 (e.g. aerodynamic damping from theory).
+    pub fixed_a1: Option<DMatrix<f64>>,
+    /// Fixed A2 (e.g. apparent mass from theory).
+    pub fixed_a2: Option<DMatrix<f64>>,
+    /// Bound `|A_c(i, j)| <= bound` on every coefficient that no equality fixes (all but A0
+    /// when `exact_at_zero`, and a fixed A1 or A2), to tame ill-conditioned lag sets.
+    pub bound: Option<f64>,
+    /// Optimize the lags (Nelder–Mead over log γ) starting from the chosen ones.
+    pub optimize_lags: bool,
+    /// One weight per sample (`None`: all 1): the least-squares residual of sample m is scaled
+    /// by `weights[m]`, so `1/|H(k_m)|` makes the error relative.
+    pub weights: Option<Vec<f64>>,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        Self {
+            lags: Lags::Count(4),
+            k_max: 1.0,
+            exact_at_zero: true,
+            exact_at: Vec::new(),
+            fixed_a1: None,
+            fixed_a2: None,
+            bound: None,
+            optimize_lags: false,
+            weights: None,
+        }
+    }
+}
+
+/// The seed lecture's lag rule `γ_n = 1.7 k_max n²/(n_l + 1)²`, n = 1..n_l.
+///
+/// ```
+/// let g = fluttersim::rfa::default_lags(4, 1.0);
+/// assert!((g[3] - 1.7 * 16.0 / 25.0).abs() < 1e-15);
+/// ```
+pub fn default_lags(n_lags: usize, k_max: f64) -> Vec<f64> {
+    let d = ((n_lags + 1) * (n_lags + 1)) as f64;
+    (1..=n_lags)
+        .map(|n| 1.7 * k_max * (n * n) as f64 / d)
+        .collect()
+}
+
+/// Checks that every lag is finite and positive and that no two are equal.
+pub fn validate_lags(gammas: &[f64]) -> Result<(), FitError> {
+    for (j, &g) in gammas.iter().enumerate() {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(FitError::InvalidSetting {
+                field: format!("gammas[{j}]"),
+                value: format!("{g:?}"),
+                expected: "a finite lag > 0 (a lag <= 0 is an unstable or static pole)".into(),
+            });
+        }
+    }
+    for i in 0..gammas.len() {
+        for j in 0..i {
+            if (gammas[i] - gammas[j]).abs() <= LAG_DISTINCT_RTOL * gammas[i].max(gammas[j]) {
+                return Err(FitError::InvalidSetting {
+                    field: format!("gammas[{i}]"),
+                    value: gammas[i].to_string(),
+                    expected: format!("distinct lags (it repeats gammas[{j}] = {})", gammas[j]),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A matrix as nested rows (for JSON).
+pub fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+/// The error of one element of the fit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ElementError {
+    pub row: usize,
+    pub col: usize,
+    /// `max_k |fit − data| / max_k |data|`.
+    pub max_rel_error: f64,
+    /// `sqrt(mean_k |fit − data|²) / max_k |data|`.
+    pub rms_error: f64,
+    /// The sample k of the largest error.
+    pub worst_k: f64,
+}
+
+/// Before and after a lag optimization.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LagOptimization {
+    pub gammas_before: Vec<f64>,
+    /// The objective (weighted RMS error of the constrained fit) with the starting lags.
+    pub objective_before: f64,
+    /// The objective with the lags the optimizer found (which are kept only if better).
+    pub objective_after: f64,
+    /// Whether the optimized lags were kept.
+    pub improved: bool,
+    /// Objective evaluations (each one QP per element).
+    pub evaluations: usize,
+}
+
+/// What a fit reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FitReport {
+    /// Which form: `roger` or `minimum_state`.
+    pub method: String,
+    /// Clarabel's status (the worst over elements; `Solved` when all solved).
+    pub status: String,
+    /// Interior-point iterations, the most over elements.
+    pub iterations: u32,
+    /// Largest [`ElementError::max_rel_error`].
+    pub max_rel_error: f64,
+    /// RMS over elements and samples of the normalized error.
+    pub rms_error: f64,
+    /// The sample k of the largest relative error.
+    pub worst_k: f64,
+    /// The element of the largest relative error `(row, col)`.
+    pub worst_element: (usize, usize),
+    pub elements: Vec<ElementError>,
+    /// Condition number of the column-scaled design matrix.
+    pub condition_number: f64,
+    pub warnings: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lag_optimization: Option<LagOptimization>,
+}
+
+/// A fit: the realization and its report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fit {
+    pub realization: Realization,
+    pub report: FitReport,
+}
+
+/// The lag part of a realization in state-space form: `Q_lag(s) = D (sI − R)⁻¹ E s`, with
+/// `R = diag(r)`, every `r_i < 0` (reduced: the time-domain pole is `(U/b) r_i`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LagForm {
+    /// rows × n_a.
+    pub d: DMatrix<f64>,
+    /// n_a diagonal entries of R, all negative.
+    pub r: Vec<f64>,
+    /// n_a × cols.
+    pub e: DMatrix<f64>,
+}
+
+impl LagForm {
+    /// Number of aerodynamic states n_a.
+    pub fn states(&self) -> usize {
+        self.r.len()
+    }
+
+    /// The lag part grouped by distinct pole: `Σ_p s/(s − r_p) W_p` with `W_p = D_p E_p`, the
+    /// columns of D and rows of E that share the pole r_p. Evaluating this costs one n×n matrix
+    /// per distinct pole instead of a product through all states.
+    pub fn pole_groups(&self) -> Vec<(f64, DMatrix<f64>)> {
+        let mut groups: Vec<(f64, DMatrix<f64>)> = Vec::new();
+        for (i, &r) in self.r.iter().enumerate() {
+            let w = self.d.column(i) * self.e.row(i);
+            // Poles are copied from the same lag, so equal ones are bit-identical.
+            match groups.iter_mut().find(|g| g.0.to_bits() == r.to_bits()) {
+                Some(g) => g.1 += w,
+                None => groups.push((r, w)),
+            }
+        }
+        groups
+    }
+}
+
+/// A fitted aerodynamic realization.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "method", rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Realization {
+    /// Roger's form: n·n_l lag states.
+    Roger(RationalApprox),
+}
+
+impl Realization {
+    /// `A0` (rows × cols).
+    pub fn a0(&self) -> &DMatrix<f64> {
+        match self {
+            Realization::Roger(r) => r.a(0),
+        }
+    }
+    /// `A1`.
+    pub fn a1(&self) -> &DMatrix<f64> {
+        match self {
+            Realization::Roger(r) => r.a(1),
+        }
+    }
+    /// `A2`.
+    pub fn a2(&self) -> &DMatrix<f64> {
+        match self {
+            Realization::Roger(r) => r.a(2),
+        }
+    }
+
+    /// The lags γ_j (reduced frequencies).
+    pub fn lags(&self) -> &[f64] {
+        match self {
+            Realization::Roger(r) => &r.gammas,
+        }
+    }
+
+    /// Number of lags n_l.
+    pub fn n_lags(&self) -> usize {
+        self.lags().len()
+    }
+
+    /// `(rows, cols)` of the approximated matrix.
+    pub fn shape(&self) -> (usize, usize) {
+        self.a0().shape()
+    }
+
+    /// The lag part in state-space form.
+    pub fn lag_form(&self) -> LagForm {
+        match self {
+            Realization::Roger(r) => r.lag_form(),
+        }
+    }
+
+    /// Number of aerodynamic states the realization needs.
+    pub fn aero_states(&self) -> usize {
+        match self {
+            Realization::Roger(r) => r.gammas.len() * r.a(0).ncols(),
+        }
+    }
+
+    /// The method's name (`roger`, `minimum_state`).
+    pub fn method(&self) -> &'static str {
+        match self {
+            Realization::Roger(_) => "roger",
+        }
+    }
+
+    /// Evaluates the approximation at `s` (complex, reduced).
+    pub fn eval_s(&self, s: Complex64) -> DMatrix<Complex64> {
+        match self {
+            Realization::Roger(r) => r.eval_s(s),
+        }
+    }
+
+    /// Evaluates at `s = ik`.
+    pub fn eval(&self, k: f64) -> DMatrix<Complex64> {
+        self.eval_s(Complex64::new(0.0, k))
+    }
+
+    /// The Roger coefficients, if it is Roger's form.
+    pub fn as_roger(&self) -> Option<&RationalApprox> {
+        match self {
+            Realization::Roger(r) => Some(r),
+        }
+    }
+}

@@ -1,0 +1,511 @@
+//! The model file's `rfa` block, validated: how to fit a system's Q(k), and the fit itself.
+//!
+//! ## Samples
+//! An analytic model (a Theodorsen section) is sampled at `k_samples` points uniformly on
+//! `[0, k_max]` (default k_max = 1) plus the `exact_at` points. A tabulated model is fitted on its
+//! own knots up to `k_max` (default: the whole table), the k = 0 knot of the table's rule
+//! included ([`crate::aero::table`]).
+//!
+//! ## Weighting
+//! `relative` (default): the residual of sample m is divided by the size of the aerodynamic
+//! matrix there, `r(k) = ‖L⁻¹ Q(k) L⁻ᵀ‖_F` (L the Cholesky factor of M), floored at 1e-3 of its
+//! largest value. Without it the k² growth of Q at high k swamps the low-k samples where
+//! flutter happens. The measure is the Frobenius norm of the mass-normalised Q, which a change of
+//! coordinates `q = Φη` leaves unchanged, so the fit — and the state-space eigenvalues — do
+//! not depend on the coordinates. `uniform` weighs every sample alike.
+
+use nalgebra::DMatrix;
+use serde::Deserialize;
+
+use crate::error::{FitError, ModelError};
+use crate::io::model_file::Checker;
+use crate::system::AeroelasticSystem;
+
+use super::{fit, validate_lags, Fit, FitSettings, Lags, Realization, Samples, K_DISTINCT_ATOL};
+
+/// Most samples a fit may ask for (each is a QP row pair; 1e5 keeps a fit under a second).
+pub const MAX_RFA_SAMPLES: usize = 100_000;
+
+/// Most lags accepted.
+pub const MAX_LAGS: usize = 64;
+
+/// Floor of the relative weights' denominator, as a fraction of its largest value: keeps a
+/// sample where Q nearly vanishes from dominating the fit (weights stay within 1e3 of each
+/// other).
+const RELATIVE_WEIGHT_FLOOR: f64 = 1e-3;
+
+/// How the samples are weighted in the least-squares fit (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Weighting {
+    #[default]
+    Relative,
+    Uniform,
+}
+
+impl Weighting {
+    pub fn parse(text: &str) -> Option<Self> {
+        match text {
+            "relative" => Some(Self::Relative),
+            "uniform" => Some(Self::Uniform),
+            _ => None,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Relative => "relative",
+            Self::Uniform => "uniform",
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRfa {
+    lags: Option<usize>,
+    k_max: Option<f64>,
+    k_samples: Option<usize>,
+    gammas: Option<Vec<f64>>,
+    #[serde(default)]
+    exact_at: Vec<f64>,
+    #[serde(default)]
+    optimize_lags: bool,
+    exact_at_zero: Option<bool>,
+    bound: Option<f64>,
+    fixed_a1: Option<Vec<Vec<f64>>>,
+    fixed_a2: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    apparent_mass_a2: bool,
+    weighting: Option<String>,
+}
+
+/// How to fit a system's Q(k). Defaults: 4 lags by the seed's rule, k_max 1 (analytic) or the
+/// table's largest k, 40 samples, exact at k = 0, relative weighting, nothing else constrained.
+/// The setters validate, so a spec always describes a fit that can be attempted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RfaSpec {
+    lags: usize,
+    gammas: Option<Vec<f64>>,
+    k_max: Option<f64>,
+    k_samples: usize,
+    exact_at: Vec<f64>,
+    optimize_lags: bool,
+    exact_at_zero: bool,
+    bound: Option<f64>,
+    fixed_a1: Option<DMatrix<f64>>,
+    fixed_a2: Option<DMatrix<f64>>,
+    weighting: Weighting,
+}
+
+impl Default for RfaSpec {
+    fn default() -> Self {
+        Self {
+            lags: 4,
+            gammas: None,
+            k_max: None,
+            k_samples: 40,
+            exact_at: Vec::new(),
+            optimize_lags: false,
+            exact_at_zero: true,
+            bound: None,
+            fixed_a1: None,
+            fixed_a2: None,
+            weighting: Weighting::Relative,
+        }
+    }
+}
+
+fn invalid(field: &str, value: String, expected: &str) -> FitError {
+    FitError::InvalidSetting {
+        field: field.into(),
+        value,
+        expected: expected.into(),
+    }
+}
+
+impl RfaSpec {
+    /// Number of lags (the length of the given lags, if any).
+    pub fn lags(&self) -> usize {
+        self.gammas.as_ref().map_or(self.lags, Vec::len)
+    }
+    /// Explicit lags, if given.
+    pub fn gammas(&self) -> Option<&[f64]> {
+        self.gammas.as_deref()
+    }
+    /// The k_max set in the file or by an option (`None`: the default of the system).
+    pub fn k_max_setting(&self) -> Option<f64> {
+        self.k_max
+    }
+    pub fn k_samples(&self) -> usize {
+        self.k_samples
+    }
+    pub fn exact_at(&self) -> &[f64] {
+        &self.exact_at
+    }
+    pub fn exact_at_zero(&self) -> bool {
+        self.exact_at_zero
+    }
+    pub fn optimize_lags(&self) -> bool {
+        self.optimize_lags
+    }
+    pub fn bound(&self) -> Option<f64> {
+        self.bound
+    }
+    pub fn fixed_a1(&self) -> Option<&DMatrix<f64>> {
+        self.fixed_a1.as_ref()
+    }
+    pub fn fixed_a2(&self) -> Option<&DMatrix<f64>> {
+        self.fixed_a2.as_ref()
+    }
+    pub fn weighting(&self) -> Weighting {
+        self.weighting
+    }
+
+    /// `n` lags by the seed's rule (clears given lags).
+    pub fn set_lags(&mut self, n: usize) -> Result<(), FitError> {
+        if n > MAX_LAGS {
+            return Err(invalid(
+                "lags",
+                n.to_string(),
+                &format!("at most {MAX_LAGS} lags"),
+            ));
+        }
+        self.lags = n;
+        self.gammas = None;
+        Ok(())
+    }
+
+    /// Explicit lags (positive, distinct).
+    pub fn set_gammas(&mut self, gammas: Vec<f64>) -> Result<(), FitError> {
+        validate_lags(&gammas)?;
+        if gammas.len() > MAX_LAGS {
+            return Err(invalid(
+                "gammas",
+                gammas.len().to_string(),
+                &format!("at most {MAX_LAGS} lags"),
+            ));
+        }
+        self.lags = gammas.len();
+        self.gammas = Some(gammas);
+        Ok(())
+    }
+
+    pub fn set_k_max(&mut self, k_max: f64) -> Result<(), FitError> {
+        if !(k_max.is_finite() && k_max > 0.0) {
+            return Err(invalid(
+                "k_max",
+                format!("{k_max:?}"),
+                "a finite reduced frequency > 0",
+            ));
+        }
+        self.k_max = Some(k_max);
+        Ok(())
+    }
+
+    pub fn set_k_samples(&mut self, n: usize) -> Result<(), FitError> {
+        if !(2..=MAX_RFA_SAMPLES).contains(&n) {
+            return Err(invalid(
+                "k_samples",
+                n.to_string(),
+                &format!("between 2 and {MAX_RFA_SAMPLES} samples"),
+            ));
+        }
+        self.k_samples = n;
+        Ok(())
+    }
+
+    /// Reduced frequencies matched exactly (each > 0; checked against k_max when fitting).
+    pub fn set_exact_at(&mut self, k: Vec<f64>) -> Result<(), FitError> {
+        for (i, &x) in k.iter().enumerate() {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(invalid(
+                    &format!("exact_at[{i}]"),
+                    format!("{x:?}"),
+                    "a reduced frequency > 0 (k = 0 is exact_at_zero)",
+                ));
+            }
+        }
+        self.exact_at = k;
+        Ok(())
+    }
+
+    pub fn set_exact_at_zero(&mut self, on: bool) {
+        self.exact_at_zero = on;
+    }
+
+    pub fn set_optimize_lags(&mut self, on: bool) {
+        self.optimize_lags = on;
+    }
+
+    pub fn set_bound(&mut self, bound: f64) -> Result<(), FitError> {
+        if !(bound.is_finite() && bound > 0.0) {
+            return Err(invalid(
+                "bound",
+                format!("{bound:?}"),
+                "a finite coefficient bound > 0",
+            ));
+        }
+        self.bound = Some(bound);
+        Ok(())
+    }
+
+    /// Fixes A2 (rows × n of the system; checked when fitting).
+    pub fn set_fixed_a2(&mut self, a2: DMatrix<f64>) {
+        self.fixed_a2 = Some(a2);
+    }
+
+    pub fn set_weighting(&mut self, w: Weighting) {
+        self.weighting = w;
+    }
+
+    /// The k_max this spec uses on `system`: the setting, else 1 for an analytic model and the
+    /// largest knot of a table.
+    pub fn k_max(&self, system: &AeroelasticSystem) -> f64 {
+        self.k_max
+            .unwrap_or_else(|| system.aero().k_max().unwrap_or(1.0))
+    }
+
+    /// The sample grid on `system` (module doc).
+    pub fn sample_k(&self, system: &AeroelasticSystem) -> Vec<f64> {
+        let k_max = self.k_max(system);
+        match system.aero().table_k() {
+            Some(knots) => knots
+                .iter()
+                .copied()
+                .filter(|&k| k <= k_max * (1.0 + 1e-12))
+                .collect(),
+            None => self.uniform_grid(k_max),
+        }
+    }
+
+    fn uniform_grid(&self, k_max: f64) -> Vec<f64> {
+        let n = self.k_samples.max(2);
+        let mut k: Vec<f64> = (0..n).map(|i| k_max * i as f64 / (n - 1) as f64).collect();
+        for &e in &self.exact_at {
+            if !k.iter().any(|&x| (x - e).abs() <= K_DISTINCT_ATOL) {
+                k.push(e);
+            }
+        }
+        k.sort_by(f64::total_cmp);
+        k
+    }
+
+    /// The fitter settings on `system` (weights for the given samples).
+    pub fn fit_settings(&self, system: &AeroelasticSystem, k: &[f64]) -> FitSettings {
+        FitSettings {
+            lags: match &self.gammas {
+                Some(g) => Lags::Given(g.clone()),
+                None => Lags::Count(self.lags),
+            },
+            k_max: self.k_max(system),
+            exact_at_zero: self.exact_at_zero,
+            exact_at: self.exact_at.clone(),
+            fixed_a1: self.fixed_a1.clone(),
+            fixed_a2: self.fixed_a2.clone(),
+            bound: self.bound,
+            optimize_lags: self.optimize_lags,
+            weights: match self.weighting {
+                Weighting::Uniform => None,
+                Weighting::Relative => Some(relative_weights(system, k)),
+            },
+        }
+    }
+
+    /// Fits the Q(k) of `system` (all rows: generalized forces and load rows).
+    pub fn fit(&self, system: &AeroelasticSystem) -> Result<Fit, FitError> {
+        let k_max = self.k_max(system);
+        for (i, &e) in self.exact_at.iter().enumerate() {
+            if e > k_max * (1.0 + 1e-12) {
+                return Err(invalid(
+                    &format!("exact_at[{i}]"),
+                    format!("{e:?}"),
+                    &format!("a reduced frequency with 0 < k <= k_max = {k_max}"),
+                ));
+            }
+        }
+        let k = self.sample_k(system);
+        let samples = Samples::from_fn(k.clone(), |k| system.q_full(k))?;
+        fit(&samples, &self.fit_settings(system, &k))
+    }
+
+    /// Fits the gust column `Q_G(k)` of `system` with the lags of `motion` (the same states'
+    /// time scales), `A1 = A2 = 0` (no gust-rate inputs) and an exact fit at k = 0 (the
+    /// quasi-steady lift), uniformly weighted (|Q_G| decays at high k, like Sears' function).
+    pub fn fit_gust(
+        &self,
+        system: &AeroelasticSystem,
+        motion: &Realization,
+    ) -> Result<Fit, FitError> {
+        let rows = system.aero().rows();
+        if !system.has_gust() {
+            return Err(invalid(
+                "gust",
+                "a model without a gust column".into(),
+                "aerodynamics with a gust column (aero.gust in a modal model)",
+            ));
+        }
+        let k_max = self.k_max(system);
+        let k: Vec<f64> = match system.aero().gust_table_k() {
+            Some(knots) => knots
+                .iter()
+                .copied()
+                .filter(|&k| k <= k_max * (1.0 + 1e-12))
+                .collect(),
+            None => self.uniform_grid(k_max),
+        };
+        let samples = Samples::from_fn(k, |k| {
+            system
+                .aero()
+                .gust_column(k)
+                .unwrap_or_else(|| DMatrix::zeros(rows, 1))
+        })?;
+        let settings = FitSettings {
+            lags: Lags::Given(motion.lags().to_vec()),
+            k_max,
+            exact_at_zero: true,
+            exact_at: Vec::new(),
+            fixed_a1: Some(DMatrix::zeros(rows, 1)),
+            fixed_a2: Some(DMatrix::zeros(rows, 1)),
+            bound: None,
+            optimize_lags: false,
+            weights: None,
+        };
+        fit(&samples, &settings)
+    }
+
+    /// Validates the file's `rfa` block against the system it will fit. `apparent_mass` is the
+    /// A2 that `apparent_mass_a2: true` fixes (a section's), if the model has one.
+    pub(crate) fn from_raw(
+        check: &Checker,
+        raw: RawRfa,
+        system: &AeroelasticSystem,
+        apparent_mass: Option<&DMatrix<f64>>,
+    ) -> Result<Self, ModelError> {
+        let to_model = |e: FitError| match e {
+            FitError::InvalidSetting {
+                field,
+                value,
+                expected,
+            } => check.invalid_text(&format!("rfa.{field}"), value, &expected),
+            other => check.invalid_text("rfa", String::new(), &other.to_string()),
+        };
+        let mut spec = Self::default();
+        if let Some(k) = raw.k_max {
+            check.positive("rfa.k_max", k, "reduced frequency")?;
+            spec.set_k_max(k).map_err(to_model)?;
+        }
+        if let Some(n) = raw.k_samples {
+            spec.set_k_samples(n).map_err(to_model)?;
+        }
+        match (&raw.gammas, raw.lags) {
+            (Some(g), Some(n)) if g.len() != n => {
+                return Err(check.invalid_text(
+                    "rfa.lags",
+                    n.to_string(),
+                    &format!("the number of rfa.gammas ({}) or no `lags`", g.len()),
+                ))
+            }
+            (Some(g), _) => spec.set_gammas(g.clone()).map_err(to_model)?,
+            (None, Some(n)) => spec.set_lags(n).map_err(to_model)?,
+            (None, None) => {}
+        }
+        let k_max = spec.k_max(system);
+        for (i, &k) in raw.exact_at.iter().enumerate() {
+            if !(k.is_finite() && k > 0.0 && k <= k_max) {
+                return Err(check.invalid(
+                    &format!("rfa.exact_at[{i}]"),
+                    k,
+                    &format!(
+                        "a reduced frequency with 0 < k <= rfa.k_max = {k_max} (k = 0 is exact_at_zero)"
+                    ),
+                ));
+            }
+        }
+        spec.set_exact_at(raw.exact_at).map_err(to_model)?;
+        if let Some(b) = raw.bound {
+            check.positive("rfa.bound", b, "coefficient bound")?;
+            spec.set_bound(b).map_err(to_model)?;
+        }
+        spec.optimize_lags = raw.optimize_lags;
+        spec.exact_at_zero = raw.exact_at_zero.unwrap_or(true);
+        if let Some(w) = &raw.weighting {
+            spec.weighting = Weighting::parse(w).ok_or_else(|| {
+                check.invalid_text(
+                    "rfa.weighting",
+                    format!("{w:?}"),
+                    "\"relative\" or \"uniform\"",
+                )
+            })?;
+        }
+        let (rows, n) = (system.aero().rows(), system.dof());
+        spec.fixed_a1 = raw
+            .fixed_a1
+            .as_deref()
+            .map(|m| fixed_matrix(check, "rfa.fixed_a1", m, rows, n))
+            .transpose()?;
+        spec.fixed_a2 = match (raw.fixed_a2.as_deref(), raw.apparent_mass_a2) {
+            (Some(_), true) => {
+                return Err(check.invalid_text(
+                    "rfa.apparent_mass_a2",
+                    "true".into(),
+                    "either rfa.fixed_a2 or rfa.apparent_mass_a2, not both",
+                ))
+            }
+            (Some(m), false) => Some(fixed_matrix(check, "rfa.fixed_a2", m, rows, n)?),
+            (None, true) => Some(apparent_mass.cloned().ok_or_else(|| {
+                check.invalid_text(
+                    "rfa.apparent_mass_a2",
+                    "true".into(),
+                    "a `section` model (only a section has a known apparent mass; use rfa.fixed_a2)",
+                )
+            })?),
+            (None, false) => None,
+        };
+        Ok(spec)
+    }
+}
+
+fn fixed_matrix(
+    check: &Checker,
+    field: &str,
+    rows: &[Vec<f64>],
+    r: usize,
+    c: usize,
+) -> Result<DMatrix<f64>, ModelError> {
+    if rows.len() != r || rows.iter().any(|row| row.len() != c) {
+        return Err(check.invalid_text(
+            field,
+            format!(
+                "{} rows of lengths {:?}",
+                rows.len(),
+                rows.iter().map(Vec::len).collect::<Vec<_>>()
+            ),
+            &format!("a {r}x{c} matrix as nested rows"),
+        ));
+    }
+    for (i, row) in rows.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            check.finite(&format!("{field}[{i}][{j}]"), *v, "coefficient")?;
+        }
+    }
+    Ok(DMatrix::from_fn(r, c, |i, j| rows[i][j]))
+}
+
+/// The relative weights of the module doc at the sample k.
+#[allow(non_snake_case)]
+pub fn relative_weights(system: &AeroelasticSystem, k: &[f64]) -> Vec<f64> {
+    let M = system.structure().mass();
+    let Linv = M
+        .clone()
+        .cholesky()
+        .and_then(|c| c.l().try_inverse())
+        .unwrap_or_else(|| DMatrix::identity(M.nrows(), M.ncols()))
+        .map(|v| num_complex::Complex64::new(v, 0.0));
+    let size: Vec<f64> = k
+        .iter()
+        .map(|&k| (&Linv * system.q(k) * Linv.transpose()).norm())
+        .collect();
+    let top = size.iter().copied().fold(0.0, f64::max);
+    let floor = (RELATIVE_WEIGHT_FLOOR * top).max(f64::MIN_POSITIVE);
+    size.iter().map(|s| 1.0 / s.max(floor)).collect()
+}

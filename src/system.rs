@@ -1,0 +1,500 @@
+//! The aeroelastic system: the one validated, physics-level object every analysis takes.
+//!
+//! ```text
+//! AeroelasticSystem = structure (M, C, K, g, names)
+//!                   + aerodynamics (Theodorsen section | table of Q(k) | strip wing), gust column
+//!                   + density ρ, reference semichord b (k = ωb/U)
+//!                   + I/O maps: outputs y = O q, inputs F = B_f u, loads y_L = L F_aero (named)
+//! ```
+//!
+//! Builders ([`crate::section`], the modal and wing forms of the model file) make one; nothing
+//! below knows what the coordinates mean. The I/O maps say it: a typical section's outputs are
+//! `h = b q₀` and `θ = q₁`, its loads `L = −F₀/b`, `M = F₁`; a modal model's outputs are its
+//! modal coordinates and its loads the generalized aerodynamic forces.
+//!
+//! The state-space outputs are, in order: the displacement outputs `O q`, their rates `O q̇`
+//! (named `<name>_dot`), then the loads `L F_aero` (F_aero over all rows of Q, the apparent-mass
+//! force included). [`Topic`]s group them into MCAP messages.
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use crate::aero::Aero;
+use crate::error::{LinalgError, SystemError};
+use crate::structure::{Structure, WindOffMode};
+use crate::units::UnitSystem;
+
+/// A named channel (an output, input or load) with its unit.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Signal {
+    pub name: String,
+    pub unit: String,
+}
+
+impl Signal {
+    pub fn new(name: impl Into<String>, unit: impl Into<String>) -> Self {
+        Self {
+            name: name.into(),
+            unit: unit.into(),
+        }
+    }
+}
+
+/// How the outputs of a [`Topic`] are laid out in its JSON message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TopicLayout {
+    /// `{t, <field>: y[i], ...}`: one number field per output (a section's `h`, `theta`).
+    Fields(Vec<(String, usize)>),
+    /// `{t, names: [...], <key>: [y[i], ...], ...}`: arrays over named items (a modal model's
+    /// `q` and `q_dot`).
+    Arrays {
+        names: Vec<String>,
+        arrays: Vec<(String, Vec<usize>)>,
+    },
+}
+
+/// One MCAP topic of a simulation: which outputs it carries and how.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Topic {
+    /// E.g. `/section/state`.
+    pub topic: String,
+    /// E.g. `fluttersim.SectionState`.
+    pub schema: String,
+    pub layout: TopicLayout,
+}
+
+/// The named maps between the coordinates and the physical world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IoMaps {
+    outputs: Vec<Signal>,
+    output_map: DMatrix<f64>,
+    inputs: Vec<Signal>,
+    input_map: DMatrix<f64>,
+    loads: Vec<Signal>,
+    load_map: DMatrix<f64>,
+    topics: Vec<Topic>,
+    /// Two outputs whose largest absolute value bounds a simulation (`|h|/b`, `|θ|`): (output
+    /// index, weight).
+    amplitude: Vec<(usize, f64)>,
+}
+
+impl IoMaps {
+    /// Builds the maps; shapes are checked against the structure and aerodynamics by
+    /// [`AeroelasticSystem::new`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        outputs: Vec<Signal>,
+        output_map: DMatrix<f64>,
+        inputs: Vec<Signal>,
+        input_map: DMatrix<f64>,
+        loads: Vec<Signal>,
+        load_map: DMatrix<f64>,
+        topics: Vec<Topic>,
+        amplitude: Vec<(usize, f64)>,
+    ) -> Self {
+        Self {
+            outputs,
+            output_map,
+            inputs,
+            input_map,
+            loads,
+            load_map,
+            topics,
+            amplitude,
+        }
+    }
+
+    /// The default maps of a model in modal coordinates: outputs the coordinates themselves,
+    /// inputs a generalized force on each, loads the generalized aerodynamic forces (and any
+    /// extra load rows, named by `extra`), topics `/<prefix>/state {t, names, q, q_dot}` and
+    /// `/<prefix>/forces {t, names, f}`.
+    pub fn modal(
+        names: &[String],
+        rows: usize,
+        extra: &[Signal],
+        prefix: &str,
+        units: UnitSystem,
+    ) -> Self {
+        let n = names.len();
+        let outputs = names.iter().map(|m| Signal::new(m.clone(), "")).collect();
+        let inputs = names
+            .iter()
+            .map(|m| Signal::new(format!("force:{m}"), units.force()))
+            .collect();
+        let mut loads: Vec<Signal> = names
+            .iter()
+            .map(|m| Signal::new(format!("F_{m}"), units.force()))
+            .collect();
+        loads.extend(extra.iter().cloned());
+        let idx = |o: usize| (o..o + n).collect::<Vec<_>>();
+        let topics = vec![
+            Topic {
+                topic: format!("/{prefix}/state"),
+                schema: "fluttersim.ModalState".into(),
+                layout: TopicLayout::Arrays {
+                    names: names.to_vec(),
+                    arrays: vec![("q".into(), idx(0)), ("q_dot".into(), idx(n))],
+                },
+            },
+            Topic {
+                topic: format!("/{prefix}/forces"),
+                schema: "fluttersim.ModalForces".into(),
+                layout: TopicLayout::Arrays {
+                    names: loads.iter().map(|s: &Signal| s.name.clone()).collect(),
+                    arrays: vec![("f".into(), (2 * n..2 * n + rows.max(n)).collect())],
+                },
+            },
+        ];
+        Self {
+            outputs,
+            output_map: DMatrix::identity(n, n),
+            inputs,
+            input_map: DMatrix::identity(n, n),
+            loads,
+            load_map: DMatrix::identity(rows.max(n), rows.max(n)),
+            topics,
+            amplitude: Vec::new(),
+        }
+    }
+
+    pub fn outputs(&self) -> &[Signal] {
+        &self.outputs
+    }
+    /// `O` (outputs × n).
+    pub fn output_map(&self) -> &DMatrix<f64> {
+        &self.output_map
+    }
+    pub fn inputs(&self) -> &[Signal] {
+        &self.inputs
+    }
+    /// `B_f` (n × inputs).
+    pub fn input_map(&self) -> &DMatrix<f64> {
+        &self.input_map
+    }
+    pub fn loads(&self) -> &[Signal] {
+        &self.loads
+    }
+    /// `L` (loads × rows of Q).
+    pub fn load_map(&self) -> &DMatrix<f64> {
+        &self.load_map
+    }
+    pub fn topics(&self) -> &[Topic] {
+        &self.topics
+    }
+    /// Outputs bounding a simulation's amplitude, with weights (empty: every displacement
+    /// output, weight 1).
+    pub fn amplitude(&self) -> &[(usize, f64)] {
+        &self.amplitude
+    }
+
+    /// Every state-space output signal: displacements, rates, loads.
+    pub fn all_outputs(&self, units: UnitSystem) -> Vec<Signal> {
+        let mut out = self.outputs.clone();
+        out.extend(self.outputs.iter().map(|s| {
+            Signal::new(
+                format!("{}_dot", s.name),
+                if s.unit.is_empty() {
+                    format!("1/{}", units.time())
+                } else {
+                    format!("{}/{}", s.unit, units.time())
+                },
+            )
+        }));
+        out.extend(self.loads.iter().cloned());
+        out
+    }
+
+    /// Index of the input named `name`.
+    pub fn input_index(&self, name: &str) -> Option<usize> {
+        self.inputs.iter().position(|s| s.name == name)
+    }
+}
+
+/// What a model looks like in Foxglove's 3D panel.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Visual {
+    /// Nothing to draw.
+    None,
+    /// A typical section: a plate of chord 2b, its elastic axis `a` semichords aft of
+    /// mid-chord; plunge output 0 (down), pitch output 1 (nose-up).
+    Section { semichord: f64, a: f64 },
+    /// A straight wing: stations along the span with deflection (down) and twist (nose-up) as
+    /// rows over the coordinates.
+    Wing(WingVisual),
+}
+
+/// The deformed planform of a straight wing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WingVisual {
+    /// Spanwise stations y from the root.
+    pub stations: Vec<f64>,
+    /// Chord.
+    pub chord: f64,
+    /// Elastic axis aft of the leading edge.
+    pub elastic_axis: f64,
+    /// Deflection (positive down) at each station (stations × n).
+    pub deflection: DMatrix<f64>,
+    /// Twist (nose-up) at each station (stations × n).
+    pub twist: DMatrix<f64>,
+}
+
+/// A validated aeroelastic system.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AeroelasticSystem {
+    name: String,
+    structure: Structure,
+    aero: Aero,
+    density: f64,
+    semichord: f64,
+    io: IoMaps,
+    units: UnitSystem,
+    visual: Visual,
+    prefix: String,
+    wind_off: Vec<WindOffMode>,
+    hysteretic_modal: DMatrix<f64>,
+}
+
+impl AeroelasticSystem {
+    /// Checks that the parts fit together: Q is rows × n with rows ≥ n, O is outputs × n, B_f is
+    /// n × inputs, L is loads × rows; names match the maps; ρ > 0, b > 0; topics refer to
+    /// outputs that exist. `prefix` names the MCAP topics (`section`, `modal`, `wing`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        name: impl Into<String>,
+        structure: Structure,
+        aero: Aero,
+        density: f64,
+        semichord: f64,
+        io: IoMaps,
+        units: UnitSystem,
+        visual: Visual,
+        prefix: impl Into<String>,
+    ) -> Result<Self, SystemError> {
+        let n = structure.dof();
+        let shape = |field: &str, found: (usize, usize), expected: String| SystemError::Shape {
+            field: field.into(),
+            found: format!("{}x{}", found.0, found.1),
+            expected,
+        };
+        if aero.dof() != n {
+            return Err(shape(
+                "aero",
+                (aero.rows(), aero.dof()),
+                format!("{n} columns, one per structural coordinate"),
+            ));
+        }
+        let rows = aero.rows();
+        if rows < n {
+            return Err(shape(
+                "aero",
+                (rows, n),
+                format!("at least {n} rows (the generalized forces, then any load rows)"),
+            ));
+        }
+        for (field, value) in [("air.density", density), ("semichord", semichord)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SystemError::InvalidValue {
+                    field: field.into(),
+                    value: format!("{value:?}"),
+                    expected: "a finite number > 0".into(),
+                });
+            }
+        }
+        let no = io.outputs.len();
+        if io.output_map.shape() != (no, n) {
+            return Err(shape("outputs", io.output_map.shape(), format!("{no}x{n}")));
+        }
+        let ni = io.inputs.len();
+        if io.input_map.shape() != (n, ni) {
+            return Err(shape("inputs", io.input_map.shape(), format!("{n}x{ni}")));
+        }
+        let nl = io.loads.len();
+        if io.load_map.shape() != (nl, rows) {
+            return Err(shape("loads", io.load_map.shape(), format!("{nl}x{rows}")));
+        }
+        for m in [&io.output_map, &io.input_map, &io.load_map] {
+            if m.iter().any(|v| !v.is_finite()) {
+                return Err(SystemError::InvalidValue {
+                    field: "io".into(),
+                    value: "a non-finite map entry".into(),
+                    expected: "finite maps".into(),
+                });
+            }
+        }
+        let total = 2 * no + nl;
+        for t in &io.topics {
+            let used: Vec<usize> = match &t.layout {
+                TopicLayout::Fields(f) => f.iter().map(|x| x.1).collect(),
+                TopicLayout::Arrays { arrays, .. } => {
+                    arrays.iter().flat_map(|a| a.1.iter().copied()).collect()
+                }
+            };
+            if let Some(i) = used.iter().find(|&&i| i >= total) {
+                return Err(SystemError::InvalidValue {
+                    field: format!("topic {}", t.topic),
+                    value: format!("output {i}"),
+                    expected: format!("an output index < {total}"),
+                });
+            }
+        }
+        if let Some(&(i, _)) = io.amplitude.iter().find(|(i, _)| *i >= no) {
+            return Err(SystemError::InvalidValue {
+                field: "amplitude".into(),
+                value: format!("output {i}"),
+                expected: format!("a displacement output index < {no}"),
+            });
+        }
+        let wind_off = structure.wind_off_modes()?;
+        let hysteretic_modal = structure.hysteretic_modal_damping()?;
+        Ok(Self {
+            name: name.into(),
+            structure,
+            aero,
+            density,
+            semichord,
+            io,
+            units,
+            visual,
+            prefix: prefix.into(),
+            wind_off,
+            hysteretic_modal,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn structure(&self) -> &Structure {
+        &self.structure
+    }
+    pub fn aero(&self) -> &Aero {
+        &self.aero
+    }
+    /// Air density ρ.
+    pub fn density(&self) -> f64 {
+        self.density
+    }
+    /// Reference semichord b (k = ωb/U).
+    pub fn semichord(&self) -> f64 {
+        self.semichord
+    }
+    pub fn io(&self) -> &IoMaps {
+        &self.io
+    }
+    pub fn units(&self) -> UnitSystem {
+        self.units
+    }
+    pub fn visual(&self) -> &Visual {
+        &self.visual
+    }
+    /// MCAP topic prefix (`section`, `modal`, `wing`).
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+    /// Number of generalized coordinates n.
+    pub fn dof(&self) -> usize {
+        self.structure.dof()
+    }
+    /// The wind-off modes (computed once).
+    pub fn wind_off_modes(&self) -> &[WindOffMode] {
+        &self.wind_off
+    }
+    /// Highest wind-off frequency (a frequency scale; 0 only if every mode is rigid).
+    pub fn omega_max(&self) -> f64 {
+        self.wind_off
+            .iter()
+            .map(|m| m.frequency)
+            .fold(0.0, f64::max)
+    }
+    /// The hysteretic damping as one viscous matrix, `g ω_i` on each mass-normalised mode
+    /// ([`Structure::hysteretic_modal_damping`]).
+    pub fn hysteretic_modal_damping(&self) -> &DMatrix<f64> {
+        &self.hysteretic_modal
+    }
+
+    /// The same system at another air density.
+    pub fn with_density(&self, density: f64) -> Result<Self, SystemError> {
+        if !(density.is_finite() && density > 0.0) {
+            return Err(SystemError::InvalidValue {
+                field: "density".into(),
+                value: format!("{density:?}"),
+                expected: "a finite density > 0".into(),
+            });
+        }
+        let mut s = self.clone();
+        s.density = density;
+        Ok(s)
+    }
+
+    /// The generalized aerodynamic forces `Q(k)` (n × n).
+    pub fn q(&self, k: f64) -> DMatrix<Complex64> {
+        let n = self.dof();
+        let q = self.aero.q(k);
+        if q.nrows() == n {
+            q
+        } else {
+            q.rows(0, n).into_owned()
+        }
+    }
+
+    /// Every row of the aerodynamic matrix (generalized forces, then load rows).
+    pub fn q_full(&self, k: f64) -> DMatrix<Complex64> {
+        self.aero.q(k)
+    }
+
+    /// `Re Q(0)`: the steady aerodynamic stiffness (n × n).
+    pub fn q0(&self) -> DMatrix<f64> {
+        self.q(0.0).map(|z| z.re)
+    }
+
+    /// Checks that an aerodynamic model exists for the analysis of a gust.
+    pub fn has_gust(&self) -> bool {
+        self.aero.has_gust()
+    }
+
+    /// Modes without aerodynamic coupling: wind-off modes whose row and column of `Q` (in the
+    /// mode's own shape) stay below [`AERO_INERT_RTOL`] of `‖Q‖` at every k of `k_probe`. Their
+    /// damping is the structural one at every speed, and its zero crossings are round-off, not
+    /// flutter.
+    pub fn aero_inert_modes(&self, k_probe: &[f64]) -> Vec<bool> {
+        let modes = &self.wind_off;
+        let mut inert = vec![true; modes.len()];
+        for &k in k_probe {
+            let q = self.q(k);
+            let scale = q.norm().max(f64::MIN_POSITIVE);
+            for (i, m) in modes.iter().enumerate() {
+                let phi = DMatrix::from_column_slice(m.shape.len(), 1, &m.shape)
+                    .map(|v| Complex64::new(v, 0.0));
+                let col = (&q * &phi).norm();
+                let row = (phi.transpose() * &q).norm();
+                // Shapes are mass-normalised: scale by the shape's own size.
+                let size = phi.norm().max(f64::MIN_POSITIVE);
+                if (col + row) / size > AERO_INERT_RTOL * scale {
+                    inert[i] = false;
+                }
+            }
+        }
+        inert
+    }
+
+    /// Wind-off frequencies and a check that at least one mode is elastic, for analyses that
+    /// need a frequency scale.
+    pub fn frequency_scale(&self) -> Result<f64, LinalgError> {
+        let w = self.omega_max();
+        if w.is_finite() && w > 0.0 {
+            Ok(w)
+        } else {
+            Err(LinalgError::Singular {
+                what: "structural stiffness (no elastic mode)".into(),
+                context: "the frequency scale of the analysis".into(),
+            })
+        }
+    }
+}
+
+/// A mode is aerodynamically inert when its coupling with Q is below this fraction of `‖Q‖`:
+/// exactly zero rows give 0 and a table printed with 7 significant digits (OUTPUT4's
+/// `1P,5E16.9` has 10, Nastran's F06 7) leaves noise of 1e-7 relative; any coupling that
+/// matters to flutter is orders of magnitude above 1e-6.
+pub const AERO_INERT_RTOL: f64 = 1e-6;
