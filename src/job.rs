@@ -173,6 +173,10 @@ pub struct JobReport {
     pub stable: bool,
     /// The output the growth rate was measured on (`h`, `theta`, a mode).
     pub measured_on: String,
+    /// How: `matrix_pencil` (the identified pole nearest the predicted one), `peaks` (a line
+    /// through the logarithm of the peaks, when the pencil finds no such pole) or `log_slope`
+    /// (a static root).
+    pub measured_by: String,
     pub out: PathBuf,
     pub messages: u64,
     pub samples: u64,
@@ -395,8 +399,11 @@ pub fn run(
         .copied()
         .max_by(|a, b| a.re.total_cmp(&b.re))
         .unwrap_or(target);
+    // A real root above the critical oscillation is a static instability only if it grows; a
+    // stable one (an aerodynamic lag root, decaying slowly) is not divergence, and the
+    // critical oscillation is still what the response is measured on.
     let static_root =
-        top.re > nearest.re && top.im.abs() <= 1e-9 * top.norm().max(f64::MIN_POSITIVE);
+        top.re > nearest.re.max(0.0) && top.im.abs() <= 1e-9 * top.norm().max(f64::MIN_POSITIVE);
     let (predicted, critical) = if static_root {
         (
             top,
@@ -466,16 +473,28 @@ pub fn run(
         .unwrap_or(0);
     let measured_on = system.io().outputs()[column].name.clone();
     let t_from = GROWTH_FIT_FROM * outcome.t_end_s;
-    let measured = if static_root {
-        log_slope(
-            observer
-                .history
-                .iter()
-                .filter(|r| r[0] >= t_from)
-                .map(|r| (r[0], r[column + 1])),
+    let (measured, measured_by) = if static_root {
+        (
+            log_slope(
+                observer
+                    .history
+                    .iter()
+                    .filter(|r| r[0] >= t_from)
+                    .map(|r| (r[0], r[column + 1])),
+            ),
+            "log_slope",
         )
     } else {
-        observer.peaks[column].growth_rate(t_from)
+        match pencil_growth(
+            &observer.history,
+            column + 1,
+            t_from,
+            predicted,
+            ss.states(),
+        ) {
+            Some(g) => (Some(g), "matrix_pencil"),
+            None => (observer.peaks[column].growth_rate(t_from), "peaks"),
+        }
     };
     let stop_time_s = match outcome.stop_reason {
         StopReason::Completed => None,
@@ -500,6 +519,7 @@ pub fn run(
         measured_growth_rate: measured,
         stable: predicted.re < 0.0,
         measured_on,
+        measured_by: measured_by.to_string(),
         out: summary.path,
         messages: summary.messages,
         samples: outcome.samples,
@@ -583,6 +603,41 @@ pub fn rfa_attachment(fit: &Fit, gust: Option<&Fit>) -> serde_json::Value {
         out["gust"]["normalization"] = json!("F = 1/2 rho U^2 Q_G(s) w/U, w at the leading edge");
     }
     out
+}
+
+/// Samples the matrix pencil is given (of the history after `t_from`, evenly spaced): enough
+/// for ten or more per period of the critical mode in a default run, few enough that the SVD
+/// costs milliseconds.
+const PENCIL_SAMPLES: usize = 240;
+/// Exponentials identified (at most): the structural pairs and the slow lag roots that remain
+/// after 30 % of the run.
+const PENCIL_ORDER: usize = 16;
+
+/// The growth rate of the critical mode identified from column `col` of the history after
+/// `t_from` by the matrix pencil: Re of the identified pole nearest the predicted one in
+/// frequency (within 5 % of it), or None.
+fn pencil_growth(
+    history: &[Vec<f64>],
+    col: usize,
+    t_from: f64,
+    predicted: Complex64,
+    states: usize,
+) -> Option<f64> {
+    let rows: Vec<&Vec<f64>> = history.iter().filter(|r| r[0] >= t_from).collect();
+    if rows.len() < 2 {
+        return None;
+    }
+    let stride = rows.len().div_ceil(PENCIL_SAMPLES).max(1);
+    let picked: Vec<&Vec<f64>> = rows.iter().step_by(stride).copied().collect();
+    let dt = picked.get(1)?[0] - picked[0][0];
+    let y: Vec<f64> = picked.iter().map(|r| r[col]).collect();
+    let order = PENCIL_ORDER.min(states).max(2);
+    let w = predicted.im.abs();
+    crate::ident::matrix_pencil(&y, dt, order)
+        .into_iter()
+        .filter(|l| l.im >= 0.0 && (l.im - w).abs() <= 0.05 * w.max(f64::MIN_POSITIVE))
+        .min_by(|a, b| (a.im - w).abs().total_cmp(&(b.im - w).abs()))
+        .map(|l| l.re)
 }
 
 /// Least-squares slope of `ln|y|` against t (None with fewer than 4 non-zero points).

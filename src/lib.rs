@@ -41,6 +41,7 @@ pub mod aero;
 pub mod cli;
 pub mod error;
 pub mod frf;
+pub mod ident;
 pub mod io;
 pub mod job;
 pub mod linalg;

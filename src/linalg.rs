@@ -1,7 +1,9 @@
 //! Dense linear-algebra helpers, with failures as typed errors. Every eigenvalue computation of
 //! the crate goes through here, with an iteration cap: nalgebra's Schur form for small matrices
 //! (fastest below ~100 states, measured 14 µs at 12 states against faer's 41 µs), faer above
-//! (1.8× nalgebra at 300 states, and eigenvectors).
+//! (1.8× nalgebra at 300 states, and eigenvectors) and whenever nalgebra's iteration does not
+//! converge within its cap (it has no exceptional shifts: a state-space matrix at vanishing
+//! speed, whose lag roots cluster n-fold near zero, stalls it at 24 states and more).
 
 use faer::Mat;
 use nalgebra::{DMatrix, Schur};
@@ -32,20 +34,27 @@ pub fn eigenvalues_complex(
     if m.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
         return Err(non_finite(n, context()));
     }
-    if n > FAER_ABOVE {
+    let faer = |m: &DMatrix<Complex64>| {
         let f = Mat::<Complex64>::from_fn(n, n, |i, j| m[(i, j)]);
-        return f.eigenvalues().map_err(|_| LinalgError::EigenNotConverged {
+        f.eigenvalues().map_err(|_| LinalgError::EigenNotConverged {
             size: n,
             context: context(),
-        });
+        })
+    };
+    if n > FAER_ABOVE {
+        return faer(&m);
     }
-    let schur = Schur::try_new(m, f64::EPSILON, SCHUR_ITERATIONS_PER_EIGENVALUE * n.max(1))
-        .ok_or_else(|| LinalgError::EigenNotConverged {
-            size: n,
-            context: context(),
-        })?;
-    let (_, t) = schur.unpack();
-    Ok((0..n).map(|i| t[(i, i)]).collect())
+    match Schur::try_new(
+        m.clone(),
+        f64::EPSILON,
+        SCHUR_ITERATIONS_PER_EIGENVALUE * n.max(1),
+    ) {
+        Some(schur) => {
+            let (_, t) = schur.unpack();
+            Ok((0..n).map(|i| t[(i, i)]).collect())
+        }
+        None => faer(&m),
+    }
 }
 
 /// Eigenvalues of a real square matrix, as complex numbers.
@@ -57,23 +66,24 @@ pub fn eigenvalues_real(
     if m.iter().any(|z| !z.is_finite()) {
         return Err(non_finite(n, context()));
     }
-    if n > FAER_ABOVE {
+    let faer = || {
         let f = Mat::<f64>::from_fn(n, n, |i, j| m[(i, j)]);
-        return f.eigenvalues().map_err(|_| LinalgError::EigenNotConverged {
+        f.eigenvalues().map_err(|_| LinalgError::EigenNotConverged {
             size: n,
             context: context(),
-        });
+        })
+    };
+    if n > FAER_ABOVE {
+        return faer();
     }
-    let schur = Schur::try_new(
+    match Schur::try_new(
         m.clone(),
         f64::EPSILON,
         SCHUR_ITERATIONS_PER_EIGENVALUE * n.max(1),
-    )
-    .ok_or_else(|| LinalgError::EigenNotConverged {
-        size: n,
-        context: context(),
-    })?;
-    Ok(schur.complex_eigenvalues().iter().copied().collect())
+    ) {
+        Some(schur) => Ok(schur.complex_eigenvalues().iter().copied().collect()),
+        None => faer(),
+    }
 }
 
 /// Eigenvalues and right eigenvectors (columns) of a real square matrix (faer).

@@ -427,6 +427,208 @@ impl AeroelasticSystem {
         Ok(s)
     }
 
+    /// A system in modal coordinates with the default modal I/O maps ([`IoMaps::modal`]):
+    /// outputs the coordinates, inputs a force on each, loads the generalized aerodynamic forces
+    /// and any extra load rows (named by `extra`), topics under `/modal/`.
+    pub fn modal(
+        name: impl Into<String>,
+        structure: Structure,
+        aero: Aero,
+        density: f64,
+        semichord: f64,
+        extra: &[Signal],
+        units: UnitSystem,
+    ) -> Result<Self, SystemError> {
+        let rows = aero.rows();
+        if rows != structure.dof() + extra.len() {
+            return Err(SystemError::Shape {
+                field: "aero".into(),
+                found: format!("{rows} rows"),
+                expected: format!(
+                    "{} rows: one per mode and one per named load row",
+                    structure.dof() + extra.len()
+                ),
+            });
+        }
+        let io = IoMaps::modal(structure.names(), rows, extra, "modal", units);
+        Self::new(
+            name,
+            structure,
+            aero,
+            density,
+            semichord,
+            io,
+            units,
+            Visual::None,
+            "modal",
+        )
+    }
+
+    /// The same physics in coordinates `q = Φ η` (Φ n × n invertible, the new coordinates
+    /// named `names`): `ΦᵀMΦ`, `ΦᵀCΦ`, `ΦᵀKΦ`, `Q' = [Φᵀ Q_g Φ; Q_e Φ]`, outputs `O Φ`, inputs
+    /// `Φᵀ B_f`, loads `L [Φ⁻ᵀ 0; 0 I]`: every physical output is unchanged.
+    pub fn transformed(&self, phi: &DMatrix<f64>, names: Vec<String>) -> Result<Self, SystemError> {
+        let n = self.dof();
+        if phi.shape() != (n, n) {
+            return Err(SystemError::Shape {
+                field: "phi".into(),
+                found: format!("{}x{}", phi.nrows(), phi.ncols()),
+                expected: format!("{n}x{n}"),
+            });
+        }
+        let inv_t = phi
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| SystemError::InvalidValue {
+                field: "phi".into(),
+                value: "a singular matrix".into(),
+                expected: "an invertible change of coordinates".into(),
+            })?
+            .transpose();
+        let structure = self.structure.transformed(phi, names)?;
+        let rows = self.aero.rows();
+        let mut block = DMatrix::identity(rows, rows);
+        block.view_mut((0, 0), (n, n)).copy_from(&inv_t);
+        let io = IoMaps {
+            output_map: self.io.output_map() * phi,
+            input_map: phi.transpose() * self.io.input_map(),
+            load_map: self.io.load_map() * block,
+            ..self.io.clone()
+        };
+        let aero = Aero::Transformed {
+            inner: Box::new(self.aero.clone()),
+            phi: phi.clone(),
+        };
+        Self::new(
+            self.name.clone(),
+            structure,
+            aero,
+            self.density,
+            self.semichord,
+            io,
+            self.units,
+            self.visual.clone(),
+            self.prefix.clone(),
+        )
+    }
+
+    /// Independent systems as one (same density, semichord and units): block-diagonal
+    /// structure and aerodynamics, coordinates named `<system>.<coordinate>`, modal I/O maps.
+    pub fn stacked(
+        name: impl Into<String>,
+        parts: &[AeroelasticSystem],
+    ) -> Result<Self, SystemError> {
+        let first = parts.first().ok_or_else(|| SystemError::Shape {
+            field: "parts".into(),
+            found: "no systems".into(),
+            expected: "at least one system".into(),
+        })?;
+        for p in parts {
+            let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+            if !same(p.density, first.density)
+                || !same(p.semichord, first.semichord)
+                || p.units != first.units
+            {
+                return Err(SystemError::InvalidValue {
+                    field: format!("parts ({})", p.name),
+                    value: format!("density {}, semichord {}", p.density, p.semichord),
+                    expected: format!(
+                        "the density {} and semichord {} of the first part",
+                        first.density, first.semichord
+                    ),
+                });
+            }
+        }
+        let n: usize = parts.iter().map(|p| p.dof()).sum();
+        let block = |f: &dyn Fn(&Structure) -> &DMatrix<f64>| {
+            let mut m = DMatrix::zeros(n, n);
+            let mut o = 0;
+            for p in parts {
+                let d = p.dof();
+                m.view_mut((o, o), (d, d)).copy_from(f(&p.structure));
+                o += d;
+            }
+            m
+        };
+        let g = first.structure.hysteretic_g();
+        if parts
+            .iter()
+            .any(|p| (p.structure.hysteretic_g() - g).abs() > 0.0)
+        {
+            return Err(SystemError::InvalidValue {
+                field: "parts".into(),
+                value: "different hysteretic damping".into(),
+                expected: "one hysteretic g for the whole structure".into(),
+            });
+        }
+        let names: Vec<String> = parts
+            .iter()
+            .flat_map(|p| {
+                p.structure
+                    .names()
+                    .iter()
+                    .map(move |c| format!("{}.{c}", p.name))
+            })
+            .collect();
+        let structure = Structure::new(
+            block(&|s| s.mass()),
+            block(&|s| s.damping()),
+            block(&|s| s.stiffness()),
+            g,
+            names,
+            "",
+        )?;
+        let aero = Aero::Stacked(parts.iter().map(|p| p.aero.clone()).collect());
+        let extra: Vec<Signal> = parts
+            .iter()
+            .flat_map(|p| {
+                let d = p.dof();
+                (d..p.aero.rows()).map(move |r| Signal::new(format!("{}.row{r}", p.name), ""))
+            })
+            .collect();
+        Self::modal(
+            name,
+            structure,
+            aero,
+            first.density,
+            first.semichord,
+            &extra,
+            first.units,
+        )
+    }
+
+    /// The same system with its aerodynamics replaced by a table of its own Q(k) (and gust
+    /// column) at the knots `k`: what a panel code would hand over.
+    pub fn tabulated(
+        &self,
+        k: &[f64],
+        interpolation: crate::aero::table::Interpolation,
+    ) -> Result<Self, SystemError> {
+        use crate::aero::table::{AeroTable, Tabulated};
+        let q = Tabulated::new(
+            k.to_vec(),
+            k.iter().map(|&k| self.aero.q(k)).collect(),
+            interpolation,
+            "table",
+        )?;
+        let gust = if self.aero.has_gust() {
+            let values: Vec<DMatrix<Complex64>> = k
+                .iter()
+                .map(|&k| {
+                    self.aero
+                        .gust_column(k)
+                        .unwrap_or_else(|| DMatrix::zeros(self.aero.rows(), 1))
+                })
+                .collect();
+            Some(Tabulated::new(k.to_vec(), values, interpolation, "gust")?)
+        } else {
+            None
+        };
+        let mut s = self.clone();
+        s.aero = Aero::Table(AeroTable::new(q, gust)?);
+        Ok(s)
+    }
+
     /// The generalized aerodynamic forces `Q(k)` (n × n).
     pub fn q(&self, k: f64) -> DMatrix<Complex64> {
         let n = self.dof();

@@ -118,20 +118,21 @@ fn jones_section_is_reproduced_to_round_off_with_its_lags() {
 
 /// Exact Theodorsen, 4 lags by the seed's rule, k_max = 1, 40 samples: below 2 %.
 /// Measured on hodges_pierce: 1.915 % (the worst element is Q_hθ near k = 0.026, where C(k)
-/// turns fastest).
+/// turns fastest and the rule's first lag, 0.068, is too high to follow it).
 #[test]
-fn exact_theodorsen_four_lags_is_within_two_percent() {
+fn exact_theodorsen_four_seed_lags_are_within_two_percent() {
     const FOUR_LAG_TOL: f64 = 0.02;
     for name in common::SHIPPED_MODELS {
         let m = model(name);
-        let spec = fluttersim::RfaSpec::default();
+        let mut spec = fluttersim::RfaSpec::default();
+        spec.set_lag_rule(fluttersim::rfa::spec::LagRule::Seed);
         assert_eq!(
             (spec.lags(), spec.k_max(m.system()), spec.k_samples()),
             (4, 1.0, 40)
         );
         let f = m.fit_rfa_with(&spec).unwrap();
         println!(
-            "{name:>20}: 4 lags, max rel error {:.4} %, rms {:.3e}, cond {:.0}",
+            "{name:>20}: 4 seed lags, max rel error {:.4} %, rms {:.3e}, cond {:.0}",
             100.0 * f.report.max_rel_error,
             f.report.rms_error,
             f.report.condition_number
@@ -139,6 +140,32 @@ fn exact_theodorsen_four_lags_is_within_two_percent() {
         assert!(f.report.max_rel_error < FOUR_LAG_TOL, "{name}");
         assert!(f.report.warnings.is_empty());
     }
+}
+
+/// The default fit of every shipped model (4 lags by the auto rule over the model's own speed
+/// range): far below the seed rule's 1.9 %, the low-k error that dominated it gone. Measured:
+/// at most 0.68 % (docs/rfa.md); bounded at 1 %, below what the seed's rule can reach.
+#[test]
+fn default_auto_lags_fit_within_one_percent() {
+    const AUTO_LAG_TOL: f64 = 0.01;
+    let mut worst: f64 = 0.0;
+    for name in common::SHIPPED_MODELS {
+        let m = model(name);
+        let f = m.fit_rfa().unwrap();
+        println!(
+            "{name:>20}: {} -> max rel error {:.4} % at k = {:.4}",
+            f.report.lag_choice,
+            100.0 * f.report.max_rel_error,
+            f.report.worst_k
+        );
+        worst = worst.max(f.report.max_rel_error);
+        assert!(f.report.warnings.is_empty());
+        assert!(
+            f.report.lag_choice.contains("geometric"),
+            "{name}: the default is the auto rule"
+        );
+    }
+    assert!(worst < AUTO_LAG_TOL, "{worst}");
 }
 
 #[test]
@@ -422,7 +449,7 @@ fn bad_rfa_blocks_in_model_files() {
         (r#"{"gammas": [0.1, 0.2], "lags": 3}"#, "rfa.lags"),
         (r#"{"k_max": -1}"#, "rfa.k_max"),
         (r#"{"k_samples": 1}"#, "rfa.k_samples"),
-        (r#"{"exact_at": [2.0]}"#, "rfa.exact_at[0]"),
+        (r#"{"exact_at": [5.0]}"#, "rfa.exact_at[0]"),
         (r#"{"lag": 4}"#, "unknown field `lag`"),
         (r#"{"fixed_a1": [[1, 2]]}"#, "rfa.fixed_a1"),
         (

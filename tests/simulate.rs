@@ -54,13 +54,15 @@ fn settings(m: &Model, speed: f64, out: PathBuf) -> JobSettings {
 
 /// The design card's regression: for every shipped model the impulse response decays at 0.9
 /// times the first instability speed (flutter or divergence) and grows at 1.1 times the
-/// state-space flutter speed, and the growth rate measured from the
-/// peaks of the logged response matches Re λ of the critical eigenvalue within 2 % (the
-/// issue's figure; the residual is the other mode's and the lag states' contamination of the
-/// peaks, which decays by the time the fit starts at 30 % of the run).
+/// state-space flutter speed, and the growth rate identified from the logged response (matrix
+/// pencil on the output the critical mode moves most, after 30 % of the run; the log-slope of
+/// a static root) matches Re λ of the critical eigenvalue. Measured: at most 0.03 %
+/// (ha145a_cg37 past divergence, log-slope; the pencil to 0.008 %). The issue asked for 2 %; a
+/// line through the peaks was 5 % off at 0.9 U_F of hodges_pierce, where the slowest lag root
+/// decays at the mode's own rate.
 #[test]
 fn impulse_response_grows_above_and_decays_below_flutter() {
-    const GROWTH_RTOL: f64 = 0.02;
+    const GROWTH_RTOL: f64 = 3e-3;
     for name in SHIPPED_MODELS {
         let m = model(name);
         let uf = flutter_speed(&m);
@@ -75,12 +77,13 @@ fn impulse_response_grows_above_and_decays_below_flutter() {
             let r = job::run(&m, &s, None).unwrap();
             let measured = r.measured_growth_rate.expect("enough peaks");
             println!(
-                "{name:>20} at U = {:.4} ({factor} x first instability or flutter): predicted {:+.6}, measured {:+.6} 1/s ({:.3} %, on {}, {})",
+                "{name:>20} at U = {:.4} ({factor} x first instability or flutter): predicted {:+.6}, measured {:+.6} 1/s ({:.3} %, on {} by {}, {})",
                 s.speed,
                 r.predicted_growth_rate,
                 measured,
                 100.0 * rel(measured, r.predicted_growth_rate),
                 r.measured_on,
+                r.measured_by,
                 r.stop_reason
             );
             assert_eq!(r.stable, !grows, "{name} at {factor} U_F");

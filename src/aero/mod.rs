@@ -21,6 +21,7 @@ pub mod theodorsen;
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
+use crate::rfa::RationalApprox;
 use table::AeroTable;
 use theodorsen::SectionAero;
 
@@ -33,6 +34,19 @@ pub enum Aero {
     Section(SectionAero),
     /// A table of `Q(k)` (and optionally `Q_G(k)`), interpolated.
     Table(AeroTable),
+    /// A rational function of Roger's form, exact at every k (a reference for the fitter and
+    /// the frequency-domain methods), with an optional gust column of the same form.
+    Rational {
+        q: RationalApprox,
+        gust: Option<RationalApprox>,
+    },
+    /// Another model in coordinates `q = Φ η`: `[Φᵀ Q_g Φ; Q_e Φ]` (generalized rows `Q_g`
+    /// transformed, extra load rows `Q_e` only on the right), gust `[Φᵀ G_g; G_e]`.
+    Transformed { inner: Box<Aero>, phi: DMatrix<f64> },
+    /// Independent models side by side: Q block-diagonal, the generalized rows of every part
+    /// first, then every part's extra load rows; the gust columns stacked (all parts must have
+    /// one for the stack to have one).
+    Stacked(Vec<Aero>),
 }
 
 impl Aero {
@@ -41,6 +55,24 @@ impl Aero {
         match self {
             Aero::Section(s) => s.q(k),
             Aero::Table(t) => t.q().eval(k),
+            Aero::Rational { q, .. } => q.eval(k),
+            Aero::Transformed { inner, phi } => {
+                let q = inner.q(k);
+                let p = phi.map(|v| Complex64::new(v, 0.0));
+                let ni = inner.dof();
+                let out = &q * &p;
+                let g = p.transpose() * out.rows(0, ni);
+                let mut full = DMatrix::zeros(g.nrows() + q.nrows() - ni, p.ncols());
+                full.rows_mut(0, g.nrows()).copy_from(&g);
+                let extra = q.nrows() - ni;
+                if extra > 0 {
+                    full.rows_mut(g.nrows(), extra)
+                        .copy_from(&out.rows(ni, extra));
+                }
+                full
+            }
+            Aero::Stacked(parts) => stack(parts, |a| Some(a.q(k)), |a| a.dof())
+                .unwrap_or_else(|| DMatrix::zeros(self.rows(), self.dof())),
         }
     }
 
@@ -49,6 +81,25 @@ impl Aero {
         match self {
             Aero::Section(s) => Some(s.gust_column(k)),
             Aero::Table(t) => t.gust().map(|g| g.eval(k)),
+            Aero::Rational { gust, .. } => gust.as_ref().map(|g| g.eval(k)),
+            Aero::Transformed { inner, phi } => {
+                let g = inner.gust_column(k)?;
+                let ni = inner.dof();
+                let p = phi.map(|v| Complex64::new(v, 0.0));
+                let top = p.transpose() * g.rows(0, ni);
+                let extra = g.nrows() - ni;
+                let mut full = DMatrix::zeros(top.nrows() + extra, 1);
+                full.rows_mut(0, top.nrows()).copy_from(&top);
+                if extra > 0 {
+                    full.rows_mut(top.nrows(), extra)
+                        .copy_from(&g.rows(ni, extra));
+                }
+                Some(full)
+            }
+            Aero::Stacked(parts) => stack(parts, |a| a.gust_column(k), |_| 1).map(|m| {
+                // Each part's column sits in its own column of the stack: one gust drives all.
+                DMatrix::from_fn(m.nrows(), 1, |i, _| m.row(i).iter().sum())
+            }),
         }
     }
 
@@ -57,6 +108,9 @@ impl Aero {
         match self {
             Aero::Section(_) => true,
             Aero::Table(t) => t.gust().is_some(),
+            Aero::Rational { gust, .. } => gust.is_some(),
+            Aero::Transformed { inner, .. } => inner.has_gust(),
+            Aero::Stacked(parts) => parts.iter().all(Aero::has_gust),
         }
     }
 
@@ -65,6 +119,9 @@ impl Aero {
         match self {
             Aero::Section(_) => 2,
             Aero::Table(t) => t.q().shape().1,
+            Aero::Rational { q, .. } => q.a(0).ncols(),
+            Aero::Transformed { phi, .. } => phi.ncols(),
+            Aero::Stacked(parts) => parts.iter().map(Aero::dof).sum(),
         }
     }
 
@@ -73,6 +130,9 @@ impl Aero {
         match self {
             Aero::Section(_) => 2,
             Aero::Table(t) => t.q().shape().0,
+            Aero::Rational { q, .. } => q.a(0).nrows(),
+            Aero::Transformed { inner, phi } => phi.ncols() + inner.rows() - inner.dof(),
+            Aero::Stacked(parts) => parts.iter().map(Aero::rows).sum(),
         }
     }
 
@@ -80,6 +140,7 @@ impl Aero {
     pub fn table_k(&self) -> Option<&[f64]> {
         match self {
             Aero::Table(t) => Some(t.q().k()),
+            Aero::Transformed { inner, .. } => inner.table_k(),
             _ => None,
         }
     }
@@ -88,6 +149,7 @@ impl Aero {
     pub fn gust_table_k(&self) -> Option<&[f64]> {
         match self {
             Aero::Table(t) => t.gust().map(|g| g.k()),
+            Aero::Transformed { inner, .. } => inner.gust_table_k(),
             _ => None,
         }
     }
@@ -96,6 +158,7 @@ impl Aero {
     pub fn k_max(&self) -> Option<f64> {
         match self {
             Aero::Table(t) => Some(t.q().k_max()),
+            Aero::Transformed { inner, .. } => inner.k_max(),
             _ => None,
         }
     }
@@ -115,6 +178,45 @@ impl Aero {
                 },
                 t.q().interpolation().name()
             ),
+            Aero::Rational { q, .. } => format!("rational function, {} lags", q.n_lags()),
+            Aero::Transformed { inner, .. } => format!("{} in other coordinates", inner.describe()),
+            Aero::Stacked(parts) => format!(
+                "stack of {}",
+                parts
+                    .iter()
+                    .map(Aero::describe)
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            ),
         }
     }
+}
+
+/// Stacks the matrices `f(part)` (rows × cols(part)) of every part: generalized rows of each
+/// part in a block diagonal, then each part's extra rows under its own columns. None if a
+/// part has none.
+fn stack(
+    parts: &[Aero],
+    f: impl Fn(&Aero) -> Option<DMatrix<Complex64>>,
+    cols: impl Fn(&Aero) -> usize,
+) -> Option<DMatrix<Complex64>> {
+    let mats: Vec<DMatrix<Complex64>> = parts.iter().map(&f).collect::<Option<_>>()?;
+    let n: usize = parts.iter().map(Aero::dof).sum();
+    let rows: usize = parts.iter().map(Aero::rows).sum();
+    let ncols: usize = parts.iter().map(&cols).sum();
+    let mut out = DMatrix::zeros(rows, ncols);
+    let (mut r_gen, mut r_extra, mut c) = (0, n, 0);
+    for (part, m) in parts.iter().zip(&mats) {
+        let (ni, ci) = (part.dof(), cols(part));
+        let extra = part.rows() - ni;
+        out.view_mut((r_gen, c), (ni, ci)).copy_from(&m.rows(0, ni));
+        if extra > 0 {
+            out.view_mut((r_extra, c), (extra, ci))
+                .copy_from(&m.rows(ni, extra));
+        }
+        r_gen += ni;
+        r_extra += extra;
+        c += ci;
+    }
+    Some(out)
 }

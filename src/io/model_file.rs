@@ -365,9 +365,20 @@ impl Model {
             ModelForm::Section(s) => Some(s.apparent_mass_a2()),
             ModelForm::Modal => None,
         };
+        // The lags are chosen for the model's speed range (its sweep's top speed).
+        let top = match speeds {
+            Some(s) => s.stop(),
+            None => default_sweep(&system).stop(),
+        };
         let rfa = match raw.rfa {
-            None => RfaSpec::default(),
-            Some(r) => RfaSpec::from_raw(&check, r, &system, apparent_mass.as_ref())?,
+            None => {
+                let mut r = RfaSpec::default();
+                r.set_reference_speed(top).map_err(|e| {
+                    check.invalid_text("speeds.stop", top.to_string(), &e.to_string())
+                })?;
+                r
+            }
+            Some(r) => RfaSpec::from_raw(&check, r, &system, apparent_mass.as_ref(), top)?,
         };
         Ok(Self {
             name: raw.name,
@@ -455,16 +466,18 @@ impl Model {
     /// The model's speed sweep, or a default `[0.05, 6] × b·ω_max` in 120 steps, which covers
     /// the flutter speeds of classical sections (U_F/(bω_θ) of about 1.5 to 4).
     pub fn sweep(&self) -> SpeedRange {
-        if let Some(s) = self.speeds {
-            return s;
-        }
-        let omega_max = self.system.omega_max().max(f64::MIN_POSITIVE);
-        let stop = 6.0 * self.semichord() * omega_max;
-        SpeedRange {
-            start: stop / 120.0,
-            stop,
-            step: stop / 120.0,
-        }
+        self.speeds.unwrap_or_else(|| default_sweep(&self.system))
+    }
+}
+
+/// `[0.05, 6] × b·ω_max` in 120 steps.
+fn default_sweep(system: &AeroelasticSystem) -> SpeedRange {
+    let omega_max = system.omega_max().max(f64::MIN_POSITIVE);
+    let stop = 6.0 * system.semichord() * omega_max;
+    SpeedRange {
+        start: stop / 120.0,
+        stop,
+        step: stop / 120.0,
     }
 }
 

@@ -269,6 +269,9 @@ pub struct FitReport {
     pub worst_k: f64,
     /// The element of the largest relative error `(row, col)`.
     pub worst_element: (usize, usize),
+    /// How the lags were chosen (empty when the caller gave them to the fitter directly).
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub lag_choice: String,
     pub elements: Vec<ElementError>,
     /// Condition number of the column-scaled design matrix.
     pub condition_number: f64,

@@ -647,6 +647,7 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
             rms_error,
             worst_k,
             worst_element,
+            lag_choice: String::new(),
             elements,
             condition_number,
             warnings,

@@ -6,6 +6,17 @@
 //! own knots up to `k_max` (default: the whole table), the k = 0 knot of the table's rule
 //! included ([`crate::aero::table`]).
 //!
+//! ## Lags
+//! `auto` (default): n_l lags spaced geometrically between `k_lo = ¼ ω_min b/U_top` and
+//! `k_hi = 8 ω_max b/U_top`, around the reduced frequencies the elastic modes sweep through over
+//! the model's speed range (U_top its top speed, ω_min and ω_max the lowest and highest wind-off
+//! frequencies), clamped to the sampled range; an analytic model is then sampled on
+//! `[0, max(1, k_hi)]`; `k_hi` is at most 3 and the range spans at least a factor 20. Flutter sits
+//! inside that range, so lags there (and not, say, at the
+//! top of a table that runs to k = 10) give the fit its accuracy where it matters: over a
+//! Nastran-like table the seed's rule puts the state-space flutter 6–9 % off p-k (docs/rfa.md). `seed`: the seed lecture's `γ_n = 1.7 k_max n²/(n_l + 1)²`
+//! (ZAERO's default). Given `gammas` override both.
+//!
 //! ## Weighting
 //! `relative` (default): the residual of sample m is divided by the size of the aerodynamic
 //! matrix there, `r(k) = ‖L⁻¹ Q(k) L⁻ᵀ‖_F` (L the Cholesky factor of M), floored at 1e-3 of its
@@ -28,6 +39,23 @@ pub const MAX_RFA_SAMPLES: usize = 100_000;
 
 /// Most lags accepted.
 pub const MAX_LAGS: usize = 64;
+
+/// The auto rule's lowest lag, as a fraction of `ω_min b/U_top`, the lowest reduced frequency
+/// an elastic mode reaches in the speed range. Measured over the shipped sections (docs/rfa.md):
+/// ¼ gives the lowest worst-case flutter error with 6 lags (3.6e-4 on the speed) and an impulse
+/// response that improves with every lag added (½ does not: the low-k tail of C(k) needs a lag
+/// below the flutter range).
+pub const AUTO_LOW: f64 = 0.25;
+/// The auto rule's highest lag, as a multiple of `ω_max b/U_top`: twice the highest mode's
+/// reduced frequency at a quarter of the top speed, where the aerodynamic forces (∝ U²) are
+/// small enough that higher k matter little.
+pub const AUTO_HIGH: f64 = 8.0;
+/// The auto rule's highest lag at most: above k ≈ 3 the unsteady forces are the apparent mass
+/// of A2, which needs no lag (a structure stiff for its speed range would otherwise get lags
+/// at k in the hundreds and none where the circulatory lag of C(k) or Sears' function is).
+pub const AUTO_HIGH_CAP: f64 = 3.0;
+/// The auto rule spans at least this ratio between its lowest and highest lag.
+pub const AUTO_SPAN: f64 = 20.0;
 
 /// Floor of the relative weights' denominator, as a fraction of its largest value: keeps a
 /// sample where Q nearly vanishes from dominating the fit (weights stay within 1e3 of each
@@ -77,15 +105,46 @@ pub(crate) struct RawRfa {
     #[serde(default)]
     apparent_mass_a2: bool,
     weighting: Option<String>,
+    lag_rule: Option<String>,
 }
 
-/// How to fit a system's Q(k). Defaults: 4 lags by the seed's rule, k_max 1 (analytic) or the
-/// table's largest k, 40 samples, exact at k = 0, relative weighting, nothing else constrained.
-/// The setters validate, so a spec always describes a fit that can be attempted.
+/// How the lags are placed when they are not given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LagRule {
+    /// Geometric over the modes' reduced frequencies (module doc).
+    #[default]
+    Auto,
+    /// The seed lecture's (and ZAERO's) `γ_n = 1.7 k_max n²/(n_l + 1)²`.
+    Seed,
+}
+
+impl LagRule {
+    pub fn parse(text: &str) -> Option<Self> {
+        match text {
+            "auto" => Some(Self::Auto),
+            "seed" => Some(Self::Seed),
+            _ => None,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Seed => "seed",
+        }
+    }
+}
+
+/// How to fit a system's Q(k). Defaults: 4 lags by the auto rule, k_max from it (analytic) or
+/// the table's largest k, 40 samples, exact at k = 0, relative weighting, nothing else
+/// constrained. The setters validate, so a spec always describes a fit that can be attempted.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RfaSpec {
     lags: usize,
     gammas: Option<Vec<f64>>,
+    lag_rule: LagRule,
+    /// The top speed of the model's sweep, for the auto rule (None: 6 b ω_max).
+    reference_speed: Option<f64>,
     k_max: Option<f64>,
     k_samples: usize,
     exact_at: Vec<f64>,
@@ -102,6 +161,8 @@ impl Default for RfaSpec {
         Self {
             lags: 4,
             gammas: None,
+            lag_rule: LagRule::Auto,
+            reference_speed: None,
             k_max: None,
             k_samples: 40,
             exact_at: Vec::new(),
@@ -159,6 +220,81 @@ impl RfaSpec {
     }
     pub fn weighting(&self) -> Weighting {
         self.weighting
+    }
+    pub fn lag_rule(&self) -> LagRule {
+        self.lag_rule
+    }
+
+    /// The lag rule for lags that are not given (clears given lags).
+    pub fn set_lag_rule(&mut self, rule: LagRule) {
+        self.lag_rule = rule;
+        self.gammas = None;
+    }
+
+    /// The top speed of the speed range the lags are chosen for (auto rule).
+    pub fn set_reference_speed(&mut self, speed: f64) -> Result<(), FitError> {
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(invalid(
+                "reference_speed",
+                format!("{speed:?}"),
+                "a finite speed > 0",
+            ));
+        }
+        self.reference_speed = Some(speed);
+        Ok(())
+    }
+
+    /// `(k_lo, k_hi)` of the auto rule on `system`, before clamping to the sampled range.
+    pub fn auto_range(&self, system: &AeroelasticSystem) -> (f64, f64) {
+        let modes = system.wind_off_modes();
+        let b = system.semichord();
+        let w_max = system.omega_max().max(f64::MIN_POSITIVE);
+        let w_min = modes
+            .iter()
+            .filter(|m| !m.rigid && m.frequency > 0.0)
+            .map(|m| m.frequency)
+            .fold(f64::INFINITY, f64::min)
+            .min(w_max);
+        let u_top = self.reference_speed.unwrap_or(6.0 * b * w_max);
+        let k_hi = (AUTO_HIGH * w_max * b / u_top).min(AUTO_HIGH_CAP);
+        let k_lo = (AUTO_LOW * w_min * b / u_top).min(k_hi / AUTO_SPAN);
+        (k_lo, k_hi)
+    }
+
+    /// The lags this spec gives on `system`, and how they were chosen (for reports).
+    pub fn lags_for(&self, system: &AeroelasticSystem) -> (Vec<f64>, String) {
+        if let Some(g) = &self.gammas {
+            return (g.clone(), "given".into());
+        }
+        let n = self.lags;
+        let k_max = self.k_max(system);
+        match self.lag_rule {
+            LagRule::Seed => (
+                super::default_lags(n, k_max),
+                format!("{n} by the seed rule 1.7 k_max n^2/(n_l + 1)^2, k_max = {k_max}"),
+            ),
+            LagRule::Auto => {
+                let (lo, hi) = self.auto_range(system);
+                let hi = hi.min(k_max);
+                let lo = lo.min(hi / AUTO_SPAN).max(hi * 1e-3);
+                let g: Vec<f64> = match n {
+                    0 => Vec::new(),
+                    1 => vec![(lo * hi).sqrt()],
+                    _ => (0..n)
+                        .map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64))
+                        .collect(),
+                };
+                (
+                    g,
+                    format!(
+                        "{n} geometric in [{lo:.4}, {hi:.4}] around the reduced frequencies of the \
+                         modes (w_min b/(4 U_top) .. 8 w_max b/U_top, U_top = {:.6})",
+                        self.reference_speed
+                            .unwrap_or(6.0 * system.semichord() * system.omega_max())
+                    ),
+                )
+            }
+        }
     }
 
     /// `n` lags by the seed's rule (clears given lags).
@@ -258,11 +394,19 @@ impl RfaSpec {
         self.weighting = w;
     }
 
-    /// The k_max this spec uses on `system`: the setting, else 1 for an analytic model and the
-    /// largest knot of a table.
+    /// The k_max this spec uses on `system`: the setting, else the largest knot of a table, else
+    /// (analytic) `max(1, k_hi)` of the auto rule, or 1 for the seed rule and given lags.
     pub fn k_max(&self, system: &AeroelasticSystem) -> f64 {
-        self.k_max
-            .unwrap_or_else(|| system.aero().k_max().unwrap_or(1.0))
+        if let Some(k) = self.k_max {
+            return k;
+        }
+        if let Some(k) = system.aero().k_max() {
+            return k;
+        }
+        match (self.lag_rule, &self.gammas) {
+            (LagRule::Auto, None) => self.auto_range(system).1.max(1.0),
+            _ => 1.0,
+        }
     }
 
     /// The sample grid on `system` (module doc).
@@ -293,10 +437,7 @@ impl RfaSpec {
     /// The fitter settings on `system` (weights for the given samples).
     pub fn fit_settings(&self, system: &AeroelasticSystem, k: &[f64]) -> FitSettings {
         FitSettings {
-            lags: match &self.gammas {
-                Some(g) => Lags::Given(g.clone()),
-                None => Lags::Count(self.lags),
-            },
+            lags: Lags::Given(self.lags_for(system).0),
             k_max: self.k_max(system),
             exact_at_zero: self.exact_at_zero,
             exact_at: self.exact_at.clone(),
@@ -325,7 +466,13 @@ impl RfaSpec {
         }
         let k = self.sample_k(system);
         let samples = Samples::from_fn(k.clone(), |k| system.q_full(k))?;
-        fit(&samples, &self.fit_settings(system, &k))
+        let mut f = fit(&samples, &self.fit_settings(system, &k))?;
+        let (_, choice) = self.lags_for(system);
+        f.report.lag_choice = match &f.report.lag_optimization {
+            Some(o) if o.improved => format!("{choice}, then optimized"),
+            _ => choice,
+        };
+        Ok(f)
     }
 
     /// Fits the gust column `Q_G(k)` of `system` with the lags of `motion` (the same states'
@@ -380,6 +527,7 @@ impl RfaSpec {
         raw: RawRfa,
         system: &AeroelasticSystem,
         apparent_mass: Option<&DMatrix<f64>>,
+        reference_speed: f64,
     ) -> Result<Self, ModelError> {
         let to_model = |e: FitError| match e {
             FitError::InvalidSetting {
@@ -390,6 +538,8 @@ impl RfaSpec {
             other => check.invalid_text("rfa", String::new(), &other.to_string()),
         };
         let mut spec = Self::default();
+        spec.set_reference_speed(reference_speed)
+            .map_err(to_model)?;
         if let Some(k) = raw.k_max {
             check.positive("rfa.k_max", k, "reduced frequency")?;
             spec.set_k_max(k).map_err(to_model)?;
@@ -428,6 +578,18 @@ impl RfaSpec {
         }
         spec.optimize_lags = raw.optimize_lags;
         spec.exact_at_zero = raw.exact_at_zero.unwrap_or(true);
+        if let Some(r) = &raw.lag_rule {
+            if raw.gammas.is_some() {
+                return Err(check.invalid_text(
+                    "rfa.lag_rule",
+                    format!("{r:?}"),
+                    "no lag rule when rfa.gammas gives the lags",
+                ));
+            }
+            spec.lag_rule = LagRule::parse(r).ok_or_else(|| {
+                check.invalid_text("rfa.lag_rule", format!("{r:?}"), "\"auto\" or \"seed\"")
+            })?;
+        }
         if let Some(w) = &raw.weighting {
             spec.weighting = Weighting::parse(w).ok_or_else(|| {
                 check.invalid_text(

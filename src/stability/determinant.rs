@@ -25,7 +25,7 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{bracketed_root, FlutterPoint, CROSSING_RTOL};
+use super::{bracketed_root, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
 use crate::error::{LinalgError, StabilityError};
 use crate::linalg::{eigenvalues_complex, inverse_complex, nearest, to_complex};
 use crate::system::AeroelasticSystem;
@@ -182,12 +182,25 @@ pub fn determinant_flutter(
                 .unwrap_or_default()
         })
         .collect();
+    // Branches of modes without aerodynamic coupling stay exactly real: their Im ω is round-off.
+    let inert = system.aero_inert_modes(&super::pk::inert_probe(system));
+    let inert_names: Vec<&str> = modes
+        .iter()
+        .zip(&inert)
+        .filter(|(_, i)| **i)
+        .map(|(m, _)| m.name.as_str())
+        .collect();
     let mut found: Vec<FlutterPoint> = Vec::new();
     for win in ks.windows(2) {
         let (k0, k1) = (win[0], win[1]);
         let next = match_roots(&prev, &det.roots(k1)?);
         for (branch, (w0, w1)) in prev.iter().zip(&next).enumerate() {
             if !(w0.re > 0.0 && w1.re > 0.0) || (w0.im > 0.0) == (w1.im > 0.0) {
+                continue;
+            }
+            if w0.im.abs().max(w1.im.abs()) <= ZETA_NOISE * w0.norm().max(w1.norm())
+                || inert_names.contains(&names[branch].as_str())
+            {
                 continue;
             }
             // Root nearest to the linear interpolation of the bracket ends.

@@ -205,34 +205,107 @@ impl<'a> PkProblem<'a> {
             let p = eigs[pick(&eigs, near)];
             Ok((p, p.im.max(0.0) * b / speed))
         };
+        // Relative to k, with an absolute floor: the k-equivalent of the eigenvalue's round-off
+        // (a static root, k → 0, is known only that well).
+        let k_floor = PK_EPS_FACTOR * f64::EPSILON * self.omega_ref * b / speed;
         let converged = |k: f64, kt: f64, p: Complex64| {
             let tol =
                 PK_KTOL.max(PK_EPS_FACTOR * f64::EPSILON * self.omega_ref / p.norm().max(1e-300));
-            (kt - k).abs() <= tol * k.max(PK_KFLOOR)
+            (kt - k).abs() <= tol * k.max(PK_KFLOOR) + k_floor
         };
-        let mut k0 = guess.im.max(0.0) * b / speed;
-        let (p0, mut kt0) = eval(k0, guess)?;
-        if converged(k0, kt0, p0) {
-            return Ok(PkRoot { p: p0, k: kt0 });
-        }
-        let mut k1 = kt0;
-        let (mut p1, mut kt1) = eval(k1, p0)?;
+        // g(k) = Im p(k)·b/U − k = 0. A bracket [k with g > 0, k with g < 0], once found, is
+        // refined by the Illinois secant. Before that, a secant step from the last two iterates
+        // where it reduces |g|, else the classical fixed-point step k ← Im p·b/U: that one
+        // converges (to k = 0 for a root that has become real, g < 0 for every k > 0), the
+        // secant makes it fast and never wanders along a flat, noisy g.
+        let mut k = guess.im.max(0.0) * b / speed;
+        let (mut p, mut kt) = eval(k, guess)?;
+        // (k, g) with g > 0 and with g < 0.
+        let mut pos: Option<(f64, f64)> = None;
+        let mut neg: Option<(f64, f64)> = None;
+        let mut prev: Option<(f64, f64)> = None;
+        let mut side = 0i8;
+        let mut descending = 0;
         for _ in 0..PK_MAX_ITERATIONS {
-            if converged(k1, kt1, p1) {
-                return Ok(PkRoot { p: p1, k: kt1 });
+            if converged(k, kt, p) {
+                return Ok(PkRoot { p, k: kt });
             }
-            let (g0, g1) = (kt0 - k0, kt1 - k1);
-            let secant = k1 - g1 * (k1 - k0) / (g1 - g0);
-            // Secant when it is defined and stays in k >= 0, else the fixed-point step.
-            let k2 = if secant.is_finite() && secant >= 0.0 {
-                secant
+            let g = kt - k;
+            if g > 0.0 {
+                if side == 1 {
+                    if let Some(n) = neg.as_mut() {
+                        n.1 *= 0.5;
+                    }
+                }
+                pos = Some((k, g));
+                side = 1;
             } else {
-                kt1.max(0.0)
+                if side == -1 {
+                    if let Some(q) = pos.as_mut() {
+                        q.1 *= 0.5;
+                    }
+                }
+                neg = Some((k, g));
+                side = -1;
+            }
+            // g < 0 again and again without a bracket: the root may have become real; k = 0
+            // either is the solution (Im p = 0 there) or closes a bracket.
+            descending = if pos.is_none() && g < 0.0 {
+                descending + 1
+            } else {
+                0
             };
-            let (p2, kt2) = eval(k2, p1)?;
-            (k0, kt0) = (k1, kt1);
-            (k1, kt1, p1) = (k2, kt2, p2);
+            if descending == 3 {
+                let (p0, kt0) = eval(0.0, p)?;
+                if converged(0.0, kt0, p0) {
+                    return Ok(PkRoot { p: p0, k: kt0 });
+                }
+                pos = Some((0.0, kt0));
+            }
+            // A bracket narrower than the attainable accuracy: g jumps there (two roots trade
+            // places as the nearest; at k → 0 the matched root is static to round-off).
+            if let (Some((a, _)), Some((c, _))) = (pos, neg) {
+                if (a - c).abs() <= PK_KTOL * a.max(c) + k_floor {
+                    return Ok(PkRoot { p, k: kt.max(0.0) });
+                }
+            }
+            let (next, p2, kt2) = match (pos, neg) {
+                (Some((a, ga)), Some((c, gc))) => {
+                    let x = a - ga * (c - a) / (gc - ga);
+                    let x = if x.is_finite() && x > a.min(c) && x < a.max(c) {
+                        x
+                    } else {
+                        0.5 * (a + c)
+                    };
+                    let (p2, kt2) = eval(x, p)?;
+                    (x, p2, kt2)
+                }
+                _ => {
+                    let secant = prev.and_then(|(k0, g0)| {
+                        let x = k - g * (k - k0) / (g - g0);
+                        (x.is_finite() && x >= 0.0).then_some(x)
+                    });
+                    let tried = match secant {
+                        Some(x) => {
+                            let (p2, kt2) = eval(x, p)?;
+                            ((kt2 - x).abs() < g.abs()).then_some((x, p2, kt2))
+                        }
+                        None => None,
+                    };
+                    match tried {
+                        Some(t) => t,
+                        None => {
+                            let x = kt.max(0.0);
+                            let (p2, kt2) = eval(x, p)?;
+                            (x, p2, kt2)
+                        }
+                    }
+                }
+            };
+            prev = Some((k, g));
+            (k, kt, p) = (next, kt2, p2);
         }
+        let k1 = k;
         Err(StabilityError::PkNotConverged {
             mode: mode.into(),
             speed,
