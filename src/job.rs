@@ -304,6 +304,37 @@ fn amplitude_weights(system: &AeroelasticSystem) -> Vec<f64> {
     w
 }
 
+/// Checks that `input` applies to `system` (an impulse on one of its inputs, a gust only with
+/// a gust column); returns the impulse's input index.
+pub fn check_input(
+    system: &AeroelasticSystem,
+    input: &InputKind,
+) -> Result<Option<usize>, JobError> {
+    match input {
+        InputKind::Impulse { input, .. } => {
+            Ok(Some(system.io().input_index(input).ok_or_else(|| {
+                JobError::InvalidSetting {
+                    field: "input".into(),
+                    value: input.clone(),
+                    expected: "one of the model's inputs".into(),
+                }
+            })?))
+        }
+        InputKind::Gust(_) => {
+            if !system.has_gust() {
+                return Err(JobError::InvalidSetting {
+                    field: "input".into(),
+                    value: input.name(),
+                    expected: "an impulse: this model has no gust column (aero.gust in a modal \
+                               model)"
+                        .into(),
+                });
+            }
+            Ok(None)
+        }
+    }
+}
+
 /// Runs the job; the MCAP log is complete under `settings.out` when this returns `Ok`.
 pub fn run(
     model: &Model,
@@ -334,25 +365,7 @@ pub fn run(
         amplitude_weights: weights,
     };
     let n_samples = sim_settings.validate()? + 1;
-    let excitation_input = match &settings.input {
-        InputKind::Impulse { input, .. } => Some(system.io().input_index(input).ok_or_else(
-            || JobError::InvalidSetting {
-                field: "input".into(),
-                value: input.clone(),
-                expected: "one of the model's inputs".into(),
-            },
-        )?),
-        InputKind::Gust(_) => {
-            if !system.has_gust() {
-                return Err(JobError::InvalidSetting {
-                    field: "input".into(),
-                    value: settings.input.name(),
-                    expected: "an impulse: this model has no gust column (aero.gust)".into(),
-                });
-            }
-            None
-        }
-    };
+    let excitation_input = check_input(system, &settings.input)?;
     let fit = model.fit_rfa()?;
     let modes = modes_at(system, &fit.realization, settings.speed)?;
     let critical = modes

@@ -223,3 +223,27 @@ fn unwritable_output_fails_cleanly() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("need a speed sweep"));
 }
+
+/// The three methods on the shipped modal example (a Nastran-like table): the determinant and
+/// p-k agree to their refinement (measured 1e-14), the state space within the fit (1.1e-3).
+#[test]
+fn every_method_runs_on_a_modal_model() {
+    const ROUTES_RTOL: f64 = 1e-12;
+    const FIT_RTOL: f64 = 1e-2;
+    let model = "models/wind_tunnel_wing_modal.json";
+    let speed = |method: &str| {
+        let v = json_of(&["--model", model, "--method", method, "--json"]);
+        v["flutter"][0]["speed"].as_f64().unwrap()
+    };
+    let (det, pk, ss) = (speed("determinant"), speed("pk"), speed("statespace"));
+    println!("modal example: determinant {det}, p-k {pk}, state space {ss}");
+    assert!(rel(pk, det) < ROUTES_RTOL);
+    assert!(rel(ss, pk) < FIT_RTOL);
+    let v = json_of(&["--model", model, "--json"]);
+    assert_eq!(v["sweep"][0]["modes"].as_array().unwrap().len(), 2);
+    assert!(v["pk_check"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|c| c["agrees"] == true));
+}

@@ -315,3 +315,78 @@ fn interrupt_with(signal: &str) {
     no_partial_files(&d);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A modal model: an impulse on a named mode, the log's `/modal/*` topics with names and
+/// arrays; a gust on a model without a gust column and an impulse on a mode that does not exist
+/// are errors naming the inputs.
+#[test]
+fn modal_model_with_a_named_impulse() {
+    let d = tmpdir("modal");
+    let out = d.join("modal.mcap");
+    let o = simulate(&[
+        "--model",
+        "models/wind_tunnel_wing_modal.json",
+        "--speed",
+        "20",
+        "--input",
+        "impulse:pitch",
+        "--duration",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["input"], "impulse:pitch");
+    let (p, m) = (
+        v["predicted_growth_rate"].as_f64().unwrap(),
+        v["measured_growth_rate"].as_f64().unwrap(),
+    );
+    assert!((p - m).abs() < 1e-3 * p.abs(), "{p} {m}");
+    let bytes = std::fs::read(&out).unwrap();
+    let mut first = std::collections::BTreeMap::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        first
+            .entry(msg.channel.topic.clone())
+            .or_insert_with(|| serde_json::from_slice::<serde_json::Value>(&msg.data).unwrap());
+    }
+    let state = &first["/modal/state"];
+    assert_eq!(state["names"], serde_json::json!(["plunge", "pitch"]));
+    assert_eq!(state["q"].as_array().unwrap().len(), 2);
+    assert_eq!(state["q_dot"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        first["/modal/forces"]["names"],
+        serde_json::json!(["F_plunge", "F_pitch"])
+    );
+    assert!(first.contains_key("/modal/aero_states"));
+
+    let e = simulate(&[
+        "--model",
+        "tests/data/tiny_modal.json",
+        "--speed",
+        "5",
+        "--input",
+        "gust-1cos",
+    ]);
+    assert_eq!(e.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&e.stderr);
+    assert!(msg.contains("no gust column"), "{msg}");
+    let e = simulate(&[
+        "--model",
+        "models/wind_tunnel_wing_modal.json",
+        "--speed",
+        "5",
+        "--input",
+        "impulse:flap",
+    ]);
+    assert_eq!(e.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        msg.contains("impulse:flap") && msg.contains("plunge, pitch"),
+        "{msg}"
+    );
+    no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
+}

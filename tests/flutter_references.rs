@@ -312,3 +312,26 @@ fn coarse_pk_sweeps_are_rescued_or_refused() {
     let e = pk_sweep(m.system(), &[1.0, 100_001.0]).unwrap_err();
     assert!(e.to_string().contains("finer --speeds step"), "{e}");
 }
+
+/// p-k on a section whose pitch frequency is 18 times its plunge frequency (k_θ × 100 on the
+/// default wing): the plunge root is known only to ~ε·ω_θ/ω_h relative, so a matching tolerance
+/// of 1e-13 absolute in k never converged; the tolerance now follows the eigenvalue's accuracy.
+/// The crossing still agrees with the determinant.
+#[test]
+fn pk_converges_with_a_wide_frequency_spread() {
+    let m = common::model_edited("wind_tunnel_wing", |v| {
+        v["section"]["k_theta"] = serde_json::json!(3730.0);
+        v["speeds"] = serde_json::json!({"start": 5.0, "stop": 400.0, "step": 5.0});
+    });
+    let s = m.section().unwrap();
+    println!(
+        "omega_theta / omega_h = {:.2}",
+        s.omega_theta() / s.omega_h()
+    );
+    assert!(s.omega_theta() / s.omega_h() > 18.0);
+    let pk = pk_sweep(m.system(), &m.sweep().speeds()).unwrap();
+    let d = determinant_in_sweep(&m);
+    println!("p-k {:?}\ndeterminant {:?}", pk.flutter, d);
+    assert!(!pk.flutter.is_empty());
+    assert!(rel(pk.flutter[0].speed, d[0].speed) < ROUTES_RTOL);
+}

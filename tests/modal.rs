@@ -548,3 +548,78 @@ fn shapes_from_one_to_ten_dof() {
         let _ = truth;
     }
 }
+
+/// The state space is checked against p-k where both are exact (at its flutter crossings) and
+/// where p-k is a good approximation (lightly damped modes): every shipped model agrees with
+/// its default fit; a one-lag fit of the default wing, which moves the flutter speed by 6 %,
+/// is caught.
+#[test]
+fn statespace_is_checked_against_pk() {
+    use fluttersim::stability::check::{statespace_against_pk, warnings};
+    for name in common::SHIPPED_MODELS
+        .iter()
+        .chain(&["wind_tunnel_wing_modal"])
+    {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let s = statespace_sweep(
+            m.system(),
+            &fit.realization,
+            &m.sweep().speeds(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let c = statespace_against_pk(m.system(), &s).unwrap();
+        assert!(c.iter().any(|c| c.kind == "flutter"), "{name}");
+        assert!(warnings(&c).is_empty(), "{name}: {:?}", warnings(&c));
+    }
+    let m = model("wind_tunnel_wing");
+    let mut spec = m.rfa().clone();
+    spec.set_lags(1).unwrap();
+    let fit = spec.fit(m.system()).unwrap();
+    let s = statespace_sweep(
+        m.system(),
+        &fit.realization,
+        &m.sweep().speeds(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let w = warnings(&statespace_against_pk(m.system(), &s).unwrap());
+    println!("{w:?}");
+    assert!(
+        w.iter()
+            .any(|w| w.contains("plunge") && w.contains("flutter")),
+        "{w:?}"
+    );
+}
+
+/// The shipped modal example is the default wing tabulated at Nastran-like reduced frequencies
+/// (0.001 … 10) in its mass-normalised wind-off modes: it flutters where the section does, by
+/// p-k to the interpolation error (measured 2.3e-6) and by the state space within the fit
+/// (1.1e-3 from the section's p-k).
+#[test]
+fn shipped_modal_example_is_the_default_wing() {
+    const INTERPOLATION_RTOL: f64 = 2.5e-5;
+    const FIT_RTOL: f64 = 1e-2;
+    let (section, table) = (model("wind_tunnel_wing"), model("wind_tunnel_wing_modal"));
+    assert!(matches!(table.form(), fluttersim::ModelForm::Modal));
+    assert!(
+        (table.system().structure().mass() - DMatrix::identity(2, 2))
+            .abs()
+            .max()
+            < 1e-12
+    );
+    let speeds = section.sweep().speeds();
+    let p_s = pk_sweep(section.system(), &speeds).unwrap().flutter[0].clone();
+    let p_t = pk_sweep(table.system(), &speeds).unwrap().flutter[0].clone();
+    let s_t = sweep_of(table.system(), table.rfa(), &speeds).flutter[0].clone();
+    println!(
+        "modal example: p-k {:.2e}, state space {:.2e} from the section's p-k",
+        rel(p_t.speed, p_s.speed),
+        rel(s_t.speed, p_s.speed)
+    );
+    assert!(rel(p_t.speed, p_s.speed) < INTERPOLATION_RTOL);
+    assert!(rel(s_t.speed, p_s.speed) < FIT_RTOL);
+    assert_eq!(table.system().io().topics()[0].topic, "/modal/state");
+    assert!(table.system().has_gust());
+}

@@ -174,10 +174,76 @@ fn missing_file_and_directory_are_read_errors() {
     }
 }
 
+/// Every file in models/ loads, and its name is its file name.
 #[test]
 fn every_shipped_model_loads() {
-    for name in common::SHIPPED_MODELS {
-        let m = common::model(name);
-        assert_eq!(m.name(), name);
+    let mut count = 0;
+    for entry in std::fs::read_dir(repo_path("models")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            continue;
+        }
+        let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
+        let m = Model::from_path(&path).unwrap_or_else(|e| panic!("{stem}: {e}"));
+        assert_eq!(m.name(), stem);
+        count += 1;
+    }
+    assert!(count > common::SHIPPED_MODELS.len());
+}
+
+/// The tiny valid modal model the bad ones are variants of.
+#[test]
+fn tiny_modal_model_loads() {
+    let m = Model::from_path(repo_path("tests/data/tiny_modal.json")).unwrap();
+    assert_eq!(m.system().dof(), 2);
+    assert!(!m.system().has_gust());
+}
+
+/// Bad modal model files: each names the file, the field and what was expected.
+#[test]
+fn bad_modal_files_name_the_field() {
+    for (name, parts) in [
+        ("modal_asymmetric_mass", &["modal.mass", "symmetric"][..]),
+        (
+            "modal_negative_stiffness",
+            &["modal.stiffness", "negative eigenvalue"],
+        ),
+        (
+            "modal_mass_not_positive_definite",
+            &["mass matrix is not positive definite", "modal.mass"],
+        ),
+        ("modal_stiffness_wrong_size", &["modal.stiffness", "2x2"]),
+        (
+            "modal_table_wrong_size",
+            &["aero.table (k = 0.5)", "2 rows of 2 numbers"],
+        ),
+        (
+            "modal_table_k_not_increasing",
+            &["aero.table.k[2]", "strictly increasing"],
+        ),
+        (
+            "modal_table_count_mismatch",
+            &["aero.table.imag", "one matrix per reduced frequency (3)"],
+        ),
+        (
+            "modal_missing_semichord",
+            &["aero.semichord", "missing", "REFC/2"],
+        ),
+        ("modal_with_theodorsen", &["aero.theodorsen", "modal"]),
+        (
+            "modal_zeta_wrong_length",
+            &["modal.zeta", "one damping ratio per mode (2)"],
+        ),
+        ("modal_duplicate_names", &["modal.names[1]", "distinct"]),
+        (
+            "modal_unknown_interpolation",
+            &["aero.interpolation", "\"spline\""],
+        ),
+        ("modal_typo_field", &["unknown field `stifness`"]),
+        ("modal_and_section", &["exactly one structural form"]),
+        ("modal_unknown_units", &["units", "furlongs", "\"SI\""]),
+    ] {
+        let (_, msg) = load_bad(name);
+        assert_mentions(&msg, parts);
     }
 }

@@ -320,3 +320,59 @@ fn eigen_solver_failures_are_reported() {
         "{e}"
     );
 }
+
+/// With hysteretic damping the sweep solves one eigenproblem per speed (the modal viscous
+/// equivalent), so the lag roots are that problem's non-structural roots: n·n_l of them at every
+/// speed (before, each mode had its own problem and a structural root leaked into the lag
+/// roots: 9 instead of 8 for ha145a_cg45).
+#[test]
+fn hysteretic_sweep_reports_exactly_the_lag_roots() {
+    for name in ["ha145a_cg45", "ha145a_cg37"] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let s = sweep(&m, &fit.realization);
+        let expected = fit.realization.aero_states();
+        assert_eq!(expected, 8);
+        for (i, roots) in s.lag_roots.iter().enumerate() {
+            assert_eq!(roots.len(), expected, "{name} at U = {}", s.speeds[i]);
+        }
+    }
+}
+
+/// A refined crossing is checked: at the returned speed |Re λ| is round-off (measured below
+/// 1e-12 of |λ| on every shipped model), below the sweep's own CROSSING_RESIDUAL.
+#[test]
+fn refined_crossings_are_neutral() {
+    use fluttersim::statespace::Hysteretic;
+    for name in SHIPPED_MODELS {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let s = sweep(&m, &fit.realization);
+        for f in &s.flutter {
+            let h = if m.system().structure().hysteretic_g() > 0.0 {
+                Hysteretic::AtFrequency(f.frequency)
+            } else {
+                Hysteretic::Omit
+            };
+            let ss = StateSpace::assemble(m.system(), &fit.realization, None, f.speed, h).unwrap();
+            let eig = fluttersim::linalg::eigenvalues_real(ss.a(), String::new).unwrap();
+            let nearest = eig
+                .iter()
+                .min_by(|a, b| {
+                    (a.im - f.frequency)
+                        .abs()
+                        .total_cmp(&(b.im - f.frequency).abs())
+                })
+                .unwrap();
+            println!(
+                "{name} at {:.6}: Re λ / |λ| = {:.2e}",
+                f.speed,
+                nearest.re / nearest.norm()
+            );
+            assert!(
+                nearest.re.abs() < fluttersim::stability::sweep::CROSSING_RESIDUAL * nearest.norm(),
+                "{name}"
+            );
+        }
+    }
+}

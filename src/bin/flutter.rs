@@ -173,6 +173,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             for w in &result.warnings {
                 eprintln!("warning: {w}");
             }
+            let pk_check = fluttersim::stability::check::statespace_against_pk(system, &result)
+                .context("checking the state space against p-k")?;
+            for w in fluttersim::stability::check::warnings(&pk_check) {
+                eprintln!("warning: {w}");
+            }
             if !result.ambiguous.is_empty() {
                 eprintln!(
                     "warning: mode tracking stayed ambiguous at {} speed(s), first at U = {}",
@@ -187,6 +192,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 extra: json!({
                     "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(), "max_rel_error": fit.report.max_rel_error},
                     "refinements": result.refinements,
+                    "pk_check": pk_check,
                     "ambiguous_speeds": result.ambiguous,
                     // Aerodynamic (real) roots at each speed of `sweep`, apart from the modes.
                     "lag_roots": result.lag_roots.iter().map(|r| r.iter().map(|z| z.re).collect::<Vec<_>>()).collect::<Vec<_>>(),

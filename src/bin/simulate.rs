@@ -152,6 +152,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 None => return Err(anyhow!("--input {other}: expected one of {INPUTS}")),
             },
         };
+    job::check_input(system, &input)?;
     let out = fluttersim::cli::output_path(
         args.out.as_deref(),
         job::default_log_path(&model, speed, &input.name()),

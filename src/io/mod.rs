@@ -1,4 +1,5 @@
 //! The file layer: model files (and, later, Nastran's OUTPUT4 files and exports). Only this
 //! layer knows file formats; it builds an [`crate::system::AeroelasticSystem`].
 
+pub mod export;
 pub mod model_file;

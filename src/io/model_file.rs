@@ -949,3 +949,86 @@ fn gust_from_raw(
     }
     Tabulated::new(raw.k.clone(), values, interpolation, "aero.gust").map_err(|e| check.system(e))
 }
+
+/// A matrix as JSON: nested rows, or the list of its diagonal when it is diagonal.
+fn matrix_json(m: &DMatrix<f64>) -> Value {
+    let diagonal = (0..m.nrows()).all(|i| (0..m.ncols()).all(|j| i == j || m[(i, j)] == 0.0));
+    if diagonal && m.is_square() {
+        Value::from((0..m.nrows()).map(|i| m[(i, i)]).collect::<Vec<_>>())
+    } else {
+        Value::from(crate::rfa::matrix_rows(m))
+    }
+}
+
+/// The system as a `modal` model file with its Q(k) (and gust column) tabulated at `k`: what
+/// a panel code hands over, readable by [`Model::from_json_str`]. `header` supplies `name`,
+/// `description`, `source` and optionally `speeds`, `units`.
+pub fn modal_json(
+    system: &AeroelasticSystem,
+    k: &[f64],
+    header: serde_json::Map<String, Value>,
+) -> Value {
+    let s = system.structure();
+    let n = system.dof();
+    let rows = system.aero().rows();
+    let part = |f: &dyn Fn(Complex64) -> f64, m: &DMatrix<Complex64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| (0..m.ncols()).map(|j| f(m[(i, j)])).collect())
+            .collect()
+    };
+    let q: Vec<DMatrix<Complex64>> = k.iter().map(|&k| system.q_full(k)).collect();
+    let mut aero = serde_json::json!({
+        "semichord": system.semichord(),
+        "table": {
+            "k": k,
+            "real": q.iter().map(|m| part(&|z| z.re, m)).collect::<Vec<_>>(),
+            "imag": q.iter().map(|m| part(&|z| z.im, m)).collect::<Vec<_>>(),
+        },
+    });
+    if system.has_gust() {
+        let g: Vec<DMatrix<Complex64>> = k
+            .iter()
+            .map(|&k| {
+                system
+                    .aero()
+                    .gust_column(k)
+                    .unwrap_or_else(|| DMatrix::zeros(rows, 1))
+            })
+            .collect();
+        aero["gust"] = serde_json::json!({
+            "k": k,
+            "real": g.iter().map(|m| (0..rows).map(|i| m[(i, 0)].re).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "imag": g.iter().map(|m| (0..rows).map(|i| m[(i, 0)].im).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        });
+    }
+    if rows > n {
+        aero["load_rows"] = Value::from(
+            system.io().loads()[n..]
+                .iter()
+                .map(|s| s.name.clone())
+                .collect::<Vec<_>>(),
+        );
+    }
+    let mut modal = serde_json::json!({
+        "names": s.names(),
+        "mass": matrix_json(s.mass()),
+        "stiffness": matrix_json(s.stiffness()),
+    });
+    if s.damping().iter().any(|v| *v != 0.0) {
+        modal["damping"] = matrix_json(s.damping());
+    }
+    if s.hysteretic_g() > 0.0 {
+        modal["g"] = Value::from(s.hysteretic_g());
+    }
+    let mut out = header;
+    out.insert("modal".into(), modal);
+    out.insert(
+        "air".into(),
+        serde_json::json!({"density": system.density()}),
+    );
+    out.insert("aero".into(), aero);
+    if !out.contains_key("units") && system.units() != UnitSystem::Si {
+        out.insert("units".into(), Value::from(system.units().name()));
+    }
+    Value::Object(out)
+}

@@ -4,6 +4,7 @@
 //! Every analysis reports the same things: flutter points (a damping crossing zero) and
 //! divergence points (a real root crossing zero), in the model's speed unit.
 
+pub mod check;
 pub mod determinant;
 pub mod divergence;
 pub mod pk;
