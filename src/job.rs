@@ -628,7 +628,7 @@ const PENCIL_ORDER: usize = 16;
 
 /// The growth rate of the critical mode identified from column `col` of the history after
 /// `t_from` by the matrix pencil: Re of the identified pole nearest the predicted one in
-/// frequency (within 5 % of it), or None.
+/// frequency (folded into the decimated samples' band, within 5 % + 1 % of Nyquist), or None.
 fn pencil_growth(
     history: &[Vec<f64>],
     col: usize,
@@ -645,10 +645,15 @@ fn pencil_growth(
     let dt = picked.get(1)?[0] - picked[0][0];
     let y: Vec<f64> = picked.iter().map(|r| r[col]).collect();
     let order = PENCIL_ORDER.min(states).max(2);
-    let w = predicted.im.abs();
+    // A mode above the Nyquist frequency of the decimated samples appears folded into
+    // [0, π/dt]; its Re λ is unaffected. Match the folded frequency.
+    let nyquist = std::f64::consts::PI / dt;
+    let w = (predicted.im.abs() + nyquist).rem_euclid(2.0 * nyquist) - nyquist;
+    let w = w.abs();
+    let tol = 0.05 * w + 0.01 * nyquist;
     crate::ident::matrix_pencil(&y, dt, order)
         .into_iter()
-        .filter(|l| l.im >= 0.0 && (l.im - w).abs() <= 0.05 * w.max(f64::MIN_POSITIVE))
+        .filter(|l| l.im >= 0.0 && (l.im - w).abs() <= tol)
         .min_by(|a, b| (a.im - w).abs().total_cmp(&(b.im - w).abs()))
         .map(|l| l.re)
 }

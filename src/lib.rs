@@ -55,6 +55,7 @@ pub mod statespace;
 pub mod structure;
 pub mod system;
 pub mod units;
+pub mod wing;
 
 pub use error::{
     FitError, LinalgError, LogError, ModelError, SimError, StabilityError, StateSpaceError,

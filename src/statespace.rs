@@ -305,6 +305,11 @@ impl StateSpace {
     pub fn outputs(&self) -> &[Signal] {
         &self.outputs
     }
+    /// The lag part of `A`'s first block row grouped by pole: `(p, W_p)` with `p = (U/b) r` the
+    /// time-domain pole and `W_p = M̄⁻¹·½ρU²·D_p E_p` (n × n).
+    pub fn pole_groups(&self) -> &[(f64, DMatrix<f64>)] {
+        &self.poles
+    }
 
     /// The matrix `T(λ) = λ²I − λR₀ − R₁ − Σ_p λ/(λ − p) W_p` (n × n) whose null vectors are the
     /// generalized-coordinate parts of the eigenvectors of `A` (the motion states; gust states do

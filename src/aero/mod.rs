@@ -15,6 +15,7 @@
 //! enter the equations of motion. A gust column `Q_G(k)` (rows × 1) gives the force of a vertical
 //! gust w: `F = ½ρU² Q_G(k) (w/U)`.
 
+pub mod strip;
 pub mod table;
 pub mod theodorsen;
 
@@ -22,6 +23,7 @@ use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::rfa::RationalApprox;
+use strip::StripAero;
 use table::AeroTable;
 use theodorsen::SectionAero;
 
@@ -34,6 +36,8 @@ pub enum Aero {
     Section(SectionAero),
     /// A table of `Q(k)` (and optionally `Q_G(k)`), interpolated.
     Table(AeroTable),
+    /// Strip theory for a uniform wing with assumed modes (Theodorsen at every strip).
+    Strip(StripAero),
     /// A rational function of Roger's form, exact at every k (a reference for the fitter and
     /// the frequency-domain methods), with an optional gust column of the same form.
     Rational {
@@ -55,6 +59,7 @@ impl Aero {
         match self {
             Aero::Section(s) => s.q(k),
             Aero::Table(t) => t.q().eval(k),
+            Aero::Strip(s) => s.q(k),
             Aero::Rational { q, .. } => q.eval(k),
             Aero::Transformed { inner, phi } => {
                 let q = inner.q(k);
@@ -81,6 +86,7 @@ impl Aero {
         match self {
             Aero::Section(s) => Some(s.gust_column(k)),
             Aero::Table(t) => t.gust().map(|g| g.eval(k)),
+            Aero::Strip(s) => Some(s.gust_column(k)),
             Aero::Rational { gust, .. } => gust.as_ref().map(|g| g.eval(k)),
             Aero::Transformed { inner, phi } => {
                 let g = inner.gust_column(k)?;
@@ -108,6 +114,7 @@ impl Aero {
         match self {
             Aero::Section(_) => true,
             Aero::Table(t) => t.gust().is_some(),
+            Aero::Strip(_) => true,
             Aero::Rational { gust, .. } => gust.is_some(),
             Aero::Transformed { inner, .. } => inner.has_gust(),
             Aero::Stacked(parts) => parts.iter().all(Aero::has_gust),
@@ -119,6 +126,7 @@ impl Aero {
         match self {
             Aero::Section(_) => 2,
             Aero::Table(t) => t.q().shape().1,
+            Aero::Strip(s) => s.dof(),
             Aero::Rational { q, .. } => q.a(0).ncols(),
             Aero::Transformed { phi, .. } => phi.ncols(),
             Aero::Stacked(parts) => parts.iter().map(Aero::dof).sum(),
@@ -130,6 +138,7 @@ impl Aero {
         match self {
             Aero::Section(_) => 2,
             Aero::Table(t) => t.q().shape().0,
+            Aero::Strip(s) => s.rows(),
             Aero::Rational { q, .. } => q.a(0).nrows(),
             Aero::Transformed { inner, phi } => phi.ncols() + inner.rows() - inner.dof(),
             Aero::Stacked(parts) => parts.iter().map(Aero::rows).sum(),
@@ -177,6 +186,12 @@ impl Aero {
                     ""
                 },
                 t.q().interpolation().name()
+            ),
+            Aero::Strip(s) => format!(
+                "strip theory over {} bending and {} torsion modes, C(k) {}",
+                s.bending(),
+                s.torsion(),
+                s.section().kind.as_str()
             ),
             Aero::Rational { q, .. } => format!("rational function, {} lags", q.n_lags()),
             Aero::Transformed { inner, .. } => format!("{} in other coordinates", inner.describe()),

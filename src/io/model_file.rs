@@ -6,7 +6,8 @@
 //! - `section`: a pitch-plunge typical section with Theodorsen aerodynamics
 //!   ([`crate::section`]);
 //! - `modal`: generalized mass, stiffness and damping of n modes, with `aero.table` a table of
-//!   Q(k) (e.g. a panel code's QHH).
+//!   Q(k) (e.g. a panel code's QHH);
+//! - `wing`: a uniform cantilever wing by Rayleigh–Ritz with strip theory ([`crate::wing`]).
 
 use std::path::{Path, PathBuf};
 
@@ -117,6 +118,8 @@ pub enum ModelForm {
     Section(TypicalSection),
     /// Modal matrices and a table of Q(k).
     Modal,
+    /// A uniform cantilever wing.
+    Wing(crate::wing::UniformWing),
 }
 
 /// A validated model file: an aeroelastic system plus what the file says about analysing it.
@@ -144,6 +147,7 @@ struct RawModel {
     units: Option<String>,
     section: Option<RawSection>,
     modal: Option<RawModal>,
+    wing: Option<RawWing>,
     air: RawAir,
     aero: RawAero,
     #[serde(default)]
@@ -182,6 +186,23 @@ struct RawModal {
     mass: Value,
     stiffness: Value,
     damping: Option<Value>,
+    zeta: Option<Vec<f64>>,
+    g: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWing {
+    semi_span: f64,
+    chord: f64,
+    elastic_axis: f64,
+    center_of_gravity: f64,
+    mass_per_length: f64,
+    inertia_per_length: f64,
+    ei: f64,
+    gj: f64,
+    bending_modes: usize,
+    torsion_modes: usize,
     zeta: Option<Vec<f64>>,
     g: Option<f64>,
 }
@@ -327,32 +348,54 @@ impl Model {
                 .ok_or_else(|| check.invalid_text("units", format!("{u:?}"), UnitSystem::NAMES))?,
         };
         let density = check.positive("air.density", raw.air.density, units.density())?;
-        let (form, system) =
-            match (raw.section, raw.modal) {
-                (Some(s), None) => {
-                    let section = section_from_raw(&check, &s, density)?;
-                    let kind = theodorsen_kind(&check, &raw.aero)?;
-                    let system = section
-                        .system(&raw.name, kind, density, units)
-                        .map_err(|e| check.system(e))?;
-                    (ModelForm::Section(section), system)
-                }
-                (None, Some(m)) => {
-                    let system = modal_from_raw(&check, &raw.name, &m, &raw.aero, density, units)?;
-                    (ModelForm::Modal, system)
-                }
-                (Some(_), Some(_)) => {
-                    return Err(check.invalid_text(
-                        "modal",
-                        "a model with both `section` and `modal`".into(),
-                        "exactly one structural form: `section` or `modal`",
-                    ))
-                }
-                (None, None) => return Err(check.missing(
-                    "section",
-                    "a structural form: `section` (typical section) or `modal` (modal matrices)",
-                )),
+        let forms = [
+            raw.section.is_some(),
+            raw.modal.is_some(),
+            raw.wing.is_some(),
+        ];
+        if forms.iter().filter(|f| **f).count() > 1 {
+            return Err(check.invalid_text(
+                "modal",
+                "a model with more than one of `section`, `modal`, `wing`".into(),
+                "exactly one structural form: `section`, `modal` or `wing`",
+            ));
+        }
+        let (form, system) = if let Some(w) = &raw.wing {
+            let wing = crate::wing::UniformWing {
+                semi_span: w.semi_span,
+                chord: w.chord,
+                elastic_axis: w.elastic_axis,
+                center_of_gravity: w.center_of_gravity,
+                mass_per_length: w.mass_per_length,
+                inertia_per_length: w.inertia_per_length,
+                ei: w.ei,
+                gj: w.gj,
+                bending_modes: w.bending_modes,
+                torsion_modes: w.torsion_modes,
+                g: w.g.unwrap_or(0.0),
             };
+            let kind = theodorsen_kind(&check, &raw.aero)?;
+            let system = wing
+                .system(&raw.name, kind, density, units, w.zeta.as_deref())
+                .map_err(|e| check.system(e))?;
+            (ModelForm::Wing(wing), system)
+        } else if let Some(s) = &raw.section {
+            let section = section_from_raw(&check, s, density)?;
+            let kind = theodorsen_kind(&check, &raw.aero)?;
+            let system = section
+                .system(&raw.name, kind, density, units)
+                .map_err(|e| check.system(e))?;
+            (ModelForm::Section(section), system)
+        } else if let Some(m) = &raw.modal {
+            let system = modal_from_raw(&check, &raw.name, m, &raw.aero, density, units)?;
+            (ModelForm::Modal, system)
+        } else {
+            return Err(check.missing(
+                "section",
+                "a structural form: `section` (typical section), `modal` (modal matrices) or \
+                 `wing` (a uniform cantilever wing)",
+            ));
+        };
         let speeds = match raw.speeds {
             None => None,
             Some(s) => Some(SpeedRange::new(s.start, s.stop, s.step).map_err(
@@ -363,7 +406,7 @@ impl Model {
         };
         let apparent_mass = match &form {
             ModelForm::Section(s) => Some(s.apparent_mass_a2()),
-            ModelForm::Modal => None,
+            _ => None,
         };
         // The lags are chosen for the model's speed range (its sweep's top speed).
         let top = match speeds {

@@ -5,6 +5,7 @@
 //! divergence points (a real root crossing zero), in the model's speed unit.
 
 pub mod check;
+pub mod continuation;
 pub mod determinant;
 pub mod divergence;
 pub mod pk;

@@ -47,6 +47,17 @@ const HYSTERETIC_MAX_ITERATIONS: usize = 100;
 const HYSTERETIC_RTOL: f64 = 1e-13;
 /// A root with `|Im λ|` below this fraction of the highest in-air frequency is static.
 const STATIC_FRACTION: f64 = 1e-6;
+/// Large models (more states than this) continue each structural root on its n×n problem
+/// ([`super::continuation`]) and solve the full eigenproblem only every [`CHECK_EVERY`]
+/// requested speeds, when a continuation fails, and at the start.
+pub const CONTINUATION_ABOVE: usize = crate::linalg::FAER_ABOVE;
+/// Requested speeds between full eigen solves of a large model (which also give its lag
+/// roots).
+pub const CHECK_EVERY: usize = 20;
+/// A continued root is accepted when its shape correlates with the previous one at least this
+/// well (MAC), and it moved from the prediction by less than [`CONTINUATION_REACH`] of its size.
+const CONTINUATION_MAC: f64 = 0.8;
+const CONTINUATION_REACH: f64 = 0.05;
 
 /// One mode at one speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -95,6 +106,8 @@ pub struct EigenSweep {
     pub ambiguous: Vec<f64>,
     /// What the user should know: crossings whose residual failed, inert modes.
     pub warnings: Vec<String>,
+    /// Steps of a large model whose continuation failed and that were solved in full.
+    pub continuation_fallbacks: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -117,6 +130,16 @@ struct Candidate {
     shape: Vec<Complex64>,
 }
 
+/// dλ/dU from the step `from → lambda` over `du`; a step too small to carry a slope (below
+/// 1e-9 of the speed: round-off in λ would become an absurd prediction) keeps the previous one.
+fn slope(lambda: Complex64, from: &ModeState, du: f64, speed: f64) -> Complex64 {
+    if du.abs() > 1e-9 * speed.abs() {
+        (lambda - from.lambda) / du
+    } else {
+        from.slope
+    }
+}
+
 struct Tracker<'a> {
     system: &'a AeroelasticSystem,
     realization: &'a Realization,
@@ -125,6 +148,10 @@ struct Tracker<'a> {
     refinements: usize,
     budget: usize,
     ambiguous: Vec<f64>,
+    /// Continue roots instead of solving every eigenproblem (large models).
+    continued: bool,
+    /// Continuations that failed and fell back to the full solve.
+    fallbacks: std::cell::Cell<usize>,
 }
 
 impl Tracker<'_> {
@@ -182,8 +209,77 @@ impl Tracker<'_> {
     }
 
     /// Evaluates `speed` continuing from `from` with hysteretic treatment `h`; returns the new
-    /// state and whether the assignment was ambiguous.
+    /// state and whether the assignment was ambiguous. Large models continue each root and fall
+    /// back to the full solve when that fails.
     fn step(
+        &self,
+        from: &State,
+        speed: f64,
+        h: Hysteretic,
+    ) -> Result<(State, bool), StabilityError> {
+        if self.continued {
+            if let Some(s) = self.step_continued(from, speed, h)? {
+                return Ok((s, false));
+            }
+            self.fallbacks.set(self.fallbacks.get() + 1);
+        }
+        self.step_full(from, speed, h)
+    }
+
+    /// Every tracked root continued on its n×n problem from its prediction; None when one does
+    /// not converge, lands far from its prediction, changes shape or meets another.
+    fn step_continued(
+        &self,
+        from: &State,
+        speed: f64,
+        h: Hysteretic,
+    ) -> Result<Option<State>, StabilityError> {
+        let du = speed - from.speed;
+        let ss = self.assemble(speed, h)?;
+        let parts = super::continuation::TParts::new(&ss);
+        let floor = 1e-3 * self.omega_ref;
+        let mut modes: Vec<ModeState> = Vec::with_capacity(from.modes.len());
+        for m in &from.modes {
+            let predicted = m.lambda + m.slope * du;
+            let Some(c) = super::continuation::continue_root(&parts, predicted, &m.shape) else {
+                return Ok(None);
+            };
+            let size = m.lambda.norm().max(floor);
+            if (c.lambda - predicted).norm() > CONTINUATION_REACH * size
+                || mac(&c.shape, &m.shape) < CONTINUATION_MAC
+            {
+                return Ok(None);
+            }
+            // A real root stays real (its conjugate pair would be the same root).
+            let lambda = if c.lambda.im < 0.0 {
+                c.lambda.conj()
+            } else {
+                c.lambda
+            };
+            modes.push(ModeState {
+                lambda,
+                shape: c.shape,
+                slope: slope(lambda, m, du, speed),
+            });
+        }
+        let tol = 1e-8 * self.omega_ref;
+        for (i, a) in modes.iter().enumerate() {
+            if modes[i + 1..]
+                .iter()
+                .any(|b| (a.lambda - b.lambda).norm() <= tol)
+            {
+                return Ok(None);
+            }
+        }
+        Ok(Some(State {
+            speed,
+            modes,
+            lag_roots: Vec::new(),
+        }))
+    }
+
+    /// The full eigenproblem at `speed`, its roots assigned to the modes of `from`.
+    fn step_full(
         &self,
         from: &State,
         speed: f64,
@@ -229,11 +325,7 @@ impl Tracker<'_> {
             modes.push(ModeState {
                 lambda: c.lambda,
                 shape: c.shape.clone(),
-                slope: if du != 0.0 {
-                    (c.lambda - from.modes[i].lambda) / du
-                } else {
-                    from.modes[i].slope
-                },
+                slope: slope(c.lambda, &from.modes[i], du, speed),
             });
         }
         // A complex pair that reaches the real axis splits into two real roots, both equally
@@ -262,11 +354,7 @@ impl Tracker<'_> {
                 pick[i] = c;
                 mode.lambda = cands[c].lambda;
                 mode.shape = cands[c].shape.clone();
-                mode.slope = if du != 0.0 {
-                    (mode.lambda - prev) / du
-                } else {
-                    mode.slope
-                };
+                mode.slope = slope(mode.lambda, &from.modes[i], du, speed);
             }
         }
         let lag_roots = (0..cands.len())
@@ -352,6 +440,7 @@ pub fn statespace_sweep(
     let names: Vec<String> = wind_off.iter().map(|m| m.name.clone()).collect();
     let omega_ref = system.frequency_scale()?;
     let inert = system.aero_inert_modes(&super::pk::inert_probe(system));
+    let states_count = 2 * system.dof() + realization.aero_states();
     let mut tracker = Tracker {
         system,
         realization,
@@ -360,7 +449,10 @@ pub fn statespace_sweep(
         refinements: 0,
         budget: REFINEMENT_BUDGET * speeds.len().max(50),
         ambiguous: Vec::new(),
+        continued: false,
+        fallbacks: std::cell::Cell::new(0),
     };
+    let large = states_count > CONTINUATION_ABOVE;
     // Start where the lag roots are tiny and each structural root is at its in-air frequency:
     // each wind-off mode takes the root whose shape is most like its own (and whose frequency is
     // nearest), by an optimal assignment.
@@ -404,7 +496,7 @@ pub fn statespace_sweep(
     let ladder = 24;
     for i in 1..=ladder {
         let u = u0 * (speeds[0] / u0).powf(i as f64 / ladder as f64);
-        if u >= speeds[0] {
+        if u >= speeds[0] * (1.0 - 1e-6) {
             break;
         }
         if let Some(s) = tracker.advance(&state, u)?.pop() {
@@ -414,6 +506,8 @@ pub fn statespace_sweep(
     let mut states: Vec<State> = Vec::with_capacity(speeds.len());
     let mut requested = Vec::with_capacity(speeds.len());
     for (i, &u) in speeds.iter().enumerate() {
+        // Large models: continue, with a full solve every CHECK_EVERY speeds and at the last.
+        tracker.continued = large && i % CHECK_EVERY != 0 && i + 1 != speeds.len();
         let seq = tracker.advance(&state, u)?;
         let count = seq.len();
         for (j, s) in seq.into_iter().enumerate() {
@@ -426,6 +520,7 @@ pub fn statespace_sweep(
         progress(i + 1, speeds.len());
     }
 
+    tracker.continued = large;
     let (flutter, mut warnings) = crossings(&tracker, &states, &names, &inert)?;
     for (j, name) in names.iter().enumerate().filter(|(j, _)| inert[*j]) {
         let _ = j;
@@ -468,6 +563,7 @@ pub fn statespace_sweep(
         refinements: tracker.refinements,
         ambiguous: tracker.ambiguous,
         warnings,
+        continuation_fallbacks: tracker.fallbacks.get(),
     })
 }
 

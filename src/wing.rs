@@ -1,0 +1,631 @@
+//! A straight, uniform cantilever wing by Rayleigh–Ritz: one way of building an
+//! [`AeroelasticSystem`] (the Goland wing is the standard case).
+//!
+//! Coordinates `η = [q₁ … q_nb, p₁ … p_nt]` multiply the exact uncoupled modes of a
+//! clamped-free beam: bending `h(y) = Σ φ_i(y) q_i` (deflection of the elastic axis, **positive
+//! down**, like the section's h) with the cantilever eigenfunctions
+//!
+//! ```text
+//! φ_i(y) = cosh β_i y − cos β_i y − σ_i (sinh β_i y − sin β_i y),
+//! σ_i = (cosh β_i l + cos β_i l)/(sinh β_i l + sin β_i l),   cos β_i l cosh β_i l = −1
+//! ```
+//!
+//! (β_i l = 1.8751, 4.6941, 7.8548, …, normalised to `∫ φ_i² dy = l`), and torsion
+//! `θ(y) = Σ ψ_j(y) p_j` (**nose-up**) with `ψ_j = sin((2j − 1)πy/2l)`. With m the mass, S = m·d
+//! the static moment (d the centre of mass aft of the elastic axis), I_α the inertia about the
+//! elastic axis, all per unit span:
+//!
+//! ```text
+//! M = [[m (φφ), S (φψ)], [S (ψφ), I_α (ψψ)]],   K = diag(EI (φ″φ″), GJ (ψ′ψ′)),
+//! ```
+//!
+//! the inertial coupling through the centre-of-mass offset; every span integral by composite
+//! Gauss–Legendre quadrature. The aerodynamics are strip theory ([`crate::aero::strip`]).
+//!
+//! Outputs: the modal amplitudes, the tip deflection (down) and twist (nose-up), and the root
+//! bending moment `−EI h″(0)` (tip up) and torque `GJ θ′(0)` (nose-up) by the mode-displacement
+//! method. Loads: the generalized aerodynamic forces and the wing's total lift, aerodynamic root
+//! bending moment and torque. Inputs: a generalized force on each coordinate, a tip force (down)
+//! and a tip torque (nose-up).
+//!
+//! The cantilever functions are evaluated in a form free of the cancellation of `cosh − σ sinh`
+//! (which loses every digit by the seventh mode): `cosh x − σ sinh x = e^{−x} + (1 − σ) sinh x`
+//! with `1 − σ = (sin L − cos L − e^{−L})/(sinh L + sin L)`.
+//!
+//! ## References
+//! - M. Goland, *The flutter of a uniform cantilever wing*, J. Appl. Mech. 12 (1945) A197–A208;
+//!   M. Goland, Y. L. Luke, *The flutter of a uniform wing with tip weights*, J. Appl. Mech. 15
+//!   (1948) 13–20.
+//! - R. D. Blevins, *Formulas for Natural Frequency and Mode Shape*, 1979, table 8-1.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::aero::strip::{StripAero, LOAD_ROWS};
+use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
+use crate::aero::Aero;
+use crate::error::SystemError;
+use crate::structure::Structure;
+use crate::system::{AeroelasticSystem, IoMaps, Signal, Topic, TopicLayout, Visual, WingVisual};
+use crate::units::UnitSystem;
+
+/// Most assumed modes of each kind (quadrature and the root finder are set up for this many).
+pub const MAX_MODES: usize = 64;
+/// Spanwise stations of the 3D view.
+pub const VIEW_STATIONS: usize = 21;
+
+/// A uniform cantilever wing (per unit span).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UniformWing {
+    /// Semi-span l.
+    pub semi_span: f64,
+    /// Chord c (the semichord b = c/2 is the reference of k).
+    pub chord: f64,
+    /// Elastic axis aft of the leading edge, fraction of chord.
+    pub elastic_axis: f64,
+    /// Centre of mass aft of the leading edge, fraction of chord.
+    pub center_of_gravity: f64,
+    /// Mass per unit span m.
+    pub mass_per_length: f64,
+    /// Pitch inertia per unit span about the elastic axis I_α.
+    pub inertia_per_length: f64,
+    /// Bending stiffness EI.
+    pub ei: f64,
+    /// Torsional stiffness GJ.
+    pub gj: f64,
+    pub bending_modes: usize,
+    pub torsion_modes: usize,
+    /// Hysteretic damping g.
+    pub g: f64,
+}
+
+/// `β_i l` of the first `n` clamped-free bending modes: roots of `cos L + 1/cosh L = 0` (the
+/// characteristic equation divided by cosh L, well scaled), by Newton from `(2i − 1)π/2`.
+///
+/// ```
+/// let b = fluttersim::wing::cantilever_roots(3);
+/// assert!((b[0] - 1.875104).abs() < 1e-6 && (b[1] - 4.694091).abs() < 1e-6 && (b[2] - 7.854757).abs() < 1e-6);
+/// ```
+pub fn cantilever_roots(n: usize) -> Vec<f64> {
+    (1..=n)
+        .map(|i| {
+            let mut x = (2 * i - 1) as f64 * PI / 2.0;
+            if i == 1 {
+                x = 1.875;
+            }
+            for _ in 0..50 {
+                let f = x.cos() + 1.0 / x.cosh();
+                let df = -x.sin() - x.tanh() / x.cosh();
+                let dx = f / df;
+                x -= dx;
+                if dx.abs() < 1e-15 * x {
+                    break;
+                }
+            }
+            x
+        })
+        .collect()
+}
+
+/// `(φ, φ″/β²)` of the clamped-free eigenfunction of root `L = βl` at `x = βy` (stable form
+/// of the module doc), before normalisation.
+fn cantilever(big_l: f64, x: f64) -> (f64, f64, f64) {
+    let one_minus_sigma = (big_l.sin() - big_l.cos() - (-big_l).exp())
+        / (big_l.sinh() + big_l.sin()).max(f64::MIN_POSITIVE);
+    // (1 − σ) sinh x without overflow: sinh x / (sinh L + sin L) ≈ e^{x−L}.
+    let ratio = {
+        let num = (x - big_l).exp() - (-x - big_l).exp();
+        let den = 1.0 - (-2.0 * big_l).exp() + 2.0 * big_l.sin() * (-big_l).exp();
+        0.5 * num / (0.5 * den)
+    };
+    let tail = (big_l.sin() - big_l.cos() - (-big_l).exp()) * ratio;
+    let sigma = 1.0 - one_minus_sigma;
+    let e = (-x).exp();
+    // cosh x − σ sinh x = e^{−x} + (1 − σ) sinh x; φ = that − cos x + σ sin x.
+    let phi = e + tail - x.cos() + sigma * x.sin();
+    // φ″/β² = e^{−x} + (1 − σ) sinh x + cos x − σ sin x (cosh″ = cosh, sinh″ = sinh).
+    let d2 = e + tail + x.cos() - sigma * x.sin();
+    // φ′/β = −e^{−x} + (1 − σ) cosh x + sin x + σ cos x; (1 − σ) cosh x ≈ (1 − σ) sinh x for
+    // large x (the difference (1 − σ) e^{−x} is negligible there).
+    let cosh_tail = {
+        let num = (x - big_l).exp() + (-x - big_l).exp();
+        let den = 1.0 - (-2.0 * big_l).exp() + 2.0 * big_l.sin() * (-big_l).exp();
+        (big_l.sin() - big_l.cos() - (-big_l).exp()) * num / den
+    };
+    let d1 = -e + cosh_tail + x.sin() + sigma * x.cos();
+    (phi, d1, d2)
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1] (Newton on the Legendre recurrence).
+fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for i in 0..n.div_ceil(2) {
+        let mut z = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 0.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            let pn = if n == 1 { z } else { p1 };
+            let pm = if n == 1 { 1.0 } else { p0 };
+            dp = n as f64 * (z * pn - pm) / (z * z - 1.0);
+            let dz = pn / dp;
+            z -= dz;
+            if dz.abs() < 1e-16 {
+                break;
+            }
+        }
+        x[i] = -z;
+        x[n - 1 - i] = z;
+        w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+        w[n - 1 - i] = w[i];
+    }
+    (x, w)
+}
+
+/// Mode shapes sampled at quadrature points of [0, l].
+struct Shapes {
+    y: Vec<f64>,
+    w: Vec<f64>,
+    /// φ_i, φ_i″ (nb × points).
+    phi: DMatrix<f64>,
+    phi2: DMatrix<f64>,
+    /// ψ_j, ψ_j′ (nt × points).
+    psi: DMatrix<f64>,
+    psi1: DMatrix<f64>,
+    beta: Vec<f64>,
+    /// Normalisation of φ_i (∫ φ² = l).
+    scale: Vec<f64>,
+}
+
+impl UniformWing {
+    /// Semichord b = c/2.
+    pub fn semichord(&self) -> f64 {
+        0.5 * self.chord
+    }
+
+    /// Elastic axis aft of mid-chord in semichords: a = 2·(x_ea − ½).
+    pub fn a(&self) -> f64 {
+        2.0 * (self.elastic_axis - 0.5)
+    }
+
+    /// Centre of mass aft of the elastic axis (length).
+    pub fn cg_offset(&self) -> f64 {
+        (self.center_of_gravity - self.elastic_axis) * self.chord
+    }
+
+    fn validate(&self) -> Result<(), SystemError> {
+        let bad = |field: &str, value: f64, expected: &str| SystemError::InvalidValue {
+            field: format!("wing.{field}"),
+            value: format!("{value:?}"),
+            expected: expected.into(),
+        };
+        for (f, v) in [
+            ("semi_span", self.semi_span),
+            ("chord", self.chord),
+            ("mass_per_length", self.mass_per_length),
+            ("inertia_per_length", self.inertia_per_length),
+            ("ei", self.ei),
+            ("gj", self.gj),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(f, v, "a finite number > 0"));
+            }
+        }
+        for (f, v) in [
+            ("elastic_axis", self.elastic_axis),
+            ("center_of_gravity", self.center_of_gravity),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(bad(
+                    f,
+                    v,
+                    "a fraction of the chord from the leading edge, 0 to 1",
+                ));
+            }
+        }
+        if !(self.g.is_finite() && self.g >= 0.0) {
+            return Err(bad("g", self.g, "a finite hysteretic damping >= 0"));
+        }
+        for (f, n) in [
+            ("bending_modes", self.bending_modes),
+            ("torsion_modes", self.torsion_modes),
+        ] {
+            if !(1..=MAX_MODES).contains(&n) {
+                return Err(SystemError::InvalidValue {
+                    field: format!("wing.{f}"),
+                    value: n.to_string(),
+                    expected: format!("between 1 and {MAX_MODES} modes"),
+                });
+            }
+        }
+        let s = self.mass_per_length * self.cg_offset();
+        if self.mass_per_length * self.inertia_per_length <= s * s {
+            return Err(SystemError::MassNotPositiveDefinite {
+                detail: format!(
+                    "wing.mass_per_length * wing.inertia_per_length = {} <= (m d)^2 = {} (d the \
+                     centre of mass behind the elastic axis): expected an inertia about the elastic \
+                     axis larger than m d^2",
+                    self.mass_per_length * self.inertia_per_length,
+                    s * s
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    fn shapes(&self) -> Shapes {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let l = self.semi_span;
+        // Panels: at least 4 per half wave of the highest mode, 8 Gauss points each.
+        let panels = 4 * nb.max(nt) + 8;
+        let (gx, gw) = gauss_legendre(8);
+        let h = l / panels as f64;
+        let mut y = Vec::with_capacity(panels * 8);
+        let mut w = Vec::with_capacity(panels * 8);
+        for p in 0..panels {
+            for (x, wt) in gx.iter().zip(&gw) {
+                y.push(h * (p as f64 + 0.5 * (x + 1.0)));
+                w.push(0.5 * h * wt);
+            }
+        }
+        let beta: Vec<f64> = cantilever_roots(nb).iter().map(|r| r / l).collect();
+        let np = y.len();
+        let mut phi = DMatrix::zeros(nb, np);
+        let mut phi2 = DMatrix::zeros(nb, np);
+        let mut scale = vec![1.0; nb];
+        for i in 0..nb {
+            let big_l = beta[i] * l;
+            for (k, &yk) in y.iter().enumerate() {
+                let (f, _, d2) = cantilever(big_l, beta[i] * yk);
+                phi[(i, k)] = f;
+                phi2[(i, k)] = d2 * beta[i] * beta[i];
+            }
+            let norm: f64 = (0..np).map(|k| w[k] * phi[(i, k)].powi(2)).sum();
+            scale[i] = (l / norm).sqrt();
+            for k in 0..np {
+                phi[(i, k)] *= scale[i];
+                phi2[(i, k)] *= scale[i];
+            }
+        }
+        let mut psi = DMatrix::zeros(nt, np);
+        let mut psi1 = DMatrix::zeros(nt, np);
+        for j in 0..nt {
+            let a = (2 * j + 1) as f64 * PI / (2.0 * l);
+            for (k, &yk) in y.iter().enumerate() {
+                psi[(j, k)] = (a * yk).sin();
+                psi1[(j, k)] = a * (a * yk).cos();
+            }
+        }
+        Shapes {
+            y,
+            w,
+            phi,
+            phi2,
+            psi,
+            psi1,
+            beta,
+            scale,
+        }
+    }
+
+    /// φ_i at y (normalised) and φ_i″(y), φ_i'(y).
+    fn phi_at(&self, s: &Shapes, i: usize, y: f64) -> (f64, f64, f64) {
+        let big_l = s.beta[i] * self.semi_span;
+        let (f, d1, d2) = cantilever(big_l, s.beta[i] * y);
+        (
+            f * s.scale[i],
+            d1 * s.beta[i] * s.scale[i],
+            d2 * s.beta[i] * s.beta[i] * s.scale[i],
+        )
+    }
+
+    fn psi_at(&self, j: usize, y: f64) -> (f64, f64) {
+        let a = (2 * j + 1) as f64 * PI / (2.0 * self.semi_span);
+        ((a * y).sin(), a * (a * y).cos())
+    }
+
+    /// The names of the coordinates: `bending1 …`, `torsion1 …`.
+    pub fn names(&self) -> Vec<String> {
+        (1..=self.bending_modes)
+            .map(|i| format!("bending{i}"))
+            .chain((1..=self.torsion_modes).map(|j| format!("torsion{j}")))
+            .collect()
+    }
+
+    /// The aeroelastic system: Rayleigh–Ritz structure, strip aerodynamics with `kind`, the I/O
+    /// maps of the module doc, and the 3D view.
+    #[allow(non_snake_case)]
+    pub fn system(
+        &self,
+        name: &str,
+        kind: TheodorsenKind,
+        density: f64,
+        units: UnitSystem,
+        zeta: Option<&[f64]>,
+    ) -> Result<AeroelasticSystem, SystemError> {
+        self.validate()?;
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let n = nb + nt;
+        let s = self.shapes();
+        let np = s.y.len();
+        let integral = |f: &dyn Fn(usize) -> f64| (0..np).map(|k| s.w[k] * f(k)).sum::<f64>();
+        let phi_phi = DMatrix::from_fn(nb, nb, |i, k| integral(&|p| s.phi[(i, p)] * s.phi[(k, p)]));
+        let phi_psi = DMatrix::from_fn(nb, nt, |i, j| integral(&|p| s.phi[(i, p)] * s.psi[(j, p)]));
+        let psi_psi = DMatrix::from_fn(nt, nt, |j, l| integral(&|p| s.psi[(j, p)] * s.psi[(l, p)]));
+        let phi2_phi2 = DMatrix::from_fn(nb, nb, |i, k| {
+            integral(&|p| s.phi2[(i, p)] * s.phi2[(k, p)])
+        });
+        let psi1_psi1 = DMatrix::from_fn(nt, nt, |j, l| {
+            integral(&|p| s.psi1[(j, p)] * s.psi1[(l, p)])
+        });
+        let (m, ia) = (self.mass_per_length, self.inertia_per_length);
+        let sm = m * self.cg_offset();
+        let mut M = DMatrix::zeros(n, n);
+        M.view_mut((0, 0), (nb, nb)).copy_from(&(&phi_phi * m));
+        M.view_mut((0, nb), (nb, nt)).copy_from(&(&phi_psi * sm));
+        M.view_mut((nb, 0), (nt, nb))
+            .copy_from(&(phi_psi.transpose() * sm));
+        M.view_mut((nb, nb), (nt, nt)).copy_from(&(&psi_psi * ia));
+        let mut K = DMatrix::zeros(n, n);
+        K.view_mut((0, 0), (nb, nb))
+            .copy_from(&(&phi2_phi2 * self.ei));
+        K.view_mut((nb, nb), (nt, nt))
+            .copy_from(&(&psi1_psi1 * self.gj));
+        // Quadrature round-off makes M and K symmetric to ~1e-15; symmetrize exactly.
+        let M = (&M + M.transpose()) * 0.5;
+        let K = (&K + K.transpose()) * 0.5;
+        let mut structure =
+            Structure::new(M, DMatrix::zeros(n, n), K, self.g, self.names(), "wing")?;
+        if let Some(z) = zeta {
+            structure = structure.with_modal_damping(z, "wing.zeta")?;
+        }
+        let vec_of = |f: &dyn Fn(usize, usize) -> f64, rows: usize| {
+            DVector::from_fn(rows, |r, _| integral(&|p| f(r, p)))
+        };
+        let int_phi = vec_of(&|i, p| s.phi[(i, p)], nb);
+        let int_psi = vec_of(&|j, p| s.psi[(j, p)], nt);
+        let int_y_phi = vec_of(&|i, p| s.y[p] * s.phi[(i, p)], nb);
+        let int_y_psi = vec_of(&|j, p| s.y[p] * s.psi[(j, p)], nt);
+        let b = self.semichord();
+        let section = SectionAero::new(b, self.a(), kind);
+        let aero = StripAero::new(
+            section,
+            phi_phi,
+            phi_psi,
+            psi_psi,
+            int_phi,
+            int_psi,
+            int_y_phi,
+            int_y_psi,
+            self.semi_span,
+        );
+        let io = self.io_maps(&s, units);
+        AeroelasticSystem::new(
+            name,
+            structure,
+            Aero::Strip(aero),
+            density,
+            b,
+            io,
+            units,
+            Visual::Wing(self.visual(&s)),
+            "wing",
+        )
+    }
+
+    #[allow(non_snake_case)]
+    fn io_maps(&self, s: &Shapes, units: UnitSystem) -> IoMaps {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let n = nb + nt;
+        let l = self.semi_span;
+        let names = self.names();
+        // Outputs: coordinates, tip deflection and twist, root bending moment and torque.
+        let no = n + 4;
+        let mut O = DMatrix::zeros(no, n);
+        for i in 0..n {
+            O[(i, i)] = 1.0;
+        }
+        for i in 0..nb {
+            let (tip, _, _) = self.phi_at(s, i, l);
+            let (_, _, root2) = self.phi_at(s, i, 0.0);
+            O[(n, i)] = tip;
+            O[(n + 2, i)] = -self.ei * root2;
+        }
+        for j in 0..nt {
+            let (tip, _) = self.psi_at(j, l);
+            let (_, root1) = self.psi_at(j, 0.0);
+            O[(n + 1, nb + j)] = tip;
+            O[(n + 3, nb + j)] = self.gj * root1;
+        }
+        let mut outputs: Vec<Signal> = names.iter().map(|m| Signal::new(m.clone(), "")).collect();
+        outputs.push(Signal::new("tip_deflection", units.length()));
+        outputs.push(Signal::new("tip_twist", "rad"));
+        outputs.push(Signal::new("root_bending_moment", units.moment()));
+        outputs.push(Signal::new("root_torque", units.moment()));
+        // Inputs: a generalized force on each coordinate, a tip force (down) and tip torque.
+        let mut B = DMatrix::zeros(n, n + 2);
+        for i in 0..n {
+            B[(i, i)] = 1.0;
+        }
+        for i in 0..nb {
+            B[(i, n)] = self.phi_at(s, i, l).0;
+        }
+        for j in 0..nt {
+            B[(nb + j, n + 1)] = self.psi_at(j, l).0;
+        }
+        let mut inputs: Vec<Signal> = names
+            .iter()
+            .map(|m| Signal::new(format!("force:{m}"), units.force()))
+            .collect();
+        inputs.push(Signal::new("tip_force", units.force()));
+        inputs.push(Signal::new("tip_torque", units.moment()));
+        // Loads: generalized forces, then the wing's lift, root bending and torque.
+        let rows = n + LOAD_ROWS.len();
+        let mut loads: Vec<Signal> = names
+            .iter()
+            .map(|m| Signal::new(format!("F_{m}"), ""))
+            .collect();
+        loads.push(Signal::new("lift", units.force()));
+        loads.push(Signal::new("aero_root_bending", units.moment()));
+        loads.push(Signal::new("aero_torque", units.moment()));
+        let L = DMatrix::identity(rows, rows);
+        let y0 = 2 * no; // first load in y
+        let topics = vec![
+            Topic {
+                topic: "/wing/state".into(),
+                schema: "fluttersim.ModalState".into(),
+                layout: TopicLayout::Arrays {
+                    names: names.clone(),
+                    arrays: vec![
+                        ("q".into(), (0..n).collect()),
+                        ("q_dot".into(), (no..no + n).collect()),
+                    ],
+                },
+            },
+            Topic {
+                topic: "/wing/tip".into(),
+                schema: "fluttersim.WingTip".into(),
+                layout: TopicLayout::Fields(vec![
+                    ("deflection".into(), n),
+                    ("twist".into(), n + 1),
+                    ("deflection_rate".into(), no + n),
+                    ("twist_rate".into(), no + n + 1),
+                ]),
+            },
+            Topic {
+                topic: "/wing/root".into(),
+                schema: "fluttersim.WingRoot".into(),
+                layout: TopicLayout::Fields(vec![
+                    ("bending_moment".into(), n + 2),
+                    ("torque".into(), n + 3),
+                ]),
+            },
+            Topic {
+                topic: "/wing/loads".into(),
+                schema: "fluttersim.WingLoads".into(),
+                layout: TopicLayout::Fields(vec![
+                    ("lift".into(), y0 + n),
+                    ("aero_root_bending".into(), y0 + n + 1),
+                    ("aero_torque".into(), y0 + n + 2),
+                ]),
+            },
+            Topic {
+                topic: "/wing/forces".into(),
+                schema: "fluttersim.ModalForces".into(),
+                layout: TopicLayout::Arrays {
+                    names: loads[..n].iter().map(|s| s.name.clone()).collect(),
+                    arrays: vec![("f".into(), (y0..y0 + n).collect())],
+                },
+            },
+        ];
+        IoMaps::new(
+            outputs,
+            O,
+            inputs,
+            B,
+            loads,
+            L,
+            topics,
+            vec![(n, 1.0 / self.semichord()), (n + 1, 1.0)],
+        )
+    }
+
+    fn visual(&self, s: &Shapes) -> WingVisual {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let n = nb + nt;
+        let stations: Vec<f64> = (0..VIEW_STATIONS)
+            .map(|i| self.semi_span * i as f64 / (VIEW_STATIONS - 1) as f64)
+            .collect();
+        let deflection = DMatrix::from_fn(VIEW_STATIONS, n, |r, c| {
+            if c < nb {
+                self.phi_at(s, c, stations[r]).0
+            } else {
+                0.0
+            }
+        });
+        let twist = DMatrix::from_fn(VIEW_STATIONS, n, |r, c| {
+            if c >= nb {
+                self.psi_at(c - nb, stations[r]).0
+            } else {
+                0.0
+            }
+        });
+        WingVisual {
+            stations,
+            chord: self.chord,
+            elastic_axis: self.elastic_axis * self.chord,
+            deflection,
+            twist,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gauss_legendre_integrates_polynomials_exactly() {
+        let (x, w) = gauss_legendre(8);
+        for p in 0..16 {
+            let exact = if p % 2 == 0 {
+                2.0 / (p + 1) as f64
+            } else {
+                0.0
+            };
+            let q: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(p)).sum();
+            assert!((q - exact).abs() < 1e-14, "x^{p}: {q} vs {exact}");
+        }
+    }
+
+    /// The stable cantilever functions satisfy the boundary conditions (φ(0) = φ′(0) = 0,
+    /// φ″(l) = 0) for every mode up to the 40th (the naive form has lost all digits by the 7th),
+    /// and the modes are orthogonal.
+    #[test]
+    fn cantilever_modes_are_clamped_free_and_orthogonal() {
+        let w = UniformWing {
+            semi_span: 2.0,
+            chord: 1.0,
+            elastic_axis: 0.4,
+            center_of_gravity: 0.4,
+            mass_per_length: 1.0,
+            inertia_per_length: 1.0,
+            ei: 1.0,
+            gj: 1.0,
+            bending_modes: 40,
+            torsion_modes: 1,
+            g: 0.0,
+        };
+        let s = w.shapes();
+        for i in 0..40 {
+            let (p0, d0, _) = w.phi_at(&s, i, 0.0);
+            let (_, _, dd_tip) = w.phi_at(&s, i, 2.0);
+            let beta = s.beta[i];
+            assert!(
+                p0.abs() < 1e-12 && (d0 / beta).abs() < 1e-12,
+                "mode {}: {p0} {d0}",
+                i + 1
+            );
+            assert!(
+                (dd_tip / (beta * beta)).abs() < 1e-9,
+                "mode {}: {dd_tip}",
+                i + 1
+            );
+        }
+        let np = s.y.len();
+        for i in 0..40 {
+            for k in 0..i {
+                let o: f64 = (0..np)
+                    .map(|p| s.w[p] * s.phi[(i, p)] * s.phi[(k, p)])
+                    .sum();
+                assert!(o.abs() < 1e-10, "({i}, {k}): {o}");
+            }
+        }
+    }
+}
