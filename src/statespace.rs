@@ -224,7 +224,7 @@ impl StateSpace {
         let mut D = DMatrix::<f64>::zeros(2 * no + nl, ni);
         D.view_mut((2 * no, 0), (nl, ni)).copy_from(&(L * Ftot_u));
 
-        let poles = lag
+        let poles = motion
             .pole_groups()
             .into_iter()
             .map(|(r, w)| (speed / b * r, &Minv * top(&w) * qd))

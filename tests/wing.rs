@@ -301,3 +301,66 @@ fn slow_gust_gives_the_static_aeroelastic_lift() {
     );
     let _: DMatrix<f64> = eta;
 }
+
+/// The continuation of roots (large models) against a full eigensolve at every speed: Goland
+/// with 25 + 25 modes and 4 lags (300 states) over 40 speeds through flutter, and the default
+/// section forced to continue. Same crossings and eigenvalues, to the full solve's accuracy: a
+/// 300-state matrix whose highest mode is at 85 000 rad/s has ‖A‖ ≈ 7e9, so its eigenvalues come
+/// out of a QR iteration to ε‖A‖ ≈ 1.6e-6 absolute, 1e-8 relative for the modes near 100 rad/s
+/// (measured 1.3e-8 on the eigenvalues, 1.7e-9 on the flutter speed); the continuation solves
+/// the n×n problem, scaled to each root.
+#[test]
+fn continuation_equals_full_solves() {
+    use fluttersim::stability::sweep::{statespace_sweep_with, Solver};
+    const SAME_RTOL: f64 = 1.5e-7;
+    const CROSSING_RTOL: f64 = 2e-8;
+    let big = goland(25, 25);
+    let fit = big.fit_rfa().unwrap();
+    assert_eq!(2 * 50 + fit.realization.aero_states(), 300);
+    let speeds: Vec<f64> = (0..40).map(|i| 120.0 + i as f64).collect();
+    let small = model("wind_tunnel_wing");
+    let small_fit = small.fit_rfa().unwrap();
+    for (m, f, speeds) in [
+        (&big, &fit, speeds),
+        (&small, &small_fit, small.sweep().speeds()),
+    ] {
+        let a = statespace_sweep_with(
+            m.system(),
+            &f.realization,
+            &speeds,
+            Solver::Continuation,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let b = statespace_sweep_with(
+            m.system(),
+            &f.realization,
+            &speeds,
+            Solver::Full,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let mut worst: f64 = 0.0;
+        for (ma, mb) in a.modes.iter().zip(&b.modes) {
+            assert_eq!(ma.name, mb.name);
+            for (pa, pb) in ma.points.iter().zip(&mb.points) {
+                if (pa.speed - pb.speed).abs() < 1e-12 {
+                    worst =
+                        worst.max((pa.eigenvalue - pb.eigenvalue).norm() / pb.eigenvalue.norm());
+                }
+            }
+        }
+        println!(
+            "{}: continuation vs full: eigenvalues {worst:.1e}, flutter {:?} vs {:?} ({} fallbacks)",
+            m.name(),
+            a.flutter.iter().map(|p| p.speed).collect::<Vec<_>>(),
+            b.flutter.iter().map(|p| p.speed).collect::<Vec<_>>(),
+            a.continuation_fallbacks
+        );
+        assert!(worst < SAME_RTOL, "{}", m.name());
+        assert_eq!(a.flutter.len(), b.flutter.len());
+        for (p, q) in a.flutter.iter().zip(&b.flutter) {
+            assert!(rel(p.speed, q.speed) < CROSSING_RTOL && p.mode == q.mode);
+        }
+    }
+}

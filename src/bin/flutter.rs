@@ -192,6 +192,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 extra: json!({
                     "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(), "max_rel_error": fit.report.max_rel_error},
                     "refinements": result.refinements,
+                    "continuation_fallbacks": result.continuation_fallbacks,
                     "pk_check": pk_check,
                     "ambiguous_speeds": result.ambiguous,
                     // Aerodynamic (real) roots at each speed of `sweep`, apart from the modes.

@@ -375,6 +375,19 @@ impl Realization {
         }
     }
 
+    /// The lag part grouped by distinct pole, `(r_p, W_p = D_p E_p)` ([`LagForm::pole_groups`]);
+    /// for Roger's form directly `(−γ_j, A_{2+j})`.
+    pub fn pole_groups(&self) -> Vec<(f64, DMatrix<f64>)> {
+        match self {
+            Realization::Roger(r) => r
+                .gammas
+                .iter()
+                .enumerate()
+                .map(|(j, &g)| (-g, r.a(3 + j).clone()))
+                .collect(),
+        }
+    }
+
     /// Number of aerodynamic states the realization needs.
     pub fn aero_states(&self) -> usize {
         match self {

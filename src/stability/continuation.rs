@@ -35,6 +35,13 @@ use crate::statespace::{normalize_shape, StateSpace};
 /// Convergence: `‖T(λ)x‖ <= RESIDUAL_RTOL · (|λ|²+‖R₀‖|λ|+‖R₁‖+Σ‖W_p‖) ‖x‖`, a relative
 /// backward error a few hundred ulps above round-off.
 pub const RESIDUAL_RTOL: f64 = 1e-13;
+/// Convergence by settling: λ changed by less than this (relative) in the last iteration …
+pub const LAMBDA_RTOL: f64 = 1e-13;
+/// … and the shape by less than this: the shape only feeds the modal assurance criterion (which
+/// a change of 1e-2 moves by 1e-4), and the shape of a mode near the top of a spectrum spanning
+/// three decades (Goland with 50 modes: 85 000 rad/s against 46) wobbles by up to 3e-4 from one
+/// iteration to the next once λ has settled to its last digit.
+pub const SHAPE_RTOL: f64 = 1e-2;
 /// Outer iterations before giving up (the caller then solves the full eigenproblem).
 pub const MAX_ITERATIONS: usize = 40;
 /// Scalar Newton steps in λ per outer iteration.
@@ -55,6 +62,9 @@ pub struct TParts {
     r1: DMatrix<Complex64>,
     poles: Vec<(Complex64, DMatrix<Complex64>)>,
     scale: [f64; 3],
+    /// `[R₀; R₁; W₁; …]` stacked ((2 + P)n × n) in faer, for one matrix-vector product per
+    /// iteration (faer's is several times nalgebra's generic one for complex numbers).
+    stack: faer::Mat<Complex64>,
 }
 
 impl TParts {
@@ -74,11 +84,18 @@ impl TParts {
             r1.norm(),
             poles.iter().map(|p| p.1.norm()).sum::<f64>(),
         ];
+        let blocks: Vec<&DMatrix<Complex64>> = [&r0, &r1]
+            .into_iter()
+            .chain(poles.iter().map(|p| &p.1))
+            .collect();
+        let stack =
+            faer::Mat::<Complex64>::from_fn(blocks.len() * n, n, |i, j| blocks[i / n][(i % n, j)]);
         Self {
             r0,
             r1,
             poles,
             scale,
+            stack,
         }
     }
 
@@ -86,15 +103,21 @@ impl TParts {
         self.r0.nrows()
     }
 
-    /// T(λ) (n × n).
+    /// T(λ) (n × n), accumulated in place.
     pub fn t(&self, l: Complex64) -> DMatrix<Complex64> {
         let n = self.n();
-        let mut t = -&self.r0 * l - &self.r1;
-        for i in 0..n {
-            t[(i, i)] += l * l;
+        let mut t = self.r1.clone();
+        for (a, r) in t.as_mut_slice().iter_mut().zip(self.r0.as_slice()) {
+            *a = -*a - l * r;
         }
         for (p, w) in &self.poles {
-            t -= w * (l / (l - p));
+            let f = l / (l - p);
+            for (a, x) in t.as_mut_slice().iter_mut().zip(w.as_slice()) {
+                *a -= f * x;
+            }
+        }
+        for i in 0..n {
+            t[(i, i)] += l * l;
         }
         t
     }
@@ -125,7 +148,9 @@ pub fn continue_root(parts: &TParts, sigma: Complex64, x0: &[Complex64]) -> Opti
     if x0.len() != n || !(sigma.re.is_finite() && sigma.im.is_finite()) {
         return None;
     }
-    let lu = parts.t(sigma).lu();
+    // T(σ) in faer (its LU is 2.4× nalgebra's at n = 50), factored once.
+    let t = parts.t(sigma);
+    let lu = faer::Mat::<Complex64>::from_fn(n, n, |i, j| t[(i, j)]).partial_piv_lu();
     let v = DVector::from_column_slice(x0);
     let vn = v.norm_squared();
     if vn <= 0.0 {
@@ -133,14 +158,34 @@ pub fn continue_root(parts: &TParts, sigma: Complex64, x0: &[Complex64]) -> Opti
     }
     let mut x = v.clone() / Complex64::new(vn, 0.0); // vᴴx = 1
     let mut lambda = sigma;
+    let mut shape_change = f64::INFINITY;
     for it in 1..=MAX_ITERATIONS {
-        // The fixed vectors and their solves with T(σ).
-        let mut vecs: Vec<DVector<Complex64>> = vec![x.clone(), &parts.r0 * &x, &parts.r1 * &x];
-        for (_, w) in &parts.poles {
-            vecs.push(w * &x);
+        let previous = lambda;
+        // The fixed vectors [x, R₀x, R₁x, W_p x…] (one product with the stack) and their
+        // solves with T(σ), all right-hand sides at once.
+        let xf = faer::Mat::<Complex64>::from_fn(n, 1, |i, _| x[i]);
+        let y = &parts.stack * &xf;
+        let blocks = 1 + y.nrows() / n;
+        let rhs = faer::Mat::<Complex64>::from_fn(n, blocks, |i, j| {
+            if j == 0 {
+                x[i]
+            } else {
+                y[((j - 1) * n + i, 0)]
+            }
+        });
+        let vecs: Vec<DVector<Complex64>> = (0..blocks)
+            .map(|j| DVector::from_fn(n, |i, _| rhs[(i, j)]))
+            .collect();
+        let sol = faer::linalg::solvers::Solve::solve(&lu, &rhs);
+        let solved: Vec<DVector<Complex64>> = (0..vecs.len())
+            .map(|j| DVector::from_fn(n, |i, _| sol[(i, j)]))
+            .collect();
+        if solved
+            .iter()
+            .any(|y| y.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())))
+        {
+            return None; // T(σ) singular: σ sits on a root
         }
-        let solved: Vec<DVector<Complex64>> =
-            vecs.iter().map(|b| lu.solve(b)).collect::<Option<_>>()?;
         let vh: Vec<Complex64> = solved.iter().map(|y| v.dotc(y)).collect();
         // Scalar Newton on g(λ) = vᴴ T(σ)⁻¹ T(λ) x.
         for _ in 0..NEWTON_STEPS {
@@ -156,13 +201,18 @@ pub fn continue_root(parts: &TParts, sigma: Complex64, x0: &[Complex64]) -> Opti
                 break;
             }
         }
-        // Residual of the current x at the new λ, then the correction.
+        // Residual of the current x at the new λ; converged when it is round-off, or when λ has
+        // settled and the shape no longer changes (the residual of a model whose modes span
+        // four decades of frequency bottoms out above the strict bound).
         let (w, _) = parts.weights(lambda);
         let residual: DVector<Complex64> = vecs
             .iter()
             .zip(&w)
             .fold(DVector::zeros(n), |acc, (b, c)| acc + b * *c);
-        if residual.norm() <= RESIDUAL_RTOL * parts.size(lambda) * x.norm() {
+        let settled = it > 1 && (lambda - previous).norm() <= LAMBDA_RTOL * lambda.norm();
+        if residual.norm() <= RESIDUAL_RTOL * parts.size(lambda) * x.norm()
+            || (settled && shape_change <= SHAPE_RTOL)
+        {
             return Some(Continued {
                 lambda,
                 shape: normalize_shape(x.iter().copied().collect(), n),
@@ -173,6 +223,7 @@ pub fn continue_root(parts: &TParts, sigma: Complex64, x0: &[Complex64]) -> Opti
             .iter()
             .zip(&w)
             .fold(DVector::zeros(n), |acc, (b, c)| acc + b * *c);
+        shape_change = u.norm() / x.norm();
         x -= u;
         let s = v.dotc(&x);
         if s.norm() == 0.0 || !s.re.is_finite() {

@@ -47,10 +47,27 @@ const HYSTERETIC_MAX_ITERATIONS: usize = 100;
 const HYSTERETIC_RTOL: f64 = 1e-13;
 /// A root with `|Im λ|` below this fraction of the highest in-air frequency is static.
 const STATIC_FRACTION: f64 = 1e-6;
-/// Large models (more states than this) continue each structural root on its n×n problem
-/// ([`super::continuation`]) and solve the full eigenproblem only every [`CHECK_EVERY`]
-/// requested speeds, when a continuation fails, and at the start.
+/// Large models (more states than this, and N³ > [`CONTINUATION_ADVANTAGE`]·n⁴ for N states and
+/// n modes) continue each structural root on its n×n problem ([`super::continuation`]) and solve
+/// the full eigenproblem only every [`CHECK_EVERY`] requested speeds, when a continuation
+/// fails, and at the start.
 pub const CONTINUATION_ABOVE: usize = crate::linalg::FAER_ABOVE;
+/// Measured on Goland's wing with 50 modes: a full eigensolve (values and vectors, faer) costs
+/// 1.15e-9·N³ s, continuing every root 1.4e-9·n⁴ s; continuation wins where N³/n⁴ > 1.2 (Roger's
+/// 4 lags, N = 6n: 4.3; Karpel's minimum state, N ≈ 2n: 0.2, where a full solve is cheaper).
+pub const CONTINUATION_ADVANTAGE: f64 = 1.2;
+
+/// How the sweep solves its eigenproblems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// Continuation where it is cheaper ([`CONTINUATION_ADVANTAGE`]), else full solves.
+    #[default]
+    Auto,
+    /// Continuation for any model (with the full checks).
+    Continuation,
+    /// A full eigensolve at every speed.
+    Full,
+}
 /// Requested speeds between full eigen solves of a large model (which also give its lag
 /// roots).
 pub const CHECK_EVERY: usize = 20;
@@ -435,6 +452,17 @@ pub fn statespace_sweep(
     speeds: &[f64],
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EigenSweep, StabilityError> {
+    statespace_sweep_with(system, realization, speeds, Solver::Auto, progress)
+}
+
+/// [`statespace_sweep`] with a choice of [`Solver`].
+pub fn statespace_sweep_with(
+    system: &AeroelasticSystem,
+    realization: &Realization,
+    speeds: &[f64],
+    solver: Solver,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<EigenSweep, StabilityError> {
     super::pk::validate_speeds(speeds)?;
     let wind_off = system.wind_off_modes();
     let names: Vec<String> = wind_off.iter().map(|m| m.name.clone()).collect();
@@ -452,7 +480,15 @@ pub fn statespace_sweep(
         continued: false,
         fallbacks: std::cell::Cell::new(0),
     };
-    let large = states_count > CONTINUATION_ABOVE;
+    let n = system.dof() as f64;
+    let large = match solver {
+        Solver::Auto => {
+            states_count > CONTINUATION_ABOVE
+                && (states_count as f64).powi(3) > CONTINUATION_ADVANTAGE * n.powi(4)
+        }
+        Solver::Continuation => true,
+        Solver::Full => false,
+    };
     // Start where the lag roots are tiny and each structural root is at its in-air frequency:
     // each wind-off mode takes the root whose shape is most like its own (and whose frequency is
     // nearest), by an optimal assignment.
