@@ -130,6 +130,24 @@ pub fn generalized_eigenvalues(
     Ok((0..n).map(|i| (sa[i], sb[i])).collect())
 }
 
+/// Eigenvalues and eigenvectors of a real symmetric matrix (nalgebra's symmetric QR, capped at
+/// 1000 iterations per eigenvalue).
+pub fn symmetric_eigen(
+    m: DMatrix<f64>,
+    context: impl Fn() -> String,
+) -> Result<nalgebra::SymmetricEigen<f64, nalgebra::Dyn>, LinalgError> {
+    let n = m.nrows();
+    if m.iter().any(|z| !z.is_finite()) {
+        return Err(non_finite(n, context()));
+    }
+    nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, 1000 * n.max(1)).ok_or_else(|| {
+        LinalgError::EigenNotConverged {
+            size: n,
+            context: context(),
+        }
+    })
+}
+
 /// Inverse of a complex matrix by LU, or `Singular`.
 pub fn inverse_complex(
     m: DMatrix<Complex64>,

@@ -8,7 +8,7 @@
 //! positive definite; K symmetric positive semidefinite (zero-stiffness rigid-body modes are
 //! allowed); hysteretic g finite and ≥ 0; one distinct, non-empty name per coordinate.
 
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 
 use crate::error::{LinalgError, SystemError};
 
@@ -163,7 +163,7 @@ impl Structure {
         let Ks = mass_normalised(&L, &K).ok_or_else(|| SystemError::MassNotPositiveDefinite {
             detail: format!("`{}` is singular to working precision", f("mass")),
         })?;
-        let eig = Ks.symmetric_eigenvalues();
+        let eig = crate::linalg::symmetric_eigen(Ks, || "the stiffness check".into())?.eigenvalues;
         let top = eig.iter().map(|v| v.abs()).fold(0.0, f64::max);
         if let Some(i) = eig
             .iter()
@@ -301,12 +301,7 @@ impl Structure {
         let Linv = L.clone().try_inverse().ok_or_else(singular)?;
         let Ks = &Linv * &self.stiffness * Linv.transpose();
         let Ks = (&Ks + Ks.transpose()) * 0.5;
-        let eig = SymmetricEigen::try_new(Ks, f64::EPSILON, 1000 * n.max(1)).ok_or_else(|| {
-            LinalgError::EigenNotConverged {
-                size: n,
-                context: "the wind-off modes".into(),
-            }
-        })?;
+        let eig = crate::linalg::symmetric_eigen(Ks, || "the wind-off modes".into())?;
         let top = eig.eigenvalues.iter().map(|v| v.abs()).fold(0.0, f64::max);
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
