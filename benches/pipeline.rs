@@ -63,5 +63,55 @@ fn bench_simulate(c: &mut Criterion) {
     let _ = std::fs::remove_file(out);
 }
 
-criterion_group!(benches, bench_fit, bench_sweep, bench_simulate);
+/// A 1000-speed sweep of a model with hysteretic damping (HA145A, g = 0.03: one eigenproblem
+/// per speed with modal hysteresis, matched `gK/ω` at the crossings).
+fn bench_sweep_hysteretic(c: &mut Criterion) {
+    let m = model("ha145a_cg45");
+    let fit = m.fit_rfa().unwrap();
+    let speeds: Vec<f64> = (1..=1000).map(|i| 300.0 * i as f64 / 1000.0).collect();
+    c.bench_function("statespace_sweep_1000_speeds_hysteretic_ha145a", |b| {
+        b.iter(|| {
+            fluttersim::stability::sweep::statespace_sweep(
+                m.system(),
+                &fit.realization,
+                &speeds,
+                &mut |_, _| {},
+            )
+            .unwrap()
+        })
+    });
+}
+
+/// The 50-mode Goland wing (300 states with 4 lags): the fit of its 50×50 (+ loads) Q(k), and a
+/// 100-speed sweep with tracking (the 1000-speed figure of the README comes from
+/// `benches/compare_numpy.sh`, which times the whole command).
+fn bench_large(c: &mut Criterion) {
+    let m = model("goland_50modes");
+    let mut group = c.benchmark_group("goland_50modes");
+    group.sample_size(10);
+    group.bench_function("rfa_fit_50modes", |b| b.iter(|| m.fit_rfa().unwrap()));
+    let fit = m.fit_rfa().unwrap();
+    let speeds: Vec<f64> = (1..=100).map(|i| 2.0 * i as f64).collect();
+    group.bench_function("statespace_sweep_100_speeds_300_states", |b| {
+        b.iter(|| {
+            fluttersim::stability::sweep::statespace_sweep(
+                m.system(),
+                &fit.realization,
+                &speeds,
+                &mut |_, _| {},
+            )
+            .unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_fit,
+    bench_sweep,
+    bench_sweep_hysteretic,
+    bench_simulate,
+    bench_large
+);
 criterion_main!(benches);

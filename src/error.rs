@@ -43,7 +43,7 @@ pub enum ModelError {
     /// The section mixes the nondimensional and the dimensional form.
     #[error(
         "{path}: `section` mixes the nondimensional field `{nondimensional}` with the dimensional \
-         field `{dimensional}`: use one form (see README, model file format)"
+         field `{dimensional}`: use one form (see docs/model-files.md)"
     )]
     MixedForms {
         path: PathBuf,

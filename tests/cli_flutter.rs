@@ -54,7 +54,8 @@ fn json_contract_of_both_methods() {
         det["flutter"][0]["speed"].as_f64().unwrap(),
         pk["flutter"][0]["speed"].as_f64().unwrap(),
     );
-    assert!(rel(ud, up) < 1e-6);
+    // The library's routes agree to 4e-12 (tests/flutter_references.rs); JSON keeps every digit.
+    assert!(rel(ud, up) < 4e-12, "{ud} vs {up}");
     // p-k also reports the sweep: every speed, every mode.
     let sweep = pk["sweep"].as_array().unwrap();
     assert_eq!(sweep.len(), 60);
@@ -130,6 +131,7 @@ fn statespace_is_the_default_and_keeps_the_contract() {
     let v = json_of(&["--model", "models/hodges_pierce.json", "--json", "--quiet"]);
     assert_eq!(v["method"], "statespace");
     let f = &v["flutter"][0];
+    // The determinant's 2.18391; the default fit is 6.3e-4 away (tests/statespace.rs bounds it).
     assert!(rel(f["speed"].as_f64().unwrap(), 2.18391) < 0.005);
     assert!(v["divergence"][0]["speed"].is_f64());
     assert_eq!(v["rfa"]["gammas"].as_array().unwrap().len(), 4);

@@ -5,7 +5,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{model, rel, SHIPPED_MODELS};
+use common::{model, rel, within, SHIPPED_MODELS};
 use fluttersim::aero::theodorsen::TheodorsenKind;
 use fluttersim::aero::Aero;
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
@@ -16,9 +16,16 @@ use fluttersim::Model;
 use nalgebra::{DMatrix, SymmetricEigen};
 use num_complex::Complex64;
 
-/// Determinant and p-k solve the same condition (a root p = iω with k = ωb/U); both refine to
-/// 1e-12, so 1e-6 (the figure) leaves six orders for the matched-k tolerance.
-const ROUTES_RTOL: f64 = 1e-6;
+/// Determinant and p-k solve the same condition (a root p = iω with k = ωb/U), each refined to
+/// 1e-12 or better. Measured: at most 3.7e-13 (dimitriadis_book's k), most below 1e-14.
+const ROUTES_RTOL: f64 = 4e-12;
+
+/// Closed-form divergence against the generalized eigenvalue route. Measured: 1.9e-16.
+const DIVERGENCE_RTOL: f64 = 2e-15;
+
+/// p-k at U = 1e-6 bω against the in-air frequencies: the circulatory remainder is O(1/k) in
+/// the damping, O(1/k²) = 1e-12 in the frequency. Measured: at most 5.8e-14.
+const SMALL_U_RTOL: f64 = 6e-13;
 
 fn determinant_in_sweep(m: &Model) -> Vec<FlutterPoint> {
     let s = m.sweep();
@@ -50,11 +57,21 @@ fn determinant_and_pk_agree_on_every_crossing_of_every_model() {
                 "{name:>20}: U_det = {:.9} U_pk = {:.9} (rel {eu:.1e}), w rel {ew:.1e}",
                 d.speed, p.speed
             );
-            assert!(
-                eu < ROUTES_RTOL && ew < ROUTES_RTOL,
-                "{name}: {d:?} vs {p:?}"
+            within(
+                &format!("{name} p-k vs determinant, speed"),
+                eu,
+                ROUTES_RTOL,
             );
-            assert!(rel(p.reduced_frequency, d.reduced_frequency) < ROUTES_RTOL);
+            within(
+                &format!("{name} p-k vs determinant, frequency"),
+                ew,
+                ROUTES_RTOL,
+            );
+            within(
+                &format!("{name} p-k vs determinant, k"),
+                rel(p.reduced_frequency, d.reduced_frequency),
+                ROUTES_RTOL,
+            );
         }
     }
 }
@@ -123,10 +140,10 @@ fn seed_quadratic_flutter(
 }
 
 /// The n-DOF companion-matrix determinant against the seed's closed-form quadratic.
-/// Bisection to 2^-200 and a quadratic formula: agreement to round-off, 1e-9 with margin.
+/// Bisection to 2^-200 and a quadratic formula: agreement to round-off. Measured: at most 2.7e-15.
 #[test]
 fn determinant_equals_the_seed_quadratic() {
-    const QUADRATIC_RTOL: f64 = 1e-9;
+    const QUADRATIC_RTOL: f64 = 3e-14;
     for name in ["hodges_pierce", "hodges_pierce_jones"] {
         let m = model(name);
         let Aero::Section(aero) = m.system().aero() else {
@@ -146,7 +163,16 @@ fn determinant_equals_the_seed_quadratic() {
             "{name}: quadratic V = {v:.10}, w = {w:.10}; determinant {:.10}, {:.10}",
             d.speed, d.frequency
         );
-        assert!(rel(d.speed, v) < QUADRATIC_RTOL && rel(d.frequency, w) < QUADRATIC_RTOL);
+        within(
+            &format!("{name} determinant vs quadratic, speed"),
+            rel(d.speed, v),
+            QUADRATIC_RTOL,
+        );
+        within(
+            &format!("{name} determinant vs quadratic, frequency"),
+            rel(d.frequency, w),
+            QUADRATIC_RTOL,
+        );
     }
 }
 
@@ -178,7 +204,11 @@ fn ha145a_is_near_the_published_speeds() {
     let cg45 = model("ha145a_cg45");
     let f45 = &determinant_in_sweep(&cg45)[0];
     println!("CG 45 %: flutter {:.2} ft/s", f45.speed);
-    assert!(rel(f45.speed, 170.0) < THEORY_DIFFERENCE);
+    within(
+        "HA145A CG 45 % vs published flutter",
+        rel(f45.speed, 170.0),
+        THEORY_DIFFERENCE,
+    );
 
     let cg37 = model("ha145a_cg37");
     let f37 = &determinant_in_sweep(&cg37)[0];
@@ -187,9 +217,17 @@ fn ha145a_is_near_the_published_speeds() {
         "CG 37 %: flutter {:.2} ft/s, divergence {:.2} ft/s",
         f37.speed, d37[0].speed
     );
-    assert!(rel(f37.speed, 250.0) < THEORY_DIFFERENCE);
+    within(
+        "HA145A CG 37 % vs published flutter",
+        rel(f37.speed, 250.0),
+        THEORY_DIFFERENCE,
+    );
     assert_eq!(d37.len(), 1);
-    assert!(rel(d37[0].speed, 210.0) < THEORY_DIFFERENCE);
+    within(
+        "HA145A CG 37 % vs published divergence",
+        rel(d37[0].speed, 210.0),
+        THEORY_DIFFERENCE,
+    );
 }
 
 /// Static divergence of a section in closed form: U_D² = k_θ/(2πρb²(½ + a)); none for a ≤ −½.
@@ -206,10 +244,10 @@ fn divergence_matches_closed_form() {
                 / (2.0 * PI * m.system().density() * s.semichord.powi(2) * (0.5 + s.a)))
                 .sqrt();
             assert_eq!(d.len(), 1);
-            assert!(
-                rel(d[0].speed, closed) < 1e-12,
-                "{name}: {} vs {closed}",
-                d[0].speed
+            within(
+                &format!("{name} divergence vs closed form"),
+                rel(d[0].speed, closed),
+                DIVERGENCE_RTOL,
             );
         }
     }
@@ -236,10 +274,10 @@ fn pk_at_vanishing_speed_gives_in_air_frequencies() {
         let problem = PkProblem::new(m.system()).unwrap();
         for (j, wj) in w.iter().enumerate() {
             let r = problem.solve(u, Complex64::new(0.0, *wj), "mode").unwrap();
-            assert!(
-                rel(r.frequency(), *wj) < 1e-5,
-                "{name} mode {j}: {} vs {wj}",
-                r.frequency()
+            within(
+                &format!("{name} mode {j}: p-k at U -> 0 vs in-air frequency"),
+                rel(r.frequency(), *wj),
+                SMALL_U_RTOL,
             );
         }
     }
@@ -259,12 +297,18 @@ fn structural_damping_raises_the_flutter_speed() {
         .speed;
     println!("HA145A CG 45 %: U_F = {u_0:.3} (g = 0), {u_g:.3} (g = 0.03)");
     assert!(u_g > u_0);
-    assert!(rel(pk_0, u_0) < ROUTES_RTOL);
+    within(
+        "HA145A g = 0: p-k vs determinant",
+        rel(pk_0, u_0),
+        ROUTES_RTOL,
+    );
 }
 
 /// Viscous structural damping (no shipped model has it): the determinant's companion form with
 /// iωC and p-k's pC are the same condition on the flutter boundary, so they still agree to
-/// ROUTES_RTOL; damping raises the flutter speed; the 4-lag state space stays within 0.5 %.
+/// ROUTES_RTOL; damping raises the flutter speed; the 4-lag state space stays within its fit's
+/// accuracy (measured 1.1e-3; the bound 5e-3 is the fit's worst over the shipped models, 2.4e-3,
+/// with a factor 2).
 #[test]
 fn viscous_damping_routes_agree() {
     const SPEED_RTOL: f64 = 0.005;
@@ -290,12 +334,22 @@ fn viscous_damping_routes_agree() {
         "viscous damping: determinant {:.9}, p-k {:.9}, state space {:.6} (undamped {:.6})",
         d[0].speed, p[0].speed, s.flutter[0].speed, undamped
     );
-    assert!(
-        rel(p[0].speed, d[0].speed) < ROUTES_RTOL
-            && rel(p[0].frequency, d[0].frequency) < ROUTES_RTOL
+    within(
+        "viscous damping: p-k vs determinant, speed",
+        rel(p[0].speed, d[0].speed),
+        ROUTES_RTOL,
+    );
+    within(
+        "viscous damping: p-k vs determinant, frequency",
+        rel(p[0].frequency, d[0].frequency),
+        ROUTES_RTOL,
     );
     assert!(d[0].speed > undamped);
-    assert!(rel(s.flutter[0].speed, d[0].speed) < SPEED_RTOL);
+    within(
+        "viscous damping: state space vs determinant",
+        rel(s.flutter[0].speed, d[0].speed),
+        SPEED_RTOL,
+    );
 }
 
 /// A coarse p-k sweep still finds the same crossing (finer sub-steps keep the branches apart
@@ -308,7 +362,11 @@ fn coarse_pk_sweeps_are_rescued_or_refused() {
         .unwrap()
         .flutter;
     assert_eq!(coarse.len(), fine.len());
-    assert!(rel(coarse[0].speed, fine[0].speed) < ROUTES_RTOL);
+    within(
+        "coarse vs fine p-k sweep",
+        rel(coarse[0].speed, fine[0].speed),
+        ROUTES_RTOL,
+    );
     let e = pk_sweep(m.system(), &[1.0, 100_001.0]).unwrap_err();
     assert!(e.to_string().contains("finer --speeds step"), "{e}");
 }
@@ -333,5 +391,9 @@ fn pk_converges_with_a_wide_frequency_spread() {
     let d = determinant_in_sweep(&m);
     println!("p-k {:?}\ndeterminant {:?}", pk.flutter, d);
     assert!(!pk.flutter.is_empty());
-    assert!(rel(pk.flutter[0].speed, d[0].speed) < ROUTES_RTOL);
+    within(
+        "wide spread: p-k vs determinant",
+        rel(pk.flutter[0].speed, d[0].speed),
+        ROUTES_RTOL,
+    );
 }

@@ -78,18 +78,27 @@ fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
 }
 
 /// The FFT impulse response of the exact model and `simulate`'s response of the RFA model
-/// agree, and the better the fit the closer: measured RMS/peak 8.0e-3 (2 lags), 7.0e-4 (4),
-/// 1.5e-4 (6), 8.3e-5 (8) on h for the default wing at 15 m/s. Bounds: each at most twice the
-/// measured value and each smaller than the one before.
+/// agree, and the better the fit the closer: measured RMS/peak (h, θ) 7.5e-3, 9.1e-3 (2 lags);
+/// 2.8e-4, 5.5e-4 (4); 1.4e-4, 1.0e-4 (6); 9.0e-5, 7.9e-5 (8) for the default wing at 15 m/s
+/// (auto lags). Bounds: each about twice the larger measured value, and h must improve with
+/// every lag pair added.
 #[test]
 fn fft_impulse_response_matches_simulation_and_converges_with_lags() {
     let m = model("wind_tunnel_wing");
-    let bounds = [(2, 1.6e-2), (4, 1.4e-3), (6, 3.0e-4), (8, 1.7e-4)];
+    let bounds = [(2, 1.9e-2), (4, 1.1e-3), (6, 2.8e-4), (8, 1.8e-4)];
     let mut previous = f64::INFINITY;
     for (lags, bound) in bounds {
         let [eh, et] = fft_vs_simulation(&m, lags);
-        println!("{lags} lags: RMS/peak h {eh:.2e}, theta {et:.2e} (bound {bound:.1e})");
-        assert!(eh < bound && et < bound, "{lags} lags");
+        common::within(
+            &format!("FFT vs simulate, {lags} lags: RMS/peak of h"),
+            eh,
+            bound,
+        );
+        common::within(
+            &format!("FFT vs simulate, {lags} lags: RMS/peak of theta"),
+            et,
+            bound,
+        );
         assert!(eh < previous, "{lags} lags must beat fewer");
         previous = eh;
     }
@@ -97,7 +106,7 @@ fn fft_impulse_response_matches_simulation_and_converges_with_lags() {
 
 /// At a stable speed the FRF has a peak at the frequency of each structural eigenvalue: a
 /// resonance of a mode λ = −ζω_n ± iω_n√(1 − ζ²) peaks at ω_n√(1 − 2ζ²) (single-mode theory);
-/// the other mode's tail tilts it a little (measured: at most 0.08 %; 0.5 % bounds it).
+/// the other mode's tail tilts it a little (measured: at most 6.4e-4, dimitriadis_dn's plunge).
 #[test]
 fn frf_peaks_sit_at_the_eigenfrequencies() {
     const PEAK_RTOL: f64 = 0.005;
@@ -137,17 +146,22 @@ fn frf_peaks_sit_at_the_eigenfrequencies() {
                     best = best.min(rel(w, expected));
                 }
             }
-            println!("{name} at U = {speed:.3}: mode {} at {:.4} rad/s (zeta {:.3}): nearest FRF peak {:.3} % away", mode.name, mode.frequency, mode.damping, 100.0 * best);
-            assert!(best < PEAK_RTOL, "{name} {}", mode.name);
+            common::within(
+                &format!(
+                    "{name} at U = {speed:.3}: FRF peak vs eigenvalue of {}",
+                    mode.name
+                ),
+                best,
+                PEAK_RTOL,
+            );
         }
         assert!(growth_rate(&ss) < 0.0);
     }
 }
 
 /// Near the resonance peaks the exact and RFA FRFs differ by about the RFA's fit error (0.29 %
-/// max relative on Q for the default 4 lags), amplified by the resonance: measured 0.13 % and
-/// 0.44 % at the two peaks of |h/F| (an amplification of 1.5). Checked against twice the
-/// amplification seen, 3× the fit error.
+/// max relative on Q for the default 4 lags), amplified by the resonance: measured at most 1.6×
+/// the fit error (G(1,1) at 54.7 rad/s). Checked against twice that.
 #[test]
 fn exact_and_rfa_frf_agree_near_the_peaks() {
     const RESONANCE_AMPLIFICATION: f64 = 3.0;
@@ -171,8 +185,11 @@ fn exact_and_rfa_frf_agree_near_the_peaks() {
             let e = exact_frf(m.system(), SPEED, w).unwrap()[(r, c)];
             let a = rfa_frf(&ss, w, 2, 2).unwrap()[(r, c)];
             let d = (e - a).norm() / e.norm();
-            println!("G({r},{c}) peak at {w:.3} rad/s: |exact - rfa| / |exact| = {:.3} % (fit error {:.2} %)", 100.0 * d, 100.0 * fit.report.max_rel_error);
-            assert!(d < RESONANCE_AMPLIFICATION * fit.report.max_rel_error);
+            common::within(
+                &format!("G({r},{c}) peak at {w:.3} rad/s: exact vs RFA FRF / fit error"),
+                d / fit.report.max_rel_error,
+                RESONANCE_AMPLIFICATION,
+            );
         }
     }
 }
@@ -181,6 +198,8 @@ fn exact_and_rfa_frf_agree_near_the_peaks() {
 /// the exact and the RFA model (A0 = Q(0) exactly).
 #[test]
 fn static_frf_is_the_same_for_both() {
+    // Measured: 8.6e-16 (A0 = Q(0) exactly; the rest vanishes at ω = 0).
+    const STATIC_RTOL: f64 = 1e-14;
     let m = model("hodges_pierce");
     let fit = m.fit_rfa().unwrap();
     let ss = StateSpace::assemble(
@@ -195,7 +214,7 @@ fn static_frf_is_the_same_for_both() {
     let a = rfa_frf(&ss, 0.0, 2, 2).unwrap();
     let d = (&e - &a).iter().map(|z| z.norm()).fold(0.0, f64::max)
         / e.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    assert!(d < 1e-10, "{d:e}");
+    common::within("static FRF: exact vs RFA", d, STATIC_RTOL);
 }
 
 #[test]

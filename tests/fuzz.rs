@@ -12,15 +12,32 @@ use fluttersim::Model;
 use proptest::prelude::*;
 use serde_json::Value;
 
+/// The fuzzing runs from a fixed seed, so that CI is deterministic (a submission never fails
+/// by chance); failures found are kept in `tests/proptest-regressions/` and replayed first.
+/// A larger random run, outside CI: `FUZZ_SEED=random FUZZ_SCALE=20 cargo test --release --test
+/// fuzz` (FUZZ_SEED=N for another fixed seed).
 fn config(cases: u32, file: &'static str) -> ProptestConfig {
+    let scale: u32 = std::env::var("FUZZ_SCALE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let rng_seed = match std::env::var("FUZZ_SEED").as_deref() {
+        Ok("random") => proptest::test_runner::RngSeed::Random,
+        Ok(n) => proptest::test_runner::RngSeed::Fixed(n.parse().unwrap_or(FUZZ_SEED)),
+        Err(_) => proptest::test_runner::RngSeed::Fixed(FUZZ_SEED),
+    };
     ProptestConfig {
-        cases,
+        cases: cases * scale.max(1),
+        rng_seed,
         failure_persistence: Some(Box::new(
             proptest::test_runner::FileFailurePersistence::Direct(file),
         )),
         ..ProptestConfig::default()
     }
 }
+
+/// The fixed seed of CI's fuzzing.
+const FUZZ_SEED: u64 = 0x5eed_f1a7;
 
 /// Numbers that break naive code: zero, signs, extremes, subnormals, near-boundary values.
 fn nasty_number() -> impl Strategy<Value = f64> {
@@ -162,37 +179,73 @@ proptest! {
     }
 }
 
-proptest! {
-    #![proptest_config(config(200, "tests/proptest-regressions/fuzz_numbers.txt"))]
-    /// Numeric fields of a shipped model set to nasty numbers: most of these models still load,
-    /// so the fit, the assembly and the sweep behind the loader are exercised too.
-    #[test]
-    fn nasty_numbers_in_valid_models_never_panic(
-        which in 0usize..7,
-        edits in prop::collection::vec((any::<prop::sample::Index>(), nasty_number()), 1..3),
-    ) {
-        let mut v = shipped()[which].clone();
-        for (idx, x) in edits {
-            let mut all = Vec::new();
-            paths(&v, Vec::new(), &mut all);
-            let numeric: Vec<Vec<String>> = all
-                .into_iter()
-                .filter(|p| {
-                    let mut cur = &v;
-                    for k in p { cur = &cur[k.as_str()]; }
-                    cur.is_number()
-                })
-                .collect();
-            let p = numeric[idx.index(numeric.len())].clone();
-            set(&mut v, &p, Some(serde_json::json!(x)));
-        }
-        let loaded = exercise(&v.to_string());
-        let n = LOADED.fetch_add(usize::from(loaded), std::sync::atomic::Ordering::Relaxed);
-        if std::env::var("FUZZ_VERBOSE").is_ok() { eprintln!("loaded so far: {n}"); }
-    }
+/// Numeric fields of a shipped model set to nasty numbers: most of these models still load,
+/// so the fit, the assembly and the sweep behind the loader are exercised too, and the test
+/// checks that they are (a strategy that only produced rejected files would test the loader
+/// alone). Measured with the fixed seed: 58 of 201 models load (29 %; one is the replayed
+/// regression).
+#[test]
+fn nasty_numbers_in_valid_models_never_panic() {
+    const MIN_LOADED_SHARE: f64 = 0.2;
+    let strategy = (
+        0usize..common::SHIPPED_MODELS.len(),
+        prop::collection::vec((any::<prop::sample::Index>(), nasty_number()), 1..3),
+    );
+    let loaded = std::cell::Cell::new(0usize);
+    let cases = std::cell::Cell::new(0usize);
+    let models = shipped();
+    let mut runner = proptest::test_runner::TestRunner::new(config(
+        200,
+        "tests/proptest-regressions/fuzz_numbers.txt",
+    ));
+    runner
+        .run(&strategy, |(which, edits)| {
+            let mut v = models[which].clone();
+            for (idx, x) in edits {
+                let mut all = Vec::new();
+                paths(&v, Vec::new(), &mut all);
+                let numeric: Vec<Vec<String>> = all
+                    .into_iter()
+                    .filter(|p| {
+                        let mut cur = &v;
+                        for k in p {
+                            cur = &cur[k.as_str()];
+                        }
+                        cur.is_number()
+                    })
+                    .collect();
+                let p = numeric[idx.index(numeric.len())].clone();
+                set(&mut v, &p, Some(serde_json::json!(x)));
+            }
+            cases.set(cases.get() + 1);
+            loaded.set(loaded.get() + usize::from(exercise(&v.to_string())));
+            Ok(())
+        })
+        .unwrap();
+    let share = loaded.get() as f64 / cases.get() as f64;
+    println!(
+        "nasty numbers: {} of {} models loaded ({:.0} %)",
+        loaded.get(),
+        cases.get(),
+        100.0 * share
+    );
+    assert!(
+        share >= MIN_LOADED_SHARE,
+        "only {share:.2} of the fuzzed models loaded"
+    );
 }
 
-static LOADED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+/// The regression CI once hit at random: a gust table whose velocity differences overflow
+/// (rows (0.5, −1e300) and (1e300, 0)) must interpolate to finite values.
+#[test]
+fn gust_table_with_overflowing_differences_stays_finite() {
+    let g = Gust::from_csv("0.5,-1e300\n1e300,0.0\n", "g.csv").unwrap();
+    for t in [0.0, 0.5, 1.0, 1e299, 5e299, 1e300] {
+        assert!(g.velocity(t).is_finite(), "t = {t}: {}", g.velocity(t));
+    }
+    let g = Gust::from_csv("0,1e308\n1,-1e308\n", "g.csv").unwrap();
+    assert!(g.velocity(0.5).is_finite());
+}
 
 proptest! {
     #![proptest_config(config(256, "tests/proptest-regressions/fuzz_gust.txt"))]

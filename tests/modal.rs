@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{model, rel};
+use common::{model, rel, within};
 use fluttersim::aero::table::Interpolation;
 use fluttersim::aero::Aero;
 use fluttersim::rfa::spec::Weighting;
@@ -107,16 +107,36 @@ fn section_written_as_a_modal_table_reproduces_its_flutter() {
         rel(ss_t.speed, ss_s.speed),
         rel(pk_t.frequency, pk_s.frequency)
     );
-    assert!(rel(pk_t.speed, pk_s.speed) < INTERPOLATION_RTOL);
-    assert!(rel(pk_t.frequency, pk_s.frequency) < INTERPOLATION_RTOL);
-    assert!(rel(det_t.speed, det_s.speed) < INTERPOLATION_RTOL);
+    within(
+        "section as a table: p-k speed vs the section",
+        rel(pk_t.speed, pk_s.speed),
+        INTERPOLATION_RTOL,
+    );
+    within(
+        "section as a table: p-k frequency vs the section",
+        rel(pk_t.frequency, pk_s.frequency),
+        INTERPOLATION_RTOL,
+    );
+    within(
+        "section as a table: determinant speed vs the section",
+        rel(det_t.speed, det_s.speed),
+        INTERPOLATION_RTOL,
+    );
     println!(
         "state space on the table vs exact p-k: {:.2e} (speed), {:.2e} (frequency)",
         rel(ss_t.speed, pk_s.speed),
         rel(ss_t.frequency, pk_s.frequency)
     );
-    assert!(rel(ss_t.speed, pk_s.speed) < FIT_SPEED_RTOL);
-    assert!(rel(ss_t.frequency, pk_s.frequency) < FIT_FREQUENCY_RTOL);
+    within(
+        "section as a table: state-space speed vs exact p-k",
+        rel(ss_t.speed, pk_s.speed),
+        FIT_SPEED_RTOL,
+    );
+    within(
+        "section as a table: state-space frequency vs exact p-k",
+        rel(ss_t.frequency, pk_s.frequency),
+        FIT_FREQUENCY_RTOL,
+    );
 }
 
 /// The section in other coordinates q = Φη (Φ a random invertible matrix): the fit samples the
@@ -164,9 +184,21 @@ fn other_coordinates_give_identical_eigenvalues() {
             rel(pt.flutter[0].speed, ps.flutter[0].speed),
             rel(st.flutter[0].speed, ss.flutter[0].speed)
         );
-        assert!(worst < ROUND_OFF, "{name}");
-        assert!(rel(pt.flutter[0].speed, ps.flutter[0].speed) < ROUND_OFF);
-        assert!(rel(st.flutter[0].speed, ss.flutter[0].speed) < ROUND_OFF);
+        within(
+            &format!("{name} in other coordinates: state-space eigenvalues"),
+            worst,
+            ROUND_OFF,
+        );
+        within(
+            "other coordinates: p-k flutter speed",
+            rel(pt.flutter[0].speed, ps.flutter[0].speed),
+            ROUND_OFF,
+        );
+        within(
+            "other coordinates: state-space flutter speed",
+            rel(st.flutter[0].speed, ss.flutter[0].speed),
+            ROUND_OFF,
+        );
         // The physical outputs are the same in both coordinates: h/F of the FRF.
         let g = fluttersim::frf::exact_frf(s, 10.0, 20.0).unwrap();
         let h = fluttersim::frf::exact_frf(&t, 10.0, 20.0).unwrap();
@@ -224,8 +256,16 @@ fn stacked_sections_reproduce_each_section() {
             rel(p.speed, own_pk.speed) < ROUTES_RTOL
                 && rel(p.frequency, own_pk.frequency) < ROUTES_RTOL
         );
-        assert!(rel(su.speed, own_ss.speed) < ROUTES_RTOL);
-        assert!(rel(sr.speed, own_ssr.speed) < RELATIVE_WEIGHTS_RTOL);
+        within(
+            "stacked: uniform-weight state space vs the part alone",
+            rel(su.speed, own_ss.speed),
+            ROUTES_RTOL,
+        );
+        within(
+            "stacked: relative-weight state space vs the part alone",
+            rel(sr.speed, own_ssr.speed),
+            RELATIVE_WEIGHTS_RTOL,
+        );
     }
     let det = determinant_flutter(&stack, &DeterminantSettings::default()).unwrap();
     for part in [&a, &b] {
@@ -460,14 +500,26 @@ fn rigid_body_and_in_plane_modes() {
         rel(p.speed, own_pk.speed),
         rel(s.speed, own_ss.speed)
     );
-    assert!(rel(p.speed, own_pk.speed) < ROUTES_RTOL);
-    assert!(rel(s.speed, own_ss.speed) < FIT_RTOL);
+    within(
+        "p-k vs the part alone",
+        rel(p.speed, own_pk.speed),
+        ROUTES_RTOL,
+    );
+    within(
+        "state space vs the part alone",
+        rel(s.speed, own_ss.speed),
+        FIT_RTOL,
+    );
     let d = determinant_first(&stack, 1.0, 30.0, (0.01, 10.0));
     println!(
         "determinant of the stack vs p-k of the section: {:.2e}",
         rel(d.speed, own_pk.speed)
     );
-    assert!(rel(d.speed, own_pk.speed) < ROUTES_RTOL, "{d:?}");
+    within(
+        "determinant vs the part alone",
+        rel(d.speed, own_pk.speed),
+        ROUTES_RTOL,
+    );
     // Divergence with a singular stiffness: the pencil drops the rigid modes' roots.
     let div = fluttersim::stability::divergence::divergence_speeds(&stack).unwrap();
     assert!(
@@ -618,8 +670,16 @@ fn shipped_modal_example_is_the_default_wing() {
         rel(p_t.speed, p_s.speed),
         rel(s_t.speed, p_s.speed)
     );
-    assert!(rel(p_t.speed, p_s.speed) < INTERPOLATION_RTOL);
-    assert!(rel(s_t.speed, p_s.speed) < FIT_RTOL);
+    within(
+        "table vs analytic: p-k speed",
+        rel(p_t.speed, p_s.speed),
+        INTERPOLATION_RTOL,
+    );
+    within(
+        "table vs analytic: state-space speed vs p-k",
+        rel(s_t.speed, p_s.speed),
+        FIT_RTOL,
+    );
     assert_eq!(table.system().io().topics()[0].topic, "/modal/state");
     assert!(table.system().has_gust());
 }

@@ -7,7 +7,7 @@ mod common;
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
-use common::{model, rel, SHIPPED_MODELS};
+use common::{model, rel, within, SHIPPED_MODELS};
 use fluttersim::job::{self, InputKind, JobSettings};
 use fluttersim::sim::{simulate, Excitation, Gust, Integrator, MemoryRecorder, SimSettings};
 use fluttersim::stability::sweep::statespace_sweep;
@@ -56,13 +56,14 @@ fn settings(m: &Model, speed: f64, out: PathBuf) -> JobSettings {
 /// times the first instability speed (flutter or divergence) and grows at 1.1 times the
 /// state-space flutter speed, and the growth rate identified from the logged response (matrix
 /// pencil on the output the critical mode moves most, after 30 % of the run; the log-slope of
-/// a static root) matches Re λ of the critical eigenvalue. Measured: at most 0.03 %
-/// (ha145a_cg37 past divergence, log-slope; the pencil to 0.008 %). The issue asked for 2 %; a
-/// line through the peaks was 5 % off at 0.9 U_F of hodges_pierce, where the slowest lag root
-/// decays at the mode's own rate.
+/// a static root) matches Re λ of the critical eigenvalue. Measured: the pencil at most 8.2e-5
+/// (dimitriadis_dn at 0.9 U_F; most below 1e-12), the log-slope 3.0e-4 (ha145a_cg37 past
+/// divergence). The issue asked for 2 %; a line through the peaks was 5 % off at 0.9 U_F of
+/// hodges_pierce, where the slowest lag root decays at the mode's own rate.
 #[test]
 fn impulse_response_grows_above_and_decays_below_flutter() {
-    const GROWTH_RTOL: f64 = 3e-3;
+    const PENCIL_RTOL: f64 = 8e-4;
+    const LOG_SLOPE_RTOL: f64 = 3e-3;
     for name in SHIPPED_MODELS {
         let m = model(name);
         let uf = flutter_speed(&m);
@@ -88,9 +89,14 @@ fn impulse_response_grows_above_and_decays_below_flutter() {
             );
             assert_eq!(r.stable, !grows, "{name} at {factor} U_F");
             assert_eq!(measured > 0.0, grows, "{name} at {factor} U_F");
-            assert!(
-                rel(measured, r.predicted_growth_rate) < GROWTH_RTOL,
-                "{name} at {factor} U_F"
+            within(
+                &format!("{name} at {factor} U_F: measured vs predicted growth rate"),
+                rel(measured, r.predicted_growth_rate),
+                if r.measured_by == "matrix_pencil" {
+                    PENCIL_RTOL
+                } else {
+                    LOG_SLOPE_RTOL
+                },
             );
             let _ = std::fs::remove_file(&r.out);
         }
@@ -116,11 +122,10 @@ fn default_model_decays_at_15_and_grows_at_25() {
 /// Exact discretization and Dopri5 (restarted at every sample, rtol = atol = 1e-10) give the
 /// same samples, for an impulse and for a gust that is linear between samples (where the
 /// first-order hold is exact; for a smooth gust the hold itself errs by O((ωΔt)²)): measured
-/// 3e-10 of the peak over 2000 steps; 1e-7 leaves room for what Dopri5 accumulates over longer
-/// runs.
+/// 2.6e-10 of the peak over 2000 steps (Dopri5's tolerance, 1e-10, accumulated).
 #[test]
 fn exact_and_dopri5_agree() {
-    const INTEGRATORS_RTOL: f64 = 1e-7;
+    const INTEGRATORS_RTOL: f64 = 3e-9;
     let m = model("wind_tunnel_wing");
     let fit = m.fit_rfa().unwrap();
     let gust_fit = m.fit_gust(m.rfa(), &fit.realization).unwrap();
@@ -172,7 +177,18 @@ fn exact_and_dopri5_agree() {
             diff / peak
         );
         assert_eq!(runs[0].t.len(), 2001);
-        assert!(diff / peak < INTEGRATORS_RTOL);
+        within(
+            &format!(
+                "exact vs dopri5 ({}), of the peak",
+                if matches!(excitation, Excitation::Impulse { .. }) {
+                    "impulse"
+                } else {
+                    "gust table"
+                }
+            ),
+            diff / peak,
+            INTEGRATORS_RTOL,
+        );
     }
 }
 
@@ -187,11 +203,14 @@ fn rigid(name: &str) -> Model {
 }
 
 /// A slowly varying gust (1-cosine over 2000 semichords) is quasi-steady: the peak lift is
-/// that of an angle of attack w₀/U, 2πρUb·w₀. The unsteady lag is O(k) with k = πb/H ≈ 0.003:
-/// 1 % bounds it.
+/// that of an angle of attack w₀/U, 2πρUb·w₀, and the whole lift history follows the gust
+/// `(w₀/2)(1 − cos(πUt/H))`, written out in the test. The unsteady lag is O(k) with
+/// k = πb/H ≈ 0.003. Measured: peak 7.6e-5, history 5.9e-3 of the peak (the lag of the
+/// circulation behind the gust as it rises).
 #[test]
 fn slow_gust_gives_quasi_steady_lift() {
-    const QUASI_STEADY_RTOL: f64 = 0.01;
+    const PEAK_RTOL: f64 = 8e-4;
+    const HISTORY_RTOL: f64 = 0.01;
     let m = rigid("wind_tunnel_wing");
     let (u, w0, b) = (20.0, 0.2, m.semichord());
     let h = 1000.0 * b;
@@ -225,21 +244,45 @@ fn slow_gust_gives_quasi_steady_lift() {
         None,
     )
     .unwrap();
+    // The gust written out here, independently of `Gust::velocity`.
+    let w = |t: f64| {
+        if u * t <= 2.0 * h {
+            0.5 * w0 * (1.0 - (PI * u * t / h).cos())
+        } else {
+            0.0
+        }
+    };
+    let lift_per_w = 2.0 * PI * m.system().density() * u * b;
     let peak = rec
         .outputs
         .iter()
         .map(|y| y[4])
         .fold(f64::NEG_INFINITY, f64::max);
-    let quasi_steady = 2.0 * PI * m.system().density() * u * b * w0;
-    println!("slow gust: peak lift {peak:.6} N/m, quasi-steady {quasi_steady:.6} N/m");
-    assert!(rel(peak, quasi_steady) < QUASI_STEADY_RTOL);
+    within(
+        "slow 1-cos gust: peak lift vs quasi-steady 2πρUb·w0",
+        rel(peak, lift_per_w * w0),
+        PEAK_RTOL,
+    );
+    let history = rec
+        .t
+        .iter()
+        .zip(&rec.outputs)
+        .map(|(&t, y)| (y[4] - lift_per_w * w(t)).abs())
+        .fold(0.0, f64::max);
+    within(
+        "slow 1-cos gust: lift history vs quasi-steady, of the peak",
+        history / (lift_per_w * w0),
+        HISTORY_RTOL,
+    );
 }
 
 /// A sharp-edged gust (the front reaches the leading edge at t = 0) gives Küssner's function:
 /// L(s)/(2πρUbw) = ψ(s), s = Ut/b, with R. T. Jones' approximation
 /// ψ(s) ≈ 1 − 0.5e^{−0.13s} − 0.5e^{−s} (shared/REFERENCE_CASES.md, "Gusts"). Compared for
-/// s ≥ 2, where the step has been smoothed over a chord-crossing by the fit; the tolerance is
-/// the accuracy of Jones' two-term form and of the 4-lag fit of Sears' function together.
+/// s ≥ 2, where the step has been smoothed over a chord-crossing by the fit. Measured: 0.026 of
+/// the final lift. The bound is the accuracy of Jones' two-term form itself (a few per cent of
+/// the exact Küssner function) with the 4-lag fit of Sears' function: a difference of
+/// approximations, not round-off.
 #[test]
 fn sharp_edged_gust_follows_kussner() {
     const KUSSNER_TOL: f64 = 0.03;
@@ -283,7 +326,11 @@ fn sharp_edged_gust_follows_kussner() {
         }
     }
     println!("sharp-edged gust: max |L/L_inf - psi| for s >= 2: {worst:.4}");
-    assert!(worst < KUSSNER_TOL);
+    within(
+        "sharp-edged gust vs Küssner (Jones), of the final lift",
+        worst,
+        KUSSNER_TOL,
+    );
 }
 
 /// The log read back with the mcap crate: summary and statistics present, message counts per
@@ -518,7 +565,8 @@ fn bad_simulation_settings_are_errors() {
 
 /// Between divergence (216.5 ft/s) and flutter (258 ft/s) HA145A at CG 37 % grows through a
 /// static root: the prediction must be that real root (the tracked oscillatory modes are
-/// stable there), measured from ln|y| since there are no peaks.
+/// stable there), measured from ln|y| since there are no peaks. Measured: 2.5e-3 (the slower
+/// roots still in the response bend the line).
 #[test]
 fn static_divergence_is_the_critical_root_between_divergence_and_flutter() {
     const GROWTH_RTOL: f64 = 0.02;
@@ -534,7 +582,11 @@ fn static_divergence_is_the_critical_root_between_divergence_and_flutter() {
     assert!(!r.stable);
     assert!(r.critical_mode.name.contains("divergence"));
     assert!(r.critical_mode.im.abs() < 1e-9);
-    assert!(rel(r.measured_growth_rate.unwrap(), r.predicted_growth_rate) < GROWTH_RTOL);
+    within(
+        "HA145A CG 37 % static root: measured vs predicted growth",
+        rel(r.measured_growth_rate.unwrap(), r.predicted_growth_rate),
+        GROWTH_RTOL,
+    );
     let _ = std::fs::remove_file(&r.out);
 }
 

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{model, rel, SHIPPED_MODELS};
+use common::{model, rel, within, SHIPPED_MODELS};
 use fluttersim::rfa::Realization;
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
@@ -28,10 +28,11 @@ fn first_determinant_flutter(m: &Model) -> fluttersim::stability::FlutterPoint {
 
 /// As U → 0 the structural eigenvalues are the in-air ones, ±iω with ω² the roots of
 /// det(K − ω²M̄), M̄ = M − ½ρb²A2 (closed form: a quadratic in ω² for the 2-DOF section).
-/// The aerodynamic damping and stiffness are O(U): 1e-6 at U = 1e-7·bω_θ.
+/// The aerodynamic damping and stiffness are O(U/(bω)) = O(1e-7) at U = 1e-7·bω_θ.
+/// Measured: at most 6.8e-9 (hodges_pierce's plunge).
 #[test]
 fn vanishing_speed_gives_the_in_air_eigenvalues() {
-    const SMALL_U_RTOL: f64 = 1e-6;
+    const SMALL_U_RTOL: f64 = 7e-8;
     for name in ["hodges_pierce", "wind_tunnel_wing", "dimitriadis_dn"] {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
@@ -61,8 +62,11 @@ fn vanishing_speed_gives_the_in_air_eigenvalues() {
                 .iter()
                 .map(|z| (z.im - w).abs() + z.re.abs())
                 .fold(f64::INFINITY, f64::min);
-            println!("{name}: in-air w = {w:.9}, nearest eigenvalue off by {nearest:.2e}");
-            assert!(nearest < SMALL_U_RTOL * w);
+            within(
+                &format!("{name}: state space at U -> 0 vs in-air w = {w:.6}"),
+                nearest / w,
+                SMALL_U_RTOL,
+            );
         }
         assert_eq!(ss.states(), (4 + 2) * 2);
     }
@@ -70,10 +74,10 @@ fn vanishing_speed_gives_the_in_air_eigenvalues() {
 
 /// The seed's C(k) is exactly Roger's form with lags 0.0455 and 0.3, so the state-space model
 /// is the same physics as the determinant: the flutter speed and frequency agree to the
-/// refinement tolerances (1e-12), checked at the 1e-6.
+/// refinement tolerances. Measured: 1.4e-15 on both.
 #[test]
 fn jones_statespace_equals_the_determinant() {
-    const SAME_PHYSICS_RTOL: f64 = 1e-6;
+    const SAME_PHYSICS_RTOL: f64 = 1.5e-14;
     let m = model("hodges_pierce_jones");
     let mut spec = m.rfa().clone();
     spec.set_gammas(vec![0.0455, 0.3]).unwrap();
@@ -85,21 +89,29 @@ fn jones_statespace_equals_the_determinant() {
         "Jones: state space U = {:.12} w = {:.12}; determinant U = {:.12} w = {:.12}",
         f.speed, f.frequency, d.speed, d.frequency
     );
-    assert!(rel(f.speed, d.speed) < SAME_PHYSICS_RTOL);
-    assert!(rel(f.frequency, d.frequency) < SAME_PHYSICS_RTOL);
+    within(
+        "Jones lags: state space vs determinant, speed",
+        rel(f.speed, d.speed),
+        SAME_PHYSICS_RTOL,
+    );
+    within(
+        "Jones lags: state space vs determinant, frequency",
+        rel(f.frequency, d.frequency),
+        SAME_PHYSICS_RTOL,
+    );
     assert_eq!(f.onset, Some(true));
 }
 
-/// Flutter speed error of the 4-lag RFA (k_max = 1) against the exact-Theodorsen determinant:
-/// the 0.5 % (speed) and 3 % (frequency). Measured: at most 0.32 % (hodges_pierce_jones,
-/// whose 4-lag fit of the Jones C is not its exact 2-lag form) on the speed; frequency at most
-/// 0.33 % except dimitriadis_book: 3.34 %. That model flutters at k = 0.064, below the first lag
-/// of the k_max = 1 rule (0.068), where a 4-lag fit cannot follow C(k); its shipped model file
-/// therefore fits on k_max = 0.5, which brings the frequency to 0.35 % (checked below).
+/// Flutter speed error of the 4-lag RFA (auto lags, sampled to k = 1 at least) against the
+/// exact-Theodorsen determinant. Measured: speed at most 1.6e-3 (ha145a_cg37), frequency at most
+/// 4.0e-3 (dimitriadis_book, which flutters at k = 0.064). The bounds are 3× and 2.5× that: the
+/// fit's accuracy, not round-off, so a change of the fit moves them. If a model flutters below
+/// its first lag, a fit cannot follow C(k) there: the shipped rfa block must then cover k_F
+/// (checked below; the seed's rule put dimitriadis_book's first lag above its k_F).
 #[test]
 fn four_lag_statespace_is_close_to_the_references_for_every_model() {
     const SPEED_RTOL: f64 = 0.005;
-    const FREQUENCY_RTOL: f64 = 0.03;
+    const FREQUENCY_RTOL: f64 = 0.01;
     for name in SHIPPED_MODELS {
         let m = model(name);
         let d = first_determinant_flutter(&m);
@@ -115,9 +127,17 @@ fn four_lag_statespace_is_close_to_the_references_for_every_model() {
             100.0 * ew,
             d.reduced_frequency
         );
-        assert!(eu < SPEED_RTOL, "{name}");
+        within(
+            &format!("{name} 4-lag state space vs determinant, speed"),
+            eu,
+            SPEED_RTOL,
+        );
         if d.reduced_frequency >= fit.realization.lags()[0] {
-            assert!(ew < FREQUENCY_RTOL, "{name}");
+            within(
+                &format!("{name} 4-lag state space vs determinant, frequency"),
+                ew,
+                FREQUENCY_RTOL,
+            );
         } else {
             // Below the lag range: the shipped rfa block must cover it.
             let own = m.fit_rfa().unwrap();
@@ -133,7 +153,16 @@ fn four_lag_statespace_is_close_to_the_references_for_every_model() {
                 d.reduced_frequency >= own.realization.lags()[0],
                 "{name}: the shipped rfa must cover k_F"
             );
-            assert!(gu < SPEED_RTOL && gw < FREQUENCY_RTOL, "{name}");
+            within(
+                &format!("{name} shipped fit vs determinant, speed"),
+                gu,
+                SPEED_RTOL,
+            );
+            within(
+                &format!("{name} shipped fit vs determinant, frequency"),
+                gw,
+                FREQUENCY_RTOL,
+            );
         }
     }
 }
@@ -142,6 +171,8 @@ fn four_lag_statespace_is_close_to_the_references_for_every_model() {
 /// static divergence (closed form for the section) to the refinement tolerance.
 #[test]
 fn statespace_divergence_is_the_static_one() {
+    // Measured: 1.3e-16 (both refine det(K − ½ρU²A0) with A0 = Q(0) exactly).
+    const DIVERGENCE_RTOL: f64 = 2e-15;
     for name in ["hodges_pierce", "ha145a_cg37"] {
         let m = model(name);
         let fit = m.fit_rfa().unwrap();
@@ -149,7 +180,11 @@ fn statespace_divergence_is_the_static_one() {
         let stat = divergence_speeds(m.system()).unwrap();
         println!("{name}: state space {:?} static {:?}", s.divergence, stat);
         assert_eq!(s.divergence.len(), 1);
-        assert!(rel(s.divergence[0].speed, stat[0].speed) < 1e-10);
+        within(
+            &format!("{name} state-space vs static divergence"),
+            rel(s.divergence[0].speed, stat[0].speed),
+            DIVERGENCE_RTOL,
+        );
     }
 }
 
@@ -339,10 +374,11 @@ fn hysteretic_sweep_reports_exactly_the_lag_roots() {
     }
 }
 
-/// A refined crossing is checked: at the returned speed |Re λ| is round-off (measured below
-/// 1e-12 of |λ| on every shipped model), below the sweep's own CROSSING_RESIDUAL.
+/// A refined crossing is checked: at the returned speed |Re λ| is round-off. Measured: at most
+/// 1.9e-14 of |λ| (dimitriadis_dn); the sweep's own check (CROSSING_RESIDUAL, 1e-8) only warns.
 #[test]
 fn refined_crossings_are_neutral() {
+    const NEUTRAL_RTOL: f64 = 2e-13;
     use fluttersim::statespace::Hysteretic;
     for name in SHIPPED_MODELS {
         let m = model(name);
@@ -364,14 +400,10 @@ fn refined_crossings_are_neutral() {
                         .total_cmp(&(b.im - f.frequency).abs())
                 })
                 .unwrap();
-            println!(
-                "{name} at {:.6}: Re λ / |λ| = {:.2e}",
-                f.speed,
-                nearest.re / nearest.norm()
-            );
-            assert!(
-                nearest.re.abs() < fluttersim::stability::sweep::CROSSING_RESIDUAL * nearest.norm(),
-                "{name}"
+            within(
+                &format!("{name} |Re λ|/|λ| at the refined crossing {:.6}", f.speed),
+                nearest.re.abs() / nearest.norm(),
+                NEUTRAL_RTOL,
             );
         }
     }

@@ -53,24 +53,20 @@ fn c_limits_at_zero_and_infinity() {
     }
 }
 
+/// C(−k) = conj C(k) for both forms, real and imaginary parts (C is the transform of a real
+/// indicial response).
 #[test]
 fn negative_frequency_is_the_conjugate() {
-    for k in [0.01, 0.3, 4.0] {
-        assert_relative_eq!(
-            theodorsen_exact(-k).im,
-            -theodorsen_exact(k).im,
-            epsilon = ROUNDOFF
-        );
-        assert_relative_eq!(
-            theodorsen_jones(-k).re,
-            theodorsen_jones(k).re,
-            epsilon = ROUNDOFF
-        );
+    for kind in [TheodorsenKind::Exact, TheodorsenKind::Jones] {
+        for k in [0.01, 0.3, 4.0] {
+            let d = (kind.c(-k) - kind.c(k).conj()).norm();
+            common::within(&format!("{kind:?}: |C(-{k}) - conj C({k})|"), d, ROUNDOFF);
+        }
     }
 }
 
 /// R. T. Jones' approximation is within 2.5 % of the exact function over the k range of
-/// flutter (its known accuracy; e.g. Bisplinghoff et al. §5-6). Measured maximum: 1.9 %.
+/// flutter (its known accuracy; e.g. Bisplinghoff et al. §5-6). Measured maximum: 2.34 %.
 #[test]
 fn jones_is_close_to_exact() {
     const JONES_TOL: f64 = 0.025;
@@ -80,17 +76,29 @@ fn jones_is_close_to_exact() {
         let e = theodorsen_exact(k);
         worst = worst.max((theodorsen_jones(k) - e).norm() / e.norm());
     }
-    println!("max |C_jones - C| / |C| on [0, 2] = {worst:.4}");
-    assert!(worst < JONES_TOL);
+    common::within("Jones vs exact C(k) on [0, 2]", worst, JONES_TOL);
 }
 
+/// The library's Jones C(k) has the seed's lags: it equals the pole-residue form
+/// `½ + r₁/(s + 0.0455) + r₂/(s + 0.3)`, s = ik, with the residues of the seed's numerator
+/// `N(s) = 0.01365 + 0.2808 s + s²/2` at those poles, to round-off at every k from 1e-3 to 2e4;
+/// a rational function of this degree equal to it there has exactly these poles.
 #[test]
 fn jones_has_the_lags_of_the_seed() {
-    // Denominator 0.01365 + 0.3455 s + s^2 vanishes at s = -0.0455 and s = -0.3.
-    for root in [-0.0455_f64, -0.3] {
-        let d = 0.01365 + 0.3455 * root + root * root;
-        assert!(d.abs() < 1e-15);
+    use num_complex::Complex64;
+    const POLE_FORM_RTOL: f64 = 1e-14;
+    let n = |s: f64| 0.01365 + 0.2808 * s + 0.5 * s * s;
+    let (p1, p2) = (0.0455, 0.3);
+    let (r1, r2) = (n(-p1) / (p2 - p1), n(-p2) / (p1 - p2));
+    let mut worst: f64 = 0.0;
+    for i in 0..=400 {
+        let k = 1e-3 * 1.025f64.powi(i);
+        let s = Complex64::new(0.0, k);
+        let pole_form = 0.5 + r1 / (s + p1) + r2 / (s + p2);
+        worst = worst.max((theodorsen_jones(k) - pole_form).norm());
     }
+    // Measured: 5.6e-16.
+    common::within("Jones C(k) vs its pole-residue form", worst, POLE_FORM_RTOL);
 }
 
 /// Steady limit: lift 2πρU²bθ, up for nose-up θ, acting at the quarter chord

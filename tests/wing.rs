@@ -6,7 +6,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{model, model_edited, rel};
+use common::{model, model_edited, rel, within};
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::pk::pk_sweep;
 use fluttersim::stability::sweep::statespace_sweep;
@@ -30,14 +30,14 @@ fn determinant_first(m: &Model) -> fluttersim::stability::FlutterPoint {
 
 /// With the centre of mass on the elastic axis the assumed modes are the exact uncoupled beam
 /// modes: ω_b = (β l)² √(EI/(m l⁴)) and ω_t = (2j − 1)π/(2l) √(GJ/I_α) to quadrature round-off
-/// (measured 3e-15). Goland's coupled wing (centre of mass 10 % of chord behind the elastic
+/// (measured 1.1e-15). Goland's coupled wing (centre of mass 10 % of chord behind the elastic
 /// axis): 48.152, 95.703, 243.738 rad/s with 4 + 4 modes; with 6 + 6 modes an independent
 /// Rayleigh–Ritz in numpy (trapezoid rule on 20 001 points, the textbook cosh/cos form) gives
-/// the same to 1e-8. Published values (REFERENCE_CASES: "≈ 49–50, 96–97, 244–249 rad/s", from beam finite
+/// the same to 6.2e-10 (the trapezoid rule's error). Published values (REFERENCE_CASES: "≈ 49–50, 96–97, 244–249 rad/s", from beam finite
 /// elements and other discretizations) are within 2 %; the windows below allow that.
 #[test]
 fn in_vacuo_frequencies_are_the_beam_formulas() {
-    const QUADRATURE_RTOL: f64 = 1e-12;
+    const QUADRATURE_RTOL: f64 = 1.2e-14;
     let uncoupled = model_edited("goland", |v| {
         v["wing"]["center_of_gravity"] = serde_json::json!(0.33);
     });
@@ -71,7 +71,11 @@ fn in_vacuo_frequencies_are_the_beam_formulas() {
             mode.name, mode.frequency, omega
         );
         assert_eq!(&mode.name, name);
-        assert!(rel(mode.frequency, *omega) < QUADRATURE_RTOL);
+        within(
+            &format!("uncoupled Goland {name} vs beam formula"),
+            rel(mode.frequency, *omega),
+            QUADRATURE_RTOL,
+        );
     }
     let coupled = model("goland");
     let f: Vec<f64> = coupled
@@ -81,7 +85,7 @@ fn in_vacuo_frequencies_are_the_beam_formulas() {
         .map(|m| m.frequency)
         .collect();
     println!("Goland coupled: {f:.3?}");
-    const INDEPENDENT_RTOL: f64 = 1e-7;
+    const INDEPENDENT_RTOL: f64 = 6e-9;
     let six: Vec<f64> = goland(6, 6)
         .system()
         .wind_off_modes()
@@ -90,7 +94,11 @@ fn in_vacuo_frequencies_are_the_beam_formulas() {
         .collect();
     for (ours, numpy) in six.iter().zip([48.15225626, 95.70258221, 243.73481787]) {
         println!("6 + 6 modes: {ours:.8} rad/s, numpy {numpy:.8}");
-        assert!(rel(*ours, numpy) < INDEPENDENT_RTOL, "{ours} vs {numpy}");
+        within(
+            &format!("Goland 6 + 6 in-vacuo {numpy:.3} rad/s vs numpy"),
+            rel(*ours, numpy),
+            INDEPENDENT_RTOL,
+        );
     }
     assert!((47.5..=50.0).contains(&f[0]), "{}", f[0]);
     assert!((95.0..=97.0).contains(&f[1]), "{}", f[1]);
@@ -114,8 +122,16 @@ fn goland_flutter_is_the_published_strip_theory_result() {
         100.0 * rel(d.frequency, 70.7),
         d.mode
     );
-    assert!(rel(d.speed, 137.2) < PUBLISHED_RTOL);
-    assert!(rel(d.frequency, 70.7) < PUBLISHED_RTOL);
+    within(
+        "Goland flutter speed vs 137.2 m/s (Goland 1945)",
+        rel(d.speed, 137.2),
+        PUBLISHED_RTOL,
+    );
+    within(
+        "Goland flutter frequency vs 70.7 rad/s (Goland 1945)",
+        rel(d.frequency, 70.7),
+        PUBLISHED_RTOL,
+    );
 }
 
 /// Determinant and p-k on the wing agree to their refinement (measured 2e-14), the state space
@@ -142,8 +158,26 @@ fn determinant_pk_and_state_space_agree_on_the_wing() {
         rel(f.frequency, d.frequency),
         100.0 * fit.report.max_rel_error
     );
-    assert!(rel(p.speed, d.speed) < ROUTES_RTOL && rel(p.frequency, d.frequency) < ROUTES_RTOL);
-    assert!(rel(f.speed, d.speed) < FIT_RTOL && rel(f.frequency, d.frequency) < FIT_RTOL);
+    within(
+        "Goland p-k vs determinant, speed",
+        rel(p.speed, d.speed),
+        ROUTES_RTOL,
+    );
+    within(
+        "Goland p-k vs determinant, frequency",
+        rel(p.frequency, d.frequency),
+        ROUTES_RTOL,
+    );
+    within(
+        "Goland state space vs determinant, speed",
+        rel(f.speed, d.speed),
+        FIT_RTOL,
+    );
+    within(
+        "Goland state space vs determinant, frequency",
+        rel(f.frequency, d.frequency),
+        FIT_RTOL,
+    );
     assert_eq!(f.mode, p.mode);
     let c = fluttersim::stability::check::statespace_against_pk(m.system(), &s).unwrap();
     assert!(fluttersim::stability::check::warnings(&c).is_empty());
@@ -166,12 +200,10 @@ fn flutter_converges_with_the_number_of_modes() {
             d.frequency,
             (d.frequency - reference.frequency) / reference.frequency
         );
+        let what = format!("Goland {nb} + {nt} modes vs 16 + 16, flutter speed");
         match nb {
-            2 => assert!(rel(d.speed, reference.speed) < TWO_MODES_RTOL),
-            n if n >= 4 => assert!(
-                rel(d.speed, reference.speed) < FOUR_MODES_RTOL,
-                "{nb} + {nt}"
-            ),
+            2 => within(&what, rel(d.speed, reference.speed), TWO_MODES_RTOL),
+            n if n >= 4 => within(&what, rel(d.speed, reference.speed), FOUR_MODES_RTOL),
             _ => {}
         }
     }
@@ -228,7 +260,11 @@ fn impulse_response_grows_above_and_decays_below_flutter() {
             r.critical_mode.name,
             if grows { "torsion1" } else { "bending3" }
         );
-        assert!(rel(measured, r.predicted_growth_rate) < GROWTH_RTOL);
+        within(
+            &format!("Goland at {factor} U_F: measured vs predicted growth rate"),
+            rel(measured, r.predicted_growth_rate),
+            GROWTH_RTOL,
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -294,7 +330,11 @@ fn slow_gust_gives_the_static_aeroelastic_lift() {
         "slow gust on Goland at {u} m/s: peak lift {peak:.3} N, static aeroelastic {lift:.3} N ({:.1e}), rigid {rigid:.3} N",
         rel(peak, lift)
     );
-    assert!(rel(peak, lift) < QUASI_STEADY_RTOL);
+    within(
+        "Goland slow gust: peak lift vs static aeroelastic lift",
+        rel(peak, lift),
+        QUASI_STEADY_RTOL,
+    );
     assert!(
         lift > 1.03 * rigid && lift < 1.07 * rigid,
         "{lift} vs rigid {rigid}"
@@ -357,10 +397,19 @@ fn continuation_equals_full_solves() {
             b.flutter.iter().map(|p| p.speed).collect::<Vec<_>>(),
             a.continuation_fallbacks
         );
-        assert!(worst < SAME_RTOL, "{}", m.name());
+        within(
+            &format!("{}: continuation vs full eigensolve, eigenvalues", m.name()),
+            worst,
+            SAME_RTOL,
+        );
         assert_eq!(a.flutter.len(), b.flutter.len());
         for (p, q) in a.flutter.iter().zip(&b.flutter) {
-            assert!(rel(p.speed, q.speed) < CROSSING_RTOL && p.mode == q.mode);
+            within(
+                &format!("{}: continuation vs full, crossing {}", m.name(), p.mode),
+                rel(p.speed, q.speed),
+                CROSSING_RTOL,
+            );
+            assert_eq!(p.mode, q.mode);
         }
     }
 }

@@ -28,7 +28,7 @@ enum Format {
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
-    /// Model file (JSON, see README).
+    /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
     /// Airspeed of the state space (model units); not used by --format model.

@@ -16,7 +16,7 @@ use fluttersim::Model;
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
-    /// Model file (JSON, see README).
+    /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
     /// Number of lags, placed by γn = 1.7 k_max n²/(nl + 1)² (default: the model's `rfa.lags`).
@@ -130,6 +130,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             "k_samples": k.len(),
             "weighting": spec.weighting().name(),
             "gammas": a.lags(),
+            "lag_choice": r.lag_choice,
             "max_rel_error": r.max_rel_error,
             "rms_error": r.rms_error,
             "worst_k": r.worst_k,
@@ -156,14 +157,14 @@ fn run(args: Args) -> anyhow::Result<()> {
     writeln!(t, "aero       {}", system.aero().describe())?;
     writeln!(
         t,
-        "samples    {} on [0, {}]   exact at k = 0: {}   exact at: {:?}   weighting: {}",
+        "samples    {} on [0, {:.4}]   exact at k = 0: {}   exact at: {:?}   weighting: {}",
         k.len(),
         spec.k_max(system),
         spec.exact_at_zero(),
         spec.exact_at(),
         spec.weighting().name()
     )?;
-    writeln!(t, "lags       {:?}", a.lags())?;
+    writeln!(t, "lags       {}: {:?}", r.lag_choice, a.lags())?;
     if let Some(o) = &r.lag_optimization {
         writeln!(
             t,

@@ -41,7 +41,7 @@ impl Method {
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
-    /// Model file (JSON, see README "Model file format").
+    /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
     /// Analysis method.

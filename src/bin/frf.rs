@@ -25,7 +25,7 @@ struct Args {
     /// Airspeed (model units); must be below the first instability.
     #[arg(long)]
     speed: f64,
-    /// Model file (JSON, see README).
+    /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
     /// Impulse of the logged response: impulse-plunge | impulse-pitch (a section), or

@@ -34,7 +34,7 @@ struct Args {
     /// Airspeed (model units: m/s, or U/(b ω_θ) for a nondimensional model).
     #[arg(long)]
     speed: f64,
-    /// Model file (JSON, see README).
+    /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
     /// Simulated time (s) [default: 5, or 20 periods of the slowest mode if longer].
@@ -66,7 +66,7 @@ struct Args {
     /// Stop when max(|h|/b, |θ|) exceeds this (a diverging run is an outcome, not an error).
     #[arg(long, default_value_t = job::DEFAULT_MAX_AMPLITUDE)]
     max_amplitude: f64,
-    /// MCAP output (default `logs/<model>_<speed>.mcap`).
+    /// MCAP output (default `logs/<model>_<speed>_<input>.mcap`, e.g. logs/wind_tunnel_wing_25_impulse-plunge.mcap).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Also draw h, θ, lift and moment against time with the predicted envelope (SVG).

@@ -46,3 +46,16 @@ pub fn without_g(name: &str) -> Model {
         v["section"].as_object_mut().unwrap().remove("g");
     })
 }
+
+/// Checks `measured <= tolerance` and records the measurement. Every cross-check prints
+/// `measured <what>: <value> (tolerance <tol>)`, so that
+/// `cargo test --release -- --nocapture --test-threads 1 | grep '^measured'` lists what each
+/// check measures beside what it enforces (docs/validation.md). A NaN measurement fails.
+#[track_caller]
+pub fn within(what: &str, measured: f64, tolerance: f64) {
+    println!("measured {what}: {measured:.2e} (tolerance {tolerance:.1e})");
+    assert!(
+        measured <= tolerance,
+        "{what}: measured {measured:.3e}, above the tolerance {tolerance:.1e}"
+    );
+}
