@@ -254,6 +254,9 @@ pub enum LogError {
     /// Drawing a plot failed.
     #[error("cannot draw the plot {path}: {message}")]
     Plot { path: PathBuf, message: String },
+    /// A channel's schema or message cannot be written as Foxglove reads it.
+    #[error("channel {topic}: {problem}")]
+    Schema { topic: String, problem: String },
 }
 
 /// Errors from time integration.

@@ -18,13 +18,14 @@ use crate::io::model_file::Model;
 use crate::linalg::eigenvalues_real;
 use crate::log::{common_metadata, McapRecorder, RecorderOptions};
 use crate::rfa::{matrix_rows, Fit, Realization};
+use crate::scene;
 use crate::sim::{
     simulate, Excitation, Gust, Integrator, PeakTracker, Recorder, Sample, SimSettings, StopReason,
     Tee,
 };
 use crate::stability::sweep::statespace_sweep;
 use crate::statespace::{Hysteretic, StateSpace};
-use crate::system::AeroelasticSystem;
+use crate::system::{AeroelasticSystem, Visual, WingVisual};
 
 /// Everything that can stop a simulate job.
 #[derive(Debug, Error)]
@@ -202,6 +203,22 @@ pub const GROWTH_FIT_FROM: f64 = 0.3;
 /// Points kept for plots.
 const PLOT_POINTS: u64 = 4000;
 
+/// The largest drawn deformation of a wing over a run (the first pass of a wing's simulation).
+struct WingExtent<'a> {
+    visual: &'a WingVisual,
+    largest: f64,
+}
+
+impl Recorder for WingExtent<'_> {
+    fn record(&mut self, s: &Sample) -> Result<(), LogError> {
+        let n = self.visual.deflection.ncols();
+        if let Some(q) = s.state.get(..n) {
+            self.largest = self.largest.max(scene::wing_extent(self.visual, q));
+        }
+        Ok(())
+    }
+}
+
 /// Collects peaks of every displacement output and a decimated history while samples stream
 /// to the log.
 struct Observer {
@@ -216,7 +233,7 @@ impl Recorder for Observer {
         for (p, y) in self.peaks.iter_mut().zip(s.outputs) {
             p.push(s.t_s, *y);
         }
-        if self.count % self.every == 0 {
+        if self.count.is_multiple_of(self.every) {
             let mut row = Vec::with_capacity(s.outputs.len() + 1);
             row.push(s.t_s);
             row.extend_from_slice(s.outputs);
@@ -438,7 +455,28 @@ pub fn run(
         (_, None) => unreachable!("an impulse has its input index"),
     };
 
-    let metadata = job_metadata(model, settings, hysteretic, &critical, &modes, &eig);
+    // A wing is drawn with its deformation exaggerated: a first pass finds the largest one.
+    let view_scale = match system.visual() {
+        Visual::Wing(v) => {
+            let mut extent = WingExtent {
+                visual: v,
+                largest: 0.0,
+            };
+            simulate(&ss, &excitation, &sim_settings, &mut extent, interrupt)?;
+            Some(scene::view_scale(v, extent.largest))
+        }
+        _ => None,
+    };
+    let mut metadata = job_metadata(model, settings, hysteretic, &critical, &modes, &eig);
+    if let Some(scale) = view_scale {
+        let mut view = BTreeMap::new();
+        view.insert("deformation_scale".to_string(), scale.to_string());
+        view.insert(
+            "note".to_string(),
+            "/scene draws the wing's deflection and twist multiplied by deformation_scale".into(),
+        );
+        metadata.push(("view", view));
+    }
     let rfa_json = rfa_attachment(&fit, gust_fit.as_ref());
     let attachments = [(
         "rfa.json",
@@ -453,6 +491,7 @@ pub fn run(
         &ss,
         RecorderOptions {
             gust: gust_fit.is_some(),
+            view_scale,
             ..RecorderOptions::default()
         },
     )?;

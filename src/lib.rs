@@ -48,6 +48,7 @@ pub mod linalg;
 pub mod log;
 pub mod plot;
 pub mod rfa;
+pub mod scene;
 pub mod section;
 pub mod sim;
 pub mod stability;

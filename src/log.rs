@@ -2,22 +2,37 @@
 //!
 //! Every file is written under a temporary name in the destination directory and renamed when
 //! complete, so an interrupted or failed run never leaves a broken file under the final name.
-//! MCAP specifics (see shared/MCAP_FOXGLOVE.md): zstd (level 1) chunks of 1 MiB, JSON messages with
-//! JSON-Schema schemas, metadata and attachments written before the first schema, `finish()`
-//! called explicitly, times in nanoseconds from t = 0, no `null` in number fields.
+//! MCAP specifics (see shared/MCAP_FOXGLOVE.md): zstd (level 1) chunks of 1 MiB, metadata and
+//! attachments written before the first schema, `finish()` called explicitly, times in
+//! nanoseconds from t = 0, no `null` in number fields.
+//!
+//! Two kinds of channel, and no schema written by hand:
+//! - Foxglove's own messages (`foxglove.FrameTransform`, `foxglove.SceneUpdate`) are the types
+//!   of the Foxglove SDK crate, protobuf-encoded with their **official descriptors**
+//!   ([`McapLog::foxglove_channel`]).
+//! - fluttersim's topics are JSON, with JSON Schemas **generated from the Rust types** that are
+//!   serialized ([`McapLog::json_channel`], `schemars`), or, for the per-model output topics,
+//!   from the same layout the messages are written from ([`topic_schema`]). Every schema keeps
+//!   to what Foxglove's JSON-Schema parser reads: every object has `properties`, no `$ref`, no
+//!   union types, no arrays of arrays ([`foxglove_schema_problems`] checks it).
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use foxglove::schemas::{FrameTransform, SceneUpdate};
+use foxglove::Encode;
+use schemars::JsonSchema;
+use serde::Serialize;
 use serde_json::{json, Value};
 
 use crate::error::LogError;
 use crate::io::model_file::Model;
-use crate::stability::{FlutterPoint, ModeTable};
+use crate::scene;
+use crate::stability::{DivergencePoint, FlutterModeShape, FlutterPoint, ModeTable};
 use crate::statespace::StateSpace;
-use crate::system::{AeroelasticSystem, TopicLayout, Visual};
+use crate::system::{AeroelasticSystem, TopicLayout, Visual, WingVisual};
 
 /// The program version written into every log's metadata.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -137,29 +152,98 @@ impl McapLog {
         self.writer.as_mut().expect("present until finish")
     }
 
-    /// Adds a JSON channel with a JSON-Schema schema; returns its id.
+    /// Adds a JSON channel with a JSON-Schema schema; returns its id. The schema must keep to
+    /// Foxglove's parser ([`foxglove_schema_problems`]): a schema it cannot read is an error
+    /// here, not a channel Foxglove silently drops.
     pub fn channel(
         &mut self,
         topic: &str,
         schema_name: &str,
         schema: &Value,
     ) -> Result<u16, LogError> {
+        if let Some(problem) = foxglove_schema_problems(schema).into_iter().next() {
+            return Err(LogError::Schema {
+                topic: topic.to_string(),
+                problem,
+            });
+        }
+        let bytes = serde_json::to_vec(schema).unwrap_or_default();
+        self.add_channel(topic, schema_name, "jsonschema", &bytes, "json")
+    }
+
+    /// Adds a JSON channel whose schema is generated from the message type `T`.
+    pub fn json_channel<T: JsonSchema>(&mut self, topic: &str) -> Result<u16, LogError> {
+        let schema = json_schema_of::<T>();
+        let name = schema["title"].as_str().unwrap_or(topic).to_string();
+        self.channel(topic, &name, &schema)
+    }
+
+    /// Adds a channel of one of Foxglove's own message types, with its official schema (the
+    /// protobuf descriptor the Foxglove SDK ships).
+    pub fn foxglove_channel<T: Encode>(&mut self, topic: &str) -> Result<u16, LogError> {
+        let schema = T::get_schema().ok_or_else(|| LogError::Schema {
+            topic: topic.to_string(),
+            problem: format!("{} has no schema", std::any::type_name::<T>()),
+        })?;
+        let encoding = T::get_message_encoding();
+        self.add_channel(
+            topic,
+            &schema.name,
+            &schema.encoding,
+            &schema.data,
+            &encoding,
+        )
+    }
+
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: &[u8],
+        message_encoding: &str,
+    ) -> Result<u16, LogError> {
         let path = self.path.clone();
         let mcap_err = |source| LogError::Mcap {
             path: path.clone(),
             source,
         };
-        let bytes = serde_json::to_vec(schema).expect("a Value serializes");
         let sid = self
             .writer()
-            .add_schema(schema_name, "jsonschema", &bytes)
+            .add_schema(schema_name, schema_encoding, schema)
             .map_err(mcap_err)?;
         let cid = self
             .writer()
-            .add_channel(sid, topic, "json", &BTreeMap::new())
+            .add_channel(sid, topic, message_encoding, &BTreeMap::new())
             .map_err(mcap_err)?;
         self.topics.insert(cid, topic.to_string());
         Ok(cid)
+    }
+
+    /// Writes one message of a Foxglove type on a [`McapLog::foxglove_channel`].
+    pub fn write_foxglove<T: Encode>(
+        &mut self,
+        channel: u16,
+        t_s: f64,
+        message: &T,
+    ) -> Result<(), LogError> {
+        let mut buf = Vec::with_capacity(message.encoded_len().unwrap_or(256));
+        message.encode(&mut buf).map_err(|e| LogError::Schema {
+            topic: self.topics.get(&channel).cloned().unwrap_or_default(),
+            problem: format!("cannot encode the message: {e}"),
+        })?;
+        self.write_bytes(channel, t_s, &buf)
+    }
+
+    /// Writes one serializable message on a JSON channel (refusing non-finite numbers).
+    pub fn write_json<T: Serialize>(
+        &mut self,
+        channel: u16,
+        t_s: f64,
+        message: &T,
+    ) -> Result<(), LogError> {
+        let value = serde_json::to_value(message).unwrap_or(Value::Null);
+        self.write(channel, t_s, &value)
     }
 
     /// Writes one JSON message at time `t_s` (seconds from 0, non-decreasing).
@@ -168,12 +252,12 @@ impl McapLog {
         if let Some(field) = find_null(message, "") {
             return Err(LogError::NonFinite { topic, t_s, field });
         }
-        let bytes = serde_json::to_vec(message).expect("a Value serializes");
+        let bytes = serde_json::to_vec(message).unwrap_or_default();
         self.write_bytes(channel, t_s, &bytes)
     }
 
-    /// Writes one pre-serialized JSON message (the caller guarantees a JSON object with no
-    /// non-finite number); times as in [`McapLog::write`].
+    /// Writes one pre-encoded message (for JSON channels the caller guarantees a JSON object
+    /// with no non-finite number); times as in [`McapLog::write`].
     pub fn write_bytes(&mut self, channel: u16, t_s: f64, bytes: &[u8]) -> Result<(), LogError> {
         let t_ns = (t_s * 1e9).round();
         if !(t_ns.is_finite() && t_ns >= 0.0 && t_ns < u64::MAX as f64) {
@@ -270,13 +354,64 @@ fn find_null(v: &Value, at: &str) -> Option<String> {
     }
 }
 
-/// A JSON-Schema object with number fields.
-pub fn number_schema(title: &str, fields: &[&str]) -> Value {
-    let props: serde_json::Map<String, Value> = fields
-        .iter()
-        .map(|f| ((*f).to_string(), json!({"type": "number"})))
-        .collect();
-    json!({"title": title, "type": "object", "properties": props, "required": fields})
+/// The JSON Schema of `T` as Foxglove reads it: draft 2020-12 with every subschema inlined (no
+/// `$ref`, which Foxglove's parser does not follow), titled by `#[schemars(title)]`.
+pub fn json_schema_of<T: JsonSchema>() -> Value {
+    let generator = schemars::generate::SchemaSettings::draft2020_12()
+        .with(|s| s.inline_subschemas = true)
+        .into_generator();
+    let schema = generator.into_root_schema_for::<T>();
+    let mut v = serde_json::to_value(&schema).unwrap_or(Value::Null);
+    if let Value::Object(o) = &mut v {
+        o.remove("$schema");
+    }
+    v
+}
+
+/// What Foxglove's JSON-Schema parser (`parseJsonSchema` of its open-source app and of
+/// Lichtblick) cannot read in `schema`, one problem per entry with its path: an object without
+/// `properties` (the parser walks them and throws, and the channel is dropped), a `$ref`, a
+/// union of types (`["number", "null"]`, `anyOf`, `oneOf`), an array without `items` or of
+/// arrays.
+pub fn foxglove_schema_problems(schema: &Value) -> Vec<String> {
+    fn walk(v: &Value, at: &str, out: &mut Vec<String>) {
+        let Value::Object(o) = v else {
+            out.push(format!("{at}: a schema must be an object"));
+            return;
+        };
+        for key in ["$ref", "anyOf", "oneOf", "allOf"] {
+            if o.contains_key(key) {
+                out.push(format!(
+                    "{at}: `{key}` (Foxglove reads plain, inlined types only)"
+                ));
+            }
+        }
+        match o.get("type") {
+            Some(Value::String(t)) if t == "object" => match o.get("properties") {
+                Some(Value::Object(props)) => {
+                    for (k, p) in props {
+                        walk(p, &format!("{at}.{k}"), out);
+                    }
+                }
+                _ => out.push(format!("{at}: an object without `properties`")),
+            },
+            Some(Value::String(t)) if t == "array" => match o.get("items") {
+                Some(items) => {
+                    if items.get("type").and_then(Value::as_str) == Some("array") {
+                        out.push(format!("{at}: an array of arrays"));
+                    }
+                    walk(items, &format!("{at}[]"), out);
+                }
+                None => out.push(format!("{at}: an array without `items`")),
+            },
+            Some(Value::String(_)) => {}
+            Some(other) => out.push(format!("{at}: type {other} (one type per field)")),
+            None => out.push(format!("{at}: no `type`")),
+        }
+    }
+    let mut out = Vec::new();
+    walk(schema, "$", &mut out);
+    out
 }
 
 /// The common metadata of every log: program version, model name and file.
@@ -294,107 +429,172 @@ pub fn common_metadata(
     vec![("program", program), ("model", m), ("settings", settings)]
 }
 
-/// Writes a stability sweep: one `/flutter/modes` message per speed
-/// `{speed, modes: [{name, frequency, damping, g, re, im}]}` with the log time equal to the
-/// speed in model units (so Foxglove's timeline reads airspeed), and one `/flutter/crossings`
-/// message after the last speed.
+/// One mode at one speed of `/flutter/modes`.
+#[derive(Serialize, JsonSchema)]
+struct ModeMsg<'a> {
+    /// The wind-off mode the branch continues from.
+    name: &'a str,
+    /// Frequency |Im λ| (rad/s, or the model's frequency unit).
+    frequency: f64,
+    /// The same in Hz (cycles per unit time).
+    frequency_hz: f64,
+    /// Damping ratio ζ = −Re λ/|λ|.
+    damping: f64,
+    /// Nastran's structural damping g = 2ζ.
+    g: f64,
+    /// Re λ.
+    re: f64,
+    /// Im λ.
+    im: f64,
+}
+
+/// `/flutter/modes`: every mode at one airspeed.
+#[derive(Serialize, JsonSchema)]
+#[schemars(title = "fluttersim.FlutterModes")]
+struct ModesMsg<'a> {
+    /// Airspeed (model units).
+    speed: f64,
+    modes: Vec<ModeMsg<'a>>,
+}
+
+/// A stability boundary of the sweep.
+#[derive(Serialize, JsonSchema)]
+struct CrossingMsg<'a> {
+    /// `flutter` (an oscillatory mode's damping crosses zero) or `divergence` (a static root).
+    kind: &'a str,
+    /// Airspeed (model units).
+    speed: f64,
+    /// Frequency at the crossing (0 for divergence).
+    frequency: f64,
+    /// Reduced frequency k = ωb/U (0 for divergence).
+    reduced_frequency: f64,
+    /// The mode that crosses (`static` for divergence).
+    mode: &'a str,
+    /// `unstable` (damping becomes negative with increasing speed), `stable`, or `unknown`.
+    onset: &'a str,
+}
+
+/// `/flutter/crossings`: every flutter and divergence speed found, in order of speed.
+#[derive(Serialize, JsonSchema)]
+#[schemars(title = "fluttersim.FlutterCrossings")]
+struct CrossingsMsg<'a> {
+    crossings: Vec<CrossingMsg<'a>>,
+}
+
+/// What a stability sweep log holds.
+#[derive(Debug, Clone, Copy)]
+pub struct SweepLog<'a> {
+    /// `statespace` or `pk`.
+    pub method: &'a str,
+    pub table: &'a ModeTable,
+    pub flutter: &'a [FlutterPoint],
+    pub divergence: &'a [DivergencePoint],
+    /// Flutter modes to animate in `/flutter/mode_shape` (models with a wing visual).
+    pub shapes: &'a [FlutterModeShape],
+}
+
+/// Frames per period of an animated flutter mode, and periods shown.
+pub const MODE_FRAMES_PER_PERIOD: usize = 48;
+/// Periods of each animated flutter mode.
+pub const MODE_PERIODS: usize = 3;
+
+/// Writes a stability sweep: one `/flutter/modes` message per speed with the log time equal to
+/// the speed in model units (so Foxglove's timeline reads airspeed), one `/flutter/crossings`
+/// message after the last speed, and for a wing each flutter mode animated in
+/// `/flutter/mode_shape` (`foxglove.SceneUpdate`) after that: [`MODE_PERIODS`] periods of
+/// `Re(ψ e^{iωt})`, one period per second of log time.
 pub fn write_sweep_mcap(
     path: &Path,
     model: &Model,
-    method: &str,
-    table: &ModeTable,
-    flutter: &[FlutterPoint],
+    sweep: &SweepLog,
 ) -> Result<LogSummary, LogError> {
+    let table = sweep.table;
     let mut settings = BTreeMap::new();
-    settings.insert("method".to_string(), method.to_string());
+    settings.insert("method".to_string(), sweep.method.to_string());
     settings.insert(
         "log_time".to_string(),
-        "airspeed in model units, as seconds".to_string(),
+        "airspeed in model units, as seconds; then the flutter mode animations, one period per second".to_string(),
     );
     let mut log = McapLog::create(path, &common_metadata(model, settings), &[])?;
-    let mode_schema = json!({
-        "type": "object",
-        "properties": {
-            "name": {"type": "string"}, "frequency": {"type": "number"}, "damping": {"type": "number"},
-            "g": {"type": "number"}, "re": {"type": "number"}, "im": {"type": "number"}
-        }
-    });
-    let modes = log.channel(
-        "/flutter/modes",
-        "fluttersim.FlutterModes",
-        &json!({"title": "fluttersim.FlutterModes", "type": "object", "properties": {
-            "speed": {"type": "number"}, "modes": {"type": "array", "items": mode_schema}}}),
-    )?;
-    let point_schema = json!({"type": "object", "properties": {
-        "speed": {"type": "number"}, "frequency": {"type": "number"},
-        "reduced_frequency": {"type": "number"}, "mode": {"type": "string"}}});
-    let crossings = log.channel(
-        "/flutter/crossings",
-        "fluttersim.FlutterCrossings",
-        &json!({"title": "fluttersim.FlutterCrossings", "type": "object", "properties": {
-            "flutter": {"type": "array", "items": point_schema}}}),
-    )?;
+    let modes = log.json_channel::<ModesMsg>("/flutter/modes")?;
+    let crossings = log.json_channel::<CrossingsMsg>("/flutter/crossings")?;
     for (i, &u) in table.speeds.iter().enumerate() {
-        let ms: Vec<Value> = (0..table.names.len())
+        let ms = (0..table.names.len())
             .map(|j| {
                 let l = table.eigenvalues[i][j];
-                json!({"name": table.names[j], "frequency": table.frequency(i, j),
-                       "damping": table.damping(i, j), "g": 2.0 * table.damping(i, j),
-                       "re": l.re, "im": l.im})
+                let frequency = table.frequency(i, j);
+                ModeMsg {
+                    name: &table.names[j],
+                    frequency,
+                    frequency_hz: frequency / std::f64::consts::TAU,
+                    damping: table.damping(i, j),
+                    g: 2.0 * table.damping(i, j),
+                    re: l.re,
+                    im: l.im,
+                }
             })
             .collect();
-        log.write(modes, u, &json!({"speed": u, "modes": ms}))?;
+        log.write_json(
+            modes,
+            u,
+            &ModesMsg {
+                speed: u,
+                modes: ms,
+            },
+        )?;
     }
     let last = table.speeds.last().copied().unwrap_or(0.0);
-    let points: Vec<Value> = flutter
+    let mut all: Vec<CrossingMsg> = sweep
+        .flutter
         .iter()
-        .map(|p| {
-            json!({"speed": p.speed, "frequency": p.frequency,
-                         "reduced_frequency": p.reduced_frequency, "mode": p.mode})
+        .map(|p| CrossingMsg {
+            kind: "flutter",
+            speed: p.speed,
+            frequency: p.frequency,
+            reduced_frequency: p.reduced_frequency,
+            mode: &p.mode,
+            onset: match p.onset {
+                Some(true) => "unstable",
+                Some(false) => "stable",
+                None => "unknown",
+            },
         })
+        .chain(sweep.divergence.iter().map(|d| CrossingMsg {
+            kind: "divergence",
+            speed: d.speed,
+            frequency: 0.0,
+            reduced_frequency: 0.0,
+            mode: "static",
+            onset: "unknown",
+        }))
         .collect();
-    log.write(crossings, last, &json!({"flutter": points}))?;
+    all.sort_by(|a, b| a.speed.total_cmp(&b.speed));
+    log.write_json(crossings, last, &CrossingsMsg { crossings: all })?;
+    if let (Visual::Wing(v), false) = (model.system().visual(), sweep.shapes.is_empty()) {
+        let channel = log.foxglove_channel::<SceneUpdate>("/flutter/mode_shape")?;
+        let span = v.stations.last().copied().unwrap_or(1.0);
+        let mut t = last;
+        for m in sweep.shapes {
+            let unit = scene::normalised_mode(v, &m.shape);
+            let frames = MODE_FRAMES_PER_PERIOD * MODE_PERIODS;
+            for f in 0..=frames {
+                let phase = std::f64::consts::TAU * f as f64 / MODE_FRAMES_PER_PERIOD as f64;
+                let q = scene::mode_at_phase(&unit, phase);
+                // The unit shape drawn at a tenth of the span, as simulate's view scale does.
+                let scale = scene::VIEW_FRACTION * span;
+                let mut update = scene::wing_scene(v, &q, scale, t, "flutter_mode");
+                if let Some(label) = update.entities[0].texts.first_mut() {
+                    label.text = format!(
+                        "{} flutter at U = {:.4}, {:.3} rad/s (shape normalised)",
+                        m.point.mode, m.point.speed, m.point.frequency
+                    );
+                }
+                log.write_foxglove(channel, t, &update)?;
+                t += 1.0 / MODE_FRAMES_PER_PERIOD as f64;
+            }
+        }
+    }
     log.finish()
-}
-
-/// The JSON Schema of `foxglove.FrameTransform` (from `@foxglove/schemas`, MIT).
-pub fn frame_transform_schema() -> Value {
-    let vec3 = json!({"title": "foxglove.Vector3", "type": "object", "properties": {
-        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
-    json!({"title": "foxglove.FrameTransform",
-        "description": "A transform between two reference frames in 3D space",
-        "type": "object", "properties": {
-        "timestamp": {"type": "object", "title": "time", "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}},
-        "parent_frame_id": {"type": "string"},
-        "child_frame_id": {"type": "string"},
-        "translation": vec3,
-        "rotation": {"title": "foxglove.Quaternion", "type": "object", "properties": {
-            "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"},
-            "w": {"type": "number"}}}}})
-}
-
-/// The JSON Schema of `foxglove.SceneUpdate`, with the fields this program fills (cubes) spelt
-/// out and the other primitive arrays as arrays of objects (from `@foxglove/schemas`, MIT).
-pub fn scene_update_schema() -> Value {
-    let num = json!({"type": "number"});
-    let vec3 = json!({"type": "object", "properties": {"x": num, "y": num, "z": num}});
-    let quat = json!({"type": "object", "properties": {"x": num, "y": num, "z": num, "w": num}});
-    let time = json!({"type": "object", "properties": {
-        "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}});
-    let objects = json!({"type": "array", "items": {"type": "object"}});
-    json!({"title": "foxglove.SceneUpdate", "type": "object", "properties": {
-        "deletions": objects,
-        "entities": {"type": "array", "items": {"type": "object", "properties": {
-            "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
-            "lifetime": time, "frame_locked": {"type": "boolean"},
-            "metadata": objects, "arrows": objects, "spheres": objects, "cylinders": objects,
-            "lines": objects, "triangles": objects, "texts": objects, "models": objects,
-            "cubes": {"type": "array", "items": {"type": "object", "properties": {
-                "pose": {"type": "object", "properties": {"position": vec3, "orientation": quat}},
-                "size": vec3,
-                "color": {"type": "object", "properties": {"r": num, "g": num, "b": num, "a": num}}}}}}}}}})
 }
 
 /// What a simulation log carries besides the system's topics.
@@ -405,6 +605,8 @@ pub struct RecorderOptions {
     /// A `/<prefix>/aero_states` topic with every aerodynamic state (`None`: only when there
     /// are at most [`AERO_STATES_LOGGED`] of them, so that large models' logs stay lean).
     pub aero_states: Option<bool>,
+    /// The view scale of a wing's deformation in `/scene` (`None`: 1); see [`scene::view_scale`].
+    pub view_scale: Option<f64>,
 }
 
 /// Aerodynamic states logged by default (a 2-DOF section with 8 lags has 16).
@@ -479,59 +681,43 @@ pub struct McapRecorder {
     aero: Option<(u16, usize, usize)>,
     gust: Option<u16>,
     tf: Option<u16>,
+    wing: Option<WingScene>,
     buf: Vec<u8>,
 }
 
-#[derive(serde::Serialize)]
-struct Time {
-    sec: u64,
-    nsec: u64,
-}
-
-impl Time {
-    fn of(t_s: f64) -> Self {
-        let ns = (t_s * 1e9).round().max(0.0) as u64;
-        Self {
-            sec: ns / 1_000_000_000,
-            nsec: ns % 1_000_000_000,
-        }
-    }
-}
-
-#[derive(serde::Serialize)]
-struct Vector3 {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-#[derive(serde::Serialize)]
-struct Quaternion {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-
-#[derive(serde::Serialize)]
-struct FrameTransform {
-    timestamp: Time,
-    parent_frame_id: &'static str,
-    child_frame_id: &'static str,
-    translation: Vector3,
-    rotation: Quaternion,
-}
-
-#[derive(serde::Serialize)]
+/// `/<prefix>/aero_states`: every aerodynamic (lag and gust) state.
+#[derive(Serialize, JsonSchema)]
+#[schemars(title = "fluttersim.AeroStates")]
 struct AeroMsg<'a> {
+    /// Time (s).
     t: f64,
+    /// The states, in the order of the state space's `state_names` after the coordinates and rates.
     x: &'a [f64],
 }
 
-#[derive(serde::Serialize)]
+/// `/gust`: the vertical gust velocity at the reference point.
+#[derive(Serialize, JsonSchema)]
+#[schemars(title = "fluttersim.Gust")]
 struct GustMsg {
+    /// Time (s).
     t: f64,
+    /// Gust velocity (model units, up).
     w: f64,
+}
+
+/// Simulated time between two frames of the wing's `/scene` (500 frames per simulated second:
+/// 45 per cycle of Goland's 70 rad/s flutter; a 5 s run writes 2500).
+pub const SCENE_DT_S: f64 = 2e-3;
+
+/// The deformed wing drawn into `/scene` while a run streams.
+struct WingScene {
+    channel: u16,
+    visual: WingVisual,
+    scale: f64,
+    next_t_s: f64,
+    /// The coordinates are the first outputs (a wing's maps put them there), so the scene can
+    /// be drawn from the outputs alone (as `frf` records them); otherwise from the state.
+    from_outputs: bool,
 }
 
 impl McapRecorder {
@@ -569,40 +755,39 @@ impl McapRecorder {
         }
         let na = ss.aero_states() + ss.gust_states();
         let aero = if options.aero_states.unwrap_or(na <= AERO_STATES_LOGGED) {
-            let id = log.channel(
-                &format!("/{}/aero_states", system.prefix()),
-                "fluttersim.AeroStates",
-                &json!({"title": "fluttersim.AeroStates", "type": "object", "properties": {
-                    "t": {"type": "number"}, "x": {"type": "array", "items": {"type": "number"}}},
-                    "required": ["t", "x"]}),
-            )?;
+            let id = log.json_channel::<AeroMsg>(&format!("/{}/aero_states", system.prefix()))?;
             Some((id, 2 * ss.dof(), na))
         } else {
             None
         };
         let gust = if options.gust {
-            Some(log.channel(
-                "/gust",
-                "fluttersim.Gust",
-                &number_schema("fluttersim.Gust", &["t", "w"]),
-            )?)
+            Some(log.json_channel::<GustMsg>("/gust")?)
         } else {
             None
         };
         let mut tf = None;
-        if let Visual::Section { semichord: b, a } = system.visual() {
-            tf = Some(log.channel("/tf", "foxglove.FrameTransform", &frame_transform_schema())?);
-            let scene = log.channel("/scene", "foxglove.SceneUpdate", &scene_update_schema())?;
-            let plate = json!({"deletions": [], "entities": [{
-                "timestamp": {"sec": 0, "nsec": 0}, "frame_id": "section", "id": "chord",
-                "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
-                "arrows": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [],
-                "texts": [], "models": [],
-                "cubes": [{"pose": {"position": {"x": a * b, "y": 0.0, "z": 0.0},
-                                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-                           "size": {"x": 2.0 * b, "y": 4.0 * b, "z": 0.04 * b},
-                           "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9}}]}]});
-            log.write(scene, 0.0, &plate)?;
+        let mut wing = None;
+        match system.visual() {
+            Visual::Section { semichord, a } => {
+                tf = Some(log.foxglove_channel::<FrameTransform>("/tf")?);
+                let scene = log.foxglove_channel::<SceneUpdate>("/scene")?;
+                log.write_foxglove(scene, 0.0, &scene::section_plate(*semichord, *a))?;
+            }
+            Visual::Wing(v) => {
+                let n = v.deflection.ncols();
+                let o = system.io().output_map();
+                let from_outputs = o.nrows() >= n
+                    && o.ncols() == n
+                    && o.rows(0, n) == nalgebra::DMatrix::<f64>::identity(n, n);
+                wing = Some(WingScene {
+                    from_outputs,
+                    channel: log.foxglove_channel::<SceneUpdate>("/scene")?,
+                    visual: v.clone(),
+                    scale: options.view_scale.unwrap_or(1.0),
+                    next_t_s: 0.0,
+                });
+            }
+            _ => {}
         }
         Ok(Self {
             log,
@@ -610,6 +795,7 @@ impl McapRecorder {
             aero,
             gust,
             tf,
+            wing,
             buf: Vec::with_capacity(512),
         })
     }
@@ -705,25 +891,131 @@ impl crate::sim::Recorder for McapRecorder {
             )?;
         }
         if let Some(id) = self.tf {
-            let half = -0.5 * y[1]; // nose-up θ is a rotation of −θ about +y (x forward, z up)
-            let frame = FrameTransform {
-                timestamp: Time::of(t),
-                parent_frame_id: "world",
-                child_frame_id: "section",
-                translation: Vector3 {
-                    x: 0.0,
-                    y: 0.0,
-                    z: -y[0],
-                },
-                rotation: Quaternion {
-                    x: 0.0,
-                    y: half.sin(),
-                    z: 0.0,
-                    w: half.cos(),
-                },
+            let frame = scene::section_transform(t, y[0], y[1]);
+            self.log.write_foxglove(id, t, &frame)?;
+        }
+        if let Some(w) = &mut self.wing {
+            let n = w.visual.deflection.ncols();
+            let q = if w.from_outputs {
+                y.get(..n)
+            } else {
+                s.state.get(..n)
             };
-            self.put(id, t, &frame)?;
+            if let (true, Some(q)) = (t >= w.next_t_s, q) {
+                let update = scene::wing_scene(&w.visual, q, w.scale, t, "wing");
+                self.log.write_foxglove(w.channel, t, &update)?;
+                w.next_t_s = t + SCENE_DT_S * (1.0 - 1e-9);
+            }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The schema that made Foxglove drop `/scene` (issue 13): arrays of bare objects.
+    #[test]
+    fn objects_without_properties_are_found() {
+        let bad = json!({"type": "object", "properties": {
+            "entities": {"type": "array", "items": {"type": "object", "properties": {
+                "arrows": {"type": "array", "items": {"type": "object"}}}}}}});
+        let p = foxglove_schema_problems(&bad);
+        assert_eq!(
+            p,
+            vec!["$.entities[].arrows[]: an object without `properties`"]
+        );
+    }
+
+    #[test]
+    fn unions_references_and_nested_arrays_are_found() {
+        let bad = json!({"type": "object", "properties": {
+            "a": {"type": ["number", "null"]},
+            "b": {"$ref": "#/$defs/B", "type": "object", "properties": {}},
+            "c": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}},
+            "d": {"anyOf": [{"type": "number"}, {"type": "string"}], "type": "number"},
+            "e": {"type": "array"},
+            "f": {}}});
+        let p = foxglove_schema_problems(&bad);
+        assert_eq!(p.len(), 6, "{p:#?}");
+        for (field, what) in [
+            ("$.a", "type"),
+            ("$.b", "$ref"),
+            ("$.c", "array of arrays"),
+            ("$.d", "anyOf"),
+            ("$.e", "without `items`"),
+            ("$.f", "no `type`"),
+        ] {
+            assert!(
+                p.iter().any(|s| s.starts_with(field) && s.contains(what)),
+                "{field}: {p:#?}"
+            );
+        }
+    }
+
+    /// Every schema generated from our message types is one Foxglove reads: no `$ref` although
+    /// the types nest, titled as the channels' schema names.
+    #[test]
+    fn generated_schemas_keep_to_foxglove_rules() {
+        for (schema, title) in [
+            (json_schema_of::<AeroMsg>(), "fluttersim.AeroStates"),
+            (json_schema_of::<GustMsg>(), "fluttersim.Gust"),
+            (json_schema_of::<ModesMsg>(), "fluttersim.FlutterModes"),
+            (
+                json_schema_of::<CrossingsMsg>(),
+                "fluttersim.FlutterCrossings",
+            ),
+        ] {
+            assert_eq!(schema["title"], title);
+            assert_eq!(
+                foxglove_schema_problems(&schema),
+                Vec::<String>::new(),
+                "{schema:#}"
+            );
+        }
+        let modes = json_schema_of::<ModesMsg>();
+        let mode = &modes["properties"]["modes"]["items"]["properties"];
+        for field in [
+            "name",
+            "frequency",
+            "frequency_hz",
+            "damping",
+            "g",
+            "re",
+            "im",
+        ] {
+            assert!(mode.get(field).is_some(), "{field} in {mode:#}");
+        }
+    }
+
+    /// A serialized message validates against the schema of its type in the fields it has: the
+    /// same names, no field the schema does not know.
+    #[test]
+    fn messages_have_the_fields_of_their_schema() {
+        let msg = serde_json::to_value(ModesMsg {
+            speed: 1.0,
+            modes: vec![ModeMsg {
+                name: "m",
+                frequency: 1.0,
+                frequency_hz: 0.5,
+                damping: 0.1,
+                g: 0.2,
+                re: -0.1,
+                im: 1.0,
+            }],
+        })
+        .unwrap();
+        let schema = json_schema_of::<ModesMsg>();
+        let fields = |v: &Value| -> Vec<String> {
+            let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+            k.sort();
+            k
+        };
+        assert_eq!(fields(&msg), fields(&schema["properties"]));
+        assert_eq!(
+            fields(&msg["modes"][0]),
+            fields(&schema["properties"]["modes"]["items"]["properties"])
+        );
     }
 }

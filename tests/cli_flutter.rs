@@ -198,7 +198,8 @@ fn vg_csv_plot_and_mcap_outputs() {
             n += 1;
         } else {
             assert_eq!(msg.channel.topic, "/flutter/crossings");
-            assert!(v["flutter"][0]["speed"].is_f64());
+            assert_eq!(v["crossings"][0]["kind"], "flutter");
+            assert!(v["crossings"][0]["speed"].is_f64());
         }
     }
     assert_eq!(n, speeds);

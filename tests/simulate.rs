@@ -376,6 +376,12 @@ fn mcap_log_reads_back() {
         assert!(msg.log_time >= last);
         last = msg.log_time;
         let schema = msg.channel.schema.as_ref().unwrap();
+        *counts.entry(msg.channel.topic.clone()).or_insert(0u64) += 1;
+        if msg.channel.message_encoding == "protobuf" {
+            // Foxglove's own messages (tests/foxglove_schemas.rs decodes them).
+            assert!(schema.name.starts_with("foxglove."), "{}", schema.name);
+            continue;
+        }
         assert_eq!(schema.encoding, "jsonschema");
         assert_eq!(msg.channel.message_encoding, "json");
         let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
@@ -398,7 +404,6 @@ fn mcap_log_reads_back() {
                 other => panic!("unexpected type {other}"),
             }
         }
-        *counts.entry(msg.channel.topic.clone()).or_insert(0u64) += 1;
     }
     for topic in [
         "/section/state",
@@ -446,7 +451,19 @@ fn divergent_run_stops_cleanly() {
     let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
     assert_eq!(stats.message_count, r.messages);
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
-        let text = String::from_utf8(msg.unwrap().data.to_vec()).unwrap();
+        let msg = msg.unwrap();
+        if msg.channel.message_encoding == "protobuf" {
+            use foxglove::Decode;
+            if msg.channel.topic == "/tf" {
+                let f = foxglove::schemas::FrameTransform::decode(msg.data.as_ref()).unwrap();
+                let (t, r) = (f.translation.unwrap(), f.rotation.unwrap());
+                assert!([t.x, t.y, t.z, r.x, r.y, r.z, r.w]
+                    .iter()
+                    .all(|v| v.is_finite()));
+            }
+            continue;
+        }
+        let text = String::from_utf8(msg.data.to_vec()).unwrap();
         assert!(!text.contains("null") && !text.contains("NaN") && !text.contains("inf"));
     }
     let _ = std::fs::remove_file(&out);

@@ -12,9 +12,10 @@ use serde_json::json;
 
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
-use fluttersim::stability::pk::pk_sweep;
+use fluttersim::stability::pk::{flutter_mode_shapes, pk_sweep};
 use fluttersim::stability::sweep::statespace_sweep;
 use fluttersim::stability::{DivergencePoint, FlutterPoint, ModeTable};
+use fluttersim::system::Visual;
 use fluttersim::{log, plot, Model, SpeedRange};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -217,7 +218,19 @@ fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("drawing {}", path.display()))?;
         }
         if let Some(path) = &args.mcap {
-            log::write_sweep_mcap(path, &model, args.method.name(), table, &outcome.flutter)
+            let shapes = if matches!(system.visual(), Visual::Wing(_)) {
+                flutter_mode_shapes(system, &outcome.flutter).context("flutter mode shapes")?
+            } else {
+                Vec::new()
+            };
+            let sweep = log::SweepLog {
+                method: args.method.name(),
+                table,
+                flutter: &outcome.flutter,
+                divergence: &outcome.divergence,
+                shapes: &shapes,
+            };
+            log::write_sweep_mcap(path, &model, &sweep)
                 .with_context(|| format!("writing {}", path.display()))?;
         }
     }

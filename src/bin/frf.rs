@@ -16,7 +16,8 @@ use fluttersim::linalg::eigenvalues_real;
 use fluttersim::log::{common_metadata, write_atomically, McapRecorder, RecorderOptions};
 use fluttersim::sim::{Recorder, Sample};
 use fluttersim::statespace::{Hysteretic, StateSpace};
-use fluttersim::{job, plot, Model};
+use fluttersim::system::Visual;
+use fluttersim::{job, plot, scene, Model};
 
 /// Frequency response (exact Theodorsen and RFA) and the impulse response by inverse FFT.
 #[derive(Debug, Parser)]
@@ -207,6 +208,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         RecorderOptions {
             gust: false,
             aero_states: Some(false),
+            view_scale: match system.visual() {
+                Visual::Wing(v) => Some(scene::wing_view_scale(
+                    v,
+                    fft.outputs.iter().map(|y| y.as_slice()),
+                )),
+                _ => None,
+            },
         },
     )?;
     for (i, y) in fft.outputs.iter().enumerate() {

@@ -46,6 +46,14 @@ pub struct FlutterPoint {
     pub onset: Option<bool>,
 }
 
+/// A flutter mode: the crossing and the complex shape of the generalized coordinates there
+/// ([`pk::flutter_mode_shapes`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlutterModeShape {
+    pub point: FlutterPoint,
+    pub shape: Vec<num_complex::Complex64>,
+}
+
 /// A speed where a real root crosses zero (static divergence).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DivergencePoint {

@@ -28,7 +28,7 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{bracketed_root, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
+use super::{bracketed_root, FlutterModeShape, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
 use crate::error::{LinalgError, StabilityError};
 use crate::linalg::{assignment, eigenvalues_complex, nearest, to_complex};
 use crate::statespace::{mac, null_vector};
@@ -412,6 +412,36 @@ pub(crate) fn validate_speeds(speeds: &[f64]) -> Result<(), StabilityError> {
         });
     }
     Ok(())
+}
+
+/// The flutter mode at a crossing: the null vector of the flutter matrix at p = iω and
+/// k = ωb/U (generalized coordinates, complex: amplitudes and phases of the neutral
+/// oscillation), from the frequency domain, whatever method found the point.
+pub fn flutter_mode_shape(
+    system: &AeroelasticSystem,
+    point: &FlutterPoint,
+) -> Result<Vec<Complex64>, StabilityError> {
+    let problem = PkProblem::new(system)?;
+    let k = point.frequency * system.semichord() / point.speed;
+    Ok(problem.shape(point.speed, k, Complex64::new(0.0, point.frequency)))
+}
+
+/// The shapes of the flutter points where a mode becomes unstable (or may: the determinant
+/// does not tell), skipping zero-frequency points.
+pub fn flutter_mode_shapes(
+    system: &AeroelasticSystem,
+    points: &[FlutterPoint],
+) -> Result<Vec<FlutterModeShape>, StabilityError> {
+    points
+        .iter()
+        .filter(|p| p.onset != Some(false) && p.frequency > 0.0)
+        .map(|p| {
+            Ok(FlutterModeShape {
+                point: p.clone(),
+                shape: flutter_mode_shape(system, p)?,
+            })
+        })
+        .collect()
 }
 
 /// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,

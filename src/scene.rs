@@ -1,0 +1,385 @@
+//! What Foxglove's 3D panel draws: Foxglove's own messages (the SDK's types, written with their
+//! official protobuf schemas) built from a system's [`Visual`].
+//!
+//! Axes are Foxglove's: x forward (towards the leading edge), y to the left (along the span of
+//! a wing, from the root), z up. Deflection is positive down and twist positive nose-up, as in
+//! the model (docs/theory.md), so a point ξ ahead of the elastic axis at a station with
+//! deflection w and twist θ is drawn at `(ξ cos θ, y, −w + ξ sin θ)`.
+//!
+//! Wing deformations are drawn exaggerated by a view scale (a 1-2-5 number chosen so that the
+//! largest deformation of the run is about a tenth of the span); the scale is written beside the
+//! wing and in the log's metadata. The section's plate moves with the physical `/tf`: at the
+//! default amplitudes (centimetres, degrees on a 0.25 m plate) its motion is visible unscaled.
+
+use foxglove::schemas::{
+    line_primitive, Color, CubePrimitive, Duration, FrameTransform, LinePrimitive, Point3, Pose,
+    Quaternion, SceneEntity, SceneUpdate, TextPrimitive, Timestamp, TriangleListPrimitive, Vector3,
+};
+use nalgebra::DVector;
+use num_complex::Complex64;
+
+use crate::system::WingVisual;
+
+/// The frame the wing is drawn in.
+pub const WORLD: &str = "world";
+/// The frame of the section's plate (moved by `/tf`).
+pub const SECTION_FRAME: &str = "section";
+/// Largest drawn deformation as a fraction of the span.
+pub const VIEW_FRACTION: f64 = 0.1;
+
+/// A log time as Foxglove's timestamp (saturating: logs start at 0 and last far less than
+/// 136 years).
+pub fn timestamp(t_s: f64) -> Timestamp {
+    let ns = (t_s.max(0.0) * 1e9).round();
+    let sec = (ns / 1e9).floor();
+    let nsec = (ns - sec * 1e9).clamp(0.0, 999_999_999.0);
+    Timestamp::new_checked(sec.min(u32::MAX as f64) as u32, nsec as u32).unwrap_or(Timestamp::MAX)
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+fn identity_pose() -> Pose {
+    Pose {
+        position: Some(Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+        }),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }),
+    }
+}
+
+fn entity(id: &str, frame: &str, t_s: f64) -> SceneEntity {
+    SceneEntity {
+        timestamp: Some(timestamp(t_s)),
+        frame_id: frame.to_string(),
+        id: id.to_string(),
+        lifetime: Some(Duration::new(0, 0)),
+        ..SceneEntity::default()
+    }
+}
+
+/// The world → section transform of a typical section: plunge h (down) as −z, pitch θ
+/// (nose-up) as a rotation of −θ about +y.
+pub fn section_transform(t_s: f64, plunge: f64, pitch: f64) -> FrameTransform {
+    let half = -0.5 * pitch;
+    FrameTransform {
+        timestamp: Some(timestamp(t_s)),
+        parent_frame_id: WORLD.to_string(),
+        child_frame_id: SECTION_FRAME.to_string(),
+        translation: Some(Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: -plunge,
+        }),
+        rotation: Some(Quaternion {
+            x: 0.0,
+            y: half.sin(),
+            z: 0.0,
+            w: half.cos(),
+        }),
+    }
+}
+
+/// The section's plate, locked to the `section` frame: chord 2b, span 4b (for the eye), its
+/// elastic axis `a` semichords aft of mid-chord at the frame's origin.
+pub fn section_plate(semichord: f64, a: f64) -> SceneUpdate {
+    let b = semichord;
+    let mut e = entity("chord", SECTION_FRAME, 0.0);
+    e.frame_locked = true;
+    e.cubes.push(CubePrimitive {
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: a * b,
+                y: 0.0,
+                z: 0.0,
+            }),
+            ..identity_pose()
+        }),
+        size: Some(Vector3 {
+            x: 2.0 * b,
+            y: 4.0 * b,
+            z: 0.04 * b,
+        }),
+        color: Some(color(0.2, 0.5, 0.9, 0.9)),
+    });
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![e],
+    }
+}
+
+/// Deflection (down) and twist (nose-up) at every station for coordinates `q`.
+pub fn wing_deformation(v: &WingVisual, q: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let q = DVector::from_column_slice(&q[..v.deflection.ncols().min(q.len())]);
+    if q.len() != v.deflection.ncols() {
+        return (vec![0.0; v.stations.len()], vec![0.0; v.stations.len()]);
+    }
+    let w = &v.deflection * &q;
+    let th = &v.twist * &q;
+    (w.iter().copied().collect(), th.iter().copied().collect())
+}
+
+/// The largest drawn displacement of a deformation: deflection, or twist times the larger
+/// distance of leading or trailing edge from the elastic axis.
+pub fn wing_extent(v: &WingVisual, q: &[f64]) -> f64 {
+    let (w, th) = wing_deformation(v, q);
+    let arm = v.elastic_axis.max(v.chord - v.elastic_axis);
+    w.iter()
+        .zip(&th)
+        .map(|(w, t)| w.abs().max((t * arm).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// A 1-2-5 view scale that draws a deformation of `extent` at about [`VIEW_FRACTION`] of the
+/// span (1 for a wing that does not move).
+pub fn view_scale(v: &WingVisual, extent: f64) -> f64 {
+    let span = v.stations.last().copied().unwrap_or(1.0);
+    if !(extent.is_finite() && extent > 0.0) {
+        return 1.0;
+    }
+    let raw = VIEW_FRACTION * span / extent;
+    let decade = 10f64.powf(raw.log10().floor());
+    let m = raw / decade;
+    let nice = if m >= 5.0 {
+        5.0
+    } else if m >= 2.0 {
+        2.0
+    } else {
+        1.0
+    };
+    nice * decade
+}
+
+/// The view scale of a run from its coordinates (rows of generalized coordinates, or output rows
+/// that begin with them).
+pub fn wing_view_scale<'a>(v: &WingVisual, rows: impl IntoIterator<Item = &'a [f64]>) -> f64 {
+    let n = v.deflection.ncols();
+    let extent = rows
+        .into_iter()
+        .filter_map(|r| r.get(..n))
+        .map(|q| wing_extent(v, q))
+        .fold(0.0, f64::max);
+    view_scale(v, extent)
+}
+
+/// Blue (up) through white to red (down) for a drawn deflection relative to `reference`.
+fn deflection_color(w: f64, reference: f64) -> Color {
+    let t = if reference > 0.0 {
+        (w / reference).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    if t >= 0.0 {
+        color(1.0, 1.0 - t, 1.0 - t, 1.0)
+    } else {
+        color(1.0 + t, 1.0 + t, 1.0, 1.0)
+    }
+}
+
+/// The deformed wing at time `t_s`: the planform as triangles coloured by deflection, the
+/// elastic axis as a line, the undeformed planform as a grey outline, and a label with the view
+/// scale. `q` are the generalized coordinates.
+pub fn wing_scene(v: &WingVisual, q: &[f64], scale: f64, t_s: f64, id: &str) -> SceneUpdate {
+    let (w, th) = wing_deformation(v, q);
+    let span = v.stations.last().copied().unwrap_or(1.0);
+    let le = v.elastic_axis; // the leading edge is this far ahead of the elastic axis
+    let te = le - v.chord;
+    let point = |xi: f64, y: f64, w: f64, th: f64| {
+        let (s, c) = (scale * th).sin_cos();
+        Point3 {
+            x: xi * c,
+            y,
+            z: -scale * w + xi * s,
+        }
+    };
+    let mut tri = TriangleListPrimitive {
+        pose: Some(identity_pose()),
+        ..TriangleListPrimitive::default()
+    };
+    let mut axis = LinePrimitive {
+        r#type: line_primitive::Type::LineStrip as i32,
+        pose: Some(identity_pose()),
+        thickness: 3.0,
+        scale_invariant: true,
+        color: Some(color(0.1, 0.1, 0.1, 1.0)),
+        ..LinePrimitive::default()
+    };
+    for (j, &y) in v.stations.iter().enumerate() {
+        let c = deflection_color(scale * w[j], VIEW_FRACTION * span);
+        tri.points.push(point(le, y, w[j], th[j]));
+        tri.points.push(point(te, y, w[j], th[j]));
+        tri.colors.push(c);
+        tri.colors.push(c);
+        axis.points.push(point(0.0, y, w[j], th[j]));
+    }
+    for j in 0..v.stations.len().saturating_sub(1) {
+        let (a, b, c, d) = (
+            2 * j as u32,
+            2 * j as u32 + 1,
+            2 * j as u32 + 2,
+            2 * j as u32 + 3,
+        );
+        tri.indices.extend_from_slice(&[a, b, c, b, d, c]);
+    }
+    let outline = LinePrimitive {
+        r#type: line_primitive::Type::LineLoop as i32,
+        pose: Some(identity_pose()),
+        thickness: 1.0,
+        scale_invariant: true,
+        points: vec![
+            point(le, 0.0, 0.0, 0.0),
+            point(le, span, 0.0, 0.0),
+            point(te, span, 0.0, 0.0),
+            point(te, 0.0, 0.0, 0.0),
+        ],
+        color: Some(color(0.6, 0.6, 0.6, 1.0)),
+        ..LinePrimitive::default()
+    };
+    let label = TextPrimitive {
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: le,
+                y: 1.05 * span,
+                z: 0.0,
+            }),
+            ..identity_pose()
+        }),
+        billboard: true,
+        font_size: 14.0,
+        scale_invariant: true,
+        color: Some(color(1.0, 1.0, 1.0, 1.0)),
+        text: format!("deformation x{scale}"),
+    };
+    let mut e = entity(id, WORLD, t_s);
+    e.triangles.push(tri);
+    e.lines.push(axis);
+    e.lines.push(outline);
+    e.texts.push(label);
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![e],
+    }
+}
+
+/// The real part of a complex mode shape at phase φ: `Re(ψ e^{iφ})`.
+pub fn mode_at_phase(shape: &[Complex64], phase: f64) -> Vec<f64> {
+    let rot = Complex64::from_polar(1.0, phase);
+    shape.iter().map(|z| (z * rot).re).collect()
+}
+
+/// A complex mode shape scaled so that its largest drawn displacement over a period is 1,
+/// with the largest coordinate real (a phase reference).
+pub fn normalised_mode(v: &WingVisual, shape: &[Complex64]) -> Vec<Complex64> {
+    let Some(big) = shape
+        .iter()
+        .copied()
+        .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+    else {
+        return Vec::new();
+    };
+    if big.norm() == 0.0 {
+        return shape.to_vec();
+    }
+    let unit: Vec<Complex64> = shape.iter().map(|z| z / big).collect();
+    let extent = (0..36)
+        .map(|i| {
+            wing_extent(
+                v,
+                &mode_at_phase(&unit, i as f64 * std::f64::consts::TAU / 36.0),
+            )
+        })
+        .fold(0.0, f64::max);
+    if extent > 0.0 {
+        unit.iter().map(|z| z / extent).collect()
+    } else {
+        unit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+
+    fn strip() -> WingVisual {
+        WingVisual {
+            stations: vec![0.0, 1.0, 2.0],
+            chord: 1.0,
+            elastic_axis: 0.25,
+            deflection: DMatrix::from_row_slice(3, 2, &[0.0, 0.0, 0.5, 0.0, 1.0, 0.0]),
+            twist: DMatrix::from_row_slice(3, 2, &[0.0, 0.0, 0.0, 0.5, 0.0, 1.0]),
+        }
+    }
+
+    #[test]
+    fn deflection_down_and_twist_nose_up_are_drawn_as_such() {
+        let v = strip();
+        let down = wing_scene(&v, &[0.1, 0.0], 1.0, 0.0, "w");
+        let tip_le = &down.entities[0].triangles[0].points[4];
+        assert!(
+            (tip_le.z + 0.1).abs() < 1e-15,
+            "deflection down is −z: {tip_le:?}"
+        );
+        let nose_up = wing_scene(&v, &[0.0, 0.1], 1.0, 0.0, "w");
+        let p = &nose_up.entities[0].triangles[0].points;
+        assert!(
+            p[4].z > 0.0 && p[5].z < 0.0,
+            "leading edge up, trailing edge down"
+        );
+        assert!((p[4].z - 0.25 * 0.1f64.sin()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_triangles_cover_the_planform_between_stations() {
+        let s = wing_scene(&strip(), &[0.0, 0.0], 1.0, 0.0, "w");
+        let t = &s.entities[0].triangles[0];
+        assert_eq!(t.points.len(), 6);
+        assert_eq!(t.colors.len(), t.points.len());
+        assert_eq!(t.indices.len(), 2 * 2 * 3);
+        assert!(t.indices.iter().all(|&i| (i as usize) < t.points.len()));
+    }
+
+    #[test]
+    fn view_scale_is_a_round_number_drawing_a_tenth_of_the_span() {
+        let v = strip();
+        // span 2, extent 1e-3: 0.2/1e-3 = 200.
+        for (extent, scale) in [(1e-3, 200.0), (3e-3, 50.0), (0.0, 1.0), (f64::NAN, 1.0)] {
+            let got = view_scale(&v, extent);
+            // 1-2-5 numbers times a power of ten: exact up to the rounding of 10^n.
+            assert!((got - scale).abs() <= 1e-12 * scale, "{extent}: {got}");
+        }
+    }
+
+    #[test]
+    fn a_normalised_mode_has_unit_extent() {
+        let v = strip();
+        let shape = [Complex64::new(0.3, 0.1), Complex64::new(0.0, 2.0)];
+        let m = normalised_mode(&v, &shape);
+        let extent = (0..360)
+            .map(|i| {
+                wing_extent(
+                    &v,
+                    &mode_at_phase(&m, i as f64 * std::f64::consts::TAU / 360.0),
+                )
+            })
+            .fold(0.0, f64::max);
+        // sampled every 10° for the normalisation, every 1° here: cos(5°) below 1 at worst.
+        assert!((extent - 1.0).abs() < 4e-3, "{extent}");
+    }
+
+    #[test]
+    fn timestamps_split_seconds_and_nanoseconds() {
+        let t = timestamp(1.5);
+        assert_eq!((t.sec(), t.nsec()), (1, 500_000_000));
+        let t = timestamp(-1.0);
+        assert_eq!((t.sec(), t.nsec()), (0, 0));
+    }
+}

@@ -1,0 +1,199 @@
+//! Every message of every channel of the logs the binaries write decodes as Foxglove decodes it:
+//! Foxglove's own messages are protobuf with the official descriptors of the Foxglove SDK (and
+//! decode with its types), our topics are JSON objects with the fields of a schema Foxglove's
+//! JSON-Schema parser reads. (CI decodes the same logs again with third-party Python decoders:
+//! tests/python/check_mcap.py.)
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::repo_path;
+use fluttersim::log::foxglove_schema_problems;
+use foxglove::schemas::{FrameTransform, SceneUpdate};
+use foxglove::{Decode, Encode};
+
+fn run(bin: &str, args: &[&str]) {
+    let exe = match bin {
+        "simulate" => env!("CARGO_BIN_EXE_simulate"),
+        "flutter" => env!("CARGO_BIN_EXE_flutter"),
+        "frf" => env!("CARGO_BIN_EXE_frf"),
+        other => panic!("no binary {other}"),
+    };
+    let out = Command::new(exe)
+        .current_dir(repo_path(""))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    assert!(
+        out.status.success(),
+        "{bin} {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The official descriptor of a Foxglove message, by schema name.
+fn official(name: &str) -> Option<Vec<u8>> {
+    match name {
+        "foxglove.SceneUpdate" => SceneUpdate::get_schema(),
+        "foxglove.FrameTransform" => FrameTransform::get_schema(),
+        _ => None,
+    }
+    .map(|s| s.data.into_owned())
+}
+
+/// Decodes every message of `path`; returns messages per topic.
+fn decode_all(path: &Path) -> BTreeMap<String, usize> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut counts = BTreeMap::new();
+    let mut checked_schemas = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let topic = m.channel.topic.clone();
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        match m.channel.message_encoding.as_str() {
+            "protobuf" => {
+                assert_eq!(schema.encoding, "protobuf", "{topic}");
+                checked_schemas.entry(topic.clone()).or_insert_with(|| {
+                    let want = official(&schema.name).unwrap_or_else(|| {
+                        panic!("{topic}: {} is not a Foxglove type", schema.name)
+                    });
+                    assert_eq!(
+                        schema.data.as_ref(),
+                        want.as_slice(),
+                        "{topic}: not the official descriptor"
+                    );
+                });
+                let ok = match schema.name.as_str() {
+                    "foxglove.SceneUpdate" => SceneUpdate::decode(m.data.as_ref()).map(|u| {
+                        assert!(!u.entities.is_empty(), "{topic}: an empty scene");
+                    }),
+                    _ => FrameTransform::decode(m.data.as_ref()).map(|f| {
+                        assert!(f.rotation.is_some() && f.translation.is_some(), "{topic}");
+                    }),
+                };
+                ok.unwrap_or_else(|e| panic!("{topic}: {e}"));
+            }
+            "json" => {
+                assert_eq!(schema.encoding, "jsonschema", "{topic}");
+                let s: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+                let problems = foxglove_schema_problems(&s);
+                assert!(problems.is_empty(), "{topic}: {problems:?}");
+                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                let props = s["properties"].as_object().unwrap();
+                let fields = v
+                    .as_object()
+                    .unwrap_or_else(|| panic!("{topic}: not an object"));
+                for k in fields.keys() {
+                    assert!(
+                        props.contains_key(k),
+                        "{topic}: field {k} not in the schema"
+                    );
+                }
+                for r in s["required"].as_array().into_iter().flatten() {
+                    assert!(
+                        fields.contains_key(r.as_str().unwrap()),
+                        "{topic}: {r} missing"
+                    );
+                }
+            }
+            other => panic!("{topic}: message encoding {other}"),
+        }
+        *counts.entry(topic).or_insert(0) += 1;
+    }
+    counts
+}
+
+fn tmp() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fluttersim-fxschemas-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn every_log_of_every_binary_decodes() {
+    let d = tmp();
+    let p = |n: &str| d.join(n).to_string_lossy().into_owned();
+    run(
+        "simulate",
+        &[
+            "--speed",
+            "25",
+            "--duration",
+            "1",
+            "--out",
+            &p("impulse.mcap"),
+        ],
+    );
+    run(
+        "simulate",
+        &[
+            "--speed",
+            "20",
+            "--input",
+            "gust-1cos",
+            "--duration",
+            "1",
+            "--out",
+            &p("gust.mcap"),
+        ],
+    );
+    run(
+        "simulate",
+        &[
+            "--model",
+            "models/goland.json",
+            "--speed",
+            "130",
+            "--input",
+            "impulse:torsion1",
+            "--duration",
+            "0.2",
+            "--out",
+            &p("wing.mcap"),
+        ],
+    );
+    run("flutter", &["--mcap", &p("sweep.mcap"), "--quiet"]);
+    run(
+        "flutter",
+        &[
+            "--model",
+            "models/goland.json",
+            "--mcap",
+            &p("wing_sweep.mcap"),
+            "--quiet",
+        ],
+    );
+    run("frf", &["--speed", "15", "--out", &p("fft.mcap")]);
+
+    let section = decode_all(&d.join("impulse.mcap"));
+    assert_eq!(section["/scene"], 1, "the plate is written once");
+    assert_eq!(
+        section["/tf"], section["/section/state"],
+        "a transform per sample"
+    );
+    assert!(decode_all(&d.join("gust.mcap")).contains_key("/gust"));
+    let wing = decode_all(&d.join("wing.mcap"));
+    // 0.2 s at one frame per 2 ms of simulated time.
+    assert!((100..=101).contains(&wing["/scene"]), "{wing:?}");
+    let sweep = decode_all(&d.join("sweep.mcap"));
+    assert_eq!(sweep["/flutter/crossings"], 1);
+    assert!(
+        !sweep.contains_key("/flutter/mode_shape"),
+        "a section has no wing to animate"
+    );
+    let wing_sweep = decode_all(&d.join("wing_sweep.mcap"));
+    let frames = fluttersim::log::MODE_FRAMES_PER_PERIOD * fluttersim::log::MODE_PERIODS + 1;
+    assert_eq!(
+        wing_sweep["/flutter/mode_shape"], frames,
+        "one flutter mode animated"
+    );
+    assert!(decode_all(&d.join("fft.mcap")).contains_key("/tf"));
+    let _ = std::fs::remove_dir_all(&d);
+}
