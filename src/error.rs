@@ -57,6 +57,14 @@ pub enum ModelError {
         detail: String,
         expected: String,
     },
+    /// An OUTPUT4 file the model refers to cannot be read or does not hold what the field
+    /// asks for (`problem` names the OP4 file, record and column).
+    #[error("{path}: `{field}`: {problem}")]
+    Op4 {
+        path: PathBuf,
+        field: String,
+        problem: String,
+    },
     /// The parts of the file do not make a valid aeroelastic system (the source says which
     /// field and why).
     #[error("{path}")]

@@ -1,5 +1,5 @@
 //! What Foxglove's 3D panel draws: Foxglove's own messages (the SDK's types, written with their
-//! official protobuf schemas) built from a system's [`Visual`].
+//! official protobuf schemas) built from a system's [`crate::system::Visual`].
 //!
 //! Axes are Foxglove's: x forward (towards the leading edge), y to the left (along the span of
 //! a wing, from the root), z up. Deflection is positive down and twist positive nose-up, as in

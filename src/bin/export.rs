@@ -19,6 +19,11 @@ enum Format {
     Npz,
     /// The same as a MATLAB level-5 .mat file (scipy.io.loadmat, MATLAB load).
     Mat,
+    /// The same as a Nastran OUTPUT4 file (ASCII): A, B, C, D, MHH, BHH, KHH, one QHH record per
+    /// k of --k, KLIST, EIGRE, EIGIM (pyNastran's read_op4)
+    Op4,
+    /// The same as a binary OP4 file (Fortran unformatted records, little-endian, double)
+    Op4Binary,
     /// The model as a `modal` model file: M, C, K and Q(k) tabulated at --k (in mass-normalised
     /// wind-off modes with --modal-coordinates).
     Model,
@@ -131,6 +136,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             let format = match f {
                 Format::Json => ExportFormat::Json,
                 Format::Npz => ExportFormat::Npz,
+                Format::Op4 => ExportFormat::Op4,
+                Format::Op4Binary => ExportFormat::Op4Binary,
                 _ => ExportFormat::Mat,
             };
             export::export(&model, speed, &k, format, &out)?;

@@ -1,4 +1,5 @@
-//! Exports of a model's state space for other tools: JSON, NumPy `.npz`, MATLAB level-5 `.mat`.
+//! Exports of a model's state space for other tools: JSON, NumPy `.npz`, MATLAB level-5 `.mat`,
+//! Nastran OUTPUT4 (ASCII or binary; the matrices of [`to_op4`]).
 //!
 //! Every format holds the same named arrays (row-major shapes as numpy reports them):
 //!
@@ -91,6 +92,10 @@ pub enum ExportFormat {
     Json,
     Npz,
     Mat,
+    /// Nastran OUTPUT4 (ASCII): see [`to_op4`].
+    Op4,
+    /// The same as a binary OP4 file (little-endian, double precision).
+    Op4Binary,
 }
 
 /// Errors of an export.
@@ -210,9 +215,71 @@ pub fn export(
                 model.name()
             ),
         ),
+        ExportFormat::Op4 => crate::io::op4::to_ascii(&to_op4(&arrays)).into_bytes(),
+        ExportFormat::Op4Binary => crate::io::op4::to_binary(&to_op4(&arrays), false),
     };
     crate::log::write_atomically(path, &bytes)?;
     Ok(())
+}
+
+/// The arrays as Nastran OUTPUT4 matrices, named as a Nastran user expects them: `A`, `B`, `C`,
+/// `D` (the state space), `MHH`, `BHH`, `KHH` (structure), `QHH` (one complex record per
+/// tabulated k, all named `QHH`, as a SOL 145 DMAP loop writes them), `KLIST` (the k of the
+/// records, a column), `EIGRE`, `EIGIM` (the eigenvalues of A, columns). Names, units and the
+/// RFA are in the other formats.
+pub fn to_op4(arrays: &[(String, Array)]) -> Vec<crate::io::op4::Op4Matrix> {
+    use crate::io::op4::Op4Matrix;
+    let get = |name: &str| arrays.iter().find(|(n, _)| n == name).map(|(_, a)| a);
+    let matrix = |a: &Array| -> Option<DMatrix<f64>> {
+        match a {
+            Array::F64 { shape, data } if shape.len() == 2 => {
+                Some(DMatrix::from_row_slice(shape[0], shape[1], data))
+            }
+            Array::F64 { shape, data } if shape.len() == 1 => {
+                Some(DMatrix::from_column_slice(shape[0], 1, data))
+            }
+            _ => None,
+        }
+    };
+    let mut out = Vec::new();
+    for (from, to) in [
+        ("A", "A"),
+        ("B", "B"),
+        ("C", "C"),
+        ("D", "D"),
+        ("M", "MHH"),
+        ("Cs", "BHH"),
+        ("K", "KHH"),
+    ] {
+        if let Some(m) = get(from).and_then(matrix) {
+            out.push(Op4Matrix::real(to, m));
+        }
+    }
+    if let (Some(Array::F64 { shape, data: re }), Some(Array::F64 { data: im, .. })) =
+        (get("Q_re"), get("Q_im"))
+    {
+        if let [nk, rows, cols] = shape[..] {
+            for i in 0..nk {
+                let at = |r: usize, c: usize| i * rows * cols + r * cols + c;
+                out.push(Op4Matrix::complex(
+                    "QHH",
+                    DMatrix::from_fn(rows, cols, |r, c| {
+                        num_complex::Complex64::new(re[at(r, c)], im[at(r, c)])
+                    }),
+                ));
+            }
+        }
+    }
+    for (from, to) in [
+        ("k", "KLIST"),
+        ("eigenvalues_re", "EIGRE"),
+        ("eigenvalues_im", "EIGIM"),
+    ] {
+        if let Some(m) = get(from).and_then(matrix) {
+            out.push(Op4Matrix::real(to, m));
+        }
+    }
+    out
 }
 
 /// The arrays as one JSON object: numbers as nested lists of the array's shape, names as lists.

@@ -3,3 +3,4 @@
 
 pub mod export;
 pub mod model_file;
+pub mod op4;

@@ -20,6 +20,7 @@ use crate::aero::table::{AeroTable, Interpolation, Tabulated};
 use crate::aero::theodorsen::TheodorsenKind;
 use crate::aero::Aero;
 use crate::error::{FitError, ModelError, SystemError};
+use crate::io::op4::{self, Op4Matrix};
 use crate::rfa::{Fit, Realization};
 use crate::section::TypicalSection;
 use crate::structure::Structure;
@@ -219,6 +220,7 @@ struct RawAero {
     theodorsen: Option<String>,
     semichord: Option<f64>,
     table: Option<RawTable>,
+    op4: Option<RawOp4Aero>,
     gust: Option<RawGust>,
     interpolation: Option<String>,
     load_rows: Option<Vec<String>>,
@@ -231,6 +233,30 @@ struct RawTable {
     k: Vec<f64>,
     real: Vec<Vec<Vec<f64>>>,
     imag: Vec<Vec<Vec<f64>>>,
+}
+
+/// Q(k) from a Nastran OUTPUT4 file (QHH of a SOL 145 DMAP loop).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOp4Aero {
+    /// The OP4 file, relative to the model file.
+    file: String,
+    /// The matrix name (e.g. `QHH`).
+    matrix: String,
+    /// The MKAERO1 cards, in the order of the deck: each a list of Mach numbers and of k.
+    mkaero: Vec<RawMkaero>,
+    /// The Mach number whose records are used.
+    mach: f64,
+    /// `records` (one n×n record per (Mach, k), all named `matrix`; the default),
+    /// `stacked_rows` (one matrix of n·nk rows) or `stacked_columns` (n·nk columns).
+    layout: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMkaero {
+    mach: Vec<f64>,
+    k: Vec<f64>,
 }
 
 /// `k` (nk), `real` and `imag` (nk × rows).
@@ -758,11 +784,32 @@ pub(crate) fn matrix_value(
             .ok_or_else(|| check.invalid_text(&at, v.to_string(), "a number"))?;
         check.finite(&at, x, "coefficient")
     };
+    if value.is_object() {
+        let m = op4_matrix_value(check, field, value)?;
+        if let Some(n) = n {
+            if m.shape() != (n, n) {
+                return Err(check.invalid_text(
+                    field,
+                    format!("{}x{}", m.nrows(), m.ncols()),
+                    &format!("a {n}x{n} matrix, as `modal.mass`"),
+                ));
+            }
+        }
+        if !m.is_square() || m.nrows() == 0 {
+            return Err(check.invalid_text(
+                field,
+                format!("{}x{}", m.nrows(), m.ncols()),
+                "a square matrix",
+            ));
+        }
+        return Ok(m);
+    }
     let arr = value.as_array().ok_or_else(|| {
         check.invalid_text(
             field,
             value.to_string().chars().take(60).collect(),
-            "a matrix as nested rows [[...], ...] or its diagonal as a list [...]",
+            "a matrix as nested rows [[...], ...], its diagonal as a list [...], or \
+             {\"op4\": FILE, \"matrix\": NAME}",
         )
     })?;
     let m = if arr.iter().all(Value::is_number) {
@@ -815,6 +862,231 @@ pub(crate) fn matrix_value(
         return Err(check.invalid_text(field, "an empty matrix".into(), "at least one mode"));
     }
     Ok(m)
+}
+
+/// An error and its sources as one line (`a: b: c`).
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        s.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    s
+}
+
+/// An OP4 file named in the model, relative to the model file.
+fn op4_path(check: &Checker, file: &str) -> PathBuf {
+    check
+        .path
+        .parent()
+        .map_or_else(|| PathBuf::from(file), |d| d.join(file))
+}
+
+fn op4_read(check: &Checker, field: &str, file: &str) -> Result<Vec<Op4Matrix>, ModelError> {
+    op4::read(&op4_path(check, file)).map_err(|e| ModelError::Op4 {
+        path: check.path.to_path_buf(),
+        field: field.to_string(),
+        problem: error_chain(&e),
+    })
+}
+
+/// `{"op4": FILE, "matrix": NAME}`: the one real matrix of that name in the file.
+fn op4_matrix_value(
+    check: &Checker,
+    field: &str,
+    value: &Value,
+) -> Result<DMatrix<f64>, ModelError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct RawOp4Matrix {
+        op4: String,
+        matrix: String,
+    }
+    let raw: RawOp4Matrix = serde_json::from_value(value.clone()).map_err(|e| {
+        check.invalid_text(
+            field,
+            format!("{value} ({e})"),
+            "{\"op4\": FILE (relative to the model file), \"matrix\": NAME}",
+        )
+    })?;
+    let op4_err = |problem: String| ModelError::Op4 {
+        path: check.path.to_path_buf(),
+        field: field.to_string(),
+        problem,
+    };
+    let all = op4_read(check, field, &raw.op4)?;
+    let named: Vec<&Op4Matrix> = all.iter().filter(|m| m.name == raw.matrix).collect();
+    let names: Vec<&str> = all.iter().map(|m| m.name.as_str()).collect();
+    match named.as_slice() {
+        [m] => m.to_real().ok_or_else(|| {
+            op4_err(format!(
+                "{} in {}: complex with non-zero imaginary parts: expected a real matrix",
+                raw.matrix, raw.op4
+            ))
+        }),
+        [] => Err(op4_err(format!(
+            "no matrix {:?} in {} (it has {names:?})",
+            raw.matrix, raw.op4
+        ))),
+        many => Err(op4_err(format!(
+            "{} matrices named {:?} in {}: expected one",
+            many.len(),
+            raw.matrix,
+            raw.op4
+        ))),
+    }
+}
+
+/// Q(k) at one Mach number from the QHH records of an OP4 file, in MKAERO order.
+fn table_from_op4(
+    check: &Checker,
+    raw: &RawOp4Aero,
+    n: usize,
+    interpolation: Interpolation,
+) -> Result<Tabulated, ModelError> {
+    let op4_err = |problem: String| ModelError::Op4 {
+        path: check.path.to_path_buf(),
+        field: "aero.op4".into(),
+        problem,
+    };
+    // (mach, k) of every record, card by card, Mach outer, k inner: as Nastran's loop writes them.
+    let mut pairs = Vec::new();
+    for (c, card) in raw.mkaero.iter().enumerate() {
+        if card.mach.is_empty() || card.k.is_empty() {
+            return Err(check.invalid_text(
+                &format!("aero.op4.mkaero[{c}]"),
+                format!("{} Mach numbers, {} k", card.mach.len(), card.k.len()),
+                "at least one Mach number and one k per card",
+            ));
+        }
+        for (i, &m) in card.mach.iter().enumerate() {
+            check.non_negative(&format!("aero.op4.mkaero[{c}].mach[{i}]"), m, "Mach number")?;
+            for (j, &k) in card.k.iter().enumerate() {
+                check.positive(
+                    &format!("aero.op4.mkaero[{c}].k[{j}]"),
+                    k,
+                    "reduced frequency",
+                )?;
+                pairs.push((m, k));
+            }
+        }
+    }
+    if pairs.is_empty() {
+        return Err(check.invalid_text(
+            "aero.op4.mkaero",
+            "no cards".into(),
+            "the MKAERO1 cards of the deck: [{\"mach\": [...], \"k\": [...]}, ...]",
+        ));
+    }
+    let mach = check.non_negative("aero.op4.mach", raw.mach, "Mach number")?;
+    let same = |m: f64| (m - mach).abs() <= 1e-9 * mach.max(1.0);
+    if !pairs.iter().any(|&(m, _)| same(m)) {
+        let mut machs: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+        machs.dedup();
+        return Err(check.invalid(
+            "aero.op4.mach",
+            mach,
+            &format!("one of the Mach numbers of aero.op4.mkaero ({machs:?})"),
+        ));
+    }
+    let all = op4_read(check, "aero.op4", &raw.file)?;
+    let records: Vec<&Op4Matrix> = all.iter().filter(|m| m.name == raw.matrix).collect();
+    let names: Vec<&str> = all.iter().map(|m| m.name.as_str()).collect();
+    if records.is_empty() {
+        return Err(op4_err(format!(
+            "no matrix {:?} in {} (it has {names:?})",
+            raw.matrix, raw.file
+        )));
+    }
+    let nk = pairs.len();
+    let layout = raw.layout.as_deref().unwrap_or("records");
+    let blocks: Vec<DMatrix<Complex64>> = match layout {
+        "records" => {
+            if records.len() != nk {
+                return Err(op4_err(format!(
+                    "{} records named {} in {}, but aero.op4.mkaero lists {nk} (Mach, k) pairs:                      expected one record per pair, card by card, Mach outer and k inner",
+                    records.len(),
+                    raw.matrix,
+                    raw.file
+                )));
+            }
+            records.iter().map(|m| m.to_complex()).collect()
+        }
+        "stacked_rows" | "stacked_columns" => {
+            let [m] = records.as_slice() else {
+                return Err(op4_err(format!(
+                    "{} matrices named {} in {}: layout {layout:?} expects one",
+                    records.len(),
+                    raw.matrix,
+                    raw.file
+                )));
+            };
+            let q = m.to_complex();
+            let (r, c) = q.shape();
+            let rows_stacked = layout == "stacked_rows";
+            let (rows, cols) = if rows_stacked {
+                (r / nk.max(1), c)
+            } else {
+                (r, c / nk.max(1))
+            };
+            if (rows_stacked && r != rows * nk) || (!rows_stacked && c != cols * nk) {
+                return Err(op4_err(format!(
+                    "{} in {} is {r}x{c}: layout {layout:?} with {nk} (Mach, k) pairs expects                      {}",
+                    raw.matrix,
+                    raw.file,
+                    if rows_stacked { "a multiple of {nk} rows" } else { "a multiple of {nk} columns" }
+                        .replace("{nk}", &nk.to_string())
+                )));
+            }
+            (0..nk)
+                .map(|i| {
+                    if rows_stacked {
+                        q.rows(i * rows, rows).into_owned()
+                    } else {
+                        q.columns(i * cols, cols).into_owned()
+                    }
+                })
+                .collect()
+        }
+        other => {
+            return Err(check.invalid_text(
+                "aero.op4.layout",
+                format!("{other:?}"),
+                "\"records\" (one record per (Mach, k)), \"stacked_rows\" or \"stacked_columns\"",
+            ))
+        }
+    };
+    let mut chosen: Vec<(f64, DMatrix<Complex64>)> = Vec::new();
+    for (i, (&(m, k), q)) in pairs.iter().zip(blocks).enumerate() {
+        if q.ncols() != n || q.nrows() < n {
+            return Err(op4_err(format!(
+                "record {} of {} ({} at Mach {m}, k = {k}) is {}x{}: expected {n} columns (one \
+                 per mode) and at least {n} rows",
+                i + 1,
+                raw.matrix,
+                raw.file,
+                q.nrows(),
+                q.ncols()
+            )));
+        }
+        if same(m) {
+            chosen.push((k, q));
+        }
+    }
+    chosen.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if let Some(w) = chosen
+        .windows(2)
+        .find(|w| w[0].0.total_cmp(&w[1].0).is_eq())
+    {
+        return Err(check.invalid(
+            "aero.op4.mkaero",
+            w[0].0,
+            &format!("each k once at Mach {mach} (k = {} appears twice)", w[0].0),
+        ));
+    }
+    let (ks, values): (Vec<f64>, Vec<DMatrix<Complex64>>) = chosen.into_iter().unzip();
+    Tabulated::new(ks, values, interpolation, "aero.op4").map_err(|e| check.system(e))
 }
 
 fn modal_from_raw(
@@ -870,12 +1142,24 @@ fn modal_from_raw(
             )
         })?,
     };
-    let table = check.required(
-        "aero.table",
-        aero.table.as_ref(),
-        "the generalized aerodynamic forces {\"k\": [...], \"real\": [...], \"imag\": [...]}",
-    )?;
-    let q = table_from_raw(check, table, n, interpolation)?;
+    let q = match (&aero.table, &aero.op4) {
+        (Some(table), None) => table_from_raw(check, table, n, interpolation)?,
+        (None, Some(op4)) => table_from_op4(check, op4, n, interpolation)?,
+        (Some(_), Some(_)) => {
+            return Err(check.invalid_text(
+                "aero",
+                "both `table` and `op4`".into(),
+                "one source of Q(k): `aero.table` or `aero.op4`",
+            ))
+        }
+        (None, None) => {
+            return Err(check.missing(
+                "aero.table",
+                "the generalized aerodynamic forces {\"k\": [...], \"real\": [...], \"imag\": \
+                 [...]}, or `aero.op4` (a Nastran OUTPUT4 file)",
+            ))
+        }
+    };
     let rows = q.shape().0;
     let extra: Vec<Signal> = match &aero.load_rows {
         Some(names) if names.len() == rows - n => {
