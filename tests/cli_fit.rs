@@ -106,3 +106,50 @@ fn bad_options_fail_with_a_message() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// `fit --out` writes the model with the fitted (here optimized) lags: fitting that file again,
+/// with no options, gives the same lags and the same fit, bit for bit, and the other binaries
+/// read it.
+#[test]
+fn out_writes_a_model_that_reproduces_the_fit() {
+    let dir = std::env::temp_dir().join(format!("fluttersim-fit-out-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("fitted.json");
+    let first = fit(&[
+        "--model",
+        "models/hodges_pierce.json",
+        "--lags",
+        "6",
+        "--optimize-lags",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let again = fit(&["--model", out.to_str().unwrap(), "--json"]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let (a, b): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_slice(&first.stdout).unwrap(),
+        serde_json::from_slice(&again.stdout).unwrap(),
+    );
+    assert_eq!(a["gammas"], b["gammas"]);
+    assert_eq!(a["gammas"].as_array().unwrap().len(), 6);
+    assert_eq!(a["max_rel_error"], b["max_rel_error"]);
+    assert_eq!(a["A"], b["A"]);
+    assert!(
+        b["lag_choice"].as_str().unwrap().starts_with("given"),
+        "{}",
+        b["lag_choice"]
+    );
+    let m = fluttersim::Model::from_path(&out).unwrap();
+    assert_eq!(m.name(), "hodges_pierce");
+    let _ = std::fs::remove_dir_all(&dir);
+}

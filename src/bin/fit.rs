@@ -52,6 +52,10 @@ struct Args {
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Write the model file again with this fit's settings and lags filled in (`rfa.gammas`,
+    /// `k_max`, ...), so that a good fit is reused by every binary.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -100,6 +104,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
     let (a, r) = (&fit.realization, &fit.report);
+    if let Some(out) = &args.out {
+        let text = fluttersim::io::model_file::with_fitted_rfa(&model, &spec, a.lags(), out)
+            .context("the model with the fitted lags")?;
+        fluttersim::log::write_atomically(out, text.as_bytes())
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
     let k = spec.sample_k(system);
     let coefficients: Vec<(String, &nalgebra::DMatrix<f64>)> = match a.as_roger() {
         Some(roger) => roger

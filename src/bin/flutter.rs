@@ -10,6 +10,7 @@ use anyhow::{anyhow, Context};
 use clap::{Parser, ValueEnum};
 use serde_json::json;
 
+use fluttersim::io::f06::{flutter_summary, F06Condition};
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
 use fluttersim::stability::pk::{flutter_mode_shapes, pk_sweep};
@@ -66,6 +67,10 @@ struct Args {
     /// Write the sweep to this MCAP file (one /flutter/modes message per speed).
     #[arg(long)]
     mcap: Option<PathBuf>,
+    /// Write the sweep as Nastran FLUTTER SUMMARY tables (F06, method PK) to this file, for
+    /// pyNastran and other F06 readers (docs/nastran.md).
+    #[arg(long)]
+    f06: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -108,10 +113,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         None => model.sweep(),
     };
     if args.method == Method::Determinant
-        && (args.vg.is_some() || args.plot.is_some() || args.mcap.is_some())
+        && (args.vg.is_some() || args.plot.is_some() || args.mcap.is_some() || args.f06.is_some())
     {
         return Err(anyhow!(
-            "--vg, --plot and --mcap need a speed sweep: use --method statespace or pk"
+            "--vg, --plot, --mcap and --f06 need a speed sweep: use --method statespace or pk"
         ));
     }
     if args.lags.is_some() && args.method != Method::Statespace {
@@ -216,6 +221,18 @@ fn run(args: Args) -> anyhow::Result<()> {
                 &outcome.flutter,
             )
             .with_context(|| format!("drawing {}", path.display()))?;
+        }
+        if let Some(path) = &args.f06 {
+            let condition = F06Condition {
+                semichord: system.semichord(),
+                mach: 0.0,
+                density_ratio: 1.0,
+            };
+            log::write_atomically(
+                path,
+                flutter_summary(table, model.name(), &condition).as_bytes(),
+            )
+            .with_context(|| format!("writing the flutter summary {}", path.display()))?;
         }
         if let Some(path) = &args.mcap {
             let shapes = if matches!(system.visual(), Visual::Wing(_)) {

@@ -2,5 +2,6 @@
 //! layer knows file formats; it builds an [`crate::system::AeroelasticSystem`].
 
 pub mod export;
+pub mod f06;
 pub mod model_file;
 pub mod op4;

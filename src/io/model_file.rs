@@ -1277,6 +1277,86 @@ fn gust_from_raw(
     Tabulated::new(raw.k.clone(), values, interpolation, "aero.gust").map_err(|e| check.system(e))
 }
 
+/// The model file of `model` with its `rfa` replaced by the settings of `spec` and the lags
+/// `gammas` a fit found (`fit --out`): the lags are then given, not placed or optimized again.
+/// OP4 files the model refers to are made absolute when `out` is in another directory.
+pub fn with_fitted_rfa(
+    model: &Model,
+    spec: &RfaSpec,
+    gammas: &[f64],
+    out: &Path,
+) -> Result<String, ModelError> {
+    let mut v: Value = serde_json::from_str(model.json()).map_err(|source| ModelError::Parse {
+        path: model.path().to_path_buf(),
+        source,
+    })?;
+    let rfa = v
+        .as_object_mut()
+        .map(|o| o.entry("rfa").or_insert_with(|| serde_json::json!({})));
+    if let Some(Value::Object(r)) = rfa {
+        for key in ["lags", "lag_rule", "optimize_lags"] {
+            r.remove(key);
+        }
+        r.insert("gammas".into(), serde_json::json!(gammas));
+        r.insert(
+            "k_max".into(),
+            serde_json::json!(spec.k_max(model.system())),
+        );
+        r.insert("exact_at".into(), serde_json::json!(spec.exact_at()));
+        r.insert(
+            "exact_at_zero".into(),
+            serde_json::json!(spec.exact_at_zero()),
+        );
+        r.insert(
+            "weighting".into(),
+            serde_json::json!(spec.weighting().name()),
+        );
+    }
+    let from = model
+        .path()
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let to = out.parent().map(Path::to_path_buf).unwrap_or_default();
+    let same_dir = std::fs::canonicalize(if from.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        &from
+    })
+    .ok()
+        == std::fs::canonicalize(if to.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            &to
+        })
+        .ok();
+    if !same_dir {
+        let absolute = |p: &Value| -> Value {
+            match p.as_str() {
+                Some(s) if Path::new(s).is_relative() => {
+                    let joined = from.join(s);
+                    Value::from(
+                        std::fs::canonicalize(&joined)
+                            .unwrap_or(joined)
+                            .display()
+                            .to_string(),
+                    )
+                }
+                _ => p.clone(),
+            }
+        };
+        for part in ["mass", "stiffness", "damping"] {
+            if let Some(r) = v.pointer_mut(&format!("/modal/{part}/op4")) {
+                *r = absolute(r);
+            }
+        }
+        if let Some(r) = v.pointer_mut("/aero/op4/file") {
+            *r = absolute(r);
+        }
+    }
+    Ok(serde_json::to_string_pretty(&v).unwrap_or_default() + "\n")
+}
+
 /// A matrix as JSON: nested rows, or the list of its diagonal when it is diagonal.
 fn matrix_json(m: &DMatrix<f64>) -> Value {
     let diagonal = (0..m.nrows()).all(|i| (0..m.ncols()).all(|j| i == j || m[(i, j)] == 0.0));

@@ -1,0 +1,159 @@
+//! A speed sweep as Nastran's FLUTTER SUMMARY tables (the F06 output of SOL 145, method PK), so
+//! that the tools that read Nastran's flutter results (pyNastran's `make_flutter_response`, its
+//! V-g/V-f, root-locus and EAS plots) read fluttersim's.
+//!
+//! One table per mode (POINT = the mode's index, 1-based, in the order of the sweep's modes),
+//! one row per airspeed, with Nastran's conventions:
+//!
+//! | column | value |
+//! |---|---|
+//! | KFREQ | k = ω b/V with b the model's reference semichord (Nastran: REFC/2) |
+//! | 1./KFREQ | 1/k (0 where k = 0) |
+//! | VELOCITY | V in model units |
+//! | DAMPING | g = 2 Re p/Im p (negative when stable; Nastran's sign, opposite to ζ) |
+//! | FREQUENCY | Im p/2π (Hz) |
+//! | COMPLEX EIGENVALUE | Re p, Im p (rad/s) |
+//!
+//! A root with Im p = 0 (a static root past divergence) has no finite g: it is printed as
+//! ±1.0E+30, as large as Nastran's own.
+
+use std::fmt::Write as _;
+
+use crate::stability::ModeTable;
+
+/// The flight condition printed in each table's heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct F06Condition {
+    /// Reference semichord b (k = ωb/V).
+    pub semichord: f64,
+    /// Mach number (0 for incompressible aerodynamics).
+    pub mach: f64,
+    /// Density over the reference density (1 when the model's density is the reference).
+    pub density_ratio: f64,
+}
+
+/// Nastran's E format with 7 decimals: `-1.2345678E-02`.
+fn e7(x: f64) -> String {
+    let s = format!("{x:.7E}");
+    let (mantissa, exp) = s.split_once('E').unwrap_or((&s, "0"));
+    let e: i32 = exp.parse().unwrap_or(0);
+    format!(
+        "{mantissa}E{}{:02}",
+        if e < 0 { '-' } else { '+' },
+        e.unsigned_abs()
+    )
+}
+
+/// Nastran's damping g = 2 Re p / Im p.
+pub fn nastran_g(re: f64, im: f64) -> f64 {
+    if im.abs() > 1e-300 {
+        2.0 * re / im.abs()
+    } else if re >= 0.0 {
+        1e30
+    } else {
+        -1e30
+    }
+}
+
+/// The sweep as FLUTTER SUMMARY tables, preceded by a title block naming the points.
+pub fn flutter_summary(table: &ModeTable, model: &str, condition: &F06Condition) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "1    fluttersim {} flutter summary of {model}",
+        crate::log::VERSION
+    );
+    let _ = writeln!(
+        s,
+        "     (Nastran SOL 145 FLUTTER SUMMARY layout, method PK)"
+    );
+    for (j, name) in table.names.iter().enumerate() {
+        let _ = writeln!(s, "     POINT {:>4} = mode {name}", j + 1);
+    }
+    for (j, _) in table.names.iter().enumerate() {
+        let _ = writeln!(s, "1{:>118}", "SUBCASE 1");
+        let _ = writeln!(s, "0{:>63}", "FLUTTER  SUMMARY");
+        let _ = writeln!(
+            s,
+            "                         CONFIGURATION = AEROSG2D     XY-SYMMETRY = ASYMMETRIC     \
+             XZ-SYMMETRY = ASYMMETRIC"
+        );
+        let _ = writeln!(
+            s,
+            "                         POINT = {:>4}     MACH NUMBER = {:.4}     DENSITY RATIO = {}     METHOD = PK",
+            j + 1,
+            condition.mach,
+            e7(condition.density_ratio)
+        );
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "        KFREQ            1./KFREQ       VELOCITY          DAMPING       FREQUENCY          COMPLEX   EIGENVALUE"
+        );
+        for (i, &v) in table.speeds.iter().enumerate() {
+            let p = table.eigenvalues[i][j];
+            let k = p.im.abs() * condition.semichord / v;
+            let inv = if k > 0.0 { 1.0 / k } else { 0.0 };
+            let _ = writeln!(
+                s,
+                "     {k:>8.4}        {}  {}  {}  {}  {}  {}",
+                e7(inv),
+                e7(v),
+                e7(nastran_g(p.re, p.im)),
+                e7(p.im.abs() / std::f64::consts::TAU),
+                e7(p.re),
+                e7(p.im)
+            );
+        }
+        let _ = writeln!(s);
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_complex::Complex64;
+
+    #[test]
+    fn rows_have_the_seven_columns_nastran_prints() {
+        let table = ModeTable {
+            speeds: vec![10.0, 20.0],
+            names: vec!["plunge".into(), "pitch".into()],
+            eigenvalues: vec![
+                vec![Complex64::new(-1.0, 30.0), Complex64::new(-2.0, 50.0)],
+                vec![Complex64::new(0.5, 32.0), Complex64::new(-3.0, 0.0)],
+            ],
+        };
+        let c = F06Condition {
+            semichord: 0.5,
+            mach: 0.0,
+            density_ratio: 1.0,
+        };
+        let text = flutter_summary(&table, "m", &c);
+        assert_eq!(text.matches("FLUTTER  SUMMARY").count(), 2);
+        let rows: Vec<Vec<f64>> = text
+            .lines()
+            .map(|l| {
+                l.split_whitespace()
+                    .map(|t| t.parse::<f64>())
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .filter_map(Result::ok)
+            .filter(|r| r.len() == 7)
+            .collect();
+        assert_eq!(rows.len(), 4);
+        // k = 30 · 0.5/10, g = 2 Re/Im, f = Im/2π
+        let r = &rows[0];
+        assert!((r[0] - 1.5).abs() < 1e-12 && (r[1] - 1.0 / 1.5).abs() < 1e-7);
+        assert!((r[3] + 2.0 / 30.0).abs() < 1e-9, "g = 2 (-1)/30");
+        assert!((r[4] - 30.0 / std::f64::consts::TAU).abs() < 1e-6);
+        // a static root: g as large as Nastran's, k = 0
+        assert_eq!((rows[3][0], rows[3][3]), (0.0, -1e30));
+        let subcase = text.lines().find(|l| l.contains("SUBCASE")).unwrap();
+        assert!(
+            subcase.find("SUBCASE").unwrap() >= 109,
+            "pyNastran looks at columns 109+"
+        );
+    }
+}
