@@ -134,14 +134,20 @@ fn goland_flutter_is_the_published_strip_theory_result() {
     );
 }
 
-/// Determinant and p-k on the wing agree to their refinement (measured 2e-14), the state space
+/// Determinant and p-k on the wing agree to their refinement (measured 3.4e-13), the state space
 /// with the default fit within the fit error (measured 1.1e-3 speed, 5e-4 frequency), and the
-/// fit passes the state-space-against-p-k check.
+/// fit passes the state-space-against-p-k check; at sea level and at ρ = 1.02.
 #[test]
 fn determinant_pk_and_state_space_agree_on_the_wing() {
+    for name in ["goland", "goland_rho102"] {
+        routes_agree_on(name);
+    }
+}
+
+fn routes_agree_on(name: &str) {
     const ROUTES_RTOL: f64 = 1e-12;
     const FIT_RTOL: f64 = 1e-2;
-    let m = model("goland");
+    let m = model(name);
     let d = determinant_first(&m);
     let speeds = m.sweep().speeds();
     let p = pk_sweep(m.system(), &speeds).unwrap().flutter[0].clone();
@@ -159,22 +165,22 @@ fn determinant_pk_and_state_space_agree_on_the_wing() {
         100.0 * fit.report.max_rel_error
     );
     within(
-        "Goland p-k vs determinant, speed",
+        &format!("{name} p-k vs determinant, speed"),
         rel(p.speed, d.speed),
         ROUTES_RTOL,
     );
     within(
-        "Goland p-k vs determinant, frequency",
+        &format!("{name} p-k vs determinant, frequency"),
         rel(p.frequency, d.frequency),
         ROUTES_RTOL,
     );
     within(
-        "Goland state space vs determinant, speed",
+        &format!("{name} state space vs determinant, speed"),
         rel(f.speed, d.speed),
         FIT_RTOL,
     );
     within(
-        "Goland state space vs determinant, frequency",
+        &format!("{name} state space vs determinant, frequency"),
         rel(f.frequency, d.frequency),
         FIT_RTOL,
     );
