@@ -46,6 +46,9 @@ struct Args {
     /// Weighting of the samples: relative (each by the size of Q at its k) or uniform.
     #[arg(long)]
     weighting: Option<String>,
+    /// The rational form: roger (n·n_l states) or minimum_state (n_l states; docs/rfa.md).
+    #[arg(long)]
+    method: Option<String>,
     /// Optimize the lags (Nelder-Mead over log γ), reporting the error before and after.
     #[arg(long)]
     optimize_lags: bool,
@@ -89,6 +92,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.optimize_lags {
         spec.set_optimize_lags(true);
+    }
+    if let Some(m) = &args.method {
+        spec.set_method(
+            fluttersim::rfa::spec::RfaMethod::parse(m)
+                .ok_or_else(|| anyhow!("--method {m}: expected roger or minimum_state"))?,
+        );
     }
     if let Some(w) = &args.weighting {
         spec.set_weighting(
@@ -136,6 +145,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let out = json!({
             "model": model.name(),
             "method": a.method(),
+            "aero_states": a.aero_states(),
             "k_max": spec.k_max(system),
             "k_samples": k.len(),
             "weighting": spec.weighting().name(),

@@ -1311,6 +1311,7 @@ pub fn with_fitted_rfa(
             "weighting".into(),
             serde_json::json!(spec.weighting().name()),
         );
+        r.insert("method".into(), serde_json::json!(spec.method().name()));
     }
     let from = model
         .path()

@@ -14,6 +14,7 @@
 //! The assembler only sees the lag form, so another realization (Karpel's minimum state, n_l
 //! states in all) plugs in without touching it.
 
+pub mod minstate;
 pub mod roger;
 pub mod spec;
 
@@ -23,6 +24,7 @@ use serde::Serialize;
 
 use crate::error::FitError;
 
+pub use minstate::{fit_minimum_state, MinimumState};
 pub use roger::{fit, RationalApprox, CONDITION_WARNING};
 
 /// Two lags closer than this (relative) are "duplicates": their columns are nearly parallel.
@@ -129,6 +131,37 @@ impl Samples {
     }
 }
 
+/// Elements whose largest |Q| is below this fraction of the largest element's are measured
+/// (and, in the minimum-state fit, weighted) against that floor instead of their own size:
+/// such elements are structurally zero (orthogonal modes: Goland's bending1–bending2 coupling is
+/// 1e-13 of the diagonal, quadrature round-off), and a relative error of round-off means nothing.
+pub const ELEMENT_SCALE_FLOOR: f64 = 1e-6;
+
+/// The scale of every element (row-major): its largest weighted |Q| over the samples, floored
+/// at [`ELEMENT_SCALE_FLOOR`] times the largest element's (1 for an all-zero matrix).
+pub fn element_scales(samples: &Samples, weights: &[f64]) -> Vec<f64> {
+    let (rows, cols) = samples.shape();
+    let mut s: Vec<f64> = (0..rows * cols)
+        .map(|n| {
+            samples
+                .values()
+                .iter()
+                .zip(weights)
+                .map(|(v, w)| w * v[(n / cols, n % cols)].norm())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let top = s.iter().copied().fold(0.0, f64::max);
+    for x in &mut s {
+        *x = if top > 0.0 {
+            x.max(ELEMENT_SCALE_FLOOR * top)
+        } else {
+            1.0
+        };
+    }
+    s
+}
+
 /// How the lags are chosen.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Lags {
@@ -230,9 +263,9 @@ pub fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
 pub struct ElementError {
     pub row: usize,
     pub col: usize,
-    /// `max_k |fit − data| / max_k |data|`.
+    /// `max_k |fit − data| / max_k |data|` (the denominator floored: [`ELEMENT_SCALE_FLOOR`]).
     pub max_rel_error: f64,
-    /// `sqrt(mean_k |fit − data|²) / max_k |data|`.
+    /// `sqrt(mean_k |fit − data|²) / max_k |data|` (floored likewise).
     pub rms_error: f64,
     /// The sample k of the largest error.
     pub worst_k: f64,
@@ -329,6 +362,8 @@ impl LagForm {
 pub enum Realization {
     /// Roger's form: n·n_l lag states.
     Roger(RationalApprox),
+    /// Karpel's minimum-state form: n_l lag states in all.
+    MinimumState(MinimumState),
 }
 
 impl Realization {
@@ -336,18 +371,21 @@ impl Realization {
     pub fn a0(&self) -> &DMatrix<f64> {
         match self {
             Realization::Roger(r) => r.a(0),
+            Realization::MinimumState(m) => &m.polynomial[0],
         }
     }
     /// `A1`.
     pub fn a1(&self) -> &DMatrix<f64> {
         match self {
             Realization::Roger(r) => r.a(1),
+            Realization::MinimumState(m) => &m.polynomial[1],
         }
     }
     /// `A2`.
     pub fn a2(&self) -> &DMatrix<f64> {
         match self {
             Realization::Roger(r) => r.a(2),
+            Realization::MinimumState(m) => &m.polynomial[2],
         }
     }
 
@@ -355,6 +393,7 @@ impl Realization {
     pub fn lags(&self) -> &[f64] {
         match self {
             Realization::Roger(r) => &r.gammas,
+            Realization::MinimumState(m) => &m.gammas,
         }
     }
 
@@ -372,6 +411,7 @@ impl Realization {
     pub fn lag_form(&self) -> LagForm {
         match self {
             Realization::Roger(r) => r.lag_form(),
+            Realization::MinimumState(m) => m.lag_form(),
         }
     }
 
@@ -385,6 +425,7 @@ impl Realization {
                 .enumerate()
                 .map(|(j, &g)| (-g, r.a(3 + j).clone()))
                 .collect(),
+            Realization::MinimumState(m) => m.lag_form().pole_groups(),
         }
     }
 
@@ -392,6 +433,7 @@ impl Realization {
     pub fn aero_states(&self) -> usize {
         match self {
             Realization::Roger(r) => r.gammas.len() * r.a(0).ncols(),
+            Realization::MinimumState(m) => m.gammas.len(),
         }
     }
 
@@ -399,6 +441,7 @@ impl Realization {
     pub fn method(&self) -> &'static str {
         match self {
             Realization::Roger(_) => "roger",
+            Realization::MinimumState(_) => "minimum_state",
         }
     }
 
@@ -406,6 +449,7 @@ impl Realization {
     pub fn eval_s(&self, s: Complex64) -> DMatrix<Complex64> {
         match self {
             Realization::Roger(r) => r.eval_s(s),
+            Realization::MinimumState(m) => m.eval_s(s),
         }
     }
 
@@ -418,6 +462,7 @@ impl Realization {
     pub fn as_roger(&self) -> Option<&RationalApprox> {
         match self {
             Realization::Roger(r) => Some(r),
+            Realization::MinimumState(_) => None,
         }
     }
 }

@@ -63,7 +63,19 @@ pub struct RationalApprox {
     pub coefficients: Vec<DMatrix<f64>>,
 }
 
-fn serialize_matrices<S: serde::Serializer>(m: &[DMatrix<f64>], s: S) -> Result<S::Ok, S::Error> {
+/// One matrix as nested rows.
+pub(super) fn serialize_matrix<S: serde::Serializer>(
+    m: &DMatrix<f64>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    super::matrix_rows(m).serialize(s)
+}
+
+pub(super) fn serialize_matrices<S: serde::Serializer>(
+    m: &[DMatrix<f64>],
+    s: S,
+) -> Result<S::Ok, S::Error> {
     let nested: Vec<Vec<Vec<f64>>> = m.iter().map(super::matrix_rows).collect();
     serde::Serialize::serialize(&nested, s)
 }
@@ -383,14 +395,10 @@ impl Problem<'_> {
         let fits: Vec<DMatrix<Complex64>> = s.k().iter().map(|&k| approx.eval(k)).collect();
         let mut out = Vec::with_capacity(rows * cols);
         let mut sum_sq = 0.0;
+        let scales = super::element_scales(s, &vec![1.0; s.k().len()]);
         for r in 0..rows {
             for c in 0..cols {
-                let scale = s
-                    .values()
-                    .iter()
-                    .map(|v| v[(r, c)].norm())
-                    .fold(0.0, f64::max);
-                let scale = if scale > 0.0 { scale } else { 1.0 };
+                let scale = scales[r * cols + c];
                 let (mut worst, mut worst_k, mut sq) = (0.0, s.k()[0], 0.0);
                 for (m, &k) in s.k().iter().enumerate() {
                     let e = (fits[m][(r, c)] - s.values()[m][(r, c)]).norm() / scale;

@@ -62,6 +62,33 @@ pub const AUTO_SPAN: f64 = 20.0;
 /// other).
 const RELATIVE_WEIGHT_FLOOR: f64 = 1e-3;
 
+/// Which rational form is fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RfaMethod {
+    /// Roger's: a lag matrix per lag, n·n_l states.
+    #[default]
+    Roger,
+    /// Karpel's minimum state: n_l states in all ([`super::minstate`]).
+    MinimumState,
+}
+
+impl RfaMethod {
+    pub fn parse(text: &str) -> Option<Self> {
+        match text {
+            "roger" => Some(Self::Roger),
+            "minimum_state" | "minimum-state" => Some(Self::MinimumState),
+            _ => None,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Roger => "roger",
+            Self::MinimumState => "minimum_state",
+        }
+    }
+}
+
 /// How the samples are weighted in the least-squares fit (module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Weighting {
@@ -106,6 +133,7 @@ pub(crate) struct RawRfa {
     apparent_mass_a2: bool,
     weighting: Option<String>,
     lag_rule: Option<String>,
+    method: Option<String>,
 }
 
 /// How the lags are placed when they are not given.
@@ -154,6 +182,7 @@ pub struct RfaSpec {
     fixed_a1: Option<DMatrix<f64>>,
     fixed_a2: Option<DMatrix<f64>>,
     weighting: Weighting,
+    method: RfaMethod,
 }
 
 impl Default for RfaSpec {
@@ -172,6 +201,7 @@ impl Default for RfaSpec {
             fixed_a1: None,
             fixed_a2: None,
             weighting: Weighting::Relative,
+            method: RfaMethod::Roger,
         }
     }
 }
@@ -220,6 +250,12 @@ impl RfaSpec {
     }
     pub fn weighting(&self) -> Weighting {
         self.weighting
+    }
+    pub fn method(&self) -> RfaMethod {
+        self.method
+    }
+    pub fn set_method(&mut self, method: RfaMethod) {
+        self.method = method;
     }
     pub fn lag_rule(&self) -> LagRule {
         self.lag_rule
@@ -466,7 +502,11 @@ impl RfaSpec {
         }
         let k = self.sample_k(system);
         let samples = Samples::from_fn(k.clone(), |k| system.q_full(k))?;
-        let mut f = fit(&samples, &self.fit_settings(system, &k))?;
+        let settings = self.fit_settings(system, &k);
+        let mut f = match self.method {
+            RfaMethod::Roger => fit(&samples, &settings)?,
+            RfaMethod::MinimumState => super::fit_minimum_state(&samples, &settings)?,
+        };
         let (_, choice) = self.lags_for(system);
         f.report.lag_choice = match &f.report.lag_optimization {
             Some(o) if o.improved => format!("{choice}, then optimized"),
@@ -588,6 +628,15 @@ impl RfaSpec {
             }
             spec.lag_rule = LagRule::parse(r).ok_or_else(|| {
                 check.invalid_text("rfa.lag_rule", format!("{r:?}"), "\"auto\" or \"seed\"")
+            })?;
+        }
+        if let Some(m) = &raw.method {
+            spec.method = RfaMethod::parse(m).ok_or_else(|| {
+                check.invalid_text(
+                    "rfa.method",
+                    format!("{m:?}"),
+                    "\"roger\" or \"minimum_state\"",
+                )
             })?;
         }
         if let Some(w) = &raw.weighting {

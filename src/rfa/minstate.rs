@@ -1,0 +1,620 @@
+//! Karpel's minimum-state rational function approximation (ZAERO's MINSTAT):
+//!
+//! ```text
+//! Q(s) ≈ A0 + A1 s + A2 s² + D (sI − R)⁻¹ E s,      s = ik,  R = diag(r_1 … r_nl), r_l < 0
+//! ```
+//!
+//! with D rows × n_l and E n_l × cols: n_l aerodynamic states in all, where Roger's form needs
+//! n·n_l. The roots are fixed (ZAERO's rule `r_l = −1.7 k_max (l/(n_l + 1))²`, the magnitudes of
+//! Roger's seed rule, or given); D and E are found by alternating least squares (Karpel 1982,
+//! Tiffany & Adams 1988): with D fixed the problem is linear in E and the polynomial part, with E
+//! fixed linear in D and the polynomial part; each half-step cannot increase the error, and the
+//! iteration stops when a full step lowers it by less than a relative tolerance. Alternating
+//! least squares is robust but crawls along flat valleys; after a few of its iterations the
+//! fit switches to Levenberg–Marquardt on D and E jointly (the same objective, Gauss–Newton
+//! normal equations built from the same small Gram matrices, a damping that adapts), which
+//! converges in tens of iterations where ALS needs thousands.
+//!
+//! The polynomial part is eliminated by projection (variable projection): every element shares
+//! the same polynomial basis {1, ik, −k²} (minus the fixed terms: A0 = Q(0) when exact at k = 0,
+//! a fixed A1 or A2), so with P⊥ the projector onto the complement of that basis (weighted by
+//! the sample weights), the error of element (i, j) is `‖P⊥ q_ij − Φ⊥ (D_i ∘ E_j)‖ / s_ij`, Φ the
+//! lag functions `ik/(ik − r_l)` and s_ij the element's largest weighted |Q| (physical,
+//! per-element relative weighting as Roger's fit). Each half-step then solves n_l × n_l normal
+//! equations per column (or row) from the Gram matrix `Φ⊥ᵀΦ⊥` and the projections `Φ⊥ᵀ q⊥_ij`,
+//! computed once. The polynomial coefficients follow per element at the end.
+//!
+//! Supported constraints: exact at k = 0, fixed A1, fixed A2. Exact fits at k > 0, coefficient
+//! bounds and lag optimization are Roger-only and rejected here with an error that says so.
+//!
+//! ## References
+//! - M. Karpel, "Design for active flutter suppression and gust alleviation using state-space
+//!   aeroelastic modeling", *Journal of Aircraft* 19(3), 1982.
+//! - S. H. Tiffany, W. M. Adams, "Nonlinear programming extensions to rational function
+//!   approximation methods for unsteady aerodynamic forces", NASA TP-2776, 1988.
+//! - ZONA Technology, *ZAERO Theoretical Manual*, MINSTAT.
+
+use nalgebra::{DMatrix, DVector};
+use num_complex::Complex64;
+use serde::Serialize;
+
+use super::{
+    default_lags, validate_lags, ElementError, Fit, FitReport, FitSettings, LagForm, Lags, Samples,
+};
+use crate::error::FitError;
+
+/// Stop when an iteration lowers the objective by less than this fraction of it.
+pub const MINSTATE_TOLERANCE: f64 = 1e-12;
+/// Alternating least-squares iterations before the joint (Levenberg–Marquardt) refinement:
+/// enough to leave the start, while ALS alone crawls through flat valleys (measured: Goland's
+/// wing stalls at 20 % error after 2000 ALS iterations; LM from 30 reaches 0.2 %).
+pub const MINSTATE_ALS_ITERATIONS: usize = 30;
+/// Iteration budget of the Levenberg–Marquardt refinement.
+pub const MINSTATE_MAX_ITERATIONS: usize = 500;
+
+/// A fitted minimum-state approximation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MinimumState {
+    /// The lag magnitudes γ_l = −r_l (reduced frequency).
+    pub gammas: Vec<f64>,
+    /// `[A0, A1, A2]`, rows × cols.
+    #[serde(serialize_with = "super::roger::serialize_matrices")]
+    pub polynomial: Vec<DMatrix<f64>>,
+    /// rows × n_l.
+    #[serde(serialize_with = "super::roger::serialize_matrix")]
+    pub d: DMatrix<f64>,
+    /// n_l × cols.
+    #[serde(serialize_with = "super::roger::serialize_matrix")]
+    pub e: DMatrix<f64>,
+    /// Alternating iterations done.
+    pub iterations: usize,
+    /// The normalized RMS error after each iteration.
+    pub history: Vec<f64>,
+}
+
+impl MinimumState {
+    /// `Q(s)` at a complex reduced s.
+    pub fn eval_s(&self, s: Complex64) -> DMatrix<Complex64> {
+        let c = |m: &DMatrix<f64>| m.map(|x| Complex64::new(x, 0.0));
+        let mut q =
+            c(&self.polynomial[0]) + c(&self.polynomial[1]) * s + c(&self.polynomial[2]) * (s * s);
+        let nl = self.gammas.len();
+        let (rows, cols) = q.shape();
+        for l in 0..nl {
+            let f = s / (s + self.gammas[l]);
+            for i in 0..rows {
+                let dil = self.d[(i, l)];
+                if dil == 0.0 {
+                    continue;
+                }
+                for j in 0..cols {
+                    q[(i, j)] += f * (dil * self.e[(l, j)]);
+                }
+            }
+        }
+        q
+    }
+
+    /// The lag part in state-space form: D, R = −γ, E as fitted.
+    pub fn lag_form(&self) -> LagForm {
+        LagForm {
+            d: self.d.clone(),
+            r: self.gammas.iter().map(|g| -g).collect(),
+            e: self.e.clone(),
+        }
+    }
+}
+
+/// Real 2·nk vectors of a complex sample sequence: (Re, Im) per sample, times its weight.
+fn stacked(values: impl Iterator<Item = Complex64>, w: &[f64]) -> DVector<f64> {
+    let v: Vec<f64> = values
+        .zip(w)
+        .flat_map(|(z, &w)| [w * z.re, w * z.im])
+        .collect();
+    DVector::from_vec(v)
+}
+
+/// Solves the symmetric n × n system `a x = b` (SVD, tolerant of a singular direction).
+fn solve_small(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+    let scale = a.diagonal().amax().max(f64::MIN_POSITIVE);
+    a.clone()
+        .svd(true, true)
+        .solve(b, 1e-14 * scale)
+        .unwrap_or_else(|_| DVector::zeros(b.len()))
+}
+
+/// Fits the minimum-state form to `samples` with the lags of `settings` as roots.
+pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
+    let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
+        field: field.into(),
+        value,
+        expected: expected.into(),
+    };
+    if !(settings.k_max.is_finite() && settings.k_max > 0.0) {
+        return Err(invalid(
+            "k_max",
+            format!("{:?}", settings.k_max),
+            "a finite reduced frequency > 0",
+        ));
+    }
+    if !settings.exact_at.is_empty() {
+        return Err(invalid(
+            "exact_at",
+            format!("{:?}", settings.exact_at),
+            "no exact fits at k > 0 with method minimum_state (use method roger)",
+        ));
+    }
+    if settings.bound.is_some() {
+        return Err(invalid(
+            "bound",
+            format!("{:?}", settings.bound),
+            "no coefficient bound with method minimum_state (use method roger)",
+        ));
+    }
+    if settings.optimize_lags {
+        return Err(invalid(
+            "optimize_lags",
+            "true".into(),
+            "false with method minimum_state: its roots are fixed (given or by the rule)",
+        ));
+    }
+    let gammas = match &settings.lags {
+        Lags::Count(n) if *n == 0 || *n > 64 => {
+            return Err(invalid(
+                "lags",
+                n.to_string(),
+                "1 to 64 roots for minimum_state",
+            ));
+        }
+        Lags::Count(n) => default_lags(*n, settings.k_max),
+        Lags::Given(g) if g.is_empty() => {
+            return Err(invalid(
+                "gammas",
+                "[]".into(),
+                "at least one root for minimum_state",
+            ));
+        }
+        Lags::Given(g) => g.clone(),
+    };
+    validate_lags(&gammas)?;
+    let k = samples.k();
+    let nk = k.len();
+    let (rows, cols) = samples.shape();
+    let w: Vec<f64> = settings.weights.clone().unwrap_or_else(|| vec![1.0; nk]);
+    if w.len() != nk || w.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err(invalid(
+            "weights",
+            format!("{} weights", w.len()),
+            &format!("{nk} finite positive weights, one per sample"),
+        ));
+    }
+    let zero = k.iter().position(|&k| k == 0.0);
+    if settings.exact_at_zero && zero.is_none() {
+        return Err(invalid(
+            "exact_at_zero",
+            "true".into(),
+            "a sample at k = 0 (the fit matches A0 = Q(0) there)",
+        ));
+    }
+    for (name, m) in [
+        ("fixed_a1", &settings.fixed_a1),
+        ("fixed_a2", &settings.fixed_a2),
+    ] {
+        if let Some(m) = m {
+            if m.shape() != (rows, cols) || m.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(
+                    name,
+                    format!("{}x{}", m.nrows(), m.ncols()),
+                    &format!("a finite {rows}x{cols} matrix"),
+                ));
+            }
+        }
+    }
+    let nl = gammas.len();
+    let free_poly = usize::from(!settings.exact_at_zero)
+        + usize::from(settings.fixed_a1.is_none())
+        + usize::from(settings.fixed_a2.is_none());
+    let equations = 2 * nk - usize::from(zero.is_some());
+    if equations < free_poly + nl {
+        return Err(FitError::TooFewSamples {
+            equations,
+            unknowns: free_poly + nl,
+        });
+    }
+
+    // The polynomial basis (weighted, stacked Re/Im), its orthonormal basis U and R factor.
+    let mut basis_cols: Vec<(usize, DVector<f64>)> = Vec::new();
+    let unit = |f: &dyn Fn(f64) -> Complex64| stacked(k.iter().map(|&k| f(k)), &w);
+    if !settings.exact_at_zero {
+        basis_cols.push((0, unit(&|_| Complex64::new(1.0, 0.0))));
+    }
+    if settings.fixed_a1.is_none() {
+        basis_cols.push((1, unit(&|k| Complex64::new(0.0, k))));
+    }
+    if settings.fixed_a2.is_none() {
+        basis_cols.push((2, unit(&|k| Complex64::new(-k * k, 0.0))));
+    }
+    let p = DMatrix::from_columns(&basis_cols.iter().map(|c| c.1.clone()).collect::<Vec<_>>());
+    let qr = p.clone().qr();
+    let u = qr.q();
+    let project = |x: &DVector<f64>| -> DVector<f64> { x - &u * (u.transpose() * x) };
+    // Lag functions φ_l(k) = ik/(ik + γ_l), projected.
+    let phi = DMatrix::from_columns(
+        &gammas
+            .iter()
+            .map(|&g| unit(&|k| Complex64::new(0.0, k) / Complex64::new(g, k)))
+            .collect::<Vec<_>>(),
+    );
+    let phi_p = DMatrix::from_columns(
+        &(0..nl)
+            .map(|l| project(&phi.column(l).into_owned()))
+            .collect::<Vec<_>>(),
+    );
+    let gram = phi_p.transpose() * &phi_p;
+    // Element data minus the fixed parts, projected; c_ij = Φ⊥ᵀ q⊥_ij; scales s_ij.
+    let q0 = zero.map(|z| samples.values()[z].map(|v| v.re));
+    let mut qp: Vec<DVector<f64>> = Vec::with_capacity(rows * cols);
+    let mut c: Vec<DVector<f64>> = Vec::with_capacity(rows * cols);
+    let mut inv_s2 = vec![0.0; rows * cols];
+    let scales = super::element_scales(samples, &w);
+    let mut total = 0.0;
+    for i in 0..rows {
+        for j in 0..cols {
+            let data = samples.values().iter().zip(k).map(|(v, &k)| {
+                let mut z = v[(i, j)];
+                if settings.exact_at_zero {
+                    z -= q0.as_ref().map_or(0.0, |q| q[(i, j)]);
+                }
+                if let Some(a1) = &settings.fixed_a1 {
+                    z -= Complex64::new(0.0, k) * a1[(i, j)];
+                }
+                if let Some(a2) = &settings.fixed_a2 {
+                    z -= Complex64::new(-k * k, 0.0) * a2[(i, j)];
+                }
+                z
+            });
+            let q = stacked(data, &w);
+            let scale = scales[i * cols + j];
+            let s2 = 1.0 / (scale * scale);
+            let qpi = project(&q);
+            total += s2 * qpi.norm_squared();
+            c.push(phi_p.transpose() * &qpi);
+            qp.push(qpi);
+            inv_s2[i * cols + j] = s2;
+        }
+    }
+    let at = |i: usize, j: usize| i * cols + j;
+    // The objective Σ s⁻² ‖q⊥ − Φ⊥ x‖² for x = D_i ∘ E_j.
+    let objective = |d: &DMatrix<f64>, e: &DMatrix<f64>| -> f64 {
+        let mut sum = 0.0;
+        for i in 0..rows {
+            for j in 0..cols {
+                let x = DVector::from_fn(nl, |l, _| d[(i, l)] * e[(l, j)]);
+                let n = at(i, j);
+                let r2 = qp[n].norm_squared() - 2.0 * x.dot(&c[n]) + x.dot(&(&gram * &x));
+                sum += inv_s2[n] * r2.max(0.0);
+            }
+        }
+        sum
+    };
+    // Start from Roger's fit with the same roots: root l gets the leading singular pair of
+    // Roger's lag matrix A_{2+l} (Karpel's start); E then follows from the first half-step.
+    let mut d = DMatrix::from_fn(rows, nl, |i, l| {
+        1.0 + 0.5 * (1.3 * i as f64 + 2.1 * l as f64 + 0.7).sin()
+    });
+    let roger_settings = FitSettings {
+        lags: Lags::Given(gammas.clone()),
+        weights: Some(w.clone()),
+        ..settings.clone()
+    };
+    if let Ok(roger) = super::fit(samples, &roger_settings) {
+        if let Some(r) = roger.realization.as_roger() {
+            for l in 0..nl {
+                let svd = r.a(3 + l).clone().svd(true, false);
+                if let (Some(u), Some(&sigma)) = (&svd.u, svd.singular_values.get(0)) {
+                    for i in 0..rows {
+                        d[(i, l)] = u[(i, 0)] * sigma.sqrt();
+                    }
+                }
+            }
+        }
+    }
+    let mut e = DMatrix::zeros(nl, cols);
+    let mut history = Vec::new();
+    let mut previous = f64::INFINITY;
+    let mut iterations = 0;
+    let norm_total = (rows * cols * nk) as f64;
+    while iterations < MINSTATE_ALS_ITERATIONS {
+        iterations += 1;
+        // E-step: column by column.
+        for j in 0..cols {
+            let mut a = DMatrix::zeros(nl, nl);
+            let mut b = DVector::zeros(nl);
+            for i in 0..rows {
+                let s2 = inv_s2[at(i, j)];
+                let di = DVector::from_fn(nl, |l, _| d[(i, l)]);
+                for l in 0..nl {
+                    b[l] += s2 * di[l] * c[at(i, j)][l];
+                    for m in 0..nl {
+                        a[(l, m)] += s2 * di[l] * gram[(l, m)] * di[m];
+                    }
+                }
+            }
+            e.set_column(j, &solve_small(&a, &b));
+        }
+        // D-step: row by row.
+        for i in 0..rows {
+            let mut a = DMatrix::zeros(nl, nl);
+            let mut b = DVector::zeros(nl);
+            for j in 0..cols {
+                let s2 = inv_s2[at(i, j)];
+                for l in 0..nl {
+                    b[l] += s2 * e[(l, j)] * c[at(i, j)][l];
+                    for m in 0..nl {
+                        a[(l, m)] += s2 * e[(l, j)] * gram[(l, m)] * e[(m, j)];
+                    }
+                }
+            }
+            d.set_row(i, &solve_small(&a, &b).transpose());
+        }
+        // Balance the scale freedom D S, S⁻¹ E.
+        for l in 0..nl {
+            let (dn, en) = (d.column(l).norm(), e.row(l).norm());
+            if dn > 0.0 && en > 0.0 {
+                let f = (en / dn).sqrt();
+                d.column_mut(l).scale_mut(f);
+                e.row_mut(l).scale_mut(1.0 / f);
+            }
+        }
+        let now = objective(&d, &e);
+        history.push((now / norm_total).sqrt());
+        if previous - now <= MINSTATE_TOLERANCE * previous.min(total).max(f64::MIN_POSITIVE) {
+            break;
+        }
+        previous = now;
+    }
+    // Levenberg–Marquardt on x = (D row-major, E row-major): Gauss–Newton normal equations
+    // JᵀJ δ = −Jᵀr from the Gram matrix, with damping μ·diag(JᵀJ).
+    let nd = rows * nl;
+    let unknowns = nd + nl * cols;
+    let mut mu = 1e-3;
+    let mut now = objective(&d, &e);
+    let mut lm_iterations = 0;
+    let mut converged = false;
+    while lm_iterations < MINSTATE_MAX_ITERATIONS {
+        lm_iterations += 1;
+        let mut jtj = DMatrix::<f64>::zeros(unknowns, unknowns);
+        let mut g = DVector::<f64>::zeros(unknowns);
+        let di = |i: usize, l: usize| i * nl + l;
+        let ei = |l: usize, j: usize| nd + l * cols + j;
+        for i in 0..rows {
+            for j in 0..cols {
+                let n = at(i, j);
+                let s2 = inv_s2[n];
+                let x = DVector::from_fn(nl, |l, _| d[(i, l)] * e[(l, j)]);
+                // residual direction: ρ = c − G x (the gradient of ½‖q⊥ − Φ⊥x‖² is −ρ)
+                let rho = &c[n] - &gram * &x;
+                for l in 0..nl {
+                    g[di(i, l)] -= s2 * e[(l, j)] * rho[l];
+                    g[ei(l, j)] -= s2 * d[(i, l)] * rho[l];
+                    for m in 0..nl {
+                        let gl = s2 * gram[(l, m)];
+                        jtj[(di(i, l), di(i, m))] += gl * e[(l, j)] * e[(m, j)];
+                        jtj[(ei(l, j), ei(m, j))] += gl * d[(i, l)] * d[(i, m)];
+                        jtj[(di(i, l), ei(m, j))] += gl * e[(l, j)] * d[(i, m)];
+                        jtj[(ei(m, j), di(i, l))] += gl * e[(l, j)] * d[(i, m)];
+                    }
+                }
+            }
+        }
+        let mut accepted = false;
+        for _ in 0..30 {
+            let mut a = jtj.clone();
+            for u in 0..unknowns {
+                a[(u, u)] += mu * jtj[(u, u)].max(1e-30) + 1e-300;
+            }
+            let Some(step) = a.clone().cholesky().map(|ch| ch.solve(&(-&g))) else {
+                mu *= 10.0;
+                continue;
+            };
+            let d_new = DMatrix::from_fn(rows, nl, |i, l| d[(i, l)] + step[di(i, l)]);
+            let e_new = DMatrix::from_fn(nl, cols, |l, j| e[(l, j)] + step[ei(l, j)]);
+            let trial = objective(&d_new, &e_new);
+            if trial.is_finite() && trial < now {
+                let decrease = now - trial;
+                d = d_new;
+                e = e_new;
+                mu = (mu / 3.0).max(1e-12);
+                converged = decrease <= MINSTATE_TOLERANCE * now;
+                now = trial;
+                accepted = true;
+                break;
+            }
+            mu *= 10.0;
+        }
+        history.push((now / norm_total).sqrt());
+        if !accepted || converged {
+            converged = true;
+            break;
+        }
+    }
+    iterations += lm_iterations;
+    // Balance D and E for the state space (the scale freedom D S, S⁻¹ E).
+    for l in 0..nl {
+        let (dn, en) = (d.column(l).norm(), e.row(l).norm());
+        if dn > 0.0 && en > 0.0 {
+            let f = (en / dn).sqrt();
+            d.column_mut(l).scale_mut(f);
+            e.row_mut(l).scale_mut(1.0 / f);
+        }
+    }
+    // The polynomial part per element: P p = q − Φ x (least squares, R p = Uᵀ(q − Φ x)).
+    let r = qr.r();
+    let mut polynomial = vec![DMatrix::zeros(rows, cols); 3];
+    if let Some(q0) = &q0 {
+        if settings.exact_at_zero {
+            polynomial[0] = q0.clone();
+        }
+    }
+    if let Some(a1) = &settings.fixed_a1 {
+        polynomial[1] = a1.clone();
+    }
+    if let Some(a2) = &settings.fixed_a2 {
+        polynomial[2] = a2.clone();
+    }
+    for i in 0..rows {
+        for j in 0..cols {
+            let data = samples.values().iter().zip(k).map(|(v, &k)| {
+                let mut z = v[(i, j)];
+                for (c, m) in polynomial.iter().enumerate() {
+                    let fixed = match c {
+                        0 => settings.exact_at_zero,
+                        1 => settings.fixed_a1.is_some(),
+                        _ => settings.fixed_a2.is_some(),
+                    };
+                    if fixed {
+                        let basis = [
+                            Complex64::new(1.0, 0.0),
+                            Complex64::new(0.0, k),
+                            Complex64::new(-k * k, 0.0),
+                        ];
+                        z -= basis[c] * m[(i, j)];
+                    }
+                }
+                z
+            });
+            let q = stacked(data, &w);
+            let x = DVector::from_fn(nl, |l, _| d[(i, l)] * e[(l, j)]);
+            let rhs = u.transpose() * (q - &phi * x);
+            let coef = r
+                .clone()
+                .solve_upper_triangular(&rhs)
+                .unwrap_or_else(|| DVector::zeros(rhs.len()));
+            for (n, (which, _)) in basis_cols.iter().enumerate() {
+                polynomial[*which][(i, j)] = coef[n];
+            }
+        }
+    }
+    let approx = MinimumState {
+        gammas,
+        polynomial,
+        d,
+        e,
+        iterations,
+        history,
+    };
+    let report = report(samples, &approx, iterations, converged);
+    Ok(Fit {
+        realization: super::Realization::MinimumState(approx),
+        report,
+    })
+}
+
+/// Element errors as Roger's report computes them (relative to each element's largest |Q|).
+fn report(
+    samples: &Samples,
+    approx: &MinimumState,
+    iterations: usize,
+    converged: bool,
+) -> FitReport {
+    let (rows, cols) = samples.shape();
+    let fits: Vec<DMatrix<Complex64>> = samples
+        .k()
+        .iter()
+        .map(|&k| approx.eval_s(Complex64::new(0.0, k)))
+        .collect();
+    let mut elements = Vec::with_capacity(rows * cols);
+    let mut sum_sq = 0.0;
+    let scales = super::element_scales(samples, &vec![1.0; samples.k().len()]);
+    for r in 0..rows {
+        for c in 0..cols {
+            let scale = scales[r * cols + c];
+            let (mut worst, mut worst_k, mut sq) = (0.0, samples.k()[0], 0.0);
+            for (m, &k) in samples.k().iter().enumerate() {
+                let e = (fits[m][(r, c)] - samples.values()[m][(r, c)]).norm() / scale;
+                sq += e * e;
+                if e > worst {
+                    worst = e;
+                    worst_k = k;
+                }
+            }
+            sum_sq += sq;
+            elements.push(ElementError {
+                row: r,
+                col: c,
+                max_rel_error: worst,
+                rms_error: (sq / samples.k().len() as f64).sqrt(),
+                worst_k,
+            });
+        }
+    }
+    let worst = elements
+        .iter()
+        .max_by(|a, b| a.max_rel_error.total_cmp(&b.max_rel_error))
+        .cloned();
+    let (max_rel_error, worst_k, worst_element) = worst
+        .map(|w| (w.max_rel_error, w.worst_k, (w.row, w.col)))
+        .unwrap_or((0.0, 0.0, (0, 0)));
+    let mut warnings = Vec::new();
+    if !converged {
+        warnings.push(format!(
+            "the minimum-state iteration stopped at its budget of {iterations} iterations \
+             before converging to {MINSTATE_TOLERANCE:.0e}"
+        ));
+    }
+    FitReport {
+        method: "minimum_state".into(),
+        status: if warnings.is_empty() {
+            "Converged"
+        } else {
+            "MaxIterations"
+        }
+        .into(),
+        iterations: iterations as u32,
+        max_rel_error,
+        rms_error: (sum_sq / (samples.k().len() * rows * cols) as f64).sqrt(),
+        worst_k,
+        worst_element,
+        lag_choice: String::new(),
+        elements,
+        condition_number: 0.0,
+        warnings,
+        lag_optimization: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Data that is exactly of minimum-state form (3 rows, 2 columns, 3 roots) is recovered.
+    #[test]
+    fn exact_minimum_state_data_is_recovered() {
+        let gammas = vec![0.1, 0.4, 1.3];
+        let truth = MinimumState {
+            gammas: gammas.clone(),
+            polynomial: vec![
+                DMatrix::from_row_slice(3, 2, &[1.0, -0.5, 0.3, 2.0, -1.0, 0.7]),
+                DMatrix::from_row_slice(3, 2, &[0.2, 0.1, -0.4, 0.3, 0.05, -0.2]),
+                DMatrix::from_row_slice(3, 2, &[-0.3, 0.02, 0.1, -0.25, 0.0, 0.15]),
+            ],
+            d: DMatrix::from_row_slice(3, 3, &[1.0, 0.5, -0.2, 0.3, -1.0, 0.4, 0.8, 0.2, 1.1]),
+            e: DMatrix::from_row_slice(3, 2, &[0.6, -0.3, 0.2, 0.9, -0.5, 0.4]),
+            iterations: 0,
+            history: Vec::new(),
+        };
+        let k: Vec<f64> = (0..30).map(|i| 2.0 * i as f64 / 29.0).collect();
+        let samples = Samples::from_fn(k, |k| truth.eval_s(Complex64::new(0.0, k))).unwrap();
+        let settings = FitSettings {
+            lags: Lags::Given(gammas),
+            k_max: 2.0,
+            ..FitSettings::default()
+        };
+        let f = fit_minimum_state(&samples, &settings).unwrap();
+        println!(
+            "{} iterations, error {:.2e}",
+            f.report.iterations, f.report.max_rel_error
+        );
+        assert!(f.report.max_rel_error < 1e-8, "{:?}", f.report);
+    }
+}

@@ -1,0 +1,93 @@
+//! Karpel's minimum-state approximation through the whole pipeline: n_l aerodynamic states in
+//! all, the flutter speed of the state space against the flutter determinant, and the settings
+//! it does not support refused by name.
+
+mod common;
+
+use common::{model_edited, rel, within, SHIPPED_MODELS};
+use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
+use fluttersim::stability::sweep::statespace_sweep;
+use serde_json::json;
+
+/// Every shipped section with 6 minimum-state roots (6 aerodynamic states, against Roger's 8
+/// with 4 lags): the state-space flutter speed within 5e-3 of the determinant's (measured at
+/// most 3.6e-4, the fit's error of about 1e-3 showing through), frequency within 1e-2 (measured
+/// at most 1.3e-3).
+#[test]
+fn six_minimum_state_roots_reproduce_the_flutter_speed_of_every_section() {
+    const SPEED_RTOL: f64 = 5e-3;
+    const FREQUENCY_RTOL: f64 = 1e-2;
+    for name in SHIPPED_MODELS {
+        let m = model_edited(name, |v| {
+            v["rfa"] = json!({"method": "minimum_state", "lags": 6});
+        });
+        let fit = m.fit_rfa().unwrap();
+        assert_eq!(fit.realization.method(), "minimum_state");
+        assert_eq!(fit.realization.aero_states(), 6, "{name}");
+        assert!(
+            fit.report.warnings.is_empty(),
+            "{name}: {:?}",
+            fit.report.warnings
+        );
+        let det = determinant_flutter(m.system(), &DeterminantSettings::default()).unwrap();
+        let s = statespace_sweep(
+            m.system(),
+            &fit.realization,
+            &m.sweep().speeds(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let (Some(d), Some(f)) = (det.first(), s.flutter.first()) else {
+            panic!("{name}: no flutter point");
+        };
+        println!(
+            "{name}: minimum state {:.6} vs determinant {:.6}, fit error {:.2e}",
+            f.speed, d.speed, fit.report.max_rel_error
+        );
+        within(
+            &format!("{name} minimum state (6 states) vs determinant, speed"),
+            rel(f.speed, d.speed),
+            SPEED_RTOL,
+        );
+        within(
+            &format!("{name} minimum state (6 states) vs determinant, frequency"),
+            rel(f.frequency, d.frequency),
+            FREQUENCY_RTOL,
+        );
+    }
+}
+
+/// Exact fits at k > 0, coefficient bounds and lag optimization are Roger's; asked of the
+/// minimum-state fit they are errors naming the field, as is an unknown method.
+#[test]
+fn unsupported_settings_are_refused_by_name() {
+    for (rfa, field) in [
+        (
+            json!({"method": "minimum_state", "exact_at": [0.3]}),
+            "exact_at",
+        ),
+        (json!({"method": "minimum_state", "bound": 10.0}), "bound"),
+        (
+            json!({"method": "minimum_state", "optimize_lags": true}),
+            "optimize_lags",
+        ),
+        (json!({"method": "minimum_state", "lags": 0}), "gammas"),
+    ] {
+        let m = model_edited("hodges_pierce", |v| v["rfa"] = rfa.clone());
+        let e = m.fit_rfa().unwrap_err().to_string();
+        assert!(
+            e.contains(field) && e.contains("minimum_state"),
+            "{field}: {e}"
+        );
+    }
+    let text = std::fs::read_to_string(common::repo_path("models/hodges_pierce.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["rfa"] = json!({"method": "karpel"});
+    let e = fluttersim::Model::from_json_str(&v.to_string(), "bad.json")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("rfa.method") && e.contains("minimum_state"),
+        "{e}"
+    );
+}
