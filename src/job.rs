@@ -187,6 +187,11 @@ pub struct JobReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_time_s: Option<f64>,
     pub rfa_max_rel_error: f64,
+    /// The RFA's method, lag count and aerodynamic states, e.g. `roger, 4 lags, 8 states`.
+    pub rfa: String,
+    /// Warnings of the fits (motion and gust): a fit error above
+    /// [`crate::rfa::spec::FIT_ERROR_WARNING`] and the like.
+    pub rfa_warnings: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gust_fit_max_rel_error: Option<f64>,
     /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output.
@@ -579,6 +584,19 @@ pub fn run(
         stop_reason: outcome.stop_reason.name().to_string(),
         stop_time_s,
         rfa_max_rel_error: fit.report.max_rel_error,
+        rfa: format!(
+            "{}, {} lags, {} aerodynamic states",
+            fit.realization.method(),
+            fit.realization.n_lags(),
+            fit.realization.aero_states()
+        ),
+        rfa_warnings: fit
+            .report
+            .warnings
+            .iter()
+            .chain(gust_fit.iter().flat_map(|g| g.report.warnings.iter()))
+            .cloned()
+            .collect(),
         gust_fit_max_rel_error: gust_fit.map(|g| g.report.max_rel_error),
         history: observer.history,
         history_names: ss.outputs().iter().map(|s| s.name.clone()).collect(),

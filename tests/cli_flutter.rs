@@ -250,3 +250,77 @@ fn every_method_runs_on_a_modal_model() {
         .iter()
         .all(|c| c["agrees"] == true));
 }
+
+/// A bad aerodynamic fit is never silent (issue 14): a coefficient bound that wrecks the fit
+/// (67 % error) or no lags at all gives a warning on stderr naming the error, the element and
+/// k, in `flutter`, `simulate` and `frf`, and the JSON carries it; the default fit (0.3 %)
+/// gives none, and its text names the fit error.
+#[test]
+fn a_bad_fit_is_reported_by_every_binary() {
+    let dir = std::env::temp_dir().join(format!("fluttersim-badfit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo_path("models/wind_tunnel_wing.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["rfa"] = serde_json::json!({"bound": 0.05});
+    let bad = dir.join("bound.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let bad = bad.to_str().unwrap();
+    let mcap = dir.join("x.mcap");
+    let mcap = mcap.to_str().unwrap();
+    let run = |bin: &str, args: &[&str]| {
+        let exe = match bin {
+            "simulate" => env!("CARGO_BIN_EXE_simulate"),
+            "frf" => env!("CARGO_BIN_EXE_frf"),
+            _ => env!("CARGO_BIN_EXE_flutter"),
+        };
+        let out = Command::new(exe)
+            .current_dir(repo_path(""))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{bin}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let cases: Vec<(&str, Vec<&str>)> = vec![
+        ("flutter", vec!["--model", bad, "--quiet"]),
+        ("flutter", vec!["--lags", "0", "--quiet"]),
+        (
+            "simulate",
+            vec![
+                "--model",
+                bad,
+                "--speed",
+                "20",
+                "--duration",
+                "0.5",
+                "--out",
+                mcap,
+            ],
+        ),
+        ("frf", vec!["--model", bad, "--speed", "15", "--out", mcap]),
+    ];
+    for (bin, args) in cases {
+        let (stdout, stderr) = run(bin, &args);
+        assert!(
+            stderr.contains("warning: the RFA fit's largest error is") && stderr.contains("at k ="),
+            "{bin} {args:?}: {stderr}"
+        );
+        assert!(stdout.contains("largest fit error"), "{bin}: {stdout}");
+    }
+    let v = json_of(&["--model", bad, "--json", "--quiet"]);
+    assert!(v["rfa"]["warnings"][0]
+        .as_str()
+        .unwrap()
+        .contains("largest error"));
+    assert!(v["rfa"]["max_rel_error"].as_f64().unwrap() > 0.5);
+    let (_, stderr) = run("flutter", &["--quiet"]);
+    assert!(!stderr.contains("largest error"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

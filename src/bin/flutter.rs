@@ -127,6 +127,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let system = model.system();
     let static_divergence = divergence_speeds(system).context("static divergence")?;
+    let mut rfa_line: Option<String> = None;
     let outcome = match args.method {
         Method::Determinant => {
             let settings = match &args.k_range {
@@ -191,12 +192,25 @@ fn run(args: Args) -> anyhow::Result<()> {
                     result.ambiguous[0]
                 );
             }
+            rfa_line = Some(format!(
+                "rfa     {}, {} lags ({} aerodynamic states), largest fit error {:.2} % (element {:?} at k = {:.4})",
+                fit.realization.method(),
+                fit.realization.n_lags(),
+                fit.realization.aero_states(),
+                100.0 * fit.report.max_rel_error,
+                fit.report.worst_element,
+                fit.report.worst_k
+            ));
             Outcome {
                 flutter: result.flutter.clone(),
                 divergence: result.divergence.clone(),
                 table: Some(ModeTable::from(&result)),
                 extra: json!({
-                    "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(), "max_rel_error": fit.report.max_rel_error},
+                    "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(),
+                            "aero_states": fit.realization.aero_states(),
+                            "max_rel_error": fit.report.max_rel_error,
+                            "worst_element": fit.report.worst_element, "worst_k": fit.report.worst_k,
+                            "warnings": fit.report.warnings},
                     "refinements": result.refinements,
                     "continuation_fallbacks": result.continuation_fallbacks,
                     "pk_check": pk_check,
@@ -290,6 +304,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         model.path().display()
     )?;
     writeln!(text, "method  {}", args.method.name())?;
+    if let Some(line) = &rfa_line {
+        writeln!(text, "{line}")?;
+    }
     if let Some(t) = &outcome.table {
         write!(text, "\n{:>10}", "speed")?;
         for n in &t.names {

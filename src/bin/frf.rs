@@ -282,7 +282,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         "peaks": table_peaks,
         "out": summary.path,
         "messages": summary.messages,
+        "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(),
+                "aero_states": fit.realization.aero_states(),
+                "max_rel_error": fit.report.max_rel_error, "warnings": fit.report.warnings},
     });
+    for w in &fit.report.warnings {
+        eprintln!("warning: {w}");
+    }
     if args.json {
         return Ok(fluttersim::cli::emit(
             &(serde_json::to_string_pretty(&report)? + "\n"),
@@ -294,6 +300,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         "model      {} ({})",
         model.name(),
         model.path().display()
+    )?;
+    writeln!(
+        t,
+        "rfa        {}, {} lags ({} aerodynamic states), largest fit error {:.2} % (the RFA curves)",
+        fit.realization.method(),
+        fit.realization.n_lags(),
+        fit.realization.aero_states(),
+        100.0 * fit.report.max_rel_error
     )?;
     writeln!(
         t,

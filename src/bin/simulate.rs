@@ -231,6 +231,15 @@ fn run(args: Args) -> anyhow::Result<()> {
             m.frequency / std::f64::consts::TAU
         )?;
     }
+    writeln!(
+        t,
+        "rfa        {}, largest fit error {:.2} %",
+        report.rfa,
+        100.0 * report.rfa_max_rel_error
+    )?;
+    for w in &report.rfa_warnings {
+        eprintln!("warning: {w}");
+    }
     let verdict = if report.stable { "decays" } else { "GROWS" };
     let measured = report
         .measured_growth_rate

@@ -37,6 +37,12 @@ use super::{fit, validate_lags, Fit, FitSettings, Lags, Realization, Samples, K_
 /// Most samples a fit may ask for (each is a QP row pair; 1e5 keeps a fit under a second).
 pub const MAX_RFA_SAMPLES: usize = 100_000;
 
+/// A fit whose largest element error exceeds this is reported with a warning by every binary
+/// (text and JSON). The seed-rule fits of the shipped sections reach 1.9 % with flutter speeds
+/// still within 0.2 % of the exact ones; `"bound": 0.05` on the default wing gives 67 % and
+/// a flutter speed 4 % high. Above 3 % the state space's results are not to be trusted silently.
+pub const FIT_ERROR_WARNING: f64 = 0.03;
+
 /// Most lags accepted.
 pub const MAX_LAGS: usize = 64;
 
@@ -507,6 +513,18 @@ impl RfaSpec {
             RfaMethod::Roger => fit(&samples, &settings)?,
             RfaMethod::MinimumState => super::fit_minimum_state(&samples, &settings)?,
         };
+        if f.report.max_rel_error > FIT_ERROR_WARNING {
+            let (r, c) = f.report.worst_element;
+            f.report.warnings.push(format!(
+                "the RFA fit's largest error is {:.1} % (element ({r}, {c}) at k = {:.4}), above \
+                 the {:.0} % this program trusts: the state space's flutter speeds and responses can \
+                 be off by as much (check with --method pk; try more lags, a k_max that covers the \
+                 modes, no coefficient bound)",
+                100.0 * f.report.max_rel_error,
+                f.report.worst_k,
+                100.0 * FIT_ERROR_WARNING
+            ));
+        }
         let (_, choice) = self.lags_for(system);
         f.report.lag_choice = match &f.report.lag_optimization {
             Some(o) if o.improved => format!("{choice}, then optimized"),
