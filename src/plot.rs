@@ -6,7 +6,7 @@ use plotters::prelude::*;
 
 use crate::error::LogError;
 use crate::log::write_atomically;
-use crate::stability::{FlutterPoint, ModeTable};
+use crate::stability::{DivergencePoint, FlutterPoint, ModeTable};
 
 /// One colour per mode, cycling.
 pub const PALETTE: [RGBColor; 6] = [
@@ -76,6 +76,7 @@ pub fn vg_plot(
     method: &str,
     table: &ModeTable,
     flutter: &[FlutterPoint],
+    divergence: &[DivergencePoint],
 ) -> Result<(), LogError> {
     svg_file(path, (900, 800), None, |root| {
         let (top, bottom) = root.split_vertically(400);
@@ -105,7 +106,7 @@ pub fn vg_plot(
             let all = (0..n).flat_map(|j| series(f, j).into_iter().map(|p| p.1));
             let (y0, y1) = range_of(all.chain(std::iter::once(0.0)));
             let title = if is_damping {
-                format!("{model}: V-g ({method})")
+                format!("{model}: V-g, damping ratio zeta ({method})")
             } else {
                 format!("{model}: V-f ({method})")
             };
@@ -145,6 +146,36 @@ pub fn vg_plot(
                 Circle::new((p.speed, y), 5, BLACK.filled())
             });
             chart.draw_series(marks).map_err(|e| plot_err(path, e))?;
+            let labels = flutter.iter().map(|p| {
+                let y = if is_damping { 0.0 } else { p.frequency };
+                Text::new(
+                    format!(" flutter {:.4}", p.speed),
+                    (p.speed, y),
+                    ("sans-serif", 13).into_font(),
+                )
+            });
+            chart.draw_series(labels).map_err(|e| plot_err(path, e))?;
+            // Divergence: a static root, zero frequency and zero damping at U_D.
+            let inside: Vec<&DivergencePoint> = divergence
+                .iter()
+                .filter(|d| d.speed >= u0 && d.speed <= u1)
+                .collect();
+            chart
+                .draw_series(
+                    inside
+                        .iter()
+                        .map(|d| TriangleMarker::new((d.speed, 0.0), 7, RED.filled())),
+                )
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(inside.iter().map(|d| {
+                    Text::new(
+                        format!(" divergence {:.4}", d.speed),
+                        (d.speed, 0.0),
+                        ("sans-serif", 13).into_font().color(&RED),
+                    )
+                }))
+                .map_err(|e| plot_err(path, e))?;
             chart
                 .configure_series_labels()
                 .border_style(BLACK)

@@ -324,3 +324,32 @@ fn a_bad_fit_is_reported_by_every_binary() {
     assert!(!stderr.contains("largest error"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Divergence appears on the V-g/V-f plot as flutter does (issue 14): HA145A with the CG at
+/// 37 % diverges at 216.5 ft/s before it flutters at 257.7 ft/s; both are marked and labelled.
+#[test]
+fn the_plot_marks_divergence_and_flutter() {
+    let dir = std::env::temp_dir().join(format!("fluttersim-divplot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let svg = dir.join("vg.svg");
+    let out = flutter(&[
+        "--model",
+        "models/ha145a_cg37.json",
+        "--plot",
+        svg.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("divergence 216.5"), "no divergence label");
+    assert!(text.contains("flutter 257.7"), "no flutter label");
+    assert!(
+        text.contains("damping ratio zeta"),
+        "the plotted damping is named"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

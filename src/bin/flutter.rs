@@ -233,6 +233,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 args.method.name(),
                 table,
                 &outcome.flutter,
+                &outcome.divergence,
             )
             .with_context(|| format!("drawing {}", path.display()))?;
         }
