@@ -1,0 +1,596 @@
+//! Continuous turbulence in the frequency domain (CS-25.341(b), Nastran's RANDPS/TABRNDG):
+//! the RMS response per unit RMS gust velocity Ā and the zero-crossing rate N0 of every output.
+//!
+//! Spectra of the vertical gust velocity, one-sided, in Ω = ω/U (rad/m), integrating to σ²:
+//!
+//! ```text
+//! von Kármán  Φ(Ω) = σ² (L/π) [1 + (8/3)(1.339 L Ω)²] / [1 + (1.339 L Ω)²]^(11/6)
+//! Dryden      Φ(Ω) = σ² (L/π) (1 + 3 L²Ω²) / (1 + L²Ω²)²
+//! ```
+//!
+//! and in ω, `Φ_w(ω) = Φ(ω/U)/U`. For an output y with gust FRF `H_y(ω)` (per unit gust
+//! velocity), `σ_y² = ∫₀^∞ |H_y|² Φ_w dω`, `Ā = σ_y/σ` and `N0 = (1/2π) √(∫ω²|H_y|²Φ_w / ∫|H_y|²Φ_w)`
+//! (Hz). Three routes:
+//!
+//! - **exact**: the exact gust FRF `q = H(ω)⁻¹ ½ρU² Q_G(k)/U` (displacement outputs `O q`, loads
+//!   `L ½ρU² (Q q + Q_G/U)`), integrated on a logarithmic grid ([`FrequencyGrid`]);
+//! - **state space**: the RFA model's gust FRF `C (iωI − A)⁻¹ b_g + d_g`, on the same grid;
+//! - **Lyapunov** (Dryden only, exact in the state space): the model augmented with the Dryden
+//!   filter `(1 + √3 a s)/(1 + a s)²`, a = L/U, driven by white noise of intensity σ² a; the
+//!   steady covariance X solves `A X + X Aᵀ + B W Bᵀ = 0`; `σ_y² = c X cᵀ`, and for outputs with
+//!   no white-noise feedthrough `σ_ẏ² = c A X Aᵀ cᵀ`.
+//!
+//! The integrals stop at [`FrequencyGrid`]'s top (20× the highest structural frequency): loads
+//! with a direct gust feedthrough have `N0` that grows with the cutoff (their `ω²Φ` tail does
+//! not decay fast enough, Dryden's not at all), which is why certification practice states a
+//! cutoff; Ā converges.
+//!
+//! ## References
+//! - EASA CS-25, AMC 25.341 (continuous turbulence: von Kármán spectrum, L = 2500 ft).
+//! - J. R. Wright, J. E. Cooper, *Introduction to Aircraft Aeroelasticity and Loads*, 2nd ed.,
+//!   Wiley, 2015, ch. 16 (Ā, N0, Dryden filter).
+//! - D. H. Hoblit, *Gust Loads on Aircraft*, AIAA, 1988.
+
+use nalgebra::{DMatrix, DVector};
+use num_complex::Complex64;
+use serde::Serialize;
+
+use crate::error::LinalgError;
+use crate::frf::dynamic_stiffness;
+use crate::linalg::{eigen_real, to_complex};
+use crate::statespace::StateSpace;
+use crate::system::AeroelasticSystem;
+
+/// CS-25's scale length, 2500 ft.
+pub const DEFAULT_SCALE_LENGTH_M: f64 = 762.0;
+
+/// A gust-velocity spectrum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Spectrum {
+    VonKarman { sigma: f64, scale_length: f64 },
+    Dryden { sigma: f64, scale_length: f64 },
+}
+
+impl Spectrum {
+    pub fn sigma(&self) -> f64 {
+        match *self {
+            Spectrum::VonKarman { sigma, .. } | Spectrum::Dryden { sigma, .. } => sigma,
+        }
+    }
+
+    pub fn scale_length(&self) -> f64 {
+        match *self {
+            Spectrum::VonKarman { scale_length, .. } | Spectrum::Dryden { scale_length, .. } => {
+                scale_length
+            }
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Spectrum::VonKarman { .. } => "von-karman",
+            Spectrum::Dryden { .. } => "dryden",
+        }
+    }
+
+    /// `Φ(Ω)`, one-sided, Ω in rad per unit length.
+    pub fn phi_spatial(&self, big_omega: f64) -> f64 {
+        let (s, l) = (self.sigma(), self.scale_length());
+        match self {
+            Spectrum::VonKarman { .. } => {
+                let x = (1.339 * l * big_omega).powi(2);
+                s * s * (l / std::f64::consts::PI) * (1.0 + 8.0 / 3.0 * x)
+                    / (1.0 + x).powf(11.0 / 6.0)
+            }
+            Spectrum::Dryden { .. } => {
+                let x = (l * big_omega).powi(2);
+                s * s * (l / std::f64::consts::PI) * (1.0 + 3.0 * x) / ((1.0 + x) * (1.0 + x))
+            }
+        }
+    }
+
+    /// `Φ_w(ω) = Φ(ω/U)/U`, one-sided in ω (rad/s).
+    pub fn phi(&self, omega: f64, speed: f64) -> f64 {
+        self.phi_spatial(omega / speed) / speed
+    }
+}
+
+/// The frequencies the integrals are evaluated on: `points` logarithmically spaced from
+/// `min(1e-4 ω_low, 1e-3 U/L)` (below the structure and the spectrum's corner U/L) to
+/// `20 ω_high` (ω_low, ω_high: the lowest and highest wind-off frequencies), plus 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrequencyGrid {
+    pub omega: Vec<f64>,
+}
+
+/// Points of the default grid: 1e-3 relative spacing over the 5.3 decades, enough to resolve a
+/// mode of 1 % damping (half-power width 2 %) with 20 points.
+pub const GRID_POINTS: usize = 12_000;
+
+impl FrequencyGrid {
+    pub fn for_system(
+        system: &AeroelasticSystem,
+        speed: f64,
+        scale_length: f64,
+    ) -> Result<Self, LinalgError> {
+        let w: Vec<f64> = system
+            .structure()
+            .wind_off_modes()?
+            .iter()
+            .map(|m| m.frequency)
+            .filter(|w| *w > 0.0)
+            .collect();
+        let lo = w.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = w.iter().copied().fold(0.0, f64::max);
+        let (lo, hi) = if lo.is_finite() && hi > 0.0 {
+            (lo, hi)
+        } else {
+            (1.0, 1.0)
+        };
+        let corner = speed / scale_length;
+        let from = if corner.is_finite() && corner > 0.0 {
+            (1e-4 * lo).min(1e-3 * corner)
+        } else {
+            1e-4 * lo
+        };
+        Ok(Self::log(from, 20.0 * hi, GRID_POINTS))
+    }
+
+    pub fn log(from: f64, to: f64, points: usize) -> Self {
+        let (a, b) = (from.ln(), to.ln());
+        let mut omega = vec![0.0];
+        omega.extend((0..points).map(|i| (a + (b - a) * i as f64 / (points - 1) as f64).exp()));
+        Self { omega }
+    }
+}
+
+/// One output's response to the turbulence.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TurbulenceOutput {
+    pub name: String,
+    pub unit: String,
+    /// σ_y/σ_w (output units per unit of gust velocity).
+    pub abar: f64,
+    /// Zero-crossing rate (Hz).
+    pub n0: f64,
+}
+
+/// `(Ā, N0)` of a response FRF sampled on `grid`.
+fn cvec(v: &DVector<f64>) -> DVector<Complex64> {
+    v.map(|x| Complex64::new(x, 0.0))
+}
+
+fn integrate(grid: &FrequencyGrid, h2: &[f64], spectrum: &Spectrum, speed: f64) -> (f64, f64) {
+    let (mut m0, mut m2) = (0.0, 0.0);
+    for i in 1..grid.omega.len() {
+        let (w0, w1) = (grid.omega[i - 1], grid.omega[i]);
+        let f = |j: usize, w: f64| h2[j] * spectrum.phi(w, speed);
+        let (a, b) = (f(i - 1, w0), f(i, w1));
+        m0 += 0.5 * (a + b) * (w1 - w0);
+        m2 += 0.5 * (a * w0 * w0 + b * w1 * w1) * (w1 - w0);
+    }
+    let sigma = spectrum.sigma();
+    let abar = m0.max(0.0).sqrt() / sigma;
+    let n0 = if m0 > 0.0 {
+        (m2 / m0).sqrt() / std::f64::consts::TAU
+    } else {
+        0.0
+    };
+    (abar, n0)
+}
+
+/// The outputs the turbulence report covers, in the state space's output order: the
+/// displacement outputs and the loads (not the rates).
+fn reported(ss: &StateSpace) -> Vec<usize> {
+    (0..ss.outputs().len())
+        .filter(|&i| !ss.outputs()[i].name.ends_with("_dot"))
+        .collect()
+}
+
+/// The exact gust FRF at ω of every reported output (displacements `O q`, then loads).
+pub fn exact_gust_frf(
+    system: &AeroelasticSystem,
+    speed: f64,
+    omega: f64,
+) -> Result<Option<DVector<Complex64>>, LinalgError> {
+    let b = system.semichord();
+    let k = omega * b / speed;
+    let Some(qg) = system.aero().gust_column(k.abs()) else {
+        return Ok(None);
+    };
+    let qg = if k < 0.0 { qg.map(|z| z.conj()) } else { qg };
+    let q_dyn = 0.5 * system.density() * speed * speed;
+    let n = system.dof();
+    let force = qg.rows(0, n) * Complex64::from(q_dyn / speed);
+    let h = dynamic_stiffness(system, speed, omega);
+    let q = h.lu().solve(&force).ok_or_else(|| LinalgError::Singular {
+        what: "dynamic stiffness H(ω)".into(),
+        context: format!("ω = {omega:?}, U = {speed:?} (gust FRF)"),
+    })?;
+    let disp = to_complex(system.io().output_map()) * &q;
+    let aero = (system
+        .q_full(k.abs())
+        .map(|z| if k < 0.0 { z.conj() } else { z })
+        * &q
+        + &qg * Complex64::from(1.0 / speed))
+        * Complex64::from(q_dyn);
+    let loads = to_complex(system.io().load_map()) * aero;
+    let mut out = DVector::zeros(disp.nrows() + loads.nrows());
+    out.rows_mut(0, disp.nrows()).copy_from(&disp.column(0));
+    out.rows_mut(disp.nrows(), loads.nrows())
+        .copy_from(&loads.column(0));
+    Ok(Some(out))
+}
+
+/// The state-space model's gust FRF at ω, every output (the gust velocity is the last input).
+pub fn statespace_gust_frf(ss: &StateSpace, omega: f64) -> Result<DVector<Complex64>, LinalgError> {
+    let n = ss.states();
+    let g = ss.b().ncols() - 1;
+    let m = DMatrix::<Complex64>::identity(n, n) * Complex64::new(0.0, omega) - to_complex(ss.a());
+    let b = cvec(&ss.b().column(g).into_owned());
+    let x = m.lu().solve(&b).ok_or_else(|| LinalgError::Singular {
+        what: "iωI − A".into(),
+        context: format!("ω = {omega:?} (gust FRF)"),
+    })?;
+    Ok(to_complex(ss.c()) * x + cvec(&ss.d().column(g).into_owned()))
+}
+
+/// Ā and N0 of every displacement output and load by the exact gust FRF. `None` when the
+/// aerodynamics have no gust column.
+pub fn exact_response(
+    system: &AeroelasticSystem,
+    ss: &StateSpace,
+    speed: f64,
+    spectrum: &Spectrum,
+    grid: &FrequencyGrid,
+) -> Result<Option<Vec<TurbulenceOutput>>, LinalgError> {
+    let outputs = reported(ss);
+    let mut h2 = vec![vec![0.0; grid.omega.len()]; outputs.len()];
+    for (i, &w) in grid.omega.iter().enumerate() {
+        let Some(h) = exact_gust_frf(system, speed, w)? else {
+            return Ok(None);
+        };
+        for (j, v) in h.iter().enumerate() {
+            h2[j][i] = v.norm_sqr();
+        }
+    }
+    Ok(Some(summarize(ss, &outputs, &h2, grid, spectrum, speed)))
+}
+
+/// The same through the RFA state space (assembled with a gust realization).
+pub fn statespace_response(
+    ss: &StateSpace,
+    speed: f64,
+    spectrum: &Spectrum,
+    grid: &FrequencyGrid,
+) -> Result<Vec<TurbulenceOutput>, LinalgError> {
+    let outputs = reported(ss);
+    let mut h2 = vec![vec![0.0; grid.omega.len()]; outputs.len()];
+    for (i, &w) in grid.omega.iter().enumerate() {
+        let h = statespace_gust_frf(ss, w)?;
+        for (j, &o) in outputs.iter().enumerate() {
+            h2[j][i] = h[o].norm_sqr();
+        }
+    }
+    Ok(summarize(ss, &outputs, &h2, grid, spectrum, speed))
+}
+
+fn summarize(
+    ss: &StateSpace,
+    outputs: &[usize],
+    h2: &[Vec<f64>],
+    grid: &FrequencyGrid,
+    spectrum: &Spectrum,
+    speed: f64,
+) -> Vec<TurbulenceOutput> {
+    outputs
+        .iter()
+        .zip(h2)
+        .map(|(&o, h)| {
+            let (abar, n0) = integrate(grid, h, spectrum, speed);
+            TurbulenceOutput {
+                name: ss.outputs()[o].name.clone(),
+                unit: ss.outputs()[o].unit.clone(),
+                abar,
+                n0,
+            }
+        })
+        .collect()
+}
+
+/// Dryden turbulence through the state space exactly: Ā (and N0 where the output has no
+/// white-noise feedthrough, else NaN) from the Lyapunov equation of the model augmented with
+/// the Dryden filter.
+pub fn dryden_lyapunov(
+    ss: &StateSpace,
+    speed: f64,
+    sigma: f64,
+    scale_length: f64,
+) -> Result<Vec<TurbulenceOutput>, LinalgError> {
+    let n = ss.states();
+    let g = ss.b().ncols() - 1;
+    let a_f = scale_length / speed;
+    // (1 + √3 a s)/(1 + a s)² in controllable form: x1' = x2, x2' = −x1/a² − 2 x2/a + n/a²,
+    // w = x1 + √3 a x2.
+    let na = n + 2;
+    let mut a = DMatrix::zeros(na, na);
+    a.view_mut((0, 0), (n, n)).copy_from(ss.a());
+    let bg = ss.b().column(g).into_owned();
+    let cf = [1.0, 3f64.sqrt() * a_f];
+    for i in 0..n {
+        a[(i, n)] = bg[i] * cf[0];
+        a[(i, n + 1)] = bg[i] * cf[1];
+    }
+    a[(n, n + 1)] = 1.0;
+    a[(n + 1, n)] = -1.0 / (a_f * a_f);
+    a[(n + 1, n + 1)] = -2.0 / a_f;
+    let mut b = DVector::zeros(na);
+    b[n + 1] = 1.0 / (a_f * a_f);
+    let intensity = sigma * sigma * a_f;
+    // The filter's double pole makes the augmented matrix defective: solve by blocks.
+    // X = [[X11, X12], [X12ᵀ, X22]], A = [[A, G], [0, F]], B = [0; b_f]:
+    //   F X22 + X22 Fᵀ + b_f W b_fᵀ = 0          (2×2, by Kronecker)
+    //   A X12 + X12 Fᵀ + G X22 = 0               (Sylvester, by Kronecker, 2n unknowns)
+    //   A X11 + X11 Aᵀ + G X12ᵀ + X12 Gᵀ = 0     (Lyapunov, A diagonalized)
+    let f = a.view((n, n), (2, 2)).into_owned();
+    let gm = a.view((0, n), (n, 2)).into_owned();
+    let bf = b.rows(n, 2).into_owned();
+    let singular = |what: &str| LinalgError::Singular {
+        what: what.into(),
+        context: format!("the Dryden Lyapunov equation at U = {speed}"),
+    };
+    let kron_sum = |p: &DMatrix<f64>, q: &DMatrix<f64>| {
+        // vec(P X + X Qᵀ) = (I ⊗ P + Q ⊗ I) vec(X), column-major vec
+        let (np, nq) = (p.nrows(), q.nrows());
+        DMatrix::from_fn(np * nq, np * nq, |r, c| {
+            let (i, j) = (r % np, r / np);
+            let (k, l) = (c % np, c / np);
+            let mut v = 0.0;
+            if j == l {
+                v += p[(i, k)];
+            }
+            if i == k {
+                v += q[(j, l)];
+            }
+            v
+        })
+    };
+    let rhs22 = -(&bf * bf.transpose()) * intensity;
+    let x22v = kron_sum(&f, &f)
+        .lu()
+        .solve(&DVector::from_column_slice(rhs22.as_slice()))
+        .ok_or_else(|| singular("filter covariance"))?;
+    let x22 = DMatrix::from_column_slice(2, 2, x22v.as_slice());
+    let rhs12 = -(&gm * &x22);
+    let x12v = kron_sum(ss.a(), &f)
+        .lu()
+        .solve(&DVector::from_column_slice(rhs12.as_slice()))
+        .ok_or_else(|| singular("state-filter cross covariance"))?;
+    let x12 = DMatrix::from_column_slice(n, 2, x12v.as_slice());
+    let q = &gm * x12.transpose() + &x12 * gm.transpose();
+    let (lambda, v) = eigen_real(ss.a(), || format!("the state space at U = {speed}"))?;
+    let vinv = v
+        .clone()
+        .try_inverse()
+        .ok_or_else(|| singular("eigenvector"))?;
+    let qm = &vinv * to_complex(&q) * vinv.adjoint();
+    let mut y = DMatrix::<Complex64>::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            y[(i, j)] = -qm[(i, j)] / (lambda[i] + lambda[j].conj());
+        }
+    }
+    let x11 = (&v * y * v.adjoint()).map(|z| z.re);
+    let mut x = DMatrix::zeros(na, na);
+    x.view_mut((0, 0), (n, n)).copy_from(&x11);
+    x.view_mut((0, n), (n, 2)).copy_from(&x12);
+    x.view_mut((n, 0), (2, n)).copy_from(&x12.transpose());
+    x.view_mut((n, n), (2, 2)).copy_from(&x22);
+    let dg = ss.d().column(g).into_owned();
+    let outputs = reported(ss);
+    Ok(outputs
+        .iter()
+        .map(|&o| {
+            let mut c = DVector::zeros(na);
+            for s in 0..n {
+                c[s] = ss.c()[(o, s)];
+            }
+            c[n] = dg[o] * cf[0];
+            c[n + 1] = dg[o] * cf[1];
+            let var = (c.transpose() * &x * &c)[(0, 0)];
+            let feedthrough = (c.transpose() * &b)[(0, 0)];
+            let n0 = if feedthrough.abs() > 1e-12 * c.norm() * b.norm() {
+                f64::NAN
+            } else {
+                let ca = a.transpose() * &c;
+                let var_rate = (ca.transpose() * &x * &ca)[(0, 0)];
+                (var_rate / var).max(0.0).sqrt() / std::f64::consts::TAU
+            };
+            TurbulenceOutput {
+                name: ss.outputs()[o].name.clone(),
+                unit: ss.outputs()[o].unit.clone(),
+                abar: var.max(0.0).sqrt() / sigma,
+                n0,
+            }
+        })
+        .collect())
+}
+
+/// What can stop a turbulence analysis.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TurbulenceError {
+    #[error("`{field}` = {value}: expected {expected}")]
+    InvalidSetting {
+        field: String,
+        value: String,
+        expected: String,
+    },
+    #[error("rational function fit")]
+    Fit(#[from] crate::error::FitError),
+    #[error("state-space model")]
+    StateSpace(#[from] crate::error::StateSpaceError),
+    #[error(transparent)]
+    Linalg(#[from] LinalgError),
+}
+
+/// The `gust` report: Ā and N0 of every output by the exact FRF (the answer), the RFA state
+/// space, and for Dryden the Lyapunov equation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TurbulenceReport {
+    pub model: String,
+    pub speed: f64,
+    pub spectrum: &'static str,
+    pub sigma: f64,
+    pub scale_length: f64,
+    /// Upper limit of the frequency integrals (rad/s).
+    pub cutoff: f64,
+    /// By the exact gust FRF.
+    pub outputs: Vec<TurbulenceOutput>,
+    /// By the RFA state space's gust FRF.
+    pub statespace: Vec<TurbulenceOutput>,
+    /// Dryden only: by the Lyapunov equation of the state space (N0 `null` where the output has
+    /// a direct gust feedthrough: infinite for Dryden).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lyapunov: Option<Vec<TurbulenceOutput>>,
+    pub rfa_max_rel_error: f64,
+    pub gust_fit_max_rel_error: f64,
+    pub warnings: Vec<String>,
+}
+
+/// Ā and N0 of every output of `model` at `speed` in `spectrum` turbulence, by every route.
+pub fn analyse(
+    model: &crate::Model,
+    speed: f64,
+    spectrum: Spectrum,
+) -> Result<TurbulenceReport, TurbulenceError> {
+    let invalid = |field: &str, value: f64, expected: &str| TurbulenceError::InvalidSetting {
+        field: field.into(),
+        value: format!("{value:?}"),
+        expected: expected.into(),
+    };
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(invalid(
+            "speed",
+            speed,
+            "a finite airspeed > 0 (model units)",
+        ));
+    }
+    if !(spectrum.sigma().is_finite() && spectrum.sigma() > 0.0) {
+        return Err(invalid(
+            "sigma",
+            spectrum.sigma(),
+            "a finite RMS gust velocity > 0",
+        ));
+    }
+    if !(spectrum.scale_length().is_finite() && spectrum.scale_length() > 0.0) {
+        return Err(invalid(
+            "scale_length",
+            spectrum.scale_length(),
+            "a finite turbulence scale length > 0 (model length units; CS-25: 762 m)",
+        ));
+    }
+    let system = model.system();
+    if !system.has_gust() {
+        return Err(TurbulenceError::InvalidSetting {
+            field: "model".into(),
+            value: model.name().into(),
+            expected:
+                "aerodynamics with a gust column (a section, a wing, or aero.gust in a modal \
+                       model)"
+                    .into(),
+        });
+    }
+    let fit = model.fit_rfa()?;
+    let gust = model.fit_gust(model.rfa(), &fit.realization)?;
+    let hysteretic = if system.structure().hysteretic_g() > 0.0 {
+        crate::statespace::Hysteretic::Modal
+    } else {
+        crate::statespace::Hysteretic::Omit
+    };
+    let ss = StateSpace::assemble(
+        system,
+        &fit.realization,
+        Some(&gust.realization),
+        speed,
+        hysteretic,
+    )?;
+    let eig =
+        crate::linalg::eigenvalues_real(ss.a(), || format!("the state space at U = {speed}"))?;
+    let mut warnings: Vec<String> = fit
+        .report
+        .warnings
+        .iter()
+        .chain(&gust.report.warnings)
+        .cloned()
+        .collect();
+    if let Some(z) = eig.iter().find(|z| z.re >= 0.0) {
+        warnings.push(format!(
+            "the model is unstable at U = {speed} (eigenvalue {:.4} {:+.4}i): a random response \
+             has no steady state; the numbers below are not meaningful",
+            z.re, z.im
+        ));
+    }
+    let grid = FrequencyGrid::for_system(system, speed, spectrum.scale_length())?;
+    let outputs = exact_response(system, &ss, speed, &spectrum, &grid)?.unwrap_or_default();
+    let statespace = statespace_response(&ss, speed, &spectrum, &grid)?;
+    let lyapunov = match spectrum {
+        Spectrum::Dryden {
+            sigma,
+            scale_length,
+        } => Some(dryden_lyapunov(&ss, speed, sigma, scale_length)?),
+        Spectrum::VonKarman { .. } => None,
+    };
+    Ok(TurbulenceReport {
+        model: model.name().to_string(),
+        speed,
+        spectrum: spectrum.name(),
+        sigma: spectrum.sigma(),
+        scale_length: spectrum.scale_length(),
+        cutoff: grid.omega.last().copied().unwrap_or(0.0),
+        outputs,
+        statespace,
+        lyapunov,
+        rfa_max_rel_error: fit.report.max_rel_error,
+        gust_fit_max_rel_error: gust.report.max_rel_error,
+        warnings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both spectra integrate to σ² over Ω (the definition of σ); von Kármán's tail ∝ Ω^(-5/3)
+    /// is integrated analytically beyond the grid.
+    #[test]
+    fn spectra_integrate_to_sigma_squared() {
+        for s in [
+            Spectrum::Dryden {
+                sigma: 2.0,
+                scale_length: 762.0,
+            },
+            Spectrum::VonKarman {
+                sigma: 2.0,
+                scale_length: 762.0,
+            },
+        ] {
+            let (lo, hi, n) = (1e-9f64, 1e3f64, 200_000);
+            let mut sum = 0.0;
+            let mut prev = (0.0, s.phi_spatial(0.0));
+            for i in 0..=n {
+                let w = (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / n as f64).exp();
+                let f = s.phi_spatial(w);
+                sum += 0.5 * (prev.1 + f) * (w - prev.0);
+                prev = (w, f);
+            }
+            // tail: Φ ≈ c Ω^-p beyond hi, ∫ = Φ(hi) hi/(p − 1)
+            let p = match s {
+                Spectrum::Dryden { .. } => 2.0,
+                Spectrum::VonKarman { .. } => 5.0 / 3.0,
+            };
+            sum += s.phi_spatial(hi) * hi / (p - 1.0);
+            assert!((sum / 4.0 - 1.0).abs() < 1e-4, "{}: {sum}", s.name());
+        }
+    }
+}

@@ -1,0 +1,171 @@
+//! Continuous turbulence: Ā and N0 by three routes that must agree — the exact gust FRF, the
+//! RFA state space's gust FRF, and (Dryden) the Lyapunov equation of the state space with the
+//! Dryden filter — on the default wing and on Goland's.
+
+mod common;
+
+use common::{model, rel, within};
+use fluttersim::statespace::{Hysteretic, StateSpace};
+use fluttersim::turbulence::{
+    dryden_lyapunov, exact_response, statespace_response, FrequencyGrid, Spectrum,
+    DEFAULT_SCALE_LENGTH_M,
+};
+
+fn assembled(name: &str, speed: f64) -> (fluttersim::Model, StateSpace) {
+    let m = model(name);
+    let fit = m.fit_rfa().unwrap();
+    let gust = m.fit_gust(m.rfa(), &fit.realization).unwrap();
+    let ss = StateSpace::assemble(
+        m.system(),
+        &fit.realization,
+        Some(&gust.realization),
+        speed,
+        Hysteretic::Omit,
+    )
+    .unwrap();
+    (m, ss)
+}
+
+/// Lyapunov against the state-space FRF integral is the same model by two routes: the
+/// difference is the quadrature of the FRF on its 12 000-point grid. Measured: the default wing
+/// at 15 m/s 1.9e-7 on Ā and 1.5e-8 on N0; Goland at 100 m/s 3.3e-4 on Ā (the sharp peaks of
+/// its third and fourth modes; 3.8e-5 with 4× the points), and its N0 of those small,
+/// high-mode outputs is off by up to 10 % (converging to Lyapunov's as the grid is refined),
+/// so N0 is compared on the section only: Lyapunov is the reference for N0. Exact against the
+/// state space differs by the fits' errors: measured 1.7e-3 (section) and 5.4e-3 (Goland).
+#[test]
+fn three_routes_agree() {
+    const FIT_RTOL: f64 = 2e-2;
+    // (model, speed, Ā quadrature tolerance, N0 tolerance if compared)
+    for (name, speed, quadrature, n0_tol) in [
+        ("wind_tunnel_wing", 15.0, 2e-6, Some(1.5e-7)),
+        ("goland", 100.0, 3e-3, None),
+    ] {
+        let (m, ss) = assembled(name, speed);
+        let grid = FrequencyGrid::for_system(m.system(), speed, DEFAULT_SCALE_LENGTH_M).unwrap();
+        let sigma = 1.0;
+        let dryden = Spectrum::Dryden {
+            sigma,
+            scale_length: DEFAULT_SCALE_LENGTH_M,
+        };
+        let exact = exact_response(m.system(), &ss, speed, &dryden, &grid)
+            .unwrap()
+            .unwrap();
+        let state = statespace_response(&ss, speed, &dryden, &grid).unwrap();
+        let lyap = dryden_lyapunov(&ss, speed, sigma, DEFAULT_SCALE_LENGTH_M).unwrap();
+        let (mut q, mut q0, mut f) = (0.0f64, 0.0f64, 0.0f64);
+        for ((e, s), l) in exact.iter().zip(&state).zip(&lyap) {
+            assert_eq!((&e.name, &s.name), (&l.name, &l.name));
+            println!(
+                "{name} {}: Abar exact {:.6e}, state space {:.6e}, Lyapunov {:.6e}; N0 {:.4} {:.4} {:.4} Hz",
+                e.name, e.abar, s.abar, l.abar, e.n0, s.n0, l.n0
+            );
+            q = q.max(rel(s.abar, l.abar));
+            if l.n0.is_finite() {
+                q0 = q0.max(rel(s.n0, l.n0));
+            }
+            f = f.max(rel(s.abar, e.abar));
+        }
+        within(
+            &format!("{name} Dryden: state-space FRF integral vs Lyapunov, Abar"),
+            q,
+            quadrature,
+        );
+        if let Some(t) = n0_tol {
+            within(
+                &format!("{name} Dryden: state-space FRF integral vs Lyapunov, N0"),
+                q0,
+                t,
+            );
+        }
+        within(
+            &format!("{name} Dryden: exact vs RFA state space, Abar"),
+            f,
+            FIT_RTOL,
+        );
+    }
+}
+
+/// Turbulence of a very long scale length is a slowly varying gust: the RMS lift per unit RMS
+/// gust velocity of the section tends to the quasi-steady 2πρUb (Sears' function → 1; the
+/// static pitch the lift causes adds a little). Measured at L = 1e6 m: 2.5e-6 (Dryden) and 6.2e-5
+/// (von Kármán, whose spectrum reaches further up in frequency).
+#[test]
+fn long_turbulence_gives_the_quasi_steady_lift() {
+    const QUASI_STEADY_RTOL: f64 = 8e-4;
+    let speed = 15.0;
+    let (m, ss) = assembled("wind_tunnel_wing", speed);
+    let (rho, b) = (m.system().density(), m.system().semichord());
+    let quasi = 2.0 * std::f64::consts::PI * rho * speed * b;
+    for spectrum in [
+        Spectrum::Dryden {
+            sigma: 1.0,
+            scale_length: 1e6,
+        },
+        Spectrum::VonKarman {
+            sigma: 1.0,
+            scale_length: 1e6,
+        },
+    ] {
+        let grid = FrequencyGrid::for_system(m.system(), speed, 1e6).unwrap();
+        let exact = exact_response(m.system(), &ss, speed, &spectrum, &grid)
+            .unwrap()
+            .unwrap();
+        let lift = exact.iter().find(|o| o.name == "lift").unwrap();
+        within(
+            &format!(
+                "{}: RMS lift per RMS gust vs quasi-steady 2 pi rho U b",
+                spectrum.name()
+            ),
+            rel(lift.abar, quasi),
+            QUASI_STEADY_RTOL,
+        );
+    }
+}
+
+/// The `gust` binary's JSON contract (`outputs: [{name, abar, n0}]`) for both spectra, Dryden
+/// with its Lyapunov route, and bad input refused with the field named.
+#[test]
+fn gust_binary_contract_and_errors() {
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_gust"))
+            .current_dir(common::repo_path(""))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    for spectrum in ["von-karman", "dryden"] {
+        let out = run(&["--speed", "15", "--spectrum", spectrum, "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let names: Vec<&str> = v["outputs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(names, ["h", "theta", "lift", "moment"]);
+        for o in v["outputs"].as_array().unwrap() {
+            assert!(o["abar"].as_f64().unwrap() > 0.0 && o["n0"].as_f64().unwrap() > 0.0);
+        }
+        assert_eq!(v["lyapunov"].is_array(), spectrum == "dryden");
+    }
+    for (args, needle) in [
+        (vec!["--speed", "0"], "speed"),
+        (vec!["--speed", "15", "--sigma", "-1"], "sigma"),
+        (vec!["--speed", "15", "--scale-length", "0"], "scale_length"),
+        (
+            vec!["--speed", "15", "--model", "tests/data/tiny_modal.json"],
+            "gust column",
+        ),
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}
