@@ -153,3 +153,13 @@ fn out_writes_a_model_that_reproduces_the_fit() {
     assert_eq!(m.name(), "hodges_pierce");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A negative number is a value with a message about its range, not an unknown argument.
+#[test]
+fn negative_numbers_are_values() {
+    let out = fit(&["--k-max", "-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("k_max") && e.contains("> 0"), "{e}");
+    assert!(!e.contains("unexpected argument"), "{e}");
+}

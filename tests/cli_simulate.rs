@@ -390,3 +390,32 @@ fn modal_model_with_a_named_impulse() {
     no_partial_files(&d);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Options that do not apply to the chosen input are errors naming the option and the input
+/// (issue 14), and leave no log behind.
+#[test]
+fn options_that_do_not_apply_are_errors() {
+    let dir = tmpdir("notapply");
+    let out = dir.join("x.mcap");
+    for (args, option) in [
+        (vec!["--gust-length", "5"], "--gust-length"),
+        (vec!["--gust-velocity", "0.1"], "--gust-velocity"),
+        (
+            vec!["--input", "gust-1cos", "--gust-file", "g.csv"],
+            "--gust-file",
+        ),
+    ] {
+        let mut all = vec!["--speed", "20", "--out", out.to_str().unwrap()];
+        all.extend(args.iter().copied());
+        let o = simulate(&all);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains(option) && e.contains("applies to --input"),
+            "{args:?}: {e}"
+        );
+        assert!(!out.exists());
+    }
+    no_partial_files(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -31,7 +31,7 @@ enum Format {
 
 /// Export a model's state space at one airspeed, or the model as a modal table.
 #[derive(Debug, Parser)]
-#[command(version)]
+#[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]

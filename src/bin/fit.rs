@@ -14,7 +14,7 @@ use fluttersim::Model;
 /// Fit the model's generalized aerodynamic forces with Roger's form
 /// A0 + A1 s + A2 s² + Σ A(2+j) s/(s + γj), s = ik.
 #[derive(Debug, Parser)]
-#[command(version)]
+#[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]

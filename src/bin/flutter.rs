@@ -41,7 +41,7 @@ impl Method {
 
 /// Flutter and divergence speeds of an aeroelastic model.
 #[derive(Debug, Parser)]
-#[command(version)]
+#[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]

@@ -21,7 +21,7 @@ enum Kind {
 
 /// Continuous-turbulence response of a model at one airspeed (docs/gust.md).
 #[derive(Debug, Parser)]
-#[command(version)]
+#[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]

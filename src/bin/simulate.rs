@@ -114,6 +114,18 @@ fn run(args: Args) -> anyhow::Result<()> {
         format!("impulse:{}", system.structure().names()[0])
     };
     let input_text = args.input.clone().unwrap_or(default_input);
+    // Options that do not apply to the chosen input are errors, not silently ignored.
+    for (given, option, needs) in [
+        (args.gust_length.is_some(), "--gust-length", "gust-1cos"),
+        (args.gust_velocity.is_some(), "--gust-velocity", "gust-1cos"),
+        (args.gust_file.is_some(), "--gust-file", "gust-file"),
+    ] {
+        if given && input_text != needs {
+            return Err(anyhow!(
+                "{option} applies to --input {needs} only (the input is {input_text})"
+            ));
+        }
+    }
     let input =
         match input_text.as_str() {
             "impulse-plunge" | "impulse-pitch" if model.section().is_none() => {
