@@ -39,7 +39,7 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use super::{
-    default_lags, validate_lags, ElementError, Fit, FitReport, FitSettings, LagForm, Lags, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, LagForm, Lags, Samples,
 };
 use crate::error::FitError;
 
@@ -517,44 +517,7 @@ fn report(
     iterations: usize,
     converged: bool,
 ) -> FitReport {
-    let (rows, cols) = samples.shape();
-    let fits: Vec<DMatrix<Complex64>> = samples
-        .k()
-        .iter()
-        .map(|&k| approx.eval_s(Complex64::new(0.0, k)))
-        .collect();
-    let mut elements = Vec::with_capacity(rows * cols);
-    let mut sum_sq = 0.0;
-    let scales = super::element_scales(samples, &vec![1.0; samples.k().len()]);
-    for r in 0..rows {
-        for c in 0..cols {
-            let scale = scales[r * cols + c];
-            let (mut worst, mut worst_k, mut sq) = (0.0, samples.k()[0], 0.0);
-            for (m, &k) in samples.k().iter().enumerate() {
-                let e = (fits[m][(r, c)] - samples.values()[m][(r, c)]).norm() / scale;
-                sq += e * e;
-                if e > worst {
-                    worst = e;
-                    worst_k = k;
-                }
-            }
-            sum_sq += sq;
-            elements.push(ElementError {
-                row: r,
-                col: c,
-                max_rel_error: worst,
-                rms_error: (sq / samples.k().len() as f64).sqrt(),
-                worst_k,
-            });
-        }
-    }
-    let worst = elements
-        .iter()
-        .max_by(|a, b| a.max_rel_error.total_cmp(&b.max_rel_error))
-        .cloned();
-    let (max_rel_error, worst_k, worst_element) = worst
-        .map(|w| (w.max_rel_error, w.worst_k, (w.row, w.col)))
-        .unwrap_or((0.0, 0.0, (0, 0)));
+    let e = FitErrors::of(samples, |k| approx.eval_s(Complex64::new(0.0, k)));
     let mut warnings = Vec::new();
     if !converged {
         warnings.push(format!(
@@ -571,12 +534,12 @@ fn report(
         }
         .into(),
         iterations: iterations as u32,
-        max_rel_error,
-        rms_error: (sum_sq / (samples.k().len() * rows * cols) as f64).sqrt(),
-        worst_k,
-        worst_element,
+        max_rel_error: e.max_rel_error,
+        rms_error: e.rms_error,
+        worst_k: e.worst_k,
+        worst_element: e.worst_element,
         lag_choice: String::new(),
-        elements,
+        elements: e.elements,
         condition_number: 0.0,
         warnings,
         lag_optimization: None,

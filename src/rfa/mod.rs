@@ -162,6 +162,67 @@ pub fn element_scales(samples: &Samples, weights: &[f64]) -> Vec<f64> {
     s
 }
 
+/// The errors of a fit against its samples: per element, the RMS over elements and samples,
+/// the largest relative error, its k and its element. Errors are relative to each element's
+/// largest |data| ([`element_scales`], floored). Shared by every fitting method, so their
+/// reports measure alike.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitErrors {
+    pub elements: Vec<ElementError>,
+    pub rms_error: f64,
+    pub max_rel_error: f64,
+    pub worst_k: f64,
+    pub worst_element: (usize, usize),
+}
+
+impl FitErrors {
+    /// `fit(k)` evaluates the approximation at each sample's k.
+    pub fn of(samples: &Samples, fit: impl Fn(f64) -> DMatrix<Complex64>) -> Self {
+        let (rows, cols) = samples.shape();
+        let k = samples.k();
+        let fits: Vec<DMatrix<Complex64>> = k.iter().map(|&k| fit(k)).collect();
+        let scales = element_scales(samples, &vec![1.0; k.len()]);
+        let mut elements = Vec::with_capacity(rows * cols);
+        let mut sum_sq = 0.0;
+        for r in 0..rows {
+            for c in 0..cols {
+                let scale = scales[r * cols + c];
+                let (mut worst, mut worst_k, mut sq) = (0.0, k[0], 0.0);
+                for (m, &km) in k.iter().enumerate() {
+                    let e = (fits[m][(r, c)] - samples.values()[m][(r, c)]).norm() / scale;
+                    sq += e * e;
+                    if e > worst {
+                        worst = e;
+                        worst_k = km;
+                    }
+                }
+                sum_sq += sq;
+                elements.push(ElementError {
+                    row: r,
+                    col: c,
+                    max_rel_error: worst,
+                    rms_error: (sq / k.len() as f64).sqrt(),
+                    worst_k,
+                });
+            }
+        }
+        let worst = elements
+            .iter()
+            .max_by(|a, b| a.max_rel_error.total_cmp(&b.max_rel_error))
+            .cloned();
+        let (max_rel_error, worst_k, worst_element) = worst
+            .map(|w| (w.max_rel_error, w.worst_k, (w.row, w.col)))
+            .unwrap_or((0.0, 0.0, (0, 0)));
+        Self {
+            rms_error: (sum_sq / (k.len() * rows * cols) as f64).sqrt(),
+            elements,
+            max_rel_error,
+            worst_k,
+            worst_element,
+        }
+    }
+}
+
 /// How the lags are chosen.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Lags {

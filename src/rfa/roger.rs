@@ -38,8 +38,8 @@ use serde::Serialize;
 use crate::error::FitError;
 
 use super::{
-    default_lags, validate_lags, ElementError, Fit, FitReport, FitSettings, LagForm,
-    LagOptimization, Lags, Realization, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, LagForm, LagOptimization,
+    Lags, Realization, Samples,
 };
 
 /// Largest accepted design-matrix condition number before a warning is added to the report
@@ -384,51 +384,6 @@ impl Problem<'_> {
         ))
     }
 
-    /// Element errors, normalized by each element's largest |data|.
-    #[allow(clippy::type_complexity)]
-    fn errors(
-        &self,
-        approx: &RationalApprox,
-    ) -> (Vec<ElementError>, f64, f64, f64, (usize, usize)) {
-        let s = self.samples;
-        let (rows, cols) = s.shape();
-        let fits: Vec<DMatrix<Complex64>> = s.k().iter().map(|&k| approx.eval(k)).collect();
-        let mut out = Vec::with_capacity(rows * cols);
-        let mut sum_sq = 0.0;
-        let scales = super::element_scales(s, &vec![1.0; s.k().len()]);
-        for r in 0..rows {
-            for c in 0..cols {
-                let scale = scales[r * cols + c];
-                let (mut worst, mut worst_k, mut sq) = (0.0, s.k()[0], 0.0);
-                for (m, &k) in s.k().iter().enumerate() {
-                    let e = (fits[m][(r, c)] - s.values()[m][(r, c)]).norm() / scale;
-                    sq += e * e;
-                    if e > worst {
-                        worst = e;
-                        worst_k = k;
-                    }
-                }
-                sum_sq += sq;
-                out.push(ElementError {
-                    row: r,
-                    col: c,
-                    max_rel_error: worst,
-                    rms_error: (sq / s.k().len() as f64).sqrt(),
-                    worst_k,
-                });
-            }
-        }
-        let rms = (sum_sq / (s.k().len() * rows * cols) as f64).sqrt();
-        let worst = out
-            .iter()
-            .max_by(|a, b| a.max_rel_error.total_cmp(&b.max_rel_error))
-            .cloned();
-        let (max_rel, worst_k, at) = worst
-            .map(|w| (w.max_rel_error, w.worst_k, (w.row, w.col)))
-            .unwrap_or((0.0, 0.0, (0, 0)));
-        (out, rms, max_rel, worst_k, at)
-    }
-
     /// The weighted least-squares objective the lag optimizer minimizes: the RMS over elements
     /// and samples of `w_m |fit − data|`, each element normalized by its largest `w_m |data|`
     /// (the plain normalized RMS error when the weights are uniform).
@@ -635,7 +590,13 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         gammas
     };
     let (approx, status, iterations) = problem.fit_all(&gammas)?;
-    let (elements, rms_error, max_rel_error, worst_k, worst_element) = problem.errors(&approx);
+    let FitErrors {
+        elements,
+        rms_error,
+        max_rel_error,
+        worst_k,
+        worst_element,
+    } = FitErrors::of(samples, |k| approx.eval(k));
     let condition_number = problem.condition_number(&gammas);
     let mut warnings = Vec::new();
     if condition_number > CONDITION_WARNING {
