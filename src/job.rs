@@ -187,7 +187,7 @@ pub struct JobReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_time_s: Option<f64>,
     pub rfa_max_rel_error: f64,
-    /// The RFA's method, lag count and aerodynamic states, e.g. `roger, 4 lags, 8 states`.
+    /// The RFA's method, lags, aerodynamic states and largest error ([`Fit::summary`]).
     pub rfa: String,
     /// Warnings of the fits (motion and gust): a fit error above
     /// [`crate::rfa::spec::FIT_ERROR_WARNING`] and the like.
@@ -584,12 +584,7 @@ pub fn run(
         stop_reason: outcome.stop_reason.name().to_string(),
         stop_time_s,
         rfa_max_rel_error: fit.report.max_rel_error,
-        rfa: format!(
-            "{}, {} lags, {} aerodynamic states",
-            fit.realization.method(),
-            fit.realization.n_lags(),
-            fit.realization.aero_states()
-        ),
+        rfa: fit.summary(),
         rfa_warnings: fit
             .report
             .warnings

@@ -9,7 +9,8 @@ use fluttersim::stability::determinant::{determinant_flutter, DeterminantSetting
 use fluttersim::stability::sweep::statespace_sweep;
 use serde_json::json;
 
-/// Every shipped section with 6 minimum-state roots (6 aerodynamic states, against Roger's 8
+/// Every shipped section, and the default wing as a modal table (tabulated Q in wind-off
+/// coordinates: measured 3.7e-4 and 7.8e-4), with 6 minimum-state roots (6 aerodynamic states, against Roger's 8
 /// with 4 lags): the state-space flutter speed within 5e-3 of the determinant's (measured at
 /// most 3.6e-4, the fit's error of about 1e-3 showing through), frequency within 1e-2 (measured
 /// at most 1.3e-3).
@@ -17,7 +18,7 @@ use serde_json::json;
 fn six_minimum_state_roots_reproduce_the_flutter_speed_of_every_section() {
     const SPEED_RTOL: f64 = 5e-3;
     const FREQUENCY_RTOL: f64 = 1e-2;
-    for name in SHIPPED_MODELS {
+    for name in SHIPPED_MODELS.iter().chain(&["wind_tunnel_wing_modal"]) {
         let m = model_edited(name, |v| {
             v["rfa"] = json!({"method": "minimum_state", "lags": 6});
         });

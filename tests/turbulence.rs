@@ -28,7 +28,8 @@ fn assembled(name: &str, speed: f64) -> (fluttersim::Model, StateSpace) {
 
 /// Lyapunov against the state-space FRF integral is the same model by two routes: the
 /// difference is the quadrature of the FRF on its 12 000-point grid. Measured: the default wing
-/// at 15 m/s 1.9e-7 on Ā and 1.5e-8 on N0; Goland at 100 m/s 3.3e-4 on Ā (the sharp peaks of
+/// at 15 m/s 1.9e-7 on Ā and 1.5e-8 on N0 (as a modal table, its tabulated gust column: 1.9e-7
+/// and 3.5e-8); Goland at 100 m/s 3.3e-4 on Ā (the sharp peaks of
 /// its third and fourth modes; 3.8e-5 with 4× the points), and its N0 of those small,
 /// high-mode outputs is off by up to 10 % (converging to Lyapunov's as the grid is refined),
 /// so N0 is compared on the section only: Lyapunov is the reference for N0. Exact against the
@@ -39,6 +40,7 @@ fn three_routes_agree() {
     // (model, speed, Ā quadrature tolerance, N0 tolerance if compared)
     for (name, speed, quadrature, n0_tol) in [
         ("wind_tunnel_wing", 15.0, 2e-6, Some(1.5e-7)),
+        ("wind_tunnel_wing_modal", 15.0, 2e-6, Some(1.5e-7)),
         ("goland", 100.0, 3e-3, None),
     ] {
         let (m, ss) = assembled(name, speed);

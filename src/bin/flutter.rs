@@ -192,15 +192,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                     result.ambiguous[0]
                 );
             }
-            rfa_line = Some(format!(
-                "rfa     {}, {} lags ({} aerodynamic states), largest fit error {:.2} % (element {:?} at k = {:.4})",
-                fit.realization.method(),
-                fit.realization.n_lags(),
-                fit.realization.aero_states(),
-                100.0 * fit.report.max_rel_error,
-                fit.report.worst_element,
-                fit.report.worst_k
-            ));
+            rfa_line = Some(format!("rfa     {}", fit.summary()));
             Outcome {
                 flutter: result.flutter.clone(),
                 divergence: result.divergence.clone(),

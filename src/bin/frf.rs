@@ -301,14 +301,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         model.name(),
         model.path().display()
     )?;
-    writeln!(
-        t,
-        "rfa        {}, {} lags ({} aerodynamic states), largest fit error {:.2} % (the RFA curves)",
-        fit.realization.method(),
-        fit.realization.n_lags(),
-        fit.realization.aero_states(),
-        100.0 * fit.report.max_rel_error
-    )?;
+    writeln!(t, "rfa        {} (the RFA curves)", fit.summary())?;
     writeln!(
         t,
         "speed      {speed} (model units), critical growth rate {sigma:.6} 1/s"

@@ -243,12 +243,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             m.frequency / std::f64::consts::TAU
         )?;
     }
-    writeln!(
-        t,
-        "rfa        {}, largest fit error {:.2} %",
-        report.rfa,
-        100.0 * report.rfa_max_rel_error
-    )?;
+    writeln!(t, "rfa        {}", report.rfa)?;
     for w in &report.rfa_warnings {
         eprintln!("warning: {w}");
     }

@@ -381,6 +381,22 @@ pub struct Fit {
     pub report: FitReport,
 }
 
+impl Fit {
+    /// One line for the binaries' reports: method, lags, aerodynamic states and the largest
+    /// error with its element and k.
+    pub fn summary(&self) -> String {
+        format!(
+            "{}, {} lags ({} aerodynamic states), largest fit error {:.2} % (element {:?} at k = {:.4})",
+            self.realization.method(),
+            self.realization.n_lags(),
+            self.realization.aero_states(),
+            100.0 * self.report.max_rel_error,
+            self.report.worst_element,
+            self.report.worst_k
+        )
+    }
+}
+
 /// The lag part of a realization in state-space form: `Q_lag(s) = D (sI − R)⁻¹ E s`, with
 /// `R = diag(r)`, every `r_i < 0` (reduced: the time-domain pole is `(U/b) r_i`).
 #[derive(Debug, Clone, PartialEq)]
