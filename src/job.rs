@@ -26,6 +26,8 @@ use crate::sim::{
 use crate::stability::sweep::statespace_sweep;
 use crate::statespace::{Hysteretic, StateSpace};
 use crate::system::{AeroelasticSystem, Visual, WingVisual};
+use crate::turbulence::filter::GustFilter;
+use crate::turbulence::{statespace_response, FrequencyGrid, Spectrum};
 
 /// Everything that can stop a simulate job.
 #[derive(Debug, Error)]
@@ -57,6 +59,9 @@ pub enum InputKind {
     Impulse { input: String, label: String },
     /// A gust velocity w(t) (the system needs a gust column).
     Gust(Gust),
+    /// Continuous turbulence: a realization of `spectrum` from `seed` (module
+    /// [`crate::turbulence::filter`]), sampled at the run's step.
+    Turbulence { spectrum: Spectrum, seed: u64 },
 }
 
 impl InputKind {
@@ -111,6 +116,11 @@ impl InputKind {
             InputKind::Impulse { label, .. } => label.clone(),
             InputKind::Gust(Gust::OneMinusCosine { .. }) => "gust-1cos".into(),
             InputKind::Gust(Gust::Table { .. }) => "gust-file".into(),
+            InputKind::Gust(Gust::Sampled { .. }) => "gust-samples".into(),
+            InputKind::Turbulence { spectrum, .. } => match spectrum {
+                Spectrum::VonKarman { .. } => "turbulence-vk".into(),
+                Spectrum::Dryden { .. } => "turbulence-dryden".into(),
+            },
         }
     }
 }
@@ -175,8 +185,8 @@ pub struct JobReport {
     /// The output the growth rate was measured on (`h`, `theta`, a mode).
     pub measured_on: String,
     /// How: `matrix_pencil` (the identified pole nearest the predicted one), `peaks` (a line
-    /// through the logarithm of the peaks, when the pencil finds no such pole) or `log_slope`
-    /// (a static root).
+    /// through the logarithm of the peaks, when the pencil finds no such pole), `log_slope`
+    /// (a static root), or `none (random input)` for turbulence (forced throughout).
     pub measured_by: String,
     pub out: PathBuf,
     pub messages: u64,
@@ -194,6 +204,9 @@ pub struct JobReport {
     pub rfa_warnings: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gust_fit_max_rel_error: Option<f64>,
+    /// Turbulence runs: the measured RMS of every output beside the prediction.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub turbulence: Option<TurbulenceStats>,
     /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output.
     #[serde(skip)]
     pub history: Vec<Vec<f64>>,
@@ -231,6 +244,8 @@ struct Observer {
     history: Vec<Vec<f64>>,
     every: u64,
     count: u64,
+    /// Moments of every output and (last) the gust.
+    moments: Moments,
 }
 
 impl Recorder for Observer {
@@ -245,7 +260,122 @@ impl Recorder for Observer {
             self.history.push(row);
         }
         self.count += 1;
+        self.moments.push(
+            s.outputs
+                .iter()
+                .copied()
+                .chain(std::iter::once(s.gust_m_s.unwrap_or(0.0))),
+        );
         Ok(())
+    }
+}
+
+/// Most samples of a turbulence run: the realization is held in memory (8 bytes a sample, so
+/// 400 MB here).
+pub const MAX_TURBULENCE_SAMPLES: u64 = 50_000_000;
+
+/// The gust of a turbulence run: a realization of `spectrum` at the run's step.
+fn turbulence_gust(
+    spectrum: &Spectrum,
+    seed: u64,
+    settings: &JobSettings,
+    samples: u64,
+) -> Result<Gust, JobError> {
+    let invalid = |field: &str, value: String, expected: &str| JobError::InvalidSetting {
+        field: field.into(),
+        value,
+        expected: expected.into(),
+    };
+    if !(spectrum.sigma().is_finite() && spectrum.sigma() > 0.0) {
+        return Err(invalid(
+            "sigma",
+            format!("{:?}", spectrum.sigma()),
+            "a finite RMS gust velocity > 0 (model units)",
+        ));
+    }
+    if !(spectrum.scale_length().is_finite() && spectrum.scale_length() > 0.0) {
+        return Err(invalid(
+            "scale_length",
+            format!("{:?}", spectrum.scale_length()),
+            "a finite turbulence scale length > 0 (model length units; CS-25: 762 m)",
+        ));
+    }
+    if samples > MAX_TURBULENCE_SAMPLES {
+        return Err(invalid(
+            "duration",
+            format!(
+                "{} s at dt = {} s ({samples} samples)",
+                settings.duration_s, settings.dt_s
+            ),
+            &format!(
+                "at most {MAX_TURBULENCE_SAMPLES} samples for a turbulence run (the gust is held \
+                 in memory): a shorter run or a longer step"
+            ),
+        ));
+    }
+    let filter = GustFilter::new(spectrum, settings.speed);
+    let w = filter
+        .realize(settings.dt_s, samples as usize, seed)
+        .map_err(StabilityError::from)?;
+    Ok(Gust::Sampled {
+        dt: settings.dt_s,
+        w,
+    })
+}
+
+/// The measured RMS of an output of a turbulence run beside the frequency-domain prediction.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RmsCheck {
+    pub name: String,
+    pub unit: String,
+    /// RMS of the simulated output about its mean.
+    pub rms: f64,
+    /// `Ā·σ` through the RFA state space (the model integrated), [`statespace_response`].
+    pub predicted: f64,
+}
+
+/// What a turbulence run measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TurbulenceStats {
+    pub spectrum: &'static str,
+    pub sigma: f64,
+    pub scale_length: f64,
+    pub seed: u64,
+    /// States of the gust filter (docs/gust.md).
+    pub filter_states: usize,
+    /// RMS of the realized gust velocity (σ, within its statistical error).
+    pub gust_rms: f64,
+    /// Displacement outputs and loads.
+    pub outputs: Vec<RmsCheck>,
+}
+
+/// Running sums for an RMS.
+#[derive(Debug, Clone, Default)]
+struct Moments {
+    n: u64,
+    sum: Vec<f64>,
+    sum_sq: Vec<f64>,
+}
+
+impl Moments {
+    fn push(&mut self, values: impl Iterator<Item = f64>) {
+        self.n += 1;
+        for (i, v) in values.enumerate() {
+            if i >= self.sum.len() {
+                self.sum.push(0.0);
+                self.sum_sq.push(0.0);
+            }
+            self.sum[i] += v;
+            self.sum_sq[i] += v * v;
+        }
+    }
+
+    fn rms(&self, i: usize) -> f64 {
+        let n = self.n.max(1) as f64;
+        let mean = self.sum.get(i).copied().unwrap_or(0.0) / n;
+        (self.sum_sq.get(i).copied().unwrap_or(0.0) / n - mean * mean)
+            .max(0.0)
+            .sqrt()
     }
 }
 
@@ -342,7 +472,7 @@ pub fn check_input(
                 }
             })?))
         }
-        InputKind::Gust(_) => {
+        InputKind::Gust(_) | InputKind::Turbulence { .. } => {
             if !system.has_gust() {
                 return Err(JobError::InvalidSetting {
                     field: "input".into(),
@@ -400,8 +530,10 @@ pub fn run(
             expected: "at least one structural mode".into(),
         })?;
     let gust_fit = match &settings.input {
-        InputKind::Gust(_) => Some(model.fit_gust(model.rfa(), &fit.realization)?),
-        _ => None,
+        InputKind::Gust(_) | InputKind::Turbulence { .. } => {
+            Some(model.fit_gust(model.rfa(), &fit.realization)?)
+        }
+        InputKind::Impulse { .. } => None,
     };
     // Hysteretic damping at the critical mode's frequency (module statespace).
     let hysteretic = if system.structure().hysteretic_g() > 0.0 && critical.frequency > 0.0 {
@@ -453,6 +585,9 @@ pub fn run(
 
     let excitation = match (&settings.input, excitation_input) {
         (InputKind::Gust(g), _) => Excitation::Gust(g.clone()),
+        (InputKind::Turbulence { spectrum, seed }, _) => {
+            Excitation::Gust(turbulence_gust(spectrum, *seed, settings, n_samples)?)
+        }
         (_, Some(i)) => Excitation::Impulse {
             input: i,
             magnitude: settings.impulse,
@@ -506,6 +641,7 @@ pub fn run(
         history: Vec::new(),
         every: (n_samples / PLOT_POINTS).max(1),
         count: 0,
+        moments: Moments::default(),
     };
     let outcome = {
         let mut tee = Tee(&mut log, &mut observer);
@@ -530,7 +666,11 @@ pub fn run(
         .unwrap_or(0);
     let measured_on = system.io().outputs()[column].name.clone();
     let t_from = GROWTH_FIT_FROM * outcome.t_end_s;
-    let (measured, measured_by) = if static_root {
+    let random = matches!(settings.input, InputKind::Turbulence { .. });
+    let (measured, measured_by) = if random {
+        // A random response is forced throughout: no free decay to measure a rate on.
+        (None, "none (random input)")
+    } else if static_root {
         (
             log_slope(
                 observer
@@ -552,6 +692,17 @@ pub fn run(
             Some(g) => (Some(g), "matrix_pencil"),
             None => (observer.peaks[column].growth_rate(t_from), "peaks"),
         }
+    };
+    let turbulence = match &settings.input {
+        InputKind::Turbulence { spectrum, seed } => Some(turbulence_stats(
+            system,
+            &ss,
+            settings.speed,
+            spectrum,
+            *seed,
+            &observer.moments,
+        )?),
+        _ => None,
     };
     let stop_time_s = match outcome.stop_reason {
         StopReason::Completed => None,
@@ -593,8 +744,47 @@ pub fn run(
             .cloned()
             .collect(),
         gust_fit_max_rel_error: gust_fit.map(|g| g.report.max_rel_error),
+        turbulence,
         history: observer.history,
         history_names: ss.outputs().iter().map(|s| s.name.clone()).collect(),
+    })
+}
+
+/// The RMS of every displacement output and load of a turbulence run beside `Ā·σ` of the state
+/// space.
+fn turbulence_stats(
+    system: &AeroelasticSystem,
+    ss: &StateSpace,
+    speed: f64,
+    spectrum: &Spectrum,
+    seed: u64,
+    moments: &Moments,
+) -> Result<TurbulenceStats, JobError> {
+    let grid = FrequencyGrid::for_system(system, speed, spectrum.scale_length())
+        .map_err(StabilityError::from)?;
+    let predicted =
+        statespace_response(ss, speed, spectrum, &grid).map_err(StabilityError::from)?;
+    let names = ss.outputs();
+    let outputs = predicted
+        .iter()
+        .filter_map(|p| {
+            let i = names.iter().position(|o| o.name == p.name)?;
+            Some(RmsCheck {
+                name: p.name.clone(),
+                unit: p.unit.clone(),
+                rms: moments.rms(i),
+                predicted: p.abar * spectrum.sigma(),
+            })
+        })
+        .collect();
+    Ok(TurbulenceStats {
+        spectrum: spectrum.name(),
+        sigma: spectrum.sigma(),
+        scale_length: spectrum.scale_length(),
+        seed,
+        filter_states: GustFilter::new(spectrum, speed).states(),
+        gust_rms: moments.rms(names.len()),
+        outputs,
     })
 }
 
@@ -628,6 +818,16 @@ fn job_metadata(
         ),
     ] {
         sim_meta.insert(k.to_string(), v);
+    }
+    if let InputKind::Turbulence { spectrum, seed } = &settings.input {
+        for (k, v) in [
+            ("spectrum", spectrum.name().to_string()),
+            ("sigma", spectrum.sigma().to_string()),
+            ("scale_length", spectrum.scale_length().to_string()),
+            ("seed", seed.to_string()),
+        ] {
+            sim_meta.insert(k.to_string(), v);
+        }
     }
     let mut metadata = common_metadata(model, sim_meta);
     let mut eig_meta = BTreeMap::new();

@@ -48,6 +48,9 @@ pub enum Gust {
     },
     /// A table `(t, w)` with increasing t, interpolated linearly, 0 outside.
     Table { t: Vec<f64>, w: Vec<f64> },
+    /// Samples `w[i]` at `t = i·dt` (a turbulence realization), interpolated linearly, 0 after
+    /// the last.
+    Sampled { dt: f64, w: Vec<f64> },
 }
 
 impl Gust {
@@ -79,6 +82,18 @@ impl Gust {
                     w[i - 1] * (1.0 - s) + w[i] * s
                 } else {
                     w[i]
+                }
+            }
+            Gust::Sampled { dt, w } => {
+                let x = t / dt;
+                if !(x >= 0.0) || w.is_empty() || x > (w.len() - 1) as f64 {
+                    return 0.0;
+                }
+                let i = (x.floor() as usize).min(w.len() - 1);
+                let s = x - i as f64;
+                match w.get(i + 1) {
+                    Some(next) if s > 0.0 => w[i] * (1.0 - s) + next * s,
+                    _ => w[i],
                 }
             }
         }

@@ -31,6 +31,8 @@
 //!   Wiley, 2015, ch. 16 (Ā, N0, Dryden filter).
 //! - D. H. Hoblit, *Gust Loads on Aircraft*, AIAA, 1988.
 
+pub mod filter;
+
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 use serde::Serialize;

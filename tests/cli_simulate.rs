@@ -404,6 +404,9 @@ fn options_that_do_not_apply_are_errors() {
             vec!["--input", "gust-1cos", "--gust-file", "g.csv"],
             "--gust-file",
         ),
+        (vec!["--seed", "3"], "--seed"),
+        (vec!["--input", "gust-1cos", "--sigma", "2"], "--sigma"),
+        (vec!["--scale-length", "100"], "--scale-length"),
     ] {
         let mut all = vec!["--speed", "20", "--out", out.to_str().unwrap()];
         all.extend(args.iter().copied());
@@ -418,4 +421,79 @@ fn options_that_do_not_apply_are_errors() {
     }
     no_partial_files(&dir);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `simulate --input turbulence-vk|turbulence-dryden`: the JSON reports the seed, the filter and
+/// the measured RMS beside Ā·σ; the same seed gives the same run to the last bit, another seed
+/// another run; bad σ and L are refused naming the option; a model without a gust column is
+/// refused (issue 16).
+#[test]
+fn turbulence_runs_are_reproducible_by_seed() {
+    let d = tmpdir("turbulence");
+    let run = |input: &str, seed: &str, name: &str| {
+        let out = d.join(name);
+        let o = simulate(&[
+            "--speed",
+            "15",
+            "--input",
+            input,
+            "--seed",
+            seed,
+            "--scale-length",
+            "20",
+            "--duration",
+            "20",
+            "--dt",
+            "0.005",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, std::fs::read(&out).unwrap())
+    };
+    let (a, log_a) = run("turbulence-vk", "5", "a.mcap");
+    let (b, log_b) = run("turbulence-vk", "5", "b.mcap");
+    let (c, _) = run("turbulence-vk", "6", "c.mcap");
+    let (dr, _) = run("turbulence-dryden", "5", "d.mcap");
+    assert_eq!(a["input"], "turbulence-vk");
+    assert_eq!(dr["input"], "turbulence-dryden");
+    let t = &a["turbulence"];
+    assert_eq!(t["seed"], 5);
+    assert_eq!(t["spectrum"], "von-karman");
+    assert_eq!(t["filter_states"], 14);
+    assert_eq!(dr["turbulence"]["filter_states"], 2);
+    assert!(a["measured_growth_rate"].is_null());
+    let names: Vec<&str> = t["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["h", "theta", "lift", "moment"]);
+    for o in t["outputs"].as_array().unwrap() {
+        assert!(o["rms"].as_f64().unwrap() > 0.0 && o["predicted"].as_f64().unwrap() > 0.0);
+    }
+    // Same seed: same numbers (the logs differ only in nothing: no wall-clock time is written).
+    assert_eq!(a["turbulence"], b["turbulence"]);
+    assert_eq!(log_a, log_b);
+    assert_ne!(a["turbulence"]["gust_rms"], c["turbulence"]["gust_rms"]);
+    for (args, needle) in [
+        (vec!["--sigma", "-1"], "--sigma"),
+        (vec!["--scale-length", "0"], "--scale-length"),
+        (vec!["--model", "tests/data/tiny_modal.json"], "gust column"),
+    ] {
+        let out = d.join("bad.mcap");
+        let mut all = vec!["--speed", "15", "--input", "turbulence-dryden", "--out"];
+        all.push(out.to_str().unwrap());
+        all.extend(args.iter().copied());
+        let o = simulate(&all);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+        assert!(!out.exists());
+    }
+    no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
 }

@@ -171,3 +171,160 @@ fn gust_binary_contract_and_errors() {
         assert!(e.contains(needle), "{args:?}: {e}");
     }
 }
+
+/// Keeps the chosen outputs of every sample (a turbulence run is long; states are not kept).
+struct Outputs {
+    columns: Vec<usize>,
+    values: Vec<Vec<f64>>,
+}
+
+impl fluttersim::sim::Recorder for Outputs {
+    fn record(&mut self, s: &fluttersim::sim::Sample) -> Result<(), fluttersim::error::LogError> {
+        for (v, &c) in self.values.iter_mut().zip(&self.columns) {
+            v.push(s.outputs[c]);
+        }
+        Ok(())
+    }
+}
+
+/// Mean and standard error over `chunks` equal pieces of `x` of a statistic of each piece.
+fn chunked(x: &[f64], chunks: usize, stat: impl Fn(&[f64]) -> f64) -> (f64, f64) {
+    let len = x.len() / chunks;
+    let v: Vec<f64> = (0..chunks)
+        .map(|i| stat(&x[i * len..(i + 1) * len]))
+        .collect();
+    let mean = v.iter().sum::<f64>() / chunks as f64;
+    let var = v.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / (chunks - 1) as f64;
+    (mean, (var / chunks as f64).sqrt())
+}
+
+fn variance(x: &[f64]) -> f64 {
+    let m = x.iter().sum::<f64>() / x.len() as f64;
+    x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
+}
+
+/// The time domain against the frequency domain: the default wing at 15 m/s is driven by a
+/// realized gust (the filters of `turbulence::filter`, seed 11) for 2000 s, and
+/// - the variance of h, θ, lift and moment equals `(Ā σ)²` of the state space;
+/// - Welch's PSD of h and θ, averaged over bands around the two modes, equals
+///   `|H(iω)|² Φ_w(ω)` averaged the same way,
+///
+/// each within [`STAT_SIGMAS`] standard errors, estimated from the scatter of the statistic over
+/// 20 pieces of the record. The scale length is 20 m so that the gust's correlation time L/U
+/// (1.3 s) is short against the record (1500 of them). Measured, largest |z| over both spectra:
+/// 1.90 for the variances, 1.65 for the band PSDs; the tolerance is a statistical one (a
+/// different seed exceeds 4 standard errors with probability 6e-5 per statistic), not 10× the
+/// measurement. A filter intensity off by 2 moves the variances by 25 standard errors or more.
+#[test]
+fn simulated_turbulence_matches_its_spectrum() {
+    use fluttersim::sim::{simulate, Excitation, Gust, Integrator, SimSettings};
+    use fluttersim::turbulence::filter::{welch, GustFilter};
+    const STAT_SIGMAS: f64 = 4.0;
+    const CHUNKS: usize = 20;
+    let speed = 15.0;
+    let (m, ss) = assembled("wind_tunnel_wing", speed);
+    let (dt, duration) = (0.005, 2000.0);
+    let samples = (duration / dt) as usize + 1;
+    let names: Vec<&str> = ss.outputs().iter().map(|o| o.name.as_str()).collect();
+    let picked = ["h", "theta", "lift", "moment"];
+    let columns: Vec<usize> = picked
+        .iter()
+        .map(|p| names.iter().position(|n| n == p).unwrap())
+        .collect();
+    let (mut worst_var, mut worst_psd) = (0.0f64, 0.0f64);
+    for spectrum in [
+        Spectrum::VonKarman {
+            sigma: 1.0,
+            scale_length: 20.0,
+        },
+        Spectrum::Dryden {
+            sigma: 1.0,
+            scale_length: 20.0,
+        },
+    ] {
+        let filter = GustFilter::new(&spectrum, speed);
+        let w = filter.realize(dt, samples, 11).unwrap();
+        let mut rec = Outputs {
+            columns: columns.clone(),
+            values: vec![Vec::with_capacity(samples); columns.len()],
+        };
+        let settings = SimSettings {
+            duration_s: duration,
+            dt_s: dt,
+            integrator: Integrator::Exact,
+            max_amplitude: 1e9,
+            amplitude_weights: vec![0.0; ss.c().nrows()],
+        };
+        simulate(
+            &ss,
+            &Excitation::Gust(Gust::Sampled { dt, w: w.clone() }),
+            &settings,
+            &mut rec,
+            None,
+        )
+        .unwrap();
+        let grid = FrequencyGrid::for_system(m.system(), speed, 20.0).unwrap();
+        let predicted = statespace_response(&ss, speed, &spectrum, &grid).unwrap();
+        // the gust itself: variance σ²
+        let (var_w, se_w) = chunked(&w, CHUNKS, variance);
+        let z = (var_w - 1.0) / se_w;
+        println!(
+            "{}: gust variance {var_w:.4} ± {se_w:.4} (z = {z:.2})",
+            spectrum.name()
+        );
+        worst_var = worst_var.max(z.abs());
+        for (name, y) in picked.iter().zip(&rec.values) {
+            let p = predicted.iter().find(|o| o.name == *name).unwrap().abar;
+            let (var, se) = chunked(y, CHUNKS, variance);
+            let z = (var - p * p) / se;
+            println!(
+                "{} {name}: variance {var:.5e} ± {se:.2e}, (Abar sigma)^2 {:.5e} (z = {z:.2})",
+                spectrum.name(),
+                p * p
+            );
+            worst_var = worst_var.max(z.abs());
+        }
+        // band PSDs of h and θ around the modes (33 and 50 rad/s at 15 m/s)
+        for (name, y) in picked.iter().zip(&rec.values).take(2) {
+            let o = names.iter().position(|n| n == name).unwrap();
+            for (lo, hi) in [(10.0, 25.0), (25.0, 40.0), (40.0, 60.0), (60.0, 100.0)] {
+                let band = |x: &[f64]| {
+                    let (om, psd, _) = welch(x, dt, 2048).unwrap();
+                    let idx: Vec<usize> = (0..om.len())
+                        .filter(|&i| om[i] >= lo && om[i] < hi)
+                        .collect();
+                    idx.iter().map(|&i| psd[i]).sum::<f64>() / idx.len() as f64
+                };
+                let (est, se) = chunked(y, CHUNKS, band);
+                let (om, _, _) = welch(&y[..2048], dt, 2048).unwrap();
+                let idx: Vec<usize> = (0..om.len())
+                    .filter(|&i| om[i] >= lo && om[i] < hi)
+                    .collect();
+                let exact = idx
+                    .iter()
+                    .map(|&i| {
+                        let h = fluttersim::turbulence::statespace_gust_frf(&ss, om[i]).unwrap();
+                        h[o].norm_sqr() * spectrum.phi(om[i], speed)
+                    })
+                    .sum::<f64>()
+                    / idx.len() as f64;
+                let z = (est - exact) / se;
+                println!(
+                    "{} {name} PSD {lo}-{hi} rad/s: {est:.4e} ± {se:.1e} vs {exact:.4e} (z = {z:.2})",
+                    spectrum.name()
+                );
+                worst_psd = worst_psd.max(z.abs());
+            }
+        }
+    }
+    within(
+        "simulated turbulence: variances vs (Abar sigma)^2, standard errors",
+        worst_var,
+        STAT_SIGMAS,
+    );
+    within(
+        "simulated turbulence: Welch band PSDs vs |H|^2 Phi, standard errors",
+        worst_psd,
+        STAT_SIGMAS,
+    );
+}

@@ -105,7 +105,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let input = match &kind {
         InputKind::Impulse { input, .. } => io.input_index(input).unwrap_or(0),
-        InputKind::Gust(_) => 0,
+        InputKind::Gust(_) | InputKind::Turbulence { .. } => 0,
     };
     let fit = model.fit_rfa().context("rational function fit")?;
     let modes =

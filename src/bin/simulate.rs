@@ -11,13 +11,14 @@ use clap::{Parser, ValueEnum};
 use fluttersim::job::{self, InputKind, JobSettings};
 use fluttersim::plot::Panel;
 use fluttersim::sim::{Gust, Integrator};
+use fluttersim::turbulence::{Spectrum, DEFAULT_SCALE_LENGTH_M};
 use fluttersim::{plot, Model};
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// The inputs `--input` accepts, for messages.
 const INPUTS: &str = "impulse-plunge, impulse-pitch (a section), impulse:NAME (an input or mode \
-                      of the model), gust-1cos, gust-file";
+                      of the model), gust-1cos, gust-file, turbulence-vk, turbulence-dryden";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum IntegratorArg {
@@ -45,7 +46,8 @@ struct Args {
     dt: Option<f64>,
     /// Excitation: impulse-plunge | impulse-pitch (a section); impulse:NAME on an input or mode
     /// of the model (e.g. impulse:mode2); gust-1cos (--gust-length, --gust-velocity); gust-file
-    /// (--gust-file) [default: impulse-plunge for a section, else an impulse on the first mode].
+    /// (--gust-file); turbulence-vk | turbulence-dryden (--sigma, --scale-length, --seed)
+    /// [default: impulse-plunge for a section, else an impulse on the first mode].
     #[arg(long)]
     input: Option<String>,
     /// Impulse magnitude (N·s/m or N·m·s/m).
@@ -60,6 +62,15 @@ struct Args {
     /// Gust velocity history, CSV rows `t,w` (s, m/s).
     #[arg(long)]
     gust_file: Option<PathBuf>,
+    /// Turbulence: RMS gust velocity σ (model units) [default: 1].
+    #[arg(long)]
+    sigma: Option<f64>,
+    /// Turbulence: scale length L (model length units) [default: 762 m = 2500 ft].
+    #[arg(long)]
+    scale_length: Option<f64>,
+    /// Turbulence: seed of the random gust (the same seed gives the same gust) [default: 1].
+    #[arg(long)]
+    seed: Option<u64>,
     /// Integrator.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Exact)]
     integrator: IntegratorArg,
@@ -119,8 +130,19 @@ fn run(args: Args) -> anyhow::Result<()> {
         (args.gust_length.is_some(), "--gust-length", "gust-1cos"),
         (args.gust_velocity.is_some(), "--gust-velocity", "gust-1cos"),
         (args.gust_file.is_some(), "--gust-file", "gust-file"),
+        (args.sigma.is_some(), "--sigma", "turbulence-*"),
+        (
+            args.scale_length.is_some(),
+            "--scale-length",
+            "turbulence-*",
+        ),
+        (args.seed.is_some(), "--seed", "turbulence-*"),
     ] {
-        if given && input_text != needs {
+        let applies = match needs.strip_suffix('*') {
+            Some(prefix) => input_text.starts_with(prefix),
+            None => input_text == needs,
+        };
+        if given && !applies {
             return Err(anyhow!(
                 "{option} applies to --input {needs} only (the input is {input_text})"
             ));
@@ -150,6 +172,28 @@ fn run(args: Args) -> anyhow::Result<()> {
                 },
                 speed,
             }),
+            "turbulence-vk" | "turbulence-dryden" => {
+                let sigma = positive("sigma", args.sigma.unwrap_or(1.0), "model units")?;
+                let scale_length = positive(
+                    "scale-length",
+                    args.scale_length.unwrap_or(DEFAULT_SCALE_LENGTH_M),
+                    "model length units",
+                )?;
+                InputKind::Turbulence {
+                    spectrum: if input_text == "turbulence-vk" {
+                        Spectrum::VonKarman {
+                            sigma,
+                            scale_length,
+                        }
+                    } else {
+                        Spectrum::Dryden {
+                            sigma,
+                            scale_length,
+                        }
+                    },
+                    seed: args.seed.unwrap_or(1),
+                }
+            }
             "gust-file" => {
                 let path = args
                     .gust_file
@@ -248,17 +292,40 @@ fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     let verdict = if report.stable { "decays" } else { "GROWS" };
-    let measured = report
-        .measured_growth_rate
-        .map_or("not measurable (fewer than 4 peaks)".to_string(), |g| {
-            format!("{g:.6} 1/s (peaks of {})", report.measured_on)
-        });
+    let measured = report.measured_growth_rate.map_or_else(
+        || {
+            if report.turbulence.is_some() {
+                "not measured (a random response has no free decay)".to_string()
+            } else {
+                "not measurable (fewer than 4 peaks)".to_string()
+            }
+        },
+        |g| format!("{g:.6} 1/s (peaks of {})", report.measured_on),
+    );
     writeln!(t, "critical   {}: the response {verdict}", c.name)?;
     writeln!(
         t,
         "growth     predicted {:.6} 1/s, measured {measured}",
         report.predicted_growth_rate
     )?;
+    if let Some(tb) = &report.turbulence {
+        writeln!(
+            t,
+            "turbulence {} sigma = {}, L = {}, seed {} ({}-state filter); gust RMS {:.6}",
+            tb.spectrum, tb.sigma, tb.scale_length, tb.seed, tb.filter_states, tb.gust_rms
+        )?;
+        for o in &tb.outputs {
+            writeln!(
+                t,
+                "rms        {:<16} {:.6e} {}  (Abar*sigma {:.6e}, ratio {:.4})",
+                o.name,
+                o.rms,
+                o.unit,
+                o.predicted,
+                o.rms / o.predicted
+            )?;
+        }
+    }
     match report.stop_time_s {
         None => writeln!(
             t,
