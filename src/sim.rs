@@ -86,7 +86,7 @@ impl Gust {
             }
             Gust::Sampled { dt, w } => {
                 let x = t / dt;
-                if !(x >= 0.0) || w.is_empty() || x > (w.len() - 1) as f64 {
+                if x.is_nan() || x < 0.0 || w.is_empty() || x > (w.len() - 1) as f64 {
                     return 0.0;
                 }
                 let i = (x.floor() as usize).min(w.len() - 1);

@@ -329,7 +329,7 @@ pub fn welch(x: &[f64], dt: f64, segment: usize) -> Option<(Vec<f64>, Vec<f64>, 
     // two-sided per Hz: dt |X|²/U; one-sided doubles all but 0 and Nyquist; per rad/s ÷ 2π
     let scale = dt / (u * count as f64) / std::f64::consts::TAU;
     for (i, p) in psd.iter_mut().enumerate() {
-        let one_sided = if i == 0 || (segment % 2 == 0 && i == bins - 1) {
+        let one_sided = if i == 0 || (segment.is_multiple_of(2) && i == bins - 1) {
             1.0
         } else {
             2.0
