@@ -198,9 +198,10 @@ fn chunked(x: &[f64], chunks: usize, stat: impl Fn(&[f64]) -> f64) -> (f64, f64)
     (mean, (var / chunks as f64).sqrt())
 }
 
+/// The mean square: the variance about the process's known mean, 0 (a piece's own mean would
+/// take out the power below 1/T_piece, 2τ/T_piece of the variance: 3 % here).
 fn variance(x: &[f64]) -> f64 {
-    let m = x.iter().sum::<f64>() / x.len() as f64;
-    x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
+    x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64
 }
 
 /// The time domain against the frequency domain: the default wing at 15 m/s is driven by a
