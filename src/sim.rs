@@ -5,6 +5,9 @@
 //!   interpolated linearly over each step (first-order hold), `x_{k+1} = Φx_k + Γ₀u_k +
 //!   Γ₁(u_{k+1} − u_k)`, with `Φ, Γ₀, Γ₁` from one matrix exponential of
 //!   `[[A, B, 0], [0, 0, I/Δt], [0, 0, 0]]·Δt`. Exact at the samples for inputs linear over a step.
+//!   A step with a row of a gust table inside is held piecewise between the rows (one extra
+//!   discretization per such piece). A 1-cos gust is propagated exactly instead: the state is augmented with the cosine's
+//!   generator while the gust blows ([`Gust::OneMinusCosine`]).
 //! - **dopri5**: ode_solvers' Dormand–Prince 5(4), restarted at every output sample so that each
 //!   sample is a step end (dense output is much less accurate, STYLE.md) with `rtol = atol =`
 //!   [`DOPRI_TOL`].
@@ -97,6 +100,39 @@ impl Gust {
                 }
             }
         }
+    }
+
+    /// The times in `(t0, t1)` where w(t) has a kink or a jump in a derivative (table rows, the
+    /// end of a 1-cos gust): an integrator that steps across one loses its order there.
+    pub fn breakpoints(&self, t0: f64, t1: f64) -> Vec<f64> {
+        let inside = |t: &f64| *t > t0 && *t < t1;
+        match self {
+            Gust::OneMinusCosine {
+                gradient_m, speed, ..
+            } => [0.0, 2.0 * gradient_m / speed]
+                .into_iter()
+                .filter(inside)
+                .collect(),
+            Gust::Table { t, .. } => {
+                let from = t.partition_point(|x| *x <= t0);
+                t[from..].iter().take_while(|x| **x < t1).copied().collect()
+            }
+            Gust::Sampled { dt, w } => {
+                let first = (t0 / dt).floor() as i64 + 1;
+                (first..)
+                    .map(|i| i as f64 * dt)
+                    .take_while(|t| *t < t1)
+                    .filter(|t| *t <= (w.len() as f64) * dt)
+                    .collect()
+            }
+        }
+    }
+
+    /// [`Gust::breakpoints`] strictly inside a step `(t0, t1)`: a kink within 1e-9 of the
+    /// step's length from an end is at the end (no sliver of a piece).
+    pub fn breakpoints_within(&self, t0: f64, t1: f64) -> Vec<f64> {
+        let eps = 1e-9 * (t1 - t0);
+        self.breakpoints(t0 + eps, t1 - eps)
     }
 
     /// Parses a CSV gust file: one `t,w` pair per line (s, m/s), optional header line, `#`
@@ -443,15 +479,48 @@ pub fn simulate(
     }
     // One step x(t_{k-1}) -> x(t_k) of the chosen integrator.
     let mut step: Box<StepFn<'_>> = match settings.integrator {
+        Integrator::Exact if matches!(gust, Some(Gust::OneMinusCosine { .. })) => {
+            let Some(Gust::OneMinusCosine {
+                gradient_m,
+                velocity_m_s,
+                speed,
+            }) = gust
+            else {
+                unreachable!("matched above")
+            };
+            let mut p = CosineGust::new(ss, *gradient_m, *velocity_m_s, *speed, dt);
+            Box::new(move |k, x| {
+                p.step(k, x);
+                Ok(())
+            })
+        }
         Integrator::Exact => {
             #[allow(non_snake_case)]
             let (Phi, G0, G1) = discretize(ss.a(), ss.b(), dt);
             let mut next = DVector::<f64>::zeros(ns);
             let mut u0 = u_at(0.0);
             Box::new(move |k, x| {
+                let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
+                let kinks = gust.map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
+                if !kinks.is_empty() {
+                    // a gust table with rows between samples: the hold over each piece, with
+                    // its own (rarely needed) discretization
+                    let mut from = (t0, u_at(t0));
+                    for to in kinks.into_iter().chain([t1]) {
+                        let (phi, g0, g1) = discretize(ss.a(), ss.b(), to - from.0);
+                        let u = u_at(to);
+                        next.gemv(1.0, &phi, x, 0.0);
+                        next.gemv(1.0, &g0, &from.1, 1.0);
+                        next.gemv(1.0, &g1, &(&u - &from.1), 1.0);
+                        std::mem::swap(x, &mut next);
+                        from = (to, u);
+                    }
+                    u0 = from.1;
+                    return Ok(());
+                }
                 next.gemv(1.0, &Phi, x, 0.0);
                 if gust.is_some() {
-                    let u1 = u_at(k as f64 * dt);
+                    let u1 = u_at(t1);
                     next.gemv(1.0, &G0, &u0, 1.0);
                     next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
                     u0 = u1;
@@ -462,41 +531,14 @@ pub fn simulate(
         }
         Integrator::Dopri5 => Box::new(move |k, x| {
             let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-            let rhs = Rhs {
-                a: ss.a(),
-                b: ss.b(),
-                gust,
-            };
-            let mut solver = ode_solvers::Dopri5::from_param(
-                rhs,
-                t0,
-                t1,
-                0.0,
-                x.clone(),
-                DOPRI_TOL,
-                DOPRI_TOL,
-                0.9,
-                0.04,
-                0.2,
-                10.0,
-                dt,
-                0.0,
-                100_000,
-                1000,
-                ode_solvers::dop_shared::OutputType::Sparse,
-            );
-            solver.integrate().map_err(|e| SimError::Integration {
-                t_s: t0,
-                message: e.to_string(),
-            })?;
-            *x = solver
-                .y_out()
-                .last()
-                .cloned()
-                .ok_or(SimError::Integration {
-                    t_s: t0,
-                    message: "no output".into(),
-                })?;
+            // restarted at every kink of the gust inside the step, so that each piece is smooth
+            let mut ends = gust.map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
+            ends.push(t1);
+            let mut from = t0;
+            for to in ends {
+                dopri5_piece(ss, gust, from, to, x)?;
+                from = to;
+            }
             Ok(())
         }),
     };
@@ -517,6 +559,123 @@ pub fn simulate(
         }
     }
     Ok(finish(n_steps, StopReason::Completed))
+}
+
+/// Integrates `x` from `t0` to `t1` with Dopri5 (one piece of a step, no kink inside).
+fn dopri5_piece(
+    ss: &StateSpace,
+    gust: Option<&Gust>,
+    t0: f64,
+    t1: f64,
+    x: &mut DVector<f64>,
+) -> Result<(), SimError> {
+    let rhs = Rhs {
+        a: ss.a(),
+        b: ss.b(),
+        gust,
+    };
+    let mut solver = ode_solvers::Dopri5::from_param(
+        rhs,
+        t0,
+        t1,
+        0.0,
+        x.clone(),
+        DOPRI_TOL,
+        DOPRI_TOL,
+        0.9,
+        0.04,
+        0.2,
+        10.0,
+        t1 - t0,
+        0.0,
+        100_000,
+        1000,
+        ode_solvers::dop_shared::OutputType::Sparse,
+    );
+    solver.integrate().map_err(|e| SimError::Integration {
+        t_s: t0,
+        message: e.to_string(),
+    })?;
+    *x = solver
+        .y_out()
+        .last()
+        .cloned()
+        .ok_or(SimError::Integration {
+            t_s: t0,
+            message: "no output".into(),
+        })?;
+    Ok(())
+}
+
+/// The exact propagation of a 1-cos gust: while it blows, the state is augmented with the
+/// gust's generator `g = (cos Ωt, sin Ωt, 1)`, `ġ = Ω (−sin, cos, 0)`, `w = (w₀/2)(g₃ − g₁)`,
+/// so one matrix exponential of the augmented system is exact (no hold on the input); the step
+/// in which the gust ends (at `2H/U`, where w = ẇ = 0) is split there; after it, `Φ = e^{AΔt}`.
+struct CosineGust {
+    /// `e^{A_g Δt}` of the augmented system, and the plain `e^{AΔt}`.
+    phi_gust: DMatrix<f64>,
+    phi: DMatrix<f64>,
+    /// The step `k` in which the gust ends, with the two partial propagators.
+    split: (u64, DMatrix<f64>, DMatrix<f64>),
+    /// Augmented state `(x, g)` while the gust blows.
+    y: DVector<f64>,
+    next: DVector<f64>,
+    n: usize,
+}
+
+impl CosineGust {
+    fn new(ss: &StateSpace, gradient: f64, w0: f64, speed: f64, dt: f64) -> Self {
+        let n = ss.states();
+        let omega = std::f64::consts::PI * speed / gradient;
+        let t_end = 2.0 * gradient / speed;
+        let mut a = DMatrix::zeros(n + 3, n + 3);
+        a.view_mut((0, 0), (n, n)).copy_from(ss.a());
+        let bg = ss.b().column(ss.b().ncols() - 1);
+        for i in 0..n {
+            a[(i, n)] = -0.5 * w0 * bg[i];
+            a[(i, n + 2)] = 0.5 * w0 * bg[i];
+        }
+        a[(n, n + 1)] = -omega;
+        a[(n + 1, n)] = omega;
+        let k_end = (t_end / dt).ceil().max(1.0);
+        let before = t_end - (k_end - 1.0) * dt;
+        let mut y = DVector::zeros(n + 3);
+        y[n] = 1.0;
+        y[n + 2] = 1.0;
+        Self {
+            phi_gust: (&a * dt).exp(),
+            phi: (ss.a() * dt).exp(),
+            split: (
+                k_end as u64,
+                (&a * before).exp(),
+                (ss.a() * (dt - before)).exp(),
+            ),
+            y,
+            next: DVector::zeros(n + 3),
+            n,
+        }
+    }
+
+    /// `x(t_{k−1}) → x(t_k)`; `x` is the system's part of the augmented state.
+    fn step(&mut self, k: u64, x: &mut DVector<f64>) {
+        let (k_end, ref phi_before, ref phi_after) = self.split;
+        match k.cmp(&k_end) {
+            std::cmp::Ordering::Less => {
+                self.next.gemv(1.0, &self.phi_gust, &self.y, 0.0);
+                std::mem::swap(&mut self.y, &mut self.next);
+                x.copy_from(&self.y.rows(0, self.n));
+            }
+            std::cmp::Ordering::Equal => {
+                self.next.gemv(1.0, phi_before, &self.y, 0.0);
+                let at_end = self.next.rows(0, self.n).into_owned();
+                x.gemv(1.0, phi_after, &at_end, 0.0);
+            }
+            std::cmp::Ordering::Greater => {
+                self.next.rows_mut(0, self.n).gemv(1.0, &self.phi, x, 0.0);
+                x.copy_from(&self.next.rows(0, self.n));
+            }
+        }
+    }
 }
 
 /// Peaks of a sampled signal found online: local maxima of `|y|` refined by a parabola through

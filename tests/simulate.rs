@@ -119,10 +119,13 @@ fn default_model_decays_at_15_and_grows_at_25() {
     }
 }
 
-/// Exact discretization and Dopri5 (restarted at every sample, rtol = atol = 1e-10) give the
-/// same samples, for an impulse and for a gust that is linear between samples (where the
-/// first-order hold is exact; for a smooth gust the hold itself errs by O((ωΔt)²)): measured
-/// 2.6e-10 of the peak over 2000 steps (Dopri5's tolerance, 1e-10, accumulated).
+/// Exact discretization and Dopri5 (restarted at every sample and at every kink of the gust,
+/// rtol = atol = 1e-10) give the same samples: for an impulse, a gust table with its rows on
+/// samples and between them (held piecewise between rows), and 1-cos gusts that end on a
+/// sample and inside a step (propagated exactly with the cosine's generator). Measured: 2.2e-10
+/// to 3.6e-10 of the peak over 2000 steps (Dopri5's tolerance, 1e-10, accumulated). Before the
+/// kinks were honoured, a table row between samples cost 1e-4 and a 1-cos end inside a step
+/// 2.8e-8.
 #[test]
 fn exact_and_dopri5_agree() {
     const INTEGRATORS_RTOL: f64 = 3e-9;
@@ -145,6 +148,22 @@ fn exact_and_dopri5_agree() {
         Excitation::Gust(Gust::Table {
             t: vec![0.0, 0.05, 0.15, 0.3],
             w: vec![0.0, 0.2, -0.1, 0.0],
+        }),
+        // a table with kinks between samples
+        Excitation::Gust(Gust::Table {
+            t: vec![0.0, 0.0505, 0.1502, 0.3001],
+            w: vec![0.0, 0.2, -0.1, 0.0],
+        }),
+        // a 1-cos gust that ends inside a step (2H/U = 0.12345 s) and one that ends on a step
+        Excitation::Gust(Gust::OneMinusCosine {
+            gradient_m: 1.2345,
+            velocity_m_s: 0.2,
+            speed: 20.0,
+        }),
+        Excitation::Gust(Gust::OneMinusCosine {
+            gradient_m: 1.5,
+            velocity_m_s: 0.2,
+            speed: 20.0,
         }),
     ] {
         let mut runs = Vec::new();
@@ -180,10 +199,10 @@ fn exact_and_dopri5_agree() {
         within(
             &format!(
                 "exact vs dopri5 ({}), of the peak",
-                if matches!(excitation, Excitation::Impulse { .. }) {
-                    "impulse"
-                } else {
-                    "gust table"
+                match excitation {
+                    Excitation::Impulse { .. } => "impulse",
+                    Excitation::Gust(Gust::OneMinusCosine { .. }) => "1-cos gust",
+                    Excitation::Gust(_) => "gust table",
                 }
             ),
             diff / peak,
