@@ -55,6 +55,7 @@ pub mod stability;
 pub mod statespace;
 pub mod structure;
 pub mod system;
+pub mod tuned;
 pub mod turbulence;
 pub mod units;
 pub mod wing;

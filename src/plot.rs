@@ -381,3 +381,119 @@ pub fn frf_plot(
         Ok(())
     })
 }
+
+/// One panel of [`curves_plot`]: named `(x, y)` curves and labelled markers.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CurvePanel {
+    pub y_label: String,
+    pub curves: Vec<(String, Vec<(f64, f64)>)>,
+    /// `(x, y, label)`: a point drawn as a circle with its label beside it.
+    pub markers: Vec<(f64, f64, String)>,
+}
+
+/// Curves against a common x, one panel per [`CurvePanel`], logarithmic axes on request (the
+/// PSD plots of `gust`: log–log; the peak-against-H plots of `gust --tuned`: linear). Points
+/// that a log axis cannot show (≤ 0) are left out.
+pub fn curves_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[CurvePanel],
+    log_x: bool,
+    log_y: bool,
+) -> Result<(), LogError> {
+    let height = (260 * panels.len().max(1)) as u32;
+    let shown = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
+    svg_file(path, (900, height.max(300)), Some(title), |root| {
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        let all_x = panels
+            .iter()
+            .flat_map(|p| p.curves.iter().flat_map(|c| c.1.iter().map(|q| q.0)))
+            .filter(|x| shown(*x, log_x));
+        let (x0, x1) = if log_x {
+            let (lo, hi) = all_x.fold((f64::INFINITY, 0.0f64), |a, x| (a.0.min(x), a.1.max(x)));
+            if lo.is_finite() && hi > lo {
+                (lo, hi)
+            } else {
+                (1.0, 10.0)
+            }
+        } else {
+            range_of(all_x)
+        };
+        for (panel, area) in panels.iter().zip(areas.iter()) {
+            let ys = panel
+                .curves
+                .iter()
+                .flat_map(|c| c.1.iter().map(|q| q.1))
+                .chain(panel.markers.iter().map(|m| m.1))
+                .filter(|y| shown(*y, log_y));
+            let mut chart = ChartBuilder::on(area);
+            chart.margin(8).x_label_area_size(30).y_label_area_size(80);
+            macro_rules! draw {
+                ($chart:expr) => {{
+                    let mut chart = $chart.map_err(|e| plot_err(path, e))?;
+                    chart
+                        .configure_mesh()
+                        .x_desc(x_label)
+                        .y_desc(panel.y_label.as_str())
+                        .draw()
+                        .map_err(|e| plot_err(path, e))?;
+                    for (k, (name, pts)) in panel.curves.iter().enumerate() {
+                        let colour = PALETTE[k % PALETTE.len()];
+                        chart
+                            .draw_series(LineSeries::new(
+                                pts.iter()
+                                    .copied()
+                                    .filter(|q| shown(q.0, log_x) && shown(q.1, log_y)),
+                                colour.stroke_width(2),
+                            ))
+                            .map_err(|e| plot_err(path, e))?
+                            .label(name.clone())
+                            .legend(move |(x, y)| {
+                                PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                            });
+                    }
+                    for (x, y, label) in &panel.markers {
+                        if shown(*x, log_x) && shown(*y, log_y) {
+                            chart
+                                .draw_series(std::iter::once(
+                                    EmptyElement::at((*x, *y))
+                                        + Circle::new((0, 0), 4, BLACK.filled())
+                                        + Text::new(label.clone(), (6, -14), ("sans-serif", 13)),
+                                ))
+                                .map_err(|e| plot_err(path, e))?;
+                        }
+                    }
+                    chart
+                        .configure_series_labels()
+                        .position(SeriesLabelPosition::UpperRight)
+                        .border_style(BLACK)
+                        .background_style(WHITE.mix(0.8))
+                        .draw()
+                        .map_err(|e| plot_err(path, e))?;
+                }};
+            }
+            if log_y {
+                let (lo, hi) = ys.fold((f64::INFINITY, 0.0f64), |a, y| (a.0.min(y), a.1.max(y)));
+                let (lo, hi) = if lo.is_finite() && hi > lo {
+                    (lo / 1.5, hi * 1.5)
+                } else {
+                    (1e-3, 1.0)
+                };
+                if log_x {
+                    draw!(chart.build_cartesian_2d((x0..x1).log_scale(), (lo..hi).log_scale()));
+                } else {
+                    draw!(chart.build_cartesian_2d(x0..x1, (lo..hi).log_scale()));
+                }
+            } else {
+                let (lo, hi) = range_of(ys.chain([0.0]));
+                if log_x {
+                    draw!(chart.build_cartesian_2d((x0..x1).log_scale(), lo..hi));
+                } else {
+                    draw!(chart.build_cartesian_2d(x0..x1, lo..hi));
+                }
+            }
+        }
+        Ok(())
+    })
+}

@@ -458,7 +458,14 @@ pub struct TurbulenceReport {
     pub rfa_max_rel_error: f64,
     pub gust_fit_max_rel_error: f64,
     pub warnings: Vec<String>,
+    /// The PSD `|H_y|²Φ_w` of every output by the exact FRF on [`PSD_PLOT_POINTS`] frequencies
+    /// (for plots; per rad/s, output units² per rad/s).
+    #[serde(skip)]
+    pub psd: Vec<(String, Vec<(f64, f64)>)>,
 }
+
+/// Frequencies of the PSD curves of a report.
+pub const PSD_PLOT_POINTS: usize = 600;
 
 /// Ā and N0 of every output of `model` at `speed` in `spectrum` turbulence, by every route.
 pub fn analyse(
@@ -543,7 +550,28 @@ pub fn analyse(
         } => Some(dryden_lyapunov(&ss, speed, sigma, scale_length)?),
         Spectrum::VonKarman { .. } => None,
     };
+    let plot_grid = FrequencyGrid::log(
+        grid.omega[1],
+        grid.omega[grid.omega.len() - 1],
+        PSD_PLOT_POINTS,
+    );
+    let names: Vec<String> = reported(&ss)
+        .iter()
+        .map(|&o| ss.outputs()[o].name.clone())
+        .collect();
+    let mut psd: Vec<(String, Vec<(f64, f64)>)> = names
+        .into_iter()
+        .map(|n| (n, Vec::with_capacity(PSD_PLOT_POINTS)))
+        .collect();
+    for &w in &plot_grid.omega[1..] {
+        if let Some(h) = exact_gust_frf(system, speed, w)? {
+            for (curve, v) in psd.iter_mut().zip(h.iter()) {
+                curve.1.push((w, v.norm_sqr() * spectrum.phi(w, speed)));
+            }
+        }
+    }
     Ok(TurbulenceReport {
+        psd,
         model: model.name().to_string(),
         speed,
         spectrum: spectrum.name(),

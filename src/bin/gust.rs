@@ -1,14 +1,20 @@
-//! `gust`: the response to continuous turbulence in the frequency domain: Ā (RMS per unit RMS
-//! gust velocity) and N0 (zero-crossing rate) of every output, von Kármán or Dryden spectrum.
+//! `gust`: gust loads at one airspeed. By default the response to continuous turbulence in the
+//! frequency domain: Ā (RMS per unit RMS gust velocity) and N0 (zero-crossing rate) of every
+//! output, von Kármán or Dryden spectrum. With `--tuned`, the CS-25.341(a) family of 1-cos
+//! gusts: the peak of every output for each gradient length, the envelope and the critical H.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context;
+use anyhow::{anyhow, Context};
 use clap::{Parser, ValueEnum};
 
-use fluttersim::turbulence::{analyse, Spectrum, DEFAULT_SCALE_LENGTH_M};
+use fluttersim::job::{self, InputKind, JobSettings};
+use fluttersim::plot::{self, CurvePanel};
+use fluttersim::sim::{Gust, Integrator};
+use fluttersim::tuned::{tuned_family, TunedReport, TunedSettings};
+use fluttersim::turbulence::{analyse, Spectrum, TurbulenceReport, DEFAULT_SCALE_LENGTH_M};
 use fluttersim::{log, Model};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -19,28 +25,64 @@ enum Kind {
     Dryden,
 }
 
-/// Continuous-turbulence response of a model at one airspeed (docs/gust.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum IntegratorArg {
+    /// Matrix exponential, exact for the 1-cos gust.
+    Exact,
+    /// ode_solvers' Dormand-Prince 5(4), rtol = atol = 1e-10.
+    Dopri5,
+}
+
+/// Gust loads of a model at one airspeed: continuous turbulence (default) or the tuned 1-cos
+/// gust family (--tuned). See docs/gust.md.
 #[derive(Debug, Parser)]
 #[command(version, allow_negative_numbers = true)]
 struct Args {
     /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
-    /// Airspeed (model units).
-    #[arg(long, allow_negative_numbers = true)]
+    /// Airspeed (TAS, model units).
+    #[arg(long)]
     speed: f64,
-    /// Gust-velocity spectrum.
-    #[arg(long, value_enum, default_value_t = Kind::VonKarman)]
-    spectrum: Kind,
-    /// RMS gust velocity σ (model units; Ā is per unit of it).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    sigma: f64,
-    /// Scale length L (model length units) [default: 762 m = 2500 ft].
-    #[arg(long, default_value_t = DEFAULT_SCALE_LENGTH_M, allow_negative_numbers = true)]
-    scale_length: f64,
-    /// Write the table (output, unit, Ā exact, Ā state space, N0) to this CSV file.
+    /// Turbulence: the gust-velocity spectrum.
+    #[arg(long, value_enum)]
+    spectrum: Option<Kind>,
+    /// Turbulence: RMS gust velocity σ (model units; Ā is per unit of it) [default: 1].
+    #[arg(long)]
+    sigma: Option<f64>,
+    /// Turbulence: scale length L (model length units) [default: 762 m = 2500 ft].
+    #[arg(long)]
+    scale_length: Option<f64>,
+    /// The CS-25.341(a) tuned discrete gust family instead of turbulence.
+    #[arg(long)]
+    tuned: bool,
+    /// Tuned: reference gust velocity U_ref (EAS, model speed units) [default: from --altitude].
+    #[arg(long)]
+    u_ref: Option<f64>,
+    /// Tuned: altitude for CS-25's U_ref table (model length units) [default: 0].
+    #[arg(long)]
+    altitude: Option<f64>,
+    /// Tuned: flight profile alleviation factor F_g, 0 < F_g <= 1 [default: 1, conservative].
+    #[arg(long)]
+    fg: Option<f64>,
+    /// Tuned: gradient lengths H as FROM:TO:COUNT (model length units) [default: CS-25's 9 m
+    /// to 107 m on 41 points].
+    #[arg(long)]
+    gradients: Option<String>,
+    /// Tuned: integrator.
+    #[arg(long, value_enum)]
+    integrator: Option<IntegratorArg>,
+    /// Tuned: write the simulate log (MCAP) of every gust of the family into this directory.
+    #[arg(long)]
+    log_dir: Option<PathBuf>,
+    /// Write the table to this CSV file (turbulence: output, unit, Ā exact, Ā state space, N0;
+    /// tuned: H, U_ds, the peak of every output).
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Draw the PSD of every output (turbulence) or the peak of every output against H (tuned)
+    /// (SVG).
+    #[arg(long)]
+    plot: Option<PathBuf>,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -52,32 +94,75 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
-    let spectrum = match args.spectrum {
+    // Options of the other analysis are errors, not silently ignored.
+    let turbulence_only = [
+        (args.spectrum.is_some(), "--spectrum"),
+        (args.sigma.is_some(), "--sigma"),
+        (args.scale_length.is_some(), "--scale-length"),
+    ];
+    let tuned_only = [
+        (args.u_ref.is_some(), "--u-ref"),
+        (args.altitude.is_some(), "--altitude"),
+        (args.fg.is_some(), "--fg"),
+        (args.gradients.is_some(), "--gradients"),
+        (args.integrator.is_some(), "--integrator"),
+        (args.log_dir.is_some(), "--log-dir"),
+    ];
+    let (wrong, analysis) = if args.tuned {
+        (
+            &turbulence_only[..],
+            "continuous turbulence (without --tuned)",
+        )
+    } else {
+        (&tuned_only[..], "--tuned")
+    };
+    if let Some((_, option)) = wrong.iter().find(|(given, _)| *given) {
+        return Err(anyhow!("{option} applies to {analysis} only"));
+    }
+    if args.tuned {
+        run_tuned(&args, &model)
+    } else {
+        run_turbulence(&args, &model)
+    }
+}
+
+fn write_outputs(
+    args: &Args,
+    csv: Option<String>,
+    text: String,
+    json: String,
+) -> anyhow::Result<()> {
+    if let (Some(path), Some(csv)) = (&args.csv, csv) {
+        log::write_atomically(path, csv.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    fluttersim::cli::emit(&if args.json { json } else { text })?;
+    Ok(())
+}
+
+fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
+    let sigma = args.sigma.unwrap_or(1.0);
+    let scale_length = args.scale_length.unwrap_or(DEFAULT_SCALE_LENGTH_M);
+    let spectrum = match args.spectrum.unwrap_or(Kind::VonKarman) {
         Kind::VonKarman => Spectrum::VonKarman {
-            sigma: args.sigma,
-            scale_length: args.scale_length,
+            sigma,
+            scale_length,
         },
         Kind::Dryden => Spectrum::Dryden {
-            sigma: args.sigma,
-            scale_length: args.scale_length,
+            sigma,
+            scale_length,
         },
     };
-    let report = analyse(&model, args.speed, spectrum).context("turbulence response")?;
+    let report = analyse(model, args.speed, spectrum).context("turbulence response")?;
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
-    if let Some(path) = &args.csv {
-        let mut s = String::from("output,unit,abar,abar_statespace,n0_hz\n");
-        for (e, ss) in report.outputs.iter().zip(&report.statespace) {
-            writeln!(s, "{},{},{},{},{}", e.name, e.unit, e.abar, ss.abar, e.n0)?;
-        }
-        log::write_atomically(path, s.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+    if let Some(path) = &args.plot {
+        psd_plot(path, model, &report).with_context(|| format!("drawing {}", path.display()))?;
     }
-    if args.json {
-        return Ok(fluttersim::cli::emit(
-            &(serde_json::to_string_pretty(&report)? + "\n"),
-        )?);
+    let mut csv = String::from("output,unit,abar,abar_statespace,n0_hz\n");
+    for (e, ss) in report.outputs.iter().zip(&report.statespace) {
+        writeln!(csv, "{},{},{},{},{}", e.name, e.unit, e.abar, ss.abar, e.n0)?;
     }
     let mut t = String::new();
     writeln!(
@@ -112,6 +197,238 @@ fn run(args: Args) -> anyhow::Result<()> {
             e.n0
         )?;
     }
-    fluttersim::cli::emit(&t)?;
+    if let Some(p) = &args.plot {
+        writeln!(t, "\nplot       {}", p.display())?;
+    }
+    let json = serde_json::to_string_pretty(&report)? + "\n";
+    write_outputs(args, Some(csv), t, json)
+}
+
+/// The PSD of every output, log–log, one panel per output.
+fn psd_plot(path: &Path, model: &Model, r: &TurbulenceReport) -> anyhow::Result<()> {
+    let units = model.system().units();
+    let panels: Vec<CurvePanel> = r
+        .psd
+        .iter()
+        .zip(&r.outputs)
+        .map(|((name, pts), o)| CurvePanel {
+            y_label: format!("PSD of {name} (({})²·s/rad)", o.unit),
+            curves: vec![(format!("{name}, exact FRF"), pts.clone())],
+            markers: Vec::new(),
+        })
+        .collect();
+    let title = format!(
+        "{}: {} turbulence at U = {} {}, sigma = {}, L = {}",
+        model.name(),
+        r.spectrum,
+        r.speed,
+        units.speed(),
+        r.sigma,
+        r.scale_length
+    );
+    plot::curves_plot(
+        path,
+        &title,
+        &format!("omega ({})", units.frequency()),
+        &panels,
+        true,
+        true,
+    )?;
+    Ok(())
+}
+
+/// `FROM:TO:COUNT` → COUNT evenly spaced values.
+fn parse_gradients(text: &str) -> anyhow::Result<Vec<f64>> {
+    let bad = || {
+        anyhow!(
+            "--gradients {text}: expected FROM:TO:COUNT with 0 < FROM < TO and COUNT >= 2 \
+             (e.g. 9:107:41)"
+        )
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    let [a, b, n] = parts[..] else {
+        return Err(bad());
+    };
+    let (a, b, n): (f64, f64, usize) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if !(a.is_finite() && b.is_finite() && a > 0.0 && b > a && n >= 2) {
+        return Err(bad());
+    }
+    Ok((0..n)
+        .map(|i| a + (b - a) * i as f64 / (n - 1) as f64)
+        .collect())
+}
+
+fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
+    let system = model.system();
+    let mut settings = TunedSettings::cs25(
+        system.units(),
+        system.density(),
+        args.speed,
+        args.u_ref,
+        args.altitude,
+        args.fg.unwrap_or(1.0),
+    )
+    .context("tuned gust settings")?;
+    if let Some(g) = &args.gradients {
+        settings.gradients = parse_gradients(g)?;
+    }
+    settings.integrator = match args.integrator {
+        Some(IntegratorArg::Dopri5) => Integrator::Dopri5,
+        _ => Integrator::Exact,
+    };
+    let report = tuned_family(model, &settings).context("tuned gust family")?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    if let Some(dir) = &args.log_dir {
+        log_family(dir, model, &settings, &report)?;
+    }
+    if let Some(path) = &args.plot {
+        tuned_plot(path, model, &report).with_context(|| format!("drawing {}", path.display()))?;
+    }
+    let units = system.units();
+    let names: Vec<&str> = report.outputs.iter().map(|(n, _)| n.as_str()).collect();
+    let mut csv = format!("H,u_ds,{}\n", names.join(","));
+    for c in &report.cases {
+        write!(csv, "{},{}", c.h, c.u_ds)?;
+        for n in &names {
+            write!(csv, ",{}", c.peaks[*n])?;
+        }
+        csv.push('\n');
+    }
+    let mut t = String::new();
+    writeln!(
+        t,
+        "model      {} ({})",
+        model.name(),
+        model.path().display()
+    )?;
+    writeln!(
+        t,
+        "tuned gust CS-25.341(a) at U = {} {}: U_ref = {} {} EAS, F_g = {}, TAS/EAS = {:.4}, \
+         H from {} to {} {} ({} gusts)",
+        report.speed,
+        units.speed(),
+        report.u_ref,
+        units.speed(),
+        report.fg,
+        report.tas_per_eas,
+        settings.gradients[0],
+        settings.gradients[settings.gradients.len() - 1],
+        units.length(),
+        report.cases.len()
+    )?;
+    writeln!(
+        t,
+        "rfa        largest fit error {:.2} % (motion), {:.2} % (gust)\n",
+        100.0 * report.rfa_max_rel_error,
+        100.0 * report.gust_fit_max_rel_error
+    )?;
+    writeln!(
+        t,
+        "{:<24} {:>14} {:>12} {:>12}",
+        "output (critical gust)",
+        "peak",
+        format!("H ({})", units.length()),
+        format!("U_ds ({})", units.speed())
+    )?;
+    for (name, unit) in &report.outputs {
+        let c = &report.critical[name];
+        writeln!(
+            t,
+            "{:<24} {:>14.6e} {:>12.4} {:>12.4}",
+            format!("{name} ({unit})"),
+            c.peak,
+            c.h,
+            c.u_ds
+        )?;
+    }
+    if let Some(p) = &args.plot {
+        writeln!(t, "\nplot       {}", p.display())?;
+    }
+    if let Some(d) = &args.log_dir {
+        writeln!(
+            t,
+            "logs       {} ({} runs)",
+            d.display(),
+            report.cases.len()
+        )?;
+    }
+    let json = serde_json::to_string_pretty(&report)? + "\n";
+    write_outputs(args, Some(csv), t, json)
+}
+
+/// The peak of every output against H, one panel per output, the critical gust marked.
+fn tuned_plot(path: &Path, model: &Model, r: &TunedReport) -> anyhow::Result<()> {
+    let units = model.system().units();
+    let panels: Vec<CurvePanel> = r
+        .outputs
+        .iter()
+        .map(|(name, unit)| {
+            let c = &r.critical[name];
+            CurvePanel {
+                y_label: format!("peak {name} ({unit})"),
+                curves: vec![(
+                    name.clone(),
+                    r.cases.iter().map(|k| (k.h, k.peaks[name])).collect(),
+                )],
+                markers: vec![(c.h, c.peak, format!("critical H = {:.4}", c.h))],
+            }
+        })
+        .collect();
+    let title = format!(
+        "{}: tuned 1-cos gusts at U = {} {}, U_ref = {} EAS, F_g = {}",
+        model.name(),
+        r.speed,
+        units.speed(),
+        r.u_ref,
+        r.fg
+    );
+    plot::curves_plot(
+        path,
+        &title,
+        &format!("gradient length H ({})", units.length()),
+        &panels,
+        false,
+        false,
+    )?;
+    Ok(())
+}
+
+/// One `simulate` log per gust of the family: `DIR/<model>_<speed>_tuned-H<H>.mcap`.
+fn log_family(
+    dir: &Path,
+    model: &Model,
+    settings: &TunedSettings,
+    report: &TunedReport,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for c in &report.cases {
+        let (duration_s, dt_s) = (c.duration_s, c.dt_s);
+        let name = format!("{:.3}", c.h).replace('.', "p");
+        let s = JobSettings {
+            speed: settings.speed,
+            input: InputKind::Gust(Gust::OneMinusCosine {
+                gradient_m: c.h,
+                velocity_m_s: c.u_ds,
+                speed: settings.speed,
+            }),
+            impulse: 1.0,
+            duration_s,
+            dt_s,
+            integrator: settings.integrator,
+            max_amplitude: f64::MAX,
+            out: dir.join(format!(
+                "{}_{}_tuned-H{name}.mcap",
+                model.name(),
+                format!("{}", settings.speed).replace('.', "p")
+            )),
+        };
+        job::run(model, &s, None).with_context(|| format!("logging the gust H = {}", c.h))?;
+    }
     Ok(())
 }
