@@ -345,6 +345,10 @@ pub struct TurbulenceStats {
     pub filter_states: usize,
     /// RMS of the realized gust velocity (σ, within its statistical error).
     pub gust_rms: f64,
+    /// The statistical uncertainty of an RMS over the run, relative: `√(L/(2UT))`, from the
+    /// variance of a variance estimate, `2 T_int/T`, with the gust's integral time L/U (an upper
+    /// estimate for the slow outputs; a lightly damped mode's own correlation adds to it).
+    pub rms_relative_uncertainty: f64,
     /// Displacement outputs and loads.
     pub outputs: Vec<RmsCheck>,
 }
@@ -701,6 +705,7 @@ pub fn run(
             spectrum,
             *seed,
             &observer.moments,
+            outcome.t_end_s,
         )?),
         _ => None,
     };
@@ -759,6 +764,7 @@ fn turbulence_stats(
     spectrum: &Spectrum,
     seed: u64,
     moments: &Moments,
+    duration: f64,
 ) -> Result<TurbulenceStats, JobError> {
     let grid = FrequencyGrid::for_system(system, speed, spectrum.scale_length())
         .map_err(StabilityError::from)?;
@@ -784,6 +790,7 @@ fn turbulence_stats(
         seed,
         filter_states: GustFilter::new(spectrum, speed).states(),
         gust_rms: moments.rms(names.len()),
+        rms_relative_uncertainty: (spectrum.scale_length() / (2.0 * speed * duration)).sqrt(),
         outputs,
     })
 }

@@ -88,6 +88,15 @@ struct Args {
     json: bool,
 }
 
+/// `name (unit)`, or `name` for a unitless output (a modal coordinate).
+fn label(name: &str, unit: &str) -> String {
+    if unit.is_empty() {
+        name.to_string()
+    } else {
+        format!("{name} ({unit})")
+    }
+}
+
 fn main() -> ExitCode {
     fluttersim::cli::exit(run(Args::parse()))
 }
@@ -191,7 +200,7 @@ fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
         writeln!(
             t,
             "{:<24} {:>14.6e} {:>14.6e} {:>10.4}",
-            format!("{} ({})", e.name, e.unit),
+            label(&e.name, &e.unit),
             e.abar,
             ss.abar,
             e.n0
@@ -341,7 +350,7 @@ fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
         writeln!(
             t,
             "{:<24} {:>14.6e} {:>12.4} {:>12.4}",
-            format!("{name} ({unit})"),
+            label(name, unit),
             c.peak,
             c.h,
             c.u_ds
@@ -371,7 +380,7 @@ fn tuned_plot(path: &Path, model: &Model, r: &TunedReport) -> anyhow::Result<()>
         .map(|(name, unit)| {
             let c = &r.critical[name];
             CurvePanel {
-                y_label: format!("peak {name} ({unit})"),
+                y_label: format!("peak {}", label(name, unit)),
                 curves: vec![(
                     name.clone(),
                     r.cases.iter().map(|k| (k.h, k.peaks[name])).collect(),

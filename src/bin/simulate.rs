@@ -314,6 +314,13 @@ fn run(args: Args) -> anyhow::Result<()> {
             "turbulence {} sigma = {}, L = {}, seed {} ({}-state filter); gust RMS {:.6}",
             tb.spectrum, tb.sigma, tb.scale_length, tb.seed, tb.filter_states, tb.gust_rms
         )?;
+        writeln!(
+            t,
+            "statistics the run holds {:.1} scale lengths of gust: an RMS is uncertain by about \
+             {:.0} % (sqrt(L/(2UT)); longer runs converge)",
+            speed * report.t_end_s / tb.scale_length,
+            100.0 * tb.rms_relative_uncertainty
+        )?;
         for o in &tb.outputs {
             writeln!(
                 t,
