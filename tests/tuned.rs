@@ -346,3 +346,67 @@ fn tuned_binary_contract_and_errors() {
     let m = model("ha145a_cg45");
     assert_eq!(m.system().units(), UnitSystem::FtSlugS);
 }
+
+/// `gust --tuned` writes its CSV (a header and a row per gust), its plot and one `simulate` log
+/// per gust; `gust --plot` without `--tuned` draws the PSDs.
+#[test]
+fn tuned_binary_writes_its_outputs() {
+    let dir = std::env::temp_dir().join(format!("fluttersim-tuned-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gust"))
+        .current_dir(common::repo_path(""))
+        .args([
+            "--speed",
+            "15",
+            "--tuned",
+            "--gradients",
+            "1:2:2",
+            "--csv",
+            &p("t.csv"),
+            "--plot",
+            &p("t.svg"),
+            "--log-dir",
+            &p("logs"),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("t.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "H,u_ds,h,theta,lift,moment");
+    assert_eq!(lines.len(), 3);
+    assert!(std::fs::read_to_string(dir.join("t.svg"))
+        .unwrap()
+        .contains("critical H"));
+    let mut logs: Vec<String> = std::fs::read_dir(dir.join("logs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    logs.sort();
+    assert_eq!(
+        logs,
+        [
+            "wind_tunnel_wing_15_tuned-H1p000.mcap",
+            "wind_tunnel_wing_15_tuned-H2p000.mcap"
+        ]
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gust"))
+        .current_dir(common::repo_path(""))
+        .args(["--speed", "15", "--plot", &p("psd.svg")])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::read_to_string(dir.join("psd.svg"))
+        .unwrap()
+        .contains("<svg"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
