@@ -195,10 +195,15 @@ fn sdof_peak(omega: f64, zeta: f64, td: f64, height: f64) -> f64 {
 /// 0.82 ω_p). Measured: H_crit = 2.18 m for the section, 1.89 m for the oscillator, 15 %
 /// apart; the section's gust reaches its lift through Sears' lag and the pitch coupling, which
 /// the oscillator lacks, so the bound (25 %) is that of the one-mode approximation, not
-/// round-off. A critical H at an end of the range or at the pitch mode (1.0 m) fails it.
+/// round-off. A critical H at an end of the range or at the pitch mode (1.0 m) fails it. And the
+/// same search by the exact frequency response (the inverse FFT of H(ω)·W(ω)) finds the same
+/// critical H: 2.177 m, 3.6e-3 apart.
 #[test]
 fn critical_gust_is_tuned_to_the_plunge_mode() {
     const ONE_MODE_RTOL: f64 = 0.25;
+    // the same search on the exact FRF (inverse FFT): measured 3.6e-3 (the fits move the flat
+    // maximum; the peaks differ by 1e-2, the critical H by less)
+    const FRF_CRITICAL_RTOL: f64 = 4e-2;
     let speed = 15.0;
     let m = model("wind_tunnel_wing");
     let fit = m.fit_rfa().unwrap();
@@ -237,6 +242,39 @@ fn critical_gust_is_tuned_to_the_plunge_mode() {
         "tuned gusts: critical H of h vs the plunge mode's one-mode oscillator",
         rel(crit.h, h_sdof),
         ONE_MODE_RTOL,
+    );
+    // The same search on the exact frequency response (inverse FFT of H(ω)W(ω)): golden
+    // section on the same bracket.
+    let h_col = r.outputs.iter().position(|o| o.0 == "h").unwrap();
+    let i = gradients.iter().position(|g| *g >= crit.h).unwrap();
+    let (mut lo, mut hi) = (gradients[i - 1], gradients[i]);
+    let peak = |x: f64| {
+        let u_ds = 17.07 * (x / 107.0).powf(1.0 / 6.0);
+        frequency_domain_peaks(&m, speed, x, u_ds, 1e-3, 30_000)
+            .unwrap()
+            .unwrap()[h_col]
+    };
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    (lo, hi) = (lo - (hi - lo), hi + (hi - lo));
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (peak(x1), peak(x2));
+    while hi - lo > 1e-4 * hi {
+        if f1 >= f2 {
+            (hi, x2, f2) = (x2, x1, f1);
+            x1 = hi - g * (hi - lo);
+            f1 = peak(x1);
+        } else {
+            (lo, x1, f1) = (x1, x2, f2);
+            x2 = lo + g * (hi - lo);
+            f2 = peak(x2);
+        }
+    }
+    let h_frf = 0.5 * (lo + hi);
+    println!("h: critical H by the exact FRF {h_frf:.4} m");
+    within(
+        "tuned gusts: critical H of h, time domain (RFA) vs the exact FRF by FFT",
+        rel(crit.h, h_frf),
+        FRF_CRITICAL_RTOL,
     );
 }
 
