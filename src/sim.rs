@@ -751,3 +751,99 @@ pub fn least_squares_slope(pts: &[(f64, f64)]) -> Option<f64> {
     let sxy: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
     (sxx > 0.0).then(|| sxy / sxx)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The vertex of the parabola through three samples: exact for a parabola (to round-off),
+    /// and for a cosine sampled 16 times a period within 5e-4 of its amplitude (the parabola's
+    /// O(h⁴) error: 3.5e-4 measured, against up to 1.9e-2 for the bare largest sample) and 2e-3
+    /// of a period in time.
+    #[test]
+    fn peak_tracker_refines_by_the_parabola_vertex() {
+        let mut p = PeakTracker::default();
+        for i in 0..5 {
+            let t = 0.3 * i as f64;
+            p.push(t, 2.0 - (t - 0.5).powi(2));
+        }
+        assert_eq!(p.peaks.len(), 1);
+        let (t, y) = p.peaks[0];
+        assert!(
+            (t - 0.5).abs() < 1e-14 && (y - 2.0).abs() < 1e-14,
+            "{t} {y}"
+        );
+
+        let mut p = PeakTracker::default();
+        let period = 1.0;
+        let h = period / 16.0;
+        for i in 0..64 {
+            // offset so that no sample falls on a peak
+            let t = (i as f64 + 0.37) * h;
+            p.push(t, (std::f64::consts::TAU * t / period).cos());
+        }
+        assert!(p.peaks.len() >= 6);
+        for (t, y) in &p.peaks {
+            let nearest = (t / (0.5 * period)).round() * 0.5 * period;
+            assert!((y - 1.0).abs() < 5e-4, "{y}");
+            assert!((t - nearest).abs() < 2e-3 * period, "{t}");
+        }
+        // a monotonic signal has no peak
+        let mut p = PeakTracker::default();
+        (0..10).for_each(|i| p.push(i as f64, i as f64));
+        assert!(p.peaks.is_empty());
+    }
+
+    /// The least-squares slope: exact on a line, the mean slope of symmetric noise, None with
+    /// fewer than 4 points or all x equal.
+    #[test]
+    fn least_squares_line() {
+        let pts: Vec<(f64, f64)> = (0..8)
+            .map(|i| {
+                let x = i as f64;
+                (x, 1.0 + 2.5 * x + if i % 2 == 0 { 0.1 } else { -0.1 })
+            })
+            .collect();
+        // alternating ±0.1 about the line: the slope moves by 0.1·Σ(x−x̄)(±1)/Σ(x−x̄)² = −0.2/7·…
+        let s = least_squares_slope(&pts).unwrap();
+        let mx = 3.5;
+        let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        let shift: f64 = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p.0 - mx) * if i % 2 == 0 { 0.1 } else { -0.1 })
+            .sum::<f64>()
+            / sxx;
+        assert!((s - (2.5 + shift)).abs() < 1e-14, "{s}");
+        assert!(least_squares_slope(&[(1.0, 0.0), (1.0, 1.0), (1.0, 2.0), (1.0, 3.0)]).is_none());
+        assert!(least_squares_slope(&pts[..3]).is_none());
+    }
+
+    /// A sampled gust is linear between its samples and 0 outside them; its kinks are its
+    /// samples, a 1-cos gust's its start and end.
+    #[test]
+    fn sampled_gust_and_breakpoints() {
+        let g = Gust::Sampled {
+            dt: 0.5,
+            w: vec![0.0, 2.0, -1.0],
+        };
+        assert_eq!(g.velocity(0.25), 1.0);
+        assert_eq!(g.velocity(0.75), 0.5);
+        assert_eq!(g.velocity(1.0), -1.0);
+        assert_eq!(g.velocity(1.01), 0.0);
+        assert_eq!(g.velocity(-0.1), 0.0);
+        assert_eq!(g.velocity(f64::NAN), 0.0);
+        assert_eq!(g.breakpoints(0.2, 1.2), vec![0.5, 1.0]);
+        let c = Gust::OneMinusCosine {
+            gradient_m: 2.0,
+            velocity_m_s: 1.0,
+            speed: 10.0,
+        };
+        assert_eq!(c.breakpoints_within(0.3, 0.5), vec![0.4]);
+        assert!(c.breakpoints_within(0.4, 0.5).is_empty());
+        // 1 − cos: zero at both ends, the full velocity at the middle
+        assert_eq!(c.velocity(0.0), 0.0);
+        assert!((c.velocity(0.2) - 1.0).abs() < 1e-15);
+        assert!(c.velocity(0.4).abs() < 1e-15);
+    }
+}

@@ -423,3 +423,52 @@ pub fn mac(a: &[Complex64], b: &[Complex64]) -> f64 {
         0.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    fn check(d: DMatrix<Complex64>, residual: f64) {
+        let n = d.nrows();
+        let v = null_vector(d.clone());
+        let x = DVector::from_vec(v.clone());
+        let norm = x.norm();
+        assert!((norm - 1.0).abs() < 1e-14, "norm {norm}");
+        let big = v
+            .iter()
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .unwrap();
+        assert!(big.im.abs() < 1e-15 && big.re > 0.0, "{big}");
+        let r = (&d * &x).norm() / d.norm().max(1.0);
+        assert!(r < residual, "{n}×{n}: residual {r}");
+    }
+
+    /// The null vector of singular 1×1, 2×2 (both rows' candidates) and 3×3 complex matrices:
+    /// unit length, largest entry real positive, `D v = 0` to round-off; a matrix with a NaN
+    /// gives the first unit vector.
+    #[test]
+    fn null_vectors() {
+        let c = |re: f64, im: f64| Complex64::new(re, im);
+        check(DMatrix::from_element(1, 1, c(0.0, 0.0)), 1e-15);
+        check(
+            DMatrix::from_row_slice(2, 2, &[c(1.0, 2.0), c(2.0, 4.0), c(0.5, 1.0), c(1.0, 2.0)]),
+            1e-15,
+        );
+        // first row zero: the second row's candidate
+        check(
+            DMatrix::from_row_slice(2, 2, &[c(0.0, 0.0), c(0.0, 0.0), c(3.0, -1.0), c(1.0, 1.0)]),
+            1e-15,
+        );
+        let u = DVector::from_vec(vec![c(1.0, 0.5), c(-2.0, 0.0), c(0.3, 1.0)]);
+        let w = DVector::from_vec(vec![c(0.2, -1.0), c(1.0, 1.0), c(2.0, 0.0)]);
+        let u2 = DVector::from_vec(vec![c(0.0, 1.0), c(1.0, 0.0), c(1.0, -1.0)]);
+        let w2 = DVector::from_vec(vec![c(1.0, 0.0), c(0.0, 2.0), c(-1.0, 0.5)]);
+        // rank 2
+        check(&u * w.transpose() + &u2 * w2.transpose(), 1e-14);
+        let mut bad = DMatrix::from_element(3, 3, c(1.0, 0.0));
+        bad[(1, 2)] = c(f64::NAN, 0.0);
+        let e = null_vector(bad);
+        assert_eq!(e, vec![c(1.0, 0.0), c(0.0, 0.0), c(0.0, 0.0)]);
+    }
+}

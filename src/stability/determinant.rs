@@ -242,3 +242,29 @@ pub fn determinant_flutter(
     found.sort_by(|a, b| a.speed.total_cmp(&b.speed));
     Ok(found)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Roots shuffled and moved a little are matched back to their predecessors; a missing
+    /// root leaves NaN; an extra one is dropped.
+    #[test]
+    fn roots_are_matched_to_their_predecessors() {
+        let c = |re: f64, im: f64| Complex64::new(re, im);
+        let prev = [c(1.0, 0.0), c(0.0, 1.0), c(-1.0, -1.0)];
+        let next = [c(-1.01, -0.98), c(1.02, 0.01), c(0.0, 1.03)];
+        assert_eq!(match_roots(&prev, &next), vec![next[1], next[2], next[0]]);
+        let fewer = match_roots(&prev, &next[..2]);
+        assert_eq!((fewer[0], fewer[2]), (next[1], next[0]));
+        assert!(fewer[1].re.is_nan());
+        let more = [next[0], next[1], next[2], c(5.0, 5.0)];
+        assert_eq!(match_roots(&prev, &more), vec![next[1], next[2], next[0]]);
+        // greedy by distance: the nearest pair is taken first
+        let close = [c(0.0, 0.0), c(0.1, 0.0)];
+        assert_eq!(
+            match_roots(&close, &[c(0.09, 0.0), c(0.5, 0.0)]),
+            vec![c(0.5, 0.0), c(0.09, 0.0)]
+        );
+    }
+}

@@ -193,3 +193,46 @@ impl From<&sweep::EigenSweep> for ModeTable {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Illinois finds a cube root and the root of a steep exponential to the tolerance in
+    /// fewer calls than bisection (measured: see the output; bisection needs ~45 for the
+    /// exponential's bracket); returns an end of the bracket that is a root; propagates the
+    /// function's error.
+    #[test]
+    fn bracketed_root_by_illinois() {
+        let calls = std::cell::Cell::new(0);
+        let f = |x: f64| -> Result<f64, ()> {
+            calls.set(calls.get() + 1);
+            Ok(x * x * x - 2.0)
+        };
+        let x = bracketed_root(f, 0.0, -2.0, 2.0, 6.0, 1e-12).unwrap();
+        assert!((x - 2f64.cbrt()).abs() < 1e-11, "{x}");
+        println!("measured Illinois calls, cube root: {}", calls.get());
+        assert!(calls.get() <= 15, "{} calls", calls.get());
+        calls.set(0);
+        let g = |x: f64| -> Result<f64, ()> {
+            calls.set(calls.get() + 1);
+            Ok((10.0 * x).exp() - 2.0)
+        };
+        let x =
+            bracketed_root(g, -1.0, (-10f64).exp() - 2.0, 1.0, 10f64.exp() - 2.0, 1e-12).unwrap();
+        assert!((x - 2f64.ln() / 10.0).abs() < 1e-12, "{x}");
+        println!(
+            "measured Illinois calls, steep exponential: {}",
+            calls.get()
+        );
+        assert!(calls.get() <= 30, "{} calls", calls.get());
+        assert_eq!(
+            bracketed_root(|_| Ok::<f64, ()>(1.0), 3.0, 0.0, 4.0, 1.0, 1e-12),
+            Ok(3.0)
+        );
+        assert_eq!(
+            bracketed_root(|_| Err::<f64, &str>("no"), 0.0, -1.0, 1.0, 1.0, 1e-12),
+            Err("no")
+        );
+    }
+}
