@@ -753,6 +753,8 @@ pub fn least_squares_slope(pts: &[(f64, f64)]) -> Option<f64> {
 }
 
 #[cfg(test)]
+// the interpolated values below are exact in binary floating point
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 
