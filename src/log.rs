@@ -37,38 +37,49 @@ use crate::system::{AeroelasticSystem, TopicLayout, Visual, WingVisual};
 /// The program version written into every log's metadata.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// A temporary sibling of `path`: `.NAME.partial-PID`.
-fn temporary_path(path: &Path) -> PathBuf {
+/// A new temporary sibling of `path`, `.NAME.XXXXXX.partial` (a unique name: `tempfile`, so
+/// threads and processes writing the same path never share one), deleted when the returned
+/// [`tempfile::TempPath`] drops unless it is persisted.
+fn temporary_sibling(path: &Path) -> Result<(File, tempfile::TempPath), LogError> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
-}
-
-/// Writes `bytes` to `path` via a temporary file and a rename.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
-    let tmp = temporary_path(path);
-    let result = (|| {
-        let mut f = File::create(&tmp).map_err(|source| LogError::Create {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".partial")
+        .tempfile_in(dir)
+        .map_err(|source| LogError::Create {
             path: path.to_path_buf(),
             source,
         })?;
-        f.write_all(bytes)
-            .and_then(|()| f.sync_all())
-            .map_err(|source| LogError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        std::fs::rename(&tmp, path).map_err(|source| LogError::Io {
+    Ok(tmp.into_parts())
+}
+
+/// Renames the temporary file to `path`.
+fn persist(tmp: tempfile::TempPath, path: &Path) -> Result<(), LogError> {
+    tmp.persist(path).map_err(|e| LogError::Io {
+        path: path.to_path_buf(),
+        source: e.error,
+    })
+}
+
+/// Writes `bytes` to `path` via a temporary file and a rename (the temporary file is removed
+/// on any error).
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
+    let (mut f, tmp) = temporary_sibling(path)?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .map_err(|source| LogError::Io {
             path: path.to_path_buf(),
             source,
-        })
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+        })?;
+    drop(f);
+    persist(tmp, path)
 }
 
 /// Summary of a finished log.
@@ -82,7 +93,8 @@ pub struct LogSummary {
 /// file and leaves nothing under the final name.
 pub struct McapLog {
     writer: Option<mcap::Writer<BufWriter<File>>>,
-    tmp: PathBuf,
+    /// The temporary file (deleted on drop unless persisted by `finish`).
+    tmp: Option<tempfile::TempPath>,
     path: PathBuf,
     sequence: u32,
     messages: u64,
@@ -98,18 +110,14 @@ impl McapLog {
         metadata: &[(&str, BTreeMap<String, String>)],
         attachments: &[(&str, &str, Vec<u8>)],
     ) -> Result<Self, LogError> {
-        let tmp = temporary_path(path);
-        let file = File::create(&tmp).map_err(|source| LogError::Create {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let (file, tmp) = temporary_sibling(path)?;
         let mcap_err = |source| LogError::Mcap {
             path: path.to_path_buf(),
             source,
         };
         let mut log = Self {
             writer: None,
-            tmp,
+            tmp: Some(tmp),
             path: path.to_path_buf(),
             sequence: 0,
             messages: 0,
@@ -148,8 +156,11 @@ impl McapLog {
         Ok(log)
     }
 
-    fn writer(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
-        self.writer.as_mut().expect("present until finish")
+    /// The writer: present from `create` until `finish`, which consumes the log, so `None`
+    /// cannot be observed through the public API; it is still an error, not a panic.
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, LogError> {
+        let path = self.path.clone();
+        self.writer.as_mut().ok_or_else(|| finished(path))
     }
 
     /// Adds a JSON channel with a JSON-Schema schema; returns its id. The schema must keep to
@@ -209,11 +220,11 @@ impl McapLog {
             source,
         };
         let sid = self
-            .writer()
+            .writer()?
             .add_schema(schema_name, schema_encoding, schema)
             .map_err(mcap_err)?;
         let cid = self
-            .writer()
+            .writer()?
             .add_channel(sid, topic, message_encoding, &BTreeMap::new())
             .map_err(mcap_err)?;
         self.topics.insert(cid, topic.to_string());
@@ -284,7 +295,7 @@ impl McapLog {
         };
         self.sequence = self.sequence.wrapping_add(1);
         let path = self.path.clone();
-        self.writer()
+        self.writer()?
             .write_to_known_channel(&header, bytes)
             .map_err(|source| LogError::Mcap { path, source })?;
         self.messages += 1;
@@ -299,7 +310,7 @@ impl McapLog {
     /// Writes the summary and footer, syncs, and renames to the final name.
     pub fn finish(mut self) -> Result<LogSummary, LogError> {
         let path = self.path.clone();
-        let mut writer = self.writer.take().expect("present until finish");
+        let mut writer = self.writer.take().ok_or_else(|| finished(path.clone()))?;
         writer.finish().map_err(|source| LogError::Mcap {
             path: path.clone(),
             source,
@@ -313,10 +324,9 @@ impl McapLog {
             path: path.clone(),
             source,
         })?;
-        std::fs::rename(&self.tmp, &path).map_err(|source| LogError::Io {
-            path: path.clone(),
-            source,
-        })?;
+        drop(file);
+        let tmp = self.tmp.take().ok_or_else(|| finished(path.clone()))?;
+        persist(tmp, &path)?;
         Ok(LogSummary {
             path,
             messages: self.messages,
@@ -324,13 +334,20 @@ impl McapLog {
     }
 }
 
+/// The error of a log used after `finish` (unreachable through the public API).
+fn finished(path: PathBuf) -> LogError {
+    LogError::Io {
+        path,
+        source: std::io::Error::other("the log is already finished"),
+    }
+}
+
 impl Drop for McapLog {
     fn drop(&mut self) {
-        if let Some(w) = self.writer.take() {
-            // Unfinished: discard the partial file (the writer's own drop finishes into it).
-            drop(w);
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+        // Unfinished: the writer's own drop finishes into the temporary file, which is then
+        // deleted (dropping its TempPath).
+        drop(self.writer.take());
+        drop(self.tmp.take());
     }
 }
 
@@ -914,6 +931,27 @@ impl crate::sim::Recorder for McapRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Threads writing the same path at once each use their own temporary file: the result is
+    /// one of the writes, whole, and no temporary file is left behind.
+    #[test]
+    fn concurrent_atomic_writes_do_not_collide() {
+        let dir = std::env::temp_dir().join(format!("fluttersim-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("out.txt");
+        let contents: Vec<String> = (0..8).map(|i| format!("{i}").repeat(100_000)).collect();
+        std::thread::scope(|s| {
+            for c in &contents {
+                let path = &path;
+                s.spawn(move || write_atomically(path, c.as_bytes()).unwrap());
+            }
+        });
+        let got = std::fs::read_to_string(&path).unwrap();
+        assert!(contents.contains(&got));
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert_eq!(left.len(), 1, "{left:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     /// The schema that made Foxglove drop `/scene` (issue 13): arrays of bare objects.
     #[test]
