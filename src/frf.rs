@@ -15,14 +15,15 @@
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
-use rustfft::FftPlanner;
+use realfft::RealFftPlanner;
 
 use crate::error::{LinalgError, SimError};
 use crate::linalg::to_complex;
 use crate::statespace::StateSpace;
 use crate::system::AeroelasticSystem;
 
-/// Largest FFT length (2²⁴ points: 256 MiB of complex samples for six signals).
+/// Largest FFT length: 2²⁴ points, whose half spectra take 128 MiB per signal (a section's
+/// six signals: 0.8 GB), beside one real buffer of 128 MiB for the inverse transforms.
 pub const MAX_FFT_POINTS: usize = 1 << 24;
 
 /// The exact FRF from the inputs to the displacement outputs (outputs × inputs; a section's
@@ -163,9 +164,11 @@ pub fn impulse_response_fft(
     let qd = 0.5 * system.density() * speed * speed;
     let (no, nl) = (out.nrows(), loads.nrows());
     let signals = 2 * no + nl;
-    let mut spectra = vec![vec![Complex64::new(0.0, 0.0); n]; signals];
+    // Half spectra (0 … n/2) of the real signals: the inverse is real-to-complex's inverse.
+    let half = n / 2 + 1;
+    let mut spectra = vec![vec![Complex64::new(0.0, 0.0); half]; signals];
     let mut vals = vec![Complex64::new(0.0, 0.0); signals];
-    for k in 0..=n / 2 {
+    for k in 0..half {
         let w = k as f64 * dw;
         let H = dynamic_stiffness(system, speed, w);
         let q = H
@@ -189,22 +192,32 @@ pub fn impulse_response_fft(
         }
         for (s, v) in spectra.iter_mut().zip(&vals) {
             s[k] = *v;
-            if k > 0 && k < n / 2 {
-                s[n - k] = v.conj();
-            }
         }
     }
-    // The Nyquist bin of a real signal is real.
+    let samples = ((duration_s / dt_s).round() as usize + 1).min(n);
+    let inverse = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
+    let mut real = inverse.make_output_vec();
+    let mut columns = Vec::with_capacity(signals);
     for s in &mut spectra {
-        s[n / 2] = Complex64::new(s[n / 2].re, 0.0);
+        // The 0 and Nyquist bins of a real signal are real.
+        s[0].im = 0.0;
+        s[half - 1].im = 0.0;
+        inverse
+            .process(s, &mut real)
+            .map_err(|e| SimError::InvalidSetting {
+                field: "fft".into(),
+                value: n.to_string(),
+                expected: format!("an inverse real FFT ({e})"),
+            })?;
+        columns.push(
+            real[..samples]
+                .iter()
+                .map(|v| v / t_total)
+                .collect::<Vec<f64>>(),
+        );
     }
-    let fft = FftPlanner::new().plan_fft_inverse(n);
-    for s in &mut spectra {
-        fft.process(s);
-    }
-    let samples = (duration_s / dt_s).round() as usize + 1;
-    let outputs = (0..samples.min(n))
-        .map(|i| spectra.iter().map(|s| s[i].re / t_total).collect())
+    let outputs = (0..samples)
+        .map(|i| columns.iter().map(|c| c[i]).collect())
         .collect();
     Ok(FftImpulse {
         dt_s,

@@ -590,30 +590,38 @@ pub fn frequency_domain_peaks_with(
 ) -> Result<Option<Vec<f64>>, LinalgError> {
     use num_complex::Complex64;
     let n = samples;
+    let half = n / 2 + 1;
     let d_omega = std::f64::consts::TAU / (n as f64 * dt);
+    // half spectra of the real responses (0 … n/2)
     let mut spectra: Vec<Vec<Complex64>> = Vec::new();
-    for k in 0..=n / 2 {
+    for k in 0..half {
         let omega = k as f64 * d_omega;
         let Some(frf) = frf(omega)? else {
             return Ok(None);
         };
         let w = one_minus_cosine_transform(h, w0, speed, omega);
         if spectra.is_empty() {
-            spectra = vec![vec![Complex64::new(0.0, 0.0); n]; frf.len()];
+            spectra = vec![vec![Complex64::new(0.0, 0.0); half]; frf.len()];
         }
         for (s, f) in spectra.iter_mut().zip(frf.iter()) {
             s[k] = f * w;
-            if k > 0 && k < n - k {
-                s[n - k] = s[k].conj();
-            }
         }
     }
-    let fft = rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n);
+    let inverse = realfft::RealFftPlanner::<f64>::new().plan_fft_inverse(n);
+    let mut y = inverse.make_output_vec();
     let mut peaks = Vec::with_capacity(spectra.len());
     for mut s in spectra {
-        fft.process(&mut s);
+        // the 0 and Nyquist bins of a real signal are real
+        s[0].im = 0.0;
+        s[half - 1].im = 0.0;
+        inverse
+            .process(&mut s, &mut y)
+            .map_err(|e| LinalgError::Singular {
+                what: "inverse real FFT".into(),
+                context: e.to_string(),
+            })?;
         // y_n = (1/(N dt)) Σ_k Y_k e^{iω_k t_n}
-        let y: Vec<f64> = s.iter().map(|z| z.re / (n as f64 * dt)).collect();
+        y.iter_mut().for_each(|v| *v /= n as f64 * dt);
         let (mut best, mut at) = (0.0f64, 0usize);
         for (i, v) in y.iter().enumerate() {
             if v.abs() > best {

@@ -306,21 +306,25 @@ pub fn welch(x: &[f64], dt: f64, segment: usize) -> Option<(Vec<f64>, Vec<f64>, 
         })
         .collect();
     let u: f64 = window.iter().map(|w| w * w).sum();
-    let fft = rustfft::FftPlanner::<f64>::new().plan_fft_forward(segment);
+    let fft = realfft::RealFftPlanner::<f64>::new().plan_fft_forward(segment);
     let bins = segment / 2 + 1;
     let mut psd = vec![0.0; bins];
     let step = segment / 2;
     let mut count = 0;
-    let mut buf = vec![Complex64::new(0.0, 0.0); segment];
+    let mut buf = fft.make_input_vec();
+    let mut spectrum = fft.make_output_vec();
     let mut start = 0;
     while start + segment <= x.len() {
         let seg = &x[start..start + segment];
         let mean = seg.iter().sum::<f64>() / segment as f64;
         for ((b, v), w) in buf.iter_mut().zip(seg).zip(&window) {
-            *b = Complex64::new((v - mean) * w, 0.0);
+            *b = (v - mean) * w;
         }
-        fft.process(&mut buf);
-        for (p, b) in psd.iter_mut().zip(&buf) {
+        // the lengths are the planner's own: process cannot fail
+        if fft.process(&mut buf, &mut spectrum).is_err() {
+            return None;
+        }
+        for (p, b) in psd.iter_mut().zip(&spectrum) {
             *p += b.norm_sqr();
         }
         count += 1;
