@@ -478,7 +478,43 @@ pub fn simulate(
         });
     }
     // One step x(t_{k-1}) -> x(t_k) of the chosen integrator.
-    let mut step: Box<StepFn<'_>> = match settings.integrator {
+    let mut step = stepper(ss, gust, settings.integrator, dt);
+    for k in 1..=n_steps {
+        if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            let t_s = (k - 1) as f64 * dt;
+            return Ok(finish(k - 1, StopReason::Interrupted { t_s }));
+        }
+        step(k, &mut x)?;
+        if let Some(r) = emit(k, &x, recorder)? {
+            // A non-finite state is not recorded: the last sample is the previous one.
+            let last = if matches!(r, StopReason::NonFinite { .. }) {
+                k - 1
+            } else {
+                k
+            };
+            return Ok(finish(last, r));
+        }
+    }
+    Ok(finish(n_steps, StopReason::Completed))
+}
+
+/// The step `x(t_{k−1}) → x(t_k)` of `integrator` for `ss` under `gust` (module doc).
+fn stepper<'a>(
+    ss: &'a StateSpace,
+    gust: Option<&'a Gust>,
+    integrator: Integrator,
+    dt: f64,
+) -> Box<StepFn<'a>> {
+    let ns = ss.states();
+    let ni = ss.b().ncols();
+    let u_at = move |t: f64| -> DVector<f64> {
+        let mut u = DVector::zeros(ni);
+        if let Some(g) = gust {
+            u[ni - 1] = g.velocity(t);
+        }
+        u
+    };
+    match integrator {
         Integrator::Exact if matches!(gust, Some(Gust::OneMinusCosine { .. })) => {
             let Some(Gust::OneMinusCosine {
                 gradient_m,
@@ -541,24 +577,7 @@ pub fn simulate(
             }
             Ok(())
         }),
-    };
-    for k in 1..=n_steps {
-        if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
-            let t_s = (k - 1) as f64 * dt;
-            return Ok(finish(k - 1, StopReason::Interrupted { t_s }));
-        }
-        step(k, &mut x)?;
-        if let Some(r) = emit(k, &x, recorder)? {
-            // A non-finite state is not recorded: the last sample is the previous one.
-            let last = if matches!(r, StopReason::NonFinite { .. }) {
-                k - 1
-            } else {
-                k
-            };
-            return Ok(finish(last, r));
-        }
     }
-    Ok(finish(n_steps, StopReason::Completed))
 }
 
 /// Integrates `x` from `t0` to `t1` with Dopri5 (one piece of a step, no kink inside).
