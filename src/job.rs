@@ -552,40 +552,12 @@ pub fn run(
         settings.speed,
         hysteretic,
     )?;
-    // The prediction is the eigenvalue of the very model integrated with the largest real
-    // part: the tracked critical mode, or a static root past divergence (which the tracked
-    // oscillatory modes do not show).
-    let target = Complex64::new(critical.re, critical.im);
-    let eig = eigenvalues_real(ss.a(), || {
-        format!("the state-space model at U = {}", settings.speed)
-    })
-    .map_err(StabilityError::from)?;
-    let nearest = eig
-        .iter()
-        .copied()
-        .min_by(|a, b| (a - target).norm().total_cmp(&(b - target).norm()))
-        .unwrap_or(target);
-    let top = eig
-        .iter()
-        .copied()
-        .max_by(|a, b| a.re.total_cmp(&b.re))
-        .unwrap_or(target);
-    // A real root above the critical oscillation is a static instability only if it grows; a
-    // stable one (an aerodynamic lag root, decaying slowly) is not divergence, and the
-    // critical oscillation is still what the response is measured on.
-    let static_root =
-        top.re > nearest.re.max(0.0) && top.im.abs() <= 1e-9 * top.norm().max(f64::MIN_POSITIVE);
-    let (predicted, critical) = if static_root {
-        (
-            top,
-            CriticalMode {
-                name: "divergence (static root)".into(),
-                ..critical
-            },
-        )
-    } else {
-        (nearest, critical)
-    };
+    let Prediction {
+        eig,
+        predicted,
+        critical,
+        static_root,
+    } = predict(&ss, critical, settings.speed)?;
 
     let excitation = match (&settings.input, excitation_input) {
         (InputKind::Gust(g), _) => Excitation::Gust(g.clone()),
@@ -653,50 +625,18 @@ pub fn run(
     };
     let summary = log.finish()?;
 
-    // Measure on the displacement output the critical mode moves most (weighted as the
-    // amplitude bound weighs them): from the peaks of an oscillation, or from ln|y| itself for a
-    // static (monotonic) root.
-    let shape = ss.mode_shape(predicted);
-    let o = system.io().output_map();
-    let w = &sim_settings.amplitude_weights;
-    let column = (0..no)
-        .max_by(|&a, &b| {
-            let size = |i: usize| {
-                let s: Complex64 = (0..shape.len()).map(|j| shape[j] * o[(i, j)]).sum();
-                s.norm() * w[i].abs().max(f64::MIN_POSITIVE)
-            };
-            size(a).total_cmp(&size(b))
-        })
-        .unwrap_or(0);
-    let measured_on = system.io().outputs()[column].name.clone();
-    let t_from = GROWTH_FIT_FROM * outcome.t_end_s;
-    let random = matches!(settings.input, InputKind::Turbulence { .. });
-    let (measured, measured_by) = if random {
-        // A random response is forced throughout: no free decay to measure a rate on.
-        (None, "none (random input)")
-    } else if static_root {
-        (
-            log_slope(
-                observer
-                    .history
-                    .iter()
-                    .filter(|r| r[0] >= t_from)
-                    .map(|r| (r[0], r[column + 1])),
-            ),
-            "log_slope",
-        )
-    } else {
-        match pencil_growth(
-            &observer.history,
-            column + 1,
-            t_from,
+    let growth = measure_growth(
+        &ss,
+        system,
+        &sim_settings.amplitude_weights,
+        &observer,
+        Measurement {
             predicted,
-            ss.states(),
-        ) {
-            Some(g) => (Some(g), "matrix_pencil"),
-            None => (observer.peaks[column].growth_rate(t_from), "peaks"),
-        }
-    };
+            static_root,
+            random: matches!(settings.input, InputKind::Turbulence { .. }),
+            t_end_s: outcome.t_end_s,
+        },
+    );
     let turbulence = match &settings.input {
         InputKind::Turbulence { spectrum, seed } => Some(turbulence_stats(
             system,
@@ -729,10 +669,10 @@ pub fn run(
         },
         modes,
         predicted_growth_rate: predicted.re,
-        measured_growth_rate: measured,
+        measured_growth_rate: growth.rate,
         stable: predicted.re < 0.0,
-        measured_on,
-        measured_by: measured_by.to_string(),
+        measured_on: growth.on,
+        measured_by: growth.by.to_string(),
         out: summary.path,
         messages: summary.messages,
         samples: outcome.samples,
@@ -753,6 +693,126 @@ pub fn run(
         history: observer.history,
         history_names: ss.outputs().iter().map(|s| s.name.clone()).collect(),
     })
+}
+
+/// The eigenvalue a run is predicted to grow or decay with, and how it was chosen.
+struct Prediction {
+    /// Every eigenvalue of the state space.
+    eig: Vec<Complex64>,
+    predicted: Complex64,
+    critical: CriticalMode,
+    /// The prediction is a real root growing past divergence.
+    static_root: bool,
+}
+
+/// The prediction is the eigenvalue of the very model integrated with the largest real part:
+/// the tracked critical mode, or a static root past divergence (which the tracked oscillatory
+/// modes do not show).
+fn predict(ss: &StateSpace, critical: CriticalMode, speed: f64) -> Result<Prediction, JobError> {
+    let target = Complex64::new(critical.re, critical.im);
+    let eig = eigenvalues_real(ss.a(), || format!("the state-space model at U = {speed}"))
+        .map_err(StabilityError::from)?;
+    let nearest = eig
+        .iter()
+        .copied()
+        .min_by(|a, b| (a - target).norm().total_cmp(&(b - target).norm()))
+        .unwrap_or(target);
+    let top = eig
+        .iter()
+        .copied()
+        .max_by(|a, b| a.re.total_cmp(&b.re))
+        .unwrap_or(target);
+    // A real root above the critical oscillation is a static instability only if it grows; a
+    // stable one (an aerodynamic lag root, decaying slowly) is not divergence, and the
+    // critical oscillation is still what the response is measured on.
+    let static_root =
+        top.re > nearest.re.max(0.0) && top.im.abs() <= 1e-9 * top.norm().max(f64::MIN_POSITIVE);
+    let (predicted, critical) = if static_root {
+        (
+            top,
+            CriticalMode {
+                name: "divergence (static root)".into(),
+                ..critical
+            },
+        )
+    } else {
+        (nearest, critical)
+    };
+    Ok(Prediction {
+        eig,
+        predicted,
+        critical,
+        static_root,
+    })
+}
+
+/// What the growth measurement needs to know about the run.
+struct Measurement {
+    predicted: Complex64,
+    static_root: bool,
+    /// A random input: nothing to measure.
+    random: bool,
+    t_end_s: f64,
+}
+
+/// A measured growth rate, the output it was measured on and how.
+struct Growth {
+    rate: Option<f64>,
+    on: String,
+    by: &'static str,
+}
+
+/// Measures the growth rate on the displacement output the critical mode moves most (weighted
+/// as the amplitude bound weighs them): by the matrix pencil (or the peaks) of an oscillation,
+/// from ln|y| itself for a static (monotonic) root, not at all for a random response (forced
+/// throughout: no free decay).
+fn measure_growth(
+    ss: &StateSpace,
+    system: &AeroelasticSystem,
+    weights: &[f64],
+    observer: &Observer,
+    m: Measurement,
+) -> Growth {
+    let no = system.io().outputs().len();
+    let shape = ss.mode_shape(m.predicted);
+    let o = system.io().output_map();
+    let column = (0..no)
+        .max_by(|&a, &b| {
+            let size = |i: usize| {
+                let s: Complex64 = (0..shape.len()).map(|j| shape[j] * o[(i, j)]).sum();
+                s.norm() * weights[i].abs().max(f64::MIN_POSITIVE)
+            };
+            size(a).total_cmp(&size(b))
+        })
+        .unwrap_or(0);
+    let on = system.io().outputs()[column].name.clone();
+    let t_from = GROWTH_FIT_FROM * m.t_end_s;
+    let (rate, by) = if m.random {
+        (None, "none (random input)")
+    } else if m.static_root {
+        (
+            log_slope(
+                observer
+                    .history
+                    .iter()
+                    .filter(|r| r[0] >= t_from)
+                    .map(|r| (r[0], r[column + 1])),
+            ),
+            "log_slope",
+        )
+    } else {
+        match pencil_growth(
+            &observer.history,
+            column + 1,
+            t_from,
+            m.predicted,
+            ss.states(),
+        ) {
+            Some(g) => (Some(g), "matrix_pencil"),
+            None => (observer.peaks[column].growth_rate(t_from), "peaks"),
+        }
+    };
+    Growth { rate, on, by }
 }
 
 /// The RMS of every displacement output and load of a turbulence run beside `Ā·σ` of the state
