@@ -583,16 +583,9 @@ pub fn run(
         }
         _ => None,
     };
-    let mut metadata = job_metadata(model, settings, hysteretic, &critical, &modes, &eig);
-    if let Some(scale) = view_scale {
-        let mut view = BTreeMap::new();
-        view.insert("deformation_scale".to_string(), scale.to_string());
-        view.insert(
-            "note".to_string(),
-            "/scene draws the wing's deflection and twist multiplied by deformation_scale".into(),
-        );
-        metadata.push(("view", view));
-    }
+    let metadata = job_metadata(
+        model, settings, hysteretic, &critical, &modes, &eig, view_scale,
+    );
     let rfa_json = rfa_attachment(&fit, gust_fit.as_ref());
     let attachments = [(
         "rfa.json",
@@ -855,7 +848,7 @@ fn turbulence_stats(
     })
 }
 
-/// The metadata records of a simulate log.
+/// The metadata records of a simulate log (`view` for a wing's drawn deformation scale).
 fn job_metadata(
     model: &Model,
     settings: &JobSettings,
@@ -863,6 +856,7 @@ fn job_metadata(
     critical: &CriticalMode,
     modes: &[CriticalMode],
     eig: &[Complex64],
+    view_scale: Option<f64>,
 ) -> Vec<(&'static str, BTreeMap<String, String>)> {
     let mut sim_meta = BTreeMap::new();
     for (k, v) in [
@@ -912,6 +906,15 @@ fn job_metadata(
             .unwrap_or_default(),
     );
     metadata.push(("eigenvalues", eig_meta));
+    if let Some(scale) = view_scale {
+        let mut view = BTreeMap::new();
+        view.insert("deformation_scale".to_string(), scale.to_string());
+        view.insert(
+            "note".to_string(),
+            "/scene draws the wing's deflection and twist multiplied by deformation_scale".into(),
+        );
+        metadata.push(("view", view));
+    }
     metadata
 }
 
