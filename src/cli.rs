@@ -77,3 +77,73 @@ pub fn output_path(explicit: Option<&Path>, default: PathBuf) -> Result<PathBuf,
     }
     Ok(path)
 }
+
+/// The files a run writes, committed together ("all or nothing"): each is first written to a
+/// temporary sibling of its path ([`Outputs::stage`]), and only when every one is written are
+/// they renamed to their names ([`Outputs::commit`]). If a run fails before the commit, the
+/// staged files are deleted (on drop) and nothing is left under any requested name. (A rename
+/// failing during the commit itself, after the others, is the one case that can leave part.)
+#[derive(Debug, Default)]
+pub struct Outputs {
+    staged: Vec<(PathBuf, tempfile::TempPath)>,
+}
+
+/// A staged output that could not be created or written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {what}")]
+pub struct OutputError {
+    pub path: PathBuf,
+    pub what: String,
+}
+
+impl Outputs {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A temporary path beside `path` (whose directory must exist) for a writer to write the
+    /// output to; it becomes `path` at [`Outputs::commit`].
+    pub fn stage(&mut self, path: &Path) -> Result<PathBuf, OutputError> {
+        if path.is_dir() {
+            return Err(OutputError {
+                path: path.to_path_buf(),
+                what: "is a directory; expected a file path".into(),
+            });
+        }
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!(".{name}."))
+            .suffix(".partial")
+            .tempfile_in(dir)
+            .map_err(|e| OutputError {
+                path: path.to_path_buf(),
+                what: format!(
+                    "cannot create it ({e}; does the directory exist?); no output file was written"
+                ),
+            })?
+            .into_temp_path();
+        let staged = tmp.to_path_buf();
+        self.staged.push((path.to_path_buf(), tmp));
+        Ok(staged)
+    }
+
+    /// Renames every staged file to its name; returns the names.
+    pub fn commit(self) -> Result<Vec<PathBuf>, OutputError> {
+        let mut done = Vec::with_capacity(self.staged.len());
+        for (path, tmp) in self.staged {
+            tmp.persist(&path).map_err(|e| OutputError {
+                path: path.clone(),
+                what: format!("cannot rename the finished file into place ({})", e.error),
+            })?;
+            done.push(path);
+        }
+        Ok(done)
+    }
+}

@@ -219,9 +219,36 @@ fn unwritable_output_fails_cleanly() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("cannot create /no/such/dir/sweep.mcap"),
+        err.contains("/no/such/dir/sweep.mcap: cannot create it"),
         "{err}"
     );
+    // All or nothing (issue 14): a plot that cannot be written leaves no V-g table behind,
+    // and the results are still printed.
+    let d = std::env::temp_dir().join(format!("fluttersim-allornothing-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let vg = d.join("ok.csv");
+    let out = flutter(&[
+        "--model",
+        "models/ha145a_cg37.json",
+        "--vg",
+        vg.to_str().unwrap(),
+        "--plot",
+        "/no/such/dir/x.svg",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("/no/such/dir/x.svg") && err.contains("no output file was written"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("divergence"));
+    assert!(!vg.exists());
+    assert_eq!(
+        std::fs::read_dir(&d).unwrap().count(),
+        0,
+        "no temporaries left"
+    );
+    let _ = std::fs::remove_dir_all(&d);
     let out = flutter(&["--method", "determinant", "--vg", "x.csv"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("need a speed sweep"));

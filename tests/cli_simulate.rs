@@ -497,3 +497,28 @@ fn turbulence_runs_are_reproducible_by_seed() {
     no_partial_files(&d);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// All or nothing (issue 14): a plot that cannot be written means no log either, and nothing
+/// partial is left.
+#[test]
+fn a_failing_plot_leaves_no_log() {
+    let d = tmpdir("allornothing");
+    let out = d.join("a.mcap");
+    let o = simulate(&[
+        "--speed",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        "/no/such/dir/x.svg",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("/no/such/dir/x.svg") && e.contains("no output file was written"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+    let _ = std::fs::remove_dir_all(&d);
+}

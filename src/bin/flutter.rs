@@ -213,51 +213,10 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
     };
-    if let Some(table) = &outcome.table {
-        if let Some(path) = &args.vg {
-            log::write_atomically(path, table.to_csv().as_bytes())
-                .with_context(|| format!("writing the V-g table {}", path.display()))?;
-        }
-        if let Some(path) = &args.plot {
-            plot::vg_plot(
-                path,
-                model.name(),
-                args.method.name(),
-                table,
-                &outcome.flutter,
-                &outcome.divergence,
-            )
-            .with_context(|| format!("drawing {}", path.display()))?;
-        }
-        if let Some(path) = &args.f06 {
-            let condition = F06Condition {
-                semichord: system.semichord(),
-                mach: 0.0,
-                density_ratio: 1.0,
-            };
-            log::write_atomically(
-                path,
-                flutter_summary(table, model.name(), &condition).as_bytes(),
-            )
-            .with_context(|| format!("writing the flutter summary {}", path.display()))?;
-        }
-        if let Some(path) = &args.mcap {
-            let shapes = if matches!(system.visual(), Visual::Wing(_)) {
-                flutter_mode_shapes(system, &outcome.flutter).context("flutter mode shapes")?
-            } else {
-                Vec::new()
-            };
-            let sweep = log::SweepLog {
-                method: args.method.name(),
-                table,
-                flutter: &outcome.flutter,
-                divergence: &outcome.divergence,
-                shapes: &shapes,
-            };
-            log::write_sweep_mcap(path, &model, &sweep)
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
-    }
+    // Every requested file is written to a temporary first and renamed only when all are
+    // written: a failing one leaves none of the others behind. The results are printed either
+    // way; the failure is then the error.
+    let written = write_outputs(&args, &model, &outcome);
     if args.json {
         let mut out = json!({
             "model": model.name(),
@@ -285,9 +244,8 @@ fn run(args: Args) -> anyhow::Result<()> {
                 })
                 .collect();
         }
-        return Ok(fluttersim::cli::emit(
-            &(serde_json::to_string_pretty(&out)? + "\n"),
-        )?);
+        fluttersim::cli::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
+        return written;
     }
     let mut text = String::new();
     writeln!(
@@ -327,6 +285,63 @@ fn run(args: Args) -> anyhow::Result<()> {
         args.method,
     )?;
     fluttersim::cli::emit(&text)?;
+    written
+}
+
+/// The requested files (--vg, --plot, --f06, --mcap), all or none ([`fluttersim::cli::Outputs`]).
+fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Result<()> {
+    let system = model.system();
+    let mut outputs = fluttersim::cli::Outputs::new();
+    if let Some(table) = &outcome.table {
+        if let Some(path) = &args.vg {
+            let tmp = outputs.stage(path)?;
+            log::write_atomically(&tmp, table.to_csv().as_bytes())
+                .with_context(|| format!("writing the V-g table {}", path.display()))?;
+        }
+        if let Some(path) = &args.plot {
+            let tmp = outputs.stage(path)?;
+            plot::vg_plot(
+                &tmp,
+                model.name(),
+                args.method.name(),
+                table,
+                &outcome.flutter,
+                &outcome.divergence,
+            )
+            .with_context(|| format!("drawing {}", path.display()))?;
+        }
+        if let Some(path) = &args.f06 {
+            let condition = F06Condition {
+                semichord: system.semichord(),
+                mach: 0.0,
+                density_ratio: 1.0,
+            };
+            let tmp = outputs.stage(path)?;
+            log::write_atomically(
+                &tmp,
+                flutter_summary(table, model.name(), &condition).as_bytes(),
+            )
+            .with_context(|| format!("writing the flutter summary {}", path.display()))?;
+        }
+        if let Some(path) = &args.mcap {
+            let shapes = if matches!(system.visual(), Visual::Wing(_)) {
+                flutter_mode_shapes(system, &outcome.flutter).context("flutter mode shapes")?
+            } else {
+                Vec::new()
+            };
+            let sweep = log::SweepLog {
+                method: args.method.name(),
+                table,
+                flutter: &outcome.flutter,
+                divergence: &outcome.divergence,
+                shapes: &shapes,
+            };
+            let tmp = outputs.stage(path)?;
+            log::write_sweep_mcap(&tmp, model, &sweep)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    outputs.commit()?;
     Ok(())
 }
 

@@ -135,18 +135,26 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
+/// Writes the CSV beside the staged files and commits them all ([`fluttersim::cli::Outputs`]:
+/// a failing one leaves none behind), then prints; a failure is reported after the results.
 fn write_outputs(
     args: &Args,
-    csv: Option<String>,
+    mut outputs: fluttersim::cli::Outputs,
+    staged: anyhow::Result<()>,
+    csv: String,
     text: String,
     json: String,
 ) -> anyhow::Result<()> {
-    if let (Some(path), Some(csv)) = (&args.csv, csv) {
-        log::write_atomically(path, csv.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
+    let written = staged.and_then(|()| {
+        if let Some(path) = &args.csv {
+            let tmp = outputs.stage(path)?;
+            log::write_atomically(&tmp, csv.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(outputs.commit().map(|_| ())?)
+    });
     fluttersim::cli::emit(&if args.json { json } else { text })?;
-    Ok(())
+    written
 }
 
 fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
@@ -166,9 +174,17 @@ fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
-    if let Some(path) = &args.plot {
-        psd_plot(path, model, &report).with_context(|| format!("drawing {}", path.display()))?;
-    }
+    let mut outputs = fluttersim::cli::Outputs::new();
+    let staged = match &args.plot {
+        Some(path) => outputs
+            .stage(path)
+            .map_err(anyhow::Error::from)
+            .and_then(|tmp| {
+                psd_plot(&tmp, model, &report)
+                    .with_context(|| format!("drawing {}", path.display()))
+            }),
+        None => Ok(()),
+    };
     let mut csv = String::from("output,unit,abar,abar_statespace,n0_hz\n");
     for (e, ss) in report.outputs.iter().zip(&report.statespace) {
         writeln!(csv, "{},{},{},{},{}", e.name, e.unit, e.abar, ss.abar, e.n0)?;
@@ -210,7 +226,7 @@ fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
         writeln!(t, "\nplot       {}", p.display())?;
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_outputs(args, Some(csv), t, json)
+    write_outputs(args, outputs, staged, csv, t, json)
 }
 
 /// The PSD of every output, log–log, one panel per output.
@@ -293,12 +309,18 @@ fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
-    if let Some(dir) = &args.log_dir {
-        log_family(dir, model, &settings, &report)?;
-    }
-    if let Some(path) = &args.plot {
-        tuned_plot(path, model, &report).with_context(|| format!("drawing {}", path.display()))?;
-    }
+    let mut outputs = fluttersim::cli::Outputs::new();
+    let staged = (|| -> anyhow::Result<()> {
+        if let Some(dir) = &args.log_dir {
+            log_family(dir, model, &settings, &report, &mut outputs)?;
+        }
+        if let Some(path) = &args.plot {
+            let tmp = outputs.stage(path)?;
+            tuned_plot(&tmp, model, &report)
+                .with_context(|| format!("drawing {}", path.display()))?;
+        }
+        Ok(())
+    })();
     let units = system.units();
     let names: Vec<&str> = report.outputs.iter().map(|(n, _)| n.as_str()).collect();
     let mut csv = format!("H,u_ds,{}\n", names.join(","));
@@ -368,7 +390,7 @@ fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
         )?;
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_outputs(args, Some(csv), t, json)
+    write_outputs(args, outputs, staged, csv, t, json)
 }
 
 /// The peak of every output against H, one panel per output, the critical gust marked.
@@ -414,6 +436,7 @@ fn log_family(
     model: &Model,
     settings: &TunedSettings,
     report: &TunedReport,
+    outputs: &mut fluttersim::cli::Outputs,
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for c in &report.cases {
@@ -431,11 +454,11 @@ fn log_family(
             dt_s,
             integrator: settings.integrator,
             max_amplitude: f64::MAX,
-            out: dir.join(format!(
+            out: outputs.stage(&dir.join(format!(
                 "{}_{}_tuned-H{name}.mcap",
                 model.name(),
                 format!("{}", settings.speed).replace('.', "p")
-            )),
+            )))?,
         };
         job::run(model, &s, None).with_context(|| format!("logging the gust H = {}", c.h))?;
     }

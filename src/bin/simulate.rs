@@ -232,10 +232,20 @@ fn run(args: Args) -> anyhow::Result<()> {
             IntegratorArg::Dopri5 => Integrator::Dopri5,
         },
         max_amplitude: args.max_amplitude,
-        out,
+        out: PathBuf::new(),
     };
-    let report = job::run(&model, &settings, Some(&INTERRUPTED))?;
-    if let Some(path) = &args.plot {
+    // The log and the plot are written to temporaries and renamed together at the end: a plot
+    // that cannot be drawn leaves no log behind (and the summary is still printed).
+    let mut outputs = fluttersim::cli::Outputs::new();
+    let settings = JobSettings {
+        out: outputs.stage(&out)?,
+        ..settings
+    };
+    let plot_tmp = args.plot.as_ref().map(|p| outputs.stage(p)).transpose()?;
+    let mut report = job::run(&model, &settings, Some(&INTERRUPTED))?;
+    report.out = out.clone();
+    let mut written = Ok(());
+    if let (Some(path), Some(tmp)) = (&args.plot, &plot_tmp) {
         let units = system.units();
         let title = format!(
             "{} at U = {} {} ({}), predicted growth rate {:.4} {}",
@@ -246,20 +256,26 @@ fn run(args: Args) -> anyhow::Result<()> {
             report.predicted_growth_rate,
             units.rate()
         );
-        plot::time_plot(
-            path,
+        written = plot::time_plot(
+            tmp,
             &title,
             &format!("t ({})", units.time()),
             &time_panels(&model),
             &report.history,
             report.predicted_growth_rate,
         )
-        .with_context(|| format!("drawing {}", path.display()))?;
+        .with_context(|| {
+            format!(
+                "drawing {} (neither it nor the log {} was written)",
+                path.display(),
+                out.display()
+            )
+        });
     }
+    let written = written.and_then(|()| Ok(outputs.commit().map(|_| ())?));
     if args.json {
-        return Ok(fluttersim::cli::emit(
-            &(serde_json::to_string_pretty(&report)? + "\n"),
-        )?);
+        fluttersim::cli::emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+        return written;
     }
     let c = &report.critical_mode;
     let mut t = String::new();
@@ -345,17 +361,21 @@ fn run(args: Args) -> anyhow::Result<()> {
             report.stop_reason, report.samples
         )?,
     }
-    writeln!(
-        t,
-        "log        {} ({} messages)",
-        report.out.display(),
-        report.messages
-    )?;
-    if let Some(p) = &args.plot {
-        writeln!(t, "plot       {}", p.display())?;
+    if written.is_ok() {
+        writeln!(
+            t,
+            "log        {} ({} messages)",
+            report.out.display(),
+            report.messages
+        )?;
+        if let Some(p) = &args.plot {
+            writeln!(t, "plot       {}", p.display())?;
+        }
+    } else {
+        writeln!(t, "log        not written: an output failed (below)")?;
     }
     fluttersim::cli::emit(&t)?;
-    Ok(())
+    written
 }
 
 /// The panels of the time plot: each displacement output and each load on its own panel for a
