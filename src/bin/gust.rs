@@ -222,7 +222,7 @@ fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
             e.n0
         )?;
     }
-    if let Some(p) = &args.plot {
+    if let (Some(p), true) = (&args.plot, staged.is_ok()) {
         writeln!(t, "\nplot       {}", p.display())?;
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";
@@ -378,10 +378,10 @@ fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
             c.u_ds
         )?;
     }
-    if let Some(p) = &args.plot {
+    if let (Some(p), true) = (&args.plot, staged.is_ok()) {
         writeln!(t, "\nplot       {}", p.display())?;
     }
-    if let Some(d) = &args.log_dir {
+    if let (Some(d), true) = (&args.log_dir, staged.is_ok()) {
         writeln!(
             t,
             "logs       {} ({} runs)",
