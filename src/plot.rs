@@ -70,6 +70,27 @@ pub fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// V-g (damping ratio against speed, with the zero-damping line) above V-f (frequency against
 /// speed), one colour per tracked mode, flutter points marked.
+/// What the damping panel of [`vg_plot`] shows.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum DampingAxis {
+    /// The damping ratio ζ = −Re λ/|λ| (positive when stable).
+    #[default]
+    Zeta,
+    /// Nastran's g = 2 Re p/Im p (negative when stable).
+    NastranG,
+}
+
+/// Options of [`vg_plot`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct VgOptions {
+    pub damping: DampingAxis,
+    /// A damping limit in Nastran's g (e.g. 0.03), drawn as a dashed line (at ζ = −g/2 on a ζ
+    /// axis) with its crossings marked.
+    pub g_limit: Option<f64>,
+    /// The speed axis' label (e.g. `speed (m/s)`).
+    pub speed_label: String,
+}
+
 pub fn vg_plot(
     path: &Path,
     model: &str,
@@ -77,7 +98,12 @@ pub fn vg_plot(
     table: &ModeTable,
     flutter: &[FlutterPoint],
     divergence: &[DivergencePoint],
+    options: &VgOptions,
 ) -> Result<(), LogError> {
+    let crossings = options
+        .g_limit
+        .map(|g| (g, table.g_limit_crossings(g)))
+        .unwrap_or_default();
     svg_file(path, (900, 800), None, |root| {
         let (top, bottom) = root.split_vertically(400);
         let (u0, u1) = range_of(table.speeds.iter().copied());
@@ -87,13 +113,25 @@ pub fn vg_plot(
                 .map(|i| (table.speeds[i], f(i, j)))
                 .collect()
         };
-        let damping = |i: usize, j: usize| table.damping(i, j);
+        let nastran = options.damping == DampingAxis::NastranG;
+        let damping = |i: usize, j: usize| {
+            if nastran {
+                table.g_nastran(i, j)
+            } else {
+                table.damping(i, j)
+            }
+        };
+        let damping_label = if nastran {
+            "Nastran g = 2 Re p / Im p (< 0 stable)"
+        } else {
+            "damping ratio zeta (> 0 stable)"
+        };
         let frequency = |i: usize, j: usize| table.frequency(i, j);
         for (area, f, label, is_damping) in [
             (
                 &top,
                 &damping as &dyn Fn(usize, usize) -> f64,
-                "damping ratio zeta",
+                damping_label,
                 true,
             ),
             (
@@ -103,10 +141,22 @@ pub fn vg_plot(
                 false,
             ),
         ] {
+            let limit_y = crossings.0;
+            let limit_y = if nastran { limit_y } else { -0.5 * limit_y };
             let all = (0..n).flat_map(|j| series(f, j).into_iter().map(|p| p.1));
-            let (y0, y1) = range_of(all.chain(std::iter::once(0.0)));
+            let extra = if is_damping && options.g_limit.is_some() {
+                limit_y
+            } else {
+                0.0
+            };
+            let (y0, y1) = range_of(all.chain([0.0, extra]));
             let title = if is_damping {
-                format!("{model}: V-g, damping ratio zeta ({method})")
+                let which = if nastran {
+                    "Nastran g"
+                } else {
+                    "damping ratio zeta"
+                };
+                format!("{model}: V-g, {which} ({method})")
             } else {
                 format!("{model}: V-f ({method})")
             };
@@ -119,10 +169,47 @@ pub fn vg_plot(
                 .map_err(|e| plot_err(path, e))?;
             chart
                 .configure_mesh()
-                .x_desc("speed")
+                .x_desc(if options.speed_label.is_empty() {
+                    "speed"
+                } else {
+                    options.speed_label.as_str()
+                })
                 .y_desc(label)
+                // no "-0.0": a tick that rounds to zero is printed as 0
+                .y_label_formatter(&|v| {
+                    let s = format!("{v:.3}");
+                    if s.trim_start_matches('-')
+                        .chars()
+                        .all(|c| c == '0' || c == '.')
+                    {
+                        "0".to_string()
+                    } else {
+                        s
+                    }
+                })
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
+            if is_damping && options.g_limit.is_some() {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(u0, limit_y), (u1, limit_y)],
+                        6,
+                        4,
+                        RGBColor(120, 120, 120).stroke_width(1),
+                    ))
+                    .map_err(|e| plot_err(path, e))?;
+                chart
+                    .draw_series(crossings.1.iter().map(|c| {
+                        EmptyElement::at((c.speed, limit_y))
+                            + Circle::new((0, 0), 4, RGBColor(120, 120, 120).filled())
+                            + Text::new(
+                                format!(" g = {}: {:.4}", crossings.0, c.speed),
+                                (4, 4),
+                                ("sans-serif", 12),
+                            )
+                    }))
+                    .map_err(|e| plot_err(path, e))?;
+            }
             if is_damping {
                 chart
                     .draw_series(LineSeries::new(

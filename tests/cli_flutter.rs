@@ -380,3 +380,76 @@ fn the_plot_marks_divergence_and_flutter() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Damping as engineers read it (issue 14): `--g-limit G` reports where each mode's Nastran g
+/// (2 Re p/Im p) rises through G, linear between the sweep's speeds. At G = 0 that is the
+/// flutter point (p-k on HA145A, 10 ft/s steps: measured 4.6e-5 from the refined crossing, the
+/// linear interpolation's error); a larger limit is reached at a higher speed by the same mode;
+/// `--damping g` labels the plot with Nastran's g; bad uses are errors.
+#[test]
+fn damping_limit_crossings() {
+    const INTERPOLATION_RTOL: f64 = 5e-4;
+    let at = |g: &str| {
+        json_of(&[
+            "--model",
+            "models/ha145a_cg45.json",
+            "--method",
+            "pk",
+            "--g-limit",
+            g,
+            "--json",
+        ])
+    };
+    let zero = at("0");
+    let u_f = zero["flutter"][0]["speed"].as_f64().unwrap();
+    let c0 = &zero["damping_limit"]["crossings"];
+    assert_eq!(c0.as_array().unwrap().len(), 1, "{c0}");
+    assert_eq!(c0[0]["mode"], zero["flutter"][0]["mode"]);
+    common::within(
+        "g-limit 0 crossing vs the flutter speed (p-k, HA145A)",
+        rel(c0[0]["speed"].as_f64().unwrap(), u_f),
+        INTERPOLATION_RTOL,
+    );
+    let limited = at("0.03");
+    let c3 = &limited["damping_limit"]["crossings"][0];
+    assert_eq!(limited["damping_limit"]["g"], 0.03);
+    assert_eq!(c3["mode"], c0[0]["mode"]);
+    assert!(c3["speed"].as_f64().unwrap() > c0[0]["speed"].as_f64().unwrap());
+    let dir = std::env::temp_dir().join(format!("fluttersim-glimit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let svg = dir.join("vg.svg");
+    let out = flutter(&[
+        "--model",
+        "models/ha145a_cg45.json",
+        "--method",
+        "pk",
+        "--plot",
+        svg.to_str().unwrap(),
+        "--damping",
+        "g",
+        "--g-limit",
+        "0.03",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("Nastran g") && text.contains("g = 0.03"));
+    assert!(!text.contains(">-0.000<") && !text.contains(">-0<"));
+    let _ = std::fs::remove_dir_all(&dir);
+    for (args, needle) in [
+        (vec!["--g-limit", "2"], "--g-limit"),
+        (vec!["--damping", "g"], "--damping applies to --plot"),
+        (
+            vec!["--method", "determinant", "--g-limit", "0.03"],
+            "--g-limit",
+        ),
+    ] {
+        let out = flutter(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}

@@ -20,6 +20,14 @@ use fluttersim::system::Visual;
 use fluttersim::{log, plot, Model, SpeedRange};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum DampingArg {
+    /// damping ratio ζ = −Re λ/|λ|
+    Zeta,
+    /// Nastran's g = 2 Re p / Im p
+    G,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Method {
     /// Eigenvalues of the RFA state-space model, tracked over the sweep.
     Statespace,
@@ -64,6 +72,14 @@ struct Args {
     /// Draw V-g and V-f plots to this SVG file.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// The damping the V-g plot shows: zeta (the damping ratio, > 0 stable) or g (Nastran's
+    /// g = 2 Re p / Im p, < 0 stable).
+    #[arg(long, value_enum, default_value_t = DampingArg::Zeta)]
+    damping: DampingArg,
+    /// A damping limit in Nastran's g (e.g. 0.03, the structural damping available): the speed
+    /// where each mode's g rises through it is reported, and drawn on the plot.
+    #[arg(long)]
+    g_limit: Option<f64>,
     /// Write the sweep to this MCAP file (one /flutter/modes message per speed).
     #[arg(long)]
     mcap: Option<PathBuf>,
@@ -113,11 +129,27 @@ fn run(args: Args) -> anyhow::Result<()> {
         None => model.sweep(),
     };
     if args.method == Method::Determinant
-        && (args.vg.is_some() || args.plot.is_some() || args.mcap.is_some() || args.f06.is_some())
+        && (args.vg.is_some()
+            || args.plot.is_some()
+            || args.mcap.is_some()
+            || args.f06.is_some()
+            || args.g_limit.is_some())
     {
         return Err(anyhow!(
-            "--vg, --plot, --mcap and --f06 need a speed sweep: use --method statespace or pk"
+            "--vg, --plot, --mcap, --f06 and --g-limit need a speed sweep: use --method \
+             statespace or pk"
         ));
+    }
+    if let Some(g) = args.g_limit {
+        if !(g.is_finite() && g.abs() < 1.0) {
+            return Err(anyhow!(
+                "--g-limit {g}: expected a finite damping limit in Nastran's g, |g| < 1 (e.g. \
+                 0.03)"
+            ));
+        }
+    }
+    if args.damping != DampingArg::Zeta && args.plot.is_none() {
+        return Err(anyhow!("--damping applies to --plot only"));
     }
     if args.lags.is_some() && args.method != Method::Statespace {
         return Err(anyhow!("--lags applies to --method statespace only"));
@@ -229,6 +261,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         {
             map.extend(extra);
         }
+        if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
+            out["damping_limit"] = json!({"g": g, "crossings": t.g_limit_crossings(g)});
+        }
         let lag_roots = out.as_object_mut().and_then(|m| m.remove("lag_roots"));
         if let Some(t) = &outcome.table {
             out["sweep"] = (0..t.speeds.len())
@@ -284,6 +319,21 @@ fn run(args: Args) -> anyhow::Result<()> {
         &sweep,
         args.method,
     )?;
+    if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
+        let crossings = t.g_limit_crossings(g);
+        writeln!(
+            text,
+            "damping limit g = {g} (Nastran's g = 2 Re p/Im p) reached in the sweep:{}",
+            if crossings.is_empty() { " none" } else { "" }
+        )?;
+        for c in &crossings {
+            writeln!(
+                text,
+                "  U = {:.8}  omega = {:.8} rad/s  mode {}",
+                c.speed, c.frequency, c.mode
+            )?;
+        }
+    }
     fluttersim::cli::emit(&text)?;
     written
 }
@@ -307,6 +357,14 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
                 table,
                 &outcome.flutter,
                 &outcome.divergence,
+                &plot::VgOptions {
+                    damping: match args.damping {
+                        DampingArg::Zeta => plot::DampingAxis::Zeta,
+                        DampingArg::G => plot::DampingAxis::NastranG,
+                    },
+                    g_limit: args.g_limit,
+                    speed_label: format!("speed ({})", system.units().speed()),
+                },
             )
             .with_context(|| format!("drawing {}", path.display()))?;
         }

@@ -137,6 +137,15 @@ pub struct ModeTable {
     pub eigenvalues: Vec<Vec<Complex64>>,
 }
 
+/// A mode's Nastran g reaching a damping limit ([`ModeTable::g_limit_crossings`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LimitCrossing {
+    pub mode: String,
+    pub speed: f64,
+    /// rad/s
+    pub frequency: f64,
+}
+
 impl ModeTable {
     /// Frequency `|Im λ|` (rad/s).
     pub fn frequency(&self, i: usize, j: usize) -> f64 {
@@ -146,6 +155,45 @@ impl ModeTable {
     /// Damping ratio `ζ = −Re λ/|λ|` (0 at λ = 0).
     pub fn damping(&self, i: usize, j: usize) -> f64 {
         damping_ratio(self.eigenvalues[i][j])
+    }
+
+    /// Nastran's damping `g = 2 Re p / Im p` (negative when stable; ≈ −2ζ for light
+    /// damping): the structural damping a mode needs to be neutrally stable. NaN for a real
+    /// root (no frequency).
+    pub fn g_nastran(&self, i: usize, j: usize) -> f64 {
+        let l = self.eigenvalues[i][j];
+        if l.im.abs() > 0.0 {
+            2.0 * l.re / l.im.abs()
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// Where each mode's Nastran g rises through `limit` (linear between the sweep's speeds),
+    /// in speed order: with `limit` = the structure's available damping (e.g. 0.03), the speed
+    /// at which that mode would flutter (the damping limit of a V-g plot, as pyNastran draws
+    /// it).
+    pub fn g_limit_crossings(&self, limit: f64) -> Vec<LimitCrossing> {
+        let mut out = Vec::new();
+        for j in 0..self.names.len() {
+            for i in 1..self.speeds.len() {
+                let (a, b) = (self.g_nastran(i - 1, j), self.g_nastran(i, j));
+                // a rise, not round-off about a limit of 0 (a p-k branch past divergence
+                // carries g = ±1e-16)
+                if a.is_finite() && b.is_finite() && a < limit && b >= limit && b - a > 1e-9 {
+                    let s = (limit - a) / (b - a);
+                    let (u0, u1) = (self.speeds[i - 1], self.speeds[i]);
+                    let (f0, f1) = (self.frequency(i - 1, j), self.frequency(i, j));
+                    out.push(LimitCrossing {
+                        mode: self.names[j].clone(),
+                        speed: u0 + s * (u1 - u0),
+                        frequency: f0 + s * (f1 - f0),
+                    });
+                }
+            }
+        }
+        out.sort_by(|a, b| a.speed.total_cmp(&b.speed));
+        out
     }
 
     /// The V-g table as CSV: `speed,mode,frequency,damping,g,re,im`.
