@@ -453,3 +453,24 @@ fn damping_limit_crossings() {
         assert!(e.contains(needle), "{args:?}: {e}");
     }
 }
+
+/// Units from the model (issue 14): HA145A declares ft-slug-s and its flutter point is printed
+/// in ft/s with the frequency also in Hz; Hodges–Pierce is nondimensional: speeds in b·ω_ref,
+/// frequencies in ω_ref, no Hz.
+#[test]
+fn text_report_uses_the_model_units() {
+    let text = |m: &str| {
+        let out = flutter(&["--model", m]);
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let ha = text("models/ha145a_cg37.json");
+    assert!(ha.contains("ft/s  omega") && ha.contains("Hz)"), "{ha}");
+    assert!(!ha.contains("m/s"), "{ha}");
+    let hp = text("models/hodges_pierce.json");
+    assert!(
+        hp.contains("b w_ref  omega") && hp.contains("w_ref  k ="),
+        "{hp}"
+    );
+    assert!(!hp.contains("Hz") && !hp.contains("rad/s"), "{hp}");
+}

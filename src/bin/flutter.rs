@@ -296,7 +296,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(t) = &outcome.table {
         write!(text, "\n{:>10}", "speed")?;
         for n in &t.names {
-            write!(text, "  {:>12} {:>10}", format!("{n} f rad/s"), "zeta")?;
+            write!(
+                text,
+                "  {:>12} {:>10}",
+                format!("{n} f {}", model.system().units().frequency()),
+                "zeta"
+            )?;
         }
         writeln!(text)?;
         for i in 0..t.speeds.len() {
@@ -318,6 +323,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         &outcome.divergence,
         &sweep,
         args.method,
+        model.system().units(),
     )?;
     if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
         let crossings = t.g_limit_crossings(g);
@@ -326,11 +332,16 @@ fn run(args: Args) -> anyhow::Result<()> {
             "damping limit g = {g} (Nastran's g = 2 Re p/Im p) reached in the sweep:{}",
             if crossings.is_empty() { " none" } else { "" }
         )?;
+        let units = model.system().units();
         for c in &crossings {
             writeln!(
                 text,
-                "  U = {:.8}  omega = {:.8} rad/s  mode {}",
-                c.speed, c.frequency, c.mode
+                "  U = {:.8} {}  omega = {:.8} {}  mode {}",
+                c.speed,
+                units.speed(),
+                c.frequency,
+                units.frequency(),
+                c.mode
             )?;
         }
     }
@@ -421,7 +432,15 @@ fn print_points(
     divergence: &[DivergencePoint],
     sweep: &SpeedRange,
     method: Method,
+    units: fluttersim::units::UnitSystem,
 ) -> std::fmt::Result {
+    let hz = |w: f64| {
+        if units.has_hz() {
+            format!(" ({:.6} Hz)", w / std::f64::consts::TAU)
+        } else {
+            String::new()
+        }
+    };
     writeln!(
         text,
         "\nflutter (damping crosses zero) in {}..{}:",
@@ -439,8 +458,15 @@ fn print_points(
         };
         writeln!(
             text,
-            "  U = {:.8}  omega = {:.8} rad/s  k = {:.6}  mode {}{}",
-            p.speed, p.frequency, p.reduced_frequency, p.mode, dir
+            "  U = {:.8} {}  omega = {:.8} {}{}  k = {:.6}  mode {}{}",
+            p.speed,
+            units.speed(),
+            p.frequency,
+            units.frequency(),
+            hz(p.frequency),
+            p.reduced_frequency,
+            p.mode,
+            dir
         )?;
     }
     let scope = if method == Method::Statespace {
@@ -453,7 +479,7 @@ fn print_points(
         writeln!(text, "  none")?;
     }
     for d in divergence {
-        writeln!(text, "  U = {:.8}", d.speed)?;
+        writeln!(text, "  U = {:.8} {}", d.speed, units.speed())?;
     }
     Ok(())
 }
