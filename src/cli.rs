@@ -147,3 +147,51 @@ impl Outputs {
         Ok(done)
     }
 }
+
+/// A bad `--density` / `--altitude`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum AirError {
+    #[error("--density and --altitude: give one of them (the altitude sets the ISA density)")]
+    Both,
+    #[error(
+        "--altitude {value}: expected an altitude from 0 to 20000 m (65617 ft) in the model's \
+         length unit for the standard atmosphere (a nondimensional model has none; give \
+         --density)"
+    )]
+    Altitude { value: f64 },
+    #[error(transparent)]
+    System(#[from] crate::error::SystemError),
+}
+
+/// `model` at the air density of `--density RHO` (model units) or of the ISA at `--altitude H`
+/// (model length units), and a line saying which; the model itself when neither is given.
+pub fn with_air(
+    model: &crate::Model,
+    density: Option<f64>,
+    altitude: Option<f64>,
+) -> Result<(crate::Model, Option<String>), AirError> {
+    let units = model.system().units();
+    let (rho, note) = match (density, altitude) {
+        (Some(_), Some(_)) => return Err(AirError::Both),
+        (None, None) => return Ok((model.clone(), None)),
+        (Some(rho), None) => (
+            rho,
+            format!("density {rho} {} (--density)", units.density()),
+        ),
+        (None, Some(h)) => {
+            let rho =
+                crate::atmosphere::isa_density(units, h).ok_or(AirError::Altitude { value: h })?;
+            (
+                rho,
+                format!(
+                    "density {rho:.6} {} (ISA at {h} {})",
+                    units.density(),
+                    units.length()
+                ),
+            )
+        }
+    };
+    let system = model.system().with_density(rho)?;
+    Ok((model.with_system(system), Some(note)))
+}

@@ -38,6 +38,7 @@
 #![deny(clippy::float_cmp)]
 
 pub mod aero;
+pub mod atmosphere;
 pub mod cli;
 pub mod error;
 pub mod frf;

@@ -474,3 +474,46 @@ fn text_report_uses_the_model_units() {
     );
     assert!(!hp.contains("Hz") && !hp.contains("rad/s"), "{hp}");
 }
+
+/// Flight conditions (issue 14): `--altitude H` runs at the ISA density of H and is the same run
+/// as `--density` with that density, to the last bit; `--altitude 0` is the default wing's own
+/// sea-level density (the ISA's p0/(R T0) = 1.2249991 against the model's 1.225: flutter speeds
+/// 6.2e-9 apart, measured); the density is in the JSON; bad uses are errors naming the option.
+#[test]
+fn altitude_and_density_overrides() {
+    let run = |extra: &[&str]| {
+        let mut a = vec!["--speeds", "5:30:0.5", "--json"];
+        a.extend_from_slice(extra);
+        json_of(&a)
+    };
+    let base = run(&[]);
+    let sea = run(&["--altitude", "0"]);
+    let speed = |v: &serde_json::Value| v["flutter"][0]["speed"].as_f64().unwrap();
+    common::within(
+        "flutter at --altitude 0 vs the model's sea-level density",
+        rel(speed(&sea), speed(&base)),
+        6e-8,
+    );
+    let high = run(&["--altitude", "3000"]);
+    let rho = high["density"].as_f64().unwrap();
+    let isa = fluttersim::atmosphere::isa(3000.0).unwrap().density;
+    assert_eq!(rho, isa);
+    assert!((rho - 0.909_122).abs() < 1e-5, "{rho}");
+    let same = run(&["--density", &format!("{rho:?}")]);
+    assert_eq!(high["flutter"], same["flutter"]);
+    assert_ne!(high["flutter"], base["flutter"]);
+    for (args, needle) in [
+        (vec!["--altitude", "3000", "--density", "1"], "give one"),
+        (vec!["--altitude", "30000"], "--altitude"),
+        (vec!["--density", "-1"], "density"),
+        (
+            vec!["--model", "models/hodges_pierce.json", "--altitude", "100"],
+            "nondimensional",
+        ),
+    ] {
+        let out = flutter(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}

@@ -76,6 +76,12 @@ struct Args {
     /// g = 2 Re p / Im p, < 0 stable).
     #[arg(long, value_enum, default_value_t = DampingArg::Zeta)]
     damping: DampingArg,
+    /// Air density (model units) instead of the model's.
+    #[arg(long)]
+    density: Option<f64>,
+    /// Altitude (model length units, 0 to 20 km): the ISA density instead of the model's.
+    #[arg(long)]
+    altitude: Option<f64>,
     /// A damping limit in Nastran's g (e.g. 0.03, the structural damping available): the speed
     /// where each mode's g rises through it is reported, and drawn on the plot.
     #[arg(long)]
@@ -122,6 +128,7 @@ struct Outcome {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
+    let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
     let sweep = match &args.speeds {
         Some(text) => SpeedRange::parse(text).map_err(|(field, value, expected)| {
             anyhow!("--speeds: {field} = {value}: expected {expected}")
@@ -261,6 +268,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         {
             map.extend(extra);
         }
+        out["density"] = json!(model.system().density());
         if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
             out["damping_limit"] = json!({"g": g, "crossings": t.g_limit_crossings(g)});
         }
@@ -290,6 +298,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         model.path().display()
     )?;
     writeln!(text, "method  {}", args.method.name())?;
+    if let Some(a) = &air {
+        writeln!(text, "air     {a}")?;
+    }
     if let Some(line) = &rfa_line {
         writeln!(text, "{line}")?;
     }

@@ -59,9 +59,13 @@ struct Args {
     /// Tuned: reference gust velocity U_ref (EAS, model speed units) [default: from --altitude].
     #[arg(long)]
     u_ref: Option<f64>,
-    /// Tuned: altitude for CS-25's U_ref table (model length units) [default: 0].
+    /// Altitude (model length units, 0 to 20 km): the ISA density instead of the model's, and
+    /// for --tuned CS-25's U_ref at that altitude [default: the model's density; U_ref at 0].
     #[arg(long)]
     altitude: Option<f64>,
+    /// Air density (model units) instead of the model's.
+    #[arg(long)]
+    density: Option<f64>,
     /// Tuned: flight profile alleviation factor F_g, 0 < F_g <= 1 [default: 1, conservative].
     #[arg(long)]
     fg: Option<f64>,
@@ -103,6 +107,7 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
+    let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
     // Options of the other analysis are errors, not silently ignored.
     let turbulence_only = [
         (args.spectrum.is_some(), "--spectrum"),
@@ -111,7 +116,6 @@ fn run(args: Args) -> anyhow::Result<()> {
     ];
     let tuned_only = [
         (args.u_ref.is_some(), "--u-ref"),
-        (args.altitude.is_some(), "--altitude"),
         (args.fg.is_some(), "--fg"),
         (args.gradients.is_some(), "--gradients"),
         (args.integrator.is_some(), "--integrator"),
@@ -128,10 +132,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some((_, option)) = wrong.iter().find(|(given, _)| *given) {
         return Err(anyhow!("{option} applies to {analysis} only"));
     }
+    let air = air.map(|a| format!("air        {a}\n")).unwrap_or_default();
     if args.tuned {
-        run_tuned(&args, &model)
+        run_tuned(&args, &model, &air)
     } else {
-        run_turbulence(&args, &model)
+        run_turbulence(&args, &model, &air)
     }
 }
 
@@ -157,7 +162,7 @@ fn write_outputs(
     written
 }
 
-fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
+fn run_turbulence(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
     let sigma = args.sigma.unwrap_or(1.0);
     let scale_length = args.scale_length.unwrap_or(DEFAULT_SCALE_LENGTH_M);
     let spectrum = match args.spectrum.unwrap_or(Kind::VonKarman) {
@@ -196,6 +201,7 @@ fn run_turbulence(args: &Args, model: &Model) -> anyhow::Result<()> {
         model.name(),
         model.path().display()
     )?;
+    t.push_str(air);
     writeln!(
         t,
         "turbulence {} at U = {}, sigma = {}, L = {}; integrals to {:.1} rad/s",
@@ -287,7 +293,7 @@ fn parse_gradients(text: &str) -> anyhow::Result<Vec<f64>> {
         .collect())
 }
 
-fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
+fn run_tuned(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
     let system = model.system();
     let mut settings = TunedSettings::cs25(
         system.units(),
@@ -338,6 +344,7 @@ fn run_tuned(args: &Args, model: &Model) -> anyhow::Result<()> {
         model.name(),
         model.path().display()
     )?;
+    t.push_str(air);
     writeln!(
         t,
         "tuned gust CS-25.341(a) at U = {} {}: U_ref = {} {} EAS, F_g = {}, TAS/EAS = {:.4}, \

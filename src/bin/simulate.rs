@@ -71,6 +71,12 @@ struct Args {
     /// Turbulence: seed of the random gust (the same seed gives the same gust) [default: 1].
     #[arg(long)]
     seed: Option<u64>,
+    /// Air density (model units) instead of the model's.
+    #[arg(long)]
+    density: Option<f64>,
+    /// Altitude (model length units, 0 to 20 km): the ISA density instead of the model's.
+    #[arg(long)]
+    altitude: Option<f64>,
     /// Integrator.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Exact)]
     integrator: IntegratorArg,
@@ -112,6 +118,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
     let model = Model::from_path(&args.model)?;
+    let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
     let system = model.system();
     let speed = positive(
         "speed",
@@ -285,7 +292,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         model.name(),
         model.path().display()
     )?;
-    writeln!(t, "speed      {speed} (model units)")?;
+    writeln!(t, "speed      {speed} {}", system.units().speed())?;
+    if let Some(a) = &air {
+        writeln!(t, "air        {a}")?;
+    }
     writeln!(
         t,
         "input      {}; {} integrator, dt = {:.6} s, duration {:.6} s",
