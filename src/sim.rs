@@ -840,6 +840,30 @@ mod tests {
         assert!(least_squares_slope(&pts[..3]).is_none());
     }
 
+    /// A gust table is linear between its rows and 0 outside them, also where its first and
+    /// last velocities are not 0 (cargo-mutants found `||` → `&&` in the outside test surviving:
+    /// every table in the tests started and ended at 0).
+    #[test]
+    fn gust_table_is_zero_outside_its_rows() {
+        let g = Gust::Table {
+            t: vec![1.0, 2.0, 4.0],
+            w: vec![3.0, -1.0, 5.0],
+        };
+        assert_eq!(g.velocity(0.5), 0.0);
+        assert_eq!(g.velocity(4.5), 0.0);
+        assert_eq!(g.velocity(1.0), 3.0);
+        assert_eq!(g.velocity(1.5), 1.0);
+        assert_eq!(g.velocity(3.0), 2.0);
+        assert_eq!(g.velocity(4.0), 5.0);
+        assert_eq!(g.breakpoints(0.0, 5.0), vec![1.0, 2.0, 4.0]);
+        assert_eq!(g.breakpoints(1.0, 4.0), vec![2.0]);
+        let empty = Gust::Table {
+            t: vec![],
+            w: vec![],
+        };
+        assert_eq!(empty.velocity(0.0), 0.0);
+    }
+
     /// A sampled gust is linear between its samples and 0 outside them; its kinks are its
     /// samples, a 1-cos gust's its start and end.
     #[test]
