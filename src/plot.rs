@@ -89,6 +89,8 @@ pub struct VgOptions {
     pub g_limit: Option<f64>,
     /// The speed axis' label (e.g. `speed (m/s)`).
     pub speed_label: String,
+    /// The design dive speed V_D: vertical lines at V_D and 1.15 V_D (CS-25.629).
+    pub dive_speed: Option<f64>,
 }
 
 pub fn vg_plot(
@@ -189,6 +191,27 @@ pub fn vg_plot(
                 })
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
+            if let Some(vd) = options.dive_speed {
+                for (v, name) in [(vd, "V_D"), (1.15 * vd, "1.15 V_D")] {
+                    if v >= u0 && v <= u1 {
+                        chart
+                            .draw_series(DashedLineSeries::new(
+                                [(v, y0), (v, y1)],
+                                8,
+                                4,
+                                RGBColor(90, 90, 90).stroke_width(1),
+                            ))
+                            .map_err(|e| plot_err(path, e))?;
+                        chart
+                            .draw_series(std::iter::once(Text::new(
+                                format!(" {name} {v:.4}"),
+                                (v, y1),
+                                ("sans-serif", 12).into_font(),
+                            )))
+                            .map_err(|e| plot_err(path, e))?;
+                    }
+                }
+            }
             if is_damping && options.g_limit.is_some() {
                 chart
                     .draw_series(DashedLineSeries::new(

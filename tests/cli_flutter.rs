@@ -517,3 +517,50 @@ fn altitude_and_density_overrides() {
         assert!(e.contains(needle), "{args:?}: {e}");
     }
 }
+
+/// A model's design dive speed (`speeds.dive`, issue 14): the margin of the first instability
+/// against V_D and whether it clears 1.15 V_D (CS-25.629), in text and JSON; V_D lines on the
+/// plot; a bad V_D is refused naming the field.
+#[test]
+fn flutter_margin_against_the_dive_speed() {
+    let dir = std::env::temp_dir().join(format!("fluttersim-vd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo_path("models/wind_tunnel_wing.json")).unwrap();
+    let with_vd = |vd: serde_json::Value, name: &str| {
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["speeds"]["dive"] = vd;
+        let p = dir.join(name);
+        std::fs::write(&p, v.to_string()).unwrap();
+        p
+    };
+    let clear = with_vd(serde_json::json!(20.0), "clear.json");
+    let v = json_of(&["--model", clear.to_str().unwrap(), "--json"]);
+    let d = &v["dive_speed"];
+    let u_f = v["flutter"][0]["speed"].as_f64().unwrap();
+    assert_eq!(d["v_d"], 20.0);
+    assert_eq!(d["first_instability"].as_f64().unwrap(), u_f);
+    assert!((d["margin"].as_f64().unwrap() - (u_f / 20.0 - 1.0)).abs() < 1e-15);
+    assert_eq!(d["clear"], true);
+    let inside = with_vd(serde_json::json!(22.0), "inside.json");
+    let svg = dir.join("vg.svg");
+    let out = flutter(&[
+        "--model",
+        inside.to_str().unwrap(),
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let t = String::from_utf8_lossy(&out.stdout);
+    assert!(t.contains("INSIDE 1.15 V_D"), "{t}");
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.contains("1.15 V_D"));
+    let bad = with_vd(serde_json::json!(-5.0), "bad.json");
+    let out = flutter(&["--model", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("speeds.dive"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

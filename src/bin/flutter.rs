@@ -256,6 +256,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // written: a failing one leaves none of the others behind. The results are printed either
     // way; the failure is then the error.
     let written = write_outputs(&args, &model, &outcome);
+    let dive = margin(&model, &outcome);
     if args.json {
         let mut out = json!({
             "model": model.name(),
@@ -269,6 +270,10 @@ fn run(args: Args) -> anyhow::Result<()> {
             map.extend(extra);
         }
         out["density"] = json!(model.system().density());
+        if let Some(m) = &dive {
+            out["dive_speed"] = m.clone();
+        }
+
         if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
             out["damping_limit"] = json!({"g": g, "crossings": t.g_limit_crossings(g)});
         }
@@ -336,6 +341,27 @@ fn run(args: Args) -> anyhow::Result<()> {
         args.method,
         model.system().units(),
     )?;
+    if let Some(m) = &dive {
+        let units = model.system().units().speed();
+        write!(
+            text,
+            "margin  V_D = {} {units}, 1.15 V_D = {:.4} {units}: ",
+            m["v_d"], m["v_d_115"]
+        )?;
+        match m["first_instability"].as_f64() {
+            Some(u) => writeln!(
+                text,
+                "the first instability ({u:.4} {units}) is {:+.1} % from V_D, {}",
+                100.0 * m["margin"].as_f64().unwrap_or(f64::NAN),
+                if m["clear"] == true {
+                    "clear of 1.15 V_D"
+                } else {
+                    "INSIDE 1.15 V_D"
+                }
+            )?,
+            None => writeln!(text, "no instability in the sweep")?,
+        }
+    }
     if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
         let crossings = t.g_limit_crossings(g);
         writeln!(
@@ -386,6 +412,7 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
                     },
                     g_limit: args.g_limit,
                     speed_label: format!("speed ({})", system.units().speed()),
+                    dive_speed: model.dive_speed(),
                 },
             )
             .with_context(|| format!("drawing {}", path.display()))?;
@@ -423,6 +450,28 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
     }
     outputs.commit()?;
     Ok(())
+}
+
+/// The flutter margin against the model's design dive speed V_D (CS-25.629: free from
+/// aeroelastic instability up to 1.15 V_D): `{v_d, v_d_115, first_instability, margin, clear}`,
+/// the first instability being the lowest flutter onset or divergence speed.
+fn margin(model: &Model, outcome: &Outcome) -> Option<serde_json::Value> {
+    let vd = model.dive_speed()?;
+    let first = outcome
+        .flutter
+        .iter()
+        .filter(|p| p.onset != Some(false))
+        .map(|p| p.speed)
+        .chain(outcome.divergence.iter().map(|d| d.speed))
+        .fold(f64::INFINITY, f64::min);
+    let first = first.is_finite().then_some(first);
+    Some(json!({
+        "v_d": vd,
+        "v_d_115": 1.15 * vd,
+        "first_instability": first,
+        "margin": first.map(|u| u / vd - 1.0),
+        "clear": first.is_none_or(|u| u >= 1.15 * vd),
+    }))
 }
 
 fn progress_bar(len: usize, quiet: bool) -> Option<indicatif::ProgressBar> {

@@ -134,6 +134,7 @@ pub struct Model {
     form: ModelForm,
     system: AeroelasticSystem,
     speeds: Option<SpeedRange>,
+    dive_speed: Option<f64>,
     rfa: RfaSpec,
 }
 
@@ -274,6 +275,8 @@ struct RawSpeeds {
     start: f64,
     stop: f64,
     step: f64,
+    /// The design dive speed V_D (CS-25.629: free from flutter up to 1.15 V_D).
+    dive: Option<f64>,
 }
 
 /// Field checks that carry the file path into the error.
@@ -422,6 +425,14 @@ impl Model {
                  `wing` (a uniform cantilever wing)",
             ));
         };
+        let dive_speed = match raw.speeds.as_ref().and_then(|s| s.dive) {
+            Some(v) => Some(check.positive(
+                "speeds.dive",
+                v,
+                "the design dive speed V_D, model speed units",
+            )?),
+            None => None,
+        };
         let speeds = match raw.speeds {
             None => None,
             Some(s) => Some(SpeedRange::new(s.start, s.stop, s.step).map_err(
@@ -458,6 +469,7 @@ impl Model {
             form,
             system,
             speeds,
+            dive_speed,
             rfa,
         })
     }
@@ -536,6 +548,11 @@ impl Model {
     /// the flutter speeds of classical sections (U_F/(bω_θ) of about 1.5 to 4).
     pub fn sweep(&self) -> SpeedRange {
         self.speeds.unwrap_or_else(|| default_sweep(&self.system))
+    }
+
+    /// The design dive speed V_D of `speeds.dive`, when the model gives it.
+    pub fn dive_speed(&self) -> Option<f64> {
+        self.dive_speed
     }
 }
 
