@@ -239,7 +239,10 @@ impl Recorder for WingExtent<'_> {
 
 /// Collects peaks of every displacement output and a decimated history while samples stream
 /// to the log.
-struct Observer {
+struct Observer<'p> {
+    /// `(done, total)` every [`PROGRESS_EVERY`] samples.
+    progress: &'p mut dyn FnMut(u64, u64),
+    total: u64,
     peaks: Vec<PeakTracker>,
     history: Vec<Vec<f64>>,
     every: u64,
@@ -248,8 +251,11 @@ struct Observer {
     moments: Moments,
 }
 
-impl Recorder for Observer {
+impl Recorder for Observer<'_> {
     fn record(&mut self, s: &Sample) -> Result<(), LogError> {
+        if self.count.is_multiple_of(PROGRESS_EVERY) {
+            (self.progress)(self.count, self.total);
+        }
         for (p, y) in self.peaks.iter_mut().zip(s.outputs) {
             p.push(s.t_s, *y);
         }
@@ -497,6 +503,20 @@ pub fn run(
     settings: &JobSettings,
     interrupt: Option<&AtomicBool>,
 ) -> Result<JobReport, JobError> {
+    run_with_progress(model, settings, interrupt, &mut |_, _| {})
+}
+
+/// Samples between two calls of a job's progress callback.
+pub const PROGRESS_EVERY: u64 = 10_000;
+
+/// [`run`], calling `progress(done, total)` (samples of the logged pass) every
+/// [`PROGRESS_EVERY`] samples, for a progress bar.
+pub fn run_with_progress(
+    model: &Model,
+    settings: &JobSettings,
+    interrupt: Option<&AtomicBool>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<JobReport, JobError> {
     let system = model.system();
     if !(settings.speed.is_finite() && settings.speed > 0.0) {
         return Err(JobError::InvalidSetting {
@@ -606,6 +626,8 @@ pub fn run(
     )?;
     let no = system.io().outputs().len();
     let mut observer = Observer {
+        progress,
+        total: n_samples,
         peaks: vec![PeakTracker::default(); no],
         history: Vec::new(),
         every: (n_samples / PLOT_POINTS).max(1),

@@ -1,6 +1,7 @@
 //! `simulate`: time response of the RFA state-space model at one airspeed, logged to MCAP.
 
 use std::fmt::Write as _;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -15,6 +16,9 @@ use fluttersim::turbulence::{Spectrum, DEFAULT_SCALE_LENGTH_M};
 use fluttersim::{plot, Model};
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Runs of at least this many samples show a progress bar (on a terminal).
+const PROGRESS_FROM_SAMPLES: u64 = 1_000_000;
 
 /// The inputs `--input` accepts, for messages.
 const INPUTS: &str = "impulse-plunge, impulse-pitch (a section), impulse:NAME (an input or mode \
@@ -249,7 +253,27 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..settings
     };
     let plot_tmp = args.plot.as_ref().map(|p| outputs.stage(p)).transpose()?;
-    let mut report = job::run(&model, &settings, Some(&INTERRUPTED))?;
+    // A progress bar on stderr for long runs (a terminal only; --json and pipes stay clean).
+    let samples = (settings.duration_s / settings.dt_s).round() as u64 + 1;
+    let bar = (std::io::stderr().is_terminal() && samples >= PROGRESS_FROM_SAMPLES).then(|| {
+        let bar = indicatif::ProgressBar::new(samples);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {percent}% of {len} samples {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let report = job::run_with_progress(&model, &settings, Some(&INTERRUPTED), &mut |done, _| {
+        if let Some(b) = &bar {
+            b.set_position(done);
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let mut report = report?;
     report.out = out.clone();
     let mut written = Ok(());
     if let (Some(path), Some(tmp)) = (&args.plot, &plot_tmp) {
