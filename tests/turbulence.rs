@@ -324,7 +324,7 @@ fn simulated_turbulence_matches_its_spectrum() {
         STAT_SIGMAS,
     );
     within(
-        "simulated turbulence: Welch band PSDs vs |H|^2 Phi, standard errors",
+        "simulated turbulence: Welch band PSDs vs abs(H)^2 Phi, standard errors",
         worst_psd,
         STAT_SIGMAS,
     );
