@@ -110,25 +110,13 @@ impl Outputs {
                 what: "is a directory; expected a file path".into(),
             });
         }
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let tmp = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".partial")
-            .tempfile_in(dir)
-            .map_err(|e| OutputError {
-                path: path.to_path_buf(),
-                what: format!(
-                    "cannot create it ({e}; does the directory exist?); no output file was written"
-                ),
-            })?
-            .into_temp_path();
+        let (_, tmp) = crate::log::temporary_sibling(path).map_err(|e| OutputError {
+            path: path.to_path_buf(),
+            what: format!(
+                "cannot create it ({}; does the directory exist?); no output file was written",
+                std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string())
+            ),
+        })?;
         let staged = tmp.to_path_buf();
         self.staged.push((path.to_path_buf(), tmp));
         Ok(staged)

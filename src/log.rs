@@ -40,7 +40,7 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// A new temporary sibling of `path`, `.NAME.XXXXXX.partial` (a unique name: `tempfile`, so
 /// threads and processes writing the same path never share one), deleted when the returned
 /// [`tempfile::TempPath`] drops unless it is persisted.
-fn temporary_sibling(path: &Path) -> Result<(File, tempfile::TempPath), LogError> {
+pub(crate) fn temporary_sibling(path: &Path) -> Result<(File, tempfile::TempPath), LogError> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

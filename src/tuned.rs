@@ -37,7 +37,7 @@ use crate::error::{LinalgError, LogError, SimError};
 use crate::sim::{
     simulate, Excitation, Gust, Integrator, PeakTracker, Recorder, Sample, SimSettings,
 };
-use crate::statespace::{Hysteretic, StateSpace};
+use crate::statespace::StateSpace;
 use crate::units::UnitSystem;
 
 /// CS-25's gradient lengths (m).
@@ -225,6 +225,9 @@ pub enum TunedError {
     Sim(#[from] SimError),
     #[error(transparent)]
     Linalg(#[from] LinalgError),
+    /// The gust state space could not be set up.
+    #[error(transparent)]
+    Setup(#[from] crate::turbulence::TurbulenceError),
 }
 
 fn invalid(field: &str, value: String, expected: &str) -> TunedError {
@@ -366,44 +369,17 @@ pub fn tuned_family(
 ) -> Result<TunedReport, TunedError> {
     settings.validate()?;
     let system = model.system();
-    if !system.has_gust() {
-        return Err(invalid(
-            "model",
-            model.name().into(),
-            "aerodynamics with a gust column (a section, a wing, or aero.gust in a modal model)",
-        ));
-    }
-    let fit = model.fit_rfa()?;
-    let gust = model.fit_gust(model.rfa(), &fit.realization)?;
-    let hysteretic = if system.structure().hysteretic_g() > 0.0 {
-        Hysteretic::Modal
-    } else {
-        Hysteretic::Omit
-    };
-    let ss = StateSpace::assemble(
-        system,
-        &fit.realization,
-        Some(&gust.realization),
+    let crate::turbulence::GustStateSpace {
+        fit,
+        gust,
+        ss,
+        eig,
+        warnings,
+    } = crate::turbulence::gust_state_space(
+        model,
         settings.speed,
-        hysteretic,
+        "the peaks grow with the length of the run and mean nothing",
     )?;
-    let eig = crate::linalg::eigenvalues_real(ss.a(), || {
-        format!("the state space at U = {}", settings.speed)
-    })?;
-    let mut warnings: Vec<String> = fit
-        .report
-        .warnings
-        .iter()
-        .chain(&gust.report.warnings)
-        .cloned()
-        .collect();
-    if let Some(z) = eig.iter().find(|z| z.re >= 0.0) {
-        warnings.push(format!(
-            "the model is unstable at U = {} (eigenvalue {:.4} {:+.4}i): the peaks grow with \
-             the length of the run and mean nothing",
-            settings.speed, z.re, z.im
-        ));
-    }
     let wind_off: Vec<f64> = system
         .structure()
         .wind_off_modes()?

@@ -467,6 +467,71 @@ pub struct TurbulenceReport {
 /// Frequencies of the PSD curves of a report.
 pub const PSD_PLOT_POINTS: usize = 600;
 
+/// A model's RFA state space at one speed with its gust column (hysteretic damping in modal
+/// form), the fits, the eigenvalues, and the fits' warnings with one for an unstable speed
+/// (`unstable`: what that means for the analysis) — the common start of the gust analyses.
+pub struct GustStateSpace {
+    pub fit: crate::rfa::Fit,
+    pub gust: crate::rfa::Fit,
+    pub ss: StateSpace,
+    pub eig: Vec<Complex64>,
+    pub warnings: Vec<String>,
+}
+
+/// [`GustStateSpace`] of `model` at `speed`; an error for a model without a gust column.
+pub fn gust_state_space(
+    model: &crate::Model,
+    speed: f64,
+    unstable: &str,
+) -> Result<GustStateSpace, TurbulenceError> {
+    let system = model.system();
+    if !system.has_gust() {
+        return Err(TurbulenceError::InvalidSetting {
+            field: "model".into(),
+            value: model.name().into(),
+            expected: "aerodynamics with a gust column (a section, a wing, or aero.gust in a \
+                       modal model)"
+                .into(),
+        });
+    }
+    let fit = model.fit_rfa()?;
+    let gust = model.fit_gust(model.rfa(), &fit.realization)?;
+    let hysteretic = if system.structure().hysteretic_g() > 0.0 {
+        crate::statespace::Hysteretic::Modal
+    } else {
+        crate::statespace::Hysteretic::Omit
+    };
+    let ss = StateSpace::assemble(
+        system,
+        &fit.realization,
+        Some(&gust.realization),
+        speed,
+        hysteretic,
+    )?;
+    let eig =
+        crate::linalg::eigenvalues_real(ss.a(), || format!("the state space at U = {speed}"))?;
+    let mut warnings: Vec<String> = fit
+        .report
+        .warnings
+        .iter()
+        .chain(&gust.report.warnings)
+        .cloned()
+        .collect();
+    if let Some(z) = eig.iter().find(|z| z.re >= 0.0) {
+        warnings.push(format!(
+            "the model is unstable at U = {speed} (eigenvalue {:.4} {:+.4}i): {unstable}",
+            z.re, z.im
+        ));
+    }
+    Ok(GustStateSpace {
+        fit,
+        gust,
+        ss,
+        eig,
+        warnings,
+    })
+}
+
 /// Ā and N0 of every output of `model` at `speed` in `spectrum` turbulence, by every route.
 pub fn analyse(
     model: &crate::Model,
@@ -500,46 +565,17 @@ pub fn analyse(
         ));
     }
     let system = model.system();
-    if !system.has_gust() {
-        return Err(TurbulenceError::InvalidSetting {
-            field: "model".into(),
-            value: model.name().into(),
-            expected:
-                "aerodynamics with a gust column (a section, a wing, or aero.gust in a modal \
-                       model)"
-                    .into(),
-        });
-    }
-    let fit = model.fit_rfa()?;
-    let gust = model.fit_gust(model.rfa(), &fit.realization)?;
-    let hysteretic = if system.structure().hysteretic_g() > 0.0 {
-        crate::statespace::Hysteretic::Modal
-    } else {
-        crate::statespace::Hysteretic::Omit
-    };
-    let ss = StateSpace::assemble(
-        system,
-        &fit.realization,
-        Some(&gust.realization),
+    let GustStateSpace {
+        fit,
+        gust,
+        ss,
+        warnings,
+        ..
+    } = gust_state_space(
+        model,
         speed,
-        hysteretic,
+        "a random response has no steady state; the numbers below are not meaningful",
     )?;
-    let eig =
-        crate::linalg::eigenvalues_real(ss.a(), || format!("the state space at U = {speed}"))?;
-    let mut warnings: Vec<String> = fit
-        .report
-        .warnings
-        .iter()
-        .chain(&gust.report.warnings)
-        .cloned()
-        .collect();
-    if let Some(z) = eig.iter().find(|z| z.re >= 0.0) {
-        warnings.push(format!(
-            "the model is unstable at U = {speed} (eigenvalue {:.4} {:+.4}i): a random response \
-             has no steady state; the numbers below are not meaningful",
-            z.re, z.im
-        ));
-    }
     let grid = FrequencyGrid::for_system(system, speed, spectrum.scale_length())?;
     let outputs = exact_response(system, &ss, speed, &spectrum, &grid)?.unwrap_or_default();
     let statespace = statespace_response(&ss, speed, &spectrum, &grid)?;

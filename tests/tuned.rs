@@ -37,7 +37,10 @@ fn family(
 /// default wing at 15 m/s and longer: the RFA state space integrated exactly in time; the same
 /// state space's gust FRF times the gust's Fourier transform, inverted by FFT (30 s window at
 /// 1 ms); and the exact (Theodorsen–Sears) FRF by the same FFT.
-/// - time domain vs FFT of the same model: measured 8.8e-7 (the FFT's quadrature);
+/// The same for the section as a modal model with a tabulated Q(k) and gust column
+/// (`wind_tunnel_wing_modal`, its coordinates the mass-normalized modes).
+/// - time domain vs FFT of the same model: measured 8.8e-7 (section), 3.95e-6 (modal table)
+///   (the FFT's quadrature);
 /// - the RFA vs the exact aerodynamics: measured 1.07e-2, the fits' error (gust column 1.25 %
 ///   largest; it is largest at the low k that the long gusts excite), so the bound is the fit's
 ///   accuracy, not 10× a round-off.
@@ -46,51 +49,54 @@ fn peaks_match_the_frequency_domain() {
     const SAME_MODEL_RTOL: f64 = 1e-5;
     const FIT_RTOL: f64 = 2e-2;
     let speed = 15.0;
-    let m = model("wind_tunnel_wing");
-    let fit = m.fit_rfa().unwrap();
-    let gust = m.fit_gust(m.rfa(), &fit.realization).unwrap();
-    let ss = fluttersim::statespace::StateSpace::assemble(
-        m.system(),
-        &fit.realization,
-        Some(&gust.realization),
-        speed,
-        fluttersim::statespace::Hysteretic::Omit,
-    )
-    .unwrap();
-    let reported: Vec<usize> = (0..ss.outputs().len())
-        .filter(|&i| !ss.outputs()[i].name.ends_with("_dot"))
-        .collect();
-    let gradients = vec![0.5, 1.0, 2.0, 3.0, 5.0, 20.0];
-    let r = family("wind_tunnel_wing", speed, gradients, Integrator::Exact);
     let (mut same, mut exact) = (0.0f64, 0.0f64);
-    for c in &r.cases {
-        let fd = frequency_domain_peaks(&m, speed, c.h, c.u_ds, 1e-3, 30_000)
+    // the section, and the same section as a modal model with tabulated Q(k) and gust column
+    for name in ["wind_tunnel_wing", "wind_tunnel_wing_modal"] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let gust = m.fit_gust(m.rfa(), &fit.realization).unwrap();
+        let ss = fluttersim::statespace::StateSpace::assemble(
+            m.system(),
+            &fit.realization,
+            Some(&gust.realization),
+            speed,
+            fluttersim::statespace::Hysteretic::Omit,
+        )
+        .unwrap();
+        let reported: Vec<usize> = (0..ss.outputs().len())
+            .filter(|&i| !ss.outputs()[i].name.ends_with("_dot"))
+            .collect();
+        let gradients = vec![0.5, 1.0, 2.0, 3.0, 5.0, 20.0];
+        let r = family(name, speed, gradients, Integrator::Exact);
+        for c in &r.cases {
+            let fd = frequency_domain_peaks(&m, speed, c.h, c.u_ds, 1e-3, 30_000)
+                .unwrap()
+                .unwrap();
+            let fs = frequency_domain_peaks_with(
+                |w| {
+                    let h = fluttersim::turbulence::statespace_gust_frf(&ss, w)?;
+                    Ok(Some(nalgebra::DVector::from_iterator(
+                        reported.len(),
+                        reported.iter().map(|&i| h[i]),
+                    )))
+                },
+                speed,
+                c.h,
+                c.u_ds,
+                1e-3,
+                30_000,
+            )
             .unwrap()
             .unwrap();
-        let fs = frequency_domain_peaks_with(
-            |w| {
-                let h = fluttersim::turbulence::statespace_gust_frf(&ss, w)?;
-                Ok(Some(nalgebra::DVector::from_iterator(
-                    reported.len(),
-                    reported.iter().map(|&i| h[i]),
-                )))
-            },
-            speed,
-            c.h,
-            c.u_ds,
-            1e-3,
-            30_000,
-        )
-        .unwrap()
-        .unwrap();
-        for (((name, _), f), g) in r.outputs.iter().zip(&fd).zip(&fs) {
-            let t = c.peaks[name];
-            println!(
+            for (((name, _), f), g) in r.outputs.iter().zip(&fd).zip(&fs) {
+                let t = c.peaks[name];
+                println!(
                 "H = {:5.2}: {name:<7} time domain {t:.6e}, FFT of the state space {g:.6e}, of the exact FRF {f:.6e}",
                 c.h
             );
-            same = same.max(rel(t, *g));
-            exact = exact.max(rel(t, *f));
+                same = same.max(rel(t, *g));
+                exact = exact.max(rel(t, *f));
+            }
         }
     }
     within(
