@@ -2,7 +2,7 @@
 //!
 //! Every file is written under a temporary name in the destination directory and renamed when
 //! complete, so an interrupted or failed run never leaves a broken file under the final name.
-//! MCAP specifics (see shared/MCAP_FOXGLOVE.md): zstd (level 1) chunks of 1 MiB, metadata and
+//! MCAP specifics (what Foxglove and the `mcap` readers expect): zstd (level 1) chunks of 1 MiB, metadata and
 //! attachments written before the first schema, `finish()` called explicitly, times in
 //! nanoseconds from t = 0, no `null` in number fields.
 //!

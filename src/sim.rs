@@ -9,7 +9,8 @@
 //!   discretization per such piece). A 1-cos gust is propagated exactly instead: the state is augmented with the cosine's
 //!   generator while the gust blows ([`Gust::OneMinusCosine`]).
 //! - **dopri5**: ode_solvers' Dormand–Prince 5(4), restarted at every output sample so that each
-//!   sample is a step end (dense output is much less accurate, STYLE.md) with `rtol = atol =`
+//!   sample is a step end (dense output is much less accurate: measured 3e-6 at dense points against 5e-10 at step
+//!   ends for rtol = atol = 1e-10) with `rtol = atol =`
 //!   [`DOPRI_TOL`].
 //!
 //! An impulse `I` on input `i` is the initial condition `x(0+) = B_i·I` (a velocity

@@ -178,7 +178,7 @@ fn determinant_equals_the_seed_quadratic() {
 
 /// Hodges & Pierce (2011), fig. 5.23 (p-k on this section): the pitch branch crosses zero
 /// damping between U/(bω_θ) = 2.15 and 2.2 at ω/ω_θ between 0.64 and 0.65
-/// (shared/REFERENCE_CASES.md §1). Read off a figure: the window is the published precision.
+/// Read off a figure: the window is the published precision.
 #[test]
 fn hodges_pierce_lies_in_the_published_window() {
     for name in ["hodges_pierce", "hodges_pierce_jones"] {
@@ -191,7 +191,8 @@ fn hodges_pierce_lies_in_the_published_window() {
     }
 }
 
-/// HA145A (shared/REFERENCE_CASES.md §4): published 170 ft/s flutter (CG 45 %), 250 ft/s
+/// HA145A (MSC Nastran Aeroelastic User's Guide example HA145A; Rodden–Bellinger; BAH section:
+/// b = 3 ft, a = −0.2, μ = 20, r² = 0.25, ω_h = 10, ω_α = 25 rad/s, g = 0.03): published 170 ft/s flutter (CG 45 %), 250 ft/s
 /// flutter and 210 ft/s divergence (CG 37 %), second-hand from the ZAERO theory manual, computed
 /// there with 3-D unsteady aerodynamics (doublet lattice on a finite wing) rather than 2-D
 /// Theodorsen strip theory. Measured with exact Theodorsen: 169.8 (0.1 %), 258.2 (3.3 %) and

@@ -297,7 +297,7 @@ fn slow_gust_gives_quasi_steady_lift() {
 
 /// A sharp-edged gust (the front reaches the leading edge at t = 0) gives Küssner's function:
 /// L(s)/(2πρUbw) = ψ(s), s = Ut/b, with R. T. Jones' approximation
-/// ψ(s) ≈ 1 − 0.5e^{−0.13s} − 0.5e^{−s} (shared/REFERENCE_CASES.md, "Gusts"). Compared for
+/// ψ(s) ≈ 1 − 0.5e^{−0.13s} − 0.5e^{−s} (Jones 1940; Bisplinghoff, Ashley & Halfman 1955, §5-7). Compared for
 /// s ≥ 2, where the step has been smoothed over a chord-crossing by the fit. Measured: 0.026 of
 /// the final lift. The bound is the accuracy of Jones' two-term form itself (a few per cent of
 /// the exact Küssner function) with the 4-lag fit of Sears' function: a difference of

@@ -15,7 +15,7 @@ const TABLE_TOL: f64 = 5e-5;
 const ROUNDOFF: f64 = 1e-12;
 
 /// F(k) and G(k), C = F + iG: Bisplinghoff, Ashley & Halfman, *Aeroelasticity* (1955),
-/// table 5-1 (the k = 0.1 value also in shared/REFERENCE_CASES.md).
+/// table 5-1 (at k = 0.1, C ≈ 0.8319 − 0.1723i).
 const TABLE: [(f64, f64, f64); 6] = [
     (0.05, 0.9090, -0.1306),
     (0.1, 0.8319, -0.1723),

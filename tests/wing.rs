@@ -33,8 +33,9 @@ fn determinant_first(m: &Model) -> fluttersim::stability::FlutterPoint {
 /// (measured 1.1e-15). Goland's coupled wing (centre of mass 10 % of chord behind the elastic
 /// axis): 48.152, 95.703, 243.738 rad/s with 4 + 4 modes; with 6 + 6 modes an independent
 /// Rayleigh–Ritz in numpy (trapezoid rule on 20 001 points, the textbook cosh/cos form) gives
-/// the same to 6.2e-10 (the trapezoid rule's error). Published values (REFERENCE_CASES: "≈ 49–50, 96–97, 244–249 rad/s", from beam finite
-/// elements and other discretizations) are within 2 %; the windows below allow that.
+/// the same to 6.2e-10 (the trapezoid rule's error). Published values (≈ 49–50, 96–97, 244–249
+/// rad/s, from beam finite elements and other discretizations) are within 2 %; the windows
+/// below allow that.
 #[test]
 fn in_vacuo_frequencies_are_the_beam_formulas() {
     const QUADRATURE_RTOL: f64 = 1.2e-14;
@@ -105,9 +106,8 @@ fn in_vacuo_frequencies_are_the_beam_formulas() {
     assert!((243.0..=249.0).contains(&f[2]), "{}", f[2]);
 }
 
-/// Goland (1945) and Goland & Luke (1948), strip theory at sea level: 137.2 m/s at 70.7 rad/s
-/// (REFERENCE_CASES). Ours, exact Theodorsen on every strip, 4 + 4 modes: 136.95 m/s at 70.02
-/// rad/s (0.18 %, 0.96 %). Goland's own numbers came from a two-term Galerkin solution of the
+/// Goland (1945) and Goland & Luke (1948), strip theory at sea level: 137.2 m/s at 70.7 rad/s. Ours,
+/// exact Theodorsen on every strip, 4 + 4 modes: 136.95 m/s at 70.02 rad/s (0.18 %, 0.96 %). Goland's own numbers came from a two-term Galerkin solution of the
 /// exact beam equations read off a determinant chart; the 2 % of the issue bounds the difference.
 #[test]
 fn goland_flutter_is_the_published_strip_theory_result() {

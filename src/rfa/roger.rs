@@ -45,7 +45,7 @@ use super::{
 /// Largest accepted design-matrix condition number before a warning is added to the report
 /// (after column scaling). The seed's lag rule gives about 2e2 and optimized lags about 2e3;
 /// lags close together or far above k_max reach 1e5 and beyond, where the coefficients are
-/// large, cancel, and are determined to five fewer digits (STYLE.md, "Pitfalls").
+/// large, cancel, and are determined to five fewer digits.
 pub const CONDITION_WARNING: f64 = 1e5;
 
 /// Clarabel's gap and feasibility tolerances. The defaults (1e-8) limit recovered coefficients
