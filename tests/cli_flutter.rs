@@ -564,3 +564,40 @@ fn flutter_margin_against_the_dive_speed() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("speeds.dive"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Legal but suspicious sweeps warn on stderr and in the JSON `warnings`, and still run: a step
+/// larger than the range, a start that is practically zero, and a `--k-range` that excludes the
+/// flutter point the default range finds (the default wing's pitch flutter, k = 0.2025).
+#[test]
+fn suspicious_sweeps_and_k_ranges_warn() {
+    let cases: [(&[&str], &str); 3] = [
+        (&["--speeds", "10:20:50"], "larger than the range 10..20"),
+        (&["--speeds", "1e-300:30:1"], "practically zero"),
+        (
+            &["--method", "determinant", "--k-range", "0.5:10"],
+            "--k-range 0.5:10 excludes a flutter point: U = 24.159",
+        ),
+    ];
+    for (args, expected) in cases {
+        let out = flutter(args);
+        assert!(out.status.success(), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        let json = json_of(&[args, &["--json"]].concat());
+        let warnings = json["warnings"].as_array().expect("warnings array");
+        assert!(
+            warnings
+                .iter()
+                .any(|w| w.as_str().is_some_and(|w| w.contains(expected))),
+            "{args:?}: {warnings:?}"
+        );
+    }
+    // A sound sweep and a k range that holds the flutter point do not warn.
+    for args in [
+        &["--json"][..],
+        &["--method", "determinant", "--k-range", "0.1:1", "--json"],
+    ] {
+        let json = json_of(args);
+        assert_eq!(json["warnings"], serde_json::json!([]), "{args:?}");
+    }
+}

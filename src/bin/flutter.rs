@@ -164,6 +164,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.k_range.is_some() && args.method != Method::Determinant {
         return Err(anyhow!("--k-range applies to --method determinant only"));
     }
+    let mut warnings = sweep.warnings();
     let system = model.system();
     let static_divergence = divergence_speeds(system).context("static divergence")?;
     let mut rfa_line: Option<String> = None;
@@ -174,6 +175,11 @@ fn run(args: Args) -> anyhow::Result<()> {
                 None => DeterminantSettings::default(),
             };
             let all = determinant_flutter(system, &settings).context("flutter determinant")?;
+            if args.k_range.is_some() {
+                warnings.extend(
+                    outside_k_range(system, &settings, &all).context("flutter determinant")?,
+                );
+            }
             Outcome {
                 flutter: all
                     .into_iter()
@@ -252,6 +258,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
     };
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     // Every requested file is written to a temporary first and renamed only when all are
     // written: a failing one leaves none of the others behind. The results are printed either
     // way; the failure is then the error.
@@ -270,6 +279,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             map.extend(extra);
         }
         out["density"] = json!(model.system().density());
+        out["warnings"] = json!(warnings);
         if let Some(m) = &dive {
             out["dive_speed"] = m.clone();
         }
@@ -450,6 +460,46 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
     }
     outputs.commit()?;
     Ok(())
+}
+
+/// Flutter points the determinant finds over the default reduced-frequency range joined with
+/// `--k-range` but not inside `--k-range`: a warning for each (the range excludes them).
+fn outside_k_range(
+    system: &fluttersim::AeroelasticSystem,
+    settings: &DeterminantSettings,
+    found: &[FlutterPoint],
+) -> Result<Vec<String>, fluttersim::error::StabilityError> {
+    let default = DeterminantSettings::default();
+    let wide = DeterminantSettings {
+        k_min: settings.k_min.min(default.k_min),
+        k_max: settings.k_max.max(default.k_max),
+        ..default
+    };
+    if wide.k_min == settings.k_min && wide.k_max == settings.k_max {
+        return Ok(Vec::new());
+    }
+    Ok(determinant_flutter(system, &wide)?
+        .into_iter()
+        .filter(|p| !(settings.k_min..=settings.k_max).contains(&p.reduced_frequency))
+        .filter(|p| {
+            !found
+                .iter()
+                .any(|q| (q.speed - p.speed).abs() <= 1e-6 * p.speed)
+        })
+        .map(|p| {
+            format!(
+                "--k-range {}:{} excludes a flutter point: U = {:.6} at k = {:.6} (mode {}), \
+                 found over {}:{}",
+                settings.k_min,
+                settings.k_max,
+                p.speed,
+                p.reduced_frequency,
+                p.mode,
+                wide.k_min,
+                wide.k_max
+            )
+        })
+        .collect())
 }
 
 /// The flutter margin against the model's design dive speed V_D (CS-25.629: free from

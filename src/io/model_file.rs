@@ -29,6 +29,9 @@ use crate::units::UnitSystem;
 
 pub use crate::rfa::spec::{RfaSpec, Weighting, MAX_RFA_SAMPLES};
 
+/// A sweep start below this fraction of its stop is practically zero ([`SpeedRange::warnings`]).
+pub const NEGLIGIBLE_START: f64 = 1e-6;
+
 /// A sweep of airspeeds `start, start + step, ..., <= stop` (model units).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpeedRange {
@@ -91,6 +94,37 @@ impl SpeedRange {
     pub fn speeds(&self) -> Vec<f64> {
         let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize + 1;
         (0..n).map(|i| self.start + i as f64 * self.step).collect()
+    }
+
+    /// What is legal but probably not what was meant: a step larger than the range (one speed,
+    /// nothing can be bracketed) and a start that is practically zero (below
+    /// [`NEGLIGIBLE_START`] of the stop: the first point is the wind-off structure, at reduced
+    /// frequencies far above any fitted range, and the steps resolve nothing new there).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.step > self.stop - self.start {
+            out.push(format!(
+                "the speed step {} is larger than the range {}..{}: the sweep has the one speed \
+                 {}, so no flutter or divergence can be bracketed (expected a step of at most {})",
+                self.step,
+                self.start,
+                self.stop,
+                self.start,
+                self.stop - self.start
+            ));
+        }
+        if self.start < NEGLIGIBLE_START * self.stop {
+            out.push(format!(
+                "the sweep starts at U = {:e}, practically zero ({:.1e} of its stop {}): the \
+                 first speeds see the wind-off structure at reduced frequencies far above any \
+                 fitted range; start at a speed of interest, e.g. {}",
+                self.start,
+                self.start / self.stop,
+                self.stop,
+                self.step
+            ));
+        }
+        out
     }
 
     /// Parses `START:STOP:STEP`.
