@@ -54,25 +54,27 @@ pub fn matrix_pencil(y: &[f64], dt: f64, order: usize) -> Vec<Complex64> {
     }
     let l = (n / 3).max(order);
     let rows = n - l;
-    let h = DMatrix::from_fn(rows, l + 1, |j, c| y[j + c] / scale);
-    let svd = h.svd(false, true);
-    let Some(vt) = svd.v_t else {
+    // faer's SVD: nalgebra's gives singular vectors of the small singular values that are
+    // accurate only to ~1e-8, which V1⁺V2 amplifies into errors of several per cent in the
+    // poles of two close modes (a regression test below).
+    let h = faer::Mat::<f64>::from_fn(rows, l + 1, |j, c| y[j + c] / scale);
+    let Ok(svd) = h.thin_svd() else {
         return Vec::new();
     };
-    // The `order` largest singular values (nalgebra does not sort them).
-    let mut idx: Vec<usize> = (0..svd.singular_values.len()).collect();
-    idx.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
-    let top = svd.singular_values[idx[0]];
+    // faer sorts the singular values in decreasing order.
+    let s = svd.S().column_vector();
+    let top = s[0];
     let m = order
-        .min(idx.len())
+        .min(s.nrows())
         .min(
-            idx.iter()
-                .filter(|&&i| svd.singular_values[i] > SINGULAR_VALUE_RTOL * top)
+            (0..s.nrows())
+                .filter(|&i| s[i] > SINGULAR_VALUE_RTOL * top)
                 .count(),
         )
         .max(1);
-    // V' (L+1 × m): columns are the right singular vectors kept.
-    let v = DMatrix::from_fn(l + 1, m, |r, c| vt[(idx[c], r)]);
+    // V (L+1 × m): the right singular vectors kept.
+    let vf = svd.V();
+    let v = DMatrix::from_fn(l + 1, m, |r, c| vf[(r, c)]);
     let v1 = v.rows(0, l).into_owned();
     let v2 = v.rows(1, l).into_owned();
     // z = eig(V1⁺ V2) (m × m).
@@ -118,5 +120,26 @@ mod tests {
         assert!(matrix_pencil(&[0.0; 100], 0.1, 2).is_empty());
         assert!(matrix_pencil(&[f64::NAN; 100], 0.1, 2).is_empty());
         assert!(matrix_pencil(&[1.0; 100], 0.0, 2).is_empty());
+    }
+
+    /// The default wing's impulse response at 30 m/s, h over 0.32–1.08 s every 4 ms (the
+    /// samples the growth measurement used): a growing mode 3 % in frequency from a decaying
+    /// one a million times smaller. With nalgebra's SVD the pencil returned 6.621 + 37.83i for
+    /// the growing mode, whose eigenvalue is 7.073959121549 + 39.114199417159i; with faer's it
+    /// is within 1.6e-11 (measured; the bound is about 10x that).
+    #[test]
+    fn resolves_a_mode_beside_a_close_small_one() {
+        const RTOL: f64 = 2e-10;
+        let eigenvalue = Complex64::new(7.073959121549, 39.114199417159);
+        let y: Vec<f64> = include_str!("../tests/data/pencil_wing_30ms.txt")
+            .lines()
+            .map(|l| l.parse().expect("a number per line"))
+            .collect();
+        let found = matrix_pencil(&y, 0.004, 12);
+        let best = found
+            .iter()
+            .map(|l| (l - eigenvalue).norm() / eigenvalue.norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(best < RTOL, "{best:e} in {found:?}");
     }
 }

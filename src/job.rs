@@ -21,7 +21,7 @@ use crate::rfa::{matrix_rows, Fit, Realization};
 use crate::scene;
 use crate::sim::{
     simulate, Excitation, Gust, Integrator, PeakTracker, Recorder, Sample, SimSettings, StopReason,
-    Tee,
+    Tee, AMPLITUDE_CAP_FACTOR,
 };
 use crate::stability::sweep::statespace_sweep;
 use crate::statespace::{Hysteretic, StateSpace};
@@ -151,9 +151,17 @@ pub const DEFAULT_PERIODS: f64 = 20.0;
 /// Samples per period of the fastest structural mode a default step gives at least and at
 /// most (1 kHz unless that falls outside).
 pub const DEFAULT_SAMPLES_PER_PERIOD: (f64, f64) = (50.0, 1000.0);
-/// Default divergence bound on the weighted displacement outputs: a linear model means nothing
-/// long before.
-pub const DEFAULT_MAX_AMPLITUDE: f64 = 100.0;
+/// Default bound on the weighted displacement outputs, `max(|h|/b, |θ|)` for a section: a plunge
+/// of one semichord or a pitch of one radian (57°), far outside the small angles of the linear
+/// aerodynamics (stall is near 0.25 rad). A run stops past it once it has recorded
+/// [`MEASURE_PERIODS`] of the critical mode, enough to measure the growth.
+pub const DEFAULT_MAX_AMPLITUDE: f64 = 1.0;
+/// Periods of the critical mode a run records before the amplitude bound may stop it: the
+/// growth is fitted over the last 70 % of the record ([`GROWTH_FIT_FROM`]), 2.8 periods here.
+pub const MEASURE_PERIODS: f64 = 4.0;
+/// Time constants of a growing static root a run records before the amplitude bound may stop
+/// it: ln|y| is a straight line only once the slower roots have faded.
+pub const MEASURE_TIME_CONSTANTS: f64 = 10.0;
 
 /// A structural mode's eigenvalue at the job's speed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -177,16 +185,17 @@ pub struct JobReport {
     pub modes: Vec<CriticalMode>,
     /// Re λ of the critical mode (1/s).
     pub predicted_growth_rate: f64,
-    /// Growth rate measured from the peaks of the simulated response (1/s), when there are
-    /// enough peaks.
+    /// Growth rate measured on the simulated response (1/s, see `measured_by`), when the record
+    /// allows it.
     pub measured_growth_rate: Option<f64>,
     /// `predicted_growth_rate < 0`.
     pub stable: bool,
     /// The output the growth rate was measured on (`h`, `theta`, a mode).
     pub measured_on: String,
-    /// How: `matrix_pencil` (the identified pole nearest the predicted one), `peaks` (a line
-    /// through the logarithm of the peaks, when the pencil finds no such pole), `log_slope`
-    /// (a static root), or `none (random input)` for turbulence (forced throughout).
+    /// How: `matrix_pencil` (the identified pole nearest the predicted frequency; for a static
+    /// root the fastest-growing real one), `peaks` (a line through the logarithm of the peaks,
+    /// when the pencil finds no such pole), `log_slope` (a line through ln|y|, when it finds no
+    /// growing real pole), or `none (random input)` for turbulence (forced throughout).
     pub measured_by: String,
     pub out: PathBuf,
     pub messages: u64,
@@ -196,6 +205,12 @@ pub struct JobReport {
     /// Time of the stop for diverged, non-finite and interrupted runs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_time_s: Option<f64>,
+    /// Why the run stopped, in a sentence (the amplitude reached, the record it had).
+    pub stop_note: String,
+    /// Set when the measured growth rate is more than [`MEASUREMENT_AGREEMENT`] from the
+    /// prediction, or could not be measured: the measurement is then not to be relied on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measurement_warning: Option<String>,
     pub rfa_max_rel_error: f64,
     /// The RFA's method, lags, aerodynamic states and largest error ([`Fit::summary`]).
     pub rfa: String,
@@ -533,11 +548,12 @@ pub fn run_with_progress(
         });
     }
     let weights = amplitude_weights(system);
-    let sim_settings = SimSettings {
+    let mut sim_settings = SimSettings {
         duration_s: settings.duration_s,
         dt_s: settings.dt_s,
         integrator: settings.integrator,
         max_amplitude: settings.max_amplitude,
+        min_record_s: 0.0,
         amplitude_weights: weights,
     };
     let n_samples = sim_settings.validate()? + 1;
@@ -578,6 +594,10 @@ pub fn run_with_progress(
         critical,
         static_root,
     } = predict(&ss, critical, settings.speed)?;
+    // The amplitude bound stops a free response only once its growth can be measured.
+    if !matches!(settings.input, InputKind::Turbulence { .. }) {
+        sim_settings.min_record_s = record_for_measurement(predicted);
+    }
 
     let excitation = match (&settings.input, excitation_input) {
         (InputKind::Gust(g), _) => Excitation::Gust(g.clone()),
@@ -694,6 +714,14 @@ pub fn run_with_progress(
         t_end_s: outcome.t_end_s,
         stop_reason: outcome.stop_reason.name().to_string(),
         stop_time_s,
+        stop_note: stop_note(&outcome.stop_reason, &sim_settings, predicted),
+        measurement_warning: measurement_warning(
+            growth.rate,
+            predicted,
+            outcome.t_end_s,
+            sim_settings.min_record_s,
+            matches!(settings.input, InputKind::Turbulence { .. }),
+        ),
         rfa_max_rel_error: fit.report.max_rel_error,
         rfa: fit.summary(),
         rfa_warnings: fit
@@ -805,16 +833,27 @@ fn measure_growth(
     let (rate, by) = if m.random {
         (None, "none (random input)")
     } else if m.static_root {
-        (
-            log_slope(
-                observer
-                    .history
-                    .iter()
-                    .filter(|r| r[0] >= t_from)
-                    .map(|r| (r[0], r[column + 1])),
+        // The pencil separates the slower roots that bend a line through ln|y|; the line is the
+        // fallback when it finds no growing real root.
+        match pencil_growth(
+            &observer.history,
+            column + 1,
+            t_from,
+            m.predicted,
+            ss.states(),
+        ) {
+            Some(g) => (Some(g), "matrix_pencil"),
+            None => (
+                log_slope(
+                    observer
+                        .history
+                        .iter()
+                        .filter(|r| r[0] >= t_from)
+                        .map(|r| (r[0], r[column + 1])),
+                ),
+                "log_slope",
             ),
-            "log_slope",
-        )
+        }
     } else {
         match pencil_growth(
             &observer.history,
@@ -828,6 +867,109 @@ fn measure_growth(
         }
     };
     Growth { rate, on, by }
+}
+
+/// A measured growth rate this far from the prediction, relative to the larger of |Re λ| and
+/// 1 % of |λ|, is reported as unreliable: the measurement agrees to 1e-4 or better on a record of
+/// [`MEASURE_PERIODS`] periods (tests/simulate.rs); several per cent means the record was too
+/// short or held other roots of the same rate.
+pub const MEASUREMENT_AGREEMENT: f64 = 0.02;
+
+/// Why the measured growth is not to be relied on, if it is not.
+fn measurement_warning(
+    measured: Option<f64>,
+    predicted: Complex64,
+    t_end_s: f64,
+    min_record_s: f64,
+    random: bool,
+) -> Option<String> {
+    if random {
+        return None;
+    }
+    let short = if t_end_s < min_record_s {
+        format!(
+            " The record ({t_end_s:.4} s) is shorter than the {min_record_s:.4} s the \
+             measurement wants."
+        )
+    } else {
+        String::new()
+    };
+    let Some(m) = measured else {
+        return Some(format!(
+            "the growth rate could not be measured on this record.{short}"
+        ));
+    };
+    let scale = predicted.re.abs().max(0.01 * predicted.norm());
+    let off = (m - predicted.re).abs() / scale;
+    (off > MEASUREMENT_AGREEMENT).then(|| {
+        format!(
+            "the measured growth rate {m:.6} 1/s is {:.1} % from the predicted {:.6} 1/s: the \
+             measurement is unreliable here (a short record, or other roots of about the same \
+             rate in the response).{short}",
+            100.0 * off,
+            predicted.re
+        )
+    })
+}
+
+/// Why a run stopped, for the summary.
+fn stop_note(reason: &StopReason, settings: &SimSettings, predicted: Complex64) -> String {
+    let bound = settings.max_amplitude;
+    match *reason {
+        StopReason::Completed => "the whole duration was integrated".into(),
+        StopReason::NonFinite { .. } => {
+            "the state stopped being finite (not recorded); the last sample is the one before"
+                .into()
+        }
+        StopReason::Interrupted { .. } => "interrupted; the log holds every sample before".into(),
+        StopReason::Diverged { t_s, amplitude } => {
+            let periods = if predicted.im.abs() > 0.0 {
+                format!(
+                    "{:.1} periods of the critical mode",
+                    t_s * predicted.im.abs() / std::f64::consts::TAU
+                )
+            } else {
+                format!(
+                    "{:.1} time constants of the static root",
+                    t_s * predicted.re.abs()
+                )
+            };
+            if t_s >= settings.min_record_s {
+                format!(
+                    "the amplitude (the largest weighted displacement, max(|h|/b, |θ|) for a \
+                     section) reached {amplitude:.6}, past the bound {bound}: far outside the \
+                     linear range, with {periods} recorded, enough to measure the growth"
+                )
+            } else {
+                format!(
+                    "the amplitude reached {amplitude:.4}, {AMPLITUDE_CAP_FACTOR} times the bound \
+                     {bound}, after only {periods} (the growth measurement wants \
+                     {}): the response grows too fast for the measurement; a \
+                     smaller impulse or gust gives it more record",
+                    if predicted.im.abs() > 0.0 {
+                        MEASURE_PERIODS
+                    } else {
+                        MEASURE_TIME_CONSTANTS
+                    }
+                )
+            }
+        }
+    }
+}
+
+/// The record the growth measurement of `predicted` needs: [`MEASURE_PERIODS`] periods of an
+/// oscillation, [`MEASURE_TIME_CONSTANTS`] time constants of a real root.
+fn record_for_measurement(predicted: Complex64) -> f64 {
+    let t = if predicted.im.abs() > 0.0 {
+        MEASURE_PERIODS * std::f64::consts::TAU / predicted.im.abs()
+    } else {
+        MEASURE_TIME_CONSTANTS / predicted.re.abs()
+    };
+    if t.is_finite() {
+        t
+    } else {
+        0.0
+    }
 }
 
 /// The RMS of every displacement output and load of a turbulence run beside `Ā·σ` of the state
@@ -995,7 +1137,16 @@ fn pencil_growth(
     let w = (predicted.im.abs() + nyquist).rem_euclid(2.0 * nyquist) - nyquist;
     let w = w.abs();
     let tol = 0.05 * w + 0.01 * nyquist;
-    crate::ident::matrix_pencil(&y, dt, order)
+    let poles = crate::ident::matrix_pencil(&y, dt, order);
+    if predicted.im == 0.0 {
+        // A static root: the fastest-growing real pole (the slower ones are the other roots).
+        return poles
+            .into_iter()
+            .filter(|l| l.im.abs() <= tol && l.re > 0.0)
+            .map(|l| l.re)
+            .max_by(f64::total_cmp);
+    }
+    poles
         .into_iter()
         .filter(|l| l.im >= 0.0 && (l.im - w).abs() <= tol)
         .min_by(|a, b| (a.im - w).abs().total_cmp(&(b.im - w).abs()))

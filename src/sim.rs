@@ -16,9 +16,10 @@
 //! An impulse `I` on input `i` is the initial condition `x(0+) = B_i·I` (a velocity
 //! `q̇(0+) = M̄⁻¹B_f I`); a gust is the input `w(t)` (m/s, up, at the leading edge).
 //!
-//! A run whose amplitude `max_i w_i|y_i|` exceeds [`SimSettings::max_amplitude`] (by default
-//! `max(|h|/b, |θ|) > 100`, far past where a linear model means anything) or stops being finite
-//! ends with a [`StopReason`]: an outcome, not an error. No sample with a non-finite number is
+//! A run whose amplitude `max_i w_i|y_i|` exceeds [`SimSettings::max_amplitude`] once it has
+//! recorded [`SimSettings::min_record_s`] (the record a growth measurement needs), or exceeds
+//! [`AMPLITUDE_CAP_FACTOR`] times the bound at any time, or stops being finite, ends with a
+//! [`StopReason`]: an outcome, not an error. No sample with a non-finite number is
 //! ever recorded.
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -197,6 +198,11 @@ pub enum Excitation {
     Gust(Gust),
 }
 
+/// A run stops when its amplitude exceeds this many times [`SimSettings::max_amplitude`], even
+/// before [`SimSettings::min_record_s`]: the numbers of a linear model stay exact far beyond, but
+/// no longer mean anything.
+pub const AMPLITUDE_CAP_FACTOR: f64 = 100.0;
+
 /// Settings of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimSettings {
@@ -204,8 +210,12 @@ pub struct SimSettings {
     /// Output (and exact-integrator) step.
     pub dt_s: f64,
     pub integrator: Integrator,
-    /// Stop when `max_i amplitude_weights[i]·|y_i|` exceeds this.
+    /// Stop when `max_i amplitude_weights[i]·|y_i|` exceeds this, once `min_record_s` is
+    /// recorded (and at [`AMPLITUDE_CAP_FACTOR`] times it regardless).
     pub max_amplitude: f64,
+    /// The amplitude bound stops a run only after this time (s): the record a measurement of
+    /// the growth needs (0: at once).
+    pub min_record_s: f64,
     /// One weight per output (0 to ignore an output).
     pub amplitude_weights: Vec<f64>,
 }
@@ -244,6 +254,13 @@ impl SimSettings {
                 "max_amplitude",
                 self.max_amplitude,
                 "a finite bound > 0",
+            ));
+        }
+        if !(self.min_record_s.is_finite() && self.min_record_s >= 0.0) {
+            return Err(bad(
+                "min_record",
+                self.min_record_s,
+                "a finite time >= 0 (s)",
             ));
         }
         Ok(n as u64)
@@ -456,7 +473,9 @@ pub fn simulate(
             outputs: y.as_slice(),
             gust_m_s: gust.map(|g| g.velocity(t)),
         })?;
-        if amplitude > settings.max_amplitude {
+        if amplitude > settings.max_amplitude * AMPLITUDE_CAP_FACTOR
+            || (amplitude > settings.max_amplitude && t >= settings.min_record_s)
+        {
             return Ok(Some(StopReason::Diverged { t_s: t, amplitude }));
         }
         Ok(None)

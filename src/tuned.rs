@@ -344,6 +344,7 @@ impl Runner<'_> {
             dt_s: dt,
             integrator: self.settings.integrator,
             max_amplitude: f64::MAX,
+            min_record_s: 0.0,
             amplitude_weights: vec![0.0; self.ss.c().nrows()],
         };
         let mut rec = Peaks {

@@ -56,13 +56,53 @@ fn speed_25_grows_and_15_decays_with_the_json_contract() {
             v["measured_growth_rate"].as_f64().unwrap(),
         );
         assert!((p - m).abs() < 0.02 * p.abs());
-        assert_eq!(v["stop_reason"], "completed");
+        assert!(v["measurement_warning"].is_null(), "{v}");
+        // 25 m/s grows: the run stops once the response is far outside the linear range
+        // (max(|h|/b, |θ|) > 1) with the 4 periods the measurement wants recorded.
+        if stable {
+            assert_eq!(v["stop_reason"], "completed");
+        } else {
+            assert_eq!(v["stop_reason"], "diverged");
+            let note = v["stop_note"].as_str().unwrap();
+            assert!(note.contains("far outside the linear range"), "{note}");
+            let period = std::f64::consts::TAU / v["critical_mode"]["im"].as_f64().unwrap();
+            assert!(v["t_end_s"].as_f64().unwrap() >= 4.0 * period, "{v}");
+        }
         assert!(out.exists());
         let bytes = std::fs::read(&out).unwrap();
         let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
         assert_eq!(stats.message_count, v["messages"].as_u64().unwrap());
     }
     no_partial_files(&d);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// An impulse so large that the response passes 100 times the amplitude bound within a period
+/// stops there, says why, and flags its growth measurement (8.7 % off) as unreliable.
+#[test]
+fn a_record_too_short_to_measure_is_flagged() {
+    let d = tmpdir("short_record");
+    let out = d.join("big.mcap");
+    let o = simulate(&[
+        "--speed",
+        "25",
+        "--impulse",
+        "1000",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["stop_reason"], "diverged");
+    let note = v["stop_note"].as_str().unwrap();
+    assert!(note.contains("100 times the bound"), "{note}");
+    let warning = v["measurement_warning"].as_str().expect("a warning");
+    assert!(
+        warning.contains("unreliable") && warning.contains("shorter"),
+        "{warning}"
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains(warning));
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -47,6 +47,7 @@ fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
         dt_s: dt,
         integrator: Integrator::Exact,
         max_amplitude: 1e9,
+        min_record_s: 0.0,
         amplitude_weights: vec![0.0; 6],
     };
     let mut rec = MemoryRecorder::default();

@@ -55,15 +55,15 @@ fn settings(m: &Model, speed: f64, out: PathBuf) -> JobSettings {
 /// The design card's regression: for every shipped model the impulse response decays at 0.9
 /// times the first instability speed (flutter or divergence) and grows at 1.1 times the
 /// state-space flutter speed, and the growth rate identified from the logged response (matrix
-/// pencil on the output the critical mode moves most, after 30 % of the run; the log-slope of
-/// a static root) matches Re λ of the critical eigenvalue. Measured: the pencil at most 8.2e-5
-/// (dimitriadis_dn at 0.9 U_F; most below 1e-12), the log-slope 3.0e-4 (ha145a_cg37 past
-/// divergence). The issue asked for 2 %; a line through the peaks was 5 % off at 0.9 U_F of
-/// hodges_pierce, where the slowest lag root decays at the mode's own rate.
+/// pencil on the output the critical mode moves most, after 30 % of the run: the pole nearest
+/// the mode's frequency, or the fastest-growing real pole of a static root) matches Re λ of the
+/// critical eigenvalue. Measured: at most 4.7e-6 (dimitriadis_dn at 0.9 U_F; most below
+/// 1e-10). The issue asked for 2 %; a line through the peaks was 5 % off at 0.9 U_F of
+/// hodges_pierce, where the slowest lag root decays at the mode's own rate, and a line through
+/// ln|y| 0.28 % off on ha145a_cg37 past divergence.
 #[test]
 fn impulse_response_grows_above_and_decays_below_flutter() {
-    const PENCIL_RTOL: f64 = 8e-4;
-    const LOG_SLOPE_RTOL: f64 = 3e-3;
+    const PENCIL_RTOL: f64 = 5e-5;
     for name in SHIPPED_MODELS {
         let m = model(name);
         let uf = flutter_speed(&m);
@@ -89,17 +89,40 @@ fn impulse_response_grows_above_and_decays_below_flutter() {
             );
             assert_eq!(r.stable, !grows, "{name} at {factor} U_F");
             assert_eq!(measured > 0.0, grows, "{name} at {factor} U_F");
+            assert_eq!(r.measured_by, "matrix_pencil", "{name} at {factor} U_F");
             within(
                 &format!("{name} at {factor} U_F: measured vs predicted growth rate"),
                 rel(measured, r.predicted_growth_rate),
-                if r.measured_by == "matrix_pencil" {
-                    PENCIL_RTOL
-                } else {
-                    LOG_SLOPE_RTOL
-                },
+                PENCIL_RTOL,
             );
             let _ = std::fs::remove_file(&r.out);
         }
+    }
+}
+
+/// Every unstable speed of the default wing, where the growing plunge mode is 3 % in frequency
+/// from the decaying pitch mode: the measured growth is the prediction's (the pencil once took
+/// the pitch mode at 30 m/s, -19.28 against +7.07 1/s). Measured: at most 7.7e-11 (40 m/s).
+#[test]
+fn growth_is_measured_at_every_unstable_speed_of_the_default_wing() {
+    const PENCIL_RTOL: f64 = 1e-9;
+    let m = model("wind_tunnel_wing");
+    for u in [25.0, 27.5, 30.0, 32.5, 35.0, 37.5, 40.0] {
+        let s = settings(&m, u, tmp(&format!("wtw_growth_{u}.mcap")));
+        let r = job::run(&m, &s, None).unwrap();
+        let measured = r.measured_growth_rate.expect("a measurement");
+        println!(
+            "U = {u}: predicted {:+.9}, measured {measured:+.9} ({}, {:.2e})",
+            r.predicted_growth_rate,
+            r.measured_by,
+            rel(measured, r.predicted_growth_rate)
+        );
+        within(
+            &format!("default wing at {u} m/s: measured vs predicted growth"),
+            rel(measured, r.predicted_growth_rate),
+            PENCIL_RTOL,
+        );
+        let _ = std::fs::remove_file(&r.out);
     }
 }
 
@@ -173,6 +196,7 @@ fn exact_and_dopri5_agree() {
                 dt_s: 1e-3,
                 integrator,
                 max_amplitude: 1e9,
+                min_record_s: 0.0,
                 amplitude_weights: vec![0.0; 6],
             };
             let mut rec = MemoryRecorder::default();
@@ -248,6 +272,7 @@ fn slow_gust_gives_quasi_steady_lift() {
         dt_s: 1e-3,
         integrator: Integrator::Exact,
         max_amplitude: 1e9,
+        min_record_s: 0.0,
         amplitude_weights: vec![0.0; 6],
     };
     let mut rec = MemoryRecorder::default();
@@ -331,6 +356,7 @@ fn sharp_edged_gust_follows_kussner() {
         dt_s: dt,
         integrator: Integrator::Exact,
         max_amplitude: 1e9,
+        min_record_s: 0.0,
         amplitude_weights: vec![0.0; 6],
     };
     let mut rec = MemoryRecorder::default();
@@ -601,11 +627,12 @@ fn bad_simulation_settings_are_errors() {
 
 /// Between divergence (216.5 ft/s) and flutter (258 ft/s) HA145A at CG 37 % grows through a
 /// static root: the prediction must be that real root (the tracked oscillatory modes are
-/// stable there), measured from ln|y| since there are no peaks. Measured: 2.5e-3 (the slower
-/// roots still in the response bend the line).
+/// stable there), measured as the fastest-growing real pole of the matrix pencil. Measured:
+/// 1.4e-14 (a line through ln|y| was 2.5e-3 off: the slower roots still in the response bend
+/// it).
 #[test]
 fn static_divergence_is_the_critical_root_between_divergence_and_flutter() {
-    const GROWTH_RTOL: f64 = 0.02;
+    const GROWTH_RTOL: f64 = 1e-12;
     let m = model("ha145a_cg37");
     let mut s = settings(&m, 240.0, tmp("cg37_240.mcap"));
     s.duration_s = 5.0;

@@ -254,6 +254,7 @@ fn simulated_turbulence_matches_its_spectrum() {
             dt_s: dt,
             integrator: Integrator::Exact,
             max_amplitude: 1e9,
+            min_record_s: 0.0,
             amplitude_weights: vec![0.0; ss.c().nrows()],
         };
         simulate(

@@ -306,6 +306,7 @@ fn slow_gust_gives_the_static_aeroelastic_lift() {
         dt_s: 2e-3,
         integrator: Integrator::Exact,
         max_amplitude: 1e9,
+        min_record_s: 0.0,
         amplitude_weights: vec![0.0; ss.outputs().len()],
     };
     let mut rec = MemoryRecorder::default();

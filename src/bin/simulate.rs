@@ -84,7 +84,9 @@ struct Args {
     /// Integrator.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Exact)]
     integrator: IntegratorArg,
-    /// Stop when max(|h|/b, |θ|) exceeds this (a diverging run is an outcome, not an error).
+    /// Stop when max(|h|/b, |θ|) exceeds this, far outside the linear range, once 4 periods of
+    /// the critical mode are recorded to measure the growth (at 100 times it regardless); a
+    /// diverging run is an outcome, not an error.
     #[arg(long, default_value_t = job::DEFAULT_MAX_AMPLITUDE)]
     max_amplitude: f64,
     /// MCAP output (default `logs/<model>_<speed>_<input>.mcap`, e.g. logs/wind_tunnel_wing_25_impulse-plunge.mcap).
@@ -304,6 +306,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         });
     }
     let written = written.and_then(|()| Ok(outputs.commit().map(|_| ())?));
+    for w in report
+        .rfa_warnings
+        .iter()
+        .chain(&report.measurement_warning)
+    {
+        eprintln!("warning: {w}");
+    }
     if args.json {
         fluttersim::cli::emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
         return written;
@@ -338,9 +347,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         )?;
     }
     writeln!(t, "rfa        {}", report.rfa)?;
-    for w in &report.rfa_warnings {
-        eprintln!("warning: {w}");
-    }
     let verdict = if report.stable { "decays" } else { "GROWS" };
     let measured = report.measured_growth_rate.map_or_else(
         || {
@@ -350,7 +356,14 @@ fn run(args: Args) -> anyhow::Result<()> {
                 "not measurable (fewer than 4 peaks)".to_string()
             }
         },
-        |g| format!("{g:.6} 1/s (peaks of {})", report.measured_on),
+        |g| {
+            let how = match report.measured_by.as_str() {
+                "matrix_pencil" => "the matrix pencil of",
+                "log_slope" => "the slope of ln|y| of",
+                _ => "the peaks of",
+            };
+            format!("{g:.6} 1/s ({how} {})", report.measured_on)
+        },
     );
     writeln!(t, "critical   {}: the response {verdict}", c.name)?;
     writeln!(
@@ -395,6 +408,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             report.stop_reason, report.samples
         )?,
     }
+    writeln!(t, "           ({})", report.stop_note)?;
     if written.is_ok() {
         writeln!(
             t,
