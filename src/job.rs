@@ -521,6 +521,71 @@ pub fn run(
     run_with_progress(model, settings, interrupt, &mut |_, _| {})
 }
 
+/// The sample counts of the two pilot runs [`estimate_log`] extrapolates from.
+pub const PILOT_SAMPLES: (u64, u64) = (1000, 3000);
+
+/// The expected size of a job's log.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LogEstimate {
+    /// Samples the job asks for.
+    pub samples: u64,
+    /// Bytes per sample, measured between the two pilots.
+    pub bytes_per_sample: f64,
+    /// Bytes independent of the length (metadata, attachments, schemas, summary).
+    pub fixed_bytes: f64,
+    /// `fixed_bytes + bytes_per_sample · samples`: an upper bound when the run stops early.
+    pub bytes: f64,
+}
+
+/// The size of the log `settings` would write, from two short pilot runs of the same job
+/// ([`PILOT_SAMPLES`] samples, logged to a temporary directory beside `settings.out` and
+/// deleted): compression makes the size per sample depend on the model, its outputs and its
+/// scene, so it is measured rather than modelled.
+pub fn estimate_log(model: &Model, settings: &JobSettings) -> Result<LogEstimate, JobError> {
+    let samples = (settings.duration_s / settings.dt_s).round() as u64 + 1;
+    let dir = settings
+        .out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = tempfile::Builder::new()
+        .prefix(".fluttersim-pilot.")
+        .tempdir_in(dir)
+        .map_err(|source| LogError::Create {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    let pilot = |n: u64| -> Result<(u64, f64), JobError> {
+        let s = JobSettings {
+            duration_s: (n.min(samples) - 1).max(1) as f64 * settings.dt_s,
+            out: tmp.path().join(format!("pilot_{n}.mcap")),
+            ..settings.clone()
+        };
+        let r = run(model, &s, None)?;
+        let bytes = std::fs::metadata(&r.out)
+            .map_err(|source| LogError::Create {
+                path: r.out.clone(),
+                source,
+            })?
+            .len();
+        Ok((r.samples, bytes as f64))
+    };
+    let (n1, b1) = pilot(PILOT_SAMPLES.0)?;
+    let (n2, b2) = pilot(PILOT_SAMPLES.1)?;
+    let (per, fixed) = if n2 > n1 {
+        let per = (b2 - b1) / (n2 - n1) as f64;
+        (per, (b1 - per * n1 as f64).max(0.0))
+    } else {
+        (b2 / n2.max(1) as f64, 0.0)
+    };
+    Ok(LogEstimate {
+        samples,
+        bytes_per_sample: per,
+        fixed_bytes: fixed,
+        bytes: fixed + per * samples as f64,
+    })
+}
+
 /// Samples between two calls of a job's progress callback.
 pub const PROGRESS_EVERY: u64 = 10_000;
 

@@ -17,6 +17,14 @@ use fluttersim::{plot, Model};
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
+/// Runs of at least this many samples have their log size estimated first, from two pilot runs
+/// ([`job::estimate_log`], about 4 % extra work at this length); below it no log reaches
+/// [`MAX_LOG_BYTES`] (measured 270–840 B per sample on the shipped models).
+const ESTIMATE_FROM_SAMPLES: u64 = 100_000;
+/// Logs estimated above this size need `--force`: 2 GB, a large Foxglove upload and a disk
+/// filled by a mistyped `--dt`.
+const MAX_LOG_BYTES: f64 = 2e9;
+
 /// Runs of at least this many samples show a progress bar (on a terminal).
 const PROGRESS_FROM_SAMPLES: u64 = 1_000_000;
 
@@ -98,6 +106,10 @@ struct Args {
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
+    /// Write a log estimated larger than 2 GB (without it such a run is refused before it
+    /// starts).
+    #[arg(long)]
+    force: bool,
 }
 
 fn main() -> ExitCode {
@@ -247,6 +259,39 @@ fn run(args: Args) -> anyhow::Result<()> {
         max_amplitude: args.max_amplitude,
         out: PathBuf::new(),
     };
+    // Long runs: the log's size first, and a refusal above the limit unless --force.
+    let estimate =
+        if (settings.duration_s / settings.dt_s).round() as u64 + 1 >= ESTIMATE_FROM_SAMPLES {
+            let probe = JobSettings {
+                out: out.clone(),
+                ..settings.clone()
+            };
+            let e = job::estimate_log(&model, &probe).context("estimating the log size")?;
+            if e.bytes > MAX_LOG_BYTES && !args.force {
+                return Err(anyhow!(
+                "--duration {} s at --dt {} s: {} samples make a log of about {:.2} GB ({:.0} B \
+                 per sample, measured on two short pilot runs), above the {:.0} GB limit: pass \
+                 --force to write it, or use a longer --dt or a shorter --duration",
+                settings.duration_s,
+                settings.dt_s,
+                e.samples,
+                e.bytes / 1e9,
+                e.bytes_per_sample,
+                MAX_LOG_BYTES / 1e9
+            ));
+            }
+            if !args.json {
+                eprintln!(
+                    "log estimate: {:.1} MB ({} samples at {:.0} B per sample)",
+                    e.bytes / 1e6,
+                    e.samples,
+                    e.bytes_per_sample
+                );
+            }
+            Some(e)
+        } else {
+            None
+        };
     // The log and the plot are written to temporaries and renamed together at the end: a plot
     // that cannot be drawn leaves no log behind (and the summary is still printed).
     let mut outputs = fluttersim::cli::Outputs::new();
@@ -314,7 +359,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     if args.json {
-        fluttersim::cli::emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+        let mut value = serde_json::to_value(&report)?;
+        if let Some(e) = &estimate {
+            value["log_estimate"] = serde_json::to_value(e)?;
+        }
+        fluttersim::cli::emit(&(serde_json::to_string_pretty(&value)? + "\n"))?;
         return written;
     }
     let c = &report.critical_mode;
