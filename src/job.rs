@@ -222,7 +222,8 @@ pub struct JobReport {
     /// Turbulence runs: the measured RMS of every output beside the prediction.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub turbulence: Option<TurbulenceStats>,
-    /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output.
+    /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output, and
+    /// the gust velocity last when the run has a gust ([`GUST_COLUMN`]).
     #[serde(skip)]
     pub history: Vec<Vec<f64>>,
     /// Names of the outputs in `history` (after t).
@@ -278,6 +279,7 @@ impl Recorder for Observer<'_> {
             let mut row = Vec::with_capacity(s.outputs.len() + 1);
             row.push(s.t_s);
             row.extend_from_slice(s.outputs);
+            row.extend(s.gust_m_s);
             self.history.push(row);
         }
         self.count += 1;
@@ -520,6 +522,9 @@ pub fn run(
 ) -> Result<JobReport, JobError> {
     run_with_progress(model, settings, interrupt, &mut |_, _| {})
 }
+
+/// The name of the gust velocity in [`JobReport::history_names`].
+pub const GUST_COLUMN: &str = "gust w";
 
 /// The sample counts of the two pilot runs [`estimate_log`] extrapolates from.
 pub const PILOT_SAMPLES: (u64, u64) = (1000, 3000);
@@ -796,10 +801,15 @@ pub fn run_with_progress(
             .chain(gust_fit.iter().flat_map(|g| g.report.warnings.iter()))
             .cloned()
             .collect(),
-        gust_fit_max_rel_error: gust_fit.map(|g| g.report.max_rel_error),
+        gust_fit_max_rel_error: gust_fit.as_ref().map(|g| g.report.max_rel_error),
         turbulence,
         history: observer.history,
-        history_names: ss.outputs().iter().map(|s| s.name.clone()).collect(),
+        history_names: ss
+            .outputs()
+            .iter()
+            .map(|s| s.name.clone())
+            .chain(gust_fit.is_some().then(|| GUST_COLUMN.to_string()))
+            .collect(),
     })
 }
 

@@ -297,17 +297,54 @@ pub fn vg_plot(
     })
 }
 
-/// One panel of a time plot: a y-axis label and the series drawn on it (name, column of the
-/// history rows).
+/// One panel of a [`time_plot`]: series `(name, column of the history)` on a y axis `label`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Panel {
     pub label: String,
     pub series: Vec<(String, usize)>,
+    /// Draw the predicted envelope `±A e^{σt}` around each series (not for an input).
+    pub envelope: bool,
 }
 
-/// Time histories (rows `[t, ...]`), one panel each, every series with the envelope `±A e^{σt}`
-/// of the predicted growth rate σ, A = max_t |y(t)| e^{−σt} (the envelope touches the response
-/// from outside).
+/// How [`time_plot`] draws the responses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AmplitudeScale {
+    /// The responses themselves.
+    #[default]
+    Linear,
+    /// log10 |y|, where the envelope of a growing or decaying mode is a straight line and the
+    /// first periods of a growing response are as visible as the last (inputs stay linear).
+    Log,
+}
+
+/// Decades below the largest |y| a log-amplitude panel shows at most.
+const LOG_DECADES: f64 = 12.0;
+/// Decades below the lowest point of the envelope a log-amplitude panel shows.
+const LOG_BELOW_ENVELOPE: f64 = 2.0;
+
+/// A tick label with the decimals the axis span `span` needs (three significant digits of it),
+/// and no "-0.0".
+fn tick(v: f64, span: f64) -> String {
+    let decimals = if span > 0.0 && span.is_finite() {
+        (2.0 - span.log10().floor()).clamp(0.0, 12.0) as usize
+    } else {
+        3
+    };
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        "0".to_string()
+    } else {
+        s
+    }
+}
+
+/// Time histories (rows `[t, ...]`), one panel each, every response series with the envelope
+/// `±A e^{σt}` of the predicted growth rate σ, A = max_t |y(t)| e^{−σt} (the envelope touches
+/// the response from outside), and a legend in the corner the response leaves free (upper left
+/// when it grows, upper right when it decays; below the envelope on a log scale).
 pub fn time_plot(
     path: &Path,
     title: &str,
@@ -315,31 +352,83 @@ pub fn time_plot(
     panels: &[Panel],
     history: &[Vec<f64>],
     sigma: f64,
+    scale: AmplitudeScale,
 ) -> Result<(), LogError> {
     let height = (250 * panels.len().max(1)) as u32;
     svg_file(path, (900, height.max(300)), Some(title), |root| {
         let areas = root.split_evenly((panels.len().max(1), 1));
         let (t0, t1) = range_of(history.iter().map(|r| r[0]));
         for (panel, area) in panels.iter().zip(areas.iter()) {
-            let envelope = |col: usize| -> Vec<(f64, f64)> {
-                let amp = history
+            let log = scale == AmplitudeScale::Log && panel.envelope;
+            let amp = |col: usize| {
+                history
                     .iter()
                     .map(|r| r[col].abs() * (-sigma * r[0]).exp())
                     .filter(|v| v.is_finite())
-                    .fold(0.0, f64::max);
-                history
-                    .iter()
-                    .map(|r| (r[0], amp * (sigma * r[0]).exp()))
-                    .collect()
+                    .fold(0.0, f64::max)
             };
-            let envs: Vec<Vec<(f64, f64)>> = panel.series.iter().map(|s| envelope(s.1)).collect();
+            let largest = panel
+                .series
+                .iter()
+                .flat_map(|s| history.iter().map(move |r| r[s.1].abs()))
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
+            // A log panel reaches LOG_DECADES below the response's largest value, and no
+            // further than LOG_BELOW_ENVELOPE below the lowest point of its envelope (the zero
+            // crossings dip to the floor).
+            let lowest_envelope = panel
+                .series
+                .iter()
+                .map(|s| {
+                    let a = amp(s.1);
+                    a * (sigma * t0.max(0.0)).exp().min((sigma * t1).exp())
+                })
+                .filter(|v| *v > 0.0 && v.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            let floor = (largest * 10f64.powf(-LOG_DECADES))
+                .max(lowest_envelope * 10f64.powf(-LOG_BELOW_ENVELOPE))
+                .min(largest);
+            // The value drawn: y, or log10 |y| clipped LOG_DECADES below the largest.
+            let shown = |v: f64| {
+                if log {
+                    v.abs().max(floor).max(f64::MIN_POSITIVE).log10()
+                } else {
+                    v
+                }
+            };
+            let envs: Vec<Vec<(f64, f64)>> = if panel.envelope {
+                panel
+                    .series
+                    .iter()
+                    .map(|s| {
+                        let a = amp(s.1);
+                        history
+                            .iter()
+                            .map(|r| (r[0], a * (sigma * r[0]).exp()))
+                            .collect()
+                    })
+                    .collect()
+            } else {
+                vec![Vec::new(); panel.series.len()]
+            };
             let (y0, y1) = range_of(
                 panel
                     .series
                     .iter()
-                    .flat_map(|s| history.iter().map(move |r| r[s.1]))
-                    .chain(envs.iter().flatten().flat_map(|e| [e.1, -e.1])),
+                    .flat_map(|s| history.iter().map(move |r| shown(r[s.1])))
+                    .chain(envs.iter().flatten().flat_map(|e| {
+                        if log {
+                            vec![shown(e.1)]
+                        } else {
+                            vec![e.1, -e.1]
+                        }
+                    })),
             );
+            let label = if log {
+                format!("log10 |{}|", panel.label)
+            } else {
+                panel.label.clone()
+            };
             let mut chart = ChartBuilder::on(area)
                 .margin(8)
                 .x_label_area_size(30)
@@ -349,14 +438,15 @@ pub fn time_plot(
             chart
                 .configure_mesh()
                 .x_desc(time_label)
-                .y_desc(panel.label.as_str())
+                .y_desc(label.as_str())
+                .y_label_formatter(&|v| tick(*v, y1 - y0))
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
             for (k, (name, col)) in panel.series.iter().enumerate() {
                 let colour = PALETTE[k % PALETTE.len()];
                 chart
                     .draw_series(LineSeries::new(
-                        history.iter().map(|r| (r[0], r[*col])),
+                        history.iter().map(|r| (r[0], shown(r[*col]))),
                         colour.stroke_width(1),
                     ))
                     .map_err(|e| plot_err(path, e))?
@@ -364,23 +454,45 @@ pub fn time_plot(
                     .legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
                     });
-                for sign in [1.0, -1.0] {
-                    chart
+                if !panel.envelope {
+                    continue;
+                }
+                let signs: &[f64] = if log { &[1.0] } else { &[1.0, -1.0] };
+                for (j, sign) in signs.iter().enumerate() {
+                    let drawn = chart
                         .draw_series(LineSeries::new(
-                            envs[k].iter().map(|e| (e.0, sign * e.1)),
+                            envs[k].iter().map(|e| (e.0, shown(sign * e.1))),
                             colour.mix(0.4).stroke_width(1),
                         ))
                         .map_err(|e| plot_err(path, e))?;
+                    if j == 0 {
+                        drawn
+                            .label(format!(
+                                "{name}: predicted envelope {}A e^(σt), σ = {sigma:.4}",
+                                if log { "" } else { "±" }
+                            ))
+                            .legend(move |(x, y)| {
+                                PathElement::new(
+                                    [(x, y), (x + 18, y)],
+                                    colour.mix(0.4).stroke_width(2),
+                                )
+                            });
+                    }
                 }
             }
-            if panel.series.len() > 1 {
-                chart
-                    .configure_series_labels()
-                    .border_style(BLACK)
-                    .background_style(WHITE.mix(0.8))
-                    .draw()
-                    .map_err(|e| plot_err(path, e))?;
-            }
+            chart
+                .configure_series_labels()
+                .position(match (log, sigma > 0.0) {
+                    (false, true) => SeriesLabelPosition::UpperLeft,
+                    (false, false) => SeriesLabelPosition::UpperRight,
+                    // Only the zero crossings dip far below the envelope.
+                    (true, true) => SeriesLabelPosition::LowerRight,
+                    (true, false) => SeriesLabelPosition::LowerLeft,
+                })
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.8))
+                .draw()
+                .map_err(|e| plot_err(path, e))?;
         }
         Ok(())
     })

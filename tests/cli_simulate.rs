@@ -617,3 +617,42 @@ fn long_runs_are_estimated_and_huge_ones_need_force() {
     no_partial_files(&d);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The time plot shows the gust on its own panel first, a legend on every panel (the response
+/// and its predicted envelope), and with `--plot-scale log` log10 |y| axes; no "-0" tick.
+#[test]
+fn time_plot_shows_the_gust_a_legend_and_a_log_scale() {
+    let d = tmpdir("time_plot");
+    let svg = |args: &[&str], name: &str| -> String {
+        let plot = d.join(name);
+        let mut all = vec![
+            "--speed",
+            "25",
+            "--out",
+            d.to_str().unwrap(),
+            "--plot",
+            plot.to_str().unwrap(),
+        ];
+        let log = d.join(format!("{name}.mcap"));
+        all[3] = log.to_str().unwrap();
+        all.extend_from_slice(args);
+        let o = simulate(&all);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(&plot).unwrap()
+    };
+    let gust = svg(&["--input", "gust-1cos"], "gust.svg");
+    // plotters writes each text on a line of its own.
+    let first_panel = gust.find("\ngust w (m/s)\n").expect("a gust panel");
+    assert!(first_panel < gust.find("\nh (m)\n").expect("an h panel"));
+    assert!(gust.contains("h: predicted envelope ±A e^(σt), σ = 1.3466"));
+    assert!(
+        !gust.contains("\n-0\n") && !gust.contains("\n-0.0\n") && !gust.contains("\n-0.00\n"),
+        "a -0 tick"
+    );
+    let impulse = svg(&[], "impulse.svg");
+    assert!(!impulse.contains("gust w"));
+    assert!(impulse.contains("\nh\n"), "a legend for one series");
+    let log = svg(&["--plot-scale", "log"], "log.svg");
+    assert!(log.contains("log10 |h (m)|") && log.contains("predicted envelope A e^(σt)"));
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -40,6 +40,12 @@ enum IntegratorArg {
     Dopri5,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PlotScaleArg {
+    Linear,
+    Log,
+}
+
 /// Impulse or gust response of a model at one airspeed, written to an MCAP log for Foxglove.
 #[derive(Debug, Parser)]
 #[command(version, allow_negative_numbers = true)]
@@ -103,6 +109,10 @@ struct Args {
     /// Also draw h, θ, lift and moment against time with the predicted envelope (SVG).
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// The responses of --plot: linear, or log (log10 |y|, where the envelope of a growing
+    /// mode is a straight line and its first periods are visible).
+    #[arg(long, value_enum, default_value_t = PlotScaleArg::Linear)]
+    plot_scale: PlotScaleArg,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -338,9 +348,13 @@ fn run(args: Args) -> anyhow::Result<()> {
             tmp,
             &title,
             &format!("t ({})", units.time()),
-            &time_panels(&model),
+            &time_panels(&model, &report.history_names),
             &report.history,
             report.predicted_growth_rate,
+            match args.plot_scale {
+                PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
+                PlotScaleArg::Log => plot::AmplitudeScale::Log,
+            },
         )
         .with_context(|| {
             format!(
@@ -478,7 +492,7 @@ fn run(args: Args) -> anyhow::Result<()> {
 /// The panels of the time plot: each displacement output and each load on its own panel for a
 /// small model (a section: h, θ, lift, moment), all displacements on one and all loads on
 /// another for a larger one.
-fn time_panels(model: &Model) -> Vec<Panel> {
+fn time_panels(model: &Model, names: &[String]) -> Vec<Panel> {
     let io = model.system().io();
     let no = io.outputs().len();
     let label = |s: &fluttersim::system::Signal| {
@@ -494,17 +508,19 @@ fn time_panels(model: &Model) -> Vec<Panel> {
         .enumerate()
         .map(|(i, s)| (s.name.clone(), 1 + 2 * no + i))
         .collect();
-    if no + loads.len() <= 6 {
+    let mut panels: Vec<Panel> = if no + loads.len() <= 6 {
         io.outputs()
             .iter()
             .enumerate()
             .map(|(i, s)| Panel {
                 label: label(s),
                 series: vec![(s.name.clone(), 1 + i)],
+                envelope: true,
             })
             .chain(io.loads().iter().zip(&loads).map(|(s, l)| Panel {
                 label: label(s),
                 series: vec![l.clone()],
+                envelope: true,
             }))
             .collect()
     } else {
@@ -517,11 +533,26 @@ fn time_panels(model: &Model) -> Vec<Panel> {
                     .enumerate()
                     .map(|(i, s)| (s.name.clone(), 1 + i))
                     .collect(),
+                envelope: true,
             },
             Panel {
                 label: "loads".into(),
                 series: loads,
+                envelope: true,
             },
         ]
+    };
+    // The input first, on its own axis: what the structure responds to.
+    if let Some(col) = names.iter().position(|n| n == job::GUST_COLUMN) {
+        let unit = model.system().units().speed();
+        panels.insert(
+            0,
+            Panel {
+                label: format!("gust w ({unit})"),
+                series: vec![("gust w".into(), 1 + col)],
+                envelope: false,
+            },
+        );
     }
+    panels
 }
