@@ -226,6 +226,89 @@ pub fn impulse_response_fft(
     })
 }
 
+/// A peak of an FRF magnitude at a structural mode.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Resonance {
+    /// The mode (its wind-off name).
+    pub mode: String,
+    /// Frequency of the peak (rad/s).
+    pub frequency: f64,
+    pub magnitude: f64,
+}
+
+/// Narrowest band (a fraction of the mode's frequency) a peak is looked for in around a mode,
+/// for lightly damped modes whose half-power band is narrower than the grid resolves.
+pub const MIN_RESONANCE_BAND: f64 = 0.02;
+
+/// The peaks of `|values|` that are resonances: for each mode `(name, ω_m, ζ_m)`, the local
+/// maximum nearest ω_m inside its half-power band |ω − ω_m| ≤ max(|ζ_m|, 2 %)·ω_m (and two grid
+/// steps); then the other local maxima, which are not at a mode (the shoulders beside a zero of
+/// the FRF near a mode, e.g. θ/M of a section around the plunge mode).
+pub fn resonances(
+    omegas: &[f64],
+    values: &[f64],
+    modes: &[(String, f64, f64)],
+) -> (Vec<Resonance>, Vec<(f64, f64)>) {
+    let all = peaks(omegas, values);
+    let step = if omegas.len() > 1 {
+        (omegas[omegas.len() - 1] - omegas[0]) / (omegas.len() - 1) as f64
+    } else {
+        0.0
+    };
+    let mut used = vec![false; all.len()];
+    let mut found = Vec::new();
+    for (name, w, zeta) in modes {
+        let band = (zeta.abs().max(MIN_RESONANCE_BAND) * w).max(2.0 * step);
+        let best = all
+            .iter()
+            .enumerate()
+            .filter(|(i, p)| !used[*i] && (p.0 - w).abs() <= band)
+            .min_by(|a, b| (a.1 .0 - w).abs().total_cmp(&(b.1 .0 - w).abs()));
+        if let Some((i, p)) = best {
+            used[i] = true;
+            found.push(Resonance {
+                mode: name.clone(),
+                frequency: p.0,
+                magnitude: p.1,
+            });
+        }
+    }
+    found.sort_by(|a, b| a.frequency.total_cmp(&b.frequency));
+    let others = all
+        .into_iter()
+        .zip(used)
+        .filter(|(_, u)| !u)
+        .map(|(p, _)| p)
+        .collect();
+    (found, others)
+}
+
+/// The phase of `values` in degrees, unwrapped: no jump of more than 180° between neighbours
+/// (starting in (−180°, 180°]).
+pub fn unwrapped_phase_deg(values: impl IntoIterator<Item = Complex64>) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    for z in values {
+        let mut p = z.arg().to_degrees();
+        if let Some(&prev) = out.last() {
+            p += 360.0 * ((prev - p) / 360.0).round();
+        }
+        out.push(p);
+    }
+    out
+}
+
+/// Shifts the unwrapped phase `values` by whole turns to agree with `reference` at index `at`
+/// (e.g. the RFA's phase onto the exact one at the largest response: two unwrapped curves that
+/// start at a zero of the FRF may otherwise differ by 360°).
+pub fn align_phase_deg(reference: &[f64], values: &mut [f64], at: usize) {
+    if let (Some(r), Some(v)) = (reference.get(at), values.get(at)) {
+        let turns = ((r - v) / 360.0).round();
+        if turns.is_finite() && turns != 0.0 {
+            values.iter_mut().for_each(|p| *p += 360.0 * turns);
+        }
+    }
+}
+
 /// Local maxima of `|values|` on an increasing grid, refined by a parabola through the three
 /// samples around each: `(ω, |G|)` pairs.
 pub fn peaks(omegas: &[f64], values: &[f64]) -> Vec<(f64, f64)> {
@@ -245,4 +328,41 @@ pub fn peaks(omegas: &[f64], values: &[f64]) -> Vec<(f64, f64)> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A two-mode magnitude with a shoulder: the peak at the mode is a resonance, the shoulder
+    /// 30 % away is not, and a mode without a peak in its band has none.
+    #[test]
+    fn resonances_are_the_peaks_at_modes() {
+        let omegas: Vec<f64> = (0..=1000).map(|i| i as f64 * 0.1).collect();
+        let bump = |w: f64, w0: f64, z: f64| {
+            1.0 / (((w0 * w0 - w * w).powi(2) + (2.0 * z * w0 * w).powi(2)).sqrt())
+        };
+        let values: Vec<f64> = omegas
+            .iter()
+            .map(|&w| bump(w, 30.0, 0.05) + 0.5 * bump(w, 39.0, 0.02))
+            .collect();
+        let modes = [("a".to_string(), 30.0, 0.05), ("b".to_string(), 60.0, 0.05)];
+        let (found, others) = resonances(&omegas, &values, &modes);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(found[0].mode, "a");
+        assert!((found[0].frequency - 30.0).abs() < 0.2, "{found:?}");
+        assert_eq!(others.len(), 1, "{others:?}");
+        assert!((others[0].0 - 39.0).abs() < 0.2, "{others:?}");
+    }
+
+    #[test]
+    fn phase_unwraps_through_180_degrees() {
+        let z: Vec<Complex64> = (0..8)
+            .map(|i| Complex64::from_polar(1.0, -(i as f64) * 1.0))
+            .collect();
+        let p = unwrapped_phase_deg(z);
+        for (i, v) in p.iter().enumerate() {
+            assert!((v + (i as f64).to_degrees()).abs() < 1e-9, "{p:?}");
+        }
+    }
 }

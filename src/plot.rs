@@ -322,6 +322,27 @@ const LOG_DECADES: f64 = 12.0;
 /// Decades below the lowest point of the envelope a log-amplitude panel shows.
 const LOG_BELOW_ENVELOPE: f64 = 2.0;
 
+/// Of the four corners of a chart, the one with the fewest of `points` (coordinates scaled to
+/// [0, 1] on both axes, as drawn) in a legend-sized box (40 % of the width, 30 % of the height).
+fn free_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosition {
+    let corners = [
+        (SeriesLabelPosition::LowerLeft, 0.0, 0.0),
+        (SeriesLabelPosition::LowerRight, 0.6, 0.0),
+        (SeriesLabelPosition::UpperLeft, 0.0, 0.7),
+        (SeriesLabelPosition::UpperRight, 0.6, 0.7),
+    ];
+    let mut count = [0usize; 4];
+    for (x, y) in points {
+        for (k, (_, x0, y0)) in corners.iter().enumerate() {
+            if (*x0..=x0 + 0.4).contains(&x) && (*y0..=y0 + 0.3).contains(&y) {
+                count[k] += 1;
+            }
+        }
+    }
+    let best = (0..4).min_by_key(|&k| count[k]).unwrap_or(0);
+    corners[best].0.clone()
+}
+
 /// A tick label with the decimals the axis span `span` needs (three significant digits of it),
 /// and no "-0.0".
 fn tick(v: f64, span: f64) -> String {
@@ -506,6 +527,7 @@ pub fn frf_plot(
     title: &str,
     omegas: &[f64],
     pairs: &[(String, usize, usize)],
+    units: &[String],
     exact: &[nalgebra::DMatrix<num_complex::Complex64>],
     rfa: &[nalgebra::DMatrix<num_complex::Complex64>],
 ) -> Result<(), LogError> {
@@ -525,14 +547,21 @@ pub fn frf_plot(
                     .map(|(w, m)| (*w, m[(r, c)].norm().max(f64::MIN_POSITIVE)))
                     .collect()
             };
+            // Unwrapped: a phase passing −180° continues instead of jumping to +180°.
             let phase = |g: &[nalgebra::DMatrix<num_complex::Complex64>]| -> Vec<(f64, f64)> {
                 omegas
                     .iter()
-                    .zip(g)
-                    .map(|(w, m)| (*w, m[(r, c)].arg().to_degrees()))
+                    .copied()
+                    .zip(crate::frf::unwrapped_phase_deg(g.iter().map(|m| m[(r, c)])))
                     .collect()
             };
+            let unit = units.get(p).filter(|u| !u.is_empty());
             let (me, mr) = (mag(exact), mag(rfa));
+            let largest = me
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
+                .map_or(0, |(i, _)| i);
             let hi = me
                 .iter()
                 .chain(&mr)
@@ -548,7 +577,13 @@ pub fn frf_plot(
                 .fold(f64::INFINITY, f64::min)
                 .max(hi * 1e-6);
             let mut chart = ChartBuilder::on(&panels[2 * p])
-                .caption(format!("|{name}|"), ("sans-serif", 14))
+                .caption(
+                    match unit {
+                        Some(u) => format!("|{name}| ({u})"),
+                        None => format!("|{name}|"),
+                    },
+                    ("sans-serif", 14),
+                )
                 .margin(6)
                 .x_label_area_size(28)
                 .y_label_area_size(70)
@@ -557,47 +592,70 @@ pub fn frf_plot(
             chart
                 .configure_mesh()
                 .x_desc("omega (rad/s)")
+                .y_desc(unit.map_or("magnitude".to_string(), |u| format!("magnitude ({u})")))
                 .y_labels(6)
                 .y_label_formatter(&|v| format!("{v:.1e}"))
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
             chart
-                .draw_series(LineSeries::new(me, PALETTE[0].stroke_width(2)))
+                .draw_series(LineSeries::new(me.clone(), PALETTE[0].stroke_width(2)))
                 .map_err(|e| plot_err(path, e))?
                 .label("exact Theodorsen")
                 .legend(|(x, y)| {
                     PathElement::new([(x, y), (x + 18, y)], PALETTE[0].stroke_width(2))
                 });
             chart
-                .draw_series(LineSeries::new(mr, PALETTE[1].stroke_width(1)))
+                .draw_series(LineSeries::new(mr.clone(), PALETTE[1].stroke_width(1)))
                 .map_err(|e| plot_err(path, e))?
                 .label("RFA state space")
                 .legend(|(x, y)| {
                     PathElement::new([(x, y), (x + 18, y)], PALETTE[1].stroke_width(1))
                 });
+            // The corner the curves leave free (log magnitude, as drawn).
+            let corner = free_corner(me.iter().chain(&mr).map(|q| {
+                (
+                    (q.0 - w0) / (w1 - w0),
+                    (q.1 / (lo * 0.8)).log10() / (1.5625 * hi / lo).log10(),
+                )
+            }));
             chart
                 .configure_series_labels()
+                .position(corner)
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
+            let (pe, mut pr) = (phase(exact), phase(rfa));
+            let mut shifted: Vec<f64> = pr.iter().map(|q| q.1).collect();
+            crate::frf::align_phase_deg(
+                &pe.iter().map(|q| q.1).collect::<Vec<_>>(),
+                &mut shifted,
+                largest,
+            );
+            pr.iter_mut().zip(shifted).for_each(|(q, v)| q.1 = v);
+            let (p0, p1) = range_of(pe.iter().chain(&pr).map(|q| q.1));
             let mut chart = ChartBuilder::on(&panels[2 * p + 1])
-                .caption(format!("phase of {name} (deg)"), ("sans-serif", 14))
+                .caption(
+                    format!("phase of {name} (deg, unwrapped)"),
+                    ("sans-serif", 14),
+                )
                 .margin(6)
                 .x_label_area_size(28)
                 .y_label_area_size(50)
-                .build_cartesian_2d(w0..w1, -180.0..180.0)
+                .build_cartesian_2d(w0..w1, p0..p1)
                 .map_err(|e| plot_err(path, e))?;
             chart
                 .configure_mesh()
                 .x_desc("omega (rad/s)")
+                .y_desc("phase (deg)")
+                .y_label_formatter(&|v| tick(*v, p1 - p0))
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
             chart
-                .draw_series(LineSeries::new(phase(exact), PALETTE[0].stroke_width(2)))
+                .draw_series(LineSeries::new(pe, PALETTE[0].stroke_width(2)))
                 .map_err(|e| plot_err(path, e))?;
             chart
-                .draw_series(LineSeries::new(phase(rfa), PALETTE[1].stroke_width(1)))
+                .draw_series(LineSeries::new(pr, PALETTE[1].stroke_width(1)))
                 .map_err(|e| plot_err(path, e))?;
         }
         Ok(())

@@ -70,3 +70,94 @@ fn unstable_speed_and_bad_options_fail() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// At 15 m/s (plunge 30.24 rad/s, pitch 54.81 rad/s): every listed peak is at a mode and named
+/// after it; θ/M has no plunge peak (a zero of the FRF sits there) and its shoulders at 20.8
+/// and 32.4 rad/s are listed apart; the CSV phases are unwrapped (no step over 180° between
+/// rows); the plot carries the FRF units; a plot that cannot be written leaves neither the log
+/// nor the CSV behind.
+#[test]
+fn peaks_are_resonances_phases_unwrap_and_outputs_are_all_or_nothing() {
+    let d = std::env::temp_dir().join(format!("fluttersim-cli-frf-peaks-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let (mcap, csv, svg) = (d.join("fft.mcap"), d.join("frf.csv"), d.join("frf.svg"));
+    let args = |plot: &str| {
+        vec![
+            "--speed".to_string(),
+            "15".into(),
+            "--out".into(),
+            mcap.to_str().unwrap().into(),
+            "--csv".into(),
+            csv.to_str().unwrap().into(),
+            "--plot".into(),
+            plot.into(),
+            "--json".into(),
+        ]
+    };
+    let a = args(svg.to_str().unwrap());
+    let o = frf(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let modes: Vec<(String, f64)> = v["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            (
+                m["name"].as_str().unwrap().to_string(),
+                m["frequency"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    for (pair, peaks) in v["peaks"].as_object().unwrap() {
+        for p in peaks.as_array().unwrap() {
+            let (_, w) = modes
+                .iter()
+                .find(|(n, _)| n == p["mode"].as_str().unwrap())
+                .expect("a named mode");
+            let f = p["frequency"].as_f64().unwrap();
+            assert!((f - w).abs() <= 0.06 * w, "{pair}: {p} vs {w}");
+        }
+    }
+    let tm = v["peaks"]["theta/pitch_moment"].as_array().unwrap();
+    assert_eq!(tm.len(), 1, "{tm:?}");
+    assert_eq!(tm[0]["mode"], "pitch");
+    let others: Vec<f64> = v["other_maxima"]["theta/pitch_moment"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["frequency"].as_f64().unwrap())
+        .collect();
+    assert!(others.iter().any(|w| (w - 32.43).abs() < 0.1), "{others:?}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    for col in (2..rows[0].len()).step_by(2) {
+        for w in rows.windows(2) {
+            assert!((w[1][col] - w[0][col]).abs() < 180.0, "column {col}: {w:?}");
+        }
+    }
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        plot.contains("|h/plunge_force| (m/(N/m))"),
+        "units on the plot"
+    );
+    assert!(plot.contains("(deg, unwrapped)"));
+    // All or nothing.
+    for f in [&mcap, &csv, &svg] {
+        std::fs::remove_file(f).unwrap();
+    }
+    let a = args("/no/such/dir/frf.svg");
+    let o = frf(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(!mcap.exists() && !csv.exists());
+    assert_eq!(
+        std::fs::read_dir(&d).unwrap().count(),
+        0,
+        "no temporaries left"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -10,7 +10,9 @@ use anyhow::{anyhow, Context};
 use clap::Parser;
 use serde_json::json;
 
-use fluttersim::frf::{exact_frf, impulse_response_fft, peaks, rfa_frf};
+use fluttersim::frf::{
+    align_phase_deg, exact_frf, impulse_response_fft, resonances, rfa_frf, unwrapped_phase_deg,
+};
 use fluttersim::job::InputKind;
 use fluttersim::linalg::eigenvalues_real;
 use fluttersim::log::{common_metadata, write_atomically, McapRecorder, RecorderOptions};
@@ -199,8 +201,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     settings.insert("dt_s".to_string(), dt.to_string());
     settings.insert("duration_s".to_string(), duration.to_string());
     settings.insert("fft_points".to_string(), fft.points.to_string());
+    // The log, the CSV and the plot are staged and renamed together at the end: one that
+    // fails leaves none of the others behind.
+    let mut outputs = fluttersim::cli::Outputs::new();
+    let log_tmp = outputs.stage(&out)?;
     let mut log = McapRecorder::create(
-        &out,
+        &log_tmp,
         &common_metadata(&model, settings),
         &[],
         system,
@@ -227,15 +233,29 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let summary = log.finish()?;
 
+    // Peaks at the structural modes only; the other local maxima are listed apart.
+    let mode_bands: Vec<(String, f64, f64)> = modes
+        .iter()
+        .map(|m| (m.name.clone(), m.frequency, m.damping))
+        .collect();
     let mut table_peaks = serde_json::Map::new();
+    let mut other_maxima = serde_json::Map::new();
     for (name, r, c) in &pairs {
         let mag: Vec<f64> = exact.iter().map(|g| g[(*r, *c)].norm()).collect();
-        let pk: Vec<serde_json::Value> = peaks(&omegas, &mag)
-            .iter()
-            .map(|(w, m)| json!({"frequency": w, "magnitude": m}))
-            .collect();
-        table_peaks.insert(name.clone(), serde_json::Value::Array(pk));
+        let (found, others) = resonances(&omegas, &mag, &mode_bands);
+        table_peaks.insert(name.clone(), serde_json::to_value(&found)?);
+        other_maxima.insert(
+            name.clone(),
+            others
+                .iter()
+                .map(|(w, m)| json!({"frequency": w, "magnitude": m}))
+                .collect(),
+        );
     }
+    let units: Vec<String> = pairs
+        .iter()
+        .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
+        .collect();
     if let Some(path) = &args.csv {
         let mut s = String::from("omega");
         for (n, _, _) in &pairs {
@@ -245,22 +265,33 @@ fn run(args: Args) -> anyhow::Result<()> {
             )?;
         }
         s.push('\n');
+        // Phases unwrapped along ω (no 360° jumps), as a Bode plot shows them.
+        let phases: Vec<(Vec<f64>, Vec<f64>)> = pairs
+            .iter()
+            .map(|(_, r, c)| {
+                let pe = unwrapped_phase_deg(exact.iter().map(|g| g[(*r, *c)]));
+                let mut pa = unwrapped_phase_deg(rfa.iter().map(|g| g[(*r, *c)]));
+                let largest = (0..exact.len())
+                    .max_by(|&a, &b| {
+                        exact[a][(*r, *c)]
+                            .norm()
+                            .total_cmp(&exact[b][(*r, *c)].norm())
+                    })
+                    .unwrap_or(0);
+                align_phase_deg(&pe, &mut pa, largest);
+                (pe, pa)
+            })
+            .collect();
         for (i, w) in omegas.iter().enumerate() {
             write!(s, "{w}")?;
-            for (_, r, c) in &pairs {
+            for ((_, r, c), (pe, pa)) in pairs.iter().zip(&phases) {
                 let (e, a) = (exact[i][(*r, *c)], rfa[i][(*r, *c)]);
-                write!(
-                    s,
-                    ",{},{},{},{}",
-                    e.norm(),
-                    e.arg().to_degrees(),
-                    a.norm(),
-                    a.arg().to_degrees()
-                )?;
+                write!(s, ",{},{},{},{}", e.norm(), pe[i], a.norm(), pa[i])?;
             }
             s.push('\n');
         }
-        write_atomically(path, s.as_bytes())
+        let tmp = outputs.stage(path)?;
+        write_atomically(&tmp, s.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(path) = &args.plot {
@@ -269,9 +300,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             model.name(),
             fit.realization.n_lags()
         );
-        plot::frf_plot(path, &title, &omegas, &pairs, &exact, &rfa)
+        let tmp = outputs.stage(path)?;
+        plot::frf_plot(&tmp, &title, &omegas, &pairs, &units, &exact, &rfa)
             .with_context(|| format!("drawing {}", path.display()))?;
     }
+    outputs.commit()?;
     let report = json!({
         "model": model.name(),
         "speed": speed,
@@ -280,7 +313,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         "fft_points": fft.points,
         "record_s": fft.points as f64 * fft.dt_s,
         "peaks": table_peaks,
-        "out": summary.path,
+        "other_maxima": other_maxima,
+        "out": out,
         "messages": summary.messages,
         "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(),
                 "aero_states": fit.realization.aero_states(),
@@ -318,9 +352,37 @@ fn run(args: Args) -> anyhow::Result<()> {
             .as_array()
             .into_iter()
             .flatten()
-            .map(|p| format!("{:.4} rad/s", p["frequency"].as_f64().unwrap_or(f64::NAN)))
+            .map(|p| {
+                format!(
+                    "{:.4} rad/s ({})",
+                    p["frequency"].as_f64().unwrap_or(f64::NAN),
+                    p["mode"].as_str().unwrap_or("?")
+                )
+            })
             .collect();
-        writeln!(t, "peaks      |{name}|: {}", list.join(", "))?;
+        let others: Vec<String> = other_maxima[name]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|p| format!("{:.4}", p["frequency"].as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        writeln!(
+            t,
+            "peaks      |{name}|: {}{}",
+            if list.is_empty() {
+                "none at a mode".to_string()
+            } else {
+                list.join(", ")
+            },
+            if others.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; other maxima {} rad/s (not at a mode: beside a zero of this FRF)",
+                    others.join(", ")
+                )
+            }
+        )?;
     }
     writeln!(
         t,
@@ -331,9 +393,23 @@ fn run(args: Args) -> anyhow::Result<()> {
     writeln!(
         t,
         "log        {} ({} messages)",
-        summary.path.display(),
+        out.display(),
         summary.messages
     )?;
     fluttersim::cli::emit(&t)?;
     Ok(())
+}
+
+/// The unit of an FRF output/input, e.g. `m/N` for h per plunge force (N per m of span:
+/// `m/(N/m)`); empty when either is unitless.
+fn frf_unit(output: &str, input: &str) -> String {
+    match (output.is_empty(), input.is_empty()) {
+        (true, true) => String::new(),
+        (false, true) => output.to_string(),
+        (true, false) => format!("1/({input})"),
+        (false, false) if input.contains('/') || input.contains(' ') => {
+            format!("{output}/({input})")
+        }
+        (false, false) => format!("{output}/{input}"),
+    }
 }
