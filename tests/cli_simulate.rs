@@ -331,6 +331,8 @@ fn interrupt_with(signal: &str) {
             "--out",
             out.to_str().unwrap(),
             "--json",
+            // about 27 GB if it ran to the end
+            "--force",
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -11,7 +11,7 @@ use clap::{Parser, ValueEnum};
 
 use fluttersim::job::{self, InputKind, JobSettings};
 use fluttersim::plot::Panel;
-use fluttersim::sim::{Gust, Integrator};
+use fluttersim::sim::{Gust, Integrator, MAX_SAMPLES};
 use fluttersim::turbulence::{Spectrum, DEFAULT_SCALE_LENGTH_M};
 use fluttersim::{plot, Model};
 
@@ -270,15 +270,16 @@ fn run(args: Args) -> anyhow::Result<()> {
         out: PathBuf::new(),
     };
     // Long runs: the log's size first, and a refusal above the limit unless --force.
-    let estimate =
-        if (settings.duration_s / settings.dt_s).round() as u64 + 1 >= ESTIMATE_FROM_SAMPLES {
-            let probe = JobSettings {
-                out: out.clone(),
-                ..settings.clone()
-            };
-            let e = job::estimate_log(&model, &probe).context("estimating the log size")?;
-            if e.bytes > MAX_LOG_BYTES && !args.force {
-                return Err(anyhow!(
+    let requested = (settings.duration_s / settings.dt_s).round() + 1.0;
+    // (Beyond the simulator's own limit the run is refused by its validation, with its message.)
+    let estimate = if requested >= ESTIMATE_FROM_SAMPLES as f64 && requested <= MAX_SAMPLES as f64 {
+        let probe = JobSettings {
+            out: out.clone(),
+            ..settings.clone()
+        };
+        let e = job::estimate_log(&model, &probe).context("estimating the log size")?;
+        if e.bytes > MAX_LOG_BYTES && !args.force {
+            return Err(anyhow!(
                 "--duration {} s at --dt {} s: {} samples make a log of about {:.2} GB ({:.0} B \
                  per sample, measured on two short pilot runs), above the {:.0} GB limit: pass \
                  --force to write it, or use a longer --dt or a shorter --duration",
@@ -289,19 +290,19 @@ fn run(args: Args) -> anyhow::Result<()> {
                 e.bytes_per_sample,
                 MAX_LOG_BYTES / 1e9
             ));
-            }
-            if !args.json {
-                eprintln!(
-                    "log estimate: {:.1} MB ({} samples at {:.0} B per sample)",
-                    e.bytes / 1e6,
-                    e.samples,
-                    e.bytes_per_sample
-                );
-            }
-            Some(e)
-        } else {
-            None
-        };
+        }
+        if !args.json {
+            eprintln!(
+                "log estimate: {:.1} MB ({} samples at {:.0} B per sample)",
+                e.bytes / 1e6,
+                e.samples,
+                e.bytes_per_sample
+            );
+        }
+        Some(e)
+    } else {
+        None
+    };
     // The log and the plot are written to temporaries and renamed together at the end: a plot
     // that cannot be drawn leaves no log behind (and the summary is still printed).
     let mut outputs = fluttersim::cli::Outputs::new();
