@@ -601,3 +601,53 @@ fn suspicious_sweeps_and_k_ranges_warn() {
         assert_eq!(json["warnings"], serde_json::json!([]), "{args:?}");
     }
 }
+
+/// The same physical mode has the same name in every method: the determinant's points are
+/// named after the mode p-k follows from wind-off to them (the default wing's flutter is on
+/// the determinant's "pitch" k-branch but is the plunge mode followed in speed, as p-k and the
+/// state space call it), with a note where the k-branch differs.
+#[test]
+fn every_method_names_the_flutter_mode_alike() {
+    for model in [
+        "models/wind_tunnel_wing.json",
+        "models/hodges_pierce.json",
+        "models/ha145a_cg45.json",
+        "models/dimitriadis_book.json",
+        "models/goland.json",
+    ] {
+        let names = |method: &str| -> Vec<(f64, String)> {
+            json_of(&["--model", model, "--method", method, "--json"])["flutter"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|p| p["onset"] != serde_json::json!(false))
+                .map(|p| {
+                    (
+                        p["speed"].as_f64().unwrap(),
+                        p["mode"].as_str().unwrap().to_string(),
+                    )
+                })
+                .collect()
+        };
+        let det = names("determinant");
+        for method in ["pk", "statespace"] {
+            let other = names(method);
+            let first = &other
+                .first()
+                .unwrap_or_else(|| panic!("{model} {method}: flutter"));
+            let same = det
+                .iter()
+                .min_by(|a, b| (a.0 - first.0).abs().total_cmp(&(b.0 - first.0).abs()))
+                .expect("a determinant point");
+            assert!(
+                (same.0 / first.0 - 1.0).abs() < 1e-2,
+                "{model}: {same:?} vs {first:?}"
+            );
+            assert_eq!(same.1, first.1, "{model}: determinant vs {method}");
+        }
+    }
+    let v = json_of(&["--method", "determinant", "--json"]);
+    assert_eq!(v["k_branches"], serde_json::json!(["pitch"]));
+    assert_eq!(v["flutter"][0]["mode"], "plunge");
+    assert!(v["notes"][0].as_str().unwrap().contains("k-branch"));
+}

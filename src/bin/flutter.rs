@@ -13,7 +13,7 @@ use serde_json::json;
 use fluttersim::io::f06::{flutter_summary, F06Condition};
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
-use fluttersim::stability::pk::{flutter_mode_shapes, pk_sweep};
+use fluttersim::stability::pk::{flutter_mode_shapes, name_by_continuation, pk_sweep};
 use fluttersim::stability::sweep::statespace_sweep;
 use fluttersim::stability::{DivergencePoint, FlutterPoint, ModeTable};
 use fluttersim::system::Visual;
@@ -165,6 +165,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         return Err(anyhow!("--k-range applies to --method determinant only"));
     }
     let mut warnings = sweep.warnings();
+    let mut notes: Vec<String> = Vec::new();
     let system = model.system();
     let static_divergence = divergence_speeds(system).context("static divergence")?;
     let mut rfa_line: Option<String> = None;
@@ -180,14 +181,33 @@ fn run(args: Args) -> anyhow::Result<()> {
                     outside_k_range(system, &settings, &all).context("flutter determinant")?,
                 );
             }
+            let in_range: Vec<FlutterPoint> = all
+                .into_iter()
+                .filter(|p| p.speed >= sweep.start() && p.speed <= sweep.stop())
+                .collect();
+            // Named as p-k and the state space name them (the mode followed in speed from
+            // wind-off); the determinant's own branch names (followed in k) are kept apart.
+            let flutter = name_by_continuation(system, &in_range)
+                .context("naming the flutter points by p-k continuation")?;
+            let k_branches: Vec<&str> = in_range.iter().map(|p| p.mode.as_str()).collect();
+            if let Some((p, q)) = in_range
+                .iter()
+                .zip(&flutter)
+                .find(|(p, q)| p.mode != q.mode)
+            {
+                notes.push(format!(
+                    "the point at U = {:.4} is on the k-branch that starts at the {} wind-off \
+                     frequency (the determinant follows its branches in k, from k = {} down); \
+                     followed in speed from wind-off, as p-k and the state space do, it is the {} \
+                     mode",
+                    p.speed, p.mode, settings.k_max, q.mode
+                ));
+            }
             Outcome {
-                flutter: all
-                    .into_iter()
-                    .filter(|p| p.speed >= sweep.start() && p.speed <= sweep.stop())
-                    .collect(),
+                flutter,
                 divergence: static_divergence,
                 table: None,
-                extra: json!({"k_range": [settings.k_min, settings.k_max]}),
+                extra: json!({"k_range": [settings.k_min, settings.k_max], "k_branches": k_branches}),
             }
         }
         Method::Pk => {
@@ -280,6 +300,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         out["density"] = json!(model.system().density());
         out["warnings"] = json!(warnings);
+        out["notes"] = json!(notes);
         if let Some(m) = &dive {
             out["dive_speed"] = m.clone();
         }
@@ -351,6 +372,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         args.method,
         model.system().units(),
     )?;
+    for n in &notes {
+        writeln!(text, "note    {n}")?;
+    }
     if let Some(m) = &dive {
         let units = model.system().units().speed();
         write!(

@@ -444,6 +444,45 @@ pub fn flutter_mode_shapes(
         .collect()
 }
 
+/// Speeds of the p-k sweep that follows the modes from wind-off to a point in
+/// [`name_by_continuation`].
+pub const CONTINUATION_SPEEDS: usize = 100;
+
+/// The names of `points` (zero-damping points found by a method that does not follow modes
+/// in speed, such as the flutter determinant, whose branches are followed in k and named at
+/// the largest k) as p-k and the state-space sweep name them: after the wind-off mode whose p-k
+/// branch, followed in speed from U/100 to the point's speed, reaches the point (the root
+/// nearest iω there). Returns the renamed points.
+pub fn name_by_continuation(
+    system: &AeroelasticSystem,
+    points: &[FlutterPoint],
+) -> Result<Vec<FlutterPoint>, StabilityError> {
+    points
+        .iter()
+        .map(|p| {
+            let speeds: Vec<f64> = (1..=CONTINUATION_SPEEDS)
+                .map(|i| p.speed * i as f64 / CONTINUATION_SPEEDS as f64)
+                .collect();
+            let sweep = pk_sweep(system, &speeds)?;
+            let at = Complex64::new(0.0, p.frequency);
+            let name = sweep
+                .roots
+                .last()
+                .and_then(|row| {
+                    row.iter()
+                        .enumerate()
+                        .min_by(|a, b| (a.1.p - at).norm().total_cmp(&(b.1.p - at).norm()))
+                })
+                .map(|(j, _)| sweep.mode_names[j].clone())
+                .unwrap_or_else(|| p.mode.clone());
+            Ok(FlutterPoint {
+                mode: name,
+                ..p.clone()
+            })
+        })
+        .collect()
+}
+
 /// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,
 /// with every zero crossing of a damping refined to [`CROSSING_RTOL`] and checked.
 pub fn pk_sweep(system: &AeroelasticSystem, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
