@@ -41,6 +41,7 @@ pub mod aero;
 pub mod atmosphere;
 pub mod cli;
 pub mod error;
+pub mod flight;
 pub mod frf;
 pub mod ident;
 pub mod io;

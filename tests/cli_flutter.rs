@@ -651,3 +651,67 @@ fn every_method_names_the_flutter_mode_alike() {
     assert_eq!(v["flutter"][0]["mode"], "plunge");
     assert!(v["notes"][0].as_str().unwrap().contains("k-branch"));
 }
+
+/// Speeds as EAS, knots and Mach. Static divergence depends on the dynamic pressure alone, so
+/// its equivalent airspeed is the same at every altitude (HA145A CG 37 %: 216.5 ft/s EAS at
+/// 0, 5000 and 10 000 ft, to round-off); `--speeds` in KEAS is the TAS sweep
+/// KEAS·1.68781·√(ρ0/ρ); Mach needs an altitude and a dimensional model.
+#[test]
+fn speeds_as_eas_knots_and_mach() {
+    const SAME_EAS_RTOL: f64 = 1e-9;
+    let eas = |alt: &str| -> f64 {
+        let v = json_of(&[
+            "--model",
+            "models/ha145a_cg37.json",
+            "--altitude",
+            alt,
+            "--speeds",
+            "100:300:2",
+            "--speed-as",
+            "keas",
+            "--json",
+        ]);
+        let d = &v["divergence"][0];
+        let forms = &d["speed_forms"];
+        assert!(forms["mach"].as_f64().unwrap() > 0.0);
+        let keas = forms["keas"].as_f64().unwrap();
+        assert!((keas * 1.687_81 / forms["eas"].as_f64().unwrap() - 1.0).abs() < 1e-5);
+        // The sweep ran in TAS: 100 KEAS at this altitude.
+        let start = v["speed_range"]["start"].as_f64().unwrap();
+        let rho = v["density"].as_f64().unwrap();
+        let tas = 100.0 * 1852.0 / 3600.0 / 0.3048 * (0.002_376_9 / rho).sqrt();
+        assert!((start / tas - 1.0).abs() < 1e-4, "{start} vs {tas}");
+        forms["eas"].as_f64().unwrap()
+    };
+    let sea = eas("0");
+    for alt in ["5000", "10000"] {
+        let e = eas(alt);
+        assert!(
+            (e / sea - 1.0).abs() < SAME_EAS_RTOL,
+            "{alt} ft: {e} vs {sea}"
+        );
+    }
+    for (args, needle) in [
+        (
+            &["--speeds", "0.1:0.5:0.1", "--speed-as", "mach"][..],
+            "--altitude",
+        ),
+        (
+            &[
+                "--model",
+                "models/hodges_pierce.json",
+                "--speeds",
+                "1:3:0.1",
+                "--speed-as",
+                "keas",
+            ],
+            "nondimensional",
+        ),
+        (&["--speed-as", "eas"], "--speed-as applies to --speeds"),
+    ] {
+        let o = flutter(args);
+        assert!(!o.status.success(), "{args:?}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}

@@ -10,6 +10,7 @@ use anyhow::{anyhow, Context};
 use clap::{Parser, ValueEnum};
 use serde_json::json;
 
+use fluttersim::flight::{Air, SpeedKind};
 use fluttersim::io::f06::{flutter_summary, F06Condition};
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::divergence::divergence_speeds;
@@ -25,6 +26,27 @@ enum DampingArg {
     Zeta,
     /// Nastran's g = 2 Re p / Im p
     G,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SpeedAsArg {
+    Tas,
+    Eas,
+    Ktas,
+    Keas,
+    Mach,
+}
+
+impl SpeedAsArg {
+    fn kind(self) -> SpeedKind {
+        match self {
+            SpeedAsArg::Tas => SpeedKind::Tas,
+            SpeedAsArg::Eas => SpeedKind::Eas,
+            SpeedAsArg::Ktas => SpeedKind::Ktas,
+            SpeedAsArg::Keas => SpeedKind::Keas,
+            SpeedAsArg::Mach => SpeedKind::Mach,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -57,9 +79,15 @@ struct Args {
     /// Analysis method.
     #[arg(long, value_enum, default_value_t = Method::Statespace)]
     method: Method,
-    /// Speed sweep START:STOP:STEP in model units (default: the model's `speeds`).
+    /// Speed sweep START:STOP:STEP in model units (default: the model's `speeds`), read as
+    /// --speed-as says.
     #[arg(long)]
     speeds: Option<String>,
+    /// What --speeds gives: tas (true airspeed, model units), eas (equivalent airspeed, model
+    /// units), ktas, keas (knots) or mach (with --altitude). The analysis runs in true airspeed;
+    /// flutter and divergence speeds are reported in every form the model's units allow.
+    #[arg(long, value_enum, default_value_t = SpeedAsArg::Tas)]
+    speed_as: SpeedAsArg,
     /// Reduced-frequency range KMIN:KMAX searched by the determinant (default 0.002:10).
     #[arg(long)]
     k_range: Option<String>,
@@ -129,10 +157,34 @@ struct Outcome {
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
     let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
+    let flight = Air {
+        units: model.system().units(),
+        density: model.system().density(),
+        altitude: args.altitude,
+    };
     let sweep = match &args.speeds {
-        Some(text) => SpeedRange::parse(text).map_err(|(field, value, expected)| {
-            anyhow!("--speeds: {field} = {value}: expected {expected}")
-        })?,
+        Some(text) => {
+            let given = SpeedRange::parse(text).map_err(|(field, value, expected)| {
+                anyhow!("--speeds: {field} = {value}: expected {expected}")
+            })?;
+            // Every form is proportional to TAS at one altitude.
+            let tas_per_unit = flight
+                .to_tas(args.speed_as.kind(), 1.0)
+                .map_err(|e| anyhow!("--speed-as {}: {e}", args.speed_as.kind().name()))?;
+            SpeedRange::new(
+                given.start() * tas_per_unit,
+                given.stop() * tas_per_unit,
+                given.step() * tas_per_unit,
+            )
+            .map_err(|(field, value, expected)| {
+                anyhow!("--speeds (as TAS): {field} = {value}: expected {expected}")
+            })?
+        }
+        None if args.speed_as != SpeedAsArg::Tas => {
+            return Err(anyhow!(
+                "--speed-as applies to --speeds (the model's own sweep is in true airspeed)"
+            ))
+        }
         None => model.sweep(),
     };
     if args.method == Method::Determinant
@@ -299,6 +351,20 @@ fn run(args: Args) -> anyhow::Result<()> {
             map.extend(extra);
         }
         out["density"] = json!(model.system().density());
+        out["flight"] = json!({
+            "speed_as": args.speed_as.kind(),
+            "altitude": args.altitude,
+            "speed_of_sound": flight.speed_of_sound().ok(),
+        });
+        for key in ["flutter", "divergence"] {
+            if let Some(points) = out[key].as_array_mut() {
+                for p in points {
+                    if let Some(u) = p["speed"].as_f64() {
+                        p["speed_forms"] = json!(flight.forms(u));
+                    }
+                }
+            }
+        }
         out["warnings"] = json!(warnings);
         out["notes"] = json!(notes);
         if let Some(m) = &dive {
@@ -370,7 +436,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         &outcome.divergence,
         &sweep,
         args.method,
-        model.system().units(),
+        &flight,
     )?;
     for n in &notes {
         writeln!(text, "note    {n}")?;
@@ -566,8 +632,18 @@ fn print_points(
     divergence: &[DivergencePoint],
     sweep: &SpeedRange,
     method: Method,
-    units: fluttersim::units::UnitSystem,
+    flight: &Air,
 ) -> std::fmt::Result {
+    let units = flight.units;
+    // The other forms of a speed (EAS, knots, Mach), on a line of their own when there are any.
+    let forms = |text: &mut String, u: f64| -> std::fmt::Result {
+        let f = flight.forms(u).to_string();
+        if f.is_empty() {
+            Ok(())
+        } else {
+            writeln!(text, "      = {f}")
+        }
+    };
     let hz = |w: f64| {
         if units.has_hz() {
             format!(" ({:.6} Hz)", w / std::f64::consts::TAU)
@@ -577,9 +653,10 @@ fn print_points(
     };
     writeln!(
         text,
-        "\nflutter (damping crosses zero) in {}..{}:",
-        sweep.start(),
-        sweep.stop()
+        "\nflutter (damping crosses zero) in {}..{} {} (TAS):",
+        short(sweep.start()),
+        short(sweep.stop()),
+        units.speed()
     )?;
     if flutter.is_empty() {
         writeln!(text, "  none")?;
@@ -602,6 +679,7 @@ fn print_points(
             p.mode,
             dir
         )?;
+        forms(text, p.speed)?;
     }
     let scope = if method == Method::Statespace {
         "in the sweep"
@@ -614,6 +692,14 @@ fn print_points(
     }
     for d in divergence {
         writeln!(text, "  U = {:.8} {}", d.speed, units.speed())?;
+        forms(text, d.speed)?;
     }
     Ok(())
+}
+
+/// A number with at most six decimals and no trailing zeros (`196.405847`, `10`).
+fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
 }
