@@ -172,7 +172,7 @@ mod tests {
             density: 1.225,
             altitude: Some(0.0),
         };
-        assert_eq!(sl.to_tas(SpeedKind::Eas, 100.0).unwrap(), 100.0);
+        assert!((sl.to_tas(SpeedKind::Eas, 100.0).unwrap() - 100.0).abs() < 1e-12);
         assert!((sl.to_tas(SpeedKind::Ktas, 100.0).unwrap() - 51.444_444_444_444).abs() < 1e-9);
         assert!((sl.to_tas(SpeedKind::Mach, 1.0).unwrap() - 340.294).abs() < 1e-3);
         let ft = Air {
