@@ -500,7 +500,17 @@ fn altitude_and_density_overrides() {
     assert_eq!(rho, isa);
     assert!((rho - 0.909_122).abs() < 1e-5, "{rho}");
     let same = run(&["--density", &format!("{rho:?}")]);
-    assert_eq!(high["flutter"], same["flutter"]);
+    // The same points; only the altitude gives a Mach number among their speed forms.
+    let without_forms = |v: &serde_json::Value| {
+        let mut f = v["flutter"].clone();
+        for p in f.as_array_mut().unwrap() {
+            p.as_object_mut().unwrap().remove("speed_forms");
+        }
+        f
+    };
+    assert_eq!(without_forms(&high), without_forms(&same));
+    assert!(high["flutter"][0]["speed_forms"]["mach"].as_f64().is_some());
+    assert!(same["flutter"][0]["speed_forms"]["mach"].is_null());
     assert_ne!(high["flutter"], base["flutter"]);
     for (args, needle) in [
         (vec!["--altitude", "3000", "--density", "1"], "give one"),
@@ -713,5 +723,153 @@ fn speeds_as_eas_knots_and_mach() {
         assert!(!o.status.success(), "{args:?}");
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}
+
+/// Matched points (`--mach M --altitudes`): each altitude's ISA density with the speed M·a(h).
+/// The matched flutter altitude is where the constant-density flutter speed equals M·a(h):
+/// checked by a separate constant-density p-k run at that altitude (measured 9.8e-9: the
+/// bisection's 1e-7 in altitude), and between methods (Goland at Mach 0.5: state space 4269.4
+/// m, p-k 4257.3 m, 0.28 %, the RFA's fit error; HA145A CG 45 % at Mach 0.2: 16 057 vs 15 975 ft,
+/// 0.52 %, the hysteretic damping at the mode's frequency against its modal form).
+#[test]
+fn matched_points_reach_flutter_where_the_constant_density_sweep_says() {
+    const SAME_POINT_RTOL: f64 = 1e-7;
+    const METHODS_RTOL: f64 = 1e-2;
+    for (model, mach, altitudes) in [
+        ("models/goland.json", "0.5", "0:12000:1000"),
+        ("models/ha145a_cg45.json", "0.2", "0:30000:2500"),
+    ] {
+        let matched = |method: &str| {
+            let v = json_of(&[
+                "--model",
+                model,
+                "--mach",
+                mach,
+                "--altitudes",
+                altitudes,
+                "--method",
+                method,
+                "--json",
+            ]);
+            assert_eq!(v["warnings"], serde_json::json!([]), "{model} {method}");
+            let rows = v["points"].as_array().unwrap();
+            assert!(rows.iter().all(|r| {
+                (r["speed_forms"]["mach"].as_f64().unwrap() - mach.parse::<f64>().unwrap()).abs()
+                    < 1e-12
+            }));
+            v["matched_flutter"].clone()
+        };
+        let pk = matched("pk");
+        let ss = matched("statespace");
+        let h = pk["altitude"].as_f64().expect("a matched flutter altitude");
+        let tas = pk["speed_forms"]["tas"].as_f64().unwrap();
+        let direct = json_of(&[
+            "--model",
+            model,
+            "--altitude",
+            &format!("{h}"),
+            "--method",
+            "pk",
+            "--json",
+        ]);
+        let uf = direct["flutter"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["onset"] == true)
+            .unwrap()["speed"]
+            .as_f64()
+            .unwrap();
+        common::within(
+            &format!("{model}: matched flutter TAS vs the p-k flutter speed at its altitude"),
+            rel(uf, tas),
+            SAME_POINT_RTOL,
+        );
+        common::within(
+            &format!("{model}: matched flutter altitude, state space vs p-k"),
+            rel(ss["altitude"].as_f64().unwrap(), h),
+            METHODS_RTOL,
+        );
+        assert_eq!(ss["mode"], pk["mode"]);
+    }
+    for (args, needle) in [
+        (&["--mach", "0.5"][..], "go together"),
+        (
+            &[
+                "--mach",
+                "0.5",
+                "--altitudes",
+                "0:1000:100",
+                "--altitude",
+                "3",
+            ],
+            "does not apply",
+        ),
+        (
+            &["--mach", "-1", "--altitudes", "0:1000:100"],
+            "Mach number > 0",
+        ),
+        (
+            &["--mach", "0.5", "--altitudes", "0:30000:100"],
+            "0 to 20 km",
+        ),
+        (&["--mach", "0.5", "--altitudes", "5:1:1"], "START < STOP"),
+        (
+            &[
+                "--mach",
+                "0.5",
+                "--altitudes",
+                "0:100:10",
+                "--method",
+                "determinant",
+            ],
+            "statespace or pk",
+        ),
+        (
+            &[
+                "--model",
+                "models/hodges_pierce.json",
+                "--mach",
+                "0.5",
+                "--altitudes",
+                "0:100:10",
+            ],
+            "0 to 20 km",
+        ),
+    ] {
+        let o = flutter(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}
+
+/// With hysteretic damping the state-space sweep's modal damping can change sign an interval
+/// before the damping with gK/ω at the mode's frequency does; the crossing is then found in the
+/// neighbouring interval (HA145A CG 45 % at 5000, 12 500 and 17 500 ft, where it used to be
+/// reported as none with a warning). Measured against p-k: 0.23 %, 0.19 %, 0.14 %.
+#[test]
+fn hysteretic_crossings_next_to_the_modal_sign_change_are_found() {
+    const PK_RTOL: f64 = 5e-3;
+    for alt in ["5000", "12500", "17500"] {
+        let speed = |method: &str| {
+            let v = json_of(&[
+                "--model",
+                "models/ha145a_cg45.json",
+                "--altitude",
+                alt,
+                "--method",
+                method,
+                "--json",
+            ]);
+            assert_eq!(v["warnings"], serde_json::json!([]), "{alt} {method}");
+            v["flutter"][0]["speed"].as_f64().unwrap_or(f64::NAN)
+        };
+        common::within(
+            &format!("HA145A at {alt} ft: state space vs p-k flutter speed"),
+            rel(speed("statespace"), speed("pk")),
+            PK_RTOL,
+        );
     }
 }

@@ -619,7 +619,7 @@ fn crossings(
         if inert[m] {
             continue;
         }
-        for w in states.windows(2) {
+        for (i, w) in states.windows(2).enumerate() {
             let (l0, l1) = (w[0].modes[m].lambda, w[1].modes[m].lambda);
             let zeta = super::damping_ratio(l0)
                 .abs()
@@ -630,27 +630,44 @@ fn crossings(
             if l0.im.abs().max(l1.im.abs()) <= STATIC_FRACTION * omega_ref {
                 continue; // a real root through zero: divergence, found from the pencil
             }
-            let left = &w[0];
-            let at = |u: f64| tracker.matched(left, u, m);
-            // With hysteretic damping the matched ends may differ from the sweep's modal ones.
-            let (f0, f1) = (at(w[0].speed)?.re, at(w[1].speed)?.re);
-            if (f0 > 0.0) == (f1 > 0.0) {
+            // With hysteretic damping the matched damping (gK/ω at the mode's frequency) may
+            // change sign an interval before or after the sweep's modal one: look there too.
+            let mut bracket = None;
+            for j in [i, i + 1, i.wrapping_sub(1)] {
+                let (Some(s0), Some(s1)) = (states.get(j), states.get(j.wrapping_add(1))) else {
+                    continue;
+                };
+                let at = |u: f64| tracker.matched(s0, u, m);
+                let (f0, f1) = (at(s0.speed)?.re, at(s1.speed)?.re);
+                if (f0 > 0.0) != (f1 > 0.0) {
+                    bracket = Some((s0, s1, f0, f1));
+                    break;
+                }
+            }
+            let Some((s0, s1, f0, f1)) = bracket else {
                 warnings.push(format!(
                     "mode `{name}`: the damping changes sign between U = {} and {} with modal \
-                     hysteretic damping but not with gK/ω at the mode's frequency; no crossing \
-                     reported there",
+                     hysteretic damping but not with gK/ω at the mode's frequency (nor an \
+                     interval before or after); no crossing reported there",
                     w[0].speed, w[1].speed
                 ));
                 continue;
-            }
+            };
+            let at = |u: f64| tracker.matched(s0, u, m);
             let u = bracketed_root(
                 |u| at(u).map(|l| l.re),
-                w[0].speed,
+                s0.speed,
                 f0,
-                w[1].speed,
+                s1.speed,
                 f1,
                 CROSSING_RTOL,
             )?;
+            if flutter
+                .iter()
+                .any(|p: &FlutterPoint| p.mode == *name && (p.speed - u).abs() <= 1e-9 * u)
+            {
+                continue; // the neighbouring interval's sign change found the same crossing
+            }
             let l = at(u)?;
             if l.im.abs() <= STATIC_FRACTION * omega_ref {
                 continue;

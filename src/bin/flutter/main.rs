@@ -121,6 +121,15 @@ struct Args {
     /// pyNastran and other F06 readers (docs/nastran.md).
     #[arg(long)]
     f06: Option<PathBuf>,
+    /// Matched points at this Mach number (with --altitudes): at each altitude the ISA density
+    /// and the speed M·a(h), as Nastran's PKNL pairs them; the aerodynamics stay incompressible
+    /// (the Mach number fixes the speed only). Reports every mode's damping at each point and
+    /// the altitude where the matched points reach flutter.
+    #[arg(long)]
+    mach: Option<f64>,
+    /// Altitudes START:STOP:STEP of the matched points (model length units, 0 to 20 km).
+    #[arg(long)]
+    altitudes: Option<String>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -128,6 +137,8 @@ struct Args {
     #[arg(long)]
     json: bool,
 }
+
+mod matched;
 
 fn main() -> ExitCode {
     fluttersim::cli::exit(run(Args::parse()))
@@ -156,6 +167,9 @@ struct Outcome {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
+    if args.mach.is_some() || args.altitudes.is_some() {
+        return matched::run(&args, &model);
+    }
     let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
     let flight = Air {
         units: model.system().units(),
