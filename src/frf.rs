@@ -99,8 +99,11 @@ pub struct FftImpulse {
     pub dt_s: f64,
     /// FFT length N (the record length is N·Δt).
     pub points: usize,
-    /// `outputs[n]`: the outputs at `nΔt`, for `nΔt <= duration`.
+    /// `outputs[n]`: the outputs at `nΔt`, for `nΔt <= duration` (at n = 0 the limit t → 0+).
     pub outputs: Vec<Vec<f64>>,
+    /// The impulse `c` in `c·δ(t)` of each output at t = 0 (the loads' apparent-mass reaction to
+    /// the impulsive input; zero for displacements and rates), which no sample can hold.
+    pub impulses: Vec<f64>,
 }
 
 /// The impulse response to a unit impulse on input `input` (an index into the system's inputs)
@@ -198,7 +201,39 @@ pub fn impulse_response_fft(
     let inverse = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut real = inverse.make_output_vec();
     let mut columns = Vec::with_capacity(signals);
+    // The impulse makes the displacements kink and the rates jump at t = 0, and the loads carry
+    // an impulse there (the apparent-mass reaction): Y(ω) → c + J/(iω) + S/(iω)² + O(ω⁻³).
+    // Left in the spectrum, cut at the Nyquist frequency, the jump rings over the first samples
+    // (9 % of J at Δt, decaying as 1/n) and t = 0 shows J/2 + c/Δt. All three are taken out of
+    // the spectrum, fitted to its real and imaginary parts at two high bins (to
+    // O((ω_mode/ω)²)): the jump as J e^{−at} and the kink as S' t e^{−at} (a = the decay rate,
+    // transforms J/(a + iω) and S'/(a + iω)², S' = S + aJ), added back exactly in time. t = 0
+    // is then the limit t → 0+ that a time integration records, and c is reported apart.
+    let top = half.saturating_sub(2).max(2);
+    let (k1, k2) = (top, top / 2);
+    let (w1, w2) = (k1 as f64 * dw, k2 as f64 * dw);
+    let a = -growth_rate;
+    let wrap = 1.0 / (1.0 - (-a * t_total).exp());
+    let mut terms = Vec::with_capacity(signals);
+    let mut impulses = Vec::with_capacity(signals);
+    let inv = |w: f64| 1.0 / (w * w);
     for s in &mut spectra {
+        let (y1, y2) = (s[k1], s[k2]);
+        // Re Y = c − S/ω², ω Im Y = −J + K/ω².
+        let kink = (y1.re - y2.re) / (inv(w2) - inv(w1));
+        let c = y1.re + kink * inv(w1);
+        let (x1, x2) = (w1 * y1.im, w2 * y2.im);
+        let k3 = (x1 - x2) / (inv(w1) - inv(w2));
+        let jump = -(x1 - k3 * inv(w1));
+        let kink = kink + a * jump;
+        for (k, v) in s.iter_mut().enumerate() {
+            let p = Complex64::new(a, k as f64 * dw);
+            *v -= Complex64::new(c, 0.0) + jump / p + kink / (p * p);
+        }
+        terms.push((jump, kink));
+        impulses.push(c);
+    }
+    for (s, (jump, kink)) in spectra.iter_mut().zip(&terms) {
         // The 0 and Nyquist bins of a real signal are real.
         s[0].im = 0.0;
         s[half - 1].im = 0.0;
@@ -212,7 +247,11 @@ pub fn impulse_response_fft(
         columns.push(
             real[..samples]
                 .iter()
-                .map(|v| v / t_total)
+                .enumerate()
+                .map(|(i, v)| {
+                    let t = i as f64 * dt_s;
+                    v / t_total + (jump * wrap + kink * t) * (-a * t).exp()
+                })
                 .collect::<Vec<f64>>(),
         );
     }
@@ -223,6 +262,7 @@ pub fn impulse_response_fft(
         dt_s,
         points: n,
         outputs,
+        impulses,
     })
 }
 

@@ -80,13 +80,14 @@ fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
 
 /// The FFT impulse response of the exact model and `simulate`'s response of the RFA model
 /// agree, and the better the fit the closer: measured RMS/peak (h, θ) 7.5e-3, 9.1e-3 (2 lags);
-/// 2.8e-4, 5.5e-4 (4); 1.4e-4, 1.0e-4 (6); 9.0e-5, 7.9e-5 (8) for the default wing at 15 m/s
-/// (auto lags). Bounds: each about twice the larger measured value, and h must improve with
-/// every lag pair added.
+/// 2.8e-4, 5.4e-4 (4); 1.2e-4, 7.8e-5 (6); 6.2e-5, 4.0e-5 (8) for the default wing at 15 m/s
+/// (auto lags; 6 and 8 lags were 1.4e-4 and 9.0e-5 before the FFT took the jump of the rates
+/// out of the spectrum). Bounds: each about twice the larger measured value, and h must
+/// improve with every lag pair added.
 #[test]
 fn fft_impulse_response_matches_simulation_and_converges_with_lags() {
     let m = model("wind_tunnel_wing");
-    let bounds = [(2, 1.9e-2), (4, 1.1e-3), (6, 2.8e-4), (8, 1.8e-4)];
+    let bounds = [(2, 1.9e-2), (4, 1.1e-3), (6, 2.5e-4), (8, 1.3e-4)];
     let mut previous = f64::INFINITY;
     for (lags, bound) in bounds {
         let [eh, et] = fft_vs_simulation(&m, lags);
@@ -103,6 +104,77 @@ fn fft_impulse_response_matches_simulation_and_converges_with_lags() {
         assert!(eh < previous, "{lags} lags must beat fewer");
         previous = eh;
     }
+}
+
+/// The FFT record starts where a time integration starts: at t = 0 the limit t → 0+ (h = θ = 0,
+/// the rates' jump M̄⁻¹B·I), not the midpoint of the jump (ḣ/2) nor the loads' impulse over
+/// one step, and without the ringing the cut spectrum used to add (ḣ 9 % off at t = Δt). The
+/// loads' impulse c·δ(t) is reported apart and is Theodorsen's apparent mass reacting to the
+/// velocity jump: c_L = πρb²(Δḣ − baΔθ̇), c_M = πρb²(baΔḣ − b²(⅛ + a²)Δθ̇) (h down, lift up,
+/// moment nose-up). Measured at 15 m/s against the 8-lag simulation: displacements at t = 0
+/// 1.3e-5 of their peak (the next term of the expansion); rates at t = 0 and Δt 3.0e-5; the
+/// impulses 3.4e-5 (the simulation's jump is used in the formula).
+#[test]
+fn fft_starts_where_the_time_integration_starts() {
+    const START_RTOL: f64 = 3e-4;
+    const DISPLACEMENT_AT_ZERO: f64 = 1.3e-4;
+    const IMPULSE_RTOL: f64 = 3.5e-4;
+    let m = model("wind_tunnel_wing");
+    let ss = statespace(&m, 8);
+    let fft = impulse_response_fft(m.system(), SPEED, 0, 0.1, 1e-3, growth_rate(&ss)).unwrap();
+    let settings = SimSettings {
+        duration_s: 0.1,
+        dt_s: 1e-3,
+        integrator: Integrator::Exact,
+        max_amplitude: 1e9,
+        min_record_s: 0.0,
+        amplitude_weights: vec![0.0; 6],
+    };
+    let mut rec = MemoryRecorder::default();
+    simulate(
+        &ss,
+        &Excitation::Impulse {
+            input: 0,
+            magnitude: 1.0,
+        },
+        &settings,
+        &mut rec,
+        None,
+    )
+    .unwrap();
+    // Outputs: h, θ, ḣ, θ̇, lift, moment.
+    for col in 0..2 {
+        let peak = rec.outputs.iter().map(|y| y[col].abs()).fold(0.0, f64::max);
+        common::within(
+            &format!("FFT output {col} at t = 0, of its peak"),
+            fft.outputs[0][col].abs() / peak,
+            DISPLACEMENT_AT_ZERO,
+        );
+    }
+    for col in 2..4 {
+        for n in 0..2 {
+            common::within(
+                &format!("FFT vs simulate, rate {col} at sample {n}"),
+                rel(fft.outputs[n][col], rec.outputs[n][col]),
+                START_RTOL,
+            );
+        }
+    }
+    let (rho, b, a) = (1.225, 0.127, -0.5);
+    let (hd, td) = (rec.outputs[0][2], rec.outputs[0][3]);
+    let mass = std::f64::consts::PI * rho * b * b;
+    let c_lift = mass * (hd - b * a * td);
+    let c_moment = mass * (b * a * hd - b * b * (0.125 + a * a) * td);
+    common::within(
+        "lift impulse at t = 0 vs Theodorsen's apparent mass",
+        rel(fft.impulses[4], c_lift),
+        IMPULSE_RTOL,
+    );
+    common::within(
+        "moment impulse at t = 0 vs Theodorsen's apparent mass",
+        rel(fft.impulses[5], c_moment),
+        IMPULSE_RTOL,
+    );
 }
 
 /// At a stable speed the FRF has a peak at the frequency of each structural eigenvalue: a

@@ -238,6 +238,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|m| (m.name.clone(), m.frequency, m.damping))
         .collect();
+    // The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples.
+    let impulses: serde_json::Map<String, serde_json::Value> = ss
+        .outputs()
+        .iter()
+        .zip(&fft.impulses)
+        .filter(|(o, _)| io.loads().iter().any(|l| l.name == o.name))
+        .map(|(o, c)| (o.name.clone(), json!(c)))
+        .collect();
     let mut table_peaks = serde_json::Map::new();
     let mut other_maxima = serde_json::Map::new();
     for (name, r, c) in &pairs {
@@ -311,6 +319,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         "critical_growth_rate": sigma,
         "modes": modes,
         "fft_points": fft.points,
+        "impulses_at_t0": impulses,
         "record_s": fft.points as f64 * fft.dt_s,
         "peaks": table_peaks,
         "other_maxima": other_maxima,
@@ -386,10 +395,27 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     writeln!(
         t,
-        "fft        {} points, record {} s",
+        "fft        {} points, record {} s; t = 0 is the limit t -> 0+",
         fft.points,
         fft.points as f64 * fft.dt_s
     )?;
+    let loads: Vec<String> = system
+        .io()
+        .loads()
+        .iter()
+        .filter_map(|l| {
+            let c = impulses.get(&l.name)?.as_f64()?;
+            Some(format!("{} {c:.6e} {}·s", l.name, l.unit))
+        })
+        .collect();
+    if !loads.is_empty() {
+        writeln!(
+            t,
+            "impulse    at t = 0 the loads also carry c·δ(t), the apparent-mass reaction to the \
+             impulsive input, which no sample holds: {}",
+            loads.join(", ")
+        )?;
+    }
     writeln!(
         t,
         "log        {} ({} messages)",
