@@ -667,23 +667,61 @@ fn optimize_lags(
         }
     };
     let x0: Vec<f64> = start.iter().map(|g| g.ln()).collect();
-    let mut simplex: Vec<Vec<f64>> = vec![x0.clone()];
+    let (best, _) = nelder_mead(
+        objective,
+        &x0,
+        NelderMead {
+            step: 0.3,
+            max_evaluations: LAG_OPT_MAX_EVALUATIONS,
+            ftol: LAG_OPT_FTOL,
+        },
+        &evaluations,
+    )?;
+    let mut g: Vec<f64> = best.iter().map(|v| v.exp()).collect();
+    g.sort_by(f64::total_cmp);
+    Ok((g, evaluations.get()))
+}
+
+/// Settings of [`nelder_mead`].
+#[derive(Debug, Clone, Copy)]
+struct NelderMead {
+    /// Offset of the initial simplex's vertices from the start, along each axis.
+    step: f64,
+    /// Evaluations (counted by the objective itself into the `Cell`) before it stops.
+    max_evaluations: usize,
+    /// Relative spread of the simplex's values at which it stops.
+    ftol: f64,
+}
+
+/// The Nelder–Mead simplex method (reflection 1, expansion 2, contractions ½, shrink ½)
+/// minimizing `objective` from `x0`: the best vertex and its value. An infinite value marks an
+/// infeasible point; the method moves away from it (from an infeasible start it returns the
+/// start, with an infinite value, when no vertex becomes feasible).
+fn nelder_mead<E>(
+    mut objective: impl FnMut(&[f64]) -> Result<f64, E>,
+    x0: &[f64],
+    settings: NelderMead,
+    evaluations: &std::cell::Cell<usize>,
+) -> Result<(Vec<f64>, f64), E> {
+    let n = x0.len();
+    let mut simplex: Vec<Vec<f64>> = vec![x0.to_vec()];
     for i in 0..n {
-        let mut x = x0.clone();
-        x[i] += 0.3;
+        let mut x = x0.to_vec();
+        x[i] += settings.step;
         simplex.push(x);
     }
     let mut values: Vec<f64> = Vec::with_capacity(n + 1);
     for x in &simplex {
         values.push(objective(x)?);
     }
-    while evaluations.get() < LAG_OPT_MAX_EVALUATIONS {
+    while evaluations.get() < settings.max_evaluations {
         let mut order: Vec<usize> = (0..=n).collect();
         order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
         simplex = order.iter().map(|&i| simplex[i].clone()).collect();
         values = order.iter().map(|&i| values[i]).collect();
         let (best, worst) = (values[0], values[n]);
-        if worst.is_finite() && (worst - best) <= LAG_OPT_FTOL * best.abs().max(f64::MIN_POSITIVE) {
+        if worst.is_finite() && (worst - best) <= settings.ftol * best.abs().max(f64::MIN_POSITIVE)
+        {
             break;
         }
         let centroid: Vec<f64> = (0..n)
@@ -733,7 +771,97 @@ fn optimize_lags(
     let best = (0..=n)
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .unwrap_or(0);
-    let mut g: Vec<f64> = simplex[best].iter().map(|v| v.exp()).collect();
-    g.sort_by(f64::total_cmp);
-    Ok((g, evaluations.get()))
+    Ok((simplex[best].clone(), values[best]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    const SETTINGS: NelderMead = NelderMead {
+        step: 0.3,
+        max_evaluations: 400,
+        ftol: 1e-12,
+    };
+
+    fn quadratic(x: &[f64]) -> f64 {
+        1.0 + (x[0] - 2.0).powi(2) + 10.0 * (x[1] + 1.0).powi(2)
+    }
+
+    /// A quadratic bowl: the minimum (2, −1) to 5e-6 (measured 4.4e-7), in the 106 evaluations it
+    /// took when measured
+    /// (so that a broken contraction or expansion, which still converges but slower, is seen).
+    #[test]
+    fn nelder_mead_finds_the_minimum_of_a_bowl() {
+        const X_TOL: f64 = 5e-6;
+        let count = Cell::new(0);
+        let (x, f) = nelder_mead(
+            |x: &[f64]| -> Result<f64, ()> {
+                count.set(count.get() + 1);
+                Ok(quadratic(x))
+            },
+            &[0.0, 0.0],
+            SETTINGS,
+            &count,
+        )
+        .unwrap();
+        println!("minimum {x:?}, f = {f}, {} evaluations", count.get());
+        assert!(
+            (x[0] - 2.0).abs() < X_TOL && (x[1] + 1.0).abs() < X_TOL,
+            "{x:?}"
+        );
+        assert!((f - 1.0).abs() < 1e-10);
+        assert!(count.get() <= MEASURED_EVALUATIONS + 10, "{}", count.get());
+    }
+    /// Evaluations the bowl took (measured).
+    const MEASURED_EVALUATIONS: usize = 106;
+
+    /// An infinite value marks an infeasible point: from an infeasible start the simplex moves
+    /// to the feasible side and finds the minimum there; with nothing feasible it returns the
+    /// start, infinite, after its budget.
+    #[test]
+    fn nelder_mead_leaves_an_infeasible_start() {
+        let count = Cell::new(0);
+        let feasible = |x: &[f64]| -> Result<f64, ()> {
+            count.set(count.get() + 1);
+            Ok(if x[0] < 0.0 {
+                f64::INFINITY
+            } else {
+                quadratic(x)
+            })
+        };
+        let (x, f) = nelder_mead(feasible, &[-0.1, 0.0], SETTINGS, &count).unwrap();
+        assert!(
+            (x[0] - 2.0).abs() < 1e-4 && (x[1] + 1.0).abs() < 1e-4,
+            "{x:?} {f}"
+        );
+        let count = Cell::new(0);
+        let nowhere = |_: &[f64]| -> Result<f64, ()> {
+            count.set(count.get() + 1);
+            Ok(f64::INFINITY)
+        };
+        let (x, f) = nelder_mead(nowhere, &[0.5, 0.5], SETTINGS, &count).unwrap();
+        assert_eq!(x, vec![0.5, 0.5]);
+        assert!(f.is_infinite());
+        assert!(count.get() >= SETTINGS.max_evaluations);
+    }
+
+    /// An error of the objective stops the method and is returned.
+    #[test]
+    fn nelder_mead_passes_errors_on() {
+        let count = Cell::new(0);
+        let failing = |x: &[f64]| -> Result<f64, &'static str> {
+            count.set(count.get() + 1);
+            if count.get() > 5 {
+                Err("objective failed")
+            } else {
+                Ok(quadratic(x))
+            }
+        };
+        assert_eq!(
+            nelder_mead(failing, &[0.0, 0.0], SETTINGS, &count).unwrap_err(),
+            "objective failed"
+        );
+    }
 }
