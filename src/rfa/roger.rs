@@ -645,7 +645,6 @@ fn optimize_lags(
     start: &[f64],
     k_max: f64,
 ) -> Result<(Vec<f64>, usize), FitError> {
-    let n = start.len();
     let evaluations = std::cell::Cell::new(0usize);
     let objective = |x: &[f64]| -> Result<f64, FitError> {
         evaluations.set(evaluations.get() + 1);
