@@ -163,3 +163,31 @@ fn negative_numbers_are_values() {
     assert!(e.contains("k_max") && e.contains("> 0"), "{e}");
     assert!(!e.contains("unexpected argument"), "{e}");
 }
+
+/// The conditioning warning fires on the right side of its threshold (1e5): lags far above
+/// k_max = 1 make the design matrix ill-conditioned; with the default wing's Q(k), lags
+/// 0.2, 8, 16 give a condition number of 8.5e4 (no warning) and 0.2, 10, 20 give 1.6e5 (the
+/// warning, naming the number).
+#[test]
+fn the_conditioning_warning_sits_at_its_threshold() {
+    let run = |gammas: &str| -> serde_json::Value {
+        let o = fit(&["--gammas", gammas, "--json"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let conditioned = |v: &serde_json::Value| {
+        v["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("ill-conditioned"))
+    };
+    let below = run("0.2,8,16");
+    let c = below["condition_number"].as_f64().unwrap();
+    assert!((5e4..1e5).contains(&c), "{c}");
+    assert!(!conditioned(&below));
+    let above = run("0.2,10,20");
+    let c = above["condition_number"].as_f64().unwrap();
+    assert!((1e5..3e5).contains(&c), "{c}");
+    assert!(conditioned(&above), "{above}");
+}
