@@ -873,3 +873,34 @@ fn hysteretic_crossings_next_to_the_modal_sign_change_are_found() {
         );
     }
 }
+
+/// A wide frequency spread: the modal default wing with a third mode 2000 times stiffer than
+/// plunge (59 000 rad/s) and no aerodynamic coupling gives the two-mode model's flutter point
+/// by every method. The auto lag rule ignores the uncoupled mode (it used to spread the lags
+/// down to its frequency, and the state space moved by 2e-4). Measured: determinant 2.8e-13,
+/// p-k 7.0e-12 (its tolerance scales with ω_max/|p|, 1500 here), the state space 2.5e-9 (the
+/// stiff root in the same eigenproblem).
+#[test]
+fn a_stiff_uncoupled_mode_changes_nothing() {
+    const DETERMINANT_RTOL: f64 = 3e-12;
+    const PK_RTOL: f64 = 7e-11;
+    const STATESPACE_RTOL: f64 = 3e-8;
+    for (method, tol) in [
+        ("determinant", DETERMINANT_RTOL),
+        ("pk", PK_RTOL),
+        ("statespace", STATESPACE_RTOL),
+    ] {
+        let speed = |model: &str| {
+            json_of(&["--model", model, "--method", method, "--json"])["flutter"][0]["speed"]
+                .as_f64()
+                .unwrap()
+        };
+        let two = speed("models/wind_tunnel_wing_modal.json");
+        let three = speed("tests/data/wind_tunnel_wing_modal_stiff.json");
+        common::within(
+            &format!("{method}: flutter speed with a stiff uncoupled mode vs without"),
+            rel(three, two),
+            tol,
+        );
+    }
+}

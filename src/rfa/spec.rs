@@ -286,17 +286,12 @@ impl RfaSpec {
         Ok(())
     }
 
-    /// `(k_lo, k_hi)` of the auto rule on `system`, before clamping to the sampled range.
+    /// `(k_lo, k_hi)` of the auto rule on `system`, before clamping to the sampled range: from
+    /// the elastic modes the aerodynamics couple (a mode without aerodynamic coupling, however
+    /// stiff, does not move the lags).
     pub fn auto_range(&self, system: &AeroelasticSystem) -> (f64, f64) {
-        let modes = system.wind_off_modes();
         let b = system.semichord();
-        let w_max = system.omega_max().max(f64::MIN_POSITIVE);
-        let w_min = modes
-            .iter()
-            .filter(|m| !m.rigid && m.frequency > 0.0)
-            .map(|m| m.frequency)
-            .fold(f64::INFINITY, f64::min)
-            .min(w_max);
+        let (w_min, w_max) = coupled_frequencies(system);
         let u_top = self.reference_speed.unwrap_or(6.0 * b * w_max);
         let k_hi = (AUTO_HIGH * w_max * b / u_top).min(AUTO_HIGH_CAP);
         let k_lo = (AUTO_LOW * w_min * b / u_top).min(k_hi / AUTO_SPAN);
@@ -332,7 +327,7 @@ impl RfaSpec {
                         "{n} geometric in [{lo:.4}, {hi:.4}] around the reduced frequencies of the \
                          modes (w_min b/(4 U_top) .. 8 w_max b/U_top, U_top = {:.6})",
                         self.reference_speed
-                            .unwrap_or(6.0 * system.semichord() * system.omega_max())
+                            .unwrap_or(6.0 * system.semichord() * coupled_frequencies(system).1)
                     ),
                 )
             }
@@ -737,4 +732,31 @@ pub fn relative_weights(system: &AeroelasticSystem, k: &[f64]) -> Vec<f64> {
     let top = size.iter().copied().fold(0.0, f64::max);
     let floor = (RELATIVE_WEIGHT_FLOOR * top).max(f64::MIN_POSITIVE);
     size.iter().map(|s| 1.0 / s.max(floor)).collect()
+}
+
+/// The lowest and highest wind-off frequencies of the elastic modes with aerodynamic coupling
+/// (all elastic modes if none is coupled).
+fn coupled_frequencies(system: &AeroelasticSystem) -> (f64, f64) {
+    let modes = system.wind_off_modes();
+    let inert = system.aero_inert_modes(&crate::stability::pk::inert_probe(system));
+    let elastic = |m: &&crate::structure::WindOffMode| !m.rigid && m.frequency > 0.0;
+    let coupled: Vec<f64> = modes
+        .iter()
+        .zip(&inert)
+        .filter(|(m, i)| !**i && elastic(m))
+        .map(|(m, _)| m.frequency)
+        .collect();
+    let all: Vec<f64> = modes.iter().filter(elastic).map(|m| m.frequency).collect();
+    let pick = if coupled.is_empty() { &all } else { &coupled };
+    let w_max = pick
+        .iter()
+        .copied()
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
+    let w_min = pick
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .min(w_max);
+    (w_min, w_max)
 }
