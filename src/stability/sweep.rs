@@ -463,6 +463,19 @@ pub fn statespace_sweep_with(
     solver: Solver,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EigenSweep, StabilityError> {
+    let budget = REFINEMENT_BUDGET * speeds.len().max(50);
+    sweep_within(system, realization, speeds, solver, budget, progress)
+}
+
+/// [`statespace_sweep_with`] allowed `budget` extra speeds for ambiguous steps.
+fn sweep_within(
+    system: &AeroelasticSystem,
+    realization: &Realization,
+    speeds: &[f64],
+    solver: Solver,
+    budget: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<EigenSweep, StabilityError> {
     super::pk::validate_speeds(speeds)?;
     let wind_off = system.wind_off_modes();
     let names: Vec<String> = wind_off.iter().map(|m| m.name.clone()).collect();
@@ -475,7 +488,7 @@ pub fn statespace_sweep_with(
         omega_ref,
         hysteretic: system.structure().hysteretic_g() > 0.0,
         refinements: 0,
-        budget: REFINEMENT_BUDGET * speeds.len().max(50),
+        budget,
         ambiguous: Vec::new(),
         continued: false,
         fallbacks: std::cell::Cell::new(0),
@@ -692,4 +705,54 @@ fn crossings(
     }
     flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
     Ok((flutter, warnings))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coarse(name: &str) -> (crate::Model, Vec<f64>) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.json"));
+        let model = crate::Model::from_path(&path).expect("a shipped model");
+        let speeds: Vec<f64> = (0..10).map(|i| 1.0 + 40.0 * i as f64).collect();
+        (model, speeds)
+    }
+
+    /// A sweep 40 m/s apart on Dimitriadis' wing has ambiguous steps, which the default budget
+    /// refines (6 extra speeds, nothing left ambiguous). With no budget the same sweep still
+    /// finishes: the steps are taken unrefined and listed as ambiguous, and the crossings found
+    /// are still refined and checked (the same flutter speed, to the refinement's 1e-12).
+    #[test]
+    fn an_exhausted_refinement_budget_is_reported_not_fatal() {
+        let (model, speeds) = coarse("dimitriadis_book");
+        let fit = model.fit_rfa().unwrap();
+        let full = sweep_within(
+            model.system(),
+            &fit.realization,
+            &speeds,
+            Solver::Auto,
+            REFINEMENT_BUDGET * 50,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert!(
+            full.refinements > 0 && full.ambiguous.is_empty(),
+            "{full:?}"
+        );
+        let none = sweep_within(
+            model.system(),
+            &fit.realization,
+            &speeds,
+            Solver::Auto,
+            0,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(none.refinements, 0);
+        assert!(!none.ambiguous.is_empty());
+        let (a, b) = (&full.flutter[0], &none.flutter[0]);
+        assert!((a.speed / b.speed - 1.0).abs() < 1e-10, "{a:?} vs {b:?}");
+    }
 }
