@@ -755,4 +755,41 @@ mod tests {
         let (a, b) = (&full.flutter[0], &none.flutter[0]);
         assert!((a.speed / b.speed - 1.0).abs() < 1e-10, "{a:?} vs {b:?}");
     }
+
+    /// A crossing whose refinement fails its residual is a jump between roots, a warning and not
+    /// flutter: a sweep of Dimitriadis' wing 8 m/s apart (10 % of its range) with no budget to
+    /// refine its ambiguous steps tracks plunge onto another root between 48.8 and 56.8 m/s; the
+    /// sign change there does not refine to Re λ = 0 (several 1/s remain). (The default budget
+    /// does not rescue this grid either: its steps do not look ambiguous. The model's own
+    /// 0.5 m/s grid finds the flutter at 50.2 m/s.)
+    #[test]
+    fn a_crossing_that_fails_its_residual_is_a_warning() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/dimitriadis_book.json");
+        let model = crate::Model::from_path(&path).unwrap();
+        let top = model.sweep().stop();
+        let speeds: Vec<f64> = (0..)
+            .map(|i| 0.01 * top + 0.1 * top * i as f64)
+            .take_while(|u| *u <= 2.0 * top)
+            .collect();
+        let fit = model.fit_rfa().unwrap();
+        let starved = sweep_within(
+            model.system(),
+            &fit.realization,
+            &speeds,
+            Solver::Auto,
+            0,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert!(starved.flutter.is_empty(), "{:?}", starved.flutter);
+        assert!(
+            starved
+                .warnings
+                .iter()
+                .any(|w| w.contains("did not refine to a crossing")),
+            "{:?}",
+            starved.warnings
+        );
+    }
 }
