@@ -68,6 +68,12 @@ pub enum Solver {
     /// A full eigensolve at every speed.
     Full,
 }
+/// Equal steps a step is re-tracked in when its sign change of the damping turned out to be a
+/// jump between roots.
+pub const JUMP_SUBSTEPS: usize = 16;
+/// Re-trackings of a sweep at most (each from the first jump left).
+pub const MAX_JUMP_RETRACKS: usize = 4;
+
 /// Requested speeds between full eigen solves of a large model (which also give its lag
 /// roots).
 pub const CHECK_EVERY: usize = 20;
@@ -569,8 +575,51 @@ fn sweep_within(
         progress(i + 1, speeds.len());
     }
 
+    // A sign change that does not refine to a crossing is a jump between roots: the step was
+    // too coarse for the tracking. Track again from the step's start in JUMP_SUBSTEPS equal
+    // steps, then on through the rest of the sweep (at most MAX_JUMP_RETRACKS times).
+    let mut retracks = 0;
+    let Crossings {
+        flutter,
+        mut warnings,
+        ..
+    } = loop {
+        tracker.continued = large;
+        let found = crossings(&tracker, &states, &names, &inert)?;
+        let Some(&i) = found.jumps.first() else {
+            break found;
+        };
+        if retracks == MAX_JUMP_RETRACKS {
+            break found;
+        }
+        retracks += 1;
+        let (from, to) = (states[i].clone(), states[i + 1].speed);
+        let to_requested = requested[i + 1];
+        states.truncate(i + 1);
+        requested.truncate(i + 1);
+        let mut state = from.clone();
+        let rest = speeds.iter().copied().filter(|&u| u > to * (1.0 + 1e-12));
+        let fine = (1..=JUMP_SUBSTEPS)
+            .map(|j| from.speed + (to - from.speed) * j as f64 / JUMP_SUBSTEPS as f64);
+        for (j, u) in fine.chain(rest).enumerate() {
+            tracker.continued = large && j % CHECK_EVERY != 0;
+            let seq = tracker.advance(&state, u)?;
+            let count = seq.len();
+            for (k, s) in seq.into_iter().enumerate() {
+                let asked = match (j + 1).cmp(&JUMP_SUBSTEPS) {
+                    std::cmp::Ordering::Less => false,
+                    std::cmp::Ordering::Equal => to_requested,
+                    std::cmp::Ordering::Greater => true,
+                };
+                requested.push(k + 1 == count && asked);
+                states.push(s);
+            }
+            if let Some(s) = states.last() {
+                state = s.clone();
+            }
+        }
+    };
     tracker.continued = large;
-    let (flutter, mut warnings) = crossings(&tracker, &states, &names, &inert)?;
     for (j, name) in names.iter().enumerate().filter(|(j, _)| inert[*j]) {
         let _ = j;
         warnings.push(format!(
@@ -623,11 +672,12 @@ fn crossings(
     states: &[State],
     names: &[String],
     inert: &[bool],
-) -> Result<(Vec<FlutterPoint>, Vec<String>), StabilityError> {
+) -> Result<Crossings, StabilityError> {
     let omega_ref = tracker.omega_ref;
     let b = tracker.system.semichord();
     let mut flutter = Vec::new();
     let mut warnings = Vec::new();
+    let mut jumps = Vec::new();
     for (m, name) in names.iter().enumerate() {
         if inert[m] {
             continue;
@@ -692,6 +742,7 @@ fn crossings(
                      reported",
                     w[0].speed, w[1].speed, l.re
                 ));
+                jumps.push(i);
                 continue;
             }
             flutter.push(FlutterPoint {
@@ -704,7 +755,20 @@ fn crossings(
         }
     }
     flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
-    Ok((flutter, warnings))
+    jumps.sort_unstable();
+    Ok(Crossings {
+        flutter,
+        warnings,
+        jumps,
+    })
+}
+
+/// What [`crossings`] found: the crossings, the warnings, and the indices `i` of the steps
+/// `states[i] → states[i + 1]` whose sign change was a jump between roots.
+struct Crossings {
+    flutter: Vec<FlutterPoint>,
+    warnings: Vec<String>,
+    jumps: Vec<usize>,
 }
 
 #[cfg(test)]
@@ -756,40 +820,52 @@ mod tests {
         assert!((a.speed / b.speed - 1.0).abs() < 1e-10, "{a:?} vs {b:?}");
     }
 
-    /// A crossing whose refinement fails its residual is a jump between roots, a warning and not
-    /// flutter: a sweep of Dimitriadis' wing 8 m/s apart (10 % of its range) with no budget to
-    /// refine its ambiguous steps tracks plunge onto another root between 48.8 and 56.8 m/s; the
-    /// sign change there does not refine to Re λ = 0 (several 1/s remain). (The default budget
-    /// does not rescue this grid either: its steps do not look ambiguous. The model's own
-    /// 0.5 m/s grid finds the flutter at 50.2 m/s.)
+    /// A sign change whose refinement fails its residual is a jump between roots, not flutter:
+    /// a sweep of Dimitriadis' wing 8 m/s apart (10 % of its range), with no budget to refine
+    /// ambiguous steps, tracked plunge onto another root between 48.8 and 56.8 m/s (the
+    /// refinement left Re λ = 7.2 1/s) and reported a warning instead of the flutter at 50.18
+    /// m/s. The step is now tracked again in JUMP_SUBSTEPS equal steps, and the coarse sweep finds
+    /// the fine sweep's flutter point (the model's own 0.5 m/s grid) to the refinement's 1e-12.
     #[test]
-    fn a_crossing_that_fails_its_residual_is_a_warning() {
+    fn a_jump_between_roots_is_tracked_again_finer() {
+        const SAME_RTOL: f64 = 1e-10;
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/dimitriadis_book.json");
         let model = crate::Model::from_path(&path).unwrap();
+        let fit = model.fit_rfa().unwrap();
         let top = model.sweep().stop();
-        let speeds: Vec<f64> = (0..)
+        let coarse: Vec<f64> = (0..)
             .map(|i| 0.01 * top + 0.1 * top * i as f64)
             .take_while(|u| *u <= 2.0 * top)
             .collect();
-        let fit = model.fit_rfa().unwrap();
-        let starved = sweep_within(
-            model.system(),
-            &fit.realization,
-            &speeds,
-            Solver::Auto,
-            0,
-            &mut |_, _| {},
-        )
-        .unwrap();
-        assert!(starved.flutter.is_empty(), "{:?}", starved.flutter);
+        let run = |speeds: &[f64], budget: usize| {
+            sweep_within(
+                model.system(),
+                &fit.realization,
+                speeds,
+                Solver::Auto,
+                budget,
+                &mut |_, _| {},
+            )
+            .unwrap()
+        };
+        let starved = run(&coarse, 0);
+        assert!(starved.warnings.is_empty(), "{:?}", starved.warnings);
+        let fine = run(&model.sweep().speeds(), REFINEMENT_BUDGET * 50);
+        let (a, b) = (&starved.flutter[0], &fine.flutter[0]);
+        assert_eq!(a.mode, b.mode);
         assert!(
-            starved
-                .warnings
-                .iter()
-                .any(|w| w.contains("did not refine to a crossing")),
-            "{:?}",
-            starved.warnings
+            (a.speed / b.speed - 1.0).abs() < SAME_RTOL,
+            "{a:?} vs {b:?}"
         );
+        // The requested speeds are still the ones asked for.
+        let asked: Vec<f64> = starved
+            .speeds
+            .iter()
+            .zip(&starved.requested)
+            .filter(|(_, r)| **r)
+            .map(|(u, _)| *u)
+            .collect();
+        assert_eq!(asked, coarse);
     }
 }
