@@ -25,7 +25,8 @@ pub const H_MAX_M: f64 = 20_000.0;
 pub const RHO0: f64 = 1.225;
 /// kg/m³ in slug/ft³.
 const SLUG_FT3_PER_KG_M3: f64 = 0.001_940_320_3;
-const FT: f64 = 0.3048;
+/// Metres per foot (exact).
+pub(crate) const FT: f64 = 0.3048;
 
 /// The atmosphere at one altitude (SI).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

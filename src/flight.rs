@@ -6,12 +6,11 @@
 
 use serde::Serialize;
 
-use crate::atmosphere::{isa, sea_level_density};
+use crate::atmosphere::{isa, sea_level_density, FT};
 use crate::units::UnitSystem;
 
 /// m/s per knot (exact).
 pub const M_S_PER_KNOT: f64 = 1852.0 / 3600.0;
-const FT: f64 = 0.3048;
 
 /// How a speed is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

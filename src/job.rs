@@ -666,7 +666,7 @@ pub fn run_with_progress(
     } = predict(&ss, critical, settings.speed)?;
     // The amplitude bound stops a free response only once its growth can be measured.
     if !matches!(settings.input, InputKind::Turbulence { .. }) {
-        sim_settings.min_record_s = record_for_measurement(predicted);
+        sim_settings.min_record_s = RecordUnit::of(predicted, static_root).needed_s();
     }
 
     let excitation = match (&settings.input, excitation_input) {
@@ -784,7 +784,11 @@ pub fn run_with_progress(
         t_end_s: outcome.t_end_s,
         stop_reason: outcome.stop_reason.name().to_string(),
         stop_time_s,
-        stop_note: stop_note(&outcome.stop_reason, &sim_settings, predicted),
+        stop_note: stop_note(
+            &outcome.stop_reason,
+            &sim_settings,
+            &RecordUnit::of(predicted, static_root),
+        ),
         measurement_warning: measurement_warning(
             growth.rate,
             predicted,
@@ -907,18 +911,20 @@ fn measure_growth(
     let t_from = GROWTH_FIT_FROM * m.t_end_s;
     let (rate, by) = if m.random {
         (None, "none (random input)")
-    } else if m.static_root {
-        // The pencil separates the slower roots that bend a line through ln|y|; the line is the
-        // fallback when it finds no growing real root.
-        match pencil_growth(
+    } else {
+        // The pencil separates the slower roots that bend a line through the peaks or ln|y|;
+        // those lines are the fallbacks when it finds no such pole.
+        let pencil = pencil_growth(
             &observer.history,
             column + 1,
             t_from,
             m.predicted,
+            m.static_root,
             ss.states(),
-        ) {
-            Some(g) => (Some(g), "matrix_pencil"),
-            None => (
+        );
+        match (pencil, m.static_root) {
+            (Some(g), _) => (Some(g), "matrix_pencil"),
+            (None, true) => (
                 log_slope(
                     observer
                         .history
@@ -928,17 +934,7 @@ fn measure_growth(
                 ),
                 "log_slope",
             ),
-        }
-    } else {
-        match pencil_growth(
-            &observer.history,
-            column + 1,
-            t_from,
-            m.predicted,
-            ss.states(),
-        ) {
-            Some(g) => (Some(g), "matrix_pencil"),
-            None => (observer.peaks[column].growth_rate(t_from), "peaks"),
+            (None, false) => (observer.peaks[column].growth_rate(t_from), "peaks"),
         }
     };
     Growth { rate, on, by }
@@ -988,7 +984,7 @@ fn measurement_warning(
 }
 
 /// Why a run stopped, for the summary.
-fn stop_note(reason: &StopReason, settings: &SimSettings, predicted: Complex64) -> String {
+fn stop_note(reason: &StopReason, settings: &SimSettings, unit: &RecordUnit) -> String {
     let bound = settings.max_amplitude;
     match *reason {
         StopReason::Completed => "the whole duration was integrated".into(),
@@ -998,17 +994,7 @@ fn stop_note(reason: &StopReason, settings: &SimSettings, predicted: Complex64) 
         }
         StopReason::Interrupted { .. } => "interrupted; the log holds every sample before".into(),
         StopReason::Diverged { t_s, amplitude } => {
-            let periods = if predicted.im.abs() > 0.0 {
-                format!(
-                    "{:.1} periods of the critical mode",
-                    t_s * predicted.im.abs() / std::f64::consts::TAU
-                )
-            } else {
-                format!(
-                    "{:.1} time constants of the static root",
-                    t_s * predicted.re.abs()
-                )
-            };
+            let periods = format!("{:.1} {}", t_s * unit.per_second, unit.name);
             if t_s >= settings.min_record_s {
                 format!(
                     "the amplitude (the largest weighted displacement, max(|h|/b, |θ|) for a \
@@ -1021,29 +1007,47 @@ fn stop_note(reason: &StopReason, settings: &SimSettings, predicted: Complex64) 
                      {bound}, after only {periods} (the growth measurement wants \
                      {}): the response grows too fast for the measurement; a \
                      smaller impulse or gust gives it more record",
-                    if predicted.im.abs() > 0.0 {
-                        MEASURE_PERIODS
-                    } else {
-                        MEASURE_TIME_CONSTANTS
-                    }
+                    unit.wanted
                 )
             }
         }
     }
 }
 
-/// The record the growth measurement of `predicted` needs: [`MEASURE_PERIODS`] periods of an
-/// oscillation, [`MEASURE_TIME_CONSTANTS`] time constants of a real root.
-fn record_for_measurement(predicted: Complex64) -> f64 {
-    let t = if predicted.im.abs() > 0.0 {
-        MEASURE_PERIODS * std::f64::consts::TAU / predicted.im.abs()
-    } else {
-        MEASURE_TIME_CONSTANTS / predicted.re.abs()
-    };
-    if t.is_finite() {
-        t
-    } else {
-        0.0
+/// What the growth measurement of the critical root counts its record in: periods of an
+/// oscillation ([`MEASURE_PERIODS`] wanted) or time constants of a static root
+/// ([`MEASURE_TIME_CONSTANTS`] wanted).
+struct RecordUnit {
+    per_second: f64,
+    wanted: f64,
+    name: &'static str,
+}
+
+impl RecordUnit {
+    fn of(predicted: Complex64, static_root: bool) -> Self {
+        if static_root {
+            Self {
+                per_second: predicted.re.abs(),
+                wanted: MEASURE_TIME_CONSTANTS,
+                name: "time constants of the static root",
+            }
+        } else {
+            Self {
+                per_second: predicted.im.abs() / std::f64::consts::TAU,
+                wanted: MEASURE_PERIODS,
+                name: "periods of the critical mode",
+            }
+        }
+    }
+
+    /// The record the measurement needs (s; 0 when the root sets no time scale).
+    fn needed_s(&self) -> f64 {
+        let t = self.wanted / self.per_second;
+        if t.is_finite() {
+            t
+        } else {
+            0.0
+        }
     }
 }
 
@@ -1189,12 +1193,14 @@ const PENCIL_ORDER: usize = 16;
 
 /// The growth rate of the critical mode identified from column `col` of the history after
 /// `t_from` by the matrix pencil: Re of the identified pole nearest the predicted one in
-/// frequency (folded into the decimated samples' band, within 5 % + 1 % of Nyquist), or None.
+/// frequency (folded into the decimated samples' band, within 5 % + 1 % of Nyquist), for a
+/// static root the fastest-growing real pole; or None.
 fn pencil_growth(
     history: &[Vec<f64>],
     col: usize,
     t_from: f64,
     predicted: Complex64,
+    static_root: bool,
     states: usize,
 ) -> Option<f64> {
     let rows: Vec<&Vec<f64>> = history.iter().filter(|r| r[0] >= t_from).collect();
@@ -1213,7 +1219,7 @@ fn pencil_growth(
     let w = w.abs();
     let tol = 0.05 * w + 0.01 * nyquist;
     let poles = crate::ident::matrix_pencil(&y, dt, order);
-    if predicted.im == 0.0 {
+    if static_root {
         // A static root: the fastest-growing real pole (the slower ones are the other roots).
         return poles
             .into_iter()

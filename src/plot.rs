@@ -178,17 +178,7 @@ pub fn vg_plot(
                 })
                 .y_desc(label)
                 // no "-0.0": a tick that rounds to zero is printed as 0
-                .y_label_formatter(&|v| {
-                    let s = format!("{v:.3}");
-                    if s.trim_start_matches('-')
-                        .chars()
-                        .all(|c| c == '0' || c == '.')
-                    {
-                        "0".to_string()
-                    } else {
-                        s
-                    }
-                })
+                .y_label_formatter(&|v| without_negative_zero(format!("{v:.3}")))
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
             if let Some(vd) = options.dive_speed {
@@ -351,7 +341,11 @@ fn tick(v: f64, span: f64) -> String {
     } else {
         3
     };
-    let s = format!("{v:.decimals$}");
+    without_negative_zero(format!("{v:.decimals$}"))
+}
+
+/// `s` (a formatted number), or "0" when it rounds to zero ("-0.0" and "0.000" alike).
+fn without_negative_zero(s: String) -> String {
     if s.trim_start_matches('-')
         .chars()
         .all(|c| c == '0' || c == '.')

@@ -16,6 +16,18 @@ fn simulate(args: &[&str]) -> std::process::Output {
         .expect("simulate runs")
 }
 
+/// Runs `simulate` with `args` (which include `--json`), expects success and returns the JSON
+/// and what was printed on stderr.
+fn json_run(args: &[&str]) -> (serde_json::Value, String) {
+    let o = simulate(args);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{stderr}");
+    (
+        serde_json::from_slice(&o.stdout).expect("one JSON object"),
+        stderr,
+    )
+}
+
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fluttersim-cli-sim-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -39,9 +51,7 @@ fn speed_25_grows_and_15_decays_with_the_json_contract() {
     let d = tmpdir("contract");
     for (speed, stable) in [("25", false), ("15", true)] {
         let out = d.join(format!("wtw_{speed}.mcap"));
-        let o = simulate(&["--speed", speed, "--out", out.to_str().unwrap(), "--json"]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let (v, _) = json_run(&["--speed", speed, "--out", out.to_str().unwrap(), "--json"]);
         for key in [
             "speed",
             "predicted_growth_rate",
@@ -86,7 +96,7 @@ fn speed_25_grows_and_15_decays_with_the_json_contract() {
 fn a_record_too_short_to_measure_is_flagged() {
     let d = tmpdir("short_record");
     let out = d.join("big.mcap");
-    let o = simulate(&[
+    let (v, stderr) = json_run(&[
         "--speed",
         "25",
         "--impulse",
@@ -95,8 +105,6 @@ fn a_record_too_short_to_measure_is_flagged() {
         out.to_str().unwrap(),
         "--json",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["stop_reason"], "diverged");
     let note = v["stop_note"].as_str().unwrap();
     assert!(note.contains("100 times the bound"), "{note}");
@@ -105,7 +113,7 @@ fn a_record_too_short_to_measure_is_flagged() {
         warning.contains("unreliable") && warning.contains("shorter"),
         "{warning}"
     );
-    assert!(String::from_utf8_lossy(&o.stderr).contains(warning));
+    assert!(stderr.contains(warning));
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -183,7 +191,7 @@ fn every_input_and_integrator_runs_with_a_plot() {
 fn divergent_run_is_an_outcome_not_an_error() {
     let d = tmpdir("diverge");
     let out = d.join("d.mcap");
-    let o = simulate(&[
+    let (v, _) = json_run(&[
         "--speed",
         "35",
         "--duration",
@@ -192,8 +200,6 @@ fn divergent_run_is_an_outcome_not_an_error() {
         out.to_str().unwrap(),
         "--json",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["stop_reason"], "diverged");
     assert_eq!(v["stable"], false);
     assert!(mcap::Summary::read(&std::fs::read(&out).unwrap())
@@ -368,7 +374,7 @@ fn interrupt_with(signal: &str) {
 fn modal_model_with_a_named_impulse() {
     let d = tmpdir("modal");
     let out = d.join("modal.mcap");
-    let o = simulate(&[
+    let (v, _) = json_run(&[
         "--model",
         "models/wind_tunnel_wing_modal.json",
         "--speed",
@@ -381,8 +387,6 @@ fn modal_model_with_a_named_impulse() {
         out.to_str().unwrap(),
         "--json",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["input"], "impulse:pitch");
     let (p, m) = (
         v["predicted_growth_rate"].as_f64().unwrap(),
@@ -477,7 +481,7 @@ fn turbulence_runs_are_reproducible_by_seed() {
     let d = tmpdir("turbulence");
     let run = |input: &str, seed: &str, name: &str| {
         let out = d.join(name);
-        let o = simulate(&[
+        let (v, _) = json_run(&[
             "--speed",
             "15",
             "--input",
@@ -494,8 +498,6 @@ fn turbulence_runs_are_reproducible_by_seed() {
             out.to_str().unwrap(),
             "--json",
         ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         (v, std::fs::read(&out).unwrap())
     };
     let (a, log_a) = run("turbulence-vk", "5", "a.mcap");
@@ -577,7 +579,7 @@ fn long_runs_are_estimated_and_huge_ones_need_force() {
     const ESTIMATE_RTOL: f64 = 0.1;
     let d = tmpdir("estimate");
     let out = d.join("long.mcap");
-    let o = simulate(&[
+    let (v, _) = json_run(&[
         "--speed",
         "15",
         "--duration",
@@ -586,8 +588,6 @@ fn long_runs_are_estimated_and_huge_ones_need_force() {
         out.to_str().unwrap(),
         "--json",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let estimated = v["log_estimate"]["bytes"].as_f64().expect("an estimate");
     let written = std::fs::metadata(&out).unwrap().len() as f64;
     assert!(

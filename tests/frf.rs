@@ -36,23 +36,19 @@ fn growth_rate(ss: &StateSpace) -> f64 {
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// RMS over the first 3 s of the difference between the FFT impulse response (exact
-/// aerodynamics) and the simulated one (RFA), relative to the peak, for h and θ.
-fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
-    let ss = statespace(m, lags);
-    let (duration, dt) = (3.0, 1e-3);
-    let fft = impulse_response_fft(m.system(), SPEED, 0, duration, dt, growth_rate(&ss)).unwrap();
+/// The exact integrator's response of `ss` to a unit impulse on input 0, never stopped.
+fn simulated(ss: &StateSpace, duration: f64, dt: f64) -> MemoryRecorder {
     let settings = SimSettings {
         duration_s: duration,
         dt_s: dt,
         integrator: Integrator::Exact,
         max_amplitude: 1e9,
         min_record_s: 0.0,
-        amplitude_weights: vec![0.0; 6],
+        amplitude_weights: vec![0.0; ss.c().nrows()],
     };
     let mut rec = MemoryRecorder::default();
     simulate(
-        &ss,
+        ss,
         &Excitation::Impulse {
             input: 0,
             magnitude: 1.0,
@@ -62,6 +58,16 @@ fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
         None,
     )
     .unwrap();
+    rec
+}
+
+/// RMS over the first 3 s of the difference between the FFT impulse response (exact
+/// aerodynamics) and the simulated one (RFA), relative to the peak, for h and θ.
+fn fft_vs_simulation(m: &Model, lags: usize) -> [f64; 2] {
+    let ss = statespace(m, lags);
+    let (duration, dt) = (3.0, 1e-3);
+    let fft = impulse_response_fft(m.system(), SPEED, 0, duration, dt, growth_rate(&ss)).unwrap();
+    let rec = simulated(&ss, duration, dt);
     assert_eq!(rec.outputs.len(), fft.outputs.len());
     let mut out = [0.0; 2];
     for (col, slot) in out.iter_mut().enumerate() {
@@ -122,26 +128,7 @@ fn fft_starts_where_the_time_integration_starts() {
     let m = model("wind_tunnel_wing");
     let ss = statespace(&m, 8);
     let fft = impulse_response_fft(m.system(), SPEED, 0, 0.1, 1e-3, growth_rate(&ss)).unwrap();
-    let settings = SimSettings {
-        duration_s: 0.1,
-        dt_s: 1e-3,
-        integrator: Integrator::Exact,
-        max_amplitude: 1e9,
-        min_record_s: 0.0,
-        amplitude_weights: vec![0.0; 6],
-    };
-    let mut rec = MemoryRecorder::default();
-    simulate(
-        &ss,
-        &Excitation::Impulse {
-            input: 0,
-            magnitude: 1.0,
-        },
-        &settings,
-        &mut rec,
-        None,
-    )
-    .unwrap();
+    let rec = simulated(&ss, 0.1, 1e-3);
     // Outputs: h, θ, ḣ, θ̇, lift, moment.
     for col in 0..2 {
         let peak = rec.outputs.iter().map(|y| y[col].abs()).fold(0.0, f64::max);
@@ -304,5 +291,37 @@ fn unstable_speeds_and_bad_grids_are_errors() {
             .unwrap_err()
             .to_string();
         assert!(e.contains(needle), "{needle}: {e}");
+    }
+}
+
+/// The same start on the tabulated (modal) form of the default wing: the generalized
+/// coordinates are 0 at t = 0 (measured 1.1e-4 of their peak), and from the fifth sample on the
+/// modal rates agree with the 8-lag simulation (measured at most 2.6e-4). At t = 0 and Δt they
+/// differ (6e-3 and 0.28 at t = 0, 9e-3 at Δt): above its last knot (k = 10; the Nyquist
+/// frequency here is k = 27) the table extrapolates Q linearly, without the apparent mass the
+/// RFA's A2 carries, so the velocity jump of the FFT is M⁻¹B rather than (M + M_a)⁻¹B.
+#[test]
+fn fft_start_holds_for_a_tabulated_model() {
+    const START_RTOL: f64 = 3e-3;
+    const DISPLACEMENT_AT_ZERO: f64 = 1e-3;
+    let m = model("wind_tunnel_wing_modal");
+    let ss = statespace(&m, 8);
+    let fft = impulse_response_fft(m.system(), SPEED, 0, 0.1, 1e-3, growth_rate(&ss)).unwrap();
+    let rec = simulated(&ss, 0.1, 1e-3);
+    let no = m.system().io().outputs().len();
+    for col in 0..no {
+        let peak = rec.outputs.iter().map(|y| y[col].abs()).fold(0.0, f64::max);
+        common::within(
+            &format!("modal: FFT output {col} at t = 0, of its peak"),
+            fft.outputs[0][col].abs() / peak,
+            DISPLACEMENT_AT_ZERO,
+        );
+        for n in [5, 20] {
+            common::within(
+                &format!("modal: FFT vs simulate, rate {col} at sample {n}"),
+                rel(fft.outputs[n][no + col], rec.outputs[n][no + col]),
+                START_RTOL,
+            );
+        }
     }
 }
