@@ -82,28 +82,68 @@ fn bench_sweep_hysteretic(c: &mut Criterion) {
     });
 }
 
-/// The 50-mode Goland wing (300 states with 4 lags): the fit of its 50×50 (+ loads) Q(k), and a
-/// 100-speed sweep with tracking (the 1000-speed figure of the README comes from
-/// `benches/compare_numpy.sh`, which times the whole command).
+/// The 50-mode Goland wing (300 states with 4 lags): the fit of its 50×50 (+ loads) Q(k), a
+/// 100-speed sweep with tracking, and the issue-15 figures: 1000-speed sweeps (0.2 to 200 m/s)
+/// of the 300-state Roger model and of the 108-state minimum-state model (8 roots), and 10 s
+/// at 1 kHz of the 300-state model into MCAP. `benches/compare_numpy.sh` times NumPy's `eig`
+/// loop on the same matrices.
 fn bench_large(c: &mut Criterion) {
     let m = model("goland_50modes");
     let mut group = c.benchmark_group("goland_50modes");
     group.sample_size(10);
     group.bench_function("rfa_fit_50modes", |b| b.iter(|| m.fit_rfa().unwrap()));
     let fit = m.fit_rfa().unwrap();
+    let sweep = |fit: &fluttersim::rfa::Fit, speeds: &[f64]| {
+        fluttersim::stability::sweep::statespace_sweep(
+            m.system(),
+            &fit.realization,
+            speeds,
+            &mut |_, _| {},
+        )
+        .unwrap()
+    };
     let speeds: Vec<f64> = (1..=100).map(|i| 2.0 * i as f64).collect();
     group.bench_function("statespace_sweep_100_speeds_300_states", |b| {
-        b.iter(|| {
-            fluttersim::stability::sweep::statespace_sweep(
-                m.system(),
-                &fit.realization,
-                &speeds,
-                &mut |_, _| {},
-            )
-            .unwrap()
-        })
+        b.iter(|| sweep(&fit, &speeds))
+    });
+    let speeds: Vec<f64> = (1..=1000).map(|i| 0.2 * i as f64).collect();
+    group.bench_function("statespace_sweep_1000_speeds_300_states", |b| {
+        b.iter(|| sweep(&fit, &speeds))
+    });
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/goland_50modes.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("shipped model"))
+            .expect("shipped model");
+    v["rfa"] = serde_json::json!({"method": "minimum_state", "lags": 8});
+    let ms = Model::from_json_str(&v.to_string(), "goland_50modes (minimum state)").unwrap();
+    let minstate = ms.fit_rfa().unwrap();
+    assert_eq!(minstate.realization.aero_states(), 8);
+    group.bench_function("rfa_fit_minimum_state_8_roots", |b| {
+        b.iter(|| ms.fit_rfa().unwrap())
+    });
+    group.bench_function(
+        "statespace_sweep_1000_speeds_108_states_minimum_state",
+        |b| b.iter(|| sweep(&minstate, &speeds)),
+    );
+    let out = std::env::temp_dir().join(format!(
+        "fluttersim-bench-large-{}.mcap",
+        std::process::id()
+    ));
+    let settings = fluttersim::job::JobSettings {
+        speed: 100.0,
+        input: fluttersim::job::InputKind::impulse_plunge(),
+        impulse: 1.0,
+        duration_s: 10.0,
+        dt_s: 1e-3,
+        integrator: fluttersim::sim::Integrator::Exact,
+        max_amplitude: fluttersim::job::DEFAULT_MAX_AMPLITUDE,
+        out: out.clone(),
+    };
+    group.bench_function("simulate_10s_1khz_300_states_to_mcap", |b| {
+        b.iter(|| fluttersim::job::run(&m, &settings, None).unwrap())
     });
     group.finish();
+    let _ = std::fs::remove_file(out);
 }
 
 criterion_group!(

@@ -58,6 +58,60 @@ fn six_minimum_state_roots_reproduce_the_flutter_speed_of_every_section() {
     }
 }
 
+/// Goland's strip-theory wing (8 modes): minimum state with 16 roots (16 aerodynamic states)
+/// reproduces the flutter determinant's speed as Roger's form does with 4 lags (32 states):
+/// measured 1.8e-3 against Roger's 1.1e-3 (published: 137.2 m/s at 70.7 rad/s, Goland & Luke
+/// 1948). The lag matrices of such a wing are full rank (every mode's diagonal Theodorsen term
+/// needs its own lag terms, while orthogonal modes' couplings are zero), so a root carries one
+/// direction of them and it takes 2n roots to reach Roger's accuracy. The fit's largest error
+/// is 1.1 %; before the row-relative floor of the element scales it stalled at 6.0 % for any
+/// number of roots (the diagonals got no lag term) and the flutter speed was 5 % off.
+#[test]
+fn sixteen_minimum_state_roots_reproduce_golands_flutter_speed() {
+    // Speed: measured 1.8e-3, held to 5e-3 (10× would pass a fit worse than Roger's); frequency:
+    // measured 2.6e-5; fit: measured 1.1e-2 (the stall was 6.0e-2).
+    const SPEED_RTOL: f64 = 5e-3;
+    const FREQUENCY_RTOL: f64 = 3e-4;
+    const FIT_ERROR: f64 = 0.02;
+    let m = model_edited("goland", |v| {
+        v["rfa"] = json!({"method": "minimum_state", "lags": 16});
+    });
+    let fit = m.fit_rfa().unwrap();
+    assert_eq!(fit.realization.aero_states(), 16);
+    assert_eq!(fit.report.status, "Converged", "{:?}", fit.report.warnings);
+    let det = determinant_flutter(m.system(), &DeterminantSettings::default()).unwrap();
+    let s = statespace_sweep(
+        m.system(),
+        &fit.realization,
+        &m.sweep().speeds(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let (Some(d), Some(f)) = (det.first(), s.flutter.first()) else {
+        panic!("no flutter point");
+    };
+    println!(
+        "goland: minimum state (16) {:.6} m/s at {:.5} rad/s vs determinant {:.6} at {:.5}; fit \
+         error {:.2e} after {} iterations",
+        f.speed, f.frequency, d.speed, d.frequency, fit.report.max_rel_error, fit.report.iterations
+    );
+    within(
+        "goland minimum state (16) fit error",
+        fit.report.max_rel_error,
+        FIT_ERROR,
+    );
+    within(
+        "goland minimum state (16) vs determinant, speed",
+        rel(f.speed, d.speed),
+        SPEED_RTOL,
+    );
+    within(
+        "goland minimum state (16) vs determinant, frequency",
+        rel(f.frequency, d.frequency),
+        FREQUENCY_RTOL,
+    );
+}
+
 /// Exact fits at k > 0, coefficient bounds and lag optimization are Roger's; asked of the
 /// minimum-state fit they are errors naming the field, as is an unknown method.
 #[test]

@@ -49,8 +49,9 @@ pub const MINSTATE_TOLERANCE: f64 = 1e-12;
 /// enough to leave the start, while ALS alone crawls through flat valleys (measured: Goland's
 /// wing stalls at 20 % error after 2000 ALS iterations; LM from 30 reaches 0.2 %).
 pub const MINSTATE_ALS_ITERATIONS: usize = 30;
-/// Iteration budget of the Levenberg–Marquardt refinement.
-pub const MINSTATE_MAX_ITERATIONS: usize = 500;
+/// Iteration budget of the Levenberg–Marquardt refinement (measured: Goland's wing converges
+/// in 270 with 12 roots, 550 with 16; 20 roots need 3800).
+pub const MINSTATE_MAX_ITERATIONS: usize = 1000;
 
 /// A fitted minimum-state approximation.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -70,6 +71,9 @@ pub struct MinimumState {
     pub iterations: usize,
     /// The normalized RMS error after each iteration.
     pub history: Vec<f64>,
+    /// The start that won (`karpel`: Roger's leading singular pairs; `svd`: the data's
+    /// leading directions; `fixed` when both fail), each tried with alternating steps.
+    pub start: String,
 }
 
 impl MinimumState {
@@ -283,171 +287,66 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
             inv_s2[i * cols + j] = s2;
         }
     }
-    let at = |i: usize, j: usize| i * cols + j;
-    // The objective Σ s⁻² ‖q⊥ − Φ⊥ x‖² for x = D_i ∘ E_j.
-    let objective = |d: &DMatrix<f64>, e: &DMatrix<f64>| -> f64 {
-        let mut sum = 0.0;
-        for i in 0..rows {
-            for j in 0..cols {
-                let x = DVector::from_fn(nl, |l, _| d[(i, l)] * e[(l, j)]);
-                let n = at(i, j);
-                let r2 = qp[n].norm_squared() - 2.0 * x.dot(&c[n]) + x.dot(&(&gram * &x));
-                sum += inv_s2[n] * r2.max(0.0);
-            }
-        }
-        sum
+    let problem = Projected {
+        rows,
+        cols,
+        nl,
+        gram,
+        c,
+        qn2: qp.iter().map(|q| q.norm_squared()).collect(),
+        inv_s2,
+        norm: (rows * cols * nk) as f64,
     };
-    // Start from Roger's fit with the same roots: root l gets the leading singular pair of
-    // Roger's lag matrix A_{2+l} (Karpel's start); E then follows from the first half-step.
-    let mut d = DMatrix::from_fn(rows, nl, |i, l| {
-        1.0 + 0.5 * (1.3 * i as f64 + 2.1 * l as f64 + 0.7).sin()
+    // Both starts, each followed by alternating steps; the better one goes on.
+    let mut best: Option<Start> = None;
+    for (name, d0) in [
+        ("karpel", karpel_start(samples, settings, &gammas, rows)),
+        ("svd", problem.svd_start()),
+    ] {
+        let Some(mut d) = d0 else { continue };
+        let mut e = DMatrix::zeros(nl, cols);
+        let mut history = Vec::new();
+        let iterations = problem.alternate(&mut d, &mut e, total, &mut history);
+        let objective = problem.objective(&d, &e);
+        if best.as_ref().is_none_or(|b| objective < b.objective) {
+            best = Some(Start {
+                name,
+                objective,
+                d,
+                e,
+                history,
+                iterations,
+            });
+        }
+    }
+    // Both starts fail only when the projected Gram matrix is singular (and Roger's fit with
+    // it); E from a fixed D still fits what it can.
+    let Start {
+        name: start,
+        mut d,
+        mut e,
+        mut history,
+        iterations: als_iterations,
+        ..
+    } = best.unwrap_or_else(|| {
+        let d = DMatrix::from_fn(rows, nl, |i, l| {
+            1.0 + 0.5 * (1.3 * i as f64 + 2.1 * l as f64 + 0.7).sin()
+        });
+        let mut e = DMatrix::zeros(nl, cols);
+        problem.e_step(&d, &mut e);
+        Start {
+            name: "fixed",
+            objective: problem.objective(&d, &e),
+            d,
+            e,
+            history: Vec::new(),
+            iterations: 0,
+        }
     });
-    let roger_settings = FitSettings {
-        lags: Lags::Given(gammas.clone()),
-        weights: Some(w.clone()),
-        ..settings.clone()
-    };
-    if let Ok(roger) = super::fit(samples, &roger_settings) {
-        if let Some(r) = roger.realization.as_roger() {
-            for l in 0..nl {
-                let svd = r.a(3 + l).clone().svd(true, false);
-                if let (Some(u), Some(&sigma)) = (&svd.u, svd.singular_values.get(0)) {
-                    for i in 0..rows {
-                        d[(i, l)] = u[(i, 0)] * sigma.sqrt();
-                    }
-                }
-            }
-        }
-    }
-    let mut e = DMatrix::zeros(nl, cols);
-    let mut history = Vec::new();
-    let mut previous = f64::INFINITY;
-    let mut iterations = 0;
-    let norm_total = (rows * cols * nk) as f64;
-    while iterations < MINSTATE_ALS_ITERATIONS {
-        iterations += 1;
-        // E-step: column by column.
-        for j in 0..cols {
-            let mut a = DMatrix::zeros(nl, nl);
-            let mut b = DVector::zeros(nl);
-            for i in 0..rows {
-                let s2 = inv_s2[at(i, j)];
-                let di = DVector::from_fn(nl, |l, _| d[(i, l)]);
-                for l in 0..nl {
-                    b[l] += s2 * di[l] * c[at(i, j)][l];
-                    for m in 0..nl {
-                        a[(l, m)] += s2 * di[l] * gram[(l, m)] * di[m];
-                    }
-                }
-            }
-            e.set_column(j, &solve_small(&a, &b));
-        }
-        // D-step: row by row.
-        for i in 0..rows {
-            let mut a = DMatrix::zeros(nl, nl);
-            let mut b = DVector::zeros(nl);
-            for j in 0..cols {
-                let s2 = inv_s2[at(i, j)];
-                for l in 0..nl {
-                    b[l] += s2 * e[(l, j)] * c[at(i, j)][l];
-                    for m in 0..nl {
-                        a[(l, m)] += s2 * e[(l, j)] * gram[(l, m)] * e[(m, j)];
-                    }
-                }
-            }
-            d.set_row(i, &solve_small(&a, &b).transpose());
-        }
-        // Balance the scale freedom D S, S⁻¹ E.
-        for l in 0..nl {
-            let (dn, en) = (d.column(l).norm(), e.row(l).norm());
-            if dn > 0.0 && en > 0.0 {
-                let f = (en / dn).sqrt();
-                d.column_mut(l).scale_mut(f);
-                e.row_mut(l).scale_mut(1.0 / f);
-            }
-        }
-        let now = objective(&d, &e);
-        history.push((now / norm_total).sqrt());
-        if previous - now <= MINSTATE_TOLERANCE * previous.min(total).max(f64::MIN_POSITIVE) {
-            break;
-        }
-        previous = now;
-    }
-    // Levenberg–Marquardt on x = (D row-major, E row-major): Gauss–Newton normal equations
-    // JᵀJ δ = −Jᵀr from the Gram matrix, with damping μ·diag(JᵀJ).
-    let nd = rows * nl;
-    let unknowns = nd + nl * cols;
-    let mut mu = 1e-3;
-    let mut now = objective(&d, &e);
-    let mut lm_iterations = 0;
-    let mut converged = false;
-    while lm_iterations < MINSTATE_MAX_ITERATIONS {
-        lm_iterations += 1;
-        let mut jtj = DMatrix::<f64>::zeros(unknowns, unknowns);
-        let mut g = DVector::<f64>::zeros(unknowns);
-        let di = |i: usize, l: usize| i * nl + l;
-        let ei = |l: usize, j: usize| nd + l * cols + j;
-        for i in 0..rows {
-            for j in 0..cols {
-                let n = at(i, j);
-                let s2 = inv_s2[n];
-                let x = DVector::from_fn(nl, |l, _| d[(i, l)] * e[(l, j)]);
-                // residual direction: ρ = c − G x (the gradient of ½‖q⊥ − Φ⊥x‖² is −ρ)
-                let rho = &c[n] - &gram * &x;
-                for l in 0..nl {
-                    g[di(i, l)] -= s2 * e[(l, j)] * rho[l];
-                    g[ei(l, j)] -= s2 * d[(i, l)] * rho[l];
-                    for m in 0..nl {
-                        let gl = s2 * gram[(l, m)];
-                        jtj[(di(i, l), di(i, m))] += gl * e[(l, j)] * e[(m, j)];
-                        jtj[(ei(l, j), ei(m, j))] += gl * d[(i, l)] * d[(i, m)];
-                        jtj[(di(i, l), ei(m, j))] += gl * e[(l, j)] * d[(i, m)];
-                        jtj[(ei(m, j), di(i, l))] += gl * e[(l, j)] * d[(i, m)];
-                    }
-                }
-            }
-        }
-        let mut accepted = false;
-        for _ in 0..30 {
-            let mut a = jtj.clone();
-            for u in 0..unknowns {
-                a[(u, u)] += mu * jtj[(u, u)].max(1e-30) + 1e-300;
-            }
-            let Some(step) = a.clone().cholesky().map(|ch| ch.solve(&(-&g))) else {
-                mu *= 10.0;
-                continue;
-            };
-            let d_new = DMatrix::from_fn(rows, nl, |i, l| d[(i, l)] + step[di(i, l)]);
-            let e_new = DMatrix::from_fn(nl, cols, |l, j| e[(l, j)] + step[ei(l, j)]);
-            let trial = objective(&d_new, &e_new);
-            if trial.is_finite() && trial < now {
-                let decrease = now - trial;
-                d = d_new;
-                e = e_new;
-                mu = (mu / 3.0).max(1e-12);
-                converged = decrease <= MINSTATE_TOLERANCE * now;
-                now = trial;
-                accepted = true;
-                break;
-            }
-            mu *= 10.0;
-        }
-        history.push((now / norm_total).sqrt());
-        if !accepted || converged {
-            converged = true;
-            break;
-        }
-    }
-    iterations += lm_iterations;
-    // Balance D and E for the state space (the scale freedom D S, S⁻¹ E).
-    for l in 0..nl {
-        let (dn, en) = (d.column(l).norm(), e.row(l).norm());
-        if dn > 0.0 && en > 0.0 {
-            let f = (en / dn).sqrt();
-            d.column_mut(l).scale_mut(f);
-            e.row_mut(l).scale_mut(1.0 / f);
-        }
-    }
+    let (lm_iterations, converged) = problem.levenberg_marquardt(&mut d, &mut e, &mut history);
+    let iterations = als_iterations + lm_iterations;
+    // Balanced D and E for the state space.
+    balance(&mut d, &mut e);
     // The polynomial part per element: P p = q − Φ x (least squares, R p = Uᵀ(q − Φ x)).
     let r = qr.r();
     let mut polynomial = vec![DMatrix::zeros(rows, cols); 3];
@@ -502,12 +401,275 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
         e,
         iterations,
         history,
+        start: start.into(),
     };
     let report = report(samples, &approx, iterations, converged);
     Ok(Fit {
         realization: super::Realization::MinimumState(approx),
         report,
     })
+}
+
+/// A start of the iteration after its alternating steps.
+struct Start {
+    name: &'static str,
+    objective: f64,
+    d: DMatrix<f64>,
+    e: DMatrix<f64>,
+    history: Vec<f64>,
+    iterations: usize,
+}
+
+/// Karpel's start: root l gets the leading singular pair of Roger's lag matrix `A_{2+l}` fitted
+/// with the same roots (`None` when that fit fails).
+fn karpel_start(
+    samples: &Samples,
+    settings: &FitSettings,
+    gammas: &[f64],
+    rows: usize,
+) -> Option<DMatrix<f64>> {
+    let roger_settings = FitSettings {
+        lags: Lags::Given(gammas.to_vec()),
+        ..settings.clone()
+    };
+    let roger = super::fit(samples, &roger_settings).ok()?;
+    let r = roger.realization.as_roger()?;
+    let mut d = DMatrix::zeros(rows, gammas.len());
+    for l in 0..gammas.len() {
+        let svd = r.a(3 + l).clone().svd(true, false);
+        let (u, &sigma) = (svd.u.as_ref()?, svd.singular_values.get(0)?);
+        d.set_column(l, &(u.column(0) * sigma.sqrt()));
+    }
+    Some(d)
+}
+
+/// The projected problem (module doc): per element (i, j), row-major, the squared norm of the
+/// projected data `‖q⊥‖²`, its lag correlations `c = Φ⊥ᵀ q⊥` and its weight `s⁻²`, with the
+/// Gram matrix `G = Φ⊥ᵀ Φ⊥` of the projected lag functions. The objective of (D, E) is
+/// `Σ s⁻² ‖q⊥ − Φ⊥ x‖² = Σ s⁻² (‖q⊥‖² − 2 xᵀc + xᵀG x)`, x = D_i ∘ E_j.
+struct Projected {
+    rows: usize,
+    cols: usize,
+    nl: usize,
+    gram: DMatrix<f64>,
+    c: Vec<DVector<f64>>,
+    qn2: Vec<f64>,
+    inv_s2: Vec<f64>,
+    /// Elements × samples, to report the objective as an RMS.
+    norm: f64,
+}
+
+impl Projected {
+    fn at(&self, i: usize, j: usize) -> usize {
+        i * self.cols + j
+    }
+
+    fn x(&self, d: &DMatrix<f64>, e: &DMatrix<f64>, i: usize, j: usize) -> DVector<f64> {
+        DVector::from_fn(self.nl, |l, _| d[(i, l)] * e[(l, j)])
+    }
+
+    fn objective(&self, d: &DMatrix<f64>, e: &DMatrix<f64>) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..self.rows {
+            for j in 0..self.cols {
+                let x = self.x(d, e, i, j);
+                let n = self.at(i, j);
+                let r2 = self.qn2[n] - 2.0 * x.dot(&self.c[n]) + x.dot(&(&self.gram * &x));
+                sum += self.inv_s2[n] * r2.max(0.0);
+            }
+        }
+        sum
+    }
+
+    fn rms(&self, objective: f64) -> f64 {
+        (objective / self.norm).sqrt()
+    }
+
+    /// The start from the data alone: D's columns are the leading left singular vectors of
+    /// the rows' weighted lag correlations `[L⁻¹c_i1 … L⁻¹c_i,cols] / s` (G = L Lᵀ), i.e. the
+    /// directions in which the rows need lag terms most, taken in turn when there are more
+    /// roots than rows. Unlike Karpel's start it does not leave a row without lag terms when
+    /// the lag matrices are full rank (a strip-theory wing's diagonal Theodorsen terms).
+    fn svd_start(&self) -> Option<DMatrix<f64>> {
+        let (rows, cols, nl) = (self.rows, self.cols, self.nl);
+        let l = self.gram.clone().cholesky()?.l();
+        let mut y = DMatrix::zeros(rows, cols * nl);
+        for i in 0..rows {
+            for j in 0..cols {
+                let n = self.at(i, j);
+                let z = l.solve_lower_triangular(&self.c[n])?;
+                let s = self.inv_s2[n].sqrt();
+                for m in 0..nl {
+                    y[(i, j * nl + m)] = s * z[m];
+                }
+            }
+        }
+        let svd = y.svd(true, false);
+        let u = svd.u?;
+        let rank = svd
+            .singular_values
+            .iter()
+            .take_while(|&&s| s > 1e-12 * svd.singular_values[0])
+            .count()
+            .max(1);
+        Some(DMatrix::from_fn(rows, nl, |i, m| {
+            u[(i, m % rank)] * svd.singular_values[m % rank].sqrt()
+        }))
+    }
+
+    /// With D fixed, the optimal E column by column (n_l × n_l normal equations each).
+    fn e_step(&self, d: &DMatrix<f64>, e: &mut DMatrix<f64>) {
+        let nl = self.nl;
+        for j in 0..self.cols {
+            let mut a = DMatrix::zeros(nl, nl);
+            let mut b = DVector::zeros(nl);
+            for i in 0..self.rows {
+                let n = self.at(i, j);
+                let s2 = self.inv_s2[n];
+                for l in 0..nl {
+                    b[l] += s2 * d[(i, l)] * self.c[n][l];
+                    for m in 0..nl {
+                        a[(l, m)] += s2 * d[(i, l)] * self.gram[(l, m)] * d[(i, m)];
+                    }
+                }
+            }
+            e.set_column(j, &solve_small(&a, &b));
+        }
+    }
+
+    /// With E fixed, the optimal D row by row.
+    fn d_step(&self, d: &mut DMatrix<f64>, e: &DMatrix<f64>) {
+        let nl = self.nl;
+        for i in 0..self.rows {
+            let mut a = DMatrix::zeros(nl, nl);
+            let mut b = DVector::zeros(nl);
+            for j in 0..self.cols {
+                let n = self.at(i, j);
+                let s2 = self.inv_s2[n];
+                for l in 0..nl {
+                    b[l] += s2 * e[(l, j)] * self.c[n][l];
+                    for m in 0..nl {
+                        a[(l, m)] += s2 * e[(l, j)] * self.gram[(l, m)] * e[(m, j)];
+                    }
+                }
+            }
+            d.set_row(i, &solve_small(&a, &b).transpose());
+        }
+    }
+
+    /// Up to [`MINSTATE_ALS_ITERATIONS`] alternating steps (E, then D) from `d`; returns the
+    /// iterations done, the RMS after each in `history`.
+    fn alternate(
+        &self,
+        d: &mut DMatrix<f64>,
+        e: &mut DMatrix<f64>,
+        total: f64,
+        history: &mut Vec<f64>,
+    ) -> usize {
+        let mut previous = f64::INFINITY;
+        let mut iterations = 0;
+        while iterations < MINSTATE_ALS_ITERATIONS {
+            iterations += 1;
+            self.e_step(d, e);
+            self.d_step(d, e);
+            balance(d, e);
+            let now = self.objective(d, e);
+            history.push(self.rms(now));
+            if previous - now <= MINSTATE_TOLERANCE * previous.min(total).max(f64::MIN_POSITIVE) {
+                break;
+            }
+            previous = now;
+        }
+        iterations
+    }
+
+    /// Levenberg–Marquardt on x = (D row-major, E row-major): Gauss–Newton normal equations
+    /// `JᵀJ δ = −Jᵀr` from the Gram matrix, damped by μ·diag(JᵀJ), solved by Cholesky (faer).
+    /// Returns the iterations done and whether it converged to [`MINSTATE_TOLERANCE`].
+    fn levenberg_marquardt(
+        &self,
+        d: &mut DMatrix<f64>,
+        e: &mut DMatrix<f64>,
+        history: &mut Vec<f64>,
+    ) -> (usize, bool) {
+        let (rows, cols, nl) = (self.rows, self.cols, self.nl);
+        let nd = rows * nl;
+        let unknowns = nd + nl * cols;
+        let di = |i: usize, l: usize| i * nl + l;
+        let ei = |l: usize, j: usize| nd + l * cols + j;
+        let mut mu = 1e-3;
+        let mut now = self.objective(d, e);
+        let mut iterations = 0;
+        while iterations < MINSTATE_MAX_ITERATIONS {
+            iterations += 1;
+            let mut jtj = faer::Mat::<f64>::zeros(unknowns, unknowns);
+            let mut g = DVector::<f64>::zeros(unknowns);
+            for i in 0..rows {
+                for j in 0..cols {
+                    let n = self.at(i, j);
+                    let s2 = self.inv_s2[n];
+                    let x = self.x(d, e, i, j);
+                    // ρ = c − G x: the gradient of ½‖q⊥ − Φ⊥x‖² in x is −ρ.
+                    let rho = &self.c[n] - &self.gram * &x;
+                    for l in 0..nl {
+                        g[di(i, l)] -= s2 * e[(l, j)] * rho[l];
+                        g[ei(l, j)] -= s2 * d[(i, l)] * rho[l];
+                        for m in 0..nl {
+                            let gl = s2 * self.gram[(l, m)];
+                            jtj[(di(i, l), di(i, m))] += gl * e[(l, j)] * e[(m, j)];
+                            jtj[(ei(l, j), ei(m, j))] += gl * d[(i, l)] * d[(i, m)];
+                            jtj[(di(i, l), ei(m, j))] += gl * e[(l, j)] * d[(i, m)];
+                            jtj[(ei(m, j), di(i, l))] += gl * e[(l, j)] * d[(i, m)];
+                        }
+                    }
+                }
+            }
+            let rhs = faer::Mat::<f64>::from_fn(unknowns, 1, |u, _| -g[u]);
+            let mut accepted = false;
+            let mut converged = false;
+            for _ in 0..30 {
+                let mut a = jtj.clone();
+                for u in 0..unknowns {
+                    a[(u, u)] += mu * jtj[(u, u)].max(1e-30) + 1e-300;
+                }
+                let Ok(llt) = a.llt(faer::Side::Lower) else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let step = faer::linalg::solvers::Solve::solve(&llt, &rhs);
+                let d_new = DMatrix::from_fn(rows, nl, |i, l| d[(i, l)] + step[(di(i, l), 0)]);
+                let e_new = DMatrix::from_fn(nl, cols, |l, j| e[(l, j)] + step[(ei(l, j), 0)]);
+                let trial = self.objective(&d_new, &e_new);
+                if trial.is_finite() && trial < now {
+                    converged = now - trial <= MINSTATE_TOLERANCE * now;
+                    *d = d_new;
+                    *e = e_new;
+                    mu = (mu / 3.0).max(1e-12);
+                    now = trial;
+                    accepted = true;
+                    break;
+                }
+                mu *= 10.0;
+            }
+            history.push(self.rms(now));
+            if !accepted || converged {
+                return (iterations, true);
+            }
+        }
+        (iterations, false)
+    }
+}
+
+/// Balances the scale freedom `D S, S⁻¹ E` (equal norms of D's column and E's row per root).
+fn balance(d: &mut DMatrix<f64>, e: &mut DMatrix<f64>) {
+    for l in 0..d.ncols() {
+        let (dn, en) = (d.column(l).norm(), e.row(l).norm());
+        if dn > 0.0 && en > 0.0 {
+            let f = (en / dn).sqrt();
+            d.column_mut(l).scale_mut(f);
+            e.row_mut(l).scale_mut(1.0 / f);
+        }
+    }
 }
 
 /// Element errors as Roger's report computes them (relative to each element's largest |Q|).
@@ -565,6 +727,7 @@ mod tests {
             e: DMatrix::from_row_slice(3, 2, &[0.6, -0.3, 0.2, 0.9, -0.5, 0.4]),
             iterations: 0,
             history: Vec::new(),
+            start: String::new(),
         };
         let k: Vec<f64> = (0..30).map(|i| 2.0 * i as f64 / 29.0).collect();
         let samples = Samples::from_fn(k, |k| truth.eval_s(Complex64::new(0.0, k))).unwrap();

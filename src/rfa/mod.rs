@@ -131,17 +131,29 @@ impl Samples {
     }
 }
 
-/// Elements whose largest |Q| is below this fraction of the largest element's are measured
-/// (and, in the minimum-state fit, weighted) against that floor instead of their own size:
-/// such elements are structurally zero (orthogonal modes: Goland's bending1–bending2 coupling is
-/// 1e-13 of the diagonal, quadrature round-off), and a relative error of round-off means nothing.
-pub const ELEMENT_SCALE_FLOOR: f64 = 1e-6;
+/// An element whose largest |Q| is below this fraction of its row's largest is measured (and,
+/// in the minimum-state fit, weighted) against that floor instead of its own size. A row is
+/// one generalized force (or load): an error of 1 % of the row's largest term moves that force
+/// by about 1 %, whatever the size of the element it sits in, so smaller couplings and
+/// structurally zero ones (orthogonal modes: Goland's bending1–bending2 coupling is 1e-13 of the
+/// diagonal, quadrature round-off) are held to that, not to their own size. Measured on
+/// Goland's wing with 8 minimum-state roots: with a floor of 1e-6 of the largest element
+/// instead, the zero couplings, weighted 1e6 above the rest, pinned every root to the
+/// bending–torsion terms: the diagonals got no lag term at all, and the fit stalled at 6 %
+/// whatever the number of roots. With this floor 16 roots reach 1.1 % and the flutter speed
+/// 1.8e-3 of the determinant's.
+pub const ELEMENT_SCALE_FLOOR: f64 = 1e-2;
+
+/// Below this fraction of the largest element of the whole matrix every element is measured
+/// against it (rows and columns of modes without aerodynamic coupling, all zero).
+pub const MATRIX_SCALE_FLOOR: f64 = 1e-6;
 
 /// The scale of every element (row-major): its largest weighted |Q| over the samples, floored
-/// at [`ELEMENT_SCALE_FLOOR`] times the largest element's (1 for an all-zero matrix).
+/// at [`ELEMENT_SCALE_FLOOR`] × its row's largest and at
+/// [`MATRIX_SCALE_FLOOR`] × the largest element's (1 for an all-zero matrix).
 pub fn element_scales(samples: &Samples, weights: &[f64]) -> Vec<f64> {
     let (rows, cols) = samples.shape();
-    let mut s: Vec<f64> = (0..rows * cols)
+    let s: Vec<f64> = (0..rows * cols)
         .map(|n| {
             samples
                 .values()
@@ -152,14 +164,24 @@ pub fn element_scales(samples: &Samples, weights: &[f64]) -> Vec<f64> {
         })
         .collect();
     let top = s.iter().copied().fold(0.0, f64::max);
-    for x in &mut s {
-        *x = if top > 0.0 {
-            x.max(ELEMENT_SCALE_FLOOR * top)
-        } else {
-            1.0
-        };
+    if top <= 0.0 {
+        return vec![1.0; rows * cols];
     }
-    s
+    let row_max: Vec<f64> = (0..rows)
+        .map(|i| {
+            s[i * cols..(i + 1) * cols]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    s.iter()
+        .enumerate()
+        .map(|(n, &x)| {
+            let local = ELEMENT_SCALE_FLOOR * row_max[n / cols];
+            x.max(local).max(MATRIX_SCALE_FLOOR * top)
+        })
+        .collect()
 }
 
 /// The errors of a fit against its samples: per element, the RMS over elements and samples,
@@ -541,5 +563,29 @@ impl Realization {
             Realization::Roger(r) => Some(r),
             Realization::MinimumState(_) => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each element is measured against its own largest |H|, floored at 1 % of its row's
+    /// largest and at 1e-6 of the matrix's largest: a structurally zero coupling is held to
+    /// the forces of its row, and an all-zero row (an uncoupled mode) to the whole matrix.
+    #[test]
+    fn element_scales_floor_at_the_row_and_at_the_matrix() {
+        let h = DMatrix::from_row_slice(3, 2, &[4.0, 1e-13, 0.5, 0.02, 0.0, 0.0]);
+        let samples = Samples::from_fn(vec![0.0, 1.0], |k| {
+            h.map(|x| Complex64::new(x * (1.0 + k), 0.0))
+        })
+        .unwrap();
+        let s = element_scales(&samples, &[1.0, 1.0]);
+        let expected = [8.0, 0.08, 1.0, 0.04, 8e-6, 8e-6];
+        for (n, (a, b)) in s.iter().zip(expected).enumerate() {
+            assert!((a - b).abs() <= 1e-15 * b, "element {n}: {a} vs {b}");
+        }
+        let zero = Samples::from_fn(vec![0.0], |_| DMatrix::zeros(2, 2)).unwrap();
+        assert_eq!(element_scales(&zero, &[1.0]), vec![1.0; 4]);
     }
 }
