@@ -129,9 +129,10 @@ fn bench_large(c: &mut Criterion) {
         "fluttersim-bench-large-{}.mcap",
         std::process::id()
     ));
+    let first_input = m.system().io().inputs()[0].name.clone();
     let settings = fluttersim::job::JobSettings {
         speed: 100.0,
-        input: fluttersim::job::InputKind::impulse_plunge(),
+        input: fluttersim::job::InputKind::impulse_on(m.system(), &first_input).unwrap(),
         impulse: 1.0,
         duration_s: 10.0,
         dt_s: 1e-3,

@@ -26,6 +26,10 @@ use crate::system::AeroelasticSystem;
 /// six signals: 0.8 GB), beside one real buffer of 128 MiB for the inverse transforms.
 pub const MAX_FFT_POINTS: usize = 1 << 24;
 
+/// Largest memory of the half spectra of all signals together (2 GiB): a 50-mode wing has 150
+/// signals (displacements, rates, loads), and at its default step 2²⁴ points would take 20 GB.
+pub const MAX_FFT_BYTES: f64 = 2.0 * 1024.0 * 1024.0 * 1024.0;
+
 /// The exact FRF from the inputs to the displacement outputs (outputs × inputs; a section's
 /// `[h, θ] / [plunge force, pitch moment]`) at ω (rad/s), speed U > 0.
 ///
@@ -72,7 +76,8 @@ pub fn dynamic_stiffness(system: &AeroelasticSystem, speed: f64, omega: f64) -> 
 }
 
 /// The RFA model's FRF from its first `inputs` inputs to its first `outputs` outputs at ω (the
-/// displacement outputs and force inputs of the system, as [`exact_frf`]).
+/// displacement outputs and force inputs of the system, as [`exact_frf`]), by a dense complex
+/// LU of `iωI − A`. For many frequencies use [`RfaFrf`], which diagonalizes once.
 pub fn rfa_frf(
     ss: &StateSpace,
     omega: f64,
@@ -92,6 +97,102 @@ pub fn rfa_frf(
     Ok(c * x + d)
 }
 
+/// The diagonalized FRF must agree with the LU at its check frequencies to this, relative to
+/// the largest |G| there, or the LU is used at every frequency. Far below any RFA's fit error
+/// (1e-3), far above the round-off of a well-conditioned eigenvector matrix: measured 2.6e-15
+/// on the default wing (12 states) and 1.2e-8 on the 50-mode wing at 100 m/s (300 states, 25
+/// torsion modes up to 11 000 rad/s beside lag roots of 5 rad/s). An eigenvector matrix near
+/// defective (repeated lag roots at a vanishing speed) loses more, and that is when it trips.
+pub const DIAGONAL_FRF_RTOL: f64 = 1e-6;
+
+/// The largest modulus of a complex matrix.
+pub fn largest(m: &DMatrix<Complex64>) -> f64 {
+    m.iter().map(|z| z.norm()).fold(0.0, f64::max)
+}
+
+/// The RFA model's FRF at many frequencies: `A = V Λ V⁻¹` once, then
+/// `G(ω) = (C V) diag(1/(iω − λ)) (V⁻¹ B) + D`, O(states · outputs · inputs) per frequency
+/// instead of a dense LU, O(states³). Checked against [`rfa_frf`] at three frequencies
+/// (zero, |λ|max/2 and 2|λ|max); if they differ by more than [`DIAGONAL_FRF_RTOL`] every
+/// frequency falls back to the LU.
+pub struct RfaFrf<'a> {
+    ss: &'a StateSpace,
+    outputs: usize,
+    inputs: usize,
+    diagonal: Option<Diagonal>,
+}
+
+struct Diagonal {
+    lambda: Vec<Complex64>,
+    cv: DMatrix<Complex64>,
+    vinv_b: DMatrix<Complex64>,
+    d: DMatrix<Complex64>,
+}
+
+impl Diagonal {
+    fn eval(&self, omega: f64) -> DMatrix<Complex64> {
+        let iw = Complex64::new(0.0, omega);
+        let mut g = self.d.clone();
+        for (l, &lambda) in self.lambda.iter().enumerate() {
+            let f = 1.0 / (iw - lambda);
+            for r in 0..g.nrows() {
+                let cr = self.cv[(r, l)] * f;
+                for c in 0..g.ncols() {
+                    g[(r, c)] += cr * self.vinv_b[(l, c)];
+                }
+            }
+        }
+        g
+    }
+}
+
+impl<'a> RfaFrf<'a> {
+    /// Diagonalizes `ss.a()` (falling back to the LU when that fails or does not check).
+    pub fn new(ss: &'a StateSpace, outputs: usize, inputs: usize) -> Self {
+        let diagonal = Self::diagonalize(ss, outputs, inputs);
+        Self {
+            ss,
+            outputs,
+            inputs,
+            diagonal,
+        }
+    }
+
+    fn diagonalize(ss: &StateSpace, outputs: usize, inputs: usize) -> Option<Diagonal> {
+        let (lambda, v) = crate::linalg::eigen_real(ss.a(), || "the FRF's A".into()).ok()?;
+        let b = to_complex(&ss.b().columns(0, inputs).into_owned());
+        let vinv_b = v.clone().lu().solve(&b)?;
+        let diagonal = Diagonal {
+            cv: to_complex(&ss.c().rows(0, outputs).into_owned()) * v,
+            vinv_b,
+            d: to_complex(&ss.d().view((0, 0), (outputs, inputs)).into_owned()),
+            lambda,
+        };
+        let top = diagonal.lambda.iter().map(|l| l.norm()).fold(0.0, f64::max);
+        let mut scale = f64::MIN_POSITIVE;
+        let mut diff = 0.0_f64;
+        for omega in [0.0, 0.5 * top, 2.0 * top] {
+            let lu = rfa_frf(ss, omega, outputs, inputs).ok()?;
+            scale = scale.max(largest(&lu));
+            diff = diff.max(largest(&(diagonal.eval(omega) - &lu)));
+        }
+        (diff <= DIAGONAL_FRF_RTOL * scale).then_some(diagonal)
+    }
+
+    /// Whether the diagonal form is used (false: the LU at every frequency).
+    pub fn is_diagonal(&self) -> bool {
+        self.diagonal.is_some()
+    }
+
+    /// `G(ω)`, outputs × inputs.
+    pub fn at(&self, omega: f64) -> Result<DMatrix<Complex64>, LinalgError> {
+        match &self.diagonal {
+            Some(d) => Ok(d.eval(omega)),
+            None => rfa_frf(self.ss, omega, self.outputs, self.inputs),
+        }
+    }
+}
+
 /// An impulse response computed by inverse FFT: rows of every output of the system
 /// (displacements, rates, loads; the state-space outputs' order) at `t = nΔt`.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,18 +207,17 @@ pub struct FftImpulse {
     pub impulses: Vec<f64>,
 }
 
-/// The impulse response to a unit impulse on input `input` (an index into the system's inputs)
-/// by inverse FFT of the exact FRF; loads from `½ρU²Q(k)q(ω)`. `growth_rate` (σ < 0, 1/s) sets
-/// the record length.
-#[allow(non_snake_case)]
-pub fn impulse_response_fft(
+/// The FFT length [`impulse_response_fft`] takes for these settings, or the error it would
+/// return (bad settings, more than [`MAX_FFT_POINTS`] points or [`MAX_FFT_BYTES`] of spectra),
+/// so that a caller can check before computing anything else.
+pub fn fft_points(
     system: &AeroelasticSystem,
     speed: f64,
     input: usize,
     duration_s: f64,
     dt_s: f64,
     growth_rate: f64,
-) -> Result<FftImpulse, SimError> {
+) -> Result<usize, SimError> {
     let bad = |field: &str, value: f64, expected: &str| SimError::InvalidSetting {
         field: field.into(),
         value: format!("{value:?}"),
@@ -157,6 +257,41 @@ pub fn impulse_response_fft(
         ));
     }
     let n = (want as usize).next_power_of_two().max(16);
+    let signals = 2 * system.io().output_map().nrows() + system.io().load_map().nrows();
+    let bytes = (signals * (n / 2 + 1) * std::mem::size_of::<Complex64>()) as f64;
+    if bytes > MAX_FFT_BYTES {
+        // The largest power of two of points that fits, and the step that gives it.
+        let fits = MAX_FFT_BYTES / (signals * std::mem::size_of::<Complex64>()) as f64 * 2.0;
+        let points = 2f64.powi(fits.log2().floor() as i32);
+        return Err(bad(
+            "dt",
+            dt_s,
+            &format!(
+                "a step of at least {:.3e} s (or a shorter duration): {n} FFT points of {signals} \
+                 signals (record {record:.3e} s) would take {:.1} GB of spectra, above the {:.1} \
+                 GB allowed",
+                record / points,
+                bytes / 1e9,
+                MAX_FFT_BYTES / 1e9
+            ),
+        ));
+    }
+    Ok(n)
+}
+
+/// The impulse response to a unit impulse on input `input` (an index into the system's inputs)
+/// by inverse FFT of the exact FRF; loads from `½ρU²Q(k)q(ω)`. `growth_rate` (σ < 0, 1/s) sets
+/// the record length.
+#[allow(non_snake_case)]
+pub fn impulse_response_fft(
+    system: &AeroelasticSystem,
+    speed: f64,
+    input: usize,
+    duration_s: f64,
+    dt_s: f64,
+    growth_rate: f64,
+) -> Result<FftImpulse, SimError> {
+    let n = fft_points(system, speed, input, duration_s, dt_s, growth_rate)?;
     let t_total = n as f64 * dt_s;
     let dw = 2.0 * std::f64::consts::PI / t_total;
     let b = system.semichord();

@@ -325,3 +325,74 @@ fn fft_start_holds_for_a_tabulated_model() {
         }
     }
 }
+
+/// The diagonalized RFA FRF (`RfaFrf`: one eigendecomposition, then O(states) per frequency)
+/// equals the LU at every frequency, on the default section (12 states) and on the 50-mode
+/// wing (300 states) at 100 m/s: measured 1.5e-13 and 3.3e-7 of the largest |G| at that
+/// frequency (the 300-state matrix spans lag roots of 5 rad/s to torsion modes of 11 000 rad/s,
+/// and its eigenvector matrix's condition shows; the fit's error is 2.7e-3). The diagonal form
+/// is used on both (not the fallback).
+#[test]
+fn diagonalized_rfa_frf_equals_the_lu_at_every_frequency() {
+    use fluttersim::frf::{largest, RfaFrf};
+    for (name, speed, points, tolerance) in [
+        ("wind_tunnel_wing", SPEED, 400, 1.5e-12),
+        ("goland_50modes", 100.0, 40, 3e-6),
+    ] {
+        let m = model(name);
+        let fit = m.fit_rfa().unwrap();
+        let ss = StateSpace::assemble(
+            m.system(),
+            &fit.realization,
+            None,
+            speed,
+            fluttersim::statespace::Hysteretic::Omit,
+        )
+        .unwrap();
+        let (no, ni) = (
+            m.system().io().outputs().len(),
+            m.system().io().inputs().len(),
+        );
+        let frf = RfaFrf::new(&ss, no, ni);
+        assert!(frf.is_diagonal(), "{name}: fell back to the LU");
+        let omega_max = 2.5
+            * m.system()
+                .wind_off_modes()
+                .iter()
+                .map(|m| m.frequency)
+                .fold(0.0, f64::max);
+        let mut worst = 0.0_f64;
+        for i in 0..points {
+            let w = omega_max * i as f64 / (points - 1) as f64;
+            let lu = rfa_frf(&ss, w, no, ni).unwrap();
+            let d = largest(&(frf.at(w).unwrap() - &lu)) / largest(&lu);
+            worst = worst.max(d);
+        }
+        common::within(
+            &format!("{name}: diagonalized vs LU RFA FRF"),
+            worst,
+            tolerance,
+        );
+    }
+}
+
+/// A large model's spectra are bounded in memory: the 50-mode wing at its default step
+/// (1.5e-6 s, 2²⁴ points of 161 signals: 21.6 GB) is an error naming `dt` and the step that
+/// fits, returned before anything is computed; at that step the FFT is accepted.
+#[test]
+fn fft_memory_is_bounded_and_the_error_names_the_step_that_fits() {
+    use fluttersim::frf::fft_points;
+    let m = model("goland_50modes");
+    let e = fft_points(m.system(), 100.0, 0, 4.0, 1.4756886444241274e-6, -0.77)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`dt`") && e.contains("GB"), "{e}");
+    let at_least: f64 = e
+        .split("a step of at least ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no step in {e}"));
+    let n = fft_points(m.system(), 100.0, 0, 4.0, at_least * 1.001, -0.77).unwrap();
+    assert!(n <= fluttersim::frf::MAX_FFT_POINTS, "{n}");
+}

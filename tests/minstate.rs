@@ -112,7 +112,7 @@ fn sixteen_minimum_state_roots_reproduce_golands_flutter_speed() {
     );
 }
 
-/// Exact fits at k > 0, coefficient bounds and lag optimization are Roger's; asked of the
+/// Exact fits at k > 0 and coefficient bounds are Roger's; asked of the
 /// minimum-state fit they are errors naming the field, as is an unknown method.
 #[test]
 fn unsupported_settings_are_refused_by_name() {
@@ -122,10 +122,6 @@ fn unsupported_settings_are_refused_by_name() {
             "exact_at",
         ),
         (json!({"method": "minimum_state", "bound": 10.0}), "bound"),
-        (
-            json!({"method": "minimum_state", "optimize_lags": true}),
-            "optimize_lags",
-        ),
         (json!({"method": "minimum_state", "lags": 0}), "gammas"),
     ] {
         let m = model_edited("hodges_pierce", |v| v["rfa"] = rfa.clone());
@@ -145,4 +141,40 @@ fn unsupported_settings_are_refused_by_name() {
         e.contains("rfa.method") && e.contains("minimum_state"),
         "{e}"
     );
+}
+
+/// `optimize_lags` moves the minimum-state roots (Nelder–Mead over log γ): on the default wing
+/// with 3 roots from the auto rule the objective falls from 3.3e-3 to 5.0e-4 in 141 fits and
+/// the largest error from 1.1e-2 to 1.7e-3 (measured); the optimized roots are kept. Asserted:
+/// both at least halve.
+#[test]
+fn optimized_minimum_state_roots_improve_the_fit() {
+    let fit_with = |optimize: bool| {
+        model_edited("wind_tunnel_wing", |v| {
+            v["rfa"] = json!({"method": "minimum_state", "lags": 3, "optimize_lags": optimize});
+        })
+        .fit_rfa()
+        .unwrap()
+    };
+    let (plain, optimized) = (fit_with(false), fit_with(true));
+    let o = optimized.report.lag_optimization.as_ref().unwrap();
+    println!(
+        "objective {:.3e} -> {:.3e} in {} fits; max error {:.2e} -> {:.2e}; roots {:?} -> {:?}",
+        o.objective_before,
+        o.objective_after,
+        o.evaluations,
+        plain.report.max_rel_error,
+        optimized.report.max_rel_error,
+        o.gammas_before,
+        optimized.realization.lags()
+    );
+    assert!(o.improved, "{o:?}");
+    assert!(o.objective_after < 0.5 * o.objective_before, "{o:?}");
+    assert!(
+        optimized.report.max_rel_error < 0.5 * plain.report.max_rel_error,
+        "{} vs {}",
+        optimized.report.max_rel_error,
+        plain.report.max_rel_error
+    );
+    assert_eq!(optimized.realization.aero_states(), 3);
 }

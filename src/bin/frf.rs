@@ -11,7 +11,8 @@ use clap::Parser;
 use serde_json::json;
 
 use fluttersim::frf::{
-    align_phase_deg, exact_frf, impulse_response_fft, resonances, rfa_frf, unwrapped_phase_deg,
+    align_phase_deg, exact_frf, fft_points, impulse_response_fft, resonances, unwrapped_phase_deg,
+    RfaFrf,
 };
 use fluttersim::job::InputKind;
 use fluttersim::linalg::eigenvalues_real;
@@ -128,6 +129,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|z| z.re)
         .fold(f64::NEG_INFINITY, f64::max);
+    // The FFT's settings are checked before the FRF tables are computed.
+    let (dd, dt) = job::default_timing(&modes);
+    let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
+    fft_points(system, speed, input, duration, dt, sigma)
+        .context("impulse response by inverse FFT")?;
     let omega_max = match args.omega_max {
         Some(w) if w.is_finite() && w > 0.0 => w,
         Some(w) => {
@@ -151,9 +157,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|&w| exact_frf(system, speed, w))
         .collect::<Result<_, _>>()?;
+    let rfa_model = RfaFrf::new(&ss, no, ni);
     let rfa: Vec<_> = omegas
         .iter()
-        .map(|&w| rfa_frf(&ss, w, no, ni))
+        .map(|&w| rfa_model.at(w))
         .collect::<Result<_, _>>()?;
     let pairs: Vec<(String, usize, usize)> = if no * ni <= MAX_PAIRS {
         (0..no)
@@ -178,8 +185,6 @@ fn run(args: Args) -> anyhow::Result<()> {
             .collect()
     };
 
-    let (dd, dt) = job::default_timing(&modes);
-    let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
     let fft = impulse_response_fft(system, speed, input, duration, dt, sigma)
         .context("impulse response by inverse FFT")?;
     let out = fluttersim::cli::output_path(

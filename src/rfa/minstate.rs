@@ -24,8 +24,10 @@
 //! equations per column (or row) from the Gram matrix `Φ⊥ᵀΦ⊥` and the projections `Φ⊥ᵀ q⊥_ij`,
 //! computed once. The polynomial coefficients follow per element at the end.
 //!
-//! Supported constraints: exact at k = 0, fixed A1, fixed A2. Exact fits at k > 0, coefficient
-//! bounds and lag optimization are Roger-only and rejected here with an error that says so.
+//! Supported constraints: exact at k = 0, fixed A1, fixed A2, and the optimization of the roots
+//! (Nelder–Mead over log γ, as Roger's lag optimization, each evaluation a shortened fit).
+//! Exact fits at k > 0 and coefficient bounds are Roger-only and rejected here with an error
+//! that says so.
 //!
 //! ## References
 //! - M. Karpel, "Design for active flutter suppression and gust alleviation using state-space
@@ -39,7 +41,8 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use super::{
-    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, LagForm, Lags, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, LagForm, LagOptimization,
+    Lags, Samples,
 };
 use crate::error::FitError;
 
@@ -49,6 +52,11 @@ pub const MINSTATE_TOLERANCE: f64 = 1e-12;
 /// enough to leave the start, while ALS alone crawls through flat valleys (measured: Goland's
 /// wing stalls at 20 % error after 2000 ALS iterations; LM from 30 reaches 0.2 %).
 pub const MINSTATE_ALS_ITERATIONS: usize = 30;
+/// Joint iterations of each fit inside the root optimization (the fit at the optimum gets the
+/// full budget): enough to rank root sets, measured on the sections within 1e-6 of converged.
+pub const MINSTATE_OPT_ITERATIONS: usize = 60;
+/// Fits the root optimization may evaluate.
+pub const MINSTATE_LAG_OPT_EVALUATIONS: usize = 200;
 /// Iteration budget of the Levenberg–Marquardt refinement (measured: Goland's wing converges
 /// in 270 with 12 roots, 550 with 16; 20 roots need 3800).
 pub const MINSTATE_MAX_ITERATIONS: usize = 1000;
@@ -155,13 +163,6 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
             "no coefficient bound with method minimum_state (use method roger)",
         ));
     }
-    if settings.optimize_lags {
-        return Err(invalid(
-            "optimize_lags",
-            "true".into(),
-            "false with method minimum_state: its roots are fixed (given or by the rule)",
-        ));
-    }
     let gammas = match &settings.lags {
         Lags::Count(n) if *n == 0 || *n > 64 => {
             return Err(invalid(
@@ -181,6 +182,87 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
         Lags::Given(g) => g.clone(),
     };
     validate_lags(&gammas)?;
+    let (mut approx, mut converged, before) =
+        fit_roots(samples, settings, gammas.clone(), MINSTATE_MAX_ITERATIONS)?;
+    let mut lag_optimization = None;
+    if settings.optimize_lags {
+        let (best, evaluations) = optimize_roots(samples, settings, &gammas)?;
+        let (candidate, candidate_converged, after) =
+            fit_roots(samples, settings, best, MINSTATE_MAX_ITERATIONS)?;
+        // Keep the starting roots if the optimizer found nothing better.
+        let improved = after < before;
+        if improved {
+            approx = candidate;
+            converged = candidate_converged;
+        }
+        lag_optimization = Some(LagOptimization {
+            gammas_before: gammas,
+            objective_before: before,
+            objective_after: after,
+            improved,
+            evaluations,
+        });
+    }
+    let mut report = report(samples, &approx, approx.iterations, converged);
+    report.lag_optimization = lag_optimization;
+    Ok(Fit {
+        realization: super::Realization::MinimumState(approx),
+        report,
+    })
+}
+
+/// Nelder–Mead over log γ of the minimum-state fit's RMS objective (each evaluation a fit
+/// with [`MINSTATE_OPT_ITERATIONS`] joint iterations), within Roger's bounds (γ in
+/// [1e-3, 10]·k_max, 1 % apart): the best roots, sorted, and the evaluations done.
+fn optimize_roots(
+    samples: &Samples,
+    settings: &FitSettings,
+    start: &[f64],
+) -> Result<(Vec<f64>, usize), FitError> {
+    let k_max = settings.k_max;
+    let evaluations = std::cell::Cell::new(0usize);
+    let objective = |x: &[f64]| -> Result<f64, FitError> {
+        evaluations.set(evaluations.get() + 1);
+        let mut g: Vec<f64> = x.iter().map(|v| v.exp()).collect();
+        g.sort_by(f64::total_cmp);
+        if g.iter()
+            .any(|&v| !(1e-3 * k_max..=10.0 * k_max).contains(&v))
+            || g.windows(2).any(|w| w[1] < 1.01 * w[0])
+        {
+            return Ok(f64::INFINITY);
+        }
+        Ok(fit_roots(samples, settings, g, MINSTATE_OPT_ITERATIONS)?.2)
+    };
+    let x0: Vec<f64> = start.iter().map(|g| g.ln()).collect();
+    let (best, _) = super::roger::nelder_mead(
+        objective,
+        &x0,
+        super::roger::NelderMead {
+            step: 0.3,
+            max_evaluations: MINSTATE_LAG_OPT_EVALUATIONS,
+            ftol: 1e-8,
+        },
+        &evaluations,
+    )?;
+    let mut g: Vec<f64> = best.iter().map(|v| v.exp()).collect();
+    g.sort_by(f64::total_cmp);
+    Ok((g, evaluations.get()))
+}
+
+/// The minimum-state fit with the roots `gammas` and a budget of `lm_budget` joint
+/// iterations: the approximation, whether it converged, and its RMS objective (the weighted,
+/// element-scaled error).
+fn fit_roots(
+    samples: &Samples,
+    settings: &FitSettings,
+    gammas: Vec<f64>,
+    lm_budget: usize,
+) -> Result<(MinimumState, bool, f64), FitError> {
+    let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
+        field: field.into(),
+        value,
+        expected: expected.into(),
+    };
     let k = samples.k();
     let nk = k.len();
     let (rows, cols) = samples.shape();
@@ -343,7 +425,9 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
             iterations: 0,
         }
     });
-    let (lm_iterations, converged) = problem.levenberg_marquardt(&mut d, &mut e, &mut history);
+    let (lm_iterations, converged) =
+        problem.levenberg_marquardt(&mut d, &mut e, &mut history, lm_budget);
+    let objective = problem.rms(problem.objective(&d, &e));
     let iterations = als_iterations + lm_iterations;
     // Balanced D and E for the state space.
     balance(&mut d, &mut e);
@@ -403,11 +487,7 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
         history,
         start: start.into(),
     };
-    let report = report(samples, &approx, iterations, converged);
-    Ok(Fit {
-        realization: super::Realization::MinimumState(approx),
-        report,
-    })
+    Ok((approx, converged, objective))
 }
 
 /// A start of the iteration after its alternating steps.
@@ -430,6 +510,7 @@ fn karpel_start(
 ) -> Option<DMatrix<f64>> {
     let roger_settings = FitSettings {
         lags: Lags::Given(gammas.to_vec()),
+        optimize_lags: false,
         ..settings.clone()
     };
     let roger = super::fit(samples, &roger_settings).ok()?;
@@ -591,6 +672,7 @@ impl Projected {
         d: &mut DMatrix<f64>,
         e: &mut DMatrix<f64>,
         history: &mut Vec<f64>,
+        budget: usize,
     ) -> (usize, bool) {
         let (rows, cols, nl) = (self.rows, self.cols, self.nl);
         let nd = rows * nl;
@@ -600,7 +682,7 @@ impl Projected {
         let mut mu = 1e-3;
         let mut now = self.objective(d, e);
         let mut iterations = 0;
-        while iterations < MINSTATE_MAX_ITERATIONS {
+        while iterations < budget {
             iterations += 1;
             let mut jtj = faer::Mat::<f64>::zeros(unknowns, unknowns);
             let mut g = DVector::<f64>::zeros(unknowns);

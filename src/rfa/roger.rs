@@ -683,20 +683,20 @@ fn optimize_lags(
 
 /// Settings of [`nelder_mead`].
 #[derive(Debug, Clone, Copy)]
-struct NelderMead {
+pub(crate) struct NelderMead {
     /// Offset of the initial simplex's vertices from the start, along each axis.
-    step: f64,
+    pub(crate) step: f64,
     /// Evaluations (counted by the objective itself into the `Cell`) before it stops.
-    max_evaluations: usize,
+    pub(crate) max_evaluations: usize,
     /// Relative spread of the simplex's values at which it stops.
-    ftol: f64,
+    pub(crate) ftol: f64,
 }
 
 /// The Nelder–Mead simplex method (reflection 1, expansion 2, contractions ½, shrink ½)
 /// minimizing `objective` from `x0`: the best vertex and its value. An infinite value marks an
 /// infeasible point; the method moves away from it (from an infeasible start it returns the
 /// start, with an infinite value, when no vertex becomes feasible).
-fn nelder_mead<E>(
+pub(crate) fn nelder_mead<E>(
     mut objective: impl FnMut(&[f64]) -> Result<f64, E>,
     x0: &[f64],
     settings: NelderMead,
