@@ -29,7 +29,7 @@ use super::{bracketed_root, DivergencePoint, FlutterPoint, CROSSING_RTOL, ZETA_N
 use crate::error::StabilityError;
 use crate::linalg::{assignment, eigen_real, eigenvalues_real, FAER_ABOVE};
 use crate::rfa::Realization;
-use crate::statespace::{mac, normalize_shape, Hysteretic, StateSpace};
+use crate::statespace::{mac, mac_matrix, normalize_shape, Hysteretic, StateSpace};
 use crate::system::AeroelasticSystem;
 
 /// A step is refined when a mode's cost exceeds this fraction of its second-best candidate's.
@@ -324,9 +324,13 @@ impl Tracker<'_> {
         }
         let predicted: Vec<Complex64> =
             from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
+        let macs = mac_matrix(
+            from.modes.iter().map(|m| m.shape.as_slice()),
+            cands.iter().map(|c| c.shape.as_slice()),
+        );
         let cost = DMatrix::from_fn(nm, cands.len(), |i, j| {
             let m = &from.modes[i];
-            (1.0 - mac(&m.shape, &cands[j].shape))
+            (1.0 - macs[(i, j)])
                 + (cands[j].lambda - predicted[i]).norm() / m.lambda.norm().max(floor)
         });
         let mut pick = assignment(&cost);
