@@ -258,55 +258,11 @@ fn fit_roots(
     gammas: Vec<f64>,
     lm_budget: usize,
 ) -> Result<(MinimumState, bool, f64), FitError> {
-    let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
-        field: field.into(),
-        value,
-        expected: expected.into(),
-    };
     let k = samples.k();
     let nk = k.len();
     let (rows, cols) = samples.shape();
-    let w: Vec<f64> = settings.weights.clone().unwrap_or_else(|| vec![1.0; nk]);
-    if w.len() != nk || w.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-        return Err(invalid(
-            "weights",
-            format!("{} weights", w.len()),
-            &format!("{nk} finite positive weights, one per sample"),
-        ));
-    }
-    let zero = k.iter().position(|&k| k == 0.0);
-    if settings.exact_at_zero && zero.is_none() {
-        return Err(invalid(
-            "exact_at_zero",
-            "true".into(),
-            "a sample at k = 0 (the fit matches A0 = Q(0) there)",
-        ));
-    }
-    for (name, m) in [
-        ("fixed_a1", &settings.fixed_a1),
-        ("fixed_a2", &settings.fixed_a2),
-    ] {
-        if let Some(m) = m {
-            if m.shape() != (rows, cols) || m.iter().any(|x| !x.is_finite()) {
-                return Err(invalid(
-                    name,
-                    format!("{}x{}", m.nrows(), m.ncols()),
-                    &format!("a finite {rows}x{cols} matrix"),
-                ));
-            }
-        }
-    }
     let nl = gammas.len();
-    let free_poly = usize::from(!settings.exact_at_zero)
-        + usize::from(settings.fixed_a1.is_none())
-        + usize::from(settings.fixed_a2.is_none());
-    let equations = 2 * nk - usize::from(zero.is_some());
-    if equations < free_poly + nl {
-        return Err(FitError::TooFewSamples {
-            equations,
-            unknowns: free_poly + nl,
-        });
-    }
+    let (w, zero) = checked_weights(samples, settings, nl)?;
 
     // The polynomial basis (weighted, stacked Re/Im), its orthonormal basis U and R factor.
     let mut basis_cols: Vec<(usize, DVector<f64>)> = Vec::new();
@@ -346,20 +302,10 @@ fn fit_roots(
     let mut total = 0.0;
     for i in 0..rows {
         for j in 0..cols {
-            let data = samples.values().iter().zip(k).map(|(v, &k)| {
-                let mut z = v[(i, j)];
-                if settings.exact_at_zero {
-                    z -= q0.as_ref().map_or(0.0, |q| q[(i, j)]);
-                }
-                if let Some(a1) = &settings.fixed_a1 {
-                    z -= Complex64::new(0.0, k) * a1[(i, j)];
-                }
-                if let Some(a2) = &settings.fixed_a2 {
-                    z -= Complex64::new(-k * k, 0.0) * a2[(i, j)];
-                }
-                z
-            });
-            let q = stacked(data, &w);
+            let q = stacked(
+                free_part(samples, settings, q0.as_ref(), i, j).into_iter(),
+                &w,
+            );
             let scale = scales[i * cols + j];
             let s2 = 1.0 / (scale * scale);
             let qpi = project(&q);
@@ -379,30 +325,6 @@ fn fit_roots(
         inv_s2,
         norm: (rows * cols * nk) as f64,
     };
-    // Both starts, each followed by alternating steps; the better one goes on.
-    let mut best: Option<Start> = None;
-    for (name, d0) in [
-        ("karpel", karpel_start(samples, settings, &gammas, rows)),
-        ("svd", problem.svd_start()),
-    ] {
-        let Some(mut d) = d0 else { continue };
-        let mut e = DMatrix::zeros(nl, cols);
-        let mut history = Vec::new();
-        let iterations = problem.alternate(&mut d, &mut e, total, &mut history);
-        let objective = problem.objective(&d, &e);
-        if best.as_ref().is_none_or(|b| objective < b.objective) {
-            best = Some(Start {
-                name,
-                objective,
-                d,
-                e,
-                history,
-                iterations,
-            });
-        }
-    }
-    // Both starts fail only when the projected Gram matrix is singular (and Roger's fit with
-    // it); E from a fixed D still fits what it can.
     let Start {
         name: start,
         mut d,
@@ -410,21 +332,7 @@ fn fit_roots(
         mut history,
         iterations: als_iterations,
         ..
-    } = best.unwrap_or_else(|| {
-        let d = DMatrix::from_fn(rows, nl, |i, l| {
-            1.0 + 0.5 * (1.3 * i as f64 + 2.1 * l as f64 + 0.7).sin()
-        });
-        let mut e = DMatrix::zeros(nl, cols);
-        problem.e_step(&d, &mut e);
-        Start {
-            name: "fixed",
-            objective: problem.objective(&d, &e),
-            d,
-            e,
-            history: Vec::new(),
-            iterations: 0,
-        }
-    });
+    } = best_start(&problem, samples, settings, &gammas, total);
     let (lm_iterations, converged) =
         problem.levenberg_marquardt(&mut d, &mut e, &mut history, lm_budget);
     let objective = problem.rms(problem.objective(&d, &e));
@@ -434,10 +342,8 @@ fn fit_roots(
     // The polynomial part per element: P p = q − Φ x (least squares, R p = Uᵀ(q − Φ x)).
     let r = qr.r();
     let mut polynomial = vec![DMatrix::zeros(rows, cols); 3];
-    if let Some(q0) = &q0 {
-        if settings.exact_at_zero {
-            polynomial[0] = q0.clone();
-        }
+    if let (Some(q0), true) = (&q0, settings.exact_at_zero) {
+        polynomial[0] = q0.clone();
     }
     if let Some(a1) = &settings.fixed_a1 {
         polynomial[1] = a1.clone();
@@ -447,26 +353,10 @@ fn fit_roots(
     }
     for i in 0..rows {
         for j in 0..cols {
-            let data = samples.values().iter().zip(k).map(|(v, &k)| {
-                let mut z = v[(i, j)];
-                for (c, m) in polynomial.iter().enumerate() {
-                    let fixed = match c {
-                        0 => settings.exact_at_zero,
-                        1 => settings.fixed_a1.is_some(),
-                        _ => settings.fixed_a2.is_some(),
-                    };
-                    if fixed {
-                        let basis = [
-                            Complex64::new(1.0, 0.0),
-                            Complex64::new(0.0, k),
-                            Complex64::new(-k * k, 0.0),
-                        ];
-                        z -= basis[c] * m[(i, j)];
-                    }
-                }
-                z
-            });
-            let q = stacked(data, &w);
+            let q = stacked(
+                free_part(samples, settings, q0.as_ref(), i, j).into_iter(),
+                &w,
+            );
             let x = DVector::from_fn(nl, |l, _| d[(i, l)] * e[(l, j)]);
             let rhs = u.transpose() * (q - &phi * x);
             let coef = r
@@ -488,6 +378,144 @@ fn fit_roots(
         start: start.into(),
     };
     Ok((approx, converged, objective))
+}
+
+/// The sample weights (all 1 when none are given) and the index of the sample at k = 0, after
+/// checking the weights, the fixed matrices and that there are enough equations for `nl`
+/// roots and the free polynomial terms.
+fn checked_weights(
+    samples: &Samples,
+    settings: &FitSettings,
+    nl: usize,
+) -> Result<(Vec<f64>, Option<usize>), FitError> {
+    let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
+        field: field.into(),
+        value,
+        expected: expected.into(),
+    };
+    let k = samples.k();
+    let nk = k.len();
+    let (rows, cols) = samples.shape();
+    let w: Vec<f64> = settings.weights.clone().unwrap_or_else(|| vec![1.0; nk]);
+    if w.len() != nk || w.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err(invalid(
+            "weights",
+            format!("{} weights", w.len()),
+            &format!("{nk} finite positive weights, one per sample"),
+        ));
+    }
+    let zero = k.iter().position(|&k| k == 0.0);
+    if settings.exact_at_zero && zero.is_none() {
+        return Err(invalid(
+            "exact_at_zero",
+            "true".into(),
+            "a sample at k = 0 (the fit matches A0 = Q(0) there)",
+        ));
+    }
+    for (name, m) in [
+        ("fixed_a1", &settings.fixed_a1),
+        ("fixed_a2", &settings.fixed_a2),
+    ] {
+        if let Some(m) = m {
+            if m.shape() != (rows, cols) || m.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(
+                    name,
+                    format!("{}x{}", m.nrows(), m.ncols()),
+                    &format!("a finite {rows}x{cols} matrix"),
+                ));
+            }
+        }
+    }
+    let free_poly = usize::from(!settings.exact_at_zero)
+        + usize::from(settings.fixed_a1.is_none())
+        + usize::from(settings.fixed_a2.is_none());
+    let equations = 2 * nk - usize::from(zero.is_some());
+    if equations < free_poly + nl {
+        return Err(FitError::TooFewSamples {
+            equations,
+            unknowns: free_poly + nl,
+        });
+    }
+
+    Ok((w, zero))
+}
+
+/// Both starts, each followed by alternating steps: the better one. Both fail only when the
+/// projected Gram matrix is singular (and Roger's fit with it); E from a fixed D then still
+/// fits what it can.
+fn best_start(
+    problem: &Projected,
+    samples: &Samples,
+    settings: &FitSettings,
+    gammas: &[f64],
+    total: f64,
+) -> Start {
+    let (rows, cols, nl) = (problem.rows, problem.cols, problem.nl);
+    let mut best: Option<Start> = None;
+    for (name, d0) in [
+        ("karpel", karpel_start(samples, settings, gammas, rows)),
+        ("svd", problem.svd_start()),
+    ] {
+        let Some(mut d) = d0 else { continue };
+        let mut e = DMatrix::zeros(nl, cols);
+        let mut history = Vec::new();
+        let iterations = problem.alternate(&mut d, &mut e, total, &mut history);
+        let objective = problem.objective(&d, &e);
+        if best.as_ref().is_none_or(|b| objective < b.objective) {
+            best = Some(Start {
+                name,
+                objective,
+                d,
+                e,
+                history,
+                iterations,
+            });
+        }
+    }
+    best.unwrap_or_else(|| {
+        let d = DMatrix::from_fn(rows, nl, |i, l| {
+            1.0 + 0.5 * (1.3 * i as f64 + 2.1 * l as f64 + 0.7).sin()
+        });
+        let mut e = DMatrix::zeros(nl, cols);
+        problem.e_step(&d, &mut e);
+        Start {
+            name: "fixed",
+            objective: problem.objective(&d, &e),
+            d,
+            e,
+            history: Vec::new(),
+            iterations: 0,
+        }
+    })
+}
+
+/// Element (i, j) of every sample minus the fixed polynomial terms (A0 = Q(0) when exact at
+/// k = 0, a fixed A1 or A2).
+fn free_part(
+    samples: &Samples,
+    settings: &FitSettings,
+    q0: Option<&DMatrix<f64>>,
+    i: usize,
+    j: usize,
+) -> Vec<Complex64> {
+    samples
+        .values()
+        .iter()
+        .zip(samples.k())
+        .map(|(v, &k)| {
+            let mut z = v[(i, j)];
+            if settings.exact_at_zero {
+                z -= q0.map_or(0.0, |q| q[(i, j)]);
+            }
+            if let Some(a1) = &settings.fixed_a1 {
+                z -= Complex64::new(0.0, k) * a1[(i, j)];
+            }
+            if let Some(a2) = &settings.fixed_a2 {
+                z -= Complex64::new(-k * k, 0.0) * a2[(i, j)];
+            }
+            z
+        })
+        .collect()
 }
 
 /// A start of the iteration after its alternating steps.
