@@ -191,3 +191,68 @@ fn the_conditioning_warning_sits_at_its_threshold() {
     assert!((1e5..3e5).contains(&c), "{c}");
     assert!(conditioned(&above), "{above}");
 }
+
+/// `fit --method minimum_state --json` gives D (rows × n_l) and E (n_l × cols), the start that
+/// won and the objective after every iteration (never rising: each alternating half-step and
+/// each accepted Levenberg–Marquardt step lowers it); `null` for Roger's form. The text report
+/// names the start instead of a condition number.
+#[test]
+fn minimum_state_json_gives_d_e_and_the_history() {
+    let out = fit(&[
+        "--model",
+        "models/goland.json",
+        "--method",
+        "minimum_state",
+        "--lags",
+        "8",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["method"], "minimum_state");
+    assert_eq!(v["aero_states"], 8);
+    let m = &v["minimum_state"];
+    let rows = v["elements"].as_array().unwrap().len() / 8;
+    assert_eq!(m["D"].as_array().unwrap().len(), rows);
+    assert_eq!(m["D"][0].as_array().unwrap().len(), 8);
+    assert_eq!(m["E"].as_array().unwrap().len(), 8);
+    assert_eq!(m["E"][0].as_array().unwrap().len(), 8);
+    assert!(
+        ["karpel", "svd"].contains(&m["start"].as_str().unwrap()),
+        "{m}"
+    );
+    let h: Vec<f64> = m["history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(h.len() > 2, "{h:?}");
+    assert!(
+        h.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-12)),
+        "the objective rose: {h:?}"
+    );
+    let roger: serde_json::Value =
+        serde_json::from_slice(&fit(&["--model", "models/goland.json", "--json"]).stdout).unwrap();
+    assert!(roger["minimum_state"].is_null());
+    let text = String::from_utf8_lossy(
+        &fit(&[
+            "--model",
+            "models/goland.json",
+            "--method",
+            "minimum_state",
+            "--lags",
+            "8",
+        ])
+        .stdout,
+    )
+    .to_string();
+    assert!(
+        text.contains("start") && !text.contains("condition"),
+        "{text}"
+    );
+}

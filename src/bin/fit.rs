@@ -162,6 +162,13 @@ fn run(args: Args) -> anyhow::Result<()> {
             "elements": r.elements,
             "lag_optimization": r.lag_optimization,
             "A": coefficients.iter().map(|(_, m)| matrix_rows(m)).collect::<Vec<_>>(),
+            // Minimum state: D (rows × n_l), E (n_l × cols), the start and the error history.
+            "minimum_state": a.as_minimum_state().map(|m| json!({
+                "D": matrix_rows(&m.d),
+                "E": matrix_rows(&m.e),
+                "start": m.start,
+                "history": m.history,
+            })),
         });
         return Ok(fluttersim::cli::emit(
             &(serde_json::to_string_pretty(&out)? + "\n"),
@@ -205,7 +212,16 @@ fn run(args: Args) -> anyhow::Result<()> {
         "status     {} ({} iterations, worst element)",
         r.status, r.iterations
     )?;
-    writeln!(t, "condition  {:.3e}", r.condition_number)?;
+    match a.as_minimum_state() {
+        Some(m) => writeln!(
+            t,
+            "iteration  from the {} start: objective (weighted RMS) {:.4e} after the first step, {:.4e} at the end",
+            m.start,
+            m.history.first().copied().unwrap_or(f64::NAN),
+            m.history.last().copied().unwrap_or(f64::NAN)
+        )?,
+        None => writeln!(t, "condition  {:.3e}", r.condition_number)?,
+    }
     writeln!(
         t,
         "error      max relative {:.4e} (element {:?} at k = {}), rms {:.4e}",

@@ -564,6 +564,14 @@ impl Realization {
             Realization::MinimumState(_) => None,
         }
     }
+
+    /// The minimum-state approximation, if that is the form.
+    pub fn as_minimum_state(&self) -> Option<&MinimumState> {
+        match self {
+            Realization::MinimumState(m) => Some(m),
+            Realization::Roger(_) => None,
+        }
+    }
 }
 
 #[cfg(test)]
