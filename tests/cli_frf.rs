@@ -161,3 +161,67 @@ fn peaks_are_resonances_phases_unwrap_and_outputs_are_all_or_nothing() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// On Goland's wing (8 modes, 100 m/s) every reported peak of every FRF lies within its mode's
+/// half-power band (|ω − ω_m| ≤ max(ζ_m, 2 %)·ω_m) and is named after that mode; tip
+/// deflection per bending1 force peaks at bending1 (51.2 rad/s, ζ = 0.17: the peak at 50.4) and
+/// torsion1, tip twist at torsion1 first, and no FRF has two peaks named alike.
+#[test]
+fn golands_peaks_are_named_after_their_modes() {
+    let d = std::env::temp_dir().join(format!("fluttersim-cli-frf-goland-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let mcap = d.join("fft.mcap");
+    let o = frf(&[
+        "--model",
+        "models/goland.json",
+        "--speed",
+        "100",
+        "--out",
+        mcap.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let modes: std::collections::HashMap<&str, (f64, f64)> = v["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            (
+                m["name"].as_str().unwrap(),
+                (m["frequency"].as_f64().unwrap(), m["damping"].as_f64().unwrap()),
+            )
+        })
+        .collect();
+    let peaks = v["peaks"].as_object().unwrap();
+    assert_eq!(peaks.len(), 12, "12 outputs per bending1 force");
+    let mut checked = 0;
+    for (pair, list) in peaks {
+        let mut names = Vec::new();
+        for p in list.as_array().unwrap() {
+            let name = p["mode"].as_str().unwrap();
+            let w = p["frequency"].as_f64().unwrap();
+            let (wm, zeta) = modes[name];
+            assert!(
+                (w - wm).abs() <= zeta.max(0.02) * wm,
+                "{pair}: peak at {w} named {name} ({wm} rad/s, ζ {zeta})"
+            );
+            assert!(!names.contains(&name), "{pair}: two peaks named {name}");
+            names.push(name);
+            checked += 1;
+        }
+    }
+    assert!(checked >= 40, "{checked} peaks");
+    let names = |pair: &str| -> Vec<String> {
+        peaks[pair]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["mode"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let tip = names("tip_deflection/force:bending1");
+    assert_eq!(tip[..2], ["bending1", "torsion1"], "{tip:?}");
+    assert_eq!(names("tip_twist/force:bending1")[0], "torsion1");
+    let _ = std::fs::remove_dir_all(d);
+}
