@@ -189,7 +189,10 @@ fn golands_peaks_are_named_after_their_modes() {
         .map(|m| {
             (
                 m["name"].as_str().unwrap(),
-                (m["frequency"].as_f64().unwrap(), m["damping"].as_f64().unwrap()),
+                (
+                    m["frequency"].as_f64().unwrap(),
+                    m["damping"].as_f64().unwrap(),
+                ),
             )
         })
         .collect();

@@ -89,27 +89,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         ));
     }
     let io = system.io();
-    let input_text = args.input.clone().unwrap_or_else(|| match model.section() {
-        Some(_) => "impulse-plunge".into(),
-        None => format!("impulse:{}", io.inputs()[0].name),
-    });
-    let kind = match input_text.as_str() {
-        "impulse-plunge" if model.section().is_some() => InputKind::impulse_plunge(),
-        "impulse-pitch" if model.section().is_some() => InputKind::impulse_pitch(),
-        other => match other.strip_prefix("impulse:") {
-            Some(name) => InputKind::impulse_on(system, name)?,
-            None => {
-                return Err(anyhow!(
-                    "--input {other}: expected impulse-plunge, impulse-pitch (a section) or \
-                     impulse:NAME"
-                ))
-            }
-        },
-    };
-    let input = match &kind {
-        InputKind::Impulse { input, .. } => io.input_index(input).unwrap_or(0),
-        InputKind::Gust(_) | InputKind::Turbulence { .. } => 0,
-    };
+    let (kind, input) = impulse_input(&model, args.input.as_deref())?;
     let fit = model.fit_rfa().context("rational function fit")?;
     let modes =
         job::modes_at(system, &fit.realization, speed).context("eigenvalues at the speed")?;
@@ -162,28 +142,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|&w| rfa_model.at(w))
         .collect::<Result<_, _>>()?;
-    let pairs: Vec<(String, usize, usize)> = if no * ni <= MAX_PAIRS {
-        (0..no)
-            .flat_map(|r| (0..ni).map(move |c| (r, c)))
-            .map(|(r, c)| {
-                (
-                    format!("{}/{}", io.outputs()[r].name, io.inputs()[c].name),
-                    r,
-                    c,
-                )
-            })
-            .collect()
-    } else {
-        (0..no)
-            .map(|r| {
-                (
-                    format!("{}/{}", io.outputs()[r].name, io.inputs()[input].name),
-                    r,
-                    input,
-                )
-            })
-            .collect()
-    };
+    let pairs = frf_pairs(io, input);
 
     let fft = impulse_response_fft(system, speed, input, duration, dt, sigma)
         .context("impulse response by inverse FFT")?;
@@ -270,39 +229,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
         .collect();
     if let Some(path) = &args.csv {
-        let mut s = String::from("omega");
-        for (n, _, _) in &pairs {
-            write!(
-                s,
-                ",{n}_exact_mag,{n}_exact_phase_deg,{n}_rfa_mag,{n}_rfa_phase_deg"
-            )?;
-        }
-        s.push('\n');
-        // Phases unwrapped along ω (no 360° jumps), as a Bode plot shows them.
-        let phases: Vec<(Vec<f64>, Vec<f64>)> = pairs
-            .iter()
-            .map(|(_, r, c)| {
-                let pe = unwrapped_phase_deg(exact.iter().map(|g| g[(*r, *c)]));
-                let mut pa = unwrapped_phase_deg(rfa.iter().map(|g| g[(*r, *c)]));
-                let largest = (0..exact.len())
-                    .max_by(|&a, &b| {
-                        exact[a][(*r, *c)]
-                            .norm()
-                            .total_cmp(&exact[b][(*r, *c)].norm())
-                    })
-                    .unwrap_or(0);
-                align_phase_deg(&pe, &mut pa, largest);
-                (pe, pa)
-            })
-            .collect();
-        for (i, w) in omegas.iter().enumerate() {
-            write!(s, "{w}")?;
-            for ((_, r, c), (pe, pa)) in pairs.iter().zip(&phases) {
-                let (e, a) = (exact[i][(*r, *c)], rfa[i][(*r, *c)]);
-                write!(s, ",{},{},{},{}", e.norm(), pe[i], a.norm(), pa[i])?;
-            }
-            s.push('\n');
-        }
+        let s = csv_table(&omegas, &pairs, &exact, &rfa)?;
         let tmp = outputs.stage(path)?;
         write_atomically(&tmp, s.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
@@ -361,7 +288,138 @@ fn run(args: Args) -> anyhow::Result<()> {
             m.name, m.frequency, m.damping
         )?;
     }
-    for (name, pk) in &table_peaks {
+    t.push_str(&peak_lines(&table_peaks, &other_maxima)?);
+    writeln!(
+        t,
+        "fft        {} points, record {} s; t = 0 is the limit t -> 0+",
+        fft.points,
+        fft.points as f64 * fft.dt_s
+    )?;
+    let loads: Vec<String> = system
+        .io()
+        .loads()
+        .iter()
+        .filter_map(|l| {
+            let c = impulses.get(&l.name)?.as_f64()?;
+            Some(format!("{} {c:.6e} {}·s", l.name, l.unit))
+        })
+        .collect();
+    if !loads.is_empty() {
+        writeln!(
+            t,
+            "impulse    at t = 0 the loads also carry c·δ(t), the apparent-mass reaction to the \
+             impulsive input, which no sample holds: {}",
+            loads.join(", ")
+        )?;
+    }
+    writeln!(
+        t,
+        "log        {} ({} messages)",
+        out.display(),
+        summary.messages
+    )?;
+    fluttersim::cli::emit(&t)?;
+    Ok(())
+}
+
+/// The impulse of the logged response (`--input`; default: a section's plunge, else the first
+/// input) and its index among the system's inputs.
+fn impulse_input(model: &Model, asked: Option<&str>) -> anyhow::Result<(InputKind, usize)> {
+    let system = model.system();
+    let io = system.io();
+    let input_text = asked
+        .map(str::to_string)
+        .unwrap_or_else(|| match model.section() {
+            Some(_) => "impulse-plunge".into(),
+            None => format!("impulse:{}", io.inputs()[0].name),
+        });
+    let kind = match input_text.as_str() {
+        "impulse-plunge" if model.section().is_some() => InputKind::impulse_plunge(),
+        "impulse-pitch" if model.section().is_some() => InputKind::impulse_pitch(),
+        other => match other.strip_prefix("impulse:") {
+            Some(name) => InputKind::impulse_on(system, name)?,
+            None => {
+                return Err(anyhow!(
+                    "--input {other}: expected impulse-plunge, impulse-pitch (a section) or \
+                     impulse:NAME"
+                ))
+            }
+        },
+    };
+    let input = match &kind {
+        InputKind::Impulse { input, .. } => io.input_index(input).unwrap_or(0),
+        InputKind::Gust(_) | InputKind::Turbulence { .. } => 0,
+    };
+    Ok((kind, input))
+}
+
+/// The output/input pairs tabulated and plotted: all of them up to [`MAX_PAIRS`], else every
+/// output from the impulse's input. Each is (`output/input`, row, column).
+fn frf_pairs(io: &fluttersim::system::IoMaps, input: usize) -> Vec<(String, usize, usize)> {
+    let (no, ni) = (io.outputs().len(), io.inputs().len());
+    let name = |r: usize, c: usize| format!("{}/{}", io.outputs()[r].name, io.inputs()[c].name);
+    if no * ni <= MAX_PAIRS {
+        (0..no)
+            .flat_map(|r| (0..ni).map(move |c| (r, c)))
+            .map(|(r, c)| (name(r, c), r, c))
+            .collect()
+    } else {
+        (0..no).map(|r| (name(r, input), r, input)).collect()
+    }
+}
+
+/// The FRF table: `omega`, then magnitude and phase (deg, unwrapped along ω; the RFA's aligned
+/// to the exact one at the largest response) of every pair, exact and RFA.
+fn csv_table(
+    omegas: &[f64],
+    pairs: &[(String, usize, usize)],
+    exact: &[nalgebra::DMatrix<num_complex::Complex64>],
+    rfa: &[nalgebra::DMatrix<num_complex::Complex64>],
+) -> anyhow::Result<String> {
+    let mut s = String::from("omega");
+    for (n, _, _) in pairs {
+        write!(
+            s,
+            ",{n}_exact_mag,{n}_exact_phase_deg,{n}_rfa_mag,{n}_rfa_phase_deg"
+        )?;
+    }
+    s.push('\n');
+    // Phases unwrapped along ω (no 360° jumps), as a Bode plot shows them.
+    let phases: Vec<(Vec<f64>, Vec<f64>)> = pairs
+        .iter()
+        .map(|(_, r, c)| {
+            let pe = unwrapped_phase_deg(exact.iter().map(|g| g[(*r, *c)]));
+            let mut pa = unwrapped_phase_deg(rfa.iter().map(|g| g[(*r, *c)]));
+            let largest = (0..exact.len())
+                .max_by(|&a, &b| {
+                    exact[a][(*r, *c)]
+                        .norm()
+                        .total_cmp(&exact[b][(*r, *c)].norm())
+                })
+                .unwrap_or(0);
+            align_phase_deg(&pe, &mut pa, largest);
+            (pe, pa)
+        })
+        .collect();
+    for (i, w) in omegas.iter().enumerate() {
+        write!(s, "{w}")?;
+        for ((_, r, c), (pe, pa)) in pairs.iter().zip(&phases) {
+            let (e, a) = (exact[i][(*r, *c)], rfa[i][(*r, *c)]);
+            write!(s, ",{},{},{},{}", e.norm(), pe[i], a.norm(), pa[i])?;
+        }
+        s.push('\n');
+    }
+    Ok(s)
+}
+
+/// The report's `peaks` lines: the resonances of every pair, named after their modes, and the
+/// other local maxima apart.
+fn peak_lines(
+    table_peaks: &serde_json::Map<String, serde_json::Value>,
+    other_maxima: &serde_json::Map<String, serde_json::Value>,
+) -> anyhow::Result<String> {
+    let mut t = String::new();
+    for (name, pk) in table_peaks {
         let list: Vec<String> = pk
             .as_array()
             .into_iter()
@@ -398,37 +456,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         )?;
     }
-    writeln!(
-        t,
-        "fft        {} points, record {} s; t = 0 is the limit t -> 0+",
-        fft.points,
-        fft.points as f64 * fft.dt_s
-    )?;
-    let loads: Vec<String> = system
-        .io()
-        .loads()
-        .iter()
-        .filter_map(|l| {
-            let c = impulses.get(&l.name)?.as_f64()?;
-            Some(format!("{} {c:.6e} {}·s", l.name, l.unit))
-        })
-        .collect();
-    if !loads.is_empty() {
-        writeln!(
-            t,
-            "impulse    at t = 0 the loads also carry c·δ(t), the apparent-mass reaction to the \
-             impulsive input, which no sample holds: {}",
-            loads.join(", ")
-        )?;
-    }
-    writeln!(
-        t,
-        "log        {} ({} messages)",
-        out.display(),
-        summary.messages
-    )?;
-    fluttersim::cli::emit(&t)?;
-    Ok(())
+    Ok(t)
 }
 
 /// The unit of an FRF output/input, e.g. `m/N` for h per plunge force (N per m of span:
