@@ -188,16 +188,19 @@ impl<'a> PkProblem<'a> {
             guess,
             mode,
             &|eigs: &[Complex64], near: Complex64| nearest(eigs, near).unwrap_or(0),
+            PK_MAX_ITERATIONS,
         )
     }
 
-    /// Frequency matching, choosing the root among the eigenvalues with `pick`.
+    /// Frequency matching, choosing the root among the eigenvalues with `pick`, within
+    /// `max_iterations`.
     fn solve_with(
         &self,
         speed: f64,
         guess: Complex64,
         mode: &str,
         pick: &dyn Fn(&[Complex64], Complex64) -> usize,
+        max_iterations: usize,
     ) -> Result<PkRoot, StabilityError> {
         let b = self.system.semichord();
         let eval = |k: f64, near: Complex64| -> Result<(Complex64, f64), StabilityError> {
@@ -226,7 +229,7 @@ impl<'a> PkProblem<'a> {
         let mut prev: Option<(f64, f64)> = None;
         let mut side = 0i8;
         let mut descending = 0;
-        for _ in 0..PK_MAX_ITERATIONS {
+        for _ in 0..max_iterations {
             if converged(k, kt, p) {
                 return Ok(PkRoot { p, k: kt });
             }
@@ -309,7 +312,7 @@ impl<'a> PkProblem<'a> {
         Err(StabilityError::PkNotConverged {
             mode: mode.into(),
             speed,
-            iterations: PK_MAX_ITERATIONS,
+            iterations: max_iterations,
             reduced_frequency: k1,
         })
     }
@@ -610,4 +613,61 @@ pub fn pk_sweep(system: &AeroelasticSystem, speeds: &[f64]) -> Result<PkSweep, S
 pub(crate) fn inert_probe(system: &AeroelasticSystem) -> Vec<f64> {
     let top = system.aero().k_max().unwrap_or(1.0);
     [0.0, 0.05, 0.2, 0.5, 1.0].iter().map(|f| f * top).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The default wind-tunnel section (its model file's numbers).
+    fn section() -> crate::Model {
+        crate::Model::from_json_str(
+            r#"{"name": "s", "section": {"semichord": 0.127, "a": -0.5, "mass": 3.3843,
+            "static_moment": 0.0859, "inertia": 0.0135, "k_h": 2818.8, "k_theta": 37.3},
+            "air": {"density": 1.225}, "aero": {"theodorsen": "exact"}}"#,
+            "s.json",
+        )
+        .unwrap()
+    }
+
+    /// Frequency matching that runs out of iterations is `PkNotConverged`, naming the mode,
+    /// the speed, the budget and the last k; the same start converges within the default
+    /// budget, to a root whose frequency matches its k (g = Im p·b/U − k = 0).
+    #[test]
+    fn frequency_matching_out_of_iterations_is_an_error_naming_the_mode() {
+        let m = section();
+        let problem = PkProblem::new(m.system()).unwrap();
+        let speed = 20.0;
+        // Twice the uncoupled pitch frequency: far from the pitch root's match at 20 m/s.
+        let guess = Complex64::new(0.0, 2.0 * (37.3f64 / 0.0135).sqrt());
+        let nearest_root = |eigs: &[Complex64], near: Complex64| nearest(eigs, near).unwrap_or(0);
+        let e = problem
+            .solve_with(speed, guess, "pitch", &nearest_root, 1)
+            .unwrap_err();
+        match &e {
+            StabilityError::PkNotConverged {
+                mode,
+                speed: u,
+                iterations,
+                reduced_frequency,
+            } => {
+                assert_eq!((mode.as_str(), *u, *iterations), ("pitch", speed, 1));
+                assert!(reduced_frequency.is_finite() && *reduced_frequency > 0.0);
+            }
+            other => panic!("{other:?}"),
+        }
+        let text = e.to_string();
+        assert!(
+            text.contains("`pitch`") && text.contains("did not converge"),
+            "{text}"
+        );
+        let root = problem
+            .solve_with(speed, guess, "pitch", &nearest_root, PK_MAX_ITERATIONS)
+            .unwrap();
+        let b = m.system().semichord();
+        assert!(
+            (root.p.im * b / speed - root.k).abs() <= 1e-12 * root.k,
+            "{root:?}"
+        );
+    }
 }
