@@ -141,18 +141,10 @@ fn positive(name: &str, v: f64, unit: &str) -> anyhow::Result<f64> {
     }
 }
 
-fn run(args: Args) -> anyhow::Result<()> {
-    // First, so that a signal at any time after start finishes the log instead of killing.
-    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")?;
-    let model = Model::from_path(&args.model)?;
-    let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
+/// The input of `--input` and the options that go with it: an option that does not apply to
+/// the chosen input is an error, not silently ignored.
+fn input_kind(args: &Args, model: &Model, speed: f64) -> anyhow::Result<InputKind> {
     let system = model.system();
-    let speed = positive(
-        "speed",
-        args.speed,
-        "airspeed in model units; U = 0 has no aerodynamics",
-    )?;
     let b = model.semichord();
     let default_input = if model.section().is_some() {
         "impulse-plunge".to_string()
@@ -243,6 +235,22 @@ fn run(args: Args) -> anyhow::Result<()> {
                 None => return Err(anyhow!("--input {other}: expected one of {INPUTS}")),
             },
         };
+    Ok(input)
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    // First, so that a signal at any time after start finishes the log instead of killing.
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+    let model = Model::from_path(&args.model)?;
+    let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
+    let system = model.system();
+    let speed = positive(
+        "speed",
+        args.speed,
+        "airspeed in model units; U = 0 has no aerodynamics",
+    )?;
+    let input = input_kind(&args, &model, speed)?;
     job::check_input(system, &input)?;
     let out = fluttersim::cli::output_path(
         args.out.as_deref(),
