@@ -7,7 +7,29 @@ mod common;
 use common::{model_edited, rel, within, SHIPPED_MODELS};
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
 use fluttersim::stability::sweep::statespace_sweep;
+use fluttersim::stability::FlutterPoint;
 use serde_json::json;
+
+/// The first flutter point of the determinant and of the state-space sweep with `fit`, over
+/// the model's speeds.
+fn first_flutter(
+    m: &fluttersim::Model,
+    fit: &fluttersim::rfa::Fit,
+    name: &str,
+) -> (FlutterPoint, FlutterPoint) {
+    let det = determinant_flutter(m.system(), &DeterminantSettings::default()).unwrap();
+    let s = statespace_sweep(
+        m.system(),
+        &fit.realization,
+        &m.sweep().speeds(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    match (det.first(), s.flutter.first()) {
+        (Some(d), Some(f)) => (d.clone(), f.clone()),
+        _ => panic!("{name}: no flutter point"),
+    }
+}
 
 /// Every shipped section, and the default wing as a modal table (tabulated Q in wind-off
 /// coordinates: measured 3.7e-4 and 7.8e-4), with 6 minimum-state roots (6 aerodynamic states, against Roger's 8
@@ -30,17 +52,7 @@ fn six_minimum_state_roots_reproduce_the_flutter_speed_of_every_section() {
             "{name}: {:?}",
             fit.report.warnings
         );
-        let det = determinant_flutter(m.system(), &DeterminantSettings::default()).unwrap();
-        let s = statespace_sweep(
-            m.system(),
-            &fit.realization,
-            &m.sweep().speeds(),
-            &mut |_, _| {},
-        )
-        .unwrap();
-        let (Some(d), Some(f)) = (det.first(), s.flutter.first()) else {
-            panic!("{name}: no flutter point");
-        };
+        let (d, f) = first_flutter(&m, &fit, name);
         println!(
             "{name}: minimum state {:.6} vs determinant {:.6}, fit error {:.2e}",
             f.speed, d.speed, fit.report.max_rel_error
@@ -79,17 +91,7 @@ fn sixteen_minimum_state_roots_reproduce_golands_flutter_speed() {
     let fit = m.fit_rfa().unwrap();
     assert_eq!(fit.realization.aero_states(), 16);
     assert_eq!(fit.report.status, "Converged", "{:?}", fit.report.warnings);
-    let det = determinant_flutter(m.system(), &DeterminantSettings::default()).unwrap();
-    let s = statespace_sweep(
-        m.system(),
-        &fit.realization,
-        &m.sweep().speeds(),
-        &mut |_, _| {},
-    )
-    .unwrap();
-    let (Some(d), Some(f)) = (det.first(), s.flutter.first()) else {
-        panic!("no flutter point");
-    };
+    let (d, f) = first_flutter(&m, &fit, "goland");
     println!(
         "goland: minimum state (16) {:.6} m/s at {:.5} rad/s vs determinant {:.6} at {:.5}; fit \
          error {:.2e} after {} iterations",
@@ -143,38 +145,45 @@ fn unsupported_settings_are_refused_by_name() {
     );
 }
 
-/// `optimize_lags` moves the minimum-state roots (Nelder–Mead over log γ): on the default wing
-/// with 3 roots from the auto rule the objective falls from 3.3e-3 to 5.0e-4 in 141 fits and
-/// the largest error from 1.1e-2 to 1.7e-3 (measured); the optimized roots are kept. Asserted:
-/// both at least halve.
+/// `optimize_lags` moves the minimum-state roots (Nelder–Mead over log γ), on the default wing
+/// and on the same wing as a modal table (tabulated Q in wind-off coordinates), 3 roots from
+/// the auto rule each. Measured: the section's objective falls from 3.3e-3 to 5.0e-4 in 141 fits
+/// and its largest error from 1.1e-2 to 1.7e-3; the table's from 6.2e-3 to 1.25e-3 in 165 fits
+/// and from 3.3e-3 to 1.3e-3. Asserted: both at least halve, and the optimized roots are kept.
 #[test]
 fn optimized_minimum_state_roots_improve_the_fit() {
-    let fit_with = |optimize: bool| {
-        model_edited("wind_tunnel_wing", |v| {
-            v["rfa"] = json!({"method": "minimum_state", "lags": 3, "optimize_lags": optimize});
-        })
-        .fit_rfa()
-        .unwrap()
-    };
-    let (plain, optimized) = (fit_with(false), fit_with(true));
-    let o = optimized.report.lag_optimization.as_ref().unwrap();
-    println!(
-        "objective {:.3e} -> {:.3e} in {} fits; max error {:.2e} -> {:.2e}; roots {:?} -> {:?}",
-        o.objective_before,
-        o.objective_after,
-        o.evaluations,
-        plain.report.max_rel_error,
-        optimized.report.max_rel_error,
-        o.gammas_before,
-        optimized.realization.lags()
-    );
-    assert!(o.improved, "{o:?}");
-    assert!(o.objective_after < 0.5 * o.objective_before, "{o:?}");
-    assert!(
-        optimized.report.max_rel_error < 0.5 * plain.report.max_rel_error,
-        "{} vs {}",
-        optimized.report.max_rel_error,
-        plain.report.max_rel_error
-    );
-    assert_eq!(optimized.realization.aero_states(), 3);
+    for name in ["wind_tunnel_wing", "wind_tunnel_wing_modal"] {
+        let fit_with = |optimize: bool| {
+            model_edited(name, |v| {
+                v["rfa"] = json!({"method": "minimum_state", "lags": 3, "optimize_lags": optimize});
+            })
+            .fit_rfa()
+            .unwrap()
+        };
+        let (plain, optimized) = (fit_with(false), fit_with(true));
+        let o = optimized.report.lag_optimization.as_ref().unwrap();
+        println!(
+            "{name}: objective {:.3e} -> {:.3e} in {} fits; max error {:.2e} -> {:.2e}; roots \
+             {:?} -> {:?}",
+            o.objective_before,
+            o.objective_after,
+            o.evaluations,
+            plain.report.max_rel_error,
+            optimized.report.max_rel_error,
+            o.gammas_before,
+            optimized.realization.lags()
+        );
+        assert!(o.improved, "{name}: {o:?}");
+        assert!(
+            o.objective_after < 0.5 * o.objective_before,
+            "{name}: {o:?}"
+        );
+        assert!(
+            optimized.report.max_rel_error < 0.5 * plain.report.max_rel_error,
+            "{name}: {} vs {}",
+            optimized.report.max_rel_error,
+            plain.report.max_rel_error
+        );
+        assert_eq!(optimized.realization.aero_states(), 3);
+    }
 }

@@ -57,6 +57,9 @@ pub const MINSTATE_ALS_ITERATIONS: usize = 30;
 pub const MINSTATE_OPT_ITERATIONS: usize = 60;
 /// Fits the root optimization may evaluate.
 pub const MINSTATE_LAG_OPT_EVALUATIONS: usize = 200;
+/// Relative spread of the simplex's objectives at which the root optimization stops (looser
+/// than Roger's 1e-10: each evaluation is a shortened, iterative fit).
+pub const MINSTATE_LAG_OPT_FTOL: f64 = 1e-8;
 /// Iteration budget of the Levenberg–Marquardt refinement (measured: Goland's wing converges
 /// in 270 with 12 roots, 550 with 16; 20 roots need 3800).
 pub const MINSTATE_MAX_ITERATIONS: usize = 1000;
@@ -219,34 +222,13 @@ fn optimize_roots(
     settings: &FitSettings,
     start: &[f64],
 ) -> Result<(Vec<f64>, usize), FitError> {
-    let k_max = settings.k_max;
-    let evaluations = std::cell::Cell::new(0usize);
-    let objective = |x: &[f64]| -> Result<f64, FitError> {
-        evaluations.set(evaluations.get() + 1);
-        let mut g: Vec<f64> = x.iter().map(|v| v.exp()).collect();
-        g.sort_by(f64::total_cmp);
-        if g.iter()
-            .any(|&v| !(1e-3 * k_max..=10.0 * k_max).contains(&v))
-            || g.windows(2).any(|w| w[1] < 1.01 * w[0])
-        {
-            return Ok(f64::INFINITY);
-        }
-        Ok(fit_roots(samples, settings, g, MINSTATE_OPT_ITERATIONS)?.2)
-    };
-    let x0: Vec<f64> = start.iter().map(|g| g.ln()).collect();
-    let (best, _) = super::roger::nelder_mead(
-        objective,
-        &x0,
-        super::roger::NelderMead {
-            step: 0.3,
-            max_evaluations: MINSTATE_LAG_OPT_EVALUATIONS,
-            ftol: 1e-8,
-        },
-        &evaluations,
-    )?;
-    let mut g: Vec<f64> = best.iter().map(|v| v.exp()).collect();
-    g.sort_by(f64::total_cmp);
-    Ok((g, evaluations.get()))
+    super::roger::optimize_log_lags(
+        start,
+        settings.k_max,
+        MINSTATE_LAG_OPT_EVALUATIONS,
+        MINSTATE_LAG_OPT_FTOL,
+        |g| Ok(fit_roots(samples, settings, g.to_vec(), MINSTATE_OPT_ITERATIONS)?.2),
+    )
 }
 
 /// The minimum-state fit with the roots `gammas` and a budget of `lm_budget` joint

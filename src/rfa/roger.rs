@@ -645,8 +645,32 @@ fn optimize_lags(
     start: &[f64],
     k_max: f64,
 ) -> Result<(Vec<f64>, usize), FitError> {
+    optimize_log_lags(
+        start,
+        k_max,
+        LAG_OPT_MAX_EVALUATIONS,
+        LAG_OPT_FTOL,
+        |g| match objective_of(problem, g) {
+            Ok(v) => Ok(v),
+            Err(FitError::NotSolved { .. }) => Ok(f64::INFINITY),
+            Err(e) => Err(e),
+        },
+    )
+}
+
+/// Nelder–Mead over `log γ` of `objective` (given the lags) from `start`, within
+/// `[1e-3, 10]·k_max` and with lags at least 1 % apart (outside: +∞, not evaluated): the best
+/// lags, sorted, and the evaluations done. Shared by Roger's lag optimization and the
+/// minimum-state root optimization.
+pub(crate) fn optimize_log_lags(
+    start: &[f64],
+    k_max: f64,
+    max_evaluations: usize,
+    ftol: f64,
+    mut objective: impl FnMut(&[f64]) -> Result<f64, FitError>,
+) -> Result<(Vec<f64>, usize), FitError> {
     let evaluations = std::cell::Cell::new(0usize);
-    let objective = |x: &[f64]| -> Result<f64, FitError> {
+    let bounded = |x: &[f64]| -> Result<f64, FitError> {
         evaluations.set(evaluations.get() + 1);
         let g: Vec<f64> = x.iter().map(|v| v.exp()).collect();
         if g.iter()
@@ -659,20 +683,16 @@ fn optimize_lags(
         if sorted.windows(2).any(|w| w[1] < 1.01 * w[0]) {
             return Ok(f64::INFINITY);
         }
-        match objective_of(problem, &g) {
-            Ok(v) => Ok(v),
-            Err(FitError::NotSolved { .. }) => Ok(f64::INFINITY),
-            Err(e) => Err(e),
-        }
+        objective(&g)
     };
     let x0: Vec<f64> = start.iter().map(|g| g.ln()).collect();
     let (best, _) = nelder_mead(
-        objective,
+        bounded,
         &x0,
         NelderMead {
             step: 0.3,
-            max_evaluations: LAG_OPT_MAX_EVALUATIONS,
-            ftol: LAG_OPT_FTOL,
+            max_evaluations,
+            ftol,
         },
         &evaluations,
     )?;
@@ -683,20 +703,20 @@ fn optimize_lags(
 
 /// Settings of [`nelder_mead`].
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct NelderMead {
+struct NelderMead {
     /// Offset of the initial simplex's vertices from the start, along each axis.
-    pub(crate) step: f64,
+    step: f64,
     /// Evaluations (counted by the objective itself into the `Cell`) before it stops.
-    pub(crate) max_evaluations: usize,
+    max_evaluations: usize,
     /// Relative spread of the simplex's values at which it stops.
-    pub(crate) ftol: f64,
+    ftol: f64,
 }
 
 /// The Nelder–Mead simplex method (reflection 1, expansion 2, contractions ½, shrink ½)
 /// minimizing `objective` from `x0`: the best vertex and its value. An infinite value marks an
 /// infeasible point; the method moves away from it (from an infeasible start it returns the
 /// start, with an infinite value, when no vertex becomes feasible).
-pub(crate) fn nelder_mead<E>(
+fn nelder_mead<E>(
     mut objective: impl FnMut(&[f64]) -> Result<f64, E>,
     x0: &[f64],
     settings: NelderMead,
