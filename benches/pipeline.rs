@@ -10,6 +10,24 @@ fn model(name: &str) -> Model {
         .expect("shipped model")
 }
 
+/// The `simulate` job's settings for 10 s at 1 kHz (exact integrator) into `out`.
+fn ten_seconds_at_1khz(
+    speed: f64,
+    input: fluttersim::job::InputKind,
+    out: &std::path::Path,
+) -> fluttersim::job::JobSettings {
+    fluttersim::job::JobSettings {
+        speed,
+        input,
+        impulse: 1.0,
+        duration_s: 10.0,
+        dt_s: 1e-3,
+        integrator: fluttersim::sim::Integrator::Exact,
+        max_amplitude: fluttersim::job::DEFAULT_MAX_AMPLITUDE,
+        out: out.to_path_buf(),
+    }
+}
+
 /// The 2-DOF, 4-lag, 40-sample fit of exact Theodorsen (4 element QPs).
 fn bench_fit(c: &mut Criterion) {
     let m = model("hodges_pierce");
@@ -44,16 +62,7 @@ fn bench_sweep(c: &mut Criterion) {
 fn bench_simulate(c: &mut Criterion) {
     let m = model("wind_tunnel_wing");
     let out = std::env::temp_dir().join(format!("fluttersim-bench-{}.mcap", std::process::id()));
-    let settings = fluttersim::job::JobSettings {
-        speed: 20.0,
-        input: fluttersim::job::InputKind::impulse_plunge(),
-        impulse: 1.0,
-        duration_s: 10.0,
-        dt_s: 1e-3,
-        integrator: fluttersim::sim::Integrator::Exact,
-        max_amplitude: fluttersim::job::DEFAULT_MAX_AMPLITUDE,
-        out: out.clone(),
-    };
+    let settings = ten_seconds_at_1khz(20.0, fluttersim::job::InputKind::impulse_plunge(), &out);
     let mut group = c.benchmark_group("simulate");
     group.sample_size(20);
     group.bench_function("simulate_10s_1khz_to_mcap", |b| {
@@ -130,16 +139,11 @@ fn bench_large(c: &mut Criterion) {
         std::process::id()
     ));
     let first_input = m.system().io().inputs()[0].name.clone();
-    let settings = fluttersim::job::JobSettings {
-        speed: 100.0,
-        input: fluttersim::job::InputKind::impulse_on(m.system(), &first_input).unwrap(),
-        impulse: 1.0,
-        duration_s: 10.0,
-        dt_s: 1e-3,
-        integrator: fluttersim::sim::Integrator::Exact,
-        max_amplitude: fluttersim::job::DEFAULT_MAX_AMPLITUDE,
-        out: out.clone(),
-    };
+    let settings = ten_seconds_at_1khz(
+        100.0,
+        fluttersim::job::InputKind::impulse_on(m.system(), &first_input).unwrap(),
+        &out,
+    );
     group.bench_function("simulate_10s_1khz_300_states_to_mcap", |b| {
         b.iter(|| fluttersim::job::run(&m, &settings, None).unwrap())
     });

@@ -6,6 +6,17 @@ use std::process::Command;
 
 use common::repo_path;
 
+/// `fit` with `args` (which include `--json`), asserted to succeed: its JSON.
+fn fit_json(args: &[&str]) -> serde_json::Value {
+    let out = fit(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 fn fit(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_fit"))
         .current_dir(repo_path(""))
@@ -16,19 +27,13 @@ fn fit(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn json_contract() {
-    let out = fit(&[
+    let v = fit_json(&[
         "--model",
         "models/hodges_pierce_jones.json",
         "--gammas",
         "0.0455,0.3",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["gammas"], serde_json::json!([0.0455, 0.3]));
     assert_eq!(v["status"], "Solved");
     assert!(v["max_rel_error"].as_f64().unwrap() < 1e-12);
@@ -198,7 +203,7 @@ fn the_conditioning_warning_sits_at_its_threshold() {
 /// names the start instead of a condition number.
 #[test]
 fn minimum_state_json_gives_d_e_and_the_history() {
-    let out = fit(&[
+    let v = fit_json(&[
         "--model",
         "models/goland.json",
         "--method",
@@ -207,12 +212,6 @@ fn minimum_state_json_gives_d_e_and_the_history() {
         "8",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["method"], "minimum_state");
     assert_eq!(v["aero_states"], 8);
     let m = &v["minimum_state"];
@@ -236,8 +235,7 @@ fn minimum_state_json_gives_d_e_and_the_history() {
         h.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-12)),
         "the objective rose: {h:?}"
     );
-    let roger: serde_json::Value =
-        serde_json::from_slice(&fit(&["--model", "models/goland.json", "--json"]).stdout).unwrap();
+    let roger = fit_json(&["--model", "models/goland.json", "--json"]);
     assert!(roger["minimum_state"].is_null());
     let text = String::from_utf8_lossy(
         &fit(&[

@@ -15,12 +15,16 @@ const SPEED: f64 = 15.0;
 fn statespace(m: &Model, lags: usize) -> StateSpace {
     let mut spec = m.rfa().clone();
     spec.set_lags(lags).unwrap();
-    let fit = m.fit_rfa_with(&spec).unwrap();
+    assemble_at(m, &m.fit_rfa_with(&spec).unwrap(), SPEED)
+}
+
+/// The state space of `fit` at `speed` (hysteretic damping omitted).
+fn assemble_at(m: &Model, fit: &fluttersim::rfa::Fit, speed: f64) -> StateSpace {
     StateSpace::assemble(
         m.system(),
         &fit.realization,
         None,
-        SPEED,
+        speed,
         fluttersim::statespace::Hysteretic::Omit,
     )
     .unwrap()
@@ -340,15 +344,7 @@ fn diagonalized_rfa_frf_equals_the_lu_at_every_frequency() {
         ("goland_50modes", 100.0, 40, 3e-6),
     ] {
         let m = model(name);
-        let fit = m.fit_rfa().unwrap();
-        let ss = StateSpace::assemble(
-            m.system(),
-            &fit.realization,
-            None,
-            speed,
-            fluttersim::statespace::Hysteretic::Omit,
-        )
-        .unwrap();
+        let ss = assemble_at(&m, &m.fit_rfa().unwrap(), speed);
         let (no, ni) = (
             m.system().io().outputs().len(),
             m.system().io().inputs().len(),
