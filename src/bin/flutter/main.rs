@@ -163,6 +163,23 @@ struct Outcome {
     divergence: Vec<DivergencePoint>,
     table: Option<ModeTable>,
     extra: serde_json::Value,
+    /// Notes for the report (facts, not warnings).
+    notes: Vec<String>,
+    /// The fit's summary line, for the state space.
+    rfa_line: Option<String>,
+}
+
+/// Everything the report of one run is made of.
+struct Report<'a> {
+    args: &'a Args,
+    model: &'a Model,
+    /// What `--density`/`--altitude` did to the model's air, if anything.
+    air: Option<String>,
+    flight: Air,
+    sweep: SpeedRange,
+    outcome: Outcome,
+    warnings: Vec<String>,
+    dive: Option<serde_json::Value>,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -176,7 +193,61 @@ fn run(args: Args) -> anyhow::Result<()> {
         density: model.system().density(),
         altitude: args.altitude,
     };
-    let sweep = match &args.speeds {
+    let sweep = speed_sweep(&args, &flight, &model)?;
+    check_options(&args)?;
+    let mut warnings = sweep.warnings();
+    let system = model.system();
+    let static_divergence = divergence_speeds(system).context("static divergence")?;
+    let outcome = match args.method {
+        Method::Determinant => {
+            determinant_outcome(&args, &model, &sweep, static_divergence, &mut warnings)?
+        }
+        Method::Pk => {
+            let result = pk_sweep(system, &sweep.speeds()).context("p-k sweep")?;
+            for w in &result.warnings {
+                eprintln!("warning: {w}");
+            }
+            Outcome {
+                flutter: result.flutter.clone(),
+                divergence: static_divergence,
+                table: Some(ModeTable::from(&result)),
+                extra: json!({}),
+                notes: Vec::new(),
+                rfa_line: None,
+            }
+        }
+        Method::Statespace => statespace_outcome(&args, &model, &sweep)?,
+    };
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    // Every requested file is written to a temporary first and renamed only when all are
+    // written: a failing one leaves none of the others behind. The results are printed either
+    // way; the failure is then the error.
+    let written = write_outputs(&args, &model, &outcome);
+    let dive = margin(&model, &outcome);
+    let report = Report {
+        args: &args,
+        model: &model,
+        air,
+        flight,
+        sweep,
+        outcome,
+        warnings,
+        dive,
+    };
+    let text = if args.json {
+        serde_json::to_string_pretty(&json_report(&report))? + "\n"
+    } else {
+        text_report(&report)?
+    };
+    fluttersim::cli::emit(&text)?;
+    written
+}
+
+/// The speeds to sweep: `--speeds` in the form `--speed-as` names, as TAS, or the model's own.
+fn speed_sweep(args: &Args, flight: &Air, model: &Model) -> anyhow::Result<SpeedRange> {
+    match &args.speeds {
         Some(text) => {
             let given = SpeedRange::parse(text).map_err(|(field, value, expected)| {
                 anyhow!("--speeds: {field} = {value}: expected {expected}")
@@ -192,15 +263,18 @@ fn run(args: Args) -> anyhow::Result<()> {
             )
             .map_err(|(field, value, expected)| {
                 anyhow!("--speeds (as TAS): {field} = {value}: expected {expected}")
-            })?
+            })
         }
-        None if args.speed_as != SpeedAsArg::Tas => {
-            return Err(anyhow!(
-                "--speed-as applies to --speeds (the model's own sweep is in true airspeed)"
-            ))
-        }
-        None => model.sweep(),
-    };
+        None if args.speed_as != SpeedAsArg::Tas => Err(anyhow!(
+            "--speed-as applies to --speeds (the model's own sweep is in true airspeed)"
+        )),
+        None => Ok(model.sweep()),
+    }
+}
+
+/// Options that do not apply to the method asked for, or out of range, refused before anything
+/// is computed.
+fn check_options(args: &Args) -> anyhow::Result<()> {
     if args.method == Method::Determinant
         && (args.vg.is_some()
             || args.plot.is_some()
@@ -230,194 +304,192 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.k_range.is_some() && args.method != Method::Determinant {
         return Err(anyhow!("--k-range applies to --method determinant only"));
     }
-    let mut warnings = sweep.warnings();
-    let mut notes: Vec<String> = Vec::new();
+    Ok(())
+}
+
+/// The flutter determinant's points within the sweep, named by p-k continuation.
+fn determinant_outcome(
+    args: &Args,
+    model: &Model,
+    sweep: &SpeedRange,
+    divergence: Vec<DivergencePoint>,
+    warnings: &mut Vec<String>,
+) -> anyhow::Result<Outcome> {
     let system = model.system();
-    let static_divergence = divergence_speeds(system).context("static divergence")?;
-    let mut rfa_line: Option<String> = None;
-    let outcome = match args.method {
-        Method::Determinant => {
-            let settings = match &args.k_range {
-                Some(t) => parse_k_range(t)?,
-                None => DeterminantSettings::default(),
-            };
-            let all = determinant_flutter(system, &settings).context("flutter determinant")?;
-            if args.k_range.is_some() {
-                warnings.extend(
-                    outside_k_range(system, &settings, &all).context("flutter determinant")?,
-                );
-            }
-            let in_range: Vec<FlutterPoint> = all
-                .into_iter()
-                .filter(|p| p.speed >= sweep.start() && p.speed <= sweep.stop())
-                .collect();
-            // Named as p-k and the state space name them (the mode followed in speed from
-            // wind-off); the determinant's own branch names (followed in k) are kept apart.
-            let flutter = name_by_continuation(system, &in_range)
-                .context("naming the flutter points by p-k continuation")?;
-            let k_branches: Vec<&str> = in_range.iter().map(|p| p.mode.as_str()).collect();
-            if let Some((p, q)) = in_range
-                .iter()
-                .zip(&flutter)
-                .find(|(p, q)| p.mode != q.mode)
-            {
-                notes.push(format!(
-                    "the point at U = {:.4} is on the k-branch that starts at the {} wind-off \
-                     frequency (the determinant follows its branches in k, from k = {} down); \
-                     followed in speed from wind-off, as p-k and the state space do, it is the {} \
-                     mode",
-                    p.speed, p.mode, settings.k_max, q.mode
-                ));
-            }
-            Outcome {
-                flutter,
-                divergence: static_divergence,
-                table: None,
-                extra: json!({"k_range": [settings.k_min, settings.k_max], "k_branches": k_branches}),
-            }
-        }
-        Method::Pk => {
-            let result = pk_sweep(system, &sweep.speeds()).context("p-k sweep")?;
-            for w in &result.warnings {
-                eprintln!("warning: {w}");
-            }
-            Outcome {
-                flutter: result.flutter.clone(),
-                divergence: static_divergence,
-                table: Some(ModeTable::from(&result)),
-                extra: json!({}),
-            }
-        }
-        Method::Statespace => {
-            let mut spec = model.rfa().clone();
-            if let Some(n) = args.lags {
-                spec.set_lags(n).context("--lags")?;
-            }
-            let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
-            let speeds = sweep.speeds();
-            let bar = progress_bar(speeds.len(), args.quiet);
-            let result = statespace_sweep(system, &fit.realization, &speeds, &mut |i, _| {
-                if let Some(b) = &bar {
-                    b.set_position(i as u64);
-                }
-            })
-            .context("state-space sweep")?;
-            if let Some(b) = bar {
-                b.finish_and_clear();
-            }
-            for w in &fit.report.warnings {
-                eprintln!("warning: {w}");
-            }
-            for w in &result.warnings {
-                eprintln!("warning: {w}");
-            }
-            let pk_check = fluttersim::stability::check::statespace_against_pk(system, &result)
-                .context("checking the state space against p-k")?;
-            for w in fluttersim::stability::check::warnings(&pk_check) {
-                eprintln!("warning: {w}");
-            }
-            if !result.ambiguous.is_empty() {
-                eprintln!(
-                    "warning: mode tracking stayed ambiguous at {} speed(s), first at U = {}",
-                    result.ambiguous.len(),
-                    result.ambiguous[0]
-                );
-            }
-            rfa_line = Some(format!("rfa     {}", fit.summary()));
-            Outcome {
-                flutter: result.flutter.clone(),
-                divergence: result.divergence.clone(),
-                table: Some(ModeTable::from(&result)),
-                extra: json!({
-                    "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(),
-                            "aero_states": fit.realization.aero_states(),
-                            "max_rel_error": fit.report.max_rel_error,
-                            "worst_element": fit.report.worst_element, "worst_k": fit.report.worst_k,
-                            "warnings": fit.report.warnings},
-                    "refinements": result.refinements,
-                    "continuation_fallbacks": result.continuation_fallbacks,
-                    "pk_check": pk_check,
-                    "ambiguous_speeds": result.ambiguous,
-                    // Aerodynamic (real) roots at each speed of `sweep`, apart from the modes.
-                    "lag_roots": result.lag_roots.iter().map(|r| r.iter().map(|z| z.re).collect::<Vec<_>>()).collect::<Vec<_>>(),
-                }),
-            }
-        }
+    let settings = match &args.k_range {
+        Some(t) => parse_k_range(t)?,
+        None => DeterminantSettings::default(),
     };
-    for w in &warnings {
+    let all = determinant_flutter(system, &settings).context("flutter determinant")?;
+    if args.k_range.is_some() {
+        warnings.extend(outside_k_range(system, &settings, &all).context("flutter determinant")?);
+    }
+    let in_range: Vec<FlutterPoint> = all
+        .into_iter()
+        .filter(|p| p.speed >= sweep.start() && p.speed <= sweep.stop())
+        .collect();
+    // Named as p-k and the state space name them (the mode followed in speed from wind-off);
+    // the determinant's own branch names (followed in k) are kept apart.
+    let flutter = name_by_continuation(system, &in_range)
+        .context("naming the flutter points by p-k continuation")?;
+    let k_branches: Vec<&str> = in_range.iter().map(|p| p.mode.as_str()).collect();
+    let mut notes = Vec::new();
+    if let Some((p, q)) = in_range
+        .iter()
+        .zip(&flutter)
+        .find(|(p, q)| p.mode != q.mode)
+    {
+        notes.push(format!(
+            "the point at U = {:.4} is on the k-branch that starts at the {} wind-off frequency \
+             (the determinant follows its branches in k, from k = {} down); followed in speed \
+             from wind-off, as p-k and the state space do, it is the {} mode",
+            p.speed, p.mode, settings.k_max, q.mode
+        ));
+    }
+    Ok(Outcome {
+        flutter,
+        divergence,
+        table: None,
+        extra: json!({"k_range": [settings.k_min, settings.k_max], "k_branches": k_branches}),
+        notes,
+        rfa_line: None,
+    })
+}
+
+/// The RFA fit and the state-space sweep, checked against p-k.
+fn statespace_outcome(args: &Args, model: &Model, sweep: &SpeedRange) -> anyhow::Result<Outcome> {
+    let system = model.system();
+    let mut spec = model.rfa().clone();
+    if let Some(n) = args.lags {
+        spec.set_lags(n).context("--lags")?;
+    }
+    let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
+    let speeds = sweep.speeds();
+    let bar = progress_bar(speeds.len(), args.quiet);
+    let result = statespace_sweep(system, &fit.realization, &speeds, &mut |i, _| {
+        if let Some(b) = &bar {
+            b.set_position(i as u64);
+        }
+    })
+    .context("state-space sweep")?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    for w in fit.report.warnings.iter().chain(&result.warnings) {
         eprintln!("warning: {w}");
     }
-    // Every requested file is written to a temporary first and renamed only when all are
-    // written: a failing one leaves none of the others behind. The results are printed either
-    // way; the failure is then the error.
-    let written = write_outputs(&args, &model, &outcome);
-    let dive = margin(&model, &outcome);
-    if args.json {
-        let mut out = json!({
-            "model": model.name(),
-            "method": args.method.name(),
-            "speed_range": {"start": sweep.start(), "stop": sweep.stop(), "step": sweep.step()},
-            "flutter": outcome.flutter,
-            "divergence": outcome.divergence,
-        });
-        if let (Some(map), serde_json::Value::Object(extra)) = (out.as_object_mut(), outcome.extra)
-        {
-            map.extend(extra);
-        }
-        out["density"] = json!(model.system().density());
-        out["flight"] = json!({
-            "speed_as": args.speed_as.kind(),
-            "altitude": args.altitude,
-            "speed_of_sound": flight.speed_of_sound().ok(),
-        });
-        for key in ["flutter", "divergence"] {
-            if let Some(points) = out[key].as_array_mut() {
-                for p in points {
-                    if let Some(u) = p["speed"].as_f64() {
-                        p["speed_forms"] = json!(flight.forms(u));
-                    }
+    let pk_check = fluttersim::stability::check::statespace_against_pk(system, &result)
+        .context("checking the state space against p-k")?;
+    for w in fluttersim::stability::check::warnings(&pk_check) {
+        eprintln!("warning: {w}");
+    }
+    if !result.ambiguous.is_empty() {
+        eprintln!(
+            "warning: mode tracking stayed ambiguous at {} speed(s), first at U = {}",
+            result.ambiguous.len(),
+            result.ambiguous[0]
+        );
+    }
+    // Aerodynamic (real) roots at each speed of the sweep, apart from the modes.
+    let lag_roots: Vec<Vec<f64>> = result
+        .lag_roots
+        .iter()
+        .map(|r| r.iter().map(|z| z.re).collect())
+        .collect();
+    Ok(Outcome {
+        flutter: result.flutter.clone(),
+        divergence: result.divergence.clone(),
+        table: Some(ModeTable::from(&result)),
+        extra: json!({
+            "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(),
+                    "aero_states": fit.realization.aero_states(),
+                    "max_rel_error": fit.report.max_rel_error,
+                    "worst_element": fit.report.worst_element, "worst_k": fit.report.worst_k,
+                    "warnings": fit.report.warnings},
+            "refinements": result.refinements,
+            "continuation_fallbacks": result.continuation_fallbacks,
+            "pk_check": pk_check,
+            "ambiguous_speeds": result.ambiguous,
+            "lag_roots": lag_roots,
+        }),
+        notes: Vec::new(),
+        rfa_line: Some(format!("rfa     {}", fit.summary())),
+    })
+}
+
+/// `--json`: the points, the method's own results and, for a sweep, every speed's modes.
+fn json_report(r: &Report) -> serde_json::Value {
+    let (args, outcome, flight) = (r.args, &r.outcome, &r.flight);
+    let mut out = json!({
+        "model": r.model.name(),
+        "method": args.method.name(),
+        "speed_range": {"start": r.sweep.start(), "stop": r.sweep.stop(), "step": r.sweep.step()},
+        "flutter": outcome.flutter,
+        "divergence": outcome.divergence,
+    });
+    let mut extra = outcome.extra.clone();
+    let lag_roots = extra.as_object_mut().and_then(|m| m.remove("lag_roots"));
+    if let (Some(map), serde_json::Value::Object(extra)) = (out.as_object_mut(), extra) {
+        map.extend(extra);
+    }
+    out["density"] = json!(r.model.system().density());
+    out["flight"] = json!({
+        "speed_as": args.speed_as.kind(),
+        "altitude": args.altitude,
+        "speed_of_sound": flight.speed_of_sound().ok(),
+    });
+    for key in ["flutter", "divergence"] {
+        if let Some(points) = out[key].as_array_mut() {
+            for p in points {
+                if let Some(u) = p["speed"].as_f64() {
+                    p["speed_forms"] = json!(flight.forms(u));
                 }
             }
         }
-        out["warnings"] = json!(warnings);
-        out["notes"] = json!(notes);
-        if let Some(m) = &dive {
-            out["dive_speed"] = m.clone();
-        }
-
-        if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
-            out["damping_limit"] = json!({"g": g, "crossings": t.g_limit_crossings(g)});
-        }
-        let lag_roots = out.as_object_mut().and_then(|m| m.remove("lag_roots"));
-        if let Some(t) = &outcome.table {
-            out["sweep"] = (0..t.speeds.len())
-                .map(|i| {
-                    let mut entry = json!({"speed": t.speeds[i], "modes": (0..t.names.len()).map(|j| json!({
-                        "name": t.names[j], "frequency": t.frequency(i, j), "damping": t.damping(i, j),
-                        "re": t.eigenvalues[i][j].re, "im": t.eigenvalues[i][j].im,
-                    })).collect::<Vec<_>>()});
-                    if let Some(roots) = lag_roots.as_ref().and_then(|r| r.get(i)) {
-                        entry["lag_roots"] = roots.clone();
-                    }
-                    entry
-                })
-                .collect();
-        }
-        fluttersim::cli::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
-        return written;
     }
+    out["warnings"] = json!(r.warnings);
+    out["notes"] = json!(outcome.notes);
+    if let Some(m) = &r.dive {
+        out["dive_speed"] = m.clone();
+    }
+    if let (Some(g), Some(t)) = (args.g_limit, &outcome.table) {
+        out["damping_limit"] = json!({"g": g, "crossings": t.g_limit_crossings(g)});
+    }
+    if let Some(t) = &outcome.table {
+        out["sweep"] = (0..t.speeds.len())
+            .map(|i| {
+                let modes: Vec<_> = (0..t.names.len())
+                    .map(|j| {
+                        json!({
+                            "name": t.names[j], "frequency": t.frequency(i, j),
+                            "damping": t.damping(i, j),
+                            "re": t.eigenvalues[i][j].re, "im": t.eigenvalues[i][j].im,
+                        })
+                    })
+                    .collect();
+                let mut entry = json!({"speed": t.speeds[i], "modes": modes});
+                if let Some(roots) = lag_roots.as_ref().and_then(|r| r.get(i)) {
+                    entry["lag_roots"] = roots.clone();
+                }
+                entry
+            })
+            .collect();
+    }
+    out
+}
+
+/// The text report: the table of every mode at every speed, the points, the margin and the
+/// damping limit.
+fn text_report(r: &Report) -> anyhow::Result<String> {
+    let (args, model, outcome) = (r.args, r.model, &r.outcome);
+    let units = model.system().units();
     let mut text = String::new();
-    writeln!(
-        text,
-        "model   {} ({})",
-        model.name(),
-        model.path().display()
-    )?;
+    writeln!(text, "model   {} ({})", model.name(), model.path().display())?;
     writeln!(text, "method  {}", args.method.name())?;
-    if let Some(a) = &air {
+    if let Some(a) = &r.air {
         writeln!(text, "air     {a}")?;
     }
-    if let Some(line) = &rfa_line {
+    if let Some(line) = &outcome.rfa_line {
         writeln!(text, "{line}")?;
     }
     if let Some(t) = &outcome.table {
@@ -426,7 +498,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             write!(
                 text,
                 "  {:>12} {:>10}",
-                format!("{n} f {}", model.system().units().frequency()),
+                format!("{n} f {}", units.frequency()),
                 "zeta"
             )?;
         }
@@ -448,24 +520,24 @@ fn run(args: Args) -> anyhow::Result<()> {
         &mut text,
         &outcome.flutter,
         &outcome.divergence,
-        &sweep,
+        &r.sweep,
         args.method,
-        &flight,
+        &r.flight,
     )?;
-    for n in &notes {
+    for n in &outcome.notes {
         writeln!(text, "note    {n}")?;
     }
-    if let Some(m) = &dive {
-        let units = model.system().units().speed();
+    if let Some(m) = &r.dive {
+        let speed = units.speed();
         write!(
             text,
-            "margin  V_D = {} {units}, 1.15 V_D = {:.4} {units}: ",
+            "margin  V_D = {} {speed}, 1.15 V_D = {:.4} {speed}: ",
             m["v_d"], m["v_d_115"]
         )?;
         match m["first_instability"].as_f64() {
             Some(u) => writeln!(
                 text,
-                "the first instability ({u:.4} {units}) is {:+.1} % from V_D, {}",
+                "the first instability ({u:.4} {speed}) is {:+.1} % from V_D, {}",
                 100.0 * m["margin"].as_f64().unwrap_or(f64::NAN),
                 if m["clear"] == true {
                     "clear of 1.15 V_D"
@@ -483,7 +555,6 @@ fn run(args: Args) -> anyhow::Result<()> {
             "damping limit g = {g} (Nastran's g = 2 Re p/Im p) reached in the sweep:{}",
             if crossings.is_empty() { " none" } else { "" }
         )?;
-        let units = model.system().units();
         for c in &crossings {
             writeln!(
                 text,
@@ -496,8 +567,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             )?;
         }
     }
-    fluttersim::cli::emit(&text)?;
-    written
+    Ok(text)
 }
 
 /// The requested files (--vg, --plot, --f06, --mcap), all or none ([`fluttersim::cli::Outputs`]).
