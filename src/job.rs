@@ -267,6 +267,21 @@ struct Observer<'p> {
     moments: Moments,
 }
 
+impl<'p> Observer<'p> {
+    /// An observer of `total` samples of `outputs` outputs, keeping [`PLOT_POINTS`] of them.
+    fn new(progress: &'p mut dyn FnMut(u64, u64), total: u64, outputs: usize) -> Self {
+        Observer {
+            progress,
+            total,
+            peaks: vec![PeakTracker::default(); outputs],
+            history: Vec::new(),
+            every: (total / PLOT_POINTS).max(1),
+            count: 0,
+            moments: Moments::default(),
+        }
+    }
+}
+
 impl Recorder for Observer<'_> {
     fn record(&mut self, s: &Sample) -> Result<(), LogError> {
         if self.count.is_multiple_of(PROGRESS_EVERY) {
@@ -490,15 +505,7 @@ pub fn check_input(
     input: &InputKind,
 ) -> Result<Option<usize>, JobError> {
     match input {
-        InputKind::Impulse { input, .. } => {
-            Ok(Some(system.io().input_index(input).ok_or_else(|| {
-                JobError::InvalidSetting {
-                    field: "input".into(),
-                    value: input.clone(),
-                    expected: "one of the model's inputs".into(),
-                }
-            })?))
-        }
+        InputKind::Impulse { input, .. } => Ok(Some(input_index(system, input)?)),
         InputKind::Gust(_) | InputKind::Turbulence { .. } => {
             if !system.has_gust() {
                 return Err(JobError::InvalidSetting {
@@ -512,6 +519,18 @@ pub fn check_input(
             Ok(None)
         }
     }
+}
+
+/// The index of the input named `input`.
+fn input_index(system: &AeroelasticSystem, input: &str) -> Result<usize, JobError> {
+    system
+        .io()
+        .input_index(input)
+        .ok_or_else(|| JobError::InvalidSetting {
+            field: "input".into(),
+            value: input.into(),
+            expected: "one of the model's inputs".into(),
+        })
 }
 
 /// Runs the job; the MCAP log is complete under `settings.out` when this returns `Ok`.
@@ -603,6 +622,131 @@ pub fn run_with_progress(
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<JobReport, JobError> {
     let system = model.system();
+    check_job(settings)?;
+    let weights = amplitude_weights(system);
+    let mut sim_settings = SimSettings {
+        duration_s: settings.duration_s,
+        dt_s: settings.dt_s,
+        integrator: settings.integrator,
+        max_amplitude: settings.max_amplitude,
+        min_record_s: 0.0,
+        amplitude_weights: weights,
+    };
+    let n_samples = sim_settings.validate()? + 1;
+    // Before the fit: a wrong input is refused at once.
+    check_input(system, &settings.input)?;
+    let linear = linear_model(model, settings)?;
+    let Prediction {
+        eig,
+        predicted,
+        critical,
+        static_root,
+    } = predict(&linear.ss, linear.critical.clone(), settings.speed)?;
+    // The amplitude bound stops a free response only once its growth can be measured.
+    if !matches!(settings.input, InputKind::Turbulence { .. }) {
+        sim_settings.min_record_s = RecordUnit::of(predicted, static_root).needed_s();
+    }
+
+    let excitation = excitation(system, settings, n_samples)?;
+    let view_scale = wing_view_scale(system, &linear.ss, &excitation, &sim_settings, interrupt)?;
+    let mut log = open_log(model, settings, &linear, &critical, &eig, view_scale)?;
+    let mut observer = Observer::new(progress, n_samples, system.io().outputs().len());
+    let outcome = {
+        let mut tee = Tee(&mut log, &mut observer);
+        simulate(&linear.ss, &excitation, &sim_settings, &mut tee, interrupt)?
+    };
+    let summary = log.finish()?;
+
+    let growth = measure_growth(
+        &linear.ss,
+        system,
+        &sim_settings.amplitude_weights,
+        &observer,
+        Measurement {
+            predicted,
+            static_root,
+            random: matches!(settings.input, InputKind::Turbulence { .. }),
+            t_end_s: outcome.t_end_s,
+        },
+    );
+    let turbulence = match &settings.input {
+        InputKind::Turbulence { spectrum, seed } => Some(turbulence_stats(
+            system,
+            &linear.ss,
+            settings.speed,
+            spectrum,
+            *seed,
+            &observer.moments,
+            outcome.t_end_s,
+        )?),
+        _ => None,
+    };
+    Ok(JobReport {
+        model: model.name().to_string(),
+        speed: settings.speed,
+        input: settings.input.name(),
+        integrator: format!("{:?}", settings.integrator).to_lowercase(),
+        critical_mode: CriticalMode {
+            re: predicted.re,
+            im: predicted.im.abs(),
+            frequency: predicted.im.abs(),
+            damping: crate::stability::damping_ratio(predicted),
+            ..critical
+        },
+        modes: linear.modes.clone(),
+        predicted_growth_rate: predicted.re,
+        measured_growth_rate: growth.rate,
+        stable: predicted.re < 0.0,
+        measured_on: growth.on,
+        measured_by: growth.by.to_string(),
+        out: summary.path,
+        messages: summary.messages,
+        samples: outcome.samples,
+        t_end_s: outcome.t_end_s,
+        stop_reason: outcome.stop_reason.name().to_string(),
+        stop_time_s: outcome.stop_reason.time_s(),
+        stop_note: stop_note(
+            &outcome.stop_reason,
+            &sim_settings,
+            &RecordUnit::of(predicted, static_root),
+        ),
+        measurement_warning: measurement_warning(
+            growth.rate,
+            predicted,
+            outcome.t_end_s,
+            sim_settings.min_record_s,
+            matches!(settings.input, InputKind::Turbulence { .. }),
+        ),
+        rfa_max_rel_error: linear.fit.report.max_rel_error,
+        rfa: linear.fit.summary(),
+        rfa_warnings: linear
+            .fit
+            .report
+            .warnings
+            .iter()
+            .chain(
+                linear
+                    .gust_fit
+                    .iter()
+                    .flat_map(|g| g.report.warnings.iter()),
+            )
+            .cloned()
+            .collect(),
+        gust_fit_max_rel_error: linear.gust_fit.as_ref().map(|g| g.report.max_rel_error),
+        turbulence,
+        history: observer.history,
+        history_names: linear
+            .ss
+            .outputs()
+            .iter()
+            .map(|s| s.name.clone())
+            .chain(linear.gust_fit.is_some().then(|| GUST_COLUMN.to_string()))
+            .collect(),
+    })
+}
+
+/// The settings a job checks before anything is computed.
+fn check_job(settings: &JobSettings) -> Result<(), JobError> {
     if !(settings.speed.is_finite() && settings.speed > 0.0) {
         return Err(JobError::InvalidSetting {
             field: "speed".into(),
@@ -617,17 +761,26 @@ pub fn run_with_progress(
             expected: "a finite, non-zero impulse".into(),
         });
     }
-    let weights = amplitude_weights(system);
-    let mut sim_settings = SimSettings {
-        duration_s: settings.duration_s,
-        dt_s: settings.dt_s,
-        integrator: settings.integrator,
-        max_amplitude: settings.max_amplitude,
-        min_record_s: 0.0,
-        amplitude_weights: weights,
-    };
-    let n_samples = sim_settings.validate()? + 1;
-    let excitation_input = check_input(system, &settings.input)?;
+    Ok(())
+}
+
+/// The linear model a job integrates, with what it was made from.
+struct Linear {
+    fit: Fit,
+    /// The gust columns' fit, for a gust or turbulence input.
+    gust_fit: Option<Fit>,
+    /// The structural modes at the job's speed, named.
+    modes: Vec<CriticalMode>,
+    /// The tracked mode with the largest real part.
+    critical: CriticalMode,
+    hysteretic: Hysteretic,
+    ss: StateSpace,
+}
+
+/// The fits, the modes at the job's speed and the state space assembled there (with hysteretic
+/// damping at the critical mode's frequency, module statespace).
+fn linear_model(model: &Model, settings: &JobSettings) -> Result<Linear, JobError> {
+    let system = model.system();
     let fit = model.fit_rfa()?;
     let modes = modes_at(system, &fit.realization, settings.speed)?;
     let critical = modes
@@ -645,7 +798,6 @@ pub fn run_with_progress(
         }
         InputKind::Impulse { .. } => None,
     };
-    // Hysteretic damping at the critical mode's frequency (module statespace).
     let hysteretic = if system.structure().hysteretic_g() > 0.0 && critical.frequency > 0.0 {
         Hysteretic::AtFrequency(critical.frequency)
     } else {
@@ -658,162 +810,90 @@ pub fn run_with_progress(
         settings.speed,
         hysteretic,
     )?;
-    let Prediction {
-        eig,
-        predicted,
+    Ok(Linear {
+        fit,
+        gust_fit,
+        modes,
         critical,
-        static_root,
-    } = predict(&ss, critical, settings.speed)?;
-    // The amplitude bound stops a free response only once its growth can be measured.
-    if !matches!(settings.input, InputKind::Turbulence { .. }) {
-        sim_settings.min_record_s = RecordUnit::of(predicted, static_root).needed_s();
-    }
+        hysteretic,
+        ss,
+    })
+}
 
-    let excitation = match (&settings.input, excitation_input) {
-        (InputKind::Gust(g), _) => Excitation::Gust(g.clone()),
-        (InputKind::Turbulence { spectrum, seed }, _) => {
-            Excitation::Gust(turbulence_gust(spectrum, *seed, settings, n_samples)?)
-        }
-        (_, Some(i)) => Excitation::Impulse {
-            input: i,
-            magnitude: settings.impulse,
-        },
-        (_, None) => unreachable!("an impulse has its input index"),
-    };
-
-    // A wing is drawn with its deformation exaggerated: a first pass finds the largest one.
-    let view_scale = match system.visual() {
-        Visual::Wing(v) => {
-            let mut extent = WingExtent {
-                visual: v,
-                largest: 0.0,
-            };
-            simulate(&ss, &excitation, &sim_settings, &mut extent, interrupt)?;
-            Some(scene::view_scale(v, extent.largest))
-        }
-        _ => None,
-    };
+/// The job's MCAP log, created with its metadata and the fits as an attachment.
+fn open_log(
+    model: &Model,
+    settings: &JobSettings,
+    linear: &Linear,
+    critical: &CriticalMode,
+    eig: &[Complex64],
+    view_scale: Option<f64>,
+) -> Result<McapRecorder, JobError> {
     let metadata = job_metadata(
-        model, settings, hysteretic, &critical, &modes, &eig, view_scale,
+        model,
+        settings,
+        linear.hysteretic,
+        critical,
+        &linear.modes,
+        eig,
+        view_scale,
     );
-    let rfa_json = rfa_attachment(&fit, gust_fit.as_ref());
+    let rfa_json = rfa_attachment(&linear.fit, linear.gust_fit.as_ref());
     let attachments = [(
         "rfa.json",
         "application/json",
         serde_json::to_vec_pretty(&rfa_json).unwrap_or_default(),
     )];
-    let mut log = McapRecorder::create(
+    Ok(McapRecorder::create(
         &settings.out,
         &metadata,
         &attachments,
-        system,
-        &ss,
+        model.system(),
+        &linear.ss,
         RecorderOptions {
-            gust: gust_fit.is_some(),
+            gust: linear.gust_fit.is_some(),
             view_scale,
             ..RecorderOptions::default()
         },
-    )?;
-    let no = system.io().outputs().len();
-    let mut observer = Observer {
-        progress,
-        total: n_samples,
-        peaks: vec![PeakTracker::default(); no],
-        history: Vec::new(),
-        every: (n_samples / PLOT_POINTS).max(1),
-        count: 0,
-        moments: Moments::default(),
-    };
-    let outcome = {
-        let mut tee = Tee(&mut log, &mut observer);
-        simulate(&ss, &excitation, &sim_settings, &mut tee, interrupt)?
-    };
-    let summary = log.finish()?;
+    )?)
+}
 
-    let growth = measure_growth(
-        &ss,
-        system,
-        &sim_settings.amplitude_weights,
-        &observer,
-        Measurement {
-            predicted,
-            static_root,
-            random: matches!(settings.input, InputKind::Turbulence { .. }),
-            t_end_s: outcome.t_end_s,
+/// The job's input as the simulator takes it.
+fn excitation(
+    system: &AeroelasticSystem,
+    settings: &JobSettings,
+    n_samples: u64,
+) -> Result<Excitation, JobError> {
+    Ok(match &settings.input {
+        InputKind::Gust(g) => Excitation::Gust(g.clone()),
+        InputKind::Turbulence { spectrum, seed } => {
+            Excitation::Gust(turbulence_gust(spectrum, *seed, settings, n_samples)?)
+        }
+        InputKind::Impulse { input, .. } => Excitation::Impulse {
+            input: input_index(system, input)?,
+            magnitude: settings.impulse,
         },
-    );
-    let turbulence = match &settings.input {
-        InputKind::Turbulence { spectrum, seed } => Some(turbulence_stats(
-            system,
-            &ss,
-            settings.speed,
-            spectrum,
-            *seed,
-            &observer.moments,
-            outcome.t_end_s,
-        )?),
+    })
+}
+
+/// A wing is drawn with its deformation exaggerated: a first pass finds the largest one.
+fn wing_view_scale(
+    system: &AeroelasticSystem,
+    ss: &StateSpace,
+    excitation: &Excitation,
+    sim_settings: &SimSettings,
+    interrupt: Option<&AtomicBool>,
+) -> Result<Option<f64>, JobError> {
+    Ok(match system.visual() {
+        Visual::Wing(v) => {
+            let mut extent = WingExtent {
+                visual: v,
+                largest: 0.0,
+            };
+            simulate(ss, excitation, sim_settings, &mut extent, interrupt)?;
+            Some(scene::view_scale(v, extent.largest))
+        }
         _ => None,
-    };
-    let stop_time_s = match outcome.stop_reason {
-        StopReason::Completed => None,
-        StopReason::Diverged { t_s, .. }
-        | StopReason::NonFinite { t_s }
-        | StopReason::Interrupted { t_s } => Some(t_s),
-    };
-    Ok(JobReport {
-        model: model.name().to_string(),
-        speed: settings.speed,
-        input: settings.input.name(),
-        integrator: format!("{:?}", settings.integrator).to_lowercase(),
-        critical_mode: CriticalMode {
-            re: predicted.re,
-            im: predicted.im.abs(),
-            frequency: predicted.im.abs(),
-            damping: crate::stability::damping_ratio(predicted),
-            ..critical
-        },
-        modes,
-        predicted_growth_rate: predicted.re,
-        measured_growth_rate: growth.rate,
-        stable: predicted.re < 0.0,
-        measured_on: growth.on,
-        measured_by: growth.by.to_string(),
-        out: summary.path,
-        messages: summary.messages,
-        samples: outcome.samples,
-        t_end_s: outcome.t_end_s,
-        stop_reason: outcome.stop_reason.name().to_string(),
-        stop_time_s,
-        stop_note: stop_note(
-            &outcome.stop_reason,
-            &sim_settings,
-            &RecordUnit::of(predicted, static_root),
-        ),
-        measurement_warning: measurement_warning(
-            growth.rate,
-            predicted,
-            outcome.t_end_s,
-            sim_settings.min_record_s,
-            matches!(settings.input, InputKind::Turbulence { .. }),
-        ),
-        rfa_max_rel_error: fit.report.max_rel_error,
-        rfa: fit.summary(),
-        rfa_warnings: fit
-            .report
-            .warnings
-            .iter()
-            .chain(gust_fit.iter().flat_map(|g| g.report.warnings.iter()))
-            .cloned()
-            .collect(),
-        gust_fit_max_rel_error: gust_fit.as_ref().map(|g| g.report.max_rel_error),
-        turbulence,
-        history: observer.history,
-        history_names: ss
-            .outputs()
-            .iter()
-            .map(|s| s.name.clone())
-            .chain(gust_fit.is_some().then(|| GUST_COLUMN.to_string()))
-            .collect(),
     })
 }
 

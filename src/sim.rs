@@ -290,6 +290,16 @@ impl StopReason {
             StopReason::Interrupted { .. } => "interrupted",
         }
     }
+
+    /// When the run stopped early; `None` when it completed.
+    pub fn time_s(&self) -> Option<f64> {
+        match *self {
+            StopReason::Completed => None,
+            StopReason::Diverged { t_s, .. }
+            | StopReason::NonFinite { t_s }
+            | StopReason::Interrupted { t_s } => Some(t_s),
+        }
+    }
 }
 
 /// One recorded sample.

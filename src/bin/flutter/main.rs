@@ -484,7 +484,12 @@ fn text_report(r: &Report) -> anyhow::Result<String> {
     let (args, model, outcome) = (r.args, r.model, &r.outcome);
     let units = model.system().units();
     let mut text = String::new();
-    writeln!(text, "model   {} ({})", model.name(), model.path().display())?;
+    writeln!(
+        text,
+        "model   {} ({})",
+        model.name(),
+        model.path().display()
+    )?;
     writeln!(text, "method  {}", args.method.name())?;
     if let Some(a) = &r.air {
         writeln!(text, "air     {a}")?;
