@@ -487,11 +487,13 @@ fn sweep_within(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EigenSweep, StabilityError> {
     super::pk::validate_speeds(speeds)?;
-    let wind_off = system.wind_off_modes();
-    let names: Vec<String> = wind_off.iter().map(|m| m.name.clone()).collect();
+    let names: Vec<String> = system
+        .wind_off_modes()
+        .iter()
+        .map(|m| m.name.clone())
+        .collect();
     let omega_ref = system.frequency_scale()?;
     let inert = system.aero_inert_modes(&super::pk::inert_probe(system));
-    let states_count = 2 * system.dof() + realization.aero_states();
     let mut tracker = Tracker {
         system,
         realization,
@@ -503,79 +505,17 @@ fn sweep_within(
         continued: false,
         fallbacks: std::cell::Cell::new(0),
     };
-    let n = system.dof() as f64;
-    let large = match solver {
-        Solver::Auto => {
-            states_count > CONTINUATION_ABOVE
-                && (states_count as f64).powi(3) > CONTINUATION_ADVANTAGE * n.powi(4)
-        }
-        Solver::Continuation => true,
-        Solver::Full => false,
-    };
-    // Start where the lag roots are tiny and each structural root is at its in-air frequency:
-    // each wind-off mode takes the root whose shape is most like its own (and whose frequency is
-    // nearest), by an optimal assignment.
-    let b = system.semichord();
-    let u0 = (1e-4 * b * omega_ref).min(0.5 * speeds[0]);
-    let start = {
-        let ss = tracker.assemble(u0, tracker.sweep_hysteresis())?;
-        let c = tracker.candidates(&ss)?;
-        if c.len() < wind_off.len() {
-            return Err(StabilityError::InvalidSetting {
-                field: "speed".into(),
-                value: u0.to_string(),
-                expected: format!("{} structural roots at vanishing speed", wind_off.len()),
-            });
-        }
-        let cost = DMatrix::from_fn(wind_off.len(), c.len(), |i, j| {
-            let phi: Vec<Complex64> = wind_off[i]
-                .shape
-                .iter()
-                .map(|&v| Complex64::new(v, 0.0))
-                .collect();
-            (1.0 - mac(&phi, &c[j].shape))
-                + (c[j].lambda - Complex64::new(0.0, wind_off[i].frequency)).norm() / omega_ref
-        });
-        let pick = assignment(&cost);
-        State {
-            speed: u0,
-            modes: pick
-                .iter()
-                .map(|&j| ModeState {
-                    lambda: c[j].lambda,
-                    shape: c[j].shape.clone(),
-                    slope: Complex64::new(0.0, 0.0),
-                })
-                .collect(),
-            lag_roots: Vec::new(),
-        }
-    };
-    // Ladder up to the first requested speed (geometric, not recorded).
-    let mut state = start;
-    let ladder = 24;
-    for i in 1..=ladder {
-        let u = u0 * (speeds[0] / u0).powf(i as f64 / ladder as f64);
-        if u >= speeds[0] * (1.0 - 1e-6) {
-            break;
-        }
-        if let Some(s) = tracker.advance(&state, u)?.pop() {
-            state = s;
-        }
-    }
-    let mut states: Vec<State> = Vec::with_capacity(speeds.len());
-    let mut requested = Vec::with_capacity(speeds.len());
+    let large = continues(
+        solver,
+        2 * system.dof() + realization.aero_states(),
+        system.dof(),
+    );
+    let mut state = first_state(&mut tracker, speeds[0])?;
+    let mut track = Track::default();
     for (i, &u) in speeds.iter().enumerate() {
         // Large models: continue, with a full solve every CHECK_EVERY speeds and at the last.
         tracker.continued = large && i % CHECK_EVERY != 0 && i + 1 != speeds.len();
-        let seq = tracker.advance(&state, u)?;
-        let count = seq.len();
-        for (j, s) in seq.into_iter().enumerate() {
-            requested.push(j + 1 == count);
-            states.push(s);
-        }
-        if let Some(s) = states.last() {
-            state = s.clone();
-        }
+        track.advance(&mut tracker, &mut state, u, true)?;
         progress(i + 1, speeds.len());
     }
 
@@ -589,7 +529,7 @@ fn sweep_within(
         ..
     } = loop {
         tracker.continued = large;
-        let found = crossings(&tracker, &states, &names, &inert)?;
+        let found = crossings(&tracker, &track.states, &names, &inert)?;
         let Some(&i) = found.jumps.first() else {
             break found;
         };
@@ -597,35 +537,10 @@ fn sweep_within(
             break found;
         }
         retracks += 1;
-        let (from, to) = (states[i].clone(), states[i + 1].speed);
-        let to_requested = requested[i + 1];
-        states.truncate(i + 1);
-        requested.truncate(i + 1);
-        let mut state = from.clone();
-        let rest = speeds.iter().copied().filter(|&u| u > to * (1.0 + 1e-12));
-        let fine = (1..=JUMP_SUBSTEPS)
-            .map(|j| from.speed + (to - from.speed) * j as f64 / JUMP_SUBSTEPS as f64);
-        for (j, u) in fine.chain(rest).enumerate() {
-            tracker.continued = large && j % CHECK_EVERY != 0;
-            let seq = tracker.advance(&state, u)?;
-            let count = seq.len();
-            for (k, s) in seq.into_iter().enumerate() {
-                let asked = match (j + 1).cmp(&JUMP_SUBSTEPS) {
-                    std::cmp::Ordering::Less => false,
-                    std::cmp::Ordering::Equal => to_requested,
-                    std::cmp::Ordering::Greater => true,
-                };
-                requested.push(k + 1 == count && asked);
-                states.push(s);
-            }
-            if let Some(s) = states.last() {
-                state = s.clone();
-            }
-        }
+        track.retrack(&mut tracker, large, i, speeds)?;
     };
     tracker.continued = large;
-    for (j, name) in names.iter().enumerate().filter(|(j, _)| inert[*j]) {
-        let _ = j;
+    for (name, _) in names.iter().zip(&inert).filter(|(_, &inert)| inert) {
         warnings.push(format!(
             "mode `{name}` has no aerodynamic coupling: its damping is the structural one and \
              no crossing of it is flutter"
@@ -640,6 +555,7 @@ fn sweep_within(
             .filter(|d| d.speed >= lo && d.speed <= hi)
             .collect();
 
+    let Track { states, requested } = track;
     let modes = names
         .iter()
         .enumerate()
@@ -667,6 +583,131 @@ fn sweep_within(
         warnings,
         continuation_fallbacks: tracker.fallbacks.get(),
     })
+}
+
+/// Whether a sweep of a model with `states` states and `dof` modes continues its eigenpairs
+/// from speed to speed instead of solving each in full.
+fn continues(solver: Solver, states: usize, dof: usize) -> bool {
+    match solver {
+        Solver::Auto => {
+            states > CONTINUATION_ABOVE
+                && (states as f64).powi(3) > CONTINUATION_ADVANTAGE * (dof as f64).powi(4)
+        }
+        Solver::Continuation => true,
+        Solver::Full => false,
+    }
+}
+
+/// The state at `first` (the sweep's first speed, not recorded), tracked from where the lag
+/// roots are tiny and each structural root is at its in-air frequency: there each wind-off mode
+/// takes the root whose shape is most like its own (and whose frequency is nearest), by an
+/// optimal assignment; then a geometric ladder up to `first`.
+fn first_state(tracker: &mut Tracker, first: f64) -> Result<State, StabilityError> {
+    let system = tracker.system;
+    let wind_off = system.wind_off_modes();
+    let omega_ref = tracker.omega_ref;
+    let u0 = (1e-4 * system.semichord() * omega_ref).min(0.5 * first);
+    let ss = tracker.assemble(u0, tracker.sweep_hysteresis())?;
+    let c = tracker.candidates(&ss)?;
+    if c.len() < wind_off.len() {
+        return Err(StabilityError::InvalidSetting {
+            field: "speed".into(),
+            value: u0.to_string(),
+            expected: format!("{} structural roots at vanishing speed", wind_off.len()),
+        });
+    }
+    let cost = DMatrix::from_fn(wind_off.len(), c.len(), |i, j| {
+        let phi: Vec<Complex64> = wind_off[i]
+            .shape
+            .iter()
+            .map(|&v| Complex64::new(v, 0.0))
+            .collect();
+        (1.0 - mac(&phi, &c[j].shape))
+            + (c[j].lambda - Complex64::new(0.0, wind_off[i].frequency)).norm() / omega_ref
+    });
+    let mut state = State {
+        speed: u0,
+        modes: assignment(&cost)
+            .iter()
+            .map(|&j| ModeState {
+                lambda: c[j].lambda,
+                shape: c[j].shape.clone(),
+                slope: Complex64::new(0.0, 0.0),
+            })
+            .collect(),
+        lag_roots: Vec::new(),
+    };
+    const LADDER: usize = 24;
+    for i in 1..=LADDER {
+        let u = u0 * (first / u0).powf(i as f64 / LADDER as f64);
+        if u >= first * (1.0 - 1e-6) {
+            break;
+        }
+        if let Some(s) = tracker.advance(&state, u)?.pop() {
+            state = s;
+        }
+    }
+    Ok(state)
+}
+
+/// The speeds a sweep has tracked, each marked when it is a requested speed (not a step the
+/// tracker added).
+#[derive(Default)]
+struct Track {
+    states: Vec<State>,
+    requested: Vec<bool>,
+}
+
+impl Track {
+    /// Tracks from `state` to `u` (through any steps the tracker adds), the last marked
+    /// requested when `asked`; `state` becomes the last one.
+    fn advance(
+        &mut self,
+        tracker: &mut Tracker,
+        state: &mut State,
+        u: f64,
+        asked: bool,
+    ) -> Result<(), StabilityError> {
+        let seq = tracker.advance(state, u)?;
+        let count = seq.len();
+        for (k, s) in seq.into_iter().enumerate() {
+            self.requested.push(k + 1 == count && asked);
+            self.states.push(s);
+        }
+        if let Some(s) = self.states.last() {
+            *state = s.clone();
+        }
+        Ok(())
+    }
+
+    /// Tracks again from state `i` to the next in [`JUMP_SUBSTEPS`] equal steps, then on through
+    /// the rest of `speeds`.
+    fn retrack(
+        &mut self,
+        tracker: &mut Tracker,
+        large: bool,
+        i: usize,
+        speeds: &[f64],
+    ) -> Result<(), StabilityError> {
+        let (from, to) = (self.states[i].clone(), self.states[i + 1].speed);
+        let to_requested = self.requested[i + 1];
+        self.states.truncate(i + 1);
+        self.requested.truncate(i + 1);
+        let mut state = from.clone();
+        let rest = speeds.iter().copied().filter(|&u| u > to * (1.0 + 1e-12));
+        let fine = (1..=JUMP_SUBSTEPS)
+            .map(|j| from.speed + (to - from.speed) * j as f64 / JUMP_SUBSTEPS as f64);
+        for (j, u) in fine.chain(rest).enumerate() {
+            tracker.continued = large && j % CHECK_EVERY != 0;
+            let asked = match (j + 1).cmp(&JUMP_SUBSTEPS) {
+                std::cmp::Ordering::Less => false,
+                std::cmp::Ordering::Equal => to_requested,
+                std::cmp::Ordering::Greater => true,
+            };
+            self.advance(tracker, &mut state, u, asked)?;
+        }
+        Ok(())
+    }
 }
 
 /// Sign changes of `Re λ` of each coupled mode between consecutive kept speeds, refined and
