@@ -691,102 +691,8 @@ fn section_from_raw(
                 dimensional: format!("section.{}", DIMENSIONAL[j]),
             })
         }
-        (Some(_), None) => {
-            let need = |i: usize, what: &str| {
-                check.required(&format!("section.{}", NONDIMENSIONAL[i]), nd[i], what)
-            };
-            let x_theta = check.finite(
-                "section.x_theta",
-                need(0, "centre of mass aft of the elastic axis (semichords)")?,
-                "semichords",
-            )?;
-            let mu = check.positive(
-                "section.mass_ratio",
-                need(1, "the mass ratio m/(pi rho b^2)")?,
-                "dimensionless",
-            )?;
-            let r2 = check.positive(
-                "section.r2",
-                need(2, "squared radius of gyration about the elastic axis")?,
-                "semichords^2",
-            )?;
-            let omega_h = check.positive(
-                "section.omega_h",
-                need(3, "the uncoupled plunge frequency (rad/s)")?,
-                "rad/s",
-            )?;
-            let omega_theta = check.positive(
-                "section.omega_theta",
-                need(4, "the uncoupled pitch frequency (rad/s)")?,
-                "rad/s",
-            )?;
-            if r2 <= x_theta * x_theta {
-                return Err(ModelError::MassNotPositiveDefinite {
-                    path: check.path.to_path_buf(),
-                    detail: format!(
-                        "section.r2 = {r2} <= section.x_theta^2 = {}",
-                        x_theta * x_theta
-                    ),
-                    expected: "r2 > x_theta^2 (radius of gyration about the elastic axis larger \
-                               than the offset of the centre of mass)"
-                        .into(),
-                });
-            }
-            let m = mu * std::f64::consts::PI * density * b * b;
-            let inertia = m * b * b * r2;
-            (
-                m,
-                m * b * x_theta,
-                inertia,
-                m * omega_h * omega_h,
-                inertia * omega_theta * omega_theta,
-            )
-        }
-        (None, _) => {
-            let need = |i: usize, what: &str| {
-                check.required(&format!("section.{}", DIMENSIONAL[i]), dim[i], what)
-            };
-            let m = check.positive(
-                "section.mass",
-                need(0, "mass per unit span (kg/m)")?,
-                "kg/m",
-            )?;
-            let s = check.finite(
-                "section.static_moment",
-                need(
-                    1,
-                    "static moment m b x_theta about the elastic axis (kg m/m)",
-                )?,
-                "kg m/m",
-            )?;
-            let inertia = check.positive(
-                "section.inertia",
-                need(2, "pitch inertia about the elastic axis (kg m^2/m)")?,
-                "kg m^2/m",
-            )?;
-            let k_h = check.positive(
-                "section.k_h",
-                need(3, "plunge stiffness (N/m per m)")?,
-                "N/m/m",
-            )?;
-            let k_theta = check.positive(
-                "section.k_theta",
-                need(4, "pitch stiffness (N m/rad per m)")?,
-                "N m/rad/m",
-            )?;
-            if m * inertia <= s * s {
-                return Err(ModelError::MassNotPositiveDefinite {
-                    path: check.path.to_path_buf(),
-                    detail: format!(
-                        "section.mass * section.inertia = {} <= section.static_moment^2 = {}",
-                        m * inertia,
-                        s * s
-                    ),
-                    expected: "mass * inertia > static_moment^2".into(),
-                });
-            }
-            (m, s, inertia, k_h, k_theta)
-        }
+        (Some(_), None) => nondimensional_section(check, &nd, b, density)?,
+        (None, _) => dimensional_section(check, &dim)?,
     };
     let section = TypicalSection {
         semichord: b,
@@ -820,6 +726,118 @@ fn section_from_raw(
         ));
     }
     Ok(section)
+}
+
+/// A section's mass, static moment, inertia and the two stiffnesses (per unit span).
+type SectionMatrices = (f64, f64, f64, f64, f64);
+
+/// The nondimensional form (`x_theta`, `mass_ratio`, `r2`, `omega_h`, `omega_theta`, in
+/// [`NONDIMENSIONAL`]'s order) made dimensional with the semichord `b` and the air's `density`.
+fn nondimensional_section(
+    check: &Checker,
+    nd: &[Option<f64>; 5],
+    b: f64,
+    density: f64,
+) -> Result<SectionMatrices, ModelError> {
+    let need = |i: usize, what: &str| {
+        check.required(&format!("section.{}", NONDIMENSIONAL[i]), nd[i], what)
+    };
+    let x_theta = check.finite(
+        "section.x_theta",
+        need(0, "centre of mass aft of the elastic axis (semichords)")?,
+        "semichords",
+    )?;
+    let mu = check.positive(
+        "section.mass_ratio",
+        need(1, "the mass ratio m/(pi rho b^2)")?,
+        "dimensionless",
+    )?;
+    let r2 = check.positive(
+        "section.r2",
+        need(2, "squared radius of gyration about the elastic axis")?,
+        "semichords^2",
+    )?;
+    let omega_h = check.positive(
+        "section.omega_h",
+        need(3, "the uncoupled plunge frequency (rad/s)")?,
+        "rad/s",
+    )?;
+    let omega_theta = check.positive(
+        "section.omega_theta",
+        need(4, "the uncoupled pitch frequency (rad/s)")?,
+        "rad/s",
+    )?;
+    if r2 <= x_theta * x_theta {
+        return Err(ModelError::MassNotPositiveDefinite {
+            path: check.path.to_path_buf(),
+            detail: format!(
+                "section.r2 = {r2} <= section.x_theta^2 = {}",
+                x_theta * x_theta
+            ),
+            expected: "r2 > x_theta^2 (radius of gyration about the elastic axis larger \
+                       than the offset of the centre of mass)"
+                .into(),
+        });
+    }
+    let m = mu * std::f64::consts::PI * density * b * b;
+    let inertia = m * b * b * r2;
+    Ok((
+        m,
+        m * b * x_theta,
+        inertia,
+        m * omega_h * omega_h,
+        inertia * omega_theta * omega_theta,
+    ))
+}
+
+/// The dimensional form (`mass`, `static_moment`, `inertia`, `k_h`, `k_theta`, in
+/// [`DIMENSIONAL`]'s order), checked.
+fn dimensional_section(
+    check: &Checker,
+    dim: &[Option<f64>; 5],
+) -> Result<SectionMatrices, ModelError> {
+    let need =
+        |i: usize, what: &str| check.required(&format!("section.{}", DIMENSIONAL[i]), dim[i], what);
+    let m = check.positive(
+        "section.mass",
+        need(0, "mass per unit span (kg/m)")?,
+        "kg/m",
+    )?;
+    let s = check.finite(
+        "section.static_moment",
+        need(
+            1,
+            "static moment m b x_theta about the elastic axis (kg m/m)",
+        )?,
+        "kg m/m",
+    )?;
+    let inertia = check.positive(
+        "section.inertia",
+        need(2, "pitch inertia about the elastic axis (kg m^2/m)")?,
+        "kg m^2/m",
+    )?;
+    let k_h = check.positive(
+        "section.k_h",
+        need(3, "plunge stiffness (N/m per m)")?,
+        "N/m/m",
+    )?;
+    let k_theta = check.positive(
+        "section.k_theta",
+        need(4, "pitch stiffness (N m/rad per m)")?,
+        "N m/rad/m",
+    )?;
+    if m * inertia <= s * s {
+        return Err(ModelError::MassNotPositiveDefinite {
+            path: check.path.to_path_buf(),
+            detail: format!(
+                "section.mass * section.inertia = {} <= section.static_moment^2 = {}",
+                m * inertia,
+                s * s
+            ),
+            expected: "mass * inertia > static_moment^2".into(),
+        });
+    }
+    Ok((m, s, inertia, k_h, k_theta))
 }
 
 /// A matrix field: nested rows (n × n) or a list of n numbers (a diagonal).
