@@ -8,7 +8,10 @@ use anyhow::{anyhow, Context};
 use clap::Parser;
 use serde_json::json;
 
-use fluttersim::rfa::matrix_rows;
+use nalgebra::DMatrix;
+
+use fluttersim::rfa::spec::RfaSpec;
+use fluttersim::rfa::{matrix_rows, Fit, Realization};
 use fluttersim::Model;
 
 /// Fit the model's generalized aerodynamic forces with Roger's form
@@ -67,12 +70,31 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::from_path(&args.model)?;
-    let system = model.system();
+    let spec = spec_from_args(&args, &model)?;
+    let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
+    if let Some(out) = &args.out {
+        let text =
+            fluttersim::io::model_file::with_fitted_rfa(&model, &spec, fit.realization.lags(), out)
+                .context("the model with the fitted lags")?;
+        fluttersim::log::write_atomically(out, text.as_bytes())
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
+    let text = if args.json {
+        serde_json::to_string_pretty(&json_report(&model, &spec, &fit))? + "\n"
+    } else {
+        text_report(&model, &spec, &fit)?
+    };
+    fluttersim::cli::emit(&text)?;
+    Ok(())
+}
+
+/// The model's RFA settings with the command line's changes.
+fn spec_from_args(args: &Args, model: &Model) -> anyhow::Result<RfaSpec> {
     let mut spec = model.rfa().clone();
     if let Some(n) = args.lags {
         spec.set_lags(n).context("--lags")?;
     }
-    if let Some(g) = args.gammas {
+    if let Some(g) = args.gammas.clone() {
         spec.set_gammas(g).context("--gammas")?;
     }
     if let Some(k) = args.k_max {
@@ -81,7 +103,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(n) = args.k_samples {
         spec.set_k_samples(n).context("--k-samples")?;
     }
-    if let Some(e) = args.exact_at {
+    if let Some(e) = args.exact_at.clone() {
         spec.set_exact_at(e).context("--exact-at")?;
     }
     if args.no_exact_at_zero {
@@ -111,16 +133,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         })?;
         spec.set_fixed_a2(section.apparent_mass_a2());
     }
-    let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
-    let (a, r) = (&fit.realization, &fit.report);
-    if let Some(out) = &args.out {
-        let text = fluttersim::io::model_file::with_fitted_rfa(&model, &spec, a.lags(), out)
-            .context("the model with the fitted lags")?;
-        fluttersim::log::write_atomically(out, text.as_bytes())
-            .with_context(|| format!("writing {}", out.display()))?;
-    }
-    let k = spec.sample_k(system);
-    let coefficients: Vec<(String, &nalgebra::DMatrix<f64>)> = match a.as_roger() {
+    Ok(spec)
+}
+
+/// Every coefficient matrix, named: Roger's A0, A1, A2 and one per lag; minimum state's A0, A1
+/// and A2 (D and E are in the JSON).
+fn coefficients(a: &Realization) -> Vec<(String, &DMatrix<f64>)> {
+    match a.as_roger() {
         Some(roger) => roger
             .coefficients
             .iter()
@@ -140,40 +159,50 @@ fn run(args: Args) -> anyhow::Result<()> {
             ("A1 (damping)".into(), a.a1()),
             ("A2 (apparent mass)".into(), a.a2()),
         ],
-    };
-    if args.json {
-        let out = json!({
-            "model": model.name(),
-            "method": a.method(),
-            "aero_states": a.aero_states(),
-            "k_max": spec.k_max(system),
-            "k_samples": k.len(),
-            "weighting": spec.weighting().name(),
-            "gammas": a.lags(),
-            "lag_choice": r.lag_choice,
-            "max_rel_error": r.max_rel_error,
-            "rms_error": r.rms_error,
-            "worst_k": r.worst_k,
-            "worst_element": r.worst_element,
-            "status": r.status,
-            "iterations": r.iterations,
-            "condition_number": r.condition_number,
-            "warnings": r.warnings,
-            "elements": r.elements,
-            "lag_optimization": r.lag_optimization,
-            "A": coefficients.iter().map(|(_, m)| matrix_rows(m)).collect::<Vec<_>>(),
-            // Minimum state: D (rows × n_l), E (n_l × cols), the start and the error history.
-            "minimum_state": a.as_minimum_state().map(|m| json!({
-                "D": matrix_rows(&m.d),
-                "E": matrix_rows(&m.e),
-                "start": m.start,
-                "history": m.history,
-            })),
-        });
-        return Ok(fluttersim::cli::emit(
-            &(serde_json::to_string_pretty(&out)? + "\n"),
-        )?);
     }
+}
+
+/// `--json`: the fit's settings, report and coefficients.
+fn json_report(model: &Model, spec: &RfaSpec, fit: &Fit) -> serde_json::Value {
+    let system = model.system();
+    let (a, r) = (&fit.realization, &fit.report);
+    let k = spec.sample_k(system);
+    let coefficients = coefficients(a);
+    json!({
+        "model": model.name(),
+        "method": a.method(),
+        "aero_states": a.aero_states(),
+        "k_max": spec.k_max(system),
+        "k_samples": k.len(),
+        "weighting": spec.weighting().name(),
+        "gammas": a.lags(),
+        "lag_choice": r.lag_choice,
+        "max_rel_error": r.max_rel_error,
+        "rms_error": r.rms_error,
+        "worst_k": r.worst_k,
+        "worst_element": r.worst_element,
+        "status": r.status,
+        "iterations": r.iterations,
+        "condition_number": r.condition_number,
+        "warnings": r.warnings,
+        "elements": r.elements,
+        "lag_optimization": r.lag_optimization,
+        "A": coefficients.iter().map(|(_, m)| matrix_rows(m)).collect::<Vec<_>>(),
+        // Minimum state: D (rows × n_l), E (n_l × cols), the start and the error history.
+        "minimum_state": a.as_minimum_state().map(|m| json!({
+            "D": matrix_rows(&m.d),
+            "E": matrix_rows(&m.e),
+            "start": m.start,
+            "history": m.history,
+        })),
+    })
+}
+
+/// The text report: the settings, the errors of every element and the coefficients.
+fn text_report(model: &Model, spec: &RfaSpec, fit: &Fit) -> anyhow::Result<String> {
+    let system = model.system();
+    let (a, r) = (&fit.realization, &fit.report);
+    let k = spec.sample_k(system);
     let mut t = String::new();
     writeln!(
         t,
@@ -235,7 +264,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             e.row, e.col, e.max_rel_error, e.rms_error, e.worst_k
         )?;
     }
-    for (what, m) in &coefficients {
+    for (what, m) in &coefficients(a) {
         writeln!(t, "\n{what}")?;
         for row in matrix_rows(m) {
             let cells: Vec<String> = row.iter().map(|x| format!("{x:>15.7e}")).collect();
@@ -245,6 +274,5 @@ fn run(args: Args) -> anyhow::Result<()> {
     for w in &r.warnings {
         writeln!(t, "warning: {w}")?;
     }
-    fluttersim::cli::emit(&t)?;
-    Ok(())
+    Ok(t)
 }
