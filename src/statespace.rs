@@ -85,65 +85,17 @@ impl StateSpace {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(StateSpaceError::InvalidSpeed { speed });
         }
+        check_shapes(system, motion, gust)?;
         let s = system.structure();
         let n = s.dof();
         let rows = system.aero().rows();
-        if motion.shape() != (rows, n) {
-            return Err(StateSpaceError::ShapeMismatch {
-                what: "the rational approximation".into(),
-                found: format!("{:?}", motion.shape()),
-                expected: format!("({rows}, {n}), the rows and columns of the model's Q"),
-            });
-        }
-        if let Some(g) = gust {
-            if g.shape() != (rows, 1) {
-                return Err(StateSpaceError::ShapeMismatch {
-                    what: "the gust approximation".into(),
-                    found: format!("{:?}", g.shape()),
-                    expected: format!("({rows}, 1), a column of the model's Q rows"),
-                });
-            }
-        }
         let b = system.semichord();
         let rho = system.density();
         let qd = 0.5 * rho * speed * speed;
-        let mut C = s.damping().clone();
-        if s.hysteretic_g() > 0.0 {
-            match hysteretic {
-                Hysteretic::Omit => {}
-                Hysteretic::AtFrequency(w) => {
-                    if !(w.is_finite() && w > 0.0) {
-                        return Err(StateSpaceError::InvalidHystereticFrequency { frequency: w });
-                    }
-                    C += s.stiffness() * (s.hysteretic_g() / w);
-                }
-                Hysteretic::Modal => C += system.hysteretic_modal_damping(),
-            }
-        }
+        let C = structural_damping(system, hysteretic)?;
         let top = |m: &DMatrix<f64>| m.rows(0, n).into_owned();
         let (A0, A1, A2) = (motion.a0(), motion.a1(), motion.a2());
-        let Mbar = s.mass() - top(A2) * (0.5 * rho * b * b);
-        if Mbar.iter().any(|v| !v.is_finite()) {
-            return Err(StateSpaceError::Linalg(LinalgError::Singular {
-                what: "aeroelastic mass M - ½ρb²A2 (a non-finite entry)".into(),
-                context: format!("U = {speed:?}"),
-            }));
-        }
-        let sv = Mbar.clone().singular_values();
-        let (smax, smin) = (sv.max(), sv.min());
-        if !(smin > 0.0 && smax / smin < MASS_CONDITION_LIMIT) {
-            return Err(StateSpaceError::Linalg(LinalgError::Singular {
-                what: format!(
-                    "aeroelastic mass M - ½ρb²A2 (condition number {:.3e})",
-                    smax / smin.max(f64::MIN_POSITIVE)
-                ),
-                context: format!("U = {speed:?}"),
-            }));
-        }
-        let Minv = Mbar.try_inverse().ok_or_else(|| LinalgError::Singular {
-            what: "aeroelastic mass M - ½ρb²A2".into(),
-            context: format!("U = {speed:?}"),
-        })?;
+        let Minv = aeroelastic_mass_inverse(system, A2, speed)?;
         let lag = motion.lag_form();
         let na = lag.states();
         let (glag, ga0) = match gust {
@@ -208,36 +160,15 @@ impl StateSpace {
             }
         }
 
-        // Outputs: O q, O q̇, then L (½ρb²A2 q̈ + F).
-        let io = system.io();
-        let O = io.output_map();
-        let no = O.nrows();
-        let nl = io.loads().len();
-        let mut Cy = DMatrix::<f64>::zeros(2 * no + nl, ns);
-        Cy.view_mut((0, n), (no, n)).copy_from(O);
-        Cy.view_mut((no, 0), (no, n)).copy_from(O);
-        let app = A2 * (0.5 * rho * b * b);
-        let L = io.load_map();
-        let Ftot_x = &app * A.view((0, 0), (n, ns)) + &Fx;
-        let Ftot_u = &app * B.view((0, 0), (n, ni)) + &Fu;
-        Cy.view_mut((2 * no, 0), (nl, ns)).copy_from(&(L * Ftot_x));
-        let mut D = DMatrix::<f64>::zeros(2 * no + nl, ni);
-        D.view_mut((2 * no, 0), (nl, ni)).copy_from(&(L * Ftot_u));
+        let (Cy, D) = output_maps(system, A2, &A, &B, &Fx, &Fu);
 
         let poles = motion
             .pole_groups()
             .into_iter()
             .map(|(r, w)| (speed / b * r, &Minv * top(&w) * qd))
             .collect();
-        let names = system.structure().names();
-        let mut state_names: Vec<String> = names.iter().map(|m| format!("{m}_dot")).collect();
-        state_names.extend(names.iter().cloned());
-        state_names.extend((0..na).map(|i| format!("aero_{i}")));
-        state_names.extend((0..ng).map(|i| format!("gust_{i}")));
-        let mut input_names: Vec<String> = io.inputs().iter().map(|s| s.name.clone()).collect();
-        if gust.is_some() {
-            input_names.push("gust_velocity".into());
-        }
+        let io = system.io();
+        let (state_names, input_names) = names(system, na, ng, gust.is_some());
         Ok(Self {
             a: A,
             b: B,
@@ -341,6 +272,146 @@ impl StateSpace {
     pub fn mode_shape(&self, lambda: Complex64) -> Vec<Complex64> {
         null_vector(self.t_matrix(lambda))
     }
+}
+
+/// The realizations' shapes against the model's Q: (rows, n) for the motion, (rows, 1) for the
+/// gust column.
+fn check_shapes(
+    system: &AeroelasticSystem,
+    motion: &Realization,
+    gust: Option<&Realization>,
+) -> Result<(), StateSpaceError> {
+    let n = system.structure().dof();
+    let rows = system.aero().rows();
+    if motion.shape() != (rows, n) {
+        return Err(StateSpaceError::ShapeMismatch {
+            what: "the rational approximation".into(),
+            found: format!("{:?}", motion.shape()),
+            expected: format!("({rows}, {n}), the rows and columns of the model's Q"),
+        });
+    }
+    if let Some(g) = gust {
+        if g.shape() != (rows, 1) {
+            return Err(StateSpaceError::ShapeMismatch {
+                what: "the gust approximation".into(),
+                found: format!("{:?}", g.shape()),
+                expected: format!("({rows}, 1), a column of the model's Q rows"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The structure's viscous damping plus its hysteretic damping as `hysteretic` treats it.
+fn structural_damping(
+    system: &AeroelasticSystem,
+    hysteretic: Hysteretic,
+) -> Result<DMatrix<f64>, StateSpaceError> {
+    let s = system.structure();
+    let mut c = s.damping().clone();
+    if s.hysteretic_g() > 0.0 {
+        match hysteretic {
+            Hysteretic::Omit => {}
+            Hysteretic::AtFrequency(w) => {
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(StateSpaceError::InvalidHystereticFrequency { frequency: w });
+                }
+                c += s.stiffness() * (s.hysteretic_g() / w);
+            }
+            Hysteretic::Modal => c += system.hysteretic_modal_damping(),
+        }
+    }
+    Ok(c)
+}
+
+/// `(M − ½ρb²A2)⁻¹` (the structural rows of `a2`), refused when not finite or when its
+/// condition number reaches [`MASS_CONDITION_LIMIT`].
+fn aeroelastic_mass_inverse(
+    system: &AeroelasticSystem,
+    a2: &DMatrix<f64>,
+    speed: f64,
+) -> Result<DMatrix<f64>, StateSpaceError> {
+    let s = system.structure();
+    let (b, rho) = (system.semichord(), system.density());
+    let m_bar = s.mass() - a2.rows(0, s.dof()) * (0.5 * rho * b * b);
+    if m_bar.iter().any(|v| !v.is_finite()) {
+        return Err(StateSpaceError::Linalg(LinalgError::Singular {
+            what: "aeroelastic mass M - ½ρb²A2 (a non-finite entry)".into(),
+            context: format!("U = {speed:?}"),
+        }));
+    }
+    let sv = m_bar.clone().singular_values();
+    let (smax, smin) = (sv.max(), sv.min());
+    if !(smin > 0.0 && smax / smin < MASS_CONDITION_LIMIT) {
+        return Err(StateSpaceError::Linalg(LinalgError::Singular {
+            what: format!(
+                "aeroelastic mass M - ½ρb²A2 (condition number {:.3e})",
+                smax / smin.max(f64::MIN_POSITIVE)
+            ),
+            context: format!("U = {speed:?}"),
+        }));
+    }
+    Ok(m_bar.try_inverse().ok_or_else(|| LinalgError::Singular {
+        what: "aeroelastic mass M - ½ρb²A2".into(),
+        context: format!("U = {speed:?}"),
+    })?)
+}
+
+/// The output maps `(C, D)` of the state space `(a, b)`: `O q`, `O q̇`, then the loads
+/// `L (½ρb²A2 q̈ + F)` from the aerodynamic force over [state | input] without its `A2 q̈`
+/// term (`fx`, `fu`, all of Q's rows).
+#[allow(non_snake_case)]
+fn output_maps(
+    system: &AeroelasticSystem,
+    a2: &DMatrix<f64>,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    fx: &DMatrix<f64>,
+    fu: &DMatrix<f64>,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = system.structure().dof();
+    let (ns, ni) = (a.ncols(), b.ncols());
+    let io = system.io();
+    let O = io.output_map();
+    let no = O.nrows();
+    let nl = io.loads().len();
+    let mut c = DMatrix::<f64>::zeros(2 * no + nl, ns);
+    c.view_mut((0, n), (no, n)).copy_from(O);
+    c.view_mut((no, 0), (no, n)).copy_from(O);
+    let semichord = system.semichord();
+    let app = a2 * (0.5 * system.density() * semichord * semichord);
+    let L = io.load_map();
+    let f_x = &app * a.view((0, 0), (n, ns)) + fx;
+    let f_u = &app * b.view((0, 0), (n, ni)) + fu;
+    c.view_mut((2 * no, 0), (nl, ns)).copy_from(&(L * f_x));
+    let mut d = DMatrix::<f64>::zeros(2 * no + nl, ni);
+    d.view_mut((2 * no, 0), (nl, ni)).copy_from(&(L * f_u));
+    (c, d)
+}
+
+/// The names of the states (q̇, q, `aero` lag states, `gust` gust states) and of the inputs
+/// (the model's, then the gust velocity when there is a gust column).
+fn names(
+    system: &AeroelasticSystem,
+    aero: usize,
+    gust: usize,
+    gust_column: bool,
+) -> (Vec<String>, Vec<String>) {
+    let names = system.structure().names();
+    let mut states: Vec<String> = names.iter().map(|m| format!("{m}_dot")).collect();
+    states.extend(names.iter().cloned());
+    states.extend((0..aero).map(|i| format!("aero_{i}")));
+    states.extend((0..gust).map(|i| format!("gust_{i}")));
+    let mut inputs: Vec<String> = system
+        .io()
+        .inputs()
+        .iter()
+        .map(|s| s.name.clone())
+        .collect();
+    if gust_column {
+        inputs.push("gust_velocity".into());
+    }
+    (states, inputs)
 }
 
 /// Unit null vector of a (nearly) singular complex matrix, phase-normalized: the right singular
