@@ -798,11 +798,7 @@ fn linear_model(model: &Model, settings: &JobSettings) -> Result<Linear, JobErro
         }
         InputKind::Impulse { .. } => None,
     };
-    let hysteretic = if system.structure().hysteretic_g() > 0.0 && critical.frequency > 0.0 {
-        Hysteretic::AtFrequency(critical.frequency)
-    } else {
-        Hysteretic::Omit
-    };
+    let hysteretic = hysteretic_at_critical(system, &modes);
     let ss = StateSpace::assemble(
         system,
         &fit.realization,
@@ -818,6 +814,18 @@ fn linear_model(model: &Model, settings: &JobSettings) -> Result<Linear, JobErro
         hysteretic,
         ss,
     })
+}
+
+/// Hysteretic damping (if the structure has any) at the frequency of the critical mode, the one
+/// of `modes` with the largest real part (module statespace).
+pub fn hysteretic_at_critical(system: &AeroelasticSystem, modes: &[CriticalMode]) -> Hysteretic {
+    let critical = modes.iter().max_by(|a, b| a.re.total_cmp(&b.re));
+    match critical {
+        Some(c) if system.structure().hysteretic_g() > 0.0 && c.frequency > 0.0 => {
+            Hysteretic::AtFrequency(c.frequency)
+        }
+        _ => Hysteretic::Omit,
+    }
 }
 
 /// The job's MCAP log, created with its metadata and the fits as an attachment.

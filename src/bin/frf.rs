@@ -12,13 +12,14 @@ use serde_json::json;
 
 use fluttersim::frf::{
     align_phase_deg, exact_frf, fft_points, impulse_response_fft, resonances, unwrapped_phase_deg,
-    RfaFrf,
+    FftImpulse, RfaFrf,
 };
 use fluttersim::job::InputKind;
 use fluttersim::linalg::eigenvalues_real;
 use fluttersim::log::{common_metadata, write_atomically, McapRecorder, RecorderOptions};
+use fluttersim::rfa::Fit;
 use fluttersim::sim::{Recorder, Sample};
-use fluttersim::statespace::{Hysteretic, StateSpace};
+use fluttersim::statespace::StateSpace;
 use fluttersim::system::Visual;
 use fluttersim::{job, plot, scene, Model};
 
@@ -74,36 +75,17 @@ fn main() -> ExitCode {
 const MAX_PAIRS: usize = 16;
 
 fn run(args: Args) -> anyhow::Result<()> {
+    check_args(&args)?;
     let model = Model::from_path(&args.model)?;
     let system = model.system();
     let speed = args.speed;
-    if !(speed.is_finite() && speed > 0.0) {
-        return Err(anyhow!(
-            "--speed {speed}: expected a finite airspeed > 0 (model units)"
-        ));
-    }
-    if !(2..=1_000_000).contains(&args.points) {
-        return Err(anyhow!(
-            "--points {}: expected between 2 and 1000000",
-            args.points
-        ));
-    }
     let io = system.io();
     let (kind, input) = impulse_input(&model, args.input.as_deref())?;
     let fit = model.fit_rfa().context("rational function fit")?;
     let modes =
         job::modes_at(system, &fit.realization, speed).context("eigenvalues at the speed")?;
     // Hysteretic damping at the critical (least damped) mode's frequency, as in `simulate`.
-    let critical_frequency = modes
-        .iter()
-        .max_by(|a, b| a.re.total_cmp(&b.re))
-        .map(|m| m.frequency)
-        .unwrap_or(0.0);
-    let hysteretic = if system.structure().hysteretic_g() > 0.0 && critical_frequency > 0.0 {
-        Hysteretic::AtFrequency(critical_frequency)
-    } else {
-        Hysteretic::Omit
-    };
+    let hysteretic = job::hysteretic_at_critical(system, &modes);
     let ss = StateSpace::assemble(system, &fit.realization, None, speed, hysteretic)?;
     let sigma = eigenvalues_real(ss.a(), || format!("the state-space model at U = {speed}"))?
         .iter()
@@ -114,21 +96,13 @@ fn run(args: Args) -> anyhow::Result<()> {
     let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
     fft_points(system, speed, input, duration, dt, sigma)
         .context("impulse response by inverse FFT")?;
-    let omega_max = match args.omega_max {
-        Some(w) if w.is_finite() && w > 0.0 => w,
-        Some(w) => {
-            return Err(anyhow!(
-                "--omega-max {w}: expected a finite frequency > 0 (rad/s)"
-            ))
-        }
-        None => {
-            2.5 * modes
-                .iter()
-                .map(|m| m.frequency)
-                .fold(0.0, f64::max)
-                .max(1e-9)
-        }
-    };
+    let omega_max = args.omega_max.unwrap_or_else(|| {
+        2.5 * modes
+            .iter()
+            .map(|m| m.frequency)
+            .fold(0.0, f64::max)
+            .max(1e-9)
+    });
     let omegas: Vec<f64> = (0..args.points)
         .map(|i| omega_max * i as f64 / (args.points - 1) as f64)
         .collect();
@@ -155,6 +129,9 @@ fn run(args: Args) -> anyhow::Result<()> {
                 .display()
         )),
     )?;
+    // The log, the CSV and the plot are staged and renamed together at the end: one that
+    // fails leaves none of the others behind.
+    let mut outputs = fluttersim::cli::Outputs::new();
     let mut settings = BTreeMap::new();
     settings.insert("speed".to_string(), speed.to_string());
     settings.insert(
@@ -165,16 +142,106 @@ fn run(args: Args) -> anyhow::Result<()> {
     settings.insert("dt_s".to_string(), dt.to_string());
     settings.insert("duration_s".to_string(), duration.to_string());
     settings.insert("fft_points".to_string(), fft.points.to_string());
-    // The log, the CSV and the plot are staged and renamed together at the end: one that
-    // fails leaves none of the others behind.
-    let mut outputs = fluttersim::cli::Outputs::new();
-    let log_tmp = outputs.stage(&out)?;
-    let mut log = McapRecorder::create(
-        &log_tmp,
+    let summary = write_fft_log(
+        &outputs.stage(&out)?,
         &common_metadata(&model, settings),
+        &ss,
+        &fft,
+        system,
+    )?;
+
+    let (peaks, other_maxima) = peaks(&omegas, &pairs, &exact, &modes)?;
+    // The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples.
+    let impulses: serde_json::Map<String, serde_json::Value> = ss
+        .outputs()
+        .iter()
+        .zip(&fft.impulses)
+        .filter(|(o, _)| io.loads().iter().any(|l| l.name == o.name))
+        .map(|(o, c)| (o.name.clone(), json!(c)))
+        .collect();
+    if let Some(path) = &args.csv {
+        let s = csv_table(&omegas, &pairs, &exact, &rfa)?;
+        let tmp = outputs.stage(path)?;
+        write_atomically(&tmp, s.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        let units: Vec<String> = pairs
+            .iter()
+            .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
+            .collect();
+        let title = format!(
+            "{} at U = {speed}: FRF, exact and {}-lag RFA",
+            model.name(),
+            fit.realization.n_lags()
+        );
+        let tmp = outputs.stage(path)?;
+        plot::frf_plot(&tmp, &title, &omegas, &pairs, &units, &exact, &rfa)
+            .with_context(|| format!("drawing {}", path.display()))?;
+    }
+    outputs.commit()?;
+    for w in &fit.report.warnings {
+        eprintln!("warning: {w}");
+    }
+    let results = Results {
+        speed,
+        sigma,
+        modes,
+        fft_points: fft.points,
+        record_s: fft.points as f64 * fft.dt_s,
+        impulses,
+        peaks,
+        other_maxima,
+        out,
+        messages: summary.messages,
+    };
+    let text = if args.json {
+        serde_json::to_string_pretty(&json_report(&model, &fit, &results))? + "\n"
+    } else {
+        text_report(&model, &fit, &results)?
+    };
+    fluttersim::cli::emit(&text)?;
+    Ok(())
+}
+
+/// The options checked before the model is read.
+fn check_args(args: &Args) -> anyhow::Result<()> {
+    let speed = args.speed;
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(anyhow!(
+            "--speed {speed}: expected a finite airspeed > 0 (model units)"
+        ));
+    }
+    if !(2..=1_000_000).contains(&args.points) {
+        return Err(anyhow!(
+            "--points {}: expected between 2 and 1000000",
+            args.points
+        ));
+    }
+    if let Some(w) = args.omega_max {
+        if !(w.is_finite() && w > 0.0) {
+            return Err(anyhow!(
+                "--omega-max {w}: expected a finite frequency > 0 (rad/s)"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The impulse response's samples into the MCAP log at `path`.
+fn write_fft_log(
+    path: &std::path::Path,
+    metadata: &[(&str, BTreeMap<String, String>)],
+    ss: &StateSpace,
+    fft: &FftImpulse,
+    system: &fluttersim::system::AeroelasticSystem,
+) -> anyhow::Result<fluttersim::log::LogSummary> {
+    let mut log = McapRecorder::create(
+        path,
+        metadata,
         &[],
         system,
-        &ss,
+        ss,
         RecorderOptions {
             gust: false,
             aero_states: Some(false),
@@ -195,27 +262,27 @@ fn run(args: Args) -> anyhow::Result<()> {
             gust_m_s: None,
         })?;
     }
-    let summary = log.finish()?;
+    Ok(log.finish()?)
+}
 
-    // Peaks at the structural modes only; the other local maxima are listed apart.
+/// Each pair's peaks of the exact FRF at the structural modes (named after them), and its other
+/// local maxima apart.
+fn peaks(
+    omegas: &[f64],
+    pairs: &[(String, usize, usize)],
+    exact: &[nalgebra::DMatrix<num_complex::Complex64>],
+    modes: &[job::CriticalMode],
+) -> anyhow::Result<(JsonMap, JsonMap)> {
     let mode_bands: Vec<(String, f64, f64)> = modes
         .iter()
         .map(|m| (m.name.clone(), m.frequency, m.damping))
         .collect();
-    // The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples.
-    let impulses: serde_json::Map<String, serde_json::Value> = ss
-        .outputs()
-        .iter()
-        .zip(&fft.impulses)
-        .filter(|(o, _)| io.loads().iter().any(|l| l.name == o.name))
-        .map(|(o, c)| (o.name.clone(), json!(c)))
-        .collect();
-    let mut table_peaks = serde_json::Map::new();
+    let mut peaks = serde_json::Map::new();
     let mut other_maxima = serde_json::Map::new();
-    for (name, r, c) in &pairs {
+    for (name, r, c) in pairs {
         let mag: Vec<f64> = exact.iter().map(|g| g[(*r, *c)].norm()).collect();
-        let (found, others) = resonances(&omegas, &mag, &mode_bands);
-        table_peaks.insert(name.clone(), serde_json::to_value(&found)?);
+        let (found, others) = resonances(omegas, &mag, &mode_bands);
+        peaks.insert(name.clone(), serde_json::to_value(&found)?);
         other_maxima.insert(
             name.clone(),
             others
@@ -224,51 +291,49 @@ fn run(args: Args) -> anyhow::Result<()> {
                 .collect(),
         );
     }
-    let units: Vec<String> = pairs
-        .iter()
-        .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
-        .collect();
-    if let Some(path) = &args.csv {
-        let s = csv_table(&omegas, &pairs, &exact, &rfa)?;
-        let tmp = outputs.stage(path)?;
-        write_atomically(&tmp, s.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    if let Some(path) = &args.plot {
-        let title = format!(
-            "{} at U = {speed}: FRF, exact and {}-lag RFA",
-            model.name(),
-            fit.realization.n_lags()
-        );
-        let tmp = outputs.stage(path)?;
-        plot::frf_plot(&tmp, &title, &omegas, &pairs, &units, &exact, &rfa)
-            .with_context(|| format!("drawing {}", path.display()))?;
-    }
-    outputs.commit()?;
-    let report = json!({
+    Ok((peaks, other_maxima))
+}
+
+type JsonMap = serde_json::Map<String, serde_json::Value>;
+
+/// What `frf` reports.
+struct Results {
+    speed: f64,
+    /// The state space's largest real part (1/s).
+    sigma: f64,
+    modes: Vec<job::CriticalMode>,
+    fft_points: usize,
+    record_s: f64,
+    /// The loads' impulse c·δ(t) at t = 0, by name.
+    impulses: JsonMap,
+    peaks: JsonMap,
+    other_maxima: JsonMap,
+    out: PathBuf,
+    messages: u64,
+}
+
+/// `--json`: the modes, the peaks and the log.
+fn json_report(model: &Model, fit: &Fit, r: &Results) -> serde_json::Value {
+    json!({
         "model": model.name(),
-        "speed": speed,
-        "critical_growth_rate": sigma,
-        "modes": modes,
-        "fft_points": fft.points,
-        "impulses_at_t0": impulses,
-        "record_s": fft.points as f64 * fft.dt_s,
-        "peaks": table_peaks,
-        "other_maxima": other_maxima,
-        "out": out,
-        "messages": summary.messages,
+        "speed": r.speed,
+        "critical_growth_rate": r.sigma,
+        "modes": r.modes,
+        "fft_points": r.fft_points,
+        "impulses_at_t0": r.impulses,
+        "record_s": r.record_s,
+        "peaks": r.peaks,
+        "other_maxima": r.other_maxima,
+        "out": r.out,
+        "messages": r.messages,
         "rfa": {"method": fit.realization.method(), "gammas": fit.realization.lags(),
                 "aero_states": fit.realization.aero_states(),
                 "max_rel_error": fit.report.max_rel_error, "warnings": fit.report.warnings},
-    });
-    for w in &fit.report.warnings {
-        eprintln!("warning: {w}");
-    }
-    if args.json {
-        return Ok(fluttersim::cli::emit(
-            &(serde_json::to_string_pretty(&report)? + "\n"),
-        )?);
-    }
+    })
+}
+
+/// The text report.
+fn text_report(model: &Model, fit: &Fit, r: &Results) -> anyhow::Result<String> {
     let mut t = String::new();
     writeln!(
         t,
@@ -279,28 +344,29 @@ fn run(args: Args) -> anyhow::Result<()> {
     writeln!(t, "rfa        {} (the RFA curves)", fit.summary())?;
     writeln!(
         t,
-        "speed      {speed} (model units), critical growth rate {sigma:.6} 1/s"
+        "speed      {} (model units), critical growth rate {:.6} 1/s",
+        r.speed, r.sigma
     )?;
-    for m in &modes {
+    for m in &r.modes {
         writeln!(
             t,
             "mode       {:<8} {:.5} rad/s, zeta {:+.5}",
             m.name, m.frequency, m.damping
         )?;
     }
-    t.push_str(&peak_lines(&table_peaks, &other_maxima)?);
+    t.push_str(&peak_lines(&r.peaks, &r.other_maxima)?);
     writeln!(
         t,
         "fft        {} points, record {} s; t = 0 is the limit t -> 0+",
-        fft.points,
-        fft.points as f64 * fft.dt_s
+        r.fft_points, r.record_s
     )?;
-    let loads: Vec<String> = system
+    let loads: Vec<String> = model
+        .system()
         .io()
         .loads()
         .iter()
         .filter_map(|l| {
-            let c = impulses.get(&l.name)?.as_f64()?;
+            let c = r.impulses.get(&l.name)?.as_f64()?;
             Some(format!("{} {c:.6e} {}·s", l.name, l.unit))
         })
         .collect();
@@ -315,11 +381,10 @@ fn run(args: Args) -> anyhow::Result<()> {
     writeln!(
         t,
         "log        {} ({} messages)",
-        out.display(),
-        summary.messages
+        r.out.display(),
+        r.messages
     )?;
-    fluttersim::cli::emit(&t)?;
-    Ok(())
+    Ok(t)
 }
 
 /// The impulse of the logged response (`--input`; default: a section's plunge, else the first
