@@ -256,61 +256,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         args.out.as_deref(),
         job::default_log_path(&model, speed, &input.name()),
     )?;
-    let (duration_s, dt_s) = match (args.duration, args.dt) {
-        (Some(d), Some(t)) => (d, t),
-        (d, t) => {
-            let fit = model.fit_rfa().context("rational function fit")?;
-            let (dd, dt) = job::default_timing(&job::modes_at(system, &fit.realization, speed)?);
-            (d.unwrap_or(dd), t.unwrap_or(dt))
-        }
-    };
-    let settings = JobSettings {
-        speed,
-        input,
-        impulse: args.impulse,
-        duration_s,
-        dt_s,
-        integrator: match args.integrator {
-            IntegratorArg::Exact => Integrator::Exact,
-            IntegratorArg::Dopri5 => Integrator::Dopri5,
-        },
-        max_amplitude: args.max_amplitude,
-        out: PathBuf::new(),
-    };
-    // Long runs: the log's size first, and a refusal above the limit unless --force.
-    let requested = (settings.duration_s / settings.dt_s).round() + 1.0;
-    // (Beyond the simulator's own limit the run is refused by its validation, with its message.)
-    let estimate = if requested >= ESTIMATE_FROM_SAMPLES as f64 && requested <= MAX_SAMPLES as f64 {
-        let probe = JobSettings {
-            out: out.clone(),
-            ..settings.clone()
-        };
-        let e = job::estimate_log(&model, &probe).context("estimating the log size")?;
-        if e.bytes > MAX_LOG_BYTES && !args.force {
-            return Err(anyhow!(
-                "--duration {} s at --dt {} s: {} samples make a log of about {:.2} GB ({:.0} B \
-                 per sample, measured on two short pilot runs), above the {:.0} GB limit: pass \
-                 --force to write it, or use a longer --dt or a shorter --duration",
-                settings.duration_s,
-                settings.dt_s,
-                e.samples,
-                e.bytes / 1e9,
-                e.bytes_per_sample,
-                MAX_LOG_BYTES / 1e9
-            ));
-        }
-        if !args.json {
-            eprintln!(
-                "log estimate: {:.1} MB ({} samples at {:.0} B per sample)",
-                e.bytes / 1e6,
-                e.samples,
-                e.bytes_per_sample
-            );
-        }
-        Some(e)
-    } else {
-        None
-    };
+    let settings = job_settings(&args, &model, speed, input)?;
+    let estimate = log_estimate(&args, &model, &settings, &out)?;
     // The log and the plot are written to temporaries and renamed together at the end: a plot
     // that cannot be drawn leaves no log behind (and the summary is still printed).
     let mut outputs = fluttersim::cli::Outputs::new();
@@ -319,18 +266,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..settings
     };
     let plot_tmp = args.plot.as_ref().map(|p| outputs.stage(p)).transpose()?;
-    // A progress bar on stderr for long runs (a terminal only; --json and pipes stay clean).
-    let samples = (settings.duration_s / settings.dt_s).round() as u64 + 1;
-    let bar = (std::io::stderr().is_terminal() && samples >= PROGRESS_FROM_SAMPLES).then(|| {
-        let bar = indicatif::ProgressBar::new(samples);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {percent}% of {len} samples {elapsed}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar
-    });
+    let bar = progress_bar((settings.duration_s / settings.dt_s).round() as u64 + 1);
     let report = job::run_with_progress(&model, &settings, Some(&INTERRUPTED), &mut |done, _| {
         if let Some(b) = &bar {
             b.set_position(done);
@@ -341,38 +277,16 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut report = report?;
     report.out = out.clone();
-    let mut written = Ok(());
-    if let (Some(path), Some(tmp)) = (&args.plot, &plot_tmp) {
-        let units = system.units();
-        let title = format!(
-            "{} at U = {} {} ({}), predicted growth rate {:.4} {}",
-            model.name(),
-            speed,
-            units.speed(),
-            report.input,
-            report.predicted_growth_rate,
-            units.rate()
-        );
-        written = plot::time_plot(
-            tmp,
-            &title,
-            &format!("t ({})", units.time()),
-            &time_panels(&model, &report.history_names),
-            &report.history,
-            report.predicted_growth_rate,
-            match args.plot_scale {
-                PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
-                PlotScaleArg::Log => plot::AmplitudeScale::Log,
-            },
-        )
-        .with_context(|| {
+    let written = match (&args.plot, &plot_tmp) {
+        (Some(path), Some(tmp)) => draw_plot(&args, &model, &report, tmp).with_context(|| {
             format!(
                 "drawing {} (neither it nor the log {} was written)",
                 path.display(),
                 out.display()
             )
-        });
-    }
+        }),
+        _ => Ok(()),
+    };
     let written = written.and_then(|()| Ok(outputs.commit().map(|_| ())?));
     for w in report
         .rfa_warnings
@@ -389,6 +303,148 @@ fn run(args: Args) -> anyhow::Result<()> {
         fluttersim::cli::emit(&(serde_json::to_string_pretty(&value)? + "\n"))?;
         return written;
     }
+    let text = text_report(
+        &args,
+        &model,
+        air.as_deref(),
+        &settings,
+        &report,
+        written.is_ok(),
+    )?;
+    fluttersim::cli::emit(&text)?;
+    written
+}
+
+/// The job's settings from the options; an unset duration or step comes from the modes at
+/// `speed` ([`job::default_timing`]).
+fn job_settings(
+    args: &Args,
+    model: &Model,
+    speed: f64,
+    input: InputKind,
+) -> anyhow::Result<JobSettings> {
+    let (duration_s, dt_s) = match (args.duration, args.dt) {
+        (Some(d), Some(t)) => (d, t),
+        (d, t) => {
+            let fit = model.fit_rfa().context("rational function fit")?;
+            let modes = job::modes_at(model.system(), &fit.realization, speed)?;
+            let (dd, dt) = job::default_timing(&modes);
+            (d.unwrap_or(dd), t.unwrap_or(dt))
+        }
+    };
+    Ok(JobSettings {
+        speed,
+        input,
+        impulse: args.impulse,
+        duration_s,
+        dt_s,
+        integrator: match args.integrator {
+            IntegratorArg::Exact => Integrator::Exact,
+            IntegratorArg::Dopri5 => Integrator::Dopri5,
+        },
+        max_amplitude: args.max_amplitude,
+        out: PathBuf::new(),
+    })
+}
+
+/// Long runs: the log's size first, and a refusal above [`MAX_LOG_BYTES`] unless `--force`.
+/// Beyond the simulator's own sample limit the run is refused by its validation, with its
+/// message, so no estimate is made there.
+fn log_estimate(
+    args: &Args,
+    model: &Model,
+    settings: &JobSettings,
+    out: &std::path::Path,
+) -> anyhow::Result<Option<job::LogEstimate>> {
+    let requested = (settings.duration_s / settings.dt_s).round() + 1.0;
+    if !(requested >= ESTIMATE_FROM_SAMPLES as f64 && requested <= MAX_SAMPLES as f64) {
+        return Ok(None);
+    }
+    let probe = JobSettings {
+        out: out.to_path_buf(),
+        ..settings.clone()
+    };
+    let e = job::estimate_log(model, &probe).context("estimating the log size")?;
+    if e.bytes > MAX_LOG_BYTES && !args.force {
+        return Err(anyhow!(
+            "--duration {} s at --dt {} s: {} samples make a log of about {:.2} GB ({:.0} B per \
+             sample, measured on two short pilot runs), above the {:.0} GB limit: pass --force \
+             to write it, or use a longer --dt or a shorter --duration",
+            settings.duration_s,
+            settings.dt_s,
+            e.samples,
+            e.bytes / 1e9,
+            e.bytes_per_sample,
+            MAX_LOG_BYTES / 1e9
+        ));
+    }
+    if !args.json {
+        eprintln!(
+            "log estimate: {:.1} MB ({} samples at {:.0} B per sample)",
+            e.bytes / 1e6,
+            e.samples,
+            e.bytes_per_sample
+        );
+    }
+    Ok(Some(e))
+}
+
+/// A progress bar on stderr for long runs (a terminal only; --json and pipes stay clean).
+fn progress_bar(samples: u64) -> Option<indicatif::ProgressBar> {
+    (std::io::stderr().is_terminal() && samples >= PROGRESS_FROM_SAMPLES).then(|| {
+        let bar = indicatif::ProgressBar::new(samples);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {percent}% of {len} samples {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    })
+}
+
+/// `--plot`: the response's history, drawn to `tmp`.
+fn draw_plot(
+    args: &Args,
+    model: &Model,
+    report: &job::JobReport,
+    tmp: &std::path::Path,
+) -> anyhow::Result<()> {
+    let units = model.system().units();
+    let title = format!(
+        "{} at U = {} {} ({}), predicted growth rate {:.4} {}",
+        model.name(),
+        report.speed,
+        units.speed(),
+        report.input,
+        report.predicted_growth_rate,
+        units.rate()
+    );
+    Ok(plot::time_plot(
+        tmp,
+        &title,
+        &format!("t ({})", units.time()),
+        &time_panels(model, &report.history_names),
+        &report.history,
+        report.predicted_growth_rate,
+        match args.plot_scale {
+            PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
+            PlotScaleArg::Log => plot::AmplitudeScale::Log,
+        },
+    )?)
+}
+
+/// The text report; `written` is whether every output was written.
+fn text_report(
+    args: &Args,
+    model: &Model,
+    air: Option<&str>,
+    settings: &JobSettings,
+    report: &job::JobReport,
+    written: bool,
+) -> anyhow::Result<String> {
+    let system = model.system();
+    let speed = settings.speed;
     let c = &report.critical_mode;
     let mut t = String::new();
     writeln!(
@@ -398,7 +454,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         model.path().display()
     )?;
     writeln!(t, "speed      {speed} {}", system.units().speed())?;
-    if let Some(a) = &air {
+    if let Some(a) = air {
         writeln!(t, "air        {a}")?;
     }
     writeln!(
@@ -444,29 +500,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         report.predicted_growth_rate
     )?;
     if let Some(tb) = &report.turbulence {
-        writeln!(
-            t,
-            "turbulence {} sigma = {}, L = {}, seed {} ({}-state filter); gust RMS {:.6}",
-            tb.spectrum, tb.sigma, tb.scale_length, tb.seed, tb.filter_states, tb.gust_rms
-        )?;
-        writeln!(
-            t,
-            "statistics the run holds {:.1} scale lengths of gust: an RMS is uncertain by about \
-             {:.0} % (sqrt(L/(2UT)); longer runs converge)",
-            speed * report.t_end_s / tb.scale_length,
-            100.0 * tb.rms_relative_uncertainty
-        )?;
-        for o in &tb.outputs {
-            writeln!(
-                t,
-                "rms        {:<16} {:.6e} {}  (Abar*sigma {:.6e}, ratio {:.4})",
-                o.name,
-                o.rms,
-                o.unit,
-                o.predicted,
-                o.rms / o.predicted
-            )?;
-        }
+        t.push_str(&turbulence_lines(tb, speed * report.t_end_s)?);
     }
     match report.stop_time_s {
         None => writeln!(
@@ -481,7 +515,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         )?,
     }
     writeln!(t, "           ({})", report.stop_note)?;
-    if written.is_ok() {
+    if written {
         writeln!(
             t,
             "log        {} ({} messages)",
@@ -494,8 +528,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     } else {
         writeln!(t, "log        not written: an output failed (below)")?;
     }
-    fluttersim::cli::emit(&t)?;
-    written
+    Ok(t)
 }
 
 /// The panels of the time plot: each displacement output and each load on its own panel for a
@@ -564,4 +597,34 @@ fn time_panels(model: &Model, names: &[String]) -> Vec<Panel> {
         );
     }
     panels
+}
+
+/// The turbulence lines: the spectrum, the RMS's uncertainty over the `distance` flown and each
+/// output's RMS against Ā·σ.
+fn turbulence_lines(tb: &job::TurbulenceStats, distance: f64) -> anyhow::Result<String> {
+    let mut t = String::new();
+    writeln!(
+        t,
+        "turbulence {} sigma = {}, L = {}, seed {} ({}-state filter); gust RMS {:.6}",
+        tb.spectrum, tb.sigma, tb.scale_length, tb.seed, tb.filter_states, tb.gust_rms
+    )?;
+    writeln!(
+        t,
+        "statistics the run holds {:.1} scale lengths of gust: an RMS is uncertain by about \
+         {:.0} % (sqrt(L/(2UT)); longer runs converge)",
+        distance / tb.scale_length,
+        100.0 * tb.rms_relative_uncertainty
+    )?;
+    for o in &tb.outputs {
+        writeln!(
+            t,
+            "rms        {:<16} {:.6e} {}  (Abar*sigma {:.6e}, ratio {:.4})",
+            o.name,
+            o.rms,
+            o.unit,
+            o.predicted,
+            o.rms / o.predicted
+        )?;
+    }
+    Ok(t)
 }
