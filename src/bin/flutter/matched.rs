@@ -117,38 +117,7 @@ impl Matched<'_> {
 }
 
 pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
-    let (Some(mach), Some(text)) = (args.mach, &args.altitudes) else {
-        return Err(anyhow!(
-            "--mach and --altitudes go together: matched points at Mach M over altitudes \
-             START:STOP:STEP"
-        ));
-    };
-    if !(mach.is_finite() && mach > 0.0) {
-        return Err(anyhow!("--mach {mach}: expected a Mach number > 0"));
-    }
-    for (given, name) in [
-        (args.altitude.is_some(), "--altitude"),
-        (args.density.is_some(), "--density"),
-        (args.speed_as != super::SpeedAsArg::Tas, "--speed-as"),
-        (args.vg.is_some(), "--vg"),
-        (args.plot.is_some(), "--plot"),
-        (args.mcap.is_some(), "--mcap"),
-        (args.f06.is_some(), "--f06"),
-        (args.g_limit.is_some(), "--g-limit"),
-        (args.k_range.is_some(), "--k-range"),
-    ] {
-        if given {
-            return Err(anyhow!(
-                "{name} does not apply to matched points (--mach with --altitudes sets the \
-                 density and speed of each point)"
-            ));
-        }
-    }
-    if args.method == Method::Determinant {
-        return Err(anyhow!(
-            "matched points need a speed sweep at each altitude: use --method statespace or pk"
-        ));
-    }
+    let (mach, text) = check_args(args)?;
     let altitudes = parse_altitudes(text)?;
     let grid = match &args.speeds {
         Some(t) => SpeedRange::parse(t)
@@ -188,41 +157,102 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
     for w in &warnings {
         eprintln!("warning: {w}");
     }
+    let text = if args.json {
+        serde_json::to_string_pretty(&json_report(&m, &points, crossing.as_ref(), &warnings))?
+            + "\n"
+    } else {
+        text_report(&m, &points, crossing.as_ref())?
+    };
+    fluttersim::cli::emit(&text)?;
+    Ok(())
+}
+
+/// `--mach` and `--altitudes`, which go together, and the options that do not apply to
+/// matched points refused.
+fn check_args(args: &Args) -> anyhow::Result<(f64, &str)> {
+    let (Some(mach), Some(text)) = (args.mach, &args.altitudes) else {
+        return Err(anyhow!(
+            "--mach and --altitudes go together: matched points at Mach M over altitudes \
+             START:STOP:STEP"
+        ));
+    };
+    if !(mach.is_finite() && mach > 0.0) {
+        return Err(anyhow!("--mach {mach}: expected a Mach number > 0"));
+    }
+    for (given, name) in [
+        (args.altitude.is_some(), "--altitude"),
+        (args.density.is_some(), "--density"),
+        (args.speed_as != super::SpeedAsArg::Tas, "--speed-as"),
+        (args.vg.is_some(), "--vg"),
+        (args.plot.is_some(), "--plot"),
+        (args.mcap.is_some(), "--mcap"),
+        (args.f06.is_some(), "--f06"),
+        (args.g_limit.is_some(), "--g-limit"),
+        (args.k_range.is_some(), "--k-range"),
+    ] {
+        if given {
+            return Err(anyhow!(
+                "{name} does not apply to matched points (--mach with --altitudes sets the \
+                 density and speed of each point)"
+            ));
+        }
+    }
+    if args.method == Method::Determinant {
+        return Err(anyhow!(
+            "matched points need a speed sweep at each altitude: use --method statespace or pk"
+        ));
+    }
+    Ok((mach, text))
+}
+
+/// `--json`: every altitude's point and the matched flutter point.
+fn json_report(
+    m: &Matched,
+    points: &[Point],
+    crossing: Option<&(Point, FlutterPoint)>,
+    warnings: &[String],
+) -> serde_json::Value {
+    let forms = |p: &Point| m.air(p.altitude, p.density).forms(p.tas);
+    let rows: Vec<serde_json::Value> = points
+        .iter()
+        .map(|p| {
+            let i = p.row();
+            json!({
+                "altitude": p.altitude, "density": p.density, "speed_forms": forms(p),
+                "modes": (0..p.table.names.len()).map(|j| json!({
+                    "name": p.table.names[j], "frequency": p.table.frequency(i, j),
+                    "damping": p.table.damping(i, j), "g": p.table.g_nastran(i, j),
+                })).collect::<Vec<_>>(),
+                "flutter_speed": p.flutter.as_ref().map(|f| f.speed),
+                "margin": p.margin(),
+            })
+        })
+        .collect();
+    json!({
+        "model": m.model.name(),
+        "method": m.method.name(),
+        "mach": m.mach,
+        "points": rows,
+        "warnings": warnings,
+        "matched_flutter": crossing.as_ref().map(|(p, f)| json!({
+            "altitude": p.altitude, "density": p.density, "speed_forms": forms(p),
+            "frequency": f.frequency, "mode": f.mode,
+        })),
+    })
+}
+
+/// The text report: a row per altitude and the matched flutter point.
+fn text_report(
+    m: &Matched,
+    points: &[Point],
+    crossing: Option<&(Point, FlutterPoint)>,
+) -> anyhow::Result<String> {
+    let (model, mach) = (m.model, m.mach);
     let units = model.system().units();
     let forms = |p: &Point| m.air(p.altitude, p.density).forms(p.tas);
-    if args.json {
-        let rows: Vec<serde_json::Value> = points
-            .iter()
-            .map(|p| {
-                let i = p.row();
-                json!({
-                    "altitude": p.altitude, "density": p.density, "speed_forms": forms(p),
-                    "modes": (0..p.table.names.len()).map(|j| json!({
-                        "name": p.table.names[j], "frequency": p.table.frequency(i, j),
-                        "damping": p.table.damping(i, j), "g": p.table.g_nastran(i, j),
-                    })).collect::<Vec<_>>(),
-                    "flutter_speed": p.flutter.as_ref().map(|f| f.speed),
-                    "margin": p.margin(),
-                })
-            })
-            .collect();
-        let out = json!({
-            "model": model.name(),
-            "method": args.method.name(),
-            "mach": mach,
-            "points": rows,
-            "warnings": warnings,
-            "matched_flutter": crossing.as_ref().map(|(p, f)| json!({
-                "altitude": p.altitude, "density": p.density, "speed_forms": forms(p),
-                "frequency": f.frequency, "mode": f.mode,
-            })),
-        });
-        fluttersim::cli::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
-        return Ok(());
-    }
     let mut t = String::new();
     writeln!(t, "model   {} ({})", model.name(), model.path().display())?;
-    writeln!(t, "method  {}", args.method.name())?;
+    writeln!(t, "method  {}", m.method.name())?;
     writeln!(
         t,
         "matched points at Mach {mach}: ISA density and TAS = M·a(h) at each altitude \
@@ -242,7 +272,7 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
         }
     }
     writeln!(t, "  {:>10} {:>8}", "U_F(h)", "margin")?;
-    for p in &points {
+    for p in points {
         let i = p.row();
         write!(
             t,
@@ -265,7 +295,7 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
             _ => writeln!(t, "  {:>10} {:>8}", "none", "")?,
         }
     }
-    match &crossing {
+    match crossing {
         Some((p, f)) => writeln!(
             t,
             "\nmatched flutter at h = {:.2} {}: TAS {:.4} {} ({}), omega = {:.6} {}, mode {}",
@@ -283,8 +313,7 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
             "\nmatched flutter: none in these altitudes (the margin keeps its sign)"
         )?,
     }
-    fluttersim::cli::emit(&t)?;
-    Ok(())
+    Ok(t)
 }
 
 /// The altitude where the matched points reach flutter: the margin V_F(h)/V(h) − 1 changes
