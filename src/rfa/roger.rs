@@ -455,11 +455,69 @@ impl Problem<'_> {
 /// assert_eq!(f.report.status, "Solved");
 /// ```
 pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
-    let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
+    let gammas = checked_lags(samples, settings)?;
+    let (zero_index, exact_index) = exact_indices(samples, settings)?;
+    check_counts(samples, settings, gammas.len(), zero_index, &exact_index)?;
+    let problem = Problem {
+        samples,
+        settings,
+        zero_index,
+        exact_index,
+    };
+    let (gammas, lag_optimization) = if settings.optimize_lags && !gammas.is_empty() {
+        let (gammas, o) = optimized_lags(&problem, gammas, settings.k_max)?;
+        (gammas, Some(o))
+    } else {
+        (gammas, None)
+    };
+    let (approx, status, iterations) = problem.fit_all(&gammas)?;
+    let FitErrors {
+        elements,
+        rms_error,
+        max_rel_error,
+        worst_k,
+        worst_element,
+    } = FitErrors::of(samples, |k| approx.eval(k));
+    let condition_number = problem.condition_number(&gammas);
+    let mut warnings = Vec::new();
+    if condition_number > CONDITION_WARNING {
+        warnings.push(format!(
+            "the design matrix is ill-conditioned (condition number {condition_number:.2e} > \
+             {CONDITION_WARNING:.0e}): lags close together or far above k_max; the coefficients \
+             may be large and cancel"
+        ));
+    }
+    Ok(Fit {
+        realization: Realization::Roger(approx),
+        report: FitReport {
+            method: "roger".into(),
+            status,
+            iterations,
+            max_rel_error,
+            rms_error,
+            worst_k,
+            worst_element,
+            lag_choice: String::new(),
+            elements,
+            condition_number,
+            warnings,
+            lag_optimization,
+        },
+    })
+}
+
+/// A setting refused: `field = value`, with what was expected.
+fn invalid(field: &str, value: String, expected: &str) -> FitError {
+    FitError::InvalidSetting {
         field: field.into(),
         value,
         expected: expected.into(),
-    };
+    }
+}
+
+/// The settings checked against the samples; the lags to fit with (given, or
+/// [`default_lags`] for a count).
+fn checked_lags(samples: &Samples, settings: &FitSettings) -> Result<Vec<f64>, FitError> {
     if !(settings.k_max.is_finite() && settings.k_max > 0.0) {
         return Err(invalid(
             "k_max",
@@ -503,6 +561,15 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     let shape = samples.shape();
     check_fixed("fixed_a1", &settings.fixed_a1, shape)?;
     check_fixed("fixed_a2", &settings.fixed_a2, shape)?;
+    Ok(gammas)
+}
+
+/// The samples held exact: k = 0 (when `exact_at_zero`) and each of `exact_at`, which must be
+/// distinct sampled reduced frequencies > 0.
+fn exact_indices(
+    samples: &Samples,
+    settings: &FitSettings,
+) -> Result<(Option<usize>, Vec<usize>), FitError> {
     let zero_index = if settings.exact_at_zero {
         Some(samples.index_of(0.0).ok_or_else(|| {
             invalid(
@@ -539,7 +606,19 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         }
         exact_index.push(m);
     }
-    let unknowns = gammas.len() + 3;
+    Ok((zero_index, exact_index))
+}
+
+/// Enough equations for the coefficients of each element, and no more equality constraints
+/// than coefficients.
+fn check_counts(
+    samples: &Samples,
+    settings: &FitSettings,
+    lags: usize,
+    zero_index: Option<usize>,
+    exact_index: &[usize],
+) -> Result<(), FitError> {
+    let unknowns = lags + 3;
     let equations: usize = samples
         .k()
         .iter()
@@ -563,66 +642,31 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
         ));
     }
 
-    let problem = Problem {
-        samples,
-        settings,
-        zero_index,
-        exact_index,
-    };
-    let mut lag_optimization = None;
-    let gammas = if settings.optimize_lags && !gammas.is_empty() {
-        let before = objective_of(&problem, &gammas)?;
-        let (best, evaluations) = optimize_lags(&problem, &gammas, settings.k_max)?;
-        let after = objective_of(&problem, &best)?;
-        // Keep the starting lags if the optimizer found nothing better (Nelder–Mead from an
-        // infeasible start, or a start at a local minimum).
-        let improved = after < before;
-        let chosen = if improved { best } else { gammas.clone() };
-        lag_optimization = Some(LagOptimization {
+    Ok(())
+}
+
+/// The lags after Nelder–Mead from `gammas`, and what it did; the starting lags are kept if
+/// the optimizer found nothing better (from an infeasible start, or one at a local minimum).
+fn optimized_lags(
+    problem: &Problem,
+    gammas: Vec<f64>,
+    k_max: f64,
+) -> Result<(Vec<f64>, LagOptimization), FitError> {
+    let before = objective_of(problem, &gammas)?;
+    let (best, evaluations) = optimize_lags(problem, &gammas, k_max)?;
+    let after = objective_of(problem, &best)?;
+    let improved = after < before;
+    let chosen = if improved { best } else { gammas.clone() };
+    Ok((
+        chosen,
+        LagOptimization {
             gammas_before: gammas,
             objective_before: before,
             objective_after: after,
             improved,
             evaluations,
-        });
-        chosen
-    } else {
-        gammas
-    };
-    let (approx, status, iterations) = problem.fit_all(&gammas)?;
-    let FitErrors {
-        elements,
-        rms_error,
-        max_rel_error,
-        worst_k,
-        worst_element,
-    } = FitErrors::of(samples, |k| approx.eval(k));
-    let condition_number = problem.condition_number(&gammas);
-    let mut warnings = Vec::new();
-    if condition_number > CONDITION_WARNING {
-        warnings.push(format!(
-            "the design matrix is ill-conditioned (condition number {condition_number:.2e} > \
-             {CONDITION_WARNING:.0e}): lags close together or far above k_max; the coefficients \
-             may be large and cancel"
-        ));
-    }
-    Ok(Fit {
-        realization: Realization::Roger(approx),
-        report: FitReport {
-            method: "roger".into(),
-            status,
-            iterations,
-            max_rel_error,
-            rms_error,
-            worst_k,
-            worst_element,
-            lag_choice: String::new(),
-            elements,
-            condition_number,
-            warnings,
-            lag_optimization,
         },
-    })
+    ))
 }
 
 fn objective_of(problem: &Problem, gammas: &[f64]) -> Result<f64, FitError> {
