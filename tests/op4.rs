@@ -238,7 +238,7 @@ fn bad_op4_references_name_the_field() {
         (
             "record count",
             Box::new(move |m| m["aero"]["op4"]["mkaero"][0]["k"] = json!(short_k)),
-            "one record per pair",
+            "pairs: expected one record per pair",
         ),
         (
             "duplicate k",
@@ -299,10 +299,27 @@ fn bad_op4_references_name_the_field() {
     let big: Vec<Op4Matrix> = (0..nk)
         .map(|_| Op4Matrix::complex("QHH", DMatrix::from_element(3, 3, Complex64::new(1.0, 0.0))))
         .collect();
-    let path = op4_model(&dir, &t, &big, good);
+    let path = op4_model(&dir, &t, &big, good.clone());
     let e = Model::from_path(&path).err().unwrap().to_string();
     assert!(
         e.contains("record 1 of QHH") && e.contains("expected 2 columns"),
+        "{e}"
+    );
+    // One stacked matrix whose rows are not a multiple of the (Mach, k) pairs.
+    let ragged = [Op4Matrix::complex(
+        "QHH",
+        DMatrix::from_element(2 * nk + 1, 2, Complex64::new(1.0, 0.0)),
+    )];
+    let mut stacked = good;
+    stacked["layout"] = json!("stacked_rows");
+    let path = op4_model(&dir, &t, &ragged, stacked);
+    let e = Model::from_path(&path).err().unwrap().to_string();
+    assert!(
+        e.contains(&format!(
+            "is {}x2: layout \"stacked_rows\" with {nk} (Mach, k) pairs expects a multiple of \
+             {nk} rows",
+            2 * nk + 1
+        )),
         "{e}"
     );
     let _ = std::fs::remove_dir_all(&dir);

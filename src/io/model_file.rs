@@ -1019,35 +1019,7 @@ fn table_from_op4(
         field: "aero.op4".into(),
         problem,
     };
-    // (mach, k) of every record, card by card, Mach outer, k inner: as Nastran's loop writes them.
-    let mut pairs = Vec::new();
-    for (c, card) in raw.mkaero.iter().enumerate() {
-        if card.mach.is_empty() || card.k.is_empty() {
-            return Err(check.invalid_text(
-                &format!("aero.op4.mkaero[{c}]"),
-                format!("{} Mach numbers, {} k", card.mach.len(), card.k.len()),
-                "at least one Mach number and one k per card",
-            ));
-        }
-        for (i, &m) in card.mach.iter().enumerate() {
-            check.non_negative(&format!("aero.op4.mkaero[{c}].mach[{i}]"), m, "Mach number")?;
-            for (j, &k) in card.k.iter().enumerate() {
-                check.positive(
-                    &format!("aero.op4.mkaero[{c}].k[{j}]"),
-                    k,
-                    "reduced frequency",
-                )?;
-                pairs.push((m, k));
-            }
-        }
-    }
-    if pairs.is_empty() {
-        return Err(check.invalid_text(
-            "aero.op4.mkaero",
-            "no cards".into(),
-            "the MKAERO1 cards of the deck: [{\"mach\": [...], \"k\": [...]}, ...]",
-        ));
-    }
+    let pairs = mkaero_pairs(check, raw)?;
     let mach = check.non_negative("aero.op4.mach", raw.mach, "Mach number")?;
     let same = |m: f64| (m - mach).abs() <= 1e-9 * mach.max(1.0);
     if !pairs.iter().any(|&(m, _)| same(m)) {
@@ -1068,64 +1040,7 @@ fn table_from_op4(
             raw.matrix, raw.file
         )));
     }
-    let nk = pairs.len();
-    let layout = raw.layout.as_deref().unwrap_or("records");
-    let blocks: Vec<DMatrix<Complex64>> = match layout {
-        "records" => {
-            if records.len() != nk {
-                return Err(op4_err(format!(
-                    "{} records named {} in {}, but aero.op4.mkaero lists {nk} (Mach, k) pairs:                      expected one record per pair, card by card, Mach outer and k inner",
-                    records.len(),
-                    raw.matrix,
-                    raw.file
-                )));
-            }
-            records.iter().map(|m| m.to_complex()).collect()
-        }
-        "stacked_rows" | "stacked_columns" => {
-            let [m] = records.as_slice() else {
-                return Err(op4_err(format!(
-                    "{} matrices named {} in {}: layout {layout:?} expects one",
-                    records.len(),
-                    raw.matrix,
-                    raw.file
-                )));
-            };
-            let q = m.to_complex();
-            let (r, c) = q.shape();
-            let rows_stacked = layout == "stacked_rows";
-            let (rows, cols) = if rows_stacked {
-                (r / nk.max(1), c)
-            } else {
-                (r, c / nk.max(1))
-            };
-            if (rows_stacked && r != rows * nk) || (!rows_stacked && c != cols * nk) {
-                return Err(op4_err(format!(
-                    "{} in {} is {r}x{c}: layout {layout:?} with {nk} (Mach, k) pairs expects                      {}",
-                    raw.matrix,
-                    raw.file,
-                    if rows_stacked { "a multiple of {nk} rows" } else { "a multiple of {nk} columns" }
-                        .replace("{nk}", &nk.to_string())
-                )));
-            }
-            (0..nk)
-                .map(|i| {
-                    if rows_stacked {
-                        q.rows(i * rows, rows).into_owned()
-                    } else {
-                        q.columns(i * cols, cols).into_owned()
-                    }
-                })
-                .collect()
-        }
-        other => {
-            return Err(check.invalid_text(
-                "aero.op4.layout",
-                format!("{other:?}"),
-                "\"records\" (one record per (Mach, k)), \"stacked_rows\" or \"stacked_columns\"",
-            ))
-        }
-    };
+    let blocks = op4_blocks(check, raw, &records, pairs.len())?;
     let mut chosen: Vec<(f64, DMatrix<Complex64>)> = Vec::new();
     for (i, (&(m, k), q)) in pairs.iter().zip(blocks).enumerate() {
         if q.ncols() != n || q.nrows() < n {
@@ -1156,6 +1071,110 @@ fn table_from_op4(
     }
     let (ks, values): (Vec<f64>, Vec<DMatrix<Complex64>>) = chosen.into_iter().unzip();
     Tabulated::new(ks, values, interpolation, "aero.op4").map_err(|e| check.system(e))
+}
+
+/// (mach, k) of every record, card by card, Mach outer, k inner: as Nastran's loop writes them.
+fn mkaero_pairs(check: &Checker, raw: &RawOp4Aero) -> Result<Vec<(f64, f64)>, ModelError> {
+    let mut pairs = Vec::new();
+    for (c, card) in raw.mkaero.iter().enumerate() {
+        if card.mach.is_empty() || card.k.is_empty() {
+            return Err(check.invalid_text(
+                &format!("aero.op4.mkaero[{c}]"),
+                format!("{} Mach numbers, {} k", card.mach.len(), card.k.len()),
+                "at least one Mach number and one k per card",
+            ));
+        }
+        for (i, &m) in card.mach.iter().enumerate() {
+            check.non_negative(&format!("aero.op4.mkaero[{c}].mach[{i}]"), m, "Mach number")?;
+            for (j, &k) in card.k.iter().enumerate() {
+                check.positive(
+                    &format!("aero.op4.mkaero[{c}].k[{j}]"),
+                    k,
+                    "reduced frequency",
+                )?;
+                pairs.push((m, k));
+            }
+        }
+    }
+    if pairs.is_empty() {
+        return Err(check.invalid_text(
+            "aero.op4.mkaero",
+            "no cards".into(),
+            "the MKAERO1 cards of the deck: [{\"mach\": [...], \"k\": [...]}, ...]",
+        ));
+    }
+    Ok(pairs)
+}
+
+/// The `nk` Q blocks, one per (Mach, k) pair, from the matrix's records as `aero.op4.layout`
+/// lays them out: one record per pair, or one matrix with the blocks stacked by rows or by
+/// columns.
+fn op4_blocks(
+    check: &Checker,
+    raw: &RawOp4Aero,
+    records: &[&Op4Matrix],
+    nk: usize,
+) -> Result<Vec<DMatrix<Complex64>>, ModelError> {
+    let op4_err = |problem: String| ModelError::Op4 {
+        path: check.path.to_path_buf(),
+        field: "aero.op4".into(),
+        problem,
+    };
+    let layout = raw.layout.as_deref().unwrap_or("records");
+    match layout {
+        "records" => {
+            if records.len() != nk {
+                return Err(op4_err(format!(
+                    "{} records named {} in {}, but aero.op4.mkaero lists {nk} (Mach, k) pairs: \
+                     expected one record per pair, card by card, Mach outer and k inner",
+                    records.len(),
+                    raw.matrix,
+                    raw.file
+                )));
+            }
+            Ok(records.iter().map(|m| m.to_complex()).collect())
+        }
+        "stacked_rows" | "stacked_columns" => {
+            let [m] = records else {
+                return Err(op4_err(format!(
+                    "{} matrices named {} in {}: layout {layout:?} expects one",
+                    records.len(),
+                    raw.matrix,
+                    raw.file
+                )));
+            };
+            let q = m.to_complex();
+            let (r, c) = q.shape();
+            let rows_stacked = layout == "stacked_rows";
+            let (rows, cols) = if rows_stacked {
+                (r / nk.max(1), c)
+            } else {
+                (r, c / nk.max(1))
+            };
+            if (rows_stacked && r != rows * nk) || (!rows_stacked && c != cols * nk) {
+                let what = if rows_stacked { "rows" } else { "columns" };
+                return Err(op4_err(format!(
+                    "{} in {} is {r}x{c}: layout {layout:?} with {nk} (Mach, k) pairs expects a \
+                     multiple of {nk} {what}",
+                    raw.matrix, raw.file,
+                )));
+            }
+            Ok((0..nk)
+                .map(|i| {
+                    if rows_stacked {
+                        q.rows(i * rows, rows).into_owned()
+                    } else {
+                        q.columns(i * cols, cols).into_owned()
+                    }
+                })
+                .collect())
+        }
+        other => Err(check.invalid_text(
+            "aero.op4.layout",
+            format!("{other:?}"),
+            "\"records\" (one record per (Mach, k)), \"stacked_rows\" or \"stacked_columns\"",
+        )),
+    }
 }
 
 fn modal_from_raw(
