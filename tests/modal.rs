@@ -432,11 +432,13 @@ fn random_rational_system(
 /// aerodynamic coupling, stacked. The in-plane mode is recognised as inert and never reported;
 /// the rigid-body modes start from their own shapes; the flutter is the elastic section's, by
 /// p-k and the determinant (measured 9e-16 and 9e-15 from the section's p-k) and by the state
-/// space within the fit error (the stack's auto lags differ from the section's: 6.9e-4).
+/// space within the fit error (the stack's lags differ from the section's: measured 8.7e-5 since
+/// the auto lag rule reads only the aerodynamically coupled modes, 6.9e-4 before).
 #[test]
 fn rigid_body_and_in_plane_modes() {
     const ROUTES_RTOL: f64 = 1e-13;
-    const FIT_RTOL: f64 = 7e-3;
+    // About 10x the 8.7e-5 measured.
+    const FIT_RTOL: f64 = 1e-3;
     let m = model("wind_tunnel_wing");
     let elastic = m.system().clone();
     let mut free = *m.section().unwrap();
