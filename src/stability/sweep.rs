@@ -175,9 +175,31 @@ struct Tracker<'a> {
     continued: bool,
     /// Continuations that failed and fell back to the full solve.
     fallbacks: std::cell::Cell<usize>,
+    /// Steps taken matching hysteretic frequencies ([`Tracker::matched`]).
+    hysteretic_steps: std::cell::Cell<usize>,
 }
 
-impl Tracker<'_> {
+impl<'a> Tracker<'a> {
+    /// A tracker of `system`'s roots with `realization`, allowed `budget` extra speeds.
+    fn new(
+        system: &'a AeroelasticSystem,
+        realization: &'a Realization,
+        budget: usize,
+    ) -> Result<Self, StabilityError> {
+        Ok(Tracker {
+            system,
+            realization,
+            omega_ref: system.frequency_scale()?,
+            hysteretic: system.structure().hysteretic_g() > 0.0,
+            refinements: 0,
+            budget,
+            ambiguous: Vec::new(),
+            continued: false,
+            fallbacks: std::cell::Cell::new(0),
+            hysteretic_steps: std::cell::Cell::new(0),
+        })
+    }
+
     fn assemble(&self, speed: f64, h: Hysteretic) -> Result<StateSpace, StabilityError> {
         StateSpace::assemble(self.system, self.realization, None, speed, h).map_err(|e| match e {
             crate::error::StateSpaceError::Linalg(l) => StabilityError::Linalg(l),
@@ -441,6 +463,7 @@ impl Tracker<'_> {
                 Hysteretic::AtFrequency(w)
             };
             lambda = self.step(left, speed, h)?.0.modes[m].lambda;
+            self.hysteretic_steps.set(self.hysteretic_steps.get() + 1);
             let w_new = lambda.im.abs();
             let done = (w_new - w).abs() <= HYSTERETIC_RTOL * w.max(floor)
                 || (static_root(w) && static_root(w_new));
@@ -492,19 +515,8 @@ fn sweep_within(
         .iter()
         .map(|m| m.name.clone())
         .collect();
-    let omega_ref = system.frequency_scale()?;
     let inert = system.aero_inert_modes(&super::pk::inert_probe(system));
-    let mut tracker = Tracker {
-        system,
-        realization,
-        omega_ref,
-        hysteretic: system.structure().hysteretic_g() > 0.0,
-        refinements: 0,
-        budget,
-        ambiguous: Vec::new(),
-        continued: false,
-        fallbacks: std::cell::Cell::new(0),
-    };
+    let mut tracker = Tracker::new(system, realization, budget)?;
     let large = continues(
         solver,
         2 * system.dof() + realization.aero_states(),
@@ -863,6 +875,44 @@ mod tests {
         assert!(!none.ambiguous.is_empty());
         let (a, b) = (&full.flutter[0], &none.flutter[0]);
         assert!((a.speed / b.speed - 1.0).abs() < 1e-10, "{a:?} vs {b:?}");
+    }
+
+    /// Matching a mode's hysteretic frequency (g K/ω at its own ω) is a fixed-point iteration
+    /// that contracts fast (g = 0.03): on HA145A, from the state at half the sweep's top speed,
+    /// each mode's match at 1 % above takes at most 7 steps (measured) and stops on a fixed point
+    /// (one more step at its own frequency moves λ by round-off: 1.6e-15 measured).
+    #[test]
+    fn hysteretic_matching_stops_once_converged() {
+        // Twice the 7 steps measured; a match that ran its whole budget would take 100.
+        const MAX_STEPS: usize = 14;
+        // About 10x the 1.6e-15 measured.
+        const FIXED_POINT_RTOL: f64 = 2e-14;
+        let (model, _) = coarse("ha145a_cg45");
+        let fit = model.fit_rfa().unwrap();
+        let mut tracker = Tracker::new(model.system(), &fit.realization, 0).unwrap();
+        assert!(tracker.hysteretic);
+        let u = 0.5 * model.sweep().stop();
+        let state = first_state(&mut tracker, u).unwrap();
+        let (mut most, mut worst) = (0, 0.0_f64);
+        for m in 0..state.modes.len() {
+            tracker.hysteretic_steps.set(0);
+            let lambda = tracker.matched(&state, 1.01 * u, m).unwrap();
+            let steps = tracker.hysteretic_steps.get();
+            most = most.max(steps);
+            if lambda.im.abs() <= STATIC_FRACTION * tracker.omega_ref {
+                continue; // a static root: no hysteretic damping to match
+            }
+            let again = tracker
+                .step(&state, 1.01 * u, Hysteretic::AtFrequency(lambda.im.abs()))
+                .unwrap()
+                .0
+                .modes[m]
+                .lambda;
+            worst = worst.max((again - lambda).norm() / lambda.norm());
+        }
+        eprintln!("hysteretic matching: at most {most} steps, fixed-point residual {worst:.2e}");
+        assert!(most <= MAX_STEPS, "{most} steps");
+        assert!(worst <= FIXED_POINT_RTOL, "{worst:.2e}");
     }
 
     /// A sign change whose refinement fails its residual is a jump between roots, not flutter:
