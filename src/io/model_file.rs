@@ -979,11 +979,7 @@ fn op4_matrix_value(
             "{\"op4\": FILE (relative to the model file), \"matrix\": NAME}",
         )
     })?;
-    let op4_err = |problem: String| ModelError::Op4 {
-        path: check.path.to_path_buf(),
-        field: field.to_string(),
-        problem,
-    };
+    let op4_err = |problem: String| op4_error(check, field, problem);
     let all = op4_read(check, field, &raw.op4)?;
     let named: Vec<&Op4Matrix> = all.iter().filter(|m| m.name == raw.matrix).collect();
     let names: Vec<&str> = all.iter().map(|m| m.name.as_str()).collect();
@@ -1014,11 +1010,7 @@ fn table_from_op4(
     n: usize,
     interpolation: Interpolation,
 ) -> Result<Tabulated, ModelError> {
-    let op4_err = |problem: String| ModelError::Op4 {
-        path: check.path.to_path_buf(),
-        field: "aero.op4".into(),
-        problem,
-    };
+    let op4_err = |problem: String| op4_error(check, "aero.op4", problem);
     let pairs = mkaero_pairs(check, raw)?;
     let mach = check.non_negative("aero.op4.mach", raw.mach, "Mach number")?;
     let same = |m: f64| (m - mach).abs() <= 1e-9 * mach.max(1.0);
@@ -1073,6 +1065,15 @@ fn table_from_op4(
     Tabulated::new(ks, values, interpolation, "aero.op4").map_err(|e| check.system(e))
 }
 
+/// An OP4 file or matrix referenced by `field` that does not fit, with the `problem`.
+fn op4_error(check: &Checker, field: &str, problem: String) -> ModelError {
+    ModelError::Op4 {
+        path: check.path.to_path_buf(),
+        field: field.into(),
+        problem,
+    }
+}
+
 /// (mach, k) of every record, card by card, Mach outer, k inner: as Nastran's loop writes them.
 fn mkaero_pairs(check: &Checker, raw: &RawOp4Aero) -> Result<Vec<(f64, f64)>, ModelError> {
     let mut pairs = Vec::new();
@@ -1115,11 +1116,7 @@ fn op4_blocks(
     records: &[&Op4Matrix],
     nk: usize,
 ) -> Result<Vec<DMatrix<Complex64>>, ModelError> {
-    let op4_err = |problem: String| ModelError::Op4 {
-        path: check.path.to_path_buf(),
-        field: "aero.op4".into(),
-        problem,
-    };
+    let op4_err = |problem: String| op4_error(check, "aero.op4", problem);
     let layout = raw.layout.as_deref().unwrap_or("records");
     match layout {
         "records" => {
