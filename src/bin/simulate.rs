@@ -266,7 +266,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..settings
     };
     let plot_tmp = args.plot.as_ref().map(|p| outputs.stage(p)).transpose()?;
-    let bar = progress_bar((settings.duration_s / settings.dt_s).round() as u64 + 1);
+    let bar = progress_bar((settings.duration_s / settings.dt_s).round() + 1.0);
     let report = job::run_with_progress(&model, &settings, Some(&INTERRUPTED), &mut |done, _| {
         if let Some(b) = &bar {
             b.set_position(done);
@@ -390,9 +390,14 @@ fn log_estimate(
 }
 
 /// A progress bar on stderr for long runs (a terminal only; --json and pipes stay clean).
-fn progress_bar(samples: u64) -> Option<indicatif::ProgressBar> {
-    (std::io::stderr().is_terminal() && samples >= PROGRESS_FROM_SAMPLES).then(|| {
-        let bar = indicatif::ProgressBar::new(samples);
+///
+/// `samples` is the requested count as a float: a `--dt` of 0 (refused by the job, which runs
+/// after this) makes it infinite, and no bar is drawn for a count that is not finite.
+fn progress_bar(samples: f64) -> Option<indicatif::ProgressBar> {
+    let wanted = samples.is_finite() && samples >= PROGRESS_FROM_SAMPLES as f64;
+    (std::io::stderr().is_terminal() && wanted).then(|| {
+        // Finite and at least PROGRESS_FROM_SAMPLES: the cast saturates at u64::MAX at worst.
+        let bar = indicatif::ProgressBar::new(samples as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
                 "{bar:40} {percent}% of {len} samples {elapsed}",
