@@ -45,6 +45,13 @@ pub const CROSSING_RESIDUAL: f64 = 1e-8;
 const HYSTERETIC_MAX_ITERATIONS: usize = 100;
 /// Convergence of the hysteretic frequency (relative), as p-k's matched k.
 const HYSTERETIC_RTOL: f64 = 1e-13;
+/// The band (relative) in which a change of the hysteretic frequency that no longer shrinks is
+/// the eigensolver's round-off, not a slow iteration. A modal model's eigenvalues are accurate to
+/// about ε times the largest (ω_ref²-sized) entry, which on a wide frequency spread is above
+/// HYSTERETIC_RTOL: one more step moved λ by up to 1.2e-12 |λ| on Goland's 8-mode wing and 1.3e-9
+/// on its 50-mode wing (g = 0.03), where every match ran all HYSTERETIC_MAX_ITERATIONS. About 10x
+/// the larger.
+const HYSTERETIC_NOISE_RTOL: f64 = 1e-8;
 /// A root with `|Im λ|` below this fraction of the highest in-air frequency is static.
 const STATIC_FRACTION: f64 = 1e-6;
 /// Large models (more states than this, and N³ > [`CONTINUATION_ADVANTAGE`]·n⁴ for N states and
@@ -456,6 +463,7 @@ impl<'a> Tracker<'a> {
         let static_root = |w: f64| w <= STATIC_FRACTION * self.omega_ref;
         let mut w = left.modes[m].lambda.im.abs();
         let mut lambda = left.modes[m].lambda;
+        let mut last_change = f64::INFINITY;
         for _ in 0..HYSTERETIC_MAX_ITERATIONS {
             let h = if static_root(w) {
                 Hysteretic::Omit
@@ -465,9 +473,14 @@ impl<'a> Tracker<'a> {
             lambda = self.step(left, speed, h)?.0.modes[m].lambda;
             self.hysteretic_steps.set(self.hysteretic_steps.get() + 1);
             let w_new = lambda.im.abs();
-            let done = (w_new - w).abs() <= HYSTERETIC_RTOL * w.max(floor)
+            let (change, scale) = ((w_new - w).abs(), w.max(floor));
+            // A contracting iteration's change shrinks every step until it reaches round-off.
+            let at_round_off = change >= last_change && change <= HYSTERETIC_NOISE_RTOL * scale;
+            let done = change <= HYSTERETIC_RTOL * scale
+                || at_round_off
                 || (static_root(w) && static_root(w_new));
             w = w_new;
+            last_change = change;
             if done {
                 break;
             }
@@ -878,23 +891,43 @@ mod tests {
     }
 
     /// Matching a mode's hysteretic frequency (g K/ω at its own ω) is a fixed-point iteration
-    /// that contracts fast (g = 0.03): on HA145A, from the state at half the sweep's top speed,
-    /// each mode's match at 1 % above takes at most 7 steps (measured) and stops on a fixed point
-    /// (one more step at its own frequency moves λ by round-off: 1.6e-15 measured).
+    /// that contracts fast (g = 0.03). From the state at half the sweep's top speed, each mode's
+    /// match at 1 % above stops after a few steps, on a fixed point: one more step at its own
+    /// frequency moves λ by round-off. On HA145A (2 DOF) that is 1e-15; on Goland's wing, with
+    /// g = 0.03 added, the eigensolver's round-off is larger (see HYSTERETIC_NOISE_RTOL), and
+    /// before the match stopped at round-off, each of the 50-mode wing's matches ran all 100 steps.
     #[test]
     fn hysteretic_matching_stops_once_converged() {
-        // Twice the 7 steps measured; a match that ran its whole budget would take 100.
-        const MAX_STEPS: usize = 14;
-        // About 10x the 1.6e-15 measured.
-        const FIXED_POINT_RTOL: f64 = 2e-14;
-        let (model, _) = coarse("ha145a_cg45");
+        let (ha145a, _) = coarse("ha145a_cg45");
+        // Steps and residuals: twice and about 10x those measured (7 and 1.6e-15).
+        matching_converges(&ha145a, 1, 14, 2e-14);
+        // 8 and 8.1e-13 measured (18 steps and 1.2e-12 before the round-off stop).
+        matching_converges(&wing_with_g("goland"), 1, 16, 8e-12);
+        // Every 7th mode (8 of 50): 9 and 4.4e-10 measured (100 steps each before).
+        matching_converges(&wing_with_g("goland_50modes"), 7, 18, 5e-9);
+    }
+
+    /// A shipped wing model with hysteretic damping g = 0.03.
+    fn wing_with_g(name: &str) -> crate::Model {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.json"));
+        let mut model: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        model["wing"]["g"] = serde_json::Value::from(0.03);
+        crate::Model::from_json_str(&model.to_string(), &path).unwrap()
+    }
+
+    /// Every `every`-th mode's hysteretic match at 1.01 U (U half the sweep's top) takes at most
+    /// `max_steps` (of HYSTERETIC_MAX_ITERATIONS) and ends on a fixed point to `rtol`.
+    fn matching_converges(model: &crate::Model, every: usize, max_steps: usize, rtol: f64) {
         let fit = model.fit_rfa().unwrap();
         let mut tracker = Tracker::new(model.system(), &fit.realization, 0).unwrap();
         assert!(tracker.hysteretic);
         let u = 0.5 * model.sweep().stop();
         let state = first_state(&mut tracker, u).unwrap();
         let (mut most, mut worst) = (0, 0.0_f64);
-        for m in 0..state.modes.len() {
+        for m in (0..state.modes.len()).step_by(every) {
             tracker.hysteretic_steps.set(0);
             let lambda = tracker.matched(&state, 1.01 * u, m).unwrap();
             let steps = tracker.hysteretic_steps.get();
@@ -910,9 +943,12 @@ mod tests {
                 .lambda;
             worst = worst.max((again - lambda).norm() / lambda.norm());
         }
-        eprintln!("hysteretic matching: at most {most} steps, fixed-point residual {worst:.2e}");
-        assert!(most <= MAX_STEPS, "{most} steps");
-        assert!(worst <= FIXED_POINT_RTOL, "{worst:.2e}");
+        eprintln!(
+            "{}: hysteretic matching: at most {most} steps, fixed-point residual {worst:.2e}",
+            model.name()
+        );
+        assert!(most <= max_steps, "{}: {most} steps", model.name());
+        assert!(worst <= rtol, "{}: {worst:.2e}", model.name());
     }
 
     /// A sign change whose refinement fails its residual is a jump between roots, not flutter:
