@@ -807,6 +807,26 @@ pub fn least_squares_slope(pts: &[(f64, f64)]) -> Option<f64> {
 mod tests {
     use super::*;
 
+    /// A step as long as the duration is one step (two samples); a step a hair longer is
+    /// refused, naming `dt`.
+    #[test]
+    fn a_step_may_equal_the_duration_but_not_exceed_it() {
+        let settings = |dt_s: f64| SimSettings {
+            duration_s: 0.5,
+            dt_s,
+            integrator: Integrator::Exact,
+            max_amplitude: 1.0,
+            min_record_s: 0.0,
+            amplitude_weights: vec![1.0],
+        };
+        assert_eq!(settings(0.5).validate().unwrap(), 1);
+        let longer = 0.5 * (1.0 + f64::EPSILON);
+        match settings(longer).validate() {
+            Err(SimError::InvalidSetting { field, .. }) => assert_eq!(field, "dt"),
+            other => panic!("{other:?}"),
+        }
+    }
+
     /// The vertex of the parabola through three samples: exact for a parabola (to round-off),
     /// and for a cosine sampled 16 times a period within 5e-4 of its amplitude (the parabola's
     /// O(h⁴) error: 3.5e-4 measured, against up to 1.9e-2 for the bare largest sample) and 2e-3

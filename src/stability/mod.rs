@@ -246,6 +246,54 @@ impl From<&sweep::EigenSweep> for ModeTable {
 mod tests {
     use super::*;
 
+    /// Nastran g rising through a limit, interpolated linearly between speeds: a wide rise
+    /// (-0.05 to 0.04) through 0.03, a rise through 0 that 0.03 never sees, a mode already above
+    /// the limit, a falling one, and round-off about 0 (not a crossing). g = 2 Re λ / |Im λ|.
+    #[test]
+    fn g_limit_crossings_interpolate_rises_only() {
+        let omega = 10.0;
+        let at_g = |g: f64| num_complex::Complex64::new(0.5 * g * omega, omega);
+        let modes = [
+            ("wide", -0.05, 0.04),
+            ("through_zero", -0.01, 0.02),
+            ("above", 0.05, 0.06),
+            ("falling", 0.04, -0.05),
+            ("round_off", -1e-16, 1e-16),
+        ];
+        let table = ModeTable {
+            speeds: vec![100.0, 110.0],
+            names: modes.iter().map(|m| m.0.to_string()).collect(),
+            eigenvalues: vec![
+                modes.iter().map(|m| at_g(m.1)).collect(),
+                modes.iter().map(|m| at_g(m.2)).collect(),
+            ],
+        };
+        let found = |limit: f64| -> Vec<(String, f64)> {
+            table
+                .g_limit_crossings(limit)
+                .into_iter()
+                .map(|c| {
+                    assert!((c.frequency - omega).abs() < 1e-12, "{c:?}");
+                    (c.mode, c.speed)
+                })
+                .collect()
+        };
+        let close = |got: &[(String, f64)], want: &[(&str, f64)]| {
+            assert_eq!(got.len(), want.len(), "{got:?}");
+            for ((m, u), (wm, wu)) in got.iter().zip(want) {
+                assert!(m == wm && (u - wu).abs() < 1e-10, "{got:?} vs {want:?}");
+            }
+        };
+        close(&found(0.03), &[("wide", 100.0 + 10.0 * 0.08 / 0.09)]);
+        close(
+            &found(0.0),
+            &[
+                ("through_zero", 100.0 + 10.0 * 0.01 / 0.03),
+                ("wide", 100.0 + 10.0 * 0.05 / 0.09),
+            ],
+        );
+    }
+
     /// Illinois finds a cube root and the root of a steep exponential to the tolerance in
     /// fewer calls than bisection (measured: see the output; bisection needs ~45 for the
     /// exponential's bracket); returns an end of the bracket that is a root; propagates the
