@@ -6,7 +6,9 @@ mod common;
 use std::f64::consts::PI;
 
 use common::{model, within};
-use fluttersim::rfa::{default_lags, fit, FitSettings, Lags, RationalApprox, Samples};
+use fluttersim::rfa::{
+    default_lags, fit, fit_minimum_state, FitSettings, Lags, RationalApprox, Samples,
+};
 use fluttersim::FitError;
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -246,9 +248,31 @@ fn fixed_a2_and_a1_hold() {
     let g = fit(&samples, &settings).unwrap();
     within(
         "fixed A1: |A1 - given|",
-        (g.realization.a1() - a1).abs().max(),
+        (g.realization.a1() - &a1).abs().max(),
         EQUALITY_TOL,
     );
+    // Both fixed, with A0 exact at k = 0: only the lag terms are free (the minimum-state fit
+    // panicked on an empty polynomial basis here).
+    let settings = FitSettings {
+        fixed_a2: Some(a2.clone()),
+        ..settings
+    };
+    for fitted in [
+        fit(&samples, &settings),
+        fit_minimum_state(&samples, &settings),
+    ] {
+        let h = fitted.unwrap();
+        within(
+            "both fixed: |A1 - given|",
+            (h.realization.a1() - &a1).abs().max(),
+            EQUALITY_TOL,
+        );
+        within(
+            "both fixed: |A2 - theory|",
+            (h.realization.a2() - &a2).abs().max(),
+            EQUALITY_TOL,
+        );
+    }
 }
 
 #[test]

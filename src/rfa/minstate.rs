@@ -258,8 +258,9 @@ fn fit_roots(
     if settings.fixed_a2.is_none() {
         basis_cols.push((2, unit(&|k| Complex64::new(-k * k, 0.0))));
     }
-    let p = DMatrix::from_columns(&basis_cols.iter().map(|c| c.1.clone()).collect::<Vec<_>>());
-    let qr = p.clone().qr();
+    // By elements, not `from_columns`: with A0, A1 and A2 all fixed there are no columns.
+    let p = DMatrix::from_fn(2 * nk, basis_cols.len(), |r, c| basis_cols[c].1[r]);
+    let qr = p.qr();
     let u = qr.q();
     let project = |x: &DVector<f64>| -> DVector<f64> { x - &u * (u.transpose() * x) };
     // Lag functions φ_l(k) = ik/(ik + γ_l), projected.
@@ -804,12 +805,10 @@ fn report(
 mod tests {
     use super::*;
 
-    /// Data that is exactly of minimum-state form (3 rows, 2 columns, 3 roots) is recovered.
-    #[test]
-    fn exact_minimum_state_data_is_recovered() {
-        let gammas = vec![0.1, 0.4, 1.3];
+    /// Data exactly of minimum-state form: 3 rows, 2 columns, 3 roots.
+    fn exact_data() -> (MinimumState, Samples) {
         let truth = MinimumState {
-            gammas: gammas.clone(),
+            gammas: vec![0.1, 0.4, 1.3],
             polynomial: vec![
                 DMatrix::from_row_slice(3, 2, &[1.0, -0.5, 0.3, 2.0, -1.0, 0.7]),
                 DMatrix::from_row_slice(3, 2, &[0.2, 0.1, -0.4, 0.3, 0.05, -0.2]),
@@ -823,8 +822,15 @@ mod tests {
         };
         let k: Vec<f64> = (0..30).map(|i| 2.0 * i as f64 / 29.0).collect();
         let samples = Samples::from_fn(k, |k| truth.eval_s(Complex64::new(0.0, k))).unwrap();
+        (truth, samples)
+    }
+
+    /// Data that is exactly of minimum-state form is recovered.
+    #[test]
+    fn exact_minimum_state_data_is_recovered() {
+        let (truth, samples) = exact_data();
         let settings = FitSettings {
-            lags: Lags::Given(gammas),
+            lags: Lags::Given(truth.gammas.clone()),
             k_max: 2.0,
             ..FitSettings::default()
         };
@@ -834,5 +840,49 @@ mod tests {
             f.report.iterations, f.report.max_rel_error
         );
         assert!(f.report.max_rel_error < 1e-8, "{:?}", f.report);
+    }
+
+    /// A1 and A2 fixed to the data's own are kept exactly and the fit still recovers the data;
+    /// a fixed matrix that is not finite, or of the wrong shape, is refused by name.
+    #[test]
+    fn fixed_a1_and_a2_hold_and_bad_ones_are_refused() {
+        let (truth, samples) = exact_data();
+        let (a1, a2) = (&truth.polynomial[1], &truth.polynomial[2]);
+        let settings = FitSettings {
+            lags: Lags::Given(truth.gammas.clone()),
+            k_max: 2.0,
+            fixed_a1: Some(a1.clone()),
+            fixed_a2: Some(a2.clone()),
+            ..FitSettings::default()
+        };
+        let f = fit_minimum_state(&samples, &settings).unwrap();
+        assert_eq!(f.realization.a1(), a1);
+        assert_eq!(f.realization.a2(), a2);
+        assert!(f.report.max_rel_error < 1e-8, "{:?}", f.report);
+        let mut nan = a1.clone();
+        nan[(1, 0)] = f64::NAN;
+        for (bad, field) in [
+            (
+                FitSettings {
+                    fixed_a1: Some(nan),
+                    ..settings.clone()
+                },
+                "fixed_a1",
+            ),
+            (
+                FitSettings {
+                    fixed_a2: Some(DMatrix::zeros(2, 2)),
+                    ..settings.clone()
+                },
+                "fixed_a2",
+            ),
+        ] {
+            match fit_minimum_state(&samples, &bad) {
+                Err(e @ FitError::InvalidSetting { .. }) => {
+                    assert!(e.to_string().contains(field), "{e}")
+                }
+                other => panic!("{field}: {other:?}"),
+            }
+        }
     }
 }
