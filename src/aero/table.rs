@@ -251,7 +251,8 @@ fn spline_second_derivatives(k: &[f64], values: &[DMatrix<Complex64>]) -> Vec<DM
 /// tridiagonal system (diagonally dominant, no pivoting needed).
 pub fn spline_1d(x: &[f64], y: &[f64], left_slope: Option<f64>) -> Vec<f64> {
     let n = x.len();
-    if n < 3 && left_slope.is_none() {
+    // Fewer than 2 knots (or 2 with both ends natural): a straight line, no curvature.
+    if n < 2 || (n < 3 && left_slope.is_none()) {
         return vec![0.0; n];
     }
     // Rows i = 0..n: a_i m_{i-1} + b_i m_i + c_i m_{i+1} = d_i.
@@ -272,14 +273,13 @@ pub fn spline_1d(x: &[f64], y: &[f64], left_slope: Option<f64>) -> Vec<f64> {
         c[i] = h1 / 6.0;
         d[i] = (y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0;
     }
-    b[n - 1] = 1.0;
-    for i in 1..n {
+    // The last row is natural, m_{n-1} = 0: elimination stops before it.
+    for i in 1..n - 1 {
         let w = a[i] / b[i - 1];
         b[i] -= w * c[i - 1];
         d[i] -= w * d[i - 1];
     }
     let mut m = vec![0.0; n];
-    m[n - 1] = d[n - 1] / b[n - 1];
     for i in (0..n - 1).rev() {
         m[i] = (d[i] - c[i] * m[i + 1]) / b[i];
     }
@@ -349,6 +349,9 @@ mod tests {
         }
         // Conjugate at negative k.
         assert!((t.eval(-0.45)[(0, 0)] - Complex64::new(2.0, -1.35)).norm() < 1e-13);
+        // Too few knots for curvature, clamped or not: none (one knot used to index past it).
+        assert_eq!(spline_1d(&[0.5], &[1.0], Some(0.0)), vec![0.0]);
+        assert_eq!(spline_1d(&[0.0, 1.0], &[1.0, 3.0], None), vec![0.0, 0.0]);
     }
 
     /// The interpolation error of a smooth function falls as h⁴ (spline) and h² (linear): halving

@@ -723,7 +723,8 @@ impl Projected {
             for _ in 0..30 {
                 let mut a = jtj.clone();
                 for u in 0..unknowns {
-                    a[(u, u)] += mu * jtj[(u, u)].max(1e-30) + 1e-300;
+                    // At least mu·1e-30 ≥ 1e-42 (mu ≥ 1e-12): positive without a further term.
+                    a[(u, u)] += mu * jtj[(u, u)].max(1e-30);
                 }
                 let Ok(llt) = a.llt(faer::Side::Lower) else {
                     mu *= 10.0;
