@@ -528,7 +528,12 @@ fn bad_rfa_blocks_in_model_files() {
     )
     .unwrap();
     assert_eq!(ok.rfa().lags(), 2);
+    assert_eq!(ok.rfa().gammas(), None);
     assert_eq!(ok.rfa().sample_k(ok.system()).len(), 31);
+    let given =
+        fluttersim::Model::from_json_str(&with(r#"{"gammas": [0.2, 0.05]}"#), "m.json").unwrap();
+    assert_eq!(given.rfa().gammas(), Some(&[0.2, 0.05][..]));
+    assert_eq!(given.rfa().lags(), 2);
     // The apparent mass from the file equals the independent formula of `fixed_a2_and_a1_hold`
     // and is honoured by the fit.
     let am =
