@@ -556,3 +556,65 @@ fn bad_rfa_blocks_in_model_files() {
             < EQUALITY_TOL
     );
 }
+
+/// The QP (Clarabel) solves the least-squares problem it is given to the solver's precision:
+/// with A0 = Q(0) fixed and nothing else constrained, its coefficients equal the plain least
+/// squares of the remaining terms, solved independently here by SVD, element by element
+/// (hodges_pierce, default settings, weighted). Measured: 5.5e-12 relative to the largest coefficient.
+#[test]
+fn the_qp_solution_is_the_least_squares_solution() {
+    // About 10x what is measured.
+    const QP_VS_SVD_RTOL: f64 = 5e-11;
+    let (samples, settings) = q_samples_and_settings();
+    assert!(settings.exact_at_zero && settings.exact_at.is_empty() && settings.bound.is_none());
+    // The model's weights per sample (1/|Q(k)|, the error made relative) scale its two rows.
+    let w = settings.weights.clone().unwrap();
+    let f = fit(&samples, &settings).unwrap();
+    let roger = f.realization.as_roger().unwrap();
+    let (k, q) = (samples.k(), samples.values());
+    let zero = k.iter().position(|&k| k == 0.0).unwrap();
+    // Columns: A1 (ik), A2 (-k²), lag j (ik/(ik + γj)); rows: Re and Im at each k.
+    let basis = |k: f64| -> Vec<Complex64> {
+        let s = Complex64::new(0.0, k);
+        [s, s * s]
+            .into_iter()
+            .chain(roger.gammas.iter().map(|&g| s / (s + g)))
+            .collect()
+    };
+    let terms = 2 + roger.gammas.len();
+    let a = DMatrix::from_fn(2 * k.len(), terms, |r, c| {
+        let z = w[r / 2] * basis(k[r / 2])[c];
+        if r % 2 == 0 {
+            z.re
+        } else {
+            z.im
+        }
+    });
+    let svd = a.svd(true, true);
+    let (rows, cols) = samples.shape();
+    let scale = roger
+        .coefficients
+        .iter()
+        .map(|m| m.abs().max())
+        .fold(0.0, f64::max);
+    let mut worst = 0.0_f64;
+    for i in 0..rows {
+        for j in 0..cols {
+            let a0 = q[zero][(i, j)].re;
+            let b = nalgebra::DVector::from_fn(2 * k.len(), |r, _| {
+                let z = w[r / 2] * (q[r / 2][(i, j)] - a0);
+                if r % 2 == 0 {
+                    z.re
+                } else {
+                    z.im
+                }
+            });
+            let x = svd.solve(&b, 1e-14).unwrap();
+            worst = worst.max((roger.coefficients[0][(i, j)] - a0).abs());
+            for t in 0..terms {
+                worst = worst.max((roger.coefficients[t + 1][(i, j)] - x[t]).abs());
+            }
+        }
+    }
+    within("QP vs SVD least squares", worst / scale, QP_VS_SVD_RTOL);
+}
