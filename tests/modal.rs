@@ -609,7 +609,8 @@ fn shapes_from_one_to_ten_dof() {
 /// is caught.
 #[test]
 fn statespace_is_checked_against_pk() {
-    use fluttersim::stability::check::{statespace_against_pk, warnings};
+    use fluttersim::stability::check::{statespace_against_pk, warnings, LIGHT_DAMPING, ZETA_TOL};
+    let mut damped = 0;
     for name in common::SHIPPED_MODELS
         .iter()
         .chain(&["wind_tunnel_wing_modal"])
@@ -626,7 +627,36 @@ fn statespace_is_checked_against_pk() {
         let c = statespace_against_pk(m.system(), &s).unwrap();
         assert!(c.iter().any(|c| c.kind == "flutter"), "{name}");
         assert!(warnings(&c).is_empty(), "{name}: {:?}", warnings(&c));
+        // Agreement where the damping is not ≈ 0 too (a sign error in the comparison,
+        // ζ_ss + ζ_pk, would pass at flutter points): at the first speed of the sweep where a
+        // mode's |ζ| is between ZETA_TOL and LIGHT_DAMPING, alone. Not with hysteretic damping:
+        // there p-k's damping off the neutral point is not the state space's (HA145A at
+        // 170 ft/s, 0.35 % past flutter: ζ = -0.0087 vs -0.0009), so this part leaves them out.
+        let hysteretic = m.system().structure().hysteretic_g() > 0.0;
+        let at = s.speeds.iter().enumerate().find(|&(i, _)| {
+            !hysteretic
+                && s.modes.iter().any(|t| {
+                    let z = t.points[i].damping().abs();
+                    !t.inert && z > ZETA_TOL && z < LIGHT_DAMPING && t.points[i].frequency() > 0.0
+                })
+        });
+        if let Some((_, &u)) = at {
+            let one = statespace_sweep(m.system(), &fit.realization, &[u], &mut |_, _| {}).unwrap();
+            let c = statespace_against_pk(m.system(), &one).unwrap();
+            let checked: Vec<_> = c
+                .iter()
+                .filter(|c| c.kind == "sweep" && c.statespace_damping.abs() > ZETA_TOL)
+                .collect();
+            assert!(
+                !checked.is_empty() && checked.iter().all(|c| c.agrees),
+                "{name}: {c:?}"
+            );
+            damped += checked.len();
+        }
     }
+    println!("{damped} lightly damped comparisons with |ζ| > {ZETA_TOL}");
+    // 18 of them over the shipped models (measured).
+    assert!(damped >= 1, "{damped}");
     let m = model("wind_tunnel_wing");
     let mut spec = m.rfa().clone();
     spec.set_lags(1).unwrap();

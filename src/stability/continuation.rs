@@ -270,5 +270,12 @@ mod tests {
             );
             assert!(c.iterations <= 12, "{} iterations", c.iterations);
         }
+        // A shape of another length, or a σ that is not finite, is no start (each alone).
+        let target = eig.iter().find(|z| z.im > 1.0).unwrap();
+        let sigma = target * Complex64::new(1.01, 0.005);
+        let x0 = ss.mode_shape(sigma);
+        assert!(continue_root(&parts, sigma, &x0[1..]).is_none());
+        let nan = Complex64::new(f64::NAN, sigma.im);
+        assert!(continue_root(&parts, nan, &x0).is_none());
     }
 }
