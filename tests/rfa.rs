@@ -560,12 +560,21 @@ fn bad_rfa_blocks_in_model_files() {
 /// The QP (Clarabel) solves the least-squares problem it is given to the solver's precision:
 /// with A0 = Q(0) fixed and nothing else constrained, its coefficients equal the plain least
 /// squares of the remaining terms, solved independently here by SVD, element by element
-/// (hodges_pierce, default settings, weighted). Measured: 5.5e-12 relative to the largest coefficient.
+/// (default settings, weighted): on the section (hodges_pierce, 5.5e-12 measured relative to
+/// the largest coefficient) and on the wing as a modal table (tabulated Q in wind-off
+/// coordinates, 8.3e-14).
 #[test]
 fn the_qp_solution_is_the_least_squares_solution() {
-    // About 10x what is measured.
-    const QP_VS_SVD_RTOL: f64 = 5e-11;
-    let (samples, settings) = q_samples_and_settings();
+    // Each about 10x what is measured.
+    qp_is_least_squares("hodges_pierce", 5e-11);
+    qp_is_least_squares("wind_tunnel_wing_modal", 1e-12);
+}
+
+fn qp_is_least_squares(name: &str, rtol: f64) {
+    let m = model(name);
+    let k = m.rfa().sample_k(m.system());
+    let samples = Samples::from_fn(k.clone(), |k| m.system().q(k)).unwrap();
+    let settings = m.rfa().fit_settings(m.system(), &k);
     assert!(settings.exact_at_zero && settings.exact_at.is_empty() && settings.bound.is_none());
     // The model's weights per sample (1/|Q(k)|, the error made relative) scale its two rows.
     let w = settings.weights.clone().unwrap();
@@ -616,5 +625,9 @@ fn the_qp_solution_is_the_least_squares_solution() {
             }
         }
     }
-    within("QP vs SVD least squares", worst / scale, QP_VS_SVD_RTOL);
+    within(
+        &format!("{name}: QP vs SVD least squares"),
+        worst / scale,
+        rtol,
+    );
 }
