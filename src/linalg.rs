@@ -130,6 +130,101 @@ pub fn generalized_eigenvalues(
     Ok((0..n).map(|i| (sa[i], sb[i])).collect())
 }
 
+/// Relative singular value of `A/‖A‖ − λ B/‖B‖`, at a random λ, below which the pencil is
+/// rank-deficient there: its normal rank is below n, the pencil is singular. Round-off of the
+/// SVD is a few ε; a regular pencil's smallest singular value at a random λ is far above this.
+const NORMAL_RANK_RTOL: f64 = 1e-10;
+
+/// Two perturbed pencils share an eigenvalue (one of the regular part) when the chordal distance
+/// of their pairs is below this. Measured: up to 1.5e-15 for the true pairs of the rigid-mode
+/// pencils of the divergence tests, 0.71 for the random ones; 1e-8 leaves room for a true
+/// eigenvalue that a perturbation makes ill-conditioned.
+const SAME_EIGENVALUE_CHORDAL: f64 = 1e-8;
+
+/// Generalized eigenvalue pairs `(α, β)` of the regular part of the real pencil `(A, B)`, which
+/// may be singular (`det(A − λB) ≡ 0`: e.g. a rigid mode with neither stiffness nor
+/// aerodynamic stiffness). QZ of a singular pencil returns arbitrary values for every pair, not
+/// only for the undetermined ones (faer gives β = 0 for all four pairs of a 4×4 pencil with one
+/// zero row and column). With normal rank `n − k < n`, the rank-completing perturbation
+/// `(A + ‖A‖ U D_A Vᵀ, B + ‖B‖ U D_B Vᵀ)`, `U`, `V` of `k` random columns, is regular and keeps
+/// every eigenvalue of the regular part exactly; its other `k + …` eigenvalues depend on `U`,
+/// `V`, `D`. The pairs common to two independent perturbations are the regular part's. A
+/// regular pencil goes to QZ directly ([`generalized_eigenvalues`]).
+///
+/// ## References
+/// - M. E. Hochstenbach, C. Mehl, B. Plestenjak, *Solving singular generalized eigenvalue
+///   problems by a rank-completing perturbation*, SIAM J. Matrix Anal. Appl. 40(3), 2019.
+pub fn regular_generalized_eigenvalues(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    context: impl Fn() -> String,
+) -> Result<Vec<(Complex64, Complex64)>, LinalgError> {
+    let n = a.nrows();
+    if a.iter().chain(b.iter()).any(|z| !z.is_finite()) {
+        return Err(non_finite(n, context()));
+    }
+    let (na, nb) = (a.norm(), b.norm());
+    if n == 0 || na == 0.0 || nb == 0.0 {
+        // A zero matrix: every pair is (0, β) or (α, 0) or undetermined; QZ says which.
+        return generalized_eigenvalues(a, b, context);
+    }
+    let (a, b) = (a / na, b / nb);
+    let mut rng = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut next = move || {
+        rng ^= rng >> 12;
+        rng ^= rng << 25;
+        rng ^= rng >> 27;
+        (rng.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let rank = (0..2)
+        .map(|_| {
+            let sv = (&a - &b * (1.0 + next())).singular_values();
+            let top = sv.max();
+            sv.iter().filter(|s| **s > NORMAL_RANK_RTOL * top).count()
+        })
+        .max()
+        .unwrap_or(n);
+    let unscale = |(x, y): (Complex64, Complex64)| (x * na, y * nb);
+    if rank == n {
+        return Ok(generalized_eigenvalues(&a, &b, context)?
+            .into_iter()
+            .map(unscale)
+            .collect());
+    }
+    let k = n - rank;
+    let mut perturbed = || {
+        let u = DMatrix::from_fn(n, k, |_, _| next());
+        let v = DMatrix::from_fn(n, k, |_, _| next());
+        let da = DMatrix::from_fn(k, k, |i, j| if i == j { next() } else { 0.0 });
+        let db = DMatrix::from_fn(k, k, |i, j| if i == j { next() } else { 0.0 });
+        generalized_eigenvalues(
+            &(&a + &u * da * v.transpose()),
+            &(&b + &u * db * v.transpose()),
+            &context,
+        )
+    };
+    let (first, second) = (perturbed()?, perturbed()?);
+    let chordal = |(x1, y1): (Complex64, Complex64), (x2, y2): (Complex64, Complex64)| {
+        let scale = (x1.norm_sqr() + y1.norm_sqr()).sqrt() * (x2.norm_sqr() + y2.norm_sqr()).sqrt();
+        (x1 * y2 - x2 * y1).norm() / scale.max(f64::MIN_POSITIVE)
+    };
+    let mut used = vec![false; second.len()];
+    let mut out = Vec::new();
+    for p in first {
+        let best = (0..second.len())
+            .filter(|j| !used[*j])
+            .map(|j| (j, chordal(p, second[j])))
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((j, d)) = best {
+            if d < SAME_EIGENVALUE_CHORDAL {
+                used[j] = true;
+                out.push(unscale(p));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Eigenvalues and eigenvectors of a real symmetric matrix (nalgebra's symmetric QR, capped at
 /// 1000 iterations per eigenvalue).
 pub fn symmetric_eigen(

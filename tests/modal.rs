@@ -522,11 +522,39 @@ fn rigid_body_and_in_plane_modes() {
         rel(d.speed, own_pk.speed),
         ROUTES_RTOL,
     );
-    // Divergence with a singular stiffness: the pencil drops the rigid modes' roots.
-    let div = fluttersim::stability::divergence::divergence_speeds(&stack).unwrap();
-    assert!(
-        div.iter().all(|d| d.speed.is_finite() && d.speed > 0.0),
-        "{div:?}"
+    // Divergence with a singular stiffness. The section does not diverge (its elastic axis is
+    // ahead of the quarter chord), and neither does the stack: the free section's rigid pitch
+    // has aerodynamic stiffness (U = 0, dropped) and its rigid plunge has none, which makes the
+    // pencil singular.
+    use fluttersim::stability::divergence::divergence_speeds;
+    assert!(divergence_speeds(&elastic).unwrap().is_empty());
+    let div = divergence_speeds(&stack).unwrap();
+    assert!(div.is_empty(), "{div:?}");
+    // With its elastic axis behind the quarter chord the section diverges, and the stack with
+    // it at the same speed. Measured: 3.6e-15 from the section alone (plain QZ of this singular
+    // pencil happens to find it too; on the 4×4 pencils of `divergence.rs`'s tests it does not).
+    // Requiring only μ > 0 (no ZERO_ROOT_RTOL), the stack above also "diverged" at
+    // 4.5e10 m/s (a round-off zero root of the in-plane mode).
+    let mut aft = *m.section().unwrap();
+    aft.a = -0.2;
+    let aft = aft
+        .system(
+            "aft",
+            fluttersim::aero::theodorsen::TheodorsenKind::Exact,
+            1.225,
+            UnitSystem::Si,
+        )
+        .unwrap();
+    let own = divergence_speeds(&aft).unwrap();
+    let stack = AeroelasticSystem::stacked("free_flyer_aft", &[aft, stack]).unwrap();
+    let div = divergence_speeds(&stack).unwrap();
+    println!("divergence: section {own:?}, stack {div:?}");
+    assert_eq!(own.len(), 1, "{own:?}");
+    assert_eq!(div.len(), 1, "{div:?}");
+    within(
+        "divergence of the stack vs the section alone",
+        rel(div[0].speed, own[0].speed),
+        ROUTES_RTOL,
     );
 }
 

@@ -4,12 +4,19 @@ use nalgebra::DMatrix;
 
 use super::DivergencePoint;
 use crate::error::{LinalgError, StabilityError};
-use crate::linalg::{eigenvalues_real, generalized_eigenvalues};
+use crate::linalg::{eigenvalues_real, regular_generalized_eigenvalues};
 use crate::system::AeroelasticSystem;
 
 /// Relative size of an imaginary part below which an eigenvalue is taken as real: round-off of
 /// a Schur decomposition is a few ulps times the matrix norm.
 const REAL_ROOT_RTOL: f64 = 1e-9;
+
+/// An eigenvalue μ below this fraction of the pencil's scale (‖K⁻¹·½ρA0‖, or ‖½ρA0‖/‖K‖) is a
+/// zero root up to round-off: a mode without aerodynamic stiffness, U = ∞. Measured: zero roots
+/// up to 2.8e-13 of the scale (the fitted A0 of the free-flying stack in
+/// `rigid_body_and_in_plane_modes`, whose pencil is singular: a multiple zero). A μ this small
+/// would be a divergence at 1e5 times the pencil's speed scale, Mach hundreds: no aircraft's.
+const ZERO_ROOT_RTOL: f64 = 1e-10;
 
 /// A generalized eigenvalue pair `(α, β)` with both below this fraction of its pencil's norms
 /// is undetermined (a singular pencil: a rigid-body mode without aerodynamic stiffness).
@@ -45,9 +52,11 @@ pub fn divergence_speeds(
 
 /// Divergence speeds of `K − ½ρU² A0`: every real positive μ of the pencil `(½ρA0, K)`, as
 /// `U = 1/√μ`, ascending (a double root appears twice). With K invertible the eigenvalues of
-/// `K⁻¹·½ρA0`; with rigid-body modes (K singular) the generalized eigenvalues, dropping the
-/// infinite ones (a rigid mode with aerodynamic stiffness: U = 0) and the undetermined ones (a
-/// rigid mode without).
+/// `K⁻¹·½ρA0`; with rigid-body modes (K singular) the generalized eigenvalues of the pencil's
+/// regular part, dropping the infinite ones (a rigid mode with aerodynamic stiffness: U = 0). A
+/// rigid mode without aerodynamic stiffness makes the pencil singular (`det(K − qA0) ≡ 0`);
+/// its regular part is found by a rank-completing perturbation
+/// ([`crate::linalg::regular_generalized_eigenvalues`]).
 #[allow(non_snake_case)]
 pub fn divergence_of(
     K: &DMatrix<f64>,
@@ -77,7 +86,7 @@ pub fn divergence_of(
             let scale = m.norm().max(f64::MIN_POSITIVE);
             eigenvalues_real(&m, ctx)?
                 .into_iter()
-                .filter(|e| e.im.abs() <= REAL_ROOT_RTOL * scale && e.re > 1e-14 * scale)
+                .filter(|e| e.im.abs() <= REAL_ROOT_RTOL * scale && e.re > ZERO_ROOT_RTOL * scale)
                 .map(|e| e.re)
                 .collect()
         }
@@ -93,7 +102,7 @@ pub fn divergence_of(
                 A.norm().max(f64::MIN_POSITIVE),
                 K.norm().max(f64::MIN_POSITIVE),
             );
-            generalized_eigenvalues(&A, K, ctx)?
+            regular_generalized_eigenvalues(&A, K, ctx)?
                 .into_iter()
                 .filter(|(a, b)| {
                     a.norm() > SINGULAR_PENCIL_RTOL * na || b.norm() > SINGULAR_PENCIL_RTOL * nk
@@ -101,7 +110,8 @@ pub fn divergence_of(
                 .filter(|(_, b)| b.norm() > SINGULAR_PENCIL_RTOL * nk)
                 .map(|(a, b)| a / b)
                 .filter(|l| {
-                    l.im.abs() <= REAL_ROOT_RTOL * l.norm().max(f64::MIN_POSITIVE) && l.re > 0.0
+                    l.im.abs() <= REAL_ROOT_RTOL * l.norm().max(f64::MIN_POSITIVE)
+                        && l.re > ZERO_ROOT_RTOL * na / nk
                 })
                 .map(|l| l.re)
                 .collect()
@@ -115,4 +125,102 @@ pub fn divergence_of(
         .collect();
     out.sort_by(|a, b| a.speed.total_cmp(&b.speed));
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Round-off of a Schur/QZ eigenvalue of these well-scaled 3×3 and 4×4 pencils, relative:
+    /// measured 1.1e-16 (one ulp, every case); about 10× that.
+    const EIG_RTOL: f64 = 1e-15;
+
+    fn speeds(k: &DMatrix<f64>, a0: &DMatrix<f64>, density: f64) -> Vec<f64> {
+        divergence_of(k, a0, density)
+            .unwrap()
+            .into_iter()
+            .map(|d| d.speed)
+            .collect()
+    }
+
+    /// A pair of complex eigenvalues μ = 1 ± 2i of `½ρA0 v = μ K v` (Re μ > 0) is an
+    /// oscillatory instability of the static problem, not a divergence; only the real μ = 1/2
+    /// of the last mode is (U = √2). Both branches: K invertible, and K with a rigid mode whose
+    /// pencil pair is undetermined (no aerodynamic stiffness on it).
+    #[test]
+    fn complex_roots_with_positive_real_part_are_not_divergence() {
+        #[rustfmt::skip]
+        let a0 = DMatrix::from_row_slice(4, 4, &[
+            0.0, 0.0,  0.0, 0.0,
+            0.0, 1.0, -2.0, 0.0,
+            0.0, 2.0,  1.0, 0.0,
+            0.0, 0.0,  0.0, 1.0,
+        ]);
+        let density = 2.0; // ½ρ = 1
+        for (rigid, k) in [(false, 1.0), (true, 0.0)] {
+            let stiffness =
+                DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![k, 1.0, 1.0, 2.0]));
+            let u = speeds(&stiffness, &a0, density);
+            assert_eq!(u.len(), 1, "rigid mode {rigid}: {u:?}");
+            assert!(
+                (u[0] - 2f64.sqrt()).abs() < EIG_RTOL * 2f64.sqrt(),
+                "rigid mode {rigid}: {u:?}"
+            );
+        }
+    }
+
+    /// A rigid mode with aerodynamic stiffness diverges at U = 0 (an infinite μ), which is
+    /// dropped, and a real negative μ (a stiffening) is not a divergence either.
+    #[test]
+    fn infinite_and_negative_roots_are_dropped() {
+        let stiffness = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![0.0, 1.0, 4.0]));
+        let a0 = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![3.0, -1.0, 1.0]));
+        let u = speeds(&stiffness, &a0, 2.0);
+        assert_eq!(u.len(), 1, "{u:?}");
+        assert!((u[0] - 2.0).abs() < EIG_RTOL * 2.0, "{u:?}");
+    }
+
+    /// The same pencils in other coordinates (`K' = TᵀKT`, `A0' = TᵀA0T`, T a rotation that
+    /// mixes every mode, so no row or column is zero any more) have the same divergence speeds:
+    /// the rigid mode is found by rank, not by its zero pattern.
+    #[test]
+    fn divergence_is_independent_of_coordinates() {
+        let n = 4;
+        // A rotation: the orthogonal factor of a fixed, well-conditioned matrix.
+        let m = DMatrix::from_fn(n, n, |i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 2.0 + if i == j { 3.0 } else { 0.0 }
+        });
+        let t = m.qr().q();
+        #[rustfmt::skip]
+        let a0 = DMatrix::from_row_slice(4, 4, &[
+            0.0, 0.0,  0.0, 0.0,
+            0.0, 1.0, -2.0, 0.0,
+            0.0, 2.0,  1.0, 0.0,
+            0.0, 0.0,  0.0, 1.0,
+        ]);
+        for (rigid, k) in [(false, 1.0), (true, 0.0)] {
+            let stiffness =
+                DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![k, 1.0, 1.0, 2.0]));
+            let u = speeds(
+                &(t.transpose() * &stiffness * &t),
+                &(t.transpose() * &a0 * &t),
+                2.0,
+            );
+            assert_eq!(u.len(), 1, "rigid mode {rigid}: {u:?}");
+            assert!(
+                (u[0] - 2f64.sqrt()).abs() < EIG_RTOL * 2f64.sqrt(),
+                "rigid mode {rigid}: {:.2e}",
+                u[0] / 2f64.sqrt() - 1.0
+            );
+        }
+    }
+
+    #[test]
+    fn non_finite_entries_are_refused() {
+        let k = DMatrix::identity(2, 2);
+        let mut a0 = DMatrix::zeros(2, 2);
+        a0[(1, 0)] = f64::NAN;
+        let e = divergence_of(&k, &a0, 1.0).unwrap_err().to_string();
+        assert!(e.contains("non-finite"), "{e}");
+    }
 }
