@@ -7,13 +7,14 @@ mod common;
 use common::{model, rel, within};
 use fluttersim::aero::table::Interpolation;
 use fluttersim::aero::Aero;
+use fluttersim::linalg::eigen_real;
 use fluttersim::rfa::spec::Weighting;
 use fluttersim::rfa::RationalApprox;
 use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
-use fluttersim::stability::pk::pk_sweep;
+use fluttersim::stability::pk::{flutter_mode_shape, pk_sweep};
 use fluttersim::stability::sweep::statespace_sweep;
 use fluttersim::stability::FlutterPoint;
-use fluttersim::statespace::{Hysteretic, StateSpace};
+use fluttersim::statespace::{mac, Hysteretic, StateSpace};
 use fluttersim::{AeroelasticSystem, RfaSpec, Structure, UnitSystem};
 use nalgebra::DMatrix;
 
@@ -287,11 +288,15 @@ fn stacked_sections_reproduce_each_section() {
 /// are exact there: on the neutral boundary Q(ik) is the Q of the state space). p-k's sweep
 /// follows one root per wind-off mode and can miss a branch the state space follows (n = 6:
 /// one born from a lag root at U = 4.09); p-k solved at that speed from its frequency finds
-/// it neutral. Measured: coefficients to 3e-14, routes to 2.5e-12 (n = 10).
+/// it neutral. At each crossing the frequency-domain flutter mode (`flutter_mode_shape`) is the
+/// displacement part of the state-space eigenvector. Measured: coefficients to 3e-14, routes to
+/// 2.5e-12, shapes to 1 − MAC = 5.6e-16 (n = 10; a wrong k in the flutter matrix gives 0.15).
 #[test]
 fn exactly_rational_models_agree_by_every_route() {
     const RECOVERY_TOL: f64 = 3e-13;
     const ROUTES_RTOL: f64 = 2.5e-11;
+    // 1 - MAC of the p-k flutter mode and the state-space eigenvector: measured 5.6e-16 (n = 10).
+    const SHAPE_MAC_TOL: f64 = 5e-15;
     let lags = [0.08, 0.4];
     for (n, seed) in [(3, 3u64), (4, 11), (6, 5), (10, 2)] {
         let (system, truth) = random_rational_system(n, seed, &lags);
@@ -343,6 +348,7 @@ fn exactly_rational_models_agree_by_every_route() {
         // determinant.
         let problem = fluttersim::stability::pk::PkProblem::new(&system).unwrap();
         let mut worst: f64 = 0.0;
+        let mut worst_mac: f64 = 0.0;
         for s in &ss.flutter {
             if let Some(p) = pk
                 .flutter
@@ -375,8 +381,27 @@ fn exactly_rational_models_agree_by_every_route() {
                     && rel(d.frequency, s.frequency) < ROUTES_RTOL),
                 "n = {n}: determinant misses {s:?}"
             );
+            // The flutter mode of the frequency domain (null vector of the flutter matrix at
+            // k = ωb/U) is the displacement part of the state-space eigenvector there.
+            let shape = flutter_mode_shape(&system, s).unwrap();
+            let ssm =
+                StateSpace::assemble(&system, &fit.realization, None, s.speed, Hysteretic::Omit)
+                    .unwrap();
+            let (values, vectors) = eigen_real(ssm.a(), String::new).unwrap();
+            let nearest = (0..values.len())
+                .min_by(|&a, &b| {
+                    let at = num_complex::Complex64::new(0.0, s.frequency);
+                    (values[a] - at).norm().total_cmp(&(values[b] - at).norm())
+                })
+                .unwrap();
+            let q: Vec<_> = (0..n).map(|r| vectors[(r, nearest)]).collect();
+            worst_mac = worst_mac.max(1.0 - mac(&shape, &q));
         }
-        println!("  largest difference between routes: {worst:.2e}");
+        println!("  largest difference between routes: {worst:.2e}; 1 - MAC {worst_mac:.2e}");
+        assert!(
+            worst_mac < SHAPE_MAC_TOL,
+            "n = {n}: 1 - MAC = {worst_mac:.2e}"
+        );
     }
 }
 
