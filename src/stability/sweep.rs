@@ -951,6 +951,35 @@ mod tests {
         assert!(worst <= rtol, "{}: {worst:.2e}", model.name());
     }
 
+    /// A continued root that lands farther than CONTINUATION_REACH of its size from its
+    /// prediction is refused (the step falls back to the full solve), even when it is the same
+    /// root with the same shape: a prediction that far off means the step was too long for the
+    /// slope. Goland's wing at half its sweep, 0.1 % steps: with each prediction right every root
+    /// is accepted; with one prediction moved by twice the reach (Newton still returns to the
+    /// root, same shape) the step is refused.
+    #[test]
+    fn a_continued_root_far_from_its_prediction_is_refused() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/goland.json");
+        let model = crate::Model::from_path(&path).unwrap();
+        let fit = model.fit_rfa().unwrap();
+        let mut tracker = Tracker::new(model.system(), &fit.realization, 0).unwrap();
+        let h = tracker.sweep_hysteresis();
+        let u = 0.5 * model.sweep().stop();
+        let state = first_state(&mut tracker, u).unwrap();
+        let (next, _) = tracker.step(&state, 1.001 * u, h).unwrap();
+        let (to, du) = (1.002 * u, 0.001 * u);
+        assert!(tracker.step_continued(&next, to, h).unwrap().is_some());
+        for m in 0..next.modes.len() {
+            let mut off = next.clone();
+            let size = off.modes[m].lambda.norm().max(1e-3 * tracker.omega_ref);
+            off.modes[m].slope += Complex64::new(2.0 * CONTINUATION_REACH * size / du, 0.0);
+            assert!(
+                tracker.step_continued(&off, to, h).unwrap().is_none(),
+                "mode {m}"
+            );
+        }
+    }
+
     /// A sign change whose refinement fails its residual is a jump between roots, not flutter:
     /// a sweep of Dimitriadis' wing 8 m/s apart (10 % of its range), with no budget to refine
     /// ambiguous steps, tracked plunge onto another root between 48.8 and 56.8 m/s (the
