@@ -184,6 +184,10 @@ struct Tracker<'a> {
     fallbacks: std::cell::Cell<usize>,
     /// Steps taken matching hysteretic frequencies ([`Tracker::matched`]).
     hysteretic_steps: std::cell::Cell<usize>,
+    /// Steps a hysteretic match may take (HYSTERETIC_MAX_ITERATIONS; less in tests).
+    hysteretic_cap: usize,
+    /// Hysteretic matches that reached the cap unconverged, and the highest speed of one.
+    unconverged: std::cell::Cell<(usize, f64)>,
 }
 
 impl<'a> Tracker<'a> {
@@ -204,6 +208,8 @@ impl<'a> Tracker<'a> {
             continued: false,
             fallbacks: std::cell::Cell::new(0),
             hysteretic_steps: std::cell::Cell::new(0),
+            hysteretic_cap: HYSTERETIC_MAX_ITERATIONS,
+            unconverged: std::cell::Cell::new((0, 0.0)),
         })
     }
 
@@ -464,7 +470,7 @@ impl<'a> Tracker<'a> {
         let mut w = left.modes[m].lambda.im.abs();
         let mut lambda = left.modes[m].lambda;
         let mut last_change = f64::INFINITY;
-        for _ in 0..HYSTERETIC_MAX_ITERATIONS {
+        for step in 1..=self.hysteretic_cap {
             let h = if static_root(w) {
                 Hysteretic::Omit
             } else {
@@ -484,8 +490,26 @@ impl<'a> Tracker<'a> {
             if done {
                 break;
             }
+            if step == self.hysteretic_cap {
+                let (count, top) = self.unconverged.get();
+                self.unconverged.set((count + 1, top.max(speed)));
+            }
         }
         Ok(lambda)
+    }
+
+    /// What the user should know of hysteretic matches that stopped at their cap: their roots
+    /// are the last iterate, the damping there approximate.
+    fn unconverged_warning(&self) -> Option<String> {
+        let (count, top) = self.unconverged.get();
+        (count > 0).then(|| {
+            format!(
+                "{count} hysteretic frequency match(es) did not converge within {} steps (the \
+                 highest at U = {top}); their roots are the last iterate, and their \
+                 damping is approximate",
+                self.hysteretic_cap
+            )
+        })
     }
 }
 
@@ -596,6 +620,7 @@ fn sweep_within(
             inert: inert[m],
         })
         .collect();
+    warnings.extend(tracker.unconverged_warning());
     Ok(EigenSweep {
         speeds: states.iter().map(|s| s.speed).collect(),
         requested,
@@ -949,6 +974,31 @@ mod tests {
         );
         assert!(most <= max_steps, "{}: {most} steps", model.name());
         assert!(worst <= rtol, "{}: {worst:.2e}", model.name());
+        assert_eq!(tracker.unconverged_warning(), None, "{}", model.name());
+    }
+
+    /// A hysteretic match that reaches its cap unconverged is counted, and the sweep says so
+    /// (HA145A with CG 45 %, the cap cut to 1 step: every match of an oscillatory mode stops
+    /// there).
+    #[test]
+    fn an_unconverged_hysteretic_match_is_reported() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/ha145a_cg45.json");
+        let model = crate::Model::from_path(&path).unwrap();
+        let fit = model.fit_rfa().unwrap();
+        let mut tracker = Tracker::new(model.system(), &fit.realization, 0).unwrap();
+        assert!(tracker.hysteretic);
+        let u = 0.5 * model.sweep().stop();
+        let state = first_state(&mut tracker, u).unwrap();
+        tracker.hysteretic_cap = 1;
+        for m in 0..state.modes.len() {
+            tracker.matched(&state, 1.01 * u, m).unwrap();
+        }
+        let (count, top) = tracker.unconverged.get();
+        assert_eq!(count, state.modes.len());
+        assert_eq!(top.to_bits(), (1.01 * u).to_bits(), "{top}"); // the very speed matched
+        let w = tracker.unconverged_warning().unwrap();
+        assert!(w.starts_with(&format!("{count} hysteretic")), "{w}");
+        assert!(w.contains("within 1 steps"), "{w}");
     }
 
     /// A continued root that lands farther than CONTINUATION_REACH of its size from its
