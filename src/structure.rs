@@ -216,6 +216,13 @@ impl Structure {
         &self.names
     }
 
+    /// The same structure without hysteretic damping (g = 0).
+    pub fn without_hysteretic_damping(&self) -> Self {
+        let mut s = self.clone();
+        s.hysteretic_g = 0.0;
+        s
+    }
+
     /// The same structure with viscous damping from modal damping ratios ζ_i added:
     /// `C += M Φ diag(2ζ_i ω_i) Φᵀ M` with Φ the mass-normalised wind-off modes (ζ_i of a
     /// rigid-body mode has no effect). `zeta` has one ratio per coordinate: each wind-off mode

@@ -413,6 +413,15 @@ impl AeroelasticSystem {
         &self.hysteretic_modal
     }
 
+    /// The same system without hysteretic damping (g = 0): what a rational fit of Q(k) is
+    /// checked on, since g does not enter it.
+    pub fn without_hysteretic_damping(&self) -> Self {
+        let mut s = self.clone();
+        s.structure = s.structure.without_hysteretic_damping();
+        s.hysteretic_modal = DMatrix::zeros(s.hysteretic_modal.nrows(), s.hysteretic_modal.ncols());
+        s
+    }
+
     /// The same system at another air density.
     pub fn with_density(&self, density: f64) -> Result<Self, SystemError> {
         if !(density.is_finite() && density > 0.0) {

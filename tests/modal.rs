@@ -677,39 +677,56 @@ fn statespace_is_checked_against_pk() {
             &mut |_, _| {},
         )
         .unwrap();
-        let c = statespace_against_pk(m.system(), &s).unwrap();
+        let c = statespace_against_pk(m.system(), &fit.realization, &s).unwrap();
         assert!(c.iter().any(|c| c.kind == "flutter"), "{name}");
         assert!(warnings(&c).is_empty(), "{name}: {:?}", warnings(&c));
         // Agreement where the damping is not ≈ 0 too (a sign error in the comparison,
         // ζ_ss + ζ_pk, would pass at flutter points): at the first speed of the sweep where a
-        // mode's |ζ| is between ZETA_TOL and LIGHT_DAMPING, alone. Not with hysteretic damping:
-        // there p-k's damping off the neutral point is not the state space's (HA145A at
-        // 170 ft/s, 0.35 % past flutter: ζ = -0.0087 vs -0.0009), so this part leaves them out.
-        let hysteretic = m.system().structure().hysteretic_g() > 0.0;
-        let at = s.speeds.iter().enumerate().find(|&(i, _)| {
-            !hysteretic
-                && s.modes.iter().any(|t| {
-                    let z = t.points[i].damping().abs();
-                    !t.inert && z > ZETA_TOL && z < LIGHT_DAMPING && t.points[i].frequency() > 0.0
-                })
+        // mode's |ζ| is between ZETA_TOL and LIGHT_DAMPING, alone. With hysteretic damping the
+        // check compares the roots without g, so the speed is found on the sweep without g.
+        let bare = m.system().without_hysteretic_damping();
+        let guide = if m.system().structure().hysteretic_g() > 0.0 {
+            statespace_sweep(&bare, &fit.realization, &m.sweep().speeds(), &mut |_, _| {}).unwrap()
+        } else {
+            s.clone()
+        };
+        let at = guide.speeds.iter().enumerate().find(|&(i, _)| {
+            guide.modes.iter().any(|t| {
+                let z = t.points[i].damping().abs();
+                !t.inert && z > ZETA_TOL && z < LIGHT_DAMPING && t.points[i].frequency() > 0.0
+            })
         });
         if let Some((_, &u)) = at {
             let one = statespace_sweep(m.system(), &fit.realization, &[u], &mut |_, _| {}).unwrap();
-            let c = statespace_against_pk(m.system(), &one).unwrap();
+            let c = statespace_against_pk(m.system(), &fit.realization, &one).unwrap();
             let checked: Vec<_> = c
                 .iter()
-                .filter(|c| c.kind == "sweep" && c.statespace_damping.abs() > ZETA_TOL)
+                .filter(|c| c.kind.starts_with("sweep") && c.statespace_damping.abs() > ZETA_TOL)
                 .collect();
             assert!(
                 !checked.is_empty() && checked.iter().all(|c| c.agrees),
                 "{name}: {c:?}"
             );
+            println!("{name}: {} comparisons at U = {u}", checked.len());
             damped += checked.len();
         }
     }
     println!("{damped} lightly damped comparisons with |ζ| > {ZETA_TOL}");
-    // 18 of them over the shipped models (measured).
-    assert!(damped >= 1, "{damped}");
+    // 27 of them over the shipped models (measured; 3 per model, 6 on HA145A CG 37 %): fewer
+    // means a model is no longer checked off the neutral point.
+    assert!(damped >= 27, "{damped}");
+    // With hysteretic damping, past flutter: HA145A at 170 ft/s has its pitch mode at ζ = -0.0087
+    // in the sweep (modal viscous g) and -0.0009 by p-k (igK), a disagreement of the damping
+    // models, not of the fit, that used to be reported as the fit's. Without g the mode is more
+    // unstable there (past LIGHT_DAMPING), so only the crossing is compared; the loop above
+    // compares HA145A's roots without g where they are lightly damped (9 comparisons).
+    let m = model("ha145a_cg45");
+    let fit = m.fit_rfa().unwrap();
+    let one = statespace_sweep(m.system(), &fit.realization, &[170.0], &mut |_, _| {}).unwrap();
+    let c = statespace_against_pk(m.system(), &fit.realization, &one).unwrap();
+    println!("HA145A at 170 ft/s: {c:?}");
+    assert!(c.iter().all(|c| c.kind == "flutter"), "{c:?}");
+    assert!(warnings(&c).is_empty(), "{:?}", warnings(&c));
     let m = model("wind_tunnel_wing");
     let mut spec = m.rfa().clone();
     spec.set_lags(1).unwrap();
@@ -721,7 +738,7 @@ fn statespace_is_checked_against_pk() {
         &mut |_, _| {},
     )
     .unwrap();
-    let w = warnings(&statespace_against_pk(m.system(), &s).unwrap());
+    let w = warnings(&statespace_against_pk(m.system(), &fit.realization, &s).unwrap());
     println!("{w:?}");
     assert!(
         w.iter()

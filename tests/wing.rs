@@ -185,7 +185,8 @@ fn routes_agree_on(name: &str) {
         FIT_RTOL,
     );
     assert_eq!(f.mode, p.mode);
-    let c = fluttersim::stability::check::statespace_against_pk(m.system(), &s).unwrap();
+    let c = fluttersim::stability::check::statespace_against_pk(m.system(), &fit.realization, &s)
+        .unwrap();
     assert!(fluttersim::stability::check::warnings(&c).is_empty());
 }
 

@@ -7,7 +7,11 @@
 //!   crossing's frequency) must be neutral: its damping ratio within [`ZETA_TOL`] of 0 and its
 //!   frequency within [`FREQUENCY_RTOL`];
 //! - at a few speeds of the sweep, every lightly damped mode (`|ζ| <` [`LIGHT_DAMPING`]) must
-//!   have the same damping and frequency by both, to the same tolerances.
+//!   have the same damping and frequency by both, to the same tolerances. With hysteretic
+//!   damping both are taken without it (g = 0): off the neutral boundary g has no one
+//!   time-domain meaning (the sweep's modal viscous form, `gK/ω` at the mode's own frequency and
+//!   p-k's `igK` give different dampings: on HA145A at 170 ft/s ζ = −0.0087, −0.0039 and −0.0009),
+//!   and the fit, which this checks, does not depend on g.
 //!
 //! A disagreement is a warning with the mode, the speed and both answers: the fit (its lags,
 //! its k range) needs attention.
@@ -19,6 +23,9 @@ use super::damping_ratio;
 use super::pk::PkProblem;
 use super::sweep::EigenSweep;
 use crate::error::StabilityError;
+use crate::linalg::eigenvalues_real;
+use crate::rfa::Realization;
+use crate::statespace::Hysteretic;
 use crate::system::AeroelasticSystem;
 
 /// Largest damping-ratio difference accepted (g = 2ζ differs by 0.01, what a V-g plot
@@ -48,14 +55,19 @@ pub struct PkComparison {
     pub agrees: bool,
 }
 
-/// The comparisons of the module doc for a state-space `sweep` of `system`.
+/// The comparisons of the module doc for a state-space `sweep` of `system` with `realization`.
 pub fn statespace_against_pk(
     system: &AeroelasticSystem,
+    realization: &Realization,
     sweep: &EigenSweep,
 ) -> Result<Vec<PkComparison>, StabilityError> {
     let problem = PkProblem::new(system)?;
+    let hysteretic = system.structure().hysteretic_g() > 0.0;
+    let bare = system.without_hysteretic_damping();
+    let bare_problem = PkProblem::new(&bare)?;
     let mut out = Vec::new();
-    let compare = |speed: f64,
+    let compare = |problem: &PkProblem,
+                   speed: f64,
                    mode: &str,
                    kind: &str,
                    l: Complex64|
@@ -78,6 +90,7 @@ pub fn statespace_against_pk(
     };
     for f in &sweep.flutter {
         out.push(compare(
+            &problem,
             f.speed,
             &f.mode,
             "flutter",
@@ -96,12 +109,35 @@ pub fn statespace_against_pk(
                         .total_cmp(&(sweep.speeds[b] - target).abs())
                 })
                 .unwrap_or(0);
+            let u = sweep.speeds[i];
+            // Without g: the state-space roots of the same fit, the one nearest each mode.
+            let roots = if hysteretic {
+                let ss = super::sweep::assemble(&bare, realization, u, Hysteretic::Omit)?;
+                eigenvalues_real(ss.a(), || format!("the state space at U = {u}, g = 0"))?
+            } else {
+                Vec::new()
+            };
             for m in &sweep.modes {
                 let p = m.points[i];
-                if m.inert || p.damping().abs() >= LIGHT_DAMPING || p.frequency() <= 0.0 {
+                if m.inert || p.frequency() <= 0.0 {
                     continue;
                 }
-                out.push(compare(p.speed, &m.name, "sweep", p.eigenvalue)?);
+                let (l, kind, problem) = if hysteretic {
+                    let at = Complex64::new(p.eigenvalue.re, p.frequency());
+                    let Some(&l) = roots
+                        .iter()
+                        .min_by(|a, b| (**a - at).norm().total_cmp(&(**b - at).norm()))
+                    else {
+                        continue;
+                    };
+                    (l, "sweep, g = 0", &bare_problem)
+                } else {
+                    (p.eigenvalue, "sweep", &problem)
+                };
+                if damping_ratio(l).abs() >= LIGHT_DAMPING {
+                    continue;
+                }
+                out.push(compare(problem, u, &m.name, kind, l)?);
             }
         }
     }

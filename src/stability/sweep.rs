@@ -160,6 +160,24 @@ struct Candidate {
     shape: Vec<Complex64>,
 }
 
+/// The state space of `system` with `realization` at `speed`, its errors as the stability
+/// analysis reports them.
+pub(super) fn assemble(
+    system: &AeroelasticSystem,
+    realization: &Realization,
+    speed: f64,
+    h: Hysteretic,
+) -> Result<StateSpace, StabilityError> {
+    StateSpace::assemble(system, realization, None, speed, h).map_err(|e| match e {
+        crate::error::StateSpaceError::Linalg(l) => StabilityError::Linalg(l),
+        other => StabilityError::InvalidSetting {
+            field: "speed".into(),
+            value: speed.to_string(),
+            expected: other.to_string(),
+        },
+    })
+}
+
 /// dλ/dU from the step `from → lambda` over `du`; a step too small to carry a slope (below
 /// 1e-9 of the speed: round-off in λ would become an absurd prediction) keeps the previous one.
 fn slope(lambda: Complex64, from: &ModeState, du: f64, speed: f64) -> Complex64 {
@@ -214,14 +232,7 @@ impl<'a> Tracker<'a> {
     }
 
     fn assemble(&self, speed: f64, h: Hysteretic) -> Result<StateSpace, StabilityError> {
-        StateSpace::assemble(self.system, self.realization, None, speed, h).map_err(|e| match e {
-            crate::error::StateSpaceError::Linalg(l) => StabilityError::Linalg(l),
-            other => StabilityError::InvalidSetting {
-                field: "speed".into(),
-                value: speed.to_string(),
-                expected: other.to_string(),
-            },
-        })
+        assemble(self.system, self.realization, speed, h)
     }
 
     /// The sweep's own hysteretic treatment: one matrix for all modes.

@@ -378,8 +378,9 @@ fn statespace_outcome(args: &Args, model: &Model, sweep: &SpeedRange) -> anyhow:
     for w in fit.report.warnings.iter().chain(&result.warnings) {
         eprintln!("warning: {w}");
     }
-    let pk_check = fluttersim::stability::check::statespace_against_pk(system, &result)
-        .context("checking the state space against p-k")?;
+    let pk_check =
+        fluttersim::stability::check::statespace_against_pk(system, &fit.realization, &result)
+            .context("checking the state space against p-k")?;
     for w in fluttersim::stability::check::warnings(&pk_check) {
         eprintln!("warning: {w}");
     }
