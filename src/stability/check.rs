@@ -110,7 +110,8 @@ pub fn statespace_against_pk(
                 })
                 .unwrap_or(0);
             let u = sweep.speeds[i];
-            // Without g: the state-space roots of the same fit, the one nearest each mode.
+            // Without g: the oscillatory state-space roots of the same fit, the one nearest each
+            // mode.
             let roots = if hysteretic {
                 let ss = super::sweep::assemble(&bare, realization, u, Hysteretic::Omit)?;
                 eigenvalues_real(ss.a(), || format!("the state space at U = {u}, g = 0"))?
@@ -126,6 +127,7 @@ pub fn statespace_against_pk(
                     let at = Complex64::new(p.eigenvalue.re, p.frequency());
                     let Some(&l) = roots
                         .iter()
+                        .filter(|l| l.im > 0.0)
                         .min_by(|a, b| (**a - at).norm().total_cmp(&(**b - at).norm()))
                     else {
                         continue;
