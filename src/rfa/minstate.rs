@@ -726,22 +726,22 @@ impl Projected {
                     // At least mu·1e-30 ≥ 1e-42 (mu ≥ 1e-12): positive without a further term.
                     a[(u, u)] += mu * jtj[(u, u)].max(1e-30);
                 }
-                let Ok(llt) = a.llt(faer::Side::Lower) else {
-                    mu *= 10.0;
-                    continue;
-                };
-                let step = faer::linalg::solvers::Solve::solve(&llt, &rhs);
-                let d_new = DMatrix::from_fn(rows, nl, |i, l| d[(i, l)] + step[(di(i, l), 0)]);
-                let e_new = DMatrix::from_fn(nl, cols, |l, j| e[(l, j)] + step[(ei(l, j), 0)]);
-                let trial = self.objective(&d_new, &e_new);
-                if trial.is_finite() && trial < now {
-                    converged = now - trial <= MINSTATE_TOLERANCE * now;
-                    *d = d_new;
-                    *e = e_new;
-                    mu = (mu / 3.0).max(1e-12);
-                    now = trial;
-                    accepted = true;
-                    break;
+                // A step that cannot be solved (the damped matrix not positive definite by
+                // round-off) is rejected like one that does not descend: more damping.
+                if let Ok(llt) = a.llt(faer::Side::Lower) {
+                    let step = faer::linalg::solvers::Solve::solve(&llt, &rhs);
+                    let d_new = DMatrix::from_fn(rows, nl, |i, l| d[(i, l)] + step[(di(i, l), 0)]);
+                    let e_new = DMatrix::from_fn(nl, cols, |l, j| e[(l, j)] + step[(ei(l, j), 0)]);
+                    let trial = self.objective(&d_new, &e_new);
+                    if trial.is_finite() && trial < now {
+                        converged = now - trial <= MINSTATE_TOLERANCE * now;
+                        *d = d_new;
+                        *e = e_new;
+                        mu = (mu / 3.0).max(1e-12);
+                        now = trial;
+                        accepted = true;
+                        break;
+                    }
                 }
                 mu *= 10.0;
             }
@@ -824,6 +824,39 @@ mod tests {
         let k: Vec<f64> = (0..30).map(|i| 2.0 * i as f64 / 29.0).collect();
         let samples = Samples::from_fn(k, |k| truth.eval_s(Complex64::new(0.0, k))).unwrap();
         (truth, samples)
+    }
+
+    /// Two real equations per complex sample, less one at k = 0 when A0 is exact there: 3
+    /// samples give 5, too few for 5 lags and A1, A2 (7 unknowns), enough to try 3 lags.
+    #[test]
+    fn too_few_samples_are_counted_and_refused() {
+        let (truth, _) = exact_data();
+        let samples = Samples::from_fn(vec![0.0, 0.5, 1.0], |k| {
+            truth.eval_s(Complex64::new(0.0, k))
+        })
+        .unwrap();
+        let settings = |lags: Vec<f64>| FitSettings {
+            lags: Lags::Given(lags),
+            k_max: 2.0,
+            ..FitSettings::default()
+        };
+        let e = fit_minimum_state(&samples, &settings(vec![0.1, 0.2, 0.4, 0.8, 1.6])).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                FitError::TooFewSamples {
+                    equations: 5,
+                    unknowns: 7
+                }
+            ),
+            "{e}"
+        );
+        let r = fit_minimum_state(&samples, &settings(vec![0.1, 0.4, 1.3]));
+        assert!(
+            !matches!(r, Err(FitError::TooFewSamples { .. })),
+            "{:?}",
+            r.err()
+        );
     }
 
     /// Data that is exactly of minimum-state form is recovered.
