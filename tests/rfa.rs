@@ -426,6 +426,31 @@ fn bad_lags_are_rejected() {
         },
         "bound",
     );
+    // A weight of zero drops its sample from the fit: refused like a negative one or NaN, and
+    // so is a weight list of the wrong length.
+    let n = q_samples().k().len();
+    for (bad, field) in [
+        (0.0, "weights[3]"),
+        (-1.0, "weights[3]"),
+        (f64::NAN, "weights[3]"),
+    ] {
+        let mut w = vec![1.0; n];
+        w[3] = bad;
+        expect_setting_error(
+            FitSettings {
+                weights: Some(w),
+                ..FitSettings::default()
+            },
+            field,
+        );
+    }
+    expect_setting_error(
+        FitSettings {
+            weights: Some(vec![1.0; n - 1]),
+            ..FitSettings::default()
+        },
+        "weights",
+    );
     expect_setting_error(
         FitSettings {
             exact_at: vec![0.123],
