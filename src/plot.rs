@@ -68,8 +68,6 @@ pub fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// V-g (damping ratio against speed, with the zero-damping line) above V-f (frequency against
-/// speed), one colour per tracked mode, flutter points marked.
 /// What the damping panel of [`vg_plot`] shows.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum DampingAxis {
@@ -93,6 +91,15 @@ pub struct VgOptions {
     pub dive_speed: Option<f64>,
 }
 
+/// A chart of [`vg_plot`]: speed against damping or frequency.
+type SpeedChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// V-g (damping ratio against speed, with the zero-damping line) above V-f (frequency against
+/// speed), one colour per tracked mode, flutter points marked.
 pub fn vg_plot(
     path: &Path,
     model: &str,
@@ -182,46 +189,10 @@ pub fn vg_plot(
                 .draw()
                 .map_err(|e| plot_err(path, e))?;
             if let Some(vd) = options.dive_speed {
-                for (v, name) in [(vd, "V_D"), (1.15 * vd, "1.15 V_D")] {
-                    if v >= u0 && v <= u1 {
-                        chart
-                            .draw_series(DashedLineSeries::new(
-                                [(v, y0), (v, y1)],
-                                8,
-                                4,
-                                RGBColor(90, 90, 90).stroke_width(1),
-                            ))
-                            .map_err(|e| plot_err(path, e))?;
-                        chart
-                            .draw_series(std::iter::once(Text::new(
-                                format!(" {name} {v:.4}"),
-                                (v, y1),
-                                ("sans-serif", 12).into_font(),
-                            )))
-                            .map_err(|e| plot_err(path, e))?;
-                    }
-                }
+                draw_dive_speeds(&mut chart, path, vd, (u0, u1), (y0, y1))?;
             }
             if is_damping && options.g_limit.is_some() {
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        [(u0, limit_y), (u1, limit_y)],
-                        6,
-                        4,
-                        RGBColor(120, 120, 120).stroke_width(1),
-                    ))
-                    .map_err(|e| plot_err(path, e))?;
-                chart
-                    .draw_series(crossings.1.iter().map(|c| {
-                        EmptyElement::at((c.speed, limit_y))
-                            + Circle::new((0, 0), 4, RGBColor(120, 120, 120).filled())
-                            + Text::new(
-                                format!(" g = {}: {:.4}", crossings.0, c.speed),
-                                (4, 4),
-                                ("sans-serif", 12),
-                            )
-                    }))
-                    .map_err(|e| plot_err(path, e))?;
+                draw_g_limit(&mut chart, path, limit_y, &crossings, (u0, u1))?;
             }
             if is_damping {
                 chart
@@ -241,41 +212,14 @@ pub fn vg_plot(
                         PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
                     });
             }
-            let marks = flutter.iter().map(|p| {
-                let y = if is_damping { 0.0 } else { p.frequency };
-                Circle::new((p.speed, y), 5, BLACK.filled())
-            });
-            chart.draw_series(marks).map_err(|e| plot_err(path, e))?;
-            let labels = flutter.iter().map(|p| {
-                let y = if is_damping { 0.0 } else { p.frequency };
-                Text::new(
-                    format!(" flutter {:.4}", p.speed),
-                    (p.speed, y),
-                    ("sans-serif", 13).into_font(),
-                )
-            });
-            chart.draw_series(labels).map_err(|e| plot_err(path, e))?;
-            // Divergence: a static root, zero frequency and zero damping at U_D.
-            let inside: Vec<&DivergencePoint> = divergence
-                .iter()
-                .filter(|d| d.speed >= u0 && d.speed <= u1)
-                .collect();
-            chart
-                .draw_series(
-                    inside
-                        .iter()
-                        .map(|d| TriangleMarker::new((d.speed, 0.0), 7, RED.filled())),
-                )
-                .map_err(|e| plot_err(path, e))?;
-            chart
-                .draw_series(inside.iter().map(|d| {
-                    Text::new(
-                        format!(" divergence {:.4}", d.speed),
-                        (d.speed, 0.0),
-                        ("sans-serif", 13).into_font().color(&RED),
-                    )
-                }))
-                .map_err(|e| plot_err(path, e))?;
+            draw_flutter_and_divergence(
+                &mut chart,
+                path,
+                flutter,
+                divergence,
+                is_damping,
+                (u0, u1),
+            )?;
             chart
                 .configure_series_labels()
                 .border_style(BLACK)
@@ -285,6 +229,116 @@ pub fn vg_plot(
         }
         Ok(())
     })
+}
+
+/// Dashed vertical lines at V_D and 1.15 V_D (CS-25.629), labelled, where they fall within the
+/// speed range `u`.
+fn draw_dive_speeds(
+    chart: &mut SpeedChart,
+    path: &Path,
+    vd: f64,
+    (u0, u1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> Result<(), LogError> {
+    for (v, name) in [(vd, "V_D"), (1.15 * vd, "1.15 V_D")] {
+        if v >= u0 && v <= u1 {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(v, y0), (v, y1)],
+                    8,
+                    4,
+                    RGBColor(90, 90, 90).stroke_width(1),
+                ))
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!(" {name} {v:.4}"),
+                    (v, y1),
+                    ("sans-serif", 12).into_font(),
+                )))
+                .map_err(|e| plot_err(path, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// The damping limit as a dashed line at `limit_y` across the speed range `u`, and each
+/// crossing of it (`crossings`: the limit in g and where modes rise through it) marked.
+fn draw_g_limit(
+    chart: &mut SpeedChart,
+    path: &Path,
+    limit_y: f64,
+    crossings: &(f64, Vec<crate::stability::LimitCrossing>),
+    (u0, u1): (f64, f64),
+) -> Result<(), LogError> {
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(u0, limit_y), (u1, limit_y)],
+            6,
+            4,
+            RGBColor(120, 120, 120).stroke_width(1),
+        ))
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .draw_series(crossings.1.iter().map(|c| {
+            EmptyElement::at((c.speed, limit_y))
+                + Circle::new((0, 0), 4, RGBColor(120, 120, 120).filled())
+                + Text::new(
+                    format!(" g = {}: {:.4}", crossings.0, c.speed),
+                    (4, 4),
+                    ("sans-serif", 12),
+                )
+        }))
+        .map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+/// Flutter points (black dots, at zero damping on a damping panel, at their frequency on a
+/// frequency panel) and the divergence points within the speed range `u` (red triangles at
+/// zero: a static root has zero frequency and zero damping at U_D), labelled.
+fn draw_flutter_and_divergence(
+    chart: &mut SpeedChart,
+    path: &Path,
+    flutter: &[FlutterPoint],
+    divergence: &[DivergencePoint],
+    is_damping: bool,
+    (u0, u1): (f64, f64),
+) -> Result<(), LogError> {
+    let marks = flutter.iter().map(|p| {
+        let y = if is_damping { 0.0 } else { p.frequency };
+        Circle::new((p.speed, y), 5, BLACK.filled())
+    });
+    chart.draw_series(marks).map_err(|e| plot_err(path, e))?;
+    let labels = flutter.iter().map(|p| {
+        let y = if is_damping { 0.0 } else { p.frequency };
+        Text::new(
+            format!(" flutter {:.4}", p.speed),
+            (p.speed, y),
+            ("sans-serif", 13).into_font(),
+        )
+    });
+    chart.draw_series(labels).map_err(|e| plot_err(path, e))?;
+    let inside: Vec<&DivergencePoint> = divergence
+        .iter()
+        .filter(|d| d.speed >= u0 && d.speed <= u1)
+        .collect();
+    chart
+        .draw_series(
+            inside
+                .iter()
+                .map(|d| TriangleMarker::new((d.speed, 0.0), 7, RED.filled())),
+        )
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .draw_series(inside.iter().map(|d| {
+            Text::new(
+                format!(" divergence {:.4}", d.speed),
+                (d.speed, 0.0),
+                ("sans-serif", 13).into_font().color(&RED),
+            )
+        }))
+        .map_err(|e| plot_err(path, e))?;
+    Ok(())
 }
 
 /// One panel of a [`time_plot`]: series `(name, column of the history)` on a y axis `label`.
