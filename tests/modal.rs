@@ -405,6 +405,45 @@ fn exactly_rational_models_agree_by_every_route() {
     }
 }
 
+/// The flutter mode of the frequency domain against the state-space eigenvector at the state
+/// space's flutter point, on models with a semichord other than 1 (k = ωb/U, not ω/(bU)): they
+/// differ by the fit's error only. Measured 1 − MAC: 2.3e-6 (wind_tunnel_wing, b = 0.127 m),
+/// 5.9e-7 (HA145A CG 37 %, b = 3 ft); about 10× the larger is enforced.
+#[test]
+fn flutter_mode_is_the_statespace_eigenvector() {
+    const SHAPE_MAC_TOL: f64 = 2e-5;
+    for name in ["wind_tunnel_wing", "ha145a_cg37"] {
+        let m = model(name);
+        assert!((m.system().semichord() - 1.0).abs() > 0.5, "{name}");
+        let fit = m.fit_rfa().unwrap();
+        let s = statespace_sweep(
+            m.system(),
+            &fit.realization,
+            &m.sweep().speeds(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let f = first_in(&s.flutter, 0.0, f64::INFINITY).unwrap();
+        let shape = flutter_mode_shape(m.system(), &f).unwrap();
+        let h = if m.system().structure().hysteretic_g() > 0.0 {
+            Hysteretic::AtFrequency(f.frequency)
+        } else {
+            Hysteretic::Omit
+        };
+        let ssm = StateSpace::assemble(m.system(), &fit.realization, None, f.speed, h).unwrap();
+        let (values, vectors) = eigen_real(ssm.a(), String::new).unwrap();
+        let at = num_complex::Complex64::new(0.0, f.frequency);
+        let j = (0..values.len())
+            .min_by(|&a, &b| (values[a] - at).norm().total_cmp(&(values[b] - at).norm()))
+            .unwrap();
+        let n = m.system().dof();
+        let q: Vec<_> = (0..n).map(|r| vectors[(r, j)]).collect();
+        let gap = 1.0 - mac(&shape, &q);
+        println!("{name}: 1 - MAC = {gap:.2e}");
+        assert!(gap < SHAPE_MAC_TOL, "{name}: {gap:.2e}");
+    }
+}
+
 /// An n-DOF system whose Q is a rational function with the given lags: random SPD mass near
 /// the identity, frequencies spread over a decade, aerodynamic stiffness with an unsymmetric
 /// coupling (what makes binary flutter), aerodynamic damping and a small apparent mass.

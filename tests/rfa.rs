@@ -206,6 +206,23 @@ fn exact_at_zero_holds() {
     assert!(missed > 1e-6);
 }
 
+/// A spec built in code is checked when it fits: an exact point above k_max (by less than 1:
+/// the test is relative, to round-off) is refused by name; one at k_max is fitted.
+#[test]
+fn exact_points_beyond_k_max_are_refused_when_fitting() {
+    let m = model("hodges_pierce");
+    let mut spec = m.rfa().clone();
+    spec.set_k_max(0.8).unwrap();
+    spec.set_exact_at(vec![1.2]).unwrap();
+    let e = spec.fit(m.system()).unwrap_err().to_string();
+    assert!(
+        e.contains("exact_at[0]") && e.contains("k_max = 0.8"),
+        "{e}"
+    );
+    spec.set_exact_at(vec![0.8]).unwrap();
+    assert!(spec.fit(m.system()).is_ok());
+}
+
 #[test]
 fn exact_at_chosen_reduced_frequencies_holds() {
     let m = model("hodges_pierce");
@@ -528,6 +545,7 @@ fn bad_rfa_blocks_in_model_files() {
         (r#"{"k_max": -1}"#, "rfa.k_max"),
         (r#"{"k_samples": 1}"#, "rfa.k_samples"),
         (r#"{"exact_at": [5.0]}"#, "rfa.exact_at[0]"),
+        (r#"{"k_max": 0.8, "exact_at": [1.2]}"#, "rfa.exact_at[0]"),
         (r#"{"lag": 4}"#, "unknown field `lag`"),
         (r#"{"fixed_a1": [[1, 2]]}"#, "rfa.fixed_a1"),
         (

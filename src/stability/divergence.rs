@@ -135,6 +135,21 @@ mod tests {
     /// measured 1.1e-16 (one ulp, every case); about 10× that.
     const EIG_RTOL: f64 = 1e-15;
 
+    /// `K = diag(k0, 1, 1, 2)` and an A0 with μ = 1 ± 2i on modes 2-3 and μ = 1/2 on mode 4
+    /// (with ½ρ = 1); with k0 = 0 mode 1 is rigid without aerodynamic stiffness, a singular
+    /// pencil.
+    fn pencil(k0: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        #[rustfmt::skip]
+        let a0 = DMatrix::from_row_slice(4, 4, &[
+            0.0, 0.0,  0.0, 0.0,
+            0.0, 1.0, -2.0, 0.0,
+            0.0, 2.0,  1.0, 0.0,
+            0.0, 0.0,  0.0, 1.0,
+        ]);
+        let k = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![k0, 1.0, 1.0, 2.0]));
+        (k, a0)
+    }
+
     fn speeds(k: &DMatrix<f64>, a0: &DMatrix<f64>, density: f64) -> Vec<f64> {
         divergence_of(k, a0, density)
             .unwrap()
@@ -149,17 +164,9 @@ mod tests {
     /// pencil pair is undetermined (no aerodynamic stiffness on it).
     #[test]
     fn complex_roots_with_positive_real_part_are_not_divergence() {
-        #[rustfmt::skip]
-        let a0 = DMatrix::from_row_slice(4, 4, &[
-            0.0, 0.0,  0.0, 0.0,
-            0.0, 1.0, -2.0, 0.0,
-            0.0, 2.0,  1.0, 0.0,
-            0.0, 0.0,  0.0, 1.0,
-        ]);
         let density = 2.0; // ½ρ = 1
         for (rigid, k) in [(false, 1.0), (true, 0.0)] {
-            let stiffness =
-                DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![k, 1.0, 1.0, 2.0]));
+            let (stiffness, a0) = pencil(k);
             let u = speeds(&stiffness, &a0, density);
             assert_eq!(u.len(), 1, "rigid mode {rigid}: {u:?}");
             assert!(
@@ -191,16 +198,8 @@ mod tests {
             ((i * 7 + j * 3) % 5) as f64 - 2.0 + if i == j { 3.0 } else { 0.0 }
         });
         let t = m.qr().q();
-        #[rustfmt::skip]
-        let a0 = DMatrix::from_row_slice(4, 4, &[
-            0.0, 0.0,  0.0, 0.0,
-            0.0, 1.0, -2.0, 0.0,
-            0.0, 2.0,  1.0, 0.0,
-            0.0, 0.0,  0.0, 1.0,
-        ]);
         for (rigid, k) in [(false, 1.0), (true, 0.0)] {
-            let stiffness =
-                DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![k, 1.0, 1.0, 2.0]));
+            let (stiffness, a0) = pencil(k);
             let u = speeds(
                 &(t.transpose() * &stiffness * &t),
                 &(t.transpose() * &a0 * &t),
@@ -212,6 +211,26 @@ mod tests {
                 "rigid mode {rigid}: {:.2e}",
                 u[0] / 2f64.sqrt() - 1.0
             );
+        }
+    }
+
+    /// The same pencils in other units: K scaled by c (and so every μ by 1/c) scales every
+    /// divergence speed by √c, from c = 1e-8 to 1e11, with or without the rigid mode. What is a
+    /// zero root is decided relative to the pencil's own scale, not in absolute terms.
+    #[test]
+    fn divergence_scales_with_the_units_of_stiffness() {
+        for (rigid, k) in [(false, 1.0), (true, 0.0)] {
+            let (stiffness, a0) = pencil(k);
+            for c in [1e-8, 1e-3, 1e4, 1e11] {
+                let u = speeds(&(&stiffness * c), &a0, 2.0);
+                let expected = (2.0 * c).sqrt();
+                assert_eq!(u.len(), 1, "rigid mode {rigid}, c = {c}: {u:?}");
+                assert!(
+                    (u[0] - expected).abs() < EIG_RTOL * expected,
+                    "rigid mode {rigid}, c = {c}: {:.2e}",
+                    u[0] / expected - 1.0
+                );
+            }
         }
     }
 
