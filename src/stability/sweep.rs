@@ -1012,6 +1012,19 @@ mod tests {
         assert!(w.contains("within 1 steps"), "{w}");
     }
 
+    /// The solver rule: Roger's 50-mode wing (300 states) continues; a minimum-state model of 60
+    /// modes (120 states, N³/n⁴ = 0.11 < 1.2) and anything up to CONTINUATION_ABOVE states solve
+    /// in full; an explicit choice is obeyed.
+    #[test]
+    fn large_models_continue_where_it_pays() {
+        assert!(continues(Solver::Auto, 300, 50));
+        assert!(!continues(Solver::Auto, 120, 60));
+        assert!(!continues(Solver::Auto, CONTINUATION_ABOVE, 1));
+        assert!(continues(Solver::Auto, CONTINUATION_ABOVE + 1, 1));
+        assert!(continues(Solver::Continuation, 12, 2));
+        assert!(!continues(Solver::Full, 300, 50));
+    }
+
     /// A continued root that lands farther than CONTINUATION_REACH of its size from its
     /// prediction is refused (the step falls back to the full solve), even when it is the same
     /// root with the same shape: a prediction that far off means the step was too long for the
