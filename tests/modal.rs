@@ -384,17 +384,7 @@ fn exactly_rational_models_agree_by_every_route() {
             // The flutter mode of the frequency domain (null vector of the flutter matrix at
             // k = ωb/U) is the displacement part of the state-space eigenvector there.
             let shape = flutter_mode_shape(&system, s).unwrap();
-            let ssm =
-                StateSpace::assemble(&system, &fit.realization, None, s.speed, Hysteretic::Omit)
-                    .unwrap();
-            let (values, vectors) = eigen_real(ssm.a(), String::new).unwrap();
-            let nearest = (0..values.len())
-                .min_by(|&a, &b| {
-                    let at = num_complex::Complex64::new(0.0, s.frequency);
-                    (values[a] - at).norm().total_cmp(&(values[b] - at).norm())
-                })
-                .unwrap();
-            let q: Vec<_> = (0..n).map(|r| vectors[(r, nearest)]).collect();
+            let q = statespace_mode(&system, &fit.realization, s, Hysteretic::Omit);
             worst_mac = worst_mac.max(1.0 - mac(&shape, &q));
         }
         println!("  largest difference between routes: {worst:.2e}; 1 - MAC {worst_mac:.2e}");
@@ -403,6 +393,23 @@ fn exactly_rational_models_agree_by_every_route() {
             "n = {n}: 1 - MAC = {worst_mac:.2e}"
         );
     }
+}
+
+/// The displacement part of the state-space eigenvector (full eigensolve) whose eigenvalue is
+/// nearest iω of the flutter point `f`, at its speed.
+fn statespace_mode(
+    system: &AeroelasticSystem,
+    realization: &fluttersim::rfa::Realization,
+    f: &FlutterPoint,
+    h: Hysteretic,
+) -> Vec<num_complex::Complex64> {
+    let ssm = StateSpace::assemble(system, realization, None, f.speed, h).unwrap();
+    let (values, vectors) = eigen_real(ssm.a(), String::new).unwrap();
+    let at = num_complex::Complex64::new(0.0, f.frequency);
+    let j = (0..values.len())
+        .min_by(|&a, &b| (values[a] - at).norm().total_cmp(&(values[b] - at).norm()))
+        .unwrap();
+    (0..system.dof()).map(|r| vectors[(r, j)]).collect()
 }
 
 /// The flutter mode of the frequency domain against the state-space eigenvector at the state
@@ -430,14 +437,7 @@ fn flutter_mode_is_the_statespace_eigenvector() {
         } else {
             Hysteretic::Omit
         };
-        let ssm = StateSpace::assemble(m.system(), &fit.realization, None, f.speed, h).unwrap();
-        let (values, vectors) = eigen_real(ssm.a(), String::new).unwrap();
-        let at = num_complex::Complex64::new(0.0, f.frequency);
-        let j = (0..values.len())
-            .min_by(|&a, &b| (values[a] - at).norm().total_cmp(&(values[b] - at).norm()))
-            .unwrap();
-        let n = m.system().dof();
-        let q: Vec<_> = (0..n).map(|r| vectors[(r, j)]).collect();
+        let q = statespace_mode(m.system(), &fit.realization, &f, h);
         let gap = 1.0 - mac(&shape, &q);
         println!("{name}: 1 - MAC = {gap:.2e}");
         assert!(gap < SHAPE_MAC_TOL, "{name}: {gap:.2e}");

@@ -62,9 +62,13 @@ pub fn statespace_against_pk(
     sweep: &EigenSweep,
 ) -> Result<Vec<PkComparison>, StabilityError> {
     let problem = PkProblem::new(system)?;
-    let hysteretic = system.structure().hysteretic_g() > 0.0;
-    let bare = system.without_hysteretic_damping();
-    let bare_problem = PkProblem::new(&bare)?;
+    // With hysteretic damping, the same system without it and its p-k problem.
+    let bare_system =
+        (system.structure().hysteretic_g() > 0.0).then(|| system.without_hysteretic_damping());
+    let bare = bare_system
+        .as_ref()
+        .map(|b| PkProblem::new(b).map(|p| (b, p)))
+        .transpose()?;
     let mut out = Vec::new();
     let compare = |problem: &PkProblem,
                    speed: f64,
@@ -112,8 +116,8 @@ pub fn statespace_against_pk(
             let u = sweep.speeds[i];
             // Without g: the oscillatory state-space roots of the same fit, the one nearest each
             // mode.
-            let roots = if hysteretic {
-                let ss = super::sweep::assemble(&bare, realization, u, Hysteretic::Omit)?;
+            let roots = if let Some((bare, _)) = &bare {
+                let ss = super::sweep::assemble(bare, realization, u, Hysteretic::Omit)?;
                 eigenvalues_real(ss.a(), || format!("the state space at U = {u}, g = 0"))?
             } else {
                 Vec::new()
@@ -123,7 +127,7 @@ pub fn statespace_against_pk(
                 if m.inert || p.frequency() <= 0.0 {
                     continue;
                 }
-                let (l, kind, problem) = if hysteretic {
+                let (l, kind, problem) = if let Some((_, bare_problem)) = &bare {
                     let at = Complex64::new(p.eigenvalue.re, p.frequency());
                     let Some(&l) = roots
                         .iter()
@@ -132,7 +136,7 @@ pub fn statespace_against_pk(
                     else {
                         continue;
                     };
-                    (l, "sweep, g = 0", &bare_problem)
+                    (l, "sweep, g = 0", bare_problem)
                 } else {
                     (p.eigenvalue, "sweep", &problem)
                 };
