@@ -255,6 +255,11 @@ fn with_rfa(path: &str, rfa: serde_json::Value) -> Model {
 /// state space's flutter stays within the tolerance of p-k on the DLM tables. Measured
 /// (2026-12-24) before refinement, on the free wing: 2 lags 8.7 %, the seed rule 4.0 %, minimum
 /// state with 8 roots no crossing at all; after, 0.13 % at most (k_max = 1, which needed none).
+///
+/// The damping along the sweep agrees too, but for one setting, which the program must then say
+/// loudly: minimum state with 8 roots on the free wing. No refinement (12 or 16 roots, lags an
+/// octave apart) brings bending2's damping at U = 10 m/s (k = 8.6) nearer first-order p-k than
+/// 0.0158 (measured 2026-12-24; Roger's form needs 11 lags an octave apart for 0.0010).
 #[test]
 fn the_users_rfa_settings_cannot_move_flutter_off_pk() {
     let settings = [
@@ -264,15 +269,122 @@ fn the_users_rfa_settings_cannot_move_flutter_off_pk() {
         serde_json::json!({"lag_rule": "seed"}),
         serde_json::json!({"method": "minimum_state", "lags": 8}),
     ];
+    let known_miss = |path: &str, rfa: &serde_json::Value| {
+        path.ends_with("dlm_free_wing.json") && rfa["method"] == "minimum_state"
+    };
     for path in ["tests/data/dlm_plate.json", "tests/data/dlm_free_wing.json"] {
         for rfa in &settings {
-            let (du, dw, status) = sweep_against_pk(&with_rfa(path, rfa.clone()));
+            let m = with_rfa(path, rfa.clone());
+            let (du, dw, status) = sweep_against_pk(&m);
             eprintln!("{path} {rfa}: speed {du:.2e}, frequency {dw:.2e}, {status}");
-            assert_eq!(status, AGREES, "{path} {rfa}");
             assert!(
                 du <= FLUTTER_RTOL && dw <= FLUTTER_RTOL,
                 "{path} {rfa}: {du:.2e} {dw:.2e}"
             );
+            if !known_miss(path, rfa) {
+                assert_eq!(status, AGREES, "{path} {rfa}");
+                continue;
+            }
+            assert_eq!(
+                status, "disagrees",
+                "{path} {rfa}: the known miss now agrees"
+            );
+            let trust = m.case().unwrap().fit(false).unwrap().trust;
+            assert!(
+                trust
+                    .warnings
+                    .iter()
+                    .any(|w| w.contains("does NOT reproduce p-k")
+                        && w.contains("damping of `bending2`")),
+                "{path} {rfa}: {:?}",
+                trust.warnings
+            );
         }
     }
+}
+
+/// The damping of every lightly damped mode along the sweep, by a route the case does not use:
+/// the tracked state-space sweep (every eigenvalue, assigned to modes by shape) against p-k's
+/// first-order form solved at each speed, on every shipped model and test table, at up to 40
+/// of the model's speeds. Issue 27: |Δζ| ≤ 0.002 where |ζ| < 0.05. Measured (2026-12-24): at
+/// most 0.0018 (`dimitriadis_dn`, plunge at 25 m/s); p-k's own complex form differs from the
+/// state space by up to 0.0071 on `hodges_pierce` (examples/probe_damping), which is why it is
+/// not the reference.
+#[test]
+fn every_default_linear_model_has_pks_damping_along_the_sweep() {
+    use fluttersim::case::{DAMPING_ATOL, LIGHT_DAMPING};
+    use fluttersim::stability::pk::{PkForm, PkProblem};
+    let mut models: Vec<(String, Model)> = SHIPPED_MODELS
+        .iter()
+        .map(|n| (n.to_string(), model(n)))
+        .collect();
+    models.extend(TABLES.iter().map(|p| (p.to_string(), table(p))));
+    let mut worst = (0.0_f64, String::new());
+    for (name, m) in &models {
+        let fitted = m.case().unwrap().fit(false).unwrap();
+        let bare = m.system().without_hysteretic_damping();
+        let all = m.case().unwrap().speeds().to_vec();
+        let speeds: Vec<f64> = all
+            .iter()
+            .step_by(all.len().div_ceil(40))
+            .copied()
+            .collect();
+        let ss = statespace_sweep(&bare, &fitted.fit.realization, &speeds, &mut |_, _| {}).unwrap();
+        let pk = pk_sweep(&bare, &speeds).unwrap();
+        let first = PkProblem::with_form(&bare, PkForm::FirstOrder).unwrap();
+        let mut compared = 0;
+        for (i, &u) in speeds.iter().enumerate() {
+            let row = ss.speeds.iter().position(|&s| s == u).unwrap();
+            for (j, mode) in pk.mode_names.iter().enumerate() {
+                let guess = pk.roots[i][j];
+                if guess.p.im <= 0.0 || guess.damping().abs() >= 1.5 * LIGHT_DAMPING {
+                    continue;
+                }
+                let Ok(r) = first.solve(u, guess.p, mode) else {
+                    continue;
+                };
+                if r.damping().abs() >= LIGHT_DAMPING {
+                    continue;
+                }
+                let tracked = ss.modes.iter().find(|t| &t.name == mode).unwrap();
+                let zs = fluttersim::stability::damping_ratio(tracked.points[row].eigenvalue);
+                let d = (zs - r.damping()).abs();
+                compared += 1;
+                if d > worst.0 {
+                    worst = (d, format!("{name}: `{mode}` at U = {u}"));
+                }
+                assert!(
+                    d <= DAMPING_ATOL,
+                    "{name}: `{mode}` at U = {u}: state space ζ {zs}, first-order p-k {}",
+                    r.damping()
+                );
+            }
+        }
+        assert!(compared > 0, "{name}: no lightly damped mode compared");
+    }
+    eprintln!("worst damping difference {:.2e} ({})", worst.0, worst.1);
+}
+
+/// The damping check is what refines HA145A (c.g. 45 %): its file's fit has the flutter point
+/// (0.25 % off) but the pitch mode's damping at 160 ft/s 0.0027 off first-order p-k (measured
+/// 2026-12-24); exact at the flutter k it is 0.0003.
+#[test]
+fn the_damping_check_refines_a_fit_whose_flutter_point_is_right() {
+    let unrefined = model_edited("ha145a_cg45", |v| {
+        v["rfa"]["refine"] = serde_json::Value::Bool(false);
+    });
+    let trust = unrefined.case().unwrap().fit(false).unwrap().trust;
+    let a = &trust.attempts[0];
+    assert!(a.speed_error <= FLUTTER_RTOL, "{a:?}");
+    let (_, _, d) = a.worst_damping.clone().unwrap();
+    assert!(d > fluttersim::case::DAMPING_ATOL, "{a:?}");
+    assert_eq!(trust.status, "disagrees");
+    let refined = model("ha145a_cg45")
+        .case()
+        .unwrap()
+        .fit(false)
+        .unwrap()
+        .trust;
+    assert_eq!(refined.status, AGREES, "{:?}", refined.attempts);
+    assert!(refined.chosen > 0);
 }

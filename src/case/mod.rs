@@ -33,9 +33,9 @@ use crate::error::{FitError, StabilityError, StateSpaceError};
 pub mod spec;
 
 use crate::rfa::{Fit, Realization};
-use crate::stability::continuation::{continue_root, TParts};
+use crate::stability::continuation::{continue_root, continue_roots, TParts};
 use crate::stability::damping_ratio;
-use crate::stability::pk::{pk_sweep, PkProblem, PkSweep};
+use crate::stability::pk::{pk_sweep, PkForm, PkProblem, PkSweep};
 use crate::statespace::{Hysteretic, StateSpace};
 use crate::system::AeroelasticSystem;
 use spec::{fit_error_warning, RfaSpec, FIT_ERROR_WARNING};
@@ -45,10 +45,12 @@ use spec::{fit_error_warning, RfaSpec, FIT_ERROR_WARNING};
 pub const SPEED_RTOL: f64 = 0.005;
 /// Largest relative difference of a flutter frequency from p-k's accepted.
 pub const FREQUENCY_RTOL: f64 = 0.005;
-/// Modes compared along the sweep: those with `|ζ|` below this by p-k. Off the neutral
-/// boundary p-k evaluates Q at s = ik instead of s = pb/U, an error of about a fifth of ζ
-/// (module stability::check), so a mode more damped than this is not a test of the fit.
-pub const LIGHT_DAMPING: f64 = 0.005;
+/// Modes compared along the sweep: those with `|ζ|` below this (issue 27: 0.05), by p-k's
+/// first-order form ([`PkForm::FirstOrder`]). p-k's own form evaluates Q at s = ik instead of
+/// s = pb/U, an error of about a fifth of ζ (0.007 at ζ = 0.044 on `hodges_pierce`), so it is
+/// not the reference off the neutral boundary; the first-order form continues Q to s = pb/U and
+/// is exact to O(ζ²) (tests/pk_forms.rs: 6e-5 for |ζ| < 0.2 with Jones' exact aerodynamics).
+pub const LIGHT_DAMPING: f64 = 0.05;
 /// Largest damping-ratio difference accepted for a lightly damped mode along the sweep.
 pub const DAMPING_ATOL: f64 = 0.002;
 /// A refined k range runs to this multiple of the largest p-k flutter reduced frequency.
@@ -69,10 +71,22 @@ fn subsample(speeds: &[f64], n: usize) -> Vec<f64> {
     (0..n).map(|i| speeds[i * last / (n - 1)]).collect()
 }
 
+/// The last refinement's lags run to this multiple of the fitted range's top: a lag above the
+/// last sample shapes the fit there. On `dlm_free_wing` (a table to k = 10, speeds from 10 m/s
+/// where bending2 is at k = 8.6) 11 lags from 0.022 to 22.9 bring the worst damping from 0.016
+/// (8 lags, k_max 2.47) to 0.0010 off first-order p-k; the fit error from 0.7 % to 0.4 %.
+pub const OCTAVE_TOP: f64 = 1.6;
+/// Most lags of the last refinement (n states each).
+pub const OCTAVE_LAGS_MAX: usize = 16;
+
 /// [`Trust::status`] of a linear model that reproduces p-k.
 pub const AGREES: &str = "agrees";
-/// Speeds of the sweep at which the lightly damped modes are compared.
-pub const SWEEP_CHECKS: usize = 12;
+/// Roots compared along the sweep at most: every verification speed while the speeds × modes
+/// stay below this, fewer speeds (evenly spread, the last kept) above it. 12 speeds instead of
+/// all 40 missed `hodges_pierce_jones`'s largest difference (0.0029 at U = 2.1 between two
+/// checked speeds); 400 keeps the check under a third of the verification on the default wing
+/// and covers every speed of a model with up to 10 modes.
+pub const DAMPING_CHECKS: usize = 400;
 /// Secant iterations for a state-space crossing, and its tolerance on U (relative).
 const SECANT_ITERATIONS: usize = 40;
 const SECANT_RTOL: f64 = 1e-10;
@@ -121,8 +135,13 @@ pub struct Attempt {
     /// The fit's largest relative error (its own measure, on its samples).
     pub max_rel_error: f64,
     pub crossings: Vec<CrossingCheck>,
-    /// Largest |Δζ| of a lightly damped mode along the sweep, with its mode and speed.
+    /// Largest |Δζ| of a lightly damped mode along the sweep (against p-k's first-order
+    /// form), with its mode and speed.
     pub worst_damping: Option<(String, f64, f64)>,
+    /// Lightly damped p-k roots that no state-space root could be followed to (mode and
+    /// speed): each makes the attempt disagree.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub damping_unfollowed: Vec<String>,
     /// Largest relative speed and frequency differences over the crossings.
     pub speed_error: f64,
     pub frequency_error: f64,
@@ -142,6 +161,9 @@ pub struct Trust {
     /// The index of the attempt used.
     pub chosen: usize,
     pub warnings: Vec<String>,
+    /// Lightly damped p-k roots whose first-order root was not found, so not compared.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub damping_unchecked: Vec<String>,
 }
 
 impl Trust {
@@ -305,7 +327,7 @@ impl<'a> Case<'a> {
                 }
             }
         }
-        let trust = judge(attempts, self.spec.refine());
+        let trust = judge(attempts, self.spec.refine(), reference.unchecked);
         // The chosen attempt produced a fit (`judge` picks among those; the first always does).
         let Some((mut fit, spec)) = fits.swap_remove(trust.chosen) else {
             unreachable!("judge chooses an attempt that produced a fit")
@@ -331,6 +353,7 @@ fn not_checked(reason: String) -> Trust {
             "the state space was not checked against p-k ({reason}): its flutter speeds may be \
              off by as much as the fit's error"
         )],
+        damping_unchecked: Vec::new(),
     }
 }
 
@@ -340,6 +363,7 @@ fn failed(step: String, e: FitError) -> Attempt {
         max_rel_error: f64::NAN,
         crossings: Vec::new(),
         worst_damping: None,
+        damping_unfollowed: Vec::new(),
         speed_error: f64::INFINITY,
         frequency_error: f64::INFINITY,
         agrees: false,
@@ -349,12 +373,31 @@ fn failed(step: String, e: FitError) -> Attempt {
 
 /// The record, choosing the attempt used: the first that agrees, else the one with the
 /// smallest error (among those that produced a fit), the file's when refinement is off.
-fn judge(attempts: Vec<Attempt>, refine: bool) -> Trust {
+fn judge(attempts: Vec<Attempt>, refine: bool, damping_unchecked: Vec<String>) -> Trust {
     let made = |a: &Attempt| a.failed.is_none();
-    let error = |a: &Attempt| a.speed_error.max(a.frequency_error);
+    // Each difference in units of its tolerance; a root not followed counts as infinite.
+    let error = |a: &Attempt| {
+        let damping = match (&a.worst_damping, a.damping_unfollowed.is_empty()) {
+            (_, false) => f64::INFINITY,
+            (Some(w), true) => w.2 / DAMPING_ATOL,
+            (None, true) => 0.0,
+        };
+        (a.speed_error / SPEED_RTOL)
+            .max(a.frequency_error / FREQUENCY_RTOL)
+            .max(damping)
+    };
+    // Failing agreement: the flutter points first (the smallest damping error among attempts
+    // whose crossings agree), else the smallest error in all.
+    let crossings_agree =
+        |a: &Attempt| made(a) && a.speed_error <= SPEED_RTOL && a.frequency_error <= FREQUENCY_RTOL;
     let chosen = if refine {
         let first_agreeing = attempts.iter().position(|a| made(a) && a.agrees);
         first_agreeing
+            .or_else(|| {
+                (0..attempts.len())
+                    .filter(|&i| crossings_agree(&attempts[i]))
+                    .min_by(|&i, &j| error(&attempts[i]).total_cmp(&error(&attempts[j])))
+            })
             .or_else(|| {
                 (0..attempts.len())
                     .filter(|&i| made(&attempts[i]))
@@ -371,7 +414,7 @@ fn judge(attempts: Vec<Attempt>, refine: bool) -> Trust {
     } else {
         warnings.push(format!(
             "the state space does NOT reproduce p-k: flutter speed {:.3} % and frequency {:.3} % \
-             off (tolerances {:.1} %, {:.1} %){}{}; its flutter speeds and responses are not to \
+             off (tolerances {:.1} %, {:.1} %){}{}{}; its flutter speeds and responses are not to \
              be trusted to better than that (use --method pk for flutter, or set rfa.lags / \
              rfa.k_max / rfa.exact_at)",
             100.0 * a.speed_error,
@@ -380,8 +423,17 @@ fn judge(attempts: Vec<Attempt>, refine: bool) -> Trust {
             100.0 * FREQUENCY_RTOL,
             a.worst_damping
                 .as_ref()
-                .map(|(m, u, d)| format!(", damping of `{m}` at U = {u:.4} off by {d:.4}"))
+                .map(|(m, u, d)| format!(
+                    ", damping of `{m}` at U = {u:.4} off by {d:.4} (tolerance {DAMPING_ATOL})"
+                ))
                 .unwrap_or_default(),
+            match a.damping_unfollowed.as_slice() {
+                [] => String::new(),
+                [one, rest @ ..] => format!(
+                    ", {} lightly damped p-k root(s) with no state-space root near (first: {one})",
+                    rest.len() + 1
+                ),
+            },
             if refine {
                 format!(" after {} refinement(s)", attempts.len() - 1)
             } else {
@@ -390,11 +442,19 @@ fn judge(attempts: Vec<Attempt>, refine: bool) -> Trust {
         ));
         "disagrees".to_string()
     };
+    if let [one, rest @ ..] = damping_unchecked.as_slice() {
+        warnings.push(format!(
+            "the damping of {} lightly damped p-k root(s) was not compared: p-k's first-order \
+             form did not converge there (first: {one})",
+            rest.len() + 1
+        ));
+    }
     Trust {
         status,
         attempts,
         chosen,
         warnings,
+        damping_unchecked,
     }
 }
 
@@ -437,8 +497,53 @@ fn refinements(
             Box::new(|s| s.set_between_knots(3)),
         ));
     }
-    for n in [6, 8].into_iter().filter(|&n| n > base.lags()) {
-        steps.push((format!("{n} lags"), Box::new(move |s| s.set_lags(n))));
+    // Roger's 6 and 8 lags; minimum state's roots by half and then twice (its roots are
+    // shared by all elements: 8 on the DLM plate put torsion's damping 0.0035 off, 12 0.0011).
+    let n_l = base.lags();
+    let more: Vec<usize> = match base.method() {
+        spec::RfaMethod::Roger => vec![6, 8],
+        spec::RfaMethod::MinimumState => vec![n_l + n_l.div_ceil(2), 2 * n_l],
+    };
+    for n in more.into_iter().filter(|&n| n > n_l && n <= spec::MAX_LAGS) {
+        let what = match base.method() {
+            spec::RfaMethod::Roger => "lags",
+            spec::RfaMethod::MinimumState => "roots",
+        };
+        steps.push((format!("{n} {what}"), Box::new(move |s| s.set_lags(n))));
+    }
+    // Over the whole table, whatever k_max the file set: a k range that stops below the
+    // reduced frequencies the modes reach leaves their damping unfitted.
+    let k_whole = system.aero().k_max().unwrap_or(k_table).max(k_table);
+    // Roger's only: minimum state's roots spread so (11 on `dlm_free_wing`) fit to 21 %.
+    if base.method() == spec::RfaMethod::Roger {
+        if let Some(g) = octave_lags(base, system, k_whole) {
+            let label = format!(
+                "{} lags an octave apart ({:.4} .. {:.4}) over k up to {k_whole}{}, from the \
+                 file's settings",
+                g.len(),
+                g[0],
+                g[g.len() - 1],
+                if ks.is_empty() {
+                    ""
+                } else {
+                    ", exact at the flutter k"
+                }
+            );
+            let (from, ks) = (base.clone(), ks.clone());
+            steps.push((
+                label,
+                Box::new(move |s| {
+                    *s = from.clone();
+                    if k_whole > k_table {
+                        s.set_k_max(k_whole)?;
+                    }
+                    if !ks.is_empty() {
+                        s.set_exact_at(ks.clone())?;
+                    }
+                    s.set_gammas(g.clone())
+                }),
+            ));
+        }
     }
     let mut spec = base.clone();
     steps
@@ -450,19 +555,79 @@ fn refinements(
         .collect()
 }
 
+/// Lags an octave apart from the auto rule's lowest until one reaches [`OCTAVE_TOP`] × the
+/// top of the fitted range (at most [`OCTAVE_LAGS_MAX`]); `None` when that is no more than 8
+/// lags (the step before).
+fn octave_lags(base: &RfaSpec, system: &AeroelasticSystem, k_top: f64) -> Option<Vec<f64>> {
+    let (lo, hi) = base.auto_range(system);
+    let lo = lo.min(hi.min(k_top) / spec::AUTO_SPAN);
+    let top = OCTAVE_TOP * k_top;
+    if !(lo > 0.0 && top > lo) {
+        return None;
+    }
+    let n = ((top / lo).log2().ceil() as usize + 1).min(OCTAVE_LAGS_MAX);
+    (n > 8).then(|| (0..n).map(|i| lo * 2f64.powi(i as i32)).collect())
+}
+
 /// p-k's answers on the g-free system, against which fits are measured.
 struct Reference<'s> {
     system: &'s AeroelasticSystem,
     pk: &'s PkSweep,
     problem: PkProblem<'s>,
+    /// The lightly damped roots along the sweep, by p-k's first-order form.
+    damped: Vec<DampingPoint>,
+    /// The lightly damped roots whose first-order root could not be found (not compared).
+    unchecked: Vec<String>,
+}
+
+/// A first-order p-k root along the sweep, with its shape, that the state space must match.
+struct DampingPoint {
+    /// The index of its speed in the sweep.
+    row: usize,
+    mode: String,
+    speed: f64,
+    p: Complex64,
+    shape: Vec<Complex64>,
 }
 
 impl<'s> Reference<'s> {
     fn new(system: &'s AeroelasticSystem, pk: &'s PkSweep) -> Result<Self, StabilityError> {
+        let first = PkProblem::with_form(system, PkForm::FirstOrder)?;
+        let b = system.semichord();
+        let (mut damped, mut unchecked) = (Vec::new(), Vec::new());
+        let n = pk.speeds.len();
+        // Every speed of the sweep, or every `stride`-th where that would be more than
+        // DAMPING_CHECKS roots.
+        let stride = (n * pk.mode_names.len()).div_ceil(DAMPING_CHECKS).max(1);
+        for i in (0..n).rev().step_by(stride) {
+            let u = pk.speeds[i];
+            for (root, mode) in pk.roots[i].iter().zip(&pk.mode_names) {
+                // p-k's ζ is within a fifth of the first-order one: a margin of 1.5.
+                if root.p.im <= 0.0 || root.damping().abs() >= 1.5 * LIGHT_DAMPING {
+                    continue;
+                }
+                match first.solve(u, root.p, mode) {
+                    Ok(r) if r.damping().abs() < LIGHT_DAMPING && r.p.im > 0.0 => {
+                        let shape = first.shape(u, r.p.im * b / u, r.p);
+                        damped.push(DampingPoint {
+                            row: i,
+                            mode: mode.clone(),
+                            speed: u,
+                            p: r.p,
+                            shape,
+                        });
+                    }
+                    Ok(_) => {}
+                    Err(e) => unchecked.push(format!("`{mode}` at U = {u:.4}: {e}")),
+                }
+            }
+        }
         Ok(Self {
             system,
             pk,
             problem: PkProblem::new(system)?,
+            damped,
+            unchecked,
         })
     }
 
@@ -480,14 +645,17 @@ impl<'s> Reference<'s> {
             .fold((0.0, 0.0), |(a, b), (u, w)| {
                 (f64::max(a, u), f64::max(b, w))
             });
-        let worst_damping = self.worst_damping(r);
+        let (worst_damping, damping_unfollowed) = self.worst_damping(r);
+        // A root the state space has not got is a disagreement, not a root skipped.
         let agrees = crossings.iter().all(CrossingCheck::agrees)
-            && worst_damping.as_ref().is_none_or(|w| w.2 <= DAMPING_ATOL);
+            && worst_damping.as_ref().is_none_or(|w| w.2 <= DAMPING_ATOL)
+            && damping_unfollowed.is_empty();
         Attempt {
             step: step.into(),
             max_rel_error: fit.report.max_rel_error,
             crossings,
             worst_damping,
+            damping_unfollowed,
             speed_error,
             frequency_error,
             agrees,
@@ -544,29 +712,33 @@ impl<'s> Reference<'s> {
         out
     }
 
-    /// The largest |Δζ| of a lightly damped mode at [`SWEEP_CHECKS`] speeds of the sweep.
-    fn worst_damping(&self, r: &Realization) -> Option<(String, f64, f64)> {
-        let n = self.pk.speeds.len();
+    /// The largest |Δζ| of a lightly damped mode along the sweep against p-k's first-order
+    /// roots, and the roots the state space could not be followed to (named).
+    fn worst_damping(&self, r: &Realization) -> (Option<(String, f64, f64)>, Vec<String>) {
         let mut worst: Option<(String, f64, f64)> = None;
-        let picks: Vec<usize> = (0..SWEEP_CHECKS.min(n))
-            .map(|i| (i + 1) * (n - 1) / SWEEP_CHECKS.min(n))
-            .collect();
-        for i in picks {
-            let u = self.pk.speeds[i];
-            for (j, root) in self.pk.roots[i].iter().enumerate() {
-                let zp = root.damping();
-                if root.p.im <= 0.0 || zp.abs() >= LIGHT_DAMPING {
-                    continue;
+        let mut unfollowed = Vec::new();
+        for group in self.damped.chunk_by(|a, b| a.row == b.row) {
+            let speed = group[0].speed;
+            let followed = match StateSpace::assemble(self.system, r, None, speed, Hysteretic::Omit)
+            {
+                Ok(ss) => {
+                    let starts: Vec<(Complex64, &[Complex64])> =
+                        group.iter().map(|d| (d.p, &d.shape[..])).collect();
+                    continue_roots(&TParts::new(&ss), &starts)
                 }
-                let Some(l) = self.root(r, u, root.p) else {
+                Err(_) => vec![None; group.len()],
+            };
+            for (d, c) in group.iter().zip(followed) {
+                let Some(c) = c else {
+                    unfollowed.push(format!("`{}` at U = {speed:.4}", d.mode));
                     continue;
                 };
-                let d = (damping_ratio(l) - zp).abs();
-                if worst.as_ref().is_none_or(|w| d > w.2) {
-                    worst = Some((self.pk.mode_names[j].clone(), u, d));
+                let e = (damping_ratio(c.lambda) - damping_ratio(d.p)).abs();
+                if worst.as_ref().is_none_or(|w| e > w.2) {
+                    worst = Some((d.mode.clone(), speed, e));
                 }
             }
         }
-        worst
+        (worst, unfollowed)
     }
 }

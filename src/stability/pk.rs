@@ -189,7 +189,8 @@ impl PkForm {
 /// spline is smooth between knots; 1e-5 keeps round-off (Q ~ 1, ε/h ~ 1e-11) and truncation
 /// (h² Q''' ~ 1e-10) both far below the damping's 1e-4.
 pub const FIRST_ORDER_DK: f64 = 1e-5;
-/// σ̄ iterations of the first-order form before giving up, and its convergence (relative in p).
+/// σ̄ iterations of the first-order form before giving up, and its convergence (the residual
+/// of σ̄ = Re p·b/U, relative to |p|·b/U).
 const FIRST_ORDER_ITERATIONS: usize = 60;
 const FIRST_ORDER_RTOL: f64 = 1e-12;
 
@@ -371,23 +372,32 @@ impl<'a> PkProblem<'a> {
         if self.form != PkForm::FirstOrder {
             return once(guess);
         }
-        // σ̄ = Re p·b/U by fixed point around the frequency matching (it contracts like ζ).
+        // σ̄ = Re p(σ̄)·b/U around the frequency matching: the residual r(σ̄) = Re p·b/U − σ̄
+        // is zeroed by the secant method from the fixed-point step (which alone contracts only
+        // like ζ, and diverges for a heavily damped root at low speed).
         let b_over_u = self.system.semichord() / speed;
-        let mut root = PkRoot { p: guess, k: 0.0 };
+        let at = |sigma: f64, near: Complex64| {
+            self.sigma_bar.set(sigma);
+            once(near).map(|r| (r, r.p.re * b_over_u - sigma))
+        };
+        let mut s0 = guess.re * b_over_u;
+        let (mut r0, mut g0) = at(s0, guess)?;
+        let mut s1 = s0 + g0;
         for _ in 0..FIRST_ORDER_ITERATIONS {
-            self.sigma_bar.set(root.p.re * b_over_u);
-            let next = once(root.p)?;
-            let done = (next.p - root.p).norm() <= FIRST_ORDER_RTOL * next.p.norm();
-            root = next;
-            if done {
-                return Ok(root);
+            let (r1, g1) = at(s1, r0.p)?;
+            if g1.abs() <= FIRST_ORDER_RTOL * r1.p.norm() * b_over_u {
+                return Ok(r1);
             }
+            let secant = s1 - g1 * (s1 - s0) / (g1 - g0);
+            let next = if secant.is_finite() { secant } else { s1 + g1 };
+            (s0, g0, r0) = (s1, g1, r1);
+            s1 = next;
         }
         Err(StabilityError::PkNotConverged {
             mode: mode.into(),
             speed,
             iterations: FIRST_ORDER_ITERATIONS,
-            reduced_frequency: root.k,
+            reduced_frequency: r0.k,
         })
     }
 
