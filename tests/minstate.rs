@@ -90,7 +90,12 @@ fn sixteen_minimum_state_roots_reproduce_golands_flutter_speed() {
     });
     let fit = m.fit_rfa().unwrap();
     assert_eq!(fit.realization.aero_states(), 16);
-    assert_eq!(fit.report.status, "Converged", "{:?}", fit.report.warnings);
+    assert_eq!(
+        fit.report.status,
+        fluttersim::rfa::FitStatus::Converged,
+        "{:?}",
+        fit.report.warnings
+    );
     let (d, f) = first_flutter(&m, &fit, "goland");
     println!(
         "goland: minimum state (16) {:.6} m/s at {:.5} rad/s vs determinant {:.6} at {:.5}; fit \

@@ -75,7 +75,7 @@ fn recovers_known_coefficients_of_a_rectangular_matrix() {
     let f = fit(&samples, &settings).unwrap();
     let diff = max_coefficient_difference(f.realization.as_roger().unwrap(), &truth);
     within("7x3 Roger data: recovered coefficients", diff, RECOVERY_TOL);
-    assert_eq!(f.report.status, "Solved");
+    assert_eq!(f.report.status, fluttersim::rfa::FitStatus::Solved);
 }
 
 proptest! {
@@ -371,7 +371,22 @@ fn close_lags_warn_about_conditioning() {
         f.report.condition_number
     );
     assert!(f.report.condition_number > fluttersim::rfa::CONDITION_WARNING);
-    assert_eq!(f.report.warnings.len(), 1);
+    assert!(
+        f.report
+            .warnings
+            .iter()
+            .any(|w| w.contains("ill-conditioned")),
+        "{:?}",
+        f.report.warnings
+    );
+    // Clarabel ends AlmostSolved on an element of this fit (measured 2026-12-24): a typed
+    // status, and a warning, never silent.
+    assert_eq!(f.report.status, fluttersim::rfa::FitStatus::AlmostSolved);
+    assert!(
+        f.report.warnings.iter().any(|w| w.contains("AlmostSolved")),
+        "{:?}",
+        f.report.warnings
+    );
     let good = m.fit_rfa().unwrap();
     assert!(good.report.condition_number < 1e4);
 }

@@ -11,12 +11,18 @@
 //!    ([`continue_root`]) and its own crossing found by the secant method in U: its speed and
 //!    frequency must be within [`SPEED_RTOL`] and [`FREQUENCY_RTOL`] of p-k's. Along the sweep,
 //!    every lightly damped mode (`|ζ| <` [`LIGHT_DAMPING`]) is compared as well
-//!    ([`DAMPING_ATOL`]).
+//!    ([`DAMPING_ATOL`]) against p-k's first-order form ([`PkForm::FirstOrder`], exact to O(ζ²)
+//!    off the neutral boundary, where p-k's own form is not), at every verification speed (at
+//!    most [`DAMPING_CHECKS`] roots).
 //! 3. If anything disagrees, refined fits are tried in order (each from the one before): exact
 //!    at the p-k flutter reduced frequencies (the table's own interpolant there), a k range
 //!    from the flutter reduced frequencies ([`K_RANGE_FACTOR`]) instead of the table's last
-//!    knot, samples of the interpolant between knots, and 6 then 8 lags. The first that agrees
-//!    is used; if none does, the best is used and the [`Trust`] says so with the numbers.
+//!    knot, samples of the interpolant between knots, 6 then 8 lags (minimum state: 1.5 and 2
+//!    times its roots), and last, from the file's settings, Roger's lags an octave apart over
+//!    the whole table (exact at the flutter k). The first that agrees is used; if none does,
+//!    the one whose crossings agree with the smallest damping error (else the smallest error
+//!    of all, each in units of its tolerance) is used and the [`Trust`] says so with the
+//!    numbers.
 //!
 //! Everything tried is in the [`Trust`] record that the binaries print and write to JSON. A
 //! fit with `rfa.refine = false` is verified but never changed.

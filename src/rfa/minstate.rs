@@ -41,8 +41,8 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use super::{
-    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, LagForm, LagOptimization,
-    Lags, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, FitStatus, LagForm,
+    LagOptimization, Lags, Samples,
 };
 use crate::error::FitError;
 
@@ -783,12 +783,11 @@ fn report(
     }
     FitReport {
         method: "minimum_state".into(),
-        status: if warnings.is_empty() {
-            "Converged"
+        status: if converged {
+            FitStatus::Converged
         } else {
-            "MaxIterations"
-        }
-        .into(),
+            FitStatus::MaxIterations
+        },
         iterations: iterations as u32,
         max_rel_error: e.max_rel_error,
         rms_error: e.rms_error,

@@ -367,13 +367,33 @@ pub struct LagOptimization {
     pub evaluations: usize,
 }
 
+/// How a fit's solver ended (serialized as its name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum FitStatus {
+    /// Clarabel solved every element to its full tolerances.
+    Solved,
+    /// Clarabel stopped within its reduced tolerances on at least one element (warned).
+    AlmostSolved,
+    /// The minimum-state iteration converged.
+    Converged,
+    /// The minimum-state iteration stopped at its budget (warned).
+    MaxIterations,
+}
+
+impl std::fmt::Display for FitStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Debug::fmt(self, f)
+    }
+}
+
 /// What a fit reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FitReport {
     /// Which form: `roger` or `minimum_state`.
     pub method: String,
-    /// Clarabel's status (the worst over elements; `Solved` when all solved).
-    pub status: String,
+    /// Clarabel's status (the worst over elements; `Solved` when all solved), or the
+    /// minimum-state iteration's.
+    pub status: FitStatus,
     /// Interior-point iterations, the most over elements.
     pub iterations: u32,
     /// Largest [`ElementError::max_rel_error`].

@@ -38,9 +38,12 @@ use serde::Serialize;
 use crate::error::FitError;
 
 use super::{
-    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, LagForm, LagOptimization,
-    Lags, Realization, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, FitStatus, LagForm,
+    LagOptimization, Lags, Realization, Samples,
 };
+
+/// `Problem::fit_all`'s result: the fit, the worst status, the elements almost solved, the iterations.
+type ElementFits = (RationalApprox, FitStatus, Vec<(usize, usize)>, u32);
 
 /// Largest accepted design-matrix condition number before a warning is added to the report
 /// (after column scaling). The seed's lag rule gives about 2e2 and optimized lags about 2e3;
@@ -344,18 +347,24 @@ impl Problem<'_> {
     }
 
     /// Fits every element with the given lags; `Err` if an element does not solve.
-    fn fit_all(&self, gammas: &[f64]) -> Result<(RationalApprox, String, u32), FitError> {
+    /// Returns the fit, the worst status, the elements Clarabel only almost solved and the
+    /// most iterations.
+    fn fit_all(&self, gammas: &[f64]) -> Result<ElementFits, FitError> {
         let (rows, cols) = self.samples.shape();
         let nc = gammas.len() + 3;
         let mut coefficients = vec![DMatrix::<f64>::zeros(rows, cols); nc];
         let mut iterations = 0;
-        let mut status = SolverStatus::Solved;
+        let mut status = FitStatus::Solved;
+        let mut almost = Vec::new();
         for r in 0..rows {
             for c in 0..cols {
                 let e = self.solve_element(gammas, r, c)?;
                 match e.status {
                     SolverStatus::Solved => {}
-                    SolverStatus::AlmostSolved => status = SolverStatus::AlmostSolved,
+                    SolverStatus::AlmostSolved => {
+                        status = FitStatus::AlmostSolved;
+                        almost.push((r, c));
+                    }
                     other => {
                         return Err(FitError::NotSolved {
                             row: r,
@@ -379,7 +388,8 @@ impl Problem<'_> {
                 gammas: gammas.to_vec(),
                 coefficients,
             },
-            format!("{status:?}"),
+            status,
+            almost,
             iterations,
         ))
     }
@@ -452,7 +462,7 @@ impl Problem<'_> {
 /// let f = fit(&samples, &FitSettings { lags: Lags::Given(vec![0.2]), ..FitSettings::default() }).unwrap();
 /// let a = f.realization.as_roger().unwrap();
 /// assert!((a.a(0)[(0, 0)] - 2.0).abs() < 1e-9 && (a.a(3)[(0, 0)] - 3.0).abs() < 1e-9);
-/// assert_eq!(f.report.status, "Solved");
+/// assert_eq!(f.report.status, fluttersim::rfa::FitStatus::Solved);
 /// ```
 pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     let gammas = checked_lags(samples, settings)?;
@@ -470,7 +480,7 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     } else {
         (gammas, None)
     };
-    let (approx, status, iterations) = problem.fit_all(&gammas)?;
+    let (approx, status, almost, iterations) = problem.fit_all(&gammas)?;
     let FitErrors {
         elements,
         rms_error,
@@ -480,6 +490,15 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     } = FitErrors::of(samples, |k| approx.eval(k));
     let condition_number = problem.condition_number(&gammas);
     let mut warnings = Vec::new();
+    if let [first, ..] = almost.as_slice() {
+        warnings.push(format!(
+            "Clarabel stopped at AlmostSolved (its reduced tolerances) on {} element(s), first \
+             ({}, {}): the fit's constraints hold only to those tolerances",
+            almost.len(),
+            first.0,
+            first.1
+        ));
+    }
     if condition_number > CONDITION_WARNING {
         warnings.push(format!(
             "the design matrix is ill-conditioned (condition number {condition_number:.2e} > \
@@ -670,7 +689,7 @@ fn optimized_lags(
 }
 
 fn objective_of(problem: &Problem, gammas: &[f64]) -> Result<f64, FitError> {
-    let (approx, _, _) = problem.fit_all(gammas)?;
+    let (approx, _, _, _) = problem.fit_all(gammas)?;
     Ok(problem.objective(&approx))
 }
 
