@@ -314,6 +314,12 @@ pub enum LogError {
     /// Drawing a plot failed.
     #[error("cannot draw the plot {path}: {message}")]
     Plot { path: PathBuf, message: String },
+    /// `--plot-outputs` names a channel the model does not have.
+    #[error(
+        "--plot-outputs: no output or load `{name}` in this model: expected `physical`, \
+         `modal` or one of {available}"
+    )]
+    UnknownPlotChannel { name: String, available: String },
     /// A channel's schema or message cannot be written as Foxglove reads it.
     #[error("channel {topic}: {problem}")]
     Schema { topic: String, problem: String },

@@ -145,7 +145,11 @@ fn peaks_are_resonances_phases_unwrap_and_outputs_are_all_or_nothing() {
         plot.contains("|h/plunge_force| (m/(N/m))"),
         "units on the plot"
     );
-    assert!(plot.contains("(deg, unwrapped)"));
+    assert!(
+        plot.contains("(deg, wrapped)"),
+        "phases within ±180° by default"
+    );
+    assert!(plot.contains("frequency (Hz)"));
     // All or nothing.
     for f in [&mcap, &csv, &svg] {
         std::fs::remove_file(f).unwrap();

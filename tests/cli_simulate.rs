@@ -646,7 +646,7 @@ fn time_plot_shows_the_gust_a_legend_and_a_log_scale() {
     // plotters writes each text on a line of its own.
     let first_panel = gust.find("\ngust w (m/s)\n").expect("a gust panel");
     assert!(first_panel < gust.find("\nh (m)\n").expect("an h panel"));
-    assert!(gust.contains("h: predicted envelope ±A e^(σt), σ = 1.3466"));
+    assert!(gust.contains("envelope ±A e^(σt)") && gust.contains("σ = 1.3466"));
     assert!(
         !gust.contains("\n-0\n") && !gust.contains("\n-0.0\n") && !gust.contains("\n-0.00\n"),
         "a -0 tick"
@@ -655,6 +655,6 @@ fn time_plot_shows_the_gust_a_legend_and_a_log_scale() {
     assert!(!impulse.contains("gust w"));
     assert!(impulse.contains("\nh\n"), "a legend for one series");
     let log = svg(&["--plot-scale", "log"], "log.svg");
-    assert!(log.contains("log10 |h (m)|") && log.contains("predicted envelope A e^(σt)"));
+    assert!(log.contains("log10 |h (m)|") && log.contains("envelope A e^(σt)"));
     let _ = std::fs::remove_dir_all(&d);
 }

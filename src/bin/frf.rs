@@ -58,9 +58,14 @@ struct Args {
     /// h/M, theta/F, theta/M), exact and RFA.
     #[arg(long)]
     csv: Option<PathBuf>,
-    /// Magnitude and phase plots of the four FRFs, exact and RFA overlaid (SVG).
+    /// Magnitude and phase plots of the FRFs against frequency in Hz, exact and RFA overlaid
+    /// (SVG; magnitude log–log, phase within ±180°).
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Draw the phases of --plot unwrapped along the frequency (no 360° jumps) instead of
+    /// within ±180°.
+    #[arg(long)]
+    unwrap_phase: bool,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -115,6 +120,10 @@ fn run(args: Args) -> anyhow::Result<()> {
     let units: Vec<String> = pairs
         .iter()
         .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
+        .collect();
+    let plot_units: Vec<bool> = pairs
+        .iter()
+        .map(|(_, r, _)| !io.outputs()[*r].unit.is_empty())
         .collect();
     let (rows, cols, pairs) = compact(pairs);
     let exact: Vec<_> = omegas
@@ -181,8 +190,26 @@ fn run(args: Args) -> anyhow::Result<()> {
             fit.realization.n_lags()
         );
         let tmp = outputs.stage(path)?;
-        plot::frf_plot(&tmp, &title, &omegas, &pairs, &units, &exact, &rfa)
-            .with_context(|| format!("drawing {}", path.display()))?;
+        // The physical outputs (with a unit) first, the modal coordinates after them.
+        let mut order: Vec<usize> = (0..pairs.len()).collect();
+        order.sort_by_key(|&i| !plot_units[i]);
+        let shown: Vec<_> = order.iter().map(|&i| pairs[i].clone()).collect();
+        let shown_units: Vec<String> = order.iter().map(|&i| units[i].clone()).collect();
+        plot::frf_plot(
+            &tmp,
+            &title,
+            &omegas,
+            &shown,
+            &shown_units,
+            &exact,
+            &rfa,
+            if args.unwrap_phase {
+                plot::PhaseDisplay::Unwrapped
+            } else {
+                plot::PhaseDisplay::Wrapped
+            },
+        )
+        .with_context(|| format!("drawing {}", path.display()))?;
     }
     outputs.commit()?;
     for w in fit.report.warnings.iter().chain(&fitted.trust.warnings) {

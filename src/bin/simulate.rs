@@ -10,7 +10,6 @@ use anyhow::{anyhow, Context};
 use clap::{Parser, ValueEnum};
 
 use fluttersim::job::{self, InputKind, JobSettings};
-use fluttersim::plot::Panel;
 use fluttersim::sim::{Gust, Integrator, MAX_SAMPLES};
 use fluttersim::turbulence::{Spectrum, DEFAULT_SCALE_LENGTH_M};
 use fluttersim::{plot, Model};
@@ -111,9 +110,16 @@ struct Args {
     /// MCAP output (default `logs/<model>_<speed>_<input>.mcap`, e.g. logs/wind_tunnel_wing_25_impulse-plunge.mcap).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Also draw h, θ, lift and moment against time with the predicted envelope (SVG).
+    /// Also draw the response against time (SVG): the physical outputs (a section's h, θ, lift
+    /// and moment; a wing's tip deflection and twist, root bending moment and torque) with the
+    /// critical mode's predicted envelope.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// The channels of --plot, comma-separated: `physical` (the default), `modal` (the modal
+    /// amplitudes, the envelope around the critical mode's) or output and load names (e.g.
+    /// `tip_twist,lift`).
+    #[arg(long, default_value = "physical")]
+    plot_outputs: String,
     /// The responses of --plot: linear, or log (log10 |y|, where the envelope of a growing
     /// mode is a straight line and its first periods are visible).
     #[arg(long, value_enum, default_value_t = PlotScaleArg::Linear)]
@@ -467,13 +473,25 @@ fn draw_plot(
         report.predicted_growth_rate,
         units.rate()
     );
+    let system = model.system();
+    let panels = plot::time_panels(
+        system.io(),
+        system.structure().names(),
+        &report.history_names,
+        &plot::parse_plot_outputs(&args.plot_outputs),
+        &report.critical_mode.name,
+        Some((job::GUST_COLUMN, units.speed())),
+    )?;
     Ok(plot::time_plot(
         tmp,
         &title,
         &format!("t ({})", units.time()),
-        &time_panels(model, &report.history_names),
+        &panels,
         &report.history,
-        report.predicted_growth_rate,
+        plot::Critical {
+            name: &report.critical_mode.name,
+            sigma: report.predicted_growth_rate,
+        },
         match args.plot_scale {
             PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
             PlotScaleArg::Log => plot::AmplitudeScale::Log,
@@ -577,74 +595,6 @@ fn text_report(
         writeln!(t, "log        not written: an output failed (below)")?;
     }
     Ok(t)
-}
-
-/// The panels of the time plot: each displacement output and each load on its own panel for a
-/// small model (a section: h, θ, lift, moment), all displacements on one and all loads on
-/// another for a larger one.
-fn time_panels(model: &Model, names: &[String]) -> Vec<Panel> {
-    let io = model.system().io();
-    let no = io.outputs().len();
-    let label = |s: &fluttersim::system::Signal| {
-        if s.unit.is_empty() {
-            s.name.clone()
-        } else {
-            format!("{} ({})", s.name, s.unit)
-        }
-    };
-    let loads: Vec<(String, usize)> = io
-        .loads()
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.name.clone(), 1 + 2 * no + i))
-        .collect();
-    let mut panels: Vec<Panel> = if no + loads.len() <= 6 {
-        io.outputs()
-            .iter()
-            .enumerate()
-            .map(|(i, s)| Panel {
-                label: label(s),
-                series: vec![(s.name.clone(), 1 + i)],
-                envelope: true,
-            })
-            .chain(io.loads().iter().zip(&loads).map(|(s, l)| Panel {
-                label: label(s),
-                series: vec![l.clone()],
-                envelope: true,
-            }))
-            .collect()
-    } else {
-        vec![
-            Panel {
-                label: "displacement outputs".into(),
-                series: io
-                    .outputs()
-                    .iter()
-                    .enumerate()
-                    .map(|(i, s)| (s.name.clone(), 1 + i))
-                    .collect(),
-                envelope: true,
-            },
-            Panel {
-                label: "loads".into(),
-                series: loads,
-                envelope: true,
-            },
-        ]
-    };
-    // The input first, on its own axis: what the structure responds to.
-    if let Some(col) = names.iter().position(|n| n == job::GUST_COLUMN) {
-        let unit = model.system().units().speed();
-        panels.insert(
-            0,
-            Panel {
-                label: format!("gust w ({unit})"),
-                series: vec![("gust w".into(), 1 + col)],
-                envelope: false,
-            },
-        );
-    }
-    panels
 }
 
 /// The turbulence lines: the spectrum, the RMS's uncertainty over the `distance` flown and each

@@ -132,6 +132,10 @@ struct Args {
     /// g = 2 Re p / Im p, < 0 stable).
     #[arg(long, value_enum, default_value_t = DampingArg::Zeta)]
     damping: DampingArg,
+    /// Draw every mode on the V-f plot (by default only the modes within 1.5 × the highest
+    /// frequency a crossing mode reaches, when there is a crossing: docs/plots.md).
+    #[arg(long)]
+    plot_all_modes: bool,
     /// Air density (model units) instead of the model's.
     #[arg(long)]
     density: Option<f64>,
@@ -395,6 +399,9 @@ fn check_options(args: &Args) -> anyhow::Result<()> {
     }
     if args.damping != DampingArg::Zeta && args.plot.is_none() {
         return Err(anyhow!("--damping applies to --plot only"));
+    }
+    if args.plot_all_modes && args.plot.is_none() {
+        return Err(anyhow!("--plot-all-modes applies to --plot only"));
     }
     if args.pk_form != PkFormArg::Complex && args.method != Method::Pk {
         return Err(anyhow!("--pk-form applies to --method pk only"));
@@ -741,6 +748,7 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
                     g_limit: args.g_limit,
                     speed_label: format!("speed ({})", system.units().speed()),
                     dive_speed: model.dive_speed(),
+                    all_modes: args.plot_all_modes,
                 },
             )
             .with_context(|| format!("drawing {}", path.display()))?;

@@ -603,6 +603,7 @@ pub(crate) fn write_outputs(
                 g_limit: None,
                 speed_label: format!("velocity of the point ({})", system.units().speed()),
                 dive_speed: model.dive_speed(),
+                all_modes: args.plot_all_modes,
             },
         )
         .with_context(|| format!("drawing {}", path.display()))?;
