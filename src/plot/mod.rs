@@ -459,7 +459,7 @@ pub fn vg_plot(
             let mut chart = ChartBuilder::on(area)
                 .caption(title, ("sans-serif", 20))
                 .margin(12)
-                .x_label_area_size(40)
+                .x_label_area_size(48)
                 .y_label_area_size(70)
                 .build_cartesian_2d(u0..u1, y0..y1)
                 .map_err(|e| plot_err(path, e))?;
@@ -651,7 +651,9 @@ fn draw_flutter_and_divergence(
                     + Text::new(
                         padded(&format!("divergence {:.4}", d.speed), at),
                         (0, 6),
-                        TextStyle::from(("sans-serif", 13).into_font().color(&RED))
+                        ("sans-serif", 13)
+                            .into_font()
+                            .color(&RED)
                             .pos(beside(at, VPos::Top)),
                     ),
             ))
@@ -787,7 +789,7 @@ pub fn time_plot(
             };
             let mut chart = ChartBuilder::on(&plot_area)
                 .margin(8)
-                .x_label_area_size(34)
+                .x_label_area_size(46)
                 .y_label_area_size(80)
                 .build_cartesian_2d(t0..t1, y0..y1)
                 .map_err(|e| plot_err(path, e))?;
@@ -942,7 +944,7 @@ pub fn frf_plot(
                     ("sans-serif", 14),
                 )
                 .margin(6)
-                .x_label_area_size(32)
+                .x_label_area_size(44)
                 .y_label_area_size(70)
                 .build_cartesian_2d((f0..f1).log_scale(), (lo * 0.8..hi * 1.25).log_scale())
                 .map_err(|e| plot_err(path, e))?;
@@ -1011,7 +1013,7 @@ pub fn frf_plot(
                     ("sans-serif", 14),
                 )
                 .margin(6)
-                .x_label_area_size(32)
+                .x_label_area_size(44)
                 .y_label_area_size(60)
                 .build_cartesian_2d((f0..f1).log_scale(), p0..p1)
                 .map_err(|e| plot_err(path, e))?;
@@ -1100,7 +1102,7 @@ pub fn curves_plot(
                 .chain(panel.markers.iter().map(|m| m.1))
                 .filter(|y| shown(*y, log_y));
             let mut chart = ChartBuilder::on(&plot_area);
-            chart.margin(8).x_label_area_size(34).y_label_area_size(80);
+            chart.margin(8).x_label_area_size(46).y_label_area_size(80);
             macro_rules! draw {
                 ($chart:expr, $xf:expr, $yf:expr) => {{
                     let mut chart = $chart.map_err(|e| plot_err(path, e))?;

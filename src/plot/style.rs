@@ -76,10 +76,10 @@ pub const LEGEND_ROW_PX: u32 = 16;
 pub const LEGEND_PAD_PX: u32 = 6;
 /// Length of a legend's line sample and the gap after it (px).
 pub const LEGEND_SAMPLE_PX: u32 = 30;
-/// Upper bound of the advance of one character of the legend font, in em: DejaVu Sans
-/// (Chromium's sans-serif on Debian) advances 0.61–0.64 em for lowercase letters and digits,
-/// 0.97 for "m", 0.28 for "i"; measured over this crate's labels the widest average was
-/// 0.60 em (`tests/plots/check_plots.sh` fails if a label leaves its box).
+/// Upper bound of the average advance of a character of the legend font, in em: measured in
+/// Chromium on Debian (sans-serif = DejaVu Sans) over every legend label of the plots
+/// `tests/plots/check_plots.sh` draws, the widest average was 0.603 em ("moment", 2026-12-24);
+/// that check fails if a label leaves its box.
 pub const CHAR_EM: f64 = 0.66;
 
 /// How many entries a legend of `entries` rows shows in a box of `height_px` (the rest are
