@@ -187,7 +187,8 @@ fn the_goland_vf_plot_is_in_hz_and_shows_the_modes_that_flutter() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// `simulate --plot-outputs` with a name the model lacks fails before anything is written;
+/// `simulate --plot-outputs` with a name the model lacks fails before the run, and nothing is
+/// written;
 /// a good list draws those channels.
 #[test]
 fn simulate_plot_outputs_end_to_end() {
@@ -231,6 +232,7 @@ fn simulate_plot_outputs_end_to_end() {
         err.contains("tip_deflexion") && err.contains("tip_deflection"),
         "{err}"
     );
+    assert!(!err.contains("drawing"), "refused before the run: {err}");
     assert!(!svg.exists() && !mcap.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&d);
 }

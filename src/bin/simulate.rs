@@ -281,6 +281,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..settings
     };
     let plot_tmp = args.plot.as_ref().map(|p| outputs.stage(p)).transpose()?;
+    if args.plot.is_some() {
+        check_plot_outputs(&args, &model)?;
+    }
     let controller = match &args.controller {
         Some(path) => {
             let name = path.display().to_string();
@@ -454,6 +457,26 @@ fn progress_bar(samples: f64) -> Option<indicatif::ProgressBar> {
         );
         bar
     })
+}
+
+/// `--plot-outputs`: a name the model lacks fails before the run, not after it.
+fn check_plot_outputs(args: &Args, model: &Model) -> anyhow::Result<()> {
+    let system = model.system();
+    let names: Vec<String> = system
+        .io()
+        .all_outputs(system.units())
+        .into_iter()
+        .map(|s| s.name)
+        .collect();
+    plot::time_panels(
+        system.io(),
+        system.structure().names(),
+        &names,
+        &plot::parse_plot_outputs(&args.plot_outputs),
+        "",
+        None,
+    )?;
+    Ok(())
 }
 
 /// `--plot`: the response's history, drawn to `tmp`.
