@@ -5,7 +5,8 @@
 # text metrics: a text outside the figure, a legend larger than its column or a label leaving
 # its legend, a figure that leaves its canvas blank fail it. Then the check's own test: main's
 # Goland simulate plot before issue 34 (tests/plots/fixtures/goland_simulate_main.svg, its
-# texts and boxes with the curves stripped) must fail it.
+# texts and boxes with the curves stripped) and a hand-made plot with a legend taller than its
+# column (tests/plots/fixtures/broken_legend.svg) must fail it.
 #
 #   tests/plots/check_plots.sh [OUTDIR]
 #
@@ -59,6 +60,17 @@ fi
 grep -q "outside the viewBox" "$OUT/fixture.txt" || { cat "$OUT/fixture.txt"; exit 1; }
 head -3 "$OUT/fixture.txt"
 echo "   (failed, as it should)"
+# And a plot of ours gone wrong (fixtures/broken_legend.svg, written by hand): a legend taller
+# than its column, a label leaving its box.
+if NODE_PATH="$DRIVER/node_modules" node tests/plots/check_plots.js \
+  tests/plots/fixtures/broken_legend.svg > "$OUT/broken.txt"; then
+  cat "$OUT/broken.txt"
+  echo "the layout check passed a legend larger than its column" >&2
+  exit 1
+fi
+grep -q "larger than its column" "$OUT/broken.txt" && grep -q "leaves its box" "$OUT/broken.txt" \
+  || { cat "$OUT/broken.txt"; exit 1; }
+echo "   tests/plots/fixtures/broken_legend.svg failed, as it should"
 
 if [ -n "${DOCS_IMG:-}" ]; then
   echo "== PNGs for docs/plots.md in $DOCS_IMG"
