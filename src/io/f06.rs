@@ -19,6 +19,8 @@
 
 use std::fmt::Write as _;
 
+use num_complex::Complex64;
+
 use crate::stability::ModeTable;
 
 /// The flight condition printed in each table's heading.
@@ -55,9 +57,9 @@ pub fn nastran_g(re: f64, im: f64) -> f64 {
     }
 }
 
-/// The sweep as FLUTTER SUMMARY tables, preceded by a title block naming the points.
-pub fn flutter_summary(table: &ModeTable, model: &str, condition: &F06Condition) -> String {
-    let mut s = String::new();
+/// The title block: what wrote the file, the layout and the method that computed it, and the
+/// mode of each point.
+fn title(s: &mut String, model: &str, layout: &str, computed_by: &str, names: &[String]) {
     let _ = writeln!(
         s,
         "1    fluttersim {} flutter summary of {model}",
@@ -65,44 +67,80 @@ pub fn flutter_summary(table: &ModeTable, model: &str, condition: &F06Condition)
     );
     let _ = writeln!(
         s,
-        "     (Nastran SOL 145 FLUTTER SUMMARY layout, method PK)"
+        "     (Nastran SOL 145 FLUTTER SUMMARY layout, method {layout}; computed by {computed_by})"
     );
-    for (j, name) in table.names.iter().enumerate() {
+    for (j, name) in names.iter().enumerate() {
         let _ = writeln!(s, "     POINT {:>4} = mode {name}", j + 1);
     }
-    for (j, _) in table.names.iter().enumerate() {
-        let _ = writeln!(s, "1{:>118}", "SUBCASE 1");
-        let _ = writeln!(s, "0{:>63}", "FLUTTER  SUMMARY");
-        let _ = writeln!(
-            s,
-            "                         CONFIGURATION = AEROSG2D     XY-SYMMETRY = ASYMMETRIC     \
-             XZ-SYMMETRY = ASYMMETRIC"
-        );
-        let _ = writeln!(
-            s,
-            "                         POINT = {:>4}     MACH NUMBER = {:.4}     DENSITY RATIO = {}     METHOD = PK",
+}
+
+/// A point's page header down to its column titles: `point` is the POINT line after the
+/// indent, `blank_lines` the empty lines Nastran leaves before the columns.
+fn point_header(s: &mut String, point: &str, blank_lines: usize, columns: &str) {
+    let _ = writeln!(s, "1{:>118}", "SUBCASE 1");
+    let _ = writeln!(s, "0{:>63}", "FLUTTER  SUMMARY");
+    let _ = writeln!(
+        s,
+        "                         CONFIGURATION = AEROSG2D     XY-SYMMETRY = ASYMMETRIC     \
+         XZ-SYMMETRY = ASYMMETRIC"
+    );
+    let _ = writeln!(s, "                         {point}");
+    for _ in 0..blank_lines {
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "{columns}");
+}
+
+/// KFREQ and 1./KFREQ of root p at speed v (1./KFREQ = 0 for a static root).
+fn kfreq(p: Complex64, v: f64, semichord: f64) -> (f64, f64) {
+    let k = p.im.abs() * semichord / v;
+    (k, if k > 0.0 { 1.0 / k } else { 0.0 })
+}
+
+/// The damping, frequency (Hz) and complex eigenvalue columns of root p.
+fn root_columns(p: Complex64) -> String {
+    format!(
+        "{}  {}  {}  {}",
+        e7(nastran_g(p.re, p.im)),
+        e7(p.im.abs() / std::f64::consts::TAU),
+        e7(p.re),
+        e7(p.im)
+    )
+}
+
+/// The sweep as FLUTTER SUMMARY tables, preceded by a title block naming the points.
+/// `computed_by` names the method that made `table` (`p-k`, `the state-space sweep`): the
+/// layout and its METHOD field are PK's whatever it is, so that readers of PK files read it.
+pub fn flutter_summary(
+    table: &ModeTable,
+    model: &str,
+    computed_by: &str,
+    condition: &F06Condition,
+) -> String {
+    let mut s = String::new();
+    title(&mut s, model, "PK", computed_by, &table.names);
+    for j in 0..table.names.len() {
+        let point = format!(
+            "POINT = {:>4}     MACH NUMBER = {:.4}     DENSITY RATIO = {}     METHOD = PK",
             j + 1,
             condition.mach,
             e7(condition.density_ratio)
         );
-        let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "        KFREQ            1./KFREQ       VELOCITY          DAMPING       FREQUENCY          COMPLEX   EIGENVALUE"
+        point_header(
+            &mut s,
+            &point,
+            1,
+            "        KFREQ            1./KFREQ       VELOCITY          DAMPING       FREQUENCY          COMPLEX   EIGENVALUE",
         );
         for (i, &v) in table.speeds.iter().enumerate() {
             let p = table.eigenvalues[i][j];
-            let k = p.im.abs() * condition.semichord / v;
-            let inv = if k > 0.0 { 1.0 / k } else { 0.0 };
+            let (k, inv) = kfreq(p, v, condition.semichord);
             let _ = writeln!(
                 s,
-                "     {k:>8.4}        {}  {}  {}  {}  {}  {}",
+                "     {k:>8.4}        {}  {}  {}",
                 e7(inv),
                 e7(v),
-                e7(nastran_g(p.re, p.im)),
-                e7(p.im.abs() / std::f64::consts::TAU),
-                e7(p.re),
-                e7(p.im)
+                root_columns(p)
             );
         }
         let _ = writeln!(s);
@@ -127,57 +165,37 @@ pub struct MatchedCondition {
 pub fn flutter_summary_matched(
     table: &ModeTable,
     model: &str,
+    computed_by: &str,
     condition: &MatchedCondition,
 ) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "1    fluttersim {} flutter summary of {model}",
-        crate::files::VERSION
+    title(
+        &mut s,
+        model,
+        "PKNL: matched points",
+        computed_by,
+        &table.names,
     );
-    let _ = writeln!(
-        s,
-        "     (Nastran SOL 145 FLUTTER SUMMARY layout, method PKNL: matched points)"
-    );
-    for (j, name) in table.names.iter().enumerate() {
-        let _ = writeln!(s, "     POINT {:>4} = mode {name}", j + 1);
-    }
-    for (j, _) in table.names.iter().enumerate() {
-        let _ = writeln!(s, "1{:>118}", "SUBCASE 1");
-        let _ = writeln!(s, "0{:>63}", "FLUTTER  SUMMARY");
-        let _ = writeln!(
-            s,
-            "                         CONFIGURATION = AEROSG2D     XY-SYMMETRY = ASYMMETRIC     \
-             XZ-SYMMETRY = ASYMMETRIC"
-        );
-        let _ = writeln!(
-            s,
-            "                         POINT = {:>4}     METHOD = PKNL",
-            j + 1
-        );
-        let _ = writeln!(s);
-        let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "        KFREQ            1./KFREQ       DENSITY         MACH NO.         VELOCITY          DAMPING       FREQUENCY          COMPLEX   EIGENVALUE"
+    for j in 0..table.names.len() {
+        point_header(
+            &mut s,
+            &format!("POINT = {:>4}     METHOD = PKNL", j + 1),
+            2,
+            "        KFREQ            1./KFREQ       DENSITY         MACH NO.         VELOCITY          DAMPING       FREQUENCY          COMPLEX   EIGENVALUE",
         );
         for (i, &v) in table.speeds.iter().enumerate() {
             let p = table.eigenvalues[i][j];
-            let k = p.im.abs() * condition.semichord / v;
-            let inv = if k > 0.0 { 1.0 / k } else { 0.0 };
+            let (k, inv) = kfreq(p, v, condition.semichord);
             let rho = condition.densities.get(i).copied().unwrap_or(f64::NAN);
             let mach = condition.machs.get(i).copied().unwrap_or(f64::NAN);
             let _ = writeln!(
                 s,
-                "     {k:>8.4}        {}  {}  {}  {}  {}  {}  {}  {}",
+                "     {k:>8.4}        {}  {}  {}  {}  {}",
                 e7(inv),
                 e7(rho),
                 e7(mach),
                 e7(v),
-                e7(nastran_g(p.re, p.im)),
-                e7(p.im.abs() / std::f64::consts::TAU),
-                e7(p.re),
-                e7(p.im)
+                root_columns(p)
             );
         }
         let _ = writeln!(s);
@@ -205,7 +223,8 @@ mod tests {
             mach: 0.0,
             density_ratio: 1.0,
         };
-        let text = flutter_summary(&table, "m", &c);
+        let text = flutter_summary(&table, "m", "p-k (complex form)", &c);
+        assert!(text.contains("method PK; computed by p-k (complex form)"));
         assert_eq!(text.matches("FLUTTER  SUMMARY").count(), 2);
         let rows: Vec<Vec<f64>> = text
             .lines()
@@ -228,6 +247,7 @@ mod tests {
         let matched = flutter_summary_matched(
             &table,
             "m",
+            "p-k",
             &MatchedCondition {
                 semichord: 0.5,
                 densities: vec![1.225, 0.9],

@@ -83,6 +83,17 @@ enum Method {
     Determinant,
 }
 
+impl Args {
+    /// What computed the sweep, for the F06's title block.
+    fn computed_by(&self) -> String {
+        match self.method {
+            Method::Statespace => "the RFA state-space sweep".into(),
+            Method::Pk => format!("p-k ({} form)", self.pk_form.form().name()),
+            Method::Determinant => "the flutter determinant".into(),
+        }
+    }
+}
+
 impl Method {
     fn name(self) -> &'static str {
         match self {
@@ -763,7 +774,7 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
             let tmp = outputs.stage(path)?;
             log::write_atomically(
                 &tmp,
-                flutter_summary(table, model.name(), &condition).as_bytes(),
+                flutter_summary(table, model.name(), &args.computed_by(), &condition).as_bytes(),
             )
             .with_context(|| format!("writing the flutter summary {}", path.display()))?;
         }

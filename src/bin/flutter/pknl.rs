@@ -617,7 +617,16 @@ pub(crate) fn write_outputs(
         let tmp = outputs.stage(path)?;
         log::write_atomically(
             &tmp,
-            flutter_summary_matched(table, model.name(), &condition).as_bytes(),
+            flutter_summary_matched(
+                table,
+                model.name(),
+                &format!(
+                    "p-k ({} form) at matched points",
+                    args.pk_form.form().name()
+                ),
+                &condition,
+            )
+            .as_bytes(),
         )
         .with_context(|| format!("writing the flutter summary {}", path.display()))?;
     }
