@@ -169,8 +169,24 @@ fn vg_csv_plot_and_mcap_outputs() {
     );
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("speed,mode,frequency,damping,g,re,im"));
+    assert_eq!(
+        lines.next(),
+        Some("speed,mode,frequency_hz,frequency_rad_s,zeta,g,re,im")
+    );
     let rows: Vec<&str> = lines.collect();
+    // Nastran's g = 2 Re p / Im p (negative when stable) beside ζ, Hz beside rad/s.
+    for row in &rows {
+        let f: Vec<f64> = row.split(',').skip(2).map(|x| x.parse().unwrap()).collect();
+        let (hz, w, zeta, g, re, im) = (f[0], f[1], f[2], f[3], f[4], f[5]);
+        assert!((hz * std::f64::consts::TAU - w).abs() <= 1e-12 * w, "{row}");
+        if im > 0.0 {
+            assert!(
+                (g - 2.0 * re / im).abs() <= 1e-12 * g.abs().max(1e-300),
+                "{row}"
+            );
+            assert!(g * zeta <= 0.0, "{row}: g and ζ have opposite signs");
+        }
+    }
     assert_eq!(rows.len() % 2, 0);
     assert!(rows[0].contains(",plunge,") && rows[1].contains(",pitch,"));
     let svg_text = std::fs::read_to_string(&svg).unwrap();

@@ -146,6 +146,9 @@ pub struct LimitCrossing {
     pub frequency: f64,
 }
 
+/// The V-g CSV's columns ([`ModeTable::to_csv`]).
+pub const CSV_HEADER: &str = "speed,mode,frequency_hz,frequency_rad_s,zeta,g,re,im";
+
 impl ModeTable {
     /// Frequency `|Im λ|` (rad/s).
     pub fn frequency(&self, i: usize, j: usize) -> f64 {
@@ -196,17 +199,21 @@ impl ModeTable {
         out
     }
 
-    /// The V-g table as CSV: `speed,mode,frequency,damping,g,re,im`.
+    /// The V-g table as CSV: `speed,mode,frequency_hz,frequency_rad_s,zeta,g,re,im`, with
+    /// Nastran's g (2 Re p / Im p, negative when stable: [`Self::g_nastran`]) and the damping
+    /// ratio ζ (positive when stable) in a column of its own.
     pub fn to_csv(&self) -> String {
-        let mut s = String::from("speed,mode,frequency,damping,g,re,im\n");
+        let mut s = String::from(CSV_HEADER);
+        s.push('\n');
         for (i, u) in self.speeds.iter().enumerate() {
             for (j, name) in self.names.iter().enumerate() {
                 let l = self.eigenvalues[i][j];
-                let z = self.damping(i, j);
+                let w = self.frequency(i, j);
                 s.push_str(&format!(
-                    "{u},{name},{},{z},{},{},{}\n",
-                    self.frequency(i, j),
-                    2.0 * z,
+                    "{u},{name},{},{w},{},{},{},{}\n",
+                    w / std::f64::consts::TAU,
+                    self.damping(i, j),
+                    self.g_nastran(i, j),
                     l.re,
                     l.im
                 ));
