@@ -1,0 +1,240 @@
+//! Piecewise-linear nonlinearities propagated exactly, region by region.
+//!
+//! A region is one segment per nonlinearity. There the system is affine,
+//! `ẋ = A_r x + γ_r` with `A_r = A + Σ b_i (k_i − s_i) c_iᵀ` and `γ_r = −Σ b_i o_i` (segment
+//! `g = s y + o`), and `x(τ) = Φ x + Γ` from the exponential of `[[A_r, γ_r], [0, 0]] τ`
+//! (cached per region for the full output step). A step that ends in another region is split
+//! at the first crossing: for each coordinate that changed segment, the time it meets the
+//! breakpoint next to its old segment is found by Newton's iteration on the exact propagator
+//! (the derivative `c·(A_r x + γ_r)`), safeguarded by bisection within the bracket `[0, h]`,
+//! to [`SWITCH_RTOL`] of the step; the earliest is taken. A pair of crossings that leaves and
+//! re-enters a segment within one output step (a graze shorter than the step) is not seen.
+
+use std::collections::HashMap;
+
+use nalgebra::{DMatrix, DVector};
+
+use super::{
+    invalid, Feedback, NonlinearError, NonlinearRun, RunStop, Segments, Switch,
+    MAX_SWITCHES_PER_STEP, SWITCH_RTOL,
+};
+use crate::statespace::StateSpace;
+
+/// Newton iterations before a crossing search gives up (it converges in about five; each
+/// failure to improve falls back on bisection, which needs 45 for 1e-13).
+const MAX_CROSSING_ITERATIONS: usize = 200;
+
+struct Regions<'a> {
+    a: &'a DMatrix<f64>,
+    feedbacks: &'a [Feedback],
+    segments: &'a [Segments],
+    dt: f64,
+    cache: HashMap<Vec<usize>, (DMatrix<f64>, DVector<f64>)>,
+    work: u64,
+}
+
+impl Regions<'_> {
+    fn system(&self, r: &[usize]) -> (DMatrix<f64>, DVector<f64>) {
+        let mut a = self.a.clone();
+        let mut g = DVector::zeros(a.nrows());
+        for ((f, s), &j) in self.feedbacks.iter().zip(self.segments).zip(r) {
+            let gain = f.nonlinearity.stiffness - s.slope[j];
+            if gain != 0.0 {
+                a.ger(gain, &f.b, &f.c, 1.0);
+            }
+            g.axpy(-s.intercept[j], &f.b, 1.0);
+        }
+        (a, g)
+    }
+
+    fn propagator(&mut self, r: &[usize], tau: f64) -> (DMatrix<f64>, DVector<f64>) {
+        let (a, g) = self.system(r);
+        let n = a.nrows();
+        let mut big = DMatrix::<f64>::zeros(n + 1, n + 1);
+        big.view_mut((0, 0), (n, n)).copy_from(&(a * tau));
+        big.view_mut((0, n), (n, 1)).copy_from(&(g * tau));
+        let e = big.exp();
+        self.work += 1;
+        (
+            e.view((0, 0), (n, n)).into_owned(),
+            e.view((0, n), (n, 1)).column(0).into_owned(),
+        )
+    }
+
+    fn propagate(&mut self, r: &[usize], x: &DVector<f64>, tau: f64) -> DVector<f64> {
+        if tau == self.dt {
+            if !self.cache.contains_key(r) {
+                let p = self.propagator(r, tau);
+                self.cache.insert(r.to_vec(), p);
+            }
+            let (phi, gamma) = &self.cache[r];
+            return phi * x + gamma;
+        }
+        let (phi, gamma) = self.propagator(r, tau);
+        phi * x + gamma
+    }
+
+    fn region(&self, x: &DVector<f64>) -> Vec<usize> {
+        self.feedbacks
+            .iter()
+            .zip(self.segments)
+            .map(|(f, s)| s.segment(f.y(x)))
+            .collect()
+    }
+
+    /// The time in `[0, h]` at which coordinate `i`, leaving segment `r[i]` towards `to`,
+    /// meets the breakpoint between them.
+    fn crossing(&mut self, r: &[usize], x: &DVector<f64>, h: f64, i: usize, up: bool) -> f64 {
+        let seg = &self.segments[i];
+        let boundary = if up {
+            seg.breakpoints[r[i]]
+        } else {
+            seg.breakpoints[r[i] - 1]
+        };
+        let f = &self.feedbacks[i];
+        // Inside the old segment g < 0 (signed towards the new one).
+        let sign = if up { 1.0 } else { -1.0 };
+        let g_of = |x: &DVector<f64>| sign * (f.y(x) - boundary);
+        let g0 = g_of(x);
+        if g0 >= 0.0 {
+            return 0.0;
+        }
+        let end = self.propagate(r, x, h);
+        let gh = g_of(&end);
+        let (a, gamma) = self.system(r);
+        let (mut lo, mut hi) = (0.0, h);
+        let (mut glo, mut ghi) = (g0, gh.max(f64::MIN_POSITIVE));
+        let tol = SWITCH_RTOL * self.dt;
+        let mut tau = lo - glo * (hi - lo) / (ghi - glo);
+        for _ in 0..MAX_CROSSING_ITERATIONS {
+            let xt = self.propagate(r, x, tau);
+            let gt = g_of(&xt);
+            if gt < 0.0 {
+                lo = tau;
+                glo = gt;
+            } else {
+                hi = tau;
+                ghi = gt;
+            }
+            if gt == 0.0 {
+                return tau;
+            }
+            let slope = sign * f.c.dot(&(&a * &xt + &gamma));
+            let mut next = tau - gt / slope;
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            if (next - tau).abs() <= tol || hi - lo <= tol {
+                return next.clamp(lo, hi);
+            }
+            tau = next;
+        }
+        let _ = (glo, ghi);
+        hi
+    }
+}
+
+/// The region-by-region run of [`super::integrate`].
+pub(super) fn run(
+    ss: &StateSpace,
+    feedbacks: &[Feedback],
+    segments: &[Segments],
+    x0: &DVector<f64>,
+    steps: usize,
+    dt: f64,
+    bounds: &[f64],
+) -> Result<NonlinearRun, NonlinearError> {
+    let mut regions = Regions {
+        a: ss.a(),
+        feedbacks,
+        segments,
+        dt,
+        cache: HashMap::new(),
+        work: 0,
+    };
+    let mut run = NonlinearRun {
+        t: vec![0.0],
+        states: vec![x0.clone()],
+        switches: vec![],
+        method: "exact",
+        stop: RunStop::Completed,
+        work: 0,
+    };
+    let mut x = x0.clone();
+    let mut r = regions.region(&x);
+    for step in 1..=steps {
+        let t_end = step as f64 * dt;
+        let mut t = (step - 1) as f64 * dt;
+        let mut reached = false;
+        for _ in 0..MAX_SWITCHES_PER_STEP {
+            let h = if t == (step - 1) as f64 * dt {
+                dt
+            } else {
+                t_end - t
+            };
+            let next = regions.propagate(&r, &x, h);
+            let r_next = regions.region(&next);
+            if r_next == r {
+                x = next;
+                reached = true;
+                break;
+            }
+            // The earliest crossing of the coordinates that changed segment.
+            let mut first: Option<(f64, usize, bool)> = None;
+            for i in 0..r.len() {
+                if r_next[i] == r[i] {
+                    continue;
+                }
+                let up = r_next[i] > r[i];
+                let tau = regions.crossing(&r, &x, h, i, up);
+                if first.is_none_or(|(t0, _, _)| tau < t0) {
+                    first = Some((tau, i, up));
+                }
+            }
+            let Some((tau, i, up)) = first else {
+                unreachable!("a changed region has a changed coordinate")
+            };
+            x = regions.propagate(&r, &x, tau);
+            t += tau;
+            r[i] = if up { r[i] + 1 } else { r[i] - 1 };
+            run.switches.push(Switch {
+                t_s: t,
+                nonlinearity: i,
+                y: feedbacks[i].y(&x),
+                segment: r[i],
+            });
+        }
+        if !reached {
+            return Err(invalid(
+                "dt",
+                dt.to_string(),
+                format!(
+                    "a step with at most {MAX_SWITCHES_PER_STEP} switches (a coordinate \
+                     chatters at a breakpoint near t = {t}: use a smaller dt)"
+                ),
+            ));
+        }
+        run.t.push(t_end);
+        run.states.push(x.clone());
+        if let Some(t_s) = diverged(feedbacks, bounds, &x, t_end) {
+            run.stop = RunStop::Diverged { t_s };
+            break;
+        }
+    }
+    run.work = regions.work;
+    Ok(run)
+}
+
+/// `Some(t)` when a coordinate of `x` is past its bound or not finite.
+pub(super) fn diverged(
+    feedbacks: &[Feedback],
+    bounds: &[f64],
+    x: &DVector<f64>,
+    t: f64,
+) -> Option<f64> {
+    feedbacks
+        .iter()
+        .zip(bounds)
+        .any(|(f, b)| !(f.y(x).abs() <= *b))
+        .then_some(t)
+}
