@@ -86,6 +86,24 @@ impl Flap {
 }
 
 impl TypicalSection {
+    /// The coordinate named `name` (`plunge`: h, positive down, in length units; `pitch`: θ,
+    /// rad; `flap`: β, rad) as a row over the section's coordinates `q = [h/b, θ, β]`, with
+    /// its spring (k_h, k_θ, k_β); `None` for another name or `flap` without a flap.
+    pub fn coordinate(&self, name: &str) -> Option<(Vec<f64>, f64)> {
+        let n = if self.flap.is_some() { 3 } else { 2 };
+        let unit = |i: usize, v: f64| {
+            let mut r = vec![0.0; n];
+            r[i] = v;
+            r
+        };
+        match name {
+            "plunge" => Some((unit(0, self.semichord), self.k_h)),
+            "pitch" => Some((unit(1, 1.0), self.k_theta)),
+            "flap" => self.flap.as_ref().map(|f| (unit(2, 1.0), f.k_beta)),
+            _ => None,
+        }
+    }
+
     /// Centre of mass aft of the elastic axis, x_θ = S/(m b) (semichords).
     pub fn x_theta(&self) -> f64 {
         self.static_moment / (self.mass * self.semichord)

@@ -5,5 +5,6 @@ pub mod bdf;
 pub mod export;
 pub mod f06;
 pub mod model_file;
+pub mod nonlinear_block;
 pub mod op4;
 pub(crate) mod rfa_block;

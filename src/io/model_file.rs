@@ -179,6 +179,8 @@ pub struct Model {
     /// number the records have.
     op4_machs: Option<(f64, Vec<f64>)>,
     warnings: Vec<String>,
+    /// The `nonlinear` block (empty for a linear model).
+    nonlinear: Vec<crate::nonlinear::Nonlinearity>,
 }
 
 /// What a model took from a Nastran bulk data deck (`nastran` in the model file).
@@ -214,6 +216,8 @@ struct RawModel {
     #[serde(default)]
     rfa: Option<crate::io::rfa_block::RawRfa>,
     nastran: Option<RawNastran>,
+    /// Structural nonlinearities ([`crate::io::nonlinear_block`]).
+    nonlinear: Option<Vec<crate::io::nonlinear_block::RawNonlinear>>,
 }
 
 /// `nastran`: the deck and the OP4 file of QHH records a modal model's aerodynamics come from.
@@ -921,7 +925,20 @@ impl Model {
                 top,
             )?,
         };
+        let nonlinear = match raw.nonlinear {
+            None => Vec::new(),
+            Some(list) => crate::io::nonlinear_block::nonlinear_from_raw(
+                &check,
+                list,
+                match &form {
+                    ModelForm::Section(s) => Some(s),
+                    _ => None,
+                },
+                system.structure(),
+            )?,
+        };
         Ok(Self {
+            nonlinear,
             name: raw.name,
             description: raw.description,
             source: raw.source,
@@ -937,6 +954,11 @@ impl Model {
             nastran: nastran.map(|(n, _)| n),
             warnings,
         })
+    }
+
+    /// The structural nonlinearities of the `nonlinear` block (empty: a linear model).
+    pub fn nonlinearities(&self) -> &[crate::nonlinear::Nonlinearity] {
+        &self.nonlinear
     }
 
     /// What the model took from a Nastran deck (`nastran`), if anything.

@@ -197,3 +197,147 @@ pub fn solve(
     }
     Ok(out)
 }
+
+/// Samples of a period in [`refine`]'s Fourier coefficients (of the odd harmonics up to 9:
+/// 64 resolve them without aliasing up to the 55th).
+const SAMPLES_PER_PERIOD: usize = 64;
+/// Newton's iteration of [`refine`] stops at this relative residual.
+const REFINE_RTOL: f64 = 1e-11;
+
+/// A limit cycle with several harmonics.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MultiHarmonic {
+    /// First-harmonic amplitude of the coordinate.
+    pub amplitude: f64,
+    pub omega: f64,
+    /// Largest |y| over the reconstructed period.
+    pub peak: f64,
+    /// `|Y_h|` of the odd harmonics 1, 3, 5, …
+    pub harmonics: Vec<f64>,
+    pub iterations: usize,
+}
+
+/// `G(iω) = c (iωI − A)⁻¹ b`: the coordinate's response to the fed-back force.
+fn transfer(ss: &StateSpace, f: &Feedback, omega: f64) -> Option<Complex64> {
+    let n = ss.states();
+    let t = DMatrix::from_fn(n, n, |r, c| {
+        let d = if r == c {
+            Complex64::new(0.0, omega)
+        } else {
+            Complex64::new(0.0, 0.0)
+        };
+        d - Complex64::new(ss.a()[(r, c)], 0.0)
+    });
+    let b = nalgebra::DVector::from_iterator(n, f.b.iter().map(|x| Complex64::new(*x, 0.0)));
+    let z = t.lu().solve(&b)?;
+    Some(f.c.iter().zip(z.iter()).map(|(c, x)| x * *c).sum())
+}
+
+/// The harmonic-balance residual of `p = [A, ω, Re Y₃, Im Y₃, …]`: `Y_h − G(ihω) Φ_h` for the
+/// odd harmonics (y = Re Σ Y_h e^{ihωt}, Y₁ = A real fixes the phase; Φ_h the Fourier
+/// coefficients of φ(y(t)) on [`SAMPLES_PER_PERIOD`] points).
+fn residual(ss: &StateSpace, f: &Feedback, p: &[f64]) -> Option<Vec<f64>> {
+    let h_count = p.len() / 2;
+    let omega = p[1];
+    let y_h = |h: usize| {
+        if h == 0 {
+            Complex64::new(p[0], 0.0)
+        } else {
+            Complex64::new(p[2 * h], p[2 * h + 1])
+        }
+    };
+    let n = SAMPLES_PER_PERIOD;
+    let phase = |j: usize, order: usize| {
+        Complex64::from_polar(
+            1.0,
+            2.0 * std::f64::consts::PI * (order * j) as f64 / n as f64,
+        )
+    };
+    let phi: Vec<f64> = (0..n)
+        .map(|j| {
+            let y: f64 = (0..h_count)
+                .map(|h| (y_h(h) * phase(j, 2 * h + 1)).re)
+                .sum();
+            f.nonlinearity.feedback(y)
+        })
+        .collect();
+    let mut out = Vec::with_capacity(p.len());
+    for h in 0..h_count {
+        let order = 2 * h + 1;
+        let coef: Complex64 = phi
+            .iter()
+            .enumerate()
+            .map(|(j, v)| phase(j, order).conj() * *v)
+            .sum::<Complex64>()
+            * (2.0 / n as f64);
+        let r = y_h(h) - transfer(ss, f, order as f64 * omega)? * coef;
+        out.push(r.re);
+        out.push(r.im);
+    }
+    Some(out)
+}
+
+/// Refines a one-harmonic limit cycle with the odd harmonics up to `2·harmonics − 1` by
+/// Newton's method on the harmonic-balance residual (a finite-difference Jacobian), from the
+/// one-harmonic `start`. `None` when the iteration does not converge.
+pub fn refine(
+    ss: &StateSpace,
+    f: &Feedback,
+    start: &HarmonicSolution,
+    harmonics: usize,
+) -> Option<MultiHarmonic> {
+    let m = 2 * harmonics.max(1);
+    let mut p = vec![0.0; m];
+    p[0] = start.amplitude;
+    p[1] = start.omega;
+    let scale = start.amplitude;
+    for it in 0..50 {
+        let r = residual(ss, f, &p)?;
+        let norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm <= REFINE_RTOL * scale {
+            let harm: Vec<f64> = (0..harmonics)
+                .map(|h| {
+                    if h == 0 {
+                        p[0].abs()
+                    } else {
+                        p[2 * h].hypot(p[2 * h + 1])
+                    }
+                })
+                .collect();
+            let peak = (0..720)
+                .map(|j| {
+                    let th = 2.0 * std::f64::consts::PI * j as f64 / 720.0;
+                    let mut y = p[0] * th.cos();
+                    for h in 1..harmonics {
+                        let z = Complex64::new(p[2 * h], p[2 * h + 1])
+                            * Complex64::from_polar(1.0, (2 * h + 1) as f64 * th);
+                        y += z.re;
+                    }
+                    y.abs()
+                })
+                .fold(0.0, f64::max);
+            return Some(MultiHarmonic {
+                amplitude: p[0].abs(),
+                omega: p[1],
+                peak,
+                harmonics: harm,
+                iterations: it,
+            });
+        }
+        let mut jac = DMatrix::<f64>::zeros(m, m);
+        for k in 0..m {
+            let step = 1e-7 * if k == 1 { p[1].abs() } else { scale };
+            let mut q = p.clone();
+            q[k] += step;
+            let rq = residual(ss, f, &q)?;
+            for i in 0..m {
+                jac[(i, k)] = (rq[i] - r[i]) / step;
+            }
+        }
+        let dp = jac.lu().solve(&nalgebra::DVector::from_vec(r))?;
+        for k in 0..m {
+            p[k] -= dp[k];
+        }
+    }
+    None
+}

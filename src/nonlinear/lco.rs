@@ -76,6 +76,9 @@ pub struct OutputAmplitude {
     pub half_range: f64,
     pub rms: f64,
     pub mean: f64,
+    /// Amplitude of the first harmonic (at the measured frequency, over whole periods; 0
+    /// without periods): what one-harmonic balance predicts.
+    pub first_harmonic: f64,
 }
 
 /// The measured end of a response.
@@ -141,6 +144,7 @@ fn amplitudes(
                 half_range: if w.is_empty() { 0.0 } else { 0.5 * (hi - lo) },
                 rms: (w.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
                 mean: w.iter().sum::<f64>() / n,
+                first_harmonic: 0.0,
             }
         })
         .collect()
@@ -216,7 +220,22 @@ pub fn measure(
     let (sa, sp) = (spread(&amps), spread(&periods));
     m.amplitude_spread = Some(sa);
     m.period_spread = Some(sp);
-    m.amplitudes = amplitudes(names, outputs, used[0].1..used[used.len() - 1].1);
+    let (i0, i1) = (used[0].1, used[used.len() - 1].1);
+    m.amplitudes = amplitudes(names, outputs, i0..i1);
+    let omega = 2.0 * std::f64::consts::PI / period;
+    for (a, y) in m.amplitudes.iter_mut().zip(outputs) {
+        // From crossing to crossing: the ends interpolated linearly.
+        let at =
+            |tc: f64, i: usize| y[i - 1] + (y[i] - y[i - 1]) * (tc - t[i - 1]) / (t[i] - t[i - 1]);
+        let (tc0, tc1) = (used[0].0, used[used.len() - 1].0);
+        let mut ts = vec![tc0];
+        let mut ys = vec![at(tc0, i0)];
+        ts.extend_from_slice(&t[i0..i1]);
+        ys.extend_from_slice(&y[i0..i1]);
+        ts.push(tc1);
+        ys.push(at(tc1, i1));
+        a.first_harmonic = first_harmonic(&ts, &ys, omega);
+    }
     let monotone = amps.windows(2).all(|p| p[1] > p[0]) || amps.windows(2).all(|p| p[1] < p[0]);
     m.status = if sa <= settings.settle_rtol && sp <= settings.settle_rtol {
         LcoStatus::Settled
@@ -226,4 +245,18 @@ pub fn measure(
         LcoStatus::Aperiodic
     };
     m
+}
+
+/// `|(2/T) ∫ y e^{−iωt} dt|` by the trapezoid rule over the samples (a whole number of periods).
+fn first_harmonic(t: &[f64], y: &[f64], omega: f64) -> f64 {
+    let (mut re, mut im) = (0.0, 0.0);
+    for i in 1..t.len() {
+        let h = t[i] - t[i - 1];
+        let (s0, c0) = (omega * t[i - 1]).sin_cos();
+        let (s1, c1) = (omega * t[i]).sin_cos();
+        re += 0.5 * h * (y[i - 1] * c0 + y[i] * c1);
+        im += 0.5 * h * (y[i - 1] * s0 + y[i] * s1);
+    }
+    let span = t[t.len() - 1] - t[0];
+    2.0 / span * (re * re + im * im).sqrt()
 }
