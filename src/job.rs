@@ -4,6 +4,8 @@
 //! what a user runs. Works on any [`AeroelasticSystem`]: inputs and outputs are the system's
 //! named ones.
 
+pub mod nonlinear;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;

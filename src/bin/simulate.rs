@@ -15,6 +15,109 @@ use fluttersim::sim::{Gust, Integrator, MAX_SAMPLES};
 use fluttersim::turbulence::{Spectrum, DEFAULT_SCALE_LENGTH_M};
 use fluttersim::{plot, Model};
 
+mod nonlinear {
+    //! `simulate` on a model with a `nonlinear` block ([`fluttersim::job::nonlinear`]).
+
+    use anyhow::{anyhow, Context};
+    use fluttersim::job::nonlinear::{self as nl, NonlinearSettings};
+    use fluttersim::job::{self, InputKind};
+    use fluttersim::nonlinear::{Method, ADAPTIVE_RTOL};
+    use fluttersim::Model;
+
+    /// Nonlinear runs are this many times the linear default duration: a limit cycle takes
+    /// tens to hundreds of periods to settle.
+    const DURATION_FACTOR: f64 = 10.0;
+
+    pub(super) fn run(args: &super::Args, model: &Model, speed: f64) -> anyhow::Result<()> {
+        for (given, option) in [
+            (args.controller.is_some(), "--controller"),
+            (args.plot.is_some(), "--plot"),
+            (args.gust_length.is_some(), "--gust-length"),
+            (args.gust_velocity.is_some(), "--gust-velocity"),
+            (args.gust_file.is_some(), "--gust-file"),
+            (args.sigma.is_some(), "--sigma"),
+            (args.seed.is_some(), "--seed"),
+        ] {
+            if given {
+                return Err(anyhow!(
+                    "{option} is not supported on a nonlinear model yet (its response is a free \
+                     release or an impulse; --linear runs the linear model)"
+                ));
+            }
+        }
+        let initial = args
+            .initial
+            .iter()
+            .map(|t| {
+                let (name, value) = t.split_once('=').ok_or_else(|| {
+                    anyhow!("--initial {t}: expected NAME=VALUE, e.g. theta=0.05")
+                })?;
+                let v: f64 = value
+                    .trim()
+                    .parse()
+                    .map_err(|_| anyhow!("--initial {t}: expected a number after `=`"))?;
+                Ok((name.trim().to_string(), v))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let impulse = match &args.input {
+            None => None,
+            Some(text) => match super::input_kind(args, model, speed)? {
+                InputKind::Impulse { input, .. } => Some((input, args.impulse)),
+                _ => {
+                    return Err(anyhow!(
+                        "--input {text}: a nonlinear run takes an impulse (impulse-plunge, \
+                         impulse-pitch, impulse:NAME) or --initial, not a gust"
+                    ))
+                }
+            },
+        };
+        let fitted =
+            job::fit_for(model, &InputKind::impulse_plunge()).context("the linear model")?;
+        let (duration_s, dt_s) = match (args.duration, args.dt) {
+            (Some(d), Some(t)) => (d, t),
+            (d, t) => {
+                let modes = job::modes_at(model.system(), &fitted.fit.realization, speed)?;
+                let (dd, dt) = job::default_timing(&modes);
+                (d.unwrap_or(DURATION_FACTOR * dd), t.unwrap_or(dt))
+            }
+        };
+        let label = if impulse.is_some() {
+            "impulse"
+        } else {
+            "release"
+        };
+        let out = fluttersim::cli::output_path(
+            args.out.as_deref(),
+            job::default_log_path(model, speed, &format!("nonlinear-{label}")),
+        )?;
+        let mut outputs = fluttersim::cli::Outputs::new();
+        let tmp = outputs.stage(&out)?;
+        let settings = NonlinearSettings {
+            speed,
+            duration_s,
+            dt_s,
+            initial,
+            impulse,
+            method: match args.integrator {
+                super::IntegratorArg::Exact => Method::Auto,
+                super::IntegratorArg::Dopri5 => Method::Adaptive {
+                    rtol: ADAPTIVE_RTOL,
+                },
+            },
+            lco: Default::default(),
+        };
+        let mut report = nl::run(model, &fitted, &settings, None, Some(&tmp))?;
+        outputs.commit()?;
+        report.out = Some(out);
+        if args.json {
+            fluttersim::cli::emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+        } else {
+            fluttersim::cli::emit(&nl::report_text(&report))?;
+        }
+        Ok(())
+    }
+}
+
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// Runs of at least this many samples have their log size estimated first, from two pilot runs
@@ -125,6 +228,14 @@ struct Args {
     /// starts).
     #[arg(long)]
     force: bool,
+    /// Nonlinear models: an initial displacement NAME=VALUE of a displacement output (h,
+    /// theta, beta, a mode) or a nonlinear coordinate (pitch, flap, ...), repeatable [default:
+    /// the first nonlinear coordinate released, docs/nonlinear.md]; an --input impulse adds to it.
+    #[arg(long = "initial", value_name = "NAME=VALUE")]
+    initial: Vec<String>,
+    /// Run the linear model of a model file with a `nonlinear` block (the block ignored).
+    #[arg(long)]
+    linear: bool,
 }
 
 fn main() -> ExitCode {
@@ -258,6 +369,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         args.speed,
         "airspeed in model units; U = 0 has no aerodynamics",
     )?;
+    if !model.nonlinearities().is_empty() && !args.linear {
+        return nonlinear::run(&args, &model, speed);
+    }
+    if !args.initial.is_empty() {
+        return Err(anyhow!(
+            "--initial applies to a model with a `nonlinear` block (run without --linear)"
+        ));
+    }
     let input = input_kind(&args, &model, speed)?;
     job::check_input(system, &input)?;
     let out = fluttersim::cli::output_path(

@@ -1,0 +1,853 @@
+//! Jobs on a model with a `nonlinear` block: one speed (`simulate`: the response, its MCAP log
+//! and the limit-cycle measurement that replaces the linear growth check) and a speed sweep
+//! (`lco`: amplitude and frequency against speed by time integration, continued from speed to
+//! speed up and down, beside harmonic balance).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::DVector;
+use serde::Serialize;
+
+use super::JobError;
+use crate::case::LinearModel;
+use crate::io::model_file::Model;
+use crate::log::{common_metadata, McapLog, McapRecorder, RecorderOptions};
+use crate::nonlinear::balance::{self, HarmonicSolution};
+use crate::nonlinear::lco::{measure, LcoMeasurement, LcoSettings, LcoStatus};
+use crate::nonlinear::{integrate, Feedback, Method, RunSettings, RunStop};
+use crate::sim::{Recorder, Sample};
+use crate::statespace::StateSpace;
+
+/// Settings of a nonlinear run at one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NonlinearSettings {
+    pub speed: f64,
+    pub duration_s: f64,
+    pub dt_s: f64,
+    /// Initial displacements `(name, value)`: a displacement output (`h`, `theta`, `beta`, a
+    /// mode) or a nonlinearity's coordinate (`pitch`, …). Empty: [`default_release`].
+    pub initial: Vec<(String, f64)>,
+    /// An impulse `(input, magnitude)` added to the initial state (`x += B u`).
+    pub impulse: Option<(String, f64)>,
+    pub method: Method,
+    pub lco: LcoSettings,
+}
+
+/// The default release of a nonlinear model: its first nonlinearity's coordinate at 1.5 times
+/// its law's scale for a piecewise-linear law (just outside a freeplay), 0.1 times it for a
+/// polynomial (a small disturbance of a cubic spring), 0.01 for a linear law.
+pub fn default_release(model: &Model) -> Vec<(String, f64)> {
+    model
+        .nonlinearities()
+        .first()
+        .map(|nl| {
+            let piecewise = nl.law.segments(nl.stiffness).is_some();
+            let v = match nl.law.scale() {
+                Some(s) if piecewise => 1.5 * s,
+                Some(s) => 0.1 * s,
+                None => 0.01,
+            };
+            vec![(nl.coordinate.clone(), v)]
+        })
+        .unwrap_or_default()
+}
+
+/// The feedbacks of the model's nonlinearities on `ss`.
+pub fn feedbacks(model: &Model, ss: &StateSpace) -> Result<Vec<Feedback>, JobError> {
+    model
+        .nonlinearities()
+        .iter()
+        .enumerate()
+        .map(|(i, nl)| Feedback::new(ss, nl).map_err(|e| nonlinear_error(i, e)))
+        .collect()
+}
+
+fn nonlinear_error(i: usize, e: crate::nonlinear::NonlinearError) -> JobError {
+    match e {
+        crate::nonlinear::NonlinearError::Invalid {
+            field,
+            value,
+            expected,
+        } => JobError::InvalidSetting {
+            field: format!("nonlinear[{i}].{field}"),
+            value,
+            expected,
+        },
+    }
+}
+
+fn run_error(e: crate::nonlinear::NonlinearError) -> JobError {
+    match e {
+        crate::nonlinear::NonlinearError::Invalid {
+            field,
+            value,
+            expected,
+        } => JobError::InvalidSetting {
+            field,
+            value,
+            expected,
+        },
+    }
+}
+
+/// The initial state of `initial` and `impulse` on `ss`.
+pub fn initial_state(
+    model: &Model,
+    ss: &StateSpace,
+    fbs: &[Feedback],
+    initial: &[(String, f64)],
+    impulse: Option<&(String, f64)>,
+) -> Result<DVector<f64>, JobError> {
+    let n = ss.dof();
+    let displacements = model.system().io().outputs().len();
+    let mut x = DVector::zeros(ss.states());
+    for (name, value) in initial {
+        if !value.is_finite() {
+            return Err(JobError::InvalidSetting {
+                field: "initial".into(),
+                value: format!("{name}={value}"),
+                expected: "a finite displacement".into(),
+            });
+        }
+        let row: DVector<f64> = if let Some(r) = ss.outputs()[..displacements]
+            .iter()
+            .position(|s| s.name == *name)
+        {
+            ss.c().row(r).transpose()
+        } else if let Some(f) = fbs.iter().find(|f| f.nonlinearity.coordinate == *name) {
+            f.c.clone()
+        } else {
+            return Err(JobError::InvalidSetting {
+                field: "initial".into(),
+                value: name.clone(),
+                expected: format!(
+                    "a displacement output ({}) or a nonlinear coordinate ({})",
+                    ss.outputs()[..displacements]
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    fbs.iter()
+                        .map(|f| f.nonlinearity.coordinate.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            });
+        };
+        // The smallest change of q that sets this coordinate.
+        let q = row.rows(n, n).into_owned();
+        let current = row.dot(&x);
+        let norm2 = q.norm_squared();
+        if norm2 == 0.0 {
+            continue;
+        }
+        let mut v = x.rows_mut(n, n);
+        v.axpy((value - current) / norm2, &q, 1.0);
+    }
+    if let Some((input, magnitude)) = impulse {
+        let j = ss
+            .input_names()
+            .iter()
+            .position(|s| s == input)
+            .ok_or_else(|| JobError::InvalidSetting {
+                field: "input".into(),
+                value: input.clone(),
+                expected: format!("an input of the model ({})", ss.input_names().join(", ")),
+            })?;
+        if !magnitude.is_finite() {
+            return Err(JobError::InvalidSetting {
+                field: "impulse".into(),
+                value: magnitude.to_string(),
+                expected: "a finite impulse".into(),
+            });
+        }
+        x.axpy(*magnitude, &ss.b().column(j), 1.0);
+    }
+    Ok(x)
+}
+
+/// The displacement output the periods are cut on: the one that reads the first nonlinear
+/// coordinate (proportional state rows), else the first.
+fn reference_output(ss: &StateSpace, displacements: usize, fbs: &[Feedback]) -> usize {
+    let Some(f) = fbs.first() else { return 0 };
+    let fc = f.c.normalize();
+    (0..displacements)
+        .find(|&r| {
+            let row = ss.c().row(r).transpose();
+            let norm = row.norm();
+            norm > 0.0 && ((&row / norm - &fc).amax() < 1e-12 || (&row / norm + &fc).amax() < 1e-12)
+        })
+        .unwrap_or(0)
+}
+
+/// The least stable oscillatory eigenvalue of the linear model, `(re, im)`.
+pub fn linear_critical(ss: &StateSpace) -> Result<(f64, f64), JobError> {
+    let eig = crate::linalg::eigenvalues_real(ss.a(), || {
+        format!("the linear model at U = {}", ss.speed())
+    })
+    .map_err(crate::error::StabilityError::from)?;
+    Ok(eig
+        .iter()
+        .filter(|z| z.im > 1e-9 * z.norm())
+        .max_by(|a, b| a.re.total_cmp(&b.re))
+        .map_or((f64::NAN, 0.0), |z| (z.re, z.im)))
+}
+
+/// A finished nonlinear run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NonlinearReport {
+    pub model: String,
+    pub speed: f64,
+    /// `exact` (region by region) or `dopri5`.
+    pub integrator: String,
+    /// `coordinate: kind` of each nonlinearity.
+    pub nonlinearities: Vec<String>,
+    /// Re and Im of the linear model's least stable oscillatory root (1/s, rad/s): Re > 0 is
+    /// past the linear flutter speed.
+    pub linear_growth_rate: f64,
+    pub linear_frequency: f64,
+    pub lco: LcoMeasurement,
+    pub switches: usize,
+    pub samples: usize,
+    pub t_end_s: f64,
+    /// `completed` or `diverged` (a coordinate past its divergence bound).
+    pub stop_reason: String,
+    /// Integrator work: matrix exponentials (exact) or right-hand sides (dopri5).
+    pub work: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub out: Option<PathBuf>,
+    pub messages: u64,
+    /// The last state (for continuation).
+    #[serde(skip)]
+    pub last_state: Vec<f64>,
+}
+
+/// The response at one speed: integrated, measured, and logged to `out` when given.
+pub fn run(
+    model: &Model,
+    fitted: &LinearModel,
+    settings: &NonlinearSettings,
+    x0: Option<&DVector<f64>>,
+    out: Option<&Path>,
+) -> Result<NonlinearReport, JobError> {
+    if !(settings.speed.is_finite() && settings.speed > 0.0) {
+        return Err(JobError::InvalidSetting {
+            field: "speed".into(),
+            value: format!("{:?}", settings.speed),
+            expected: "a finite airspeed > 0 (model units)".into(),
+        });
+    }
+    let ss = fitted.state_space(model.system(), settings.speed)?;
+    let fbs = feedbacks(model, &ss)?;
+    let initial = if settings.initial.is_empty() && settings.impulse.is_none() {
+        default_release(model)
+    } else {
+        settings.initial.clone()
+    };
+    let x0 = match x0 {
+        Some(x) => x.clone(),
+        None => initial_state(model, &ss, &fbs, &initial, settings.impulse.as_ref())?,
+    };
+    let mut rs = RunSettings::new(settings.duration_s, settings.dt_s);
+    rs.method = settings.method;
+    let run = integrate(&ss, &fbs, &x0, &rs).map_err(run_error)?;
+    let outputs = run.outputs(&ss, &fbs);
+    let displacements = model.system().io().outputs().len();
+    let reference = reference_output(&ss, displacements, &fbs);
+    let names: Vec<String> = ss.outputs()[..displacements]
+        .iter()
+        .map(|s| s.name.clone())
+        .collect();
+    let series: Vec<Vec<f64>> = (0..displacements)
+        .map(|r| outputs.iter().map(|y| y[r]).collect())
+        .collect();
+    let initial_size = series[reference]
+        .iter()
+        .take((0.1 * series[reference].len() as f64) as usize + 1)
+        .fold(0.0_f64, |m, y| m.max(y.abs()));
+    let diverged = matches!(run.stop, RunStop::Diverged { .. });
+    let lco = measure(
+        &run.t,
+        &series,
+        &names,
+        reference,
+        initial_size,
+        diverged,
+        &settings.lco,
+    );
+    let (re, im) = linear_critical(&ss)?;
+    let mut messages = 0;
+    if let Some(path) = out {
+        messages = write_log(
+            model,
+            fitted,
+            settings,
+            &ss,
+            &run.t,
+            &run.states,
+            &outputs,
+            &lco,
+            path,
+        )?;
+    }
+    Ok(NonlinearReport {
+        model: model.name().to_string(),
+        speed: settings.speed,
+        integrator: run.method.to_string(),
+        nonlinearities: model
+            .nonlinearities()
+            .iter()
+            .map(|n| format!("{}: {}", n.coordinate, n.law.kind()))
+            .collect(),
+        linear_growth_rate: re,
+        linear_frequency: im,
+        lco,
+        switches: run.switches.len(),
+        samples: run.t.len(),
+        t_end_s: run.t.last().copied().unwrap_or(0.0),
+        stop_reason: match run.stop {
+            RunStop::Completed => "completed".into(),
+            RunStop::Diverged { .. } => "diverged".into(),
+        },
+        work: run.work,
+        out: out.map(Path::to_path_buf),
+        messages,
+        last_state: run
+            .states
+            .last()
+            .map(|x| x.as_slice().to_vec())
+            .unwrap_or_default(),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_log(
+    model: &Model,
+    fitted: &LinearModel,
+    settings: &NonlinearSettings,
+    ss: &StateSpace,
+    t: &[f64],
+    states: &[DVector<f64>],
+    outputs: &[DVector<f64>],
+    lco: &LcoMeasurement,
+    path: &Path,
+) -> Result<u64, JobError> {
+    let mut s = BTreeMap::new();
+    s.insert("speed".to_string(), settings.speed.to_string());
+    s.insert("dt_s".to_string(), settings.dt_s.to_string());
+    s.insert("duration_s".to_string(), settings.duration_s.to_string());
+    s.insert("method".to_string(), format!("{:?}", settings.method));
+    let mut metadata = common_metadata(&model.info(), s);
+    let mut nl = BTreeMap::new();
+    nl.insert(
+        "lco".to_string(),
+        serde_json::to_string(lco).unwrap_or_default(),
+    );
+    metadata.push(("nonlinear", nl));
+    let rfa_json = super::rfa_attachment(&fitted.fit, None);
+    let attachments = [(
+        "rfa.json",
+        "application/json",
+        serde_json::to_vec_pretty(&rfa_json).unwrap_or_default(),
+    )];
+    let mut rec = McapRecorder::create(
+        path,
+        &metadata,
+        &attachments,
+        model.system(),
+        ss,
+        RecorderOptions::default(),
+    )?;
+    for ((t_s, x), y) in t.iter().zip(states).zip(outputs) {
+        rec.record(&Sample {
+            t_s: *t_s,
+            state: x.as_slice(),
+            outputs: y.as_slice(),
+            gust_m_s: None,
+        })?;
+    }
+    Ok(rec.finish()?.messages)
+}
+
+/// The report in words.
+pub fn report_text(r: &NonlinearReport) -> String {
+    let mut s = format!(
+        "{} at U = {}: nonlinear ({}), integrated {} ({} samples to t = {} s, {} switches)\n",
+        r.model,
+        r.speed,
+        r.nonlinearities.join(", "),
+        if r.integrator == "exact" {
+            "exactly region by region".to_string()
+        } else {
+            "by Dormand-Prince 5(4)".to_string()
+        },
+        r.samples,
+        r.t_end_s,
+        r.switches
+    );
+    s += &format!(
+        "linear model: least stable root {:.6} ± {:.6}i ({})\n",
+        r.linear_growth_rate,
+        r.linear_frequency,
+        if r.linear_growth_rate > 0.0 {
+            "past linear flutter: the linear response would grow"
+        } else {
+            "below linear flutter: the linear response decays"
+        }
+    );
+    let l = &r.lco;
+    s += &format!("response: {}", l.status.name());
+    if let (Some(f), Some(sa), Some(sp)) = (l.frequency_hz, l.amplitude_spread, l.period_spread) {
+        s += &format!(
+            " ({} periods of {} used; period-to-period spread {:.1e} in amplitude, {:.1e} in period)\n  frequency {:.6} Hz ({:.6} rad/s)\n",
+            l.periods_used,
+            l.reference,
+            sa,
+            sp,
+            f,
+            2.0 * std::f64::consts::PI * f
+        );
+    } else {
+        s += "\n";
+    }
+    s += &format!(
+        "  {:<12} {:>14} {:>14} {:>14} {:>14}\n",
+        "output", "peak", "half range", "rms", "1st harmonic"
+    );
+    for a in &l.amplitudes {
+        s += &format!(
+            "  {:<12} {:>14.6e} {:>14.6e} {:>14.6e} {:>14.6e}\n",
+            a.name, a.peak, a.half_range, a.rms, a.first_harmonic
+        );
+    }
+    if let Some(out) = &r.out {
+        s += &format!("log: {} ({} messages)\n", out.display(), r.messages);
+    }
+    s
+}
+
+/// Which way a sweep runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    Up,
+    Down,
+}
+
+/// Settings of an LCO sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSettings {
+    /// Increasing speeds.
+    pub speeds: Vec<f64>,
+    pub duration_s: f64,
+    pub dt_s: f64,
+    pub initial: Vec<(String, f64)>,
+    pub method: Method,
+    pub lco: LcoSettings,
+    pub up: bool,
+    pub down: bool,
+    /// Also the harmonic-balance branches (one odd nonlinearity).
+    pub harmonic_balance: bool,
+}
+
+/// One point of a bifurcation diagram.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LcoPoint {
+    pub speed: f64,
+    /// Per displacement output: half the peak-to-peak (time integration) or the first-harmonic
+    /// amplitude (harmonic balance); 0 for a decayed response.
+    pub amplitude: BTreeMap<String, f64>,
+    /// Hz (NaN-free: 0 without periods).
+    pub frequency: f64,
+    /// `time_integration` or `harmonic_balance`.
+    pub method: String,
+    /// `up`/`down` for time integration; none for harmonic balance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub direction: Option<Direction>,
+    /// A settled LCO or a decayed response (time integration); a stable branch (harmonic
+    /// balance).
+    pub stable: bool,
+    /// The measurement's status (time integration).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub status: Option<LcoStatus>,
+}
+
+/// A bifurcation diagram.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepReport {
+    pub model: String,
+    /// The output the amplitudes are measured on first (the nonlinear coordinate's).
+    pub reference: String,
+    pub points: Vec<LcoPoint>,
+    /// The lowest speed of the up sweep with a settled LCO.
+    pub onset: Option<f64>,
+    /// The linear model's flutter speed within the sweep (least stable root crossing zero,
+    /// bisected), if any.
+    pub linear_flutter_speed: Option<f64>,
+    /// Speeds of the sweep, first and last, and their number.
+    pub speeds: (f64, f64, usize),
+    pub warnings: Vec<String>,
+}
+
+/// Bisection of the linear flutter speed to this relative accuracy.
+const FLUTTER_RTOL: f64 = 1e-9;
+
+/// The linear flutter speed between the sweep's speeds (Re of the least stable oscillatory
+/// root crossing zero upward, bisected).
+pub fn linear_flutter_speed(
+    model: &Model,
+    fitted: &LinearModel,
+    speeds: &[f64],
+) -> Result<Option<f64>, JobError> {
+    let re = |u: f64| -> Result<f64, JobError> {
+        Ok(linear_critical(&fitted.state_space(model.system(), u)?)?.0)
+    };
+    let mut prev: Option<(f64, f64)> = None;
+    for &u in speeds {
+        let r = re(u)?;
+        if let Some((u0, r0)) = prev {
+            if r0 < 0.0 && r >= 0.0 {
+                let (mut lo, mut hi) = (u0, u);
+                while hi - lo > FLUTTER_RTOL * hi {
+                    let mid = 0.5 * (lo + hi);
+                    if re(mid)? < 0.0 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                return Ok(Some(0.5 * (lo + hi)));
+            }
+        }
+        prev = Some((u, r));
+    }
+    Ok(None)
+}
+
+/// The bifurcation diagram over `settings.speeds`: time integration up (each speed from the
+/// last state of the one below, re-released when that one decayed) and down, and harmonic
+/// balance at each speed.
+pub fn sweep(
+    model: &Model,
+    fitted: &LinearModel,
+    settings: &SweepSettings,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SweepReport, JobError> {
+    if model.nonlinearities().is_empty() {
+        return Err(JobError::InvalidSetting {
+            field: "model".into(),
+            value: model.name().into(),
+            expected: "a model with a `nonlinear` block (docs/model-files.md)".into(),
+        });
+    }
+    let speeds = &settings.speeds;
+    if speeds.is_empty() || speeds.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(JobError::InvalidSetting {
+            field: "speeds".into(),
+            value: format!("{} speeds", speeds.len()),
+            expected: "increasing speeds, at least one".into(),
+        });
+    }
+    let mut points = Vec::new();
+    let mut reference = String::new();
+    let total = (usize::from(settings.up) + usize::from(settings.down)) * speeds.len();
+    let mut done = 0;
+    let mut runs =
+        |order: Vec<f64>, dir: Direction, points: &mut Vec<LcoPoint>| -> Result<(), JobError> {
+            let mut last: Option<DVector<f64>> = None;
+            for u in order {
+                let s = NonlinearSettings {
+                    speed: u,
+                    duration_s: settings.duration_s,
+                    dt_s: settings.dt_s,
+                    initial: settings.initial.clone(),
+                    impulse: None,
+                    method: settings.method,
+                    lco: settings.lco,
+                };
+                let r = run(model, fitted, &s, last.as_ref(), None)?;
+                reference = r.lco.reference.clone();
+                // Continue from this state unless it decayed or diverged (then release again).
+                last = match r.lco.status {
+                    LcoStatus::Decayed | LcoStatus::Diverged => None,
+                    _ => Some(DVector::from_vec(r.last_state.clone())),
+                };
+                let decayed = r.lco.status == LcoStatus::Decayed;
+                points.push(LcoPoint {
+                    speed: u,
+                    amplitude: r
+                        .lco
+                        .amplitudes
+                        .iter()
+                        .map(|a| (a.name.clone(), if decayed { 0.0 } else { a.half_range }))
+                        .collect(),
+                    frequency: r.lco.frequency_hz.unwrap_or(0.0),
+                    method: "time_integration".into(),
+                    direction: Some(dir),
+                    stable: matches!(r.lco.status, LcoStatus::Settled | LcoStatus::Decayed),
+                    status: Some(r.lco.status),
+                });
+                done += 1;
+                progress(done, total);
+            }
+            Ok(())
+        };
+    if settings.up {
+        runs(speeds.clone(), Direction::Up, &mut points)?;
+    }
+    if settings.down {
+        runs(
+            speeds.iter().rev().copied().collect(),
+            Direction::Down,
+            &mut points,
+        )?;
+    }
+    let mut warnings = Vec::new();
+    if settings.harmonic_balance {
+        match harmonic_points(model, fitted, speeds) {
+            Ok(p) => points.extend(p),
+            Err(e) => warnings.push(format!("no harmonic balance: {e}")),
+        }
+    }
+    let onset = points
+        .iter()
+        .filter(|p| p.direction == Some(Direction::Up) && p.status == Some(LcoStatus::Settled))
+        .map(|p| p.speed)
+        .reduce(f64::min);
+    if onset.is_none() && points.iter().any(|p| p.direction.is_some()) {
+        warnings.push(format!(
+            "no settled limit cycle between U = {} and {}: every response decayed, diverged or did not settle (see each point's status)",
+            speeds[0],
+            speeds[speeds.len() - 1]
+        ));
+    }
+    Ok(SweepReport {
+        model: model.name().to_string(),
+        reference,
+        points,
+        onset,
+        linear_flutter_speed: linear_flutter_speed(model, fitted, speeds)?,
+        speeds: (speeds[0], speeds[speeds.len() - 1], speeds.len()),
+        warnings,
+    })
+}
+
+/// Harmonic-balance points at each speed: one odd nonlinearity; amplitudes from 1e-3 to 1e2
+/// times its law's scale (a freeplay's from just above its gap); polynomial laws refined with
+/// the harmonics 1, 3, 5.
+fn harmonic_points(
+    model: &Model,
+    fitted: &LinearModel,
+    speeds: &[f64],
+) -> Result<Vec<LcoPoint>, JobError> {
+    let [nl] = model.nonlinearities() else {
+        return Err(JobError::InvalidSetting {
+            field: "nonlinear".into(),
+            value: format!("{} nonlinearities", model.nonlinearities().len()),
+            expected: "one nonlinearity for harmonic balance".into(),
+        });
+    };
+    let scale = nl.law.scale().unwrap_or(1.0);
+    let mut out = Vec::new();
+    for &u in speeds {
+        let ss = fitted.state_space(model.system(), u)?;
+        let fbs = feedbacks(model, &ss)?;
+        let sols: Vec<HarmonicSolution> =
+            balance::solve(&ss, &fbs[0], 1e-3 * scale, 1e2 * scale, 300).map_err(run_error)?;
+        for h in sols {
+            let (amp, omega) = match nl.law {
+                crate::nonlinear::ForceLaw::Polynomial { .. } => {
+                    balance::refine(&ss, &fbs[0], &h, 3)
+                        .map_or((h.amplitude, h.omega), |m| (m.amplitude, m.omega))
+                }
+                _ => (h.amplitude, h.omega),
+            };
+            let ratio = amp / h.amplitude;
+            let displacements = model.system().io().outputs().len();
+            out.push(LcoPoint {
+                speed: u,
+                amplitude: h.outputs[..displacements]
+                    .iter()
+                    .map(|(n, a)| (n.clone(), a * ratio))
+                    .collect(),
+                frequency: omega / (2.0 * std::f64::consts::PI),
+                method: "harmonic_balance".into(),
+                direction: None,
+                stable: h.stable,
+                status: None,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The sweep as CSV: `speed,method,direction,stable,status,frequency_hz,<amplitude per output>`.
+pub fn sweep_csv(r: &SweepReport) -> String {
+    let names: Vec<String> = r
+        .points
+        .first()
+        .map(|p| p.amplitude.keys().cloned().collect())
+        .unwrap_or_default();
+    let mut s = format!(
+        "speed,method,direction,stable,status,frequency_hz,{}\n",
+        names
+            .iter()
+            .map(|n| format!("amplitude_{n}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    for p in &r.points {
+        s += &format!(
+            "{},{},{},{},{},{},{}\n",
+            p.speed,
+            p.method,
+            p.direction
+                .map_or("", |d| if d == Direction::Up { "up" } else { "down" }),
+            p.stable,
+            p.status.map_or("", |st| st.name()),
+            p.frequency,
+            names
+                .iter()
+                .map(|n| p.amplitude.get(n).copied().unwrap_or(0.0).to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+    }
+    s
+}
+
+/// The sweep in words.
+pub fn sweep_text(r: &SweepReport) -> String {
+    let mut s = format!(
+        "{}: limit cycles from U = {} to {} ({} speeds), amplitude of {} (half peak-to-peak; harmonic balance: first harmonic)\n",
+        r.model, r.speeds.0, r.speeds.1, r.speeds.2, r.reference
+    );
+    s += &format!(
+        "  {:>10} {:<17} {:<5} {:<12} {:>14} {:>12}\n",
+        "speed", "method", "dir", "status", "amplitude", "freq (Hz)"
+    );
+    for p in &r.points {
+        s += &format!(
+            "  {:>10.4} {:<17} {:<5} {:<12} {:>14.6e} {:>12.6}\n",
+            p.speed,
+            p.method,
+            p.direction
+                .map_or("", |d| if d == Direction::Up { "up" } else { "down" }),
+            p.status
+                .map_or(if p.stable { "stable" } else { "unstable" }, |st| st.name()),
+            p.amplitude.get(&r.reference).copied().unwrap_or(0.0),
+            p.frequency
+        );
+    }
+    match r.linear_flutter_speed {
+        Some(u) => s += &format!("linear flutter speed: {u:.6}\n"),
+        None => s += "linear flutter speed: not within the sweep\n",
+    }
+    match r.onset {
+        Some(u) => s += &format!("LCO onset (up sweep): U = {u}\n"),
+        None => s += "LCO onset: none in the sweep\n",
+    }
+    for w in &r.warnings {
+        s += &format!("warning: {w}\n");
+    }
+    s
+}
+
+/// An SVG of the reference output's amplitude against speed: time integration up (filled
+/// circles) and down (open), harmonic balance (line: stable solid, unstable dashed), the linear
+/// flutter speed a vertical line.
+pub fn sweep_svg(r: &SweepReport) -> String {
+    let (w, h, m) = (720.0, 440.0, 60.0);
+    let amp = |p: &LcoPoint| p.amplitude.get(&r.reference).copied().unwrap_or(0.0);
+    let amax = r
+        .points
+        .iter()
+        .map(amp)
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE)
+        * 1.1;
+    let (u0, u1) = (r.speeds.0, r.speeds.1.max(r.speeds.0 * (1.0 + 1e-9)));
+    let x = |u: f64| m + (u - u0) / (u1 - u0) * (w - 2.0 * m);
+    let y = |a: f64| h - m - a / amax * (h - 2.0 * m);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    s += &format!(
+        "<line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/><line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{}\" stroke=\"black\"/>\n",
+        h - m, w - m, h - m, h - m
+    );
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">speed ({u0} to {u1})</text>\n<text x=\"15\" y=\"{}\" transform=\"rotate(-90 15 {})\" text-anchor=\"middle\">{} amplitude (0 to {:.4e})</text>\n<text x=\"{}\" y=\"30\" text-anchor=\"middle\">{}: limit cycles</text>\n",
+        w / 2.0, h - 20.0, h / 2.0, h / 2.0, r.reference, amax, w / 2.0, r.model
+    );
+    if let Some(uf) = r.linear_flutter_speed {
+        s += &format!(
+            "<line x1=\"{0}\" y1=\"{m}\" x2=\"{0}\" y2=\"{1}\" stroke=\"gray\" stroke-dasharray=\"4 3\"/><text x=\"{0}\" y=\"{2}\" text-anchor=\"middle\" fill=\"gray\">linear flutter {uf:.4}</text>\n",
+            x(uf), h - m, m - 5.0
+        );
+    }
+    let hb: Vec<&LcoPoint> = r.points.iter().filter(|p| p.direction.is_none()).collect();
+    for p in &hb {
+        s += &format!(
+            "<rect x=\"{}\" y=\"{}\" width=\"5\" height=\"5\" fill=\"{}\"/>\n",
+            x(p.speed) - 2.5,
+            y(amp(p)) - 2.5,
+            if p.stable {
+                "#1f77b4"
+            } else {
+                "none\" stroke=\"#1f77b4"
+            }
+        );
+    }
+    for p in r.points.iter().filter(|p| p.direction.is_some()) {
+        let up = p.direction == Some(Direction::Up);
+        s += &format!(
+            "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"{}\" stroke=\"#d62728\"/>\n",
+            x(p.speed),
+            y(amp(p)),
+            if up { 3.0 } else { 5.0 },
+            if up { "#d62728" } else { "none" }
+        );
+    }
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\">● up  ○ down (time integration)  ■ harmonic balance</text>\n</svg>\n",
+        m + 10.0,
+        m + 15.0
+    );
+    s
+}
+
+/// One message per point on `/lco/points` (t = the point's index, s) for Foxglove's plot
+/// panel: speed, method, direction, stable and the amplitudes.
+pub fn write_sweep_log(model: &Model, r: &SweepReport, path: &Path) -> Result<u64, JobError> {
+    let metadata = common_metadata(&model.info(), BTreeMap::new());
+    let mut log = McapLog::create(path, &metadata, &[])?;
+    let mut amplitude = serde_json::Map::new();
+    for k in r
+        .points
+        .first()
+        .map(|p| p.amplitude.keys().cloned().collect::<Vec<_>>())
+        .unwrap_or_default()
+    {
+        amplitude.insert(k, serde_json::json!({"type": "number"}));
+    }
+    let schema = serde_json::json!({
+        "title": "fluttersim.LcoPoint",
+        "type": "object",
+        "properties": {
+            "speed": {"type": "number"},
+            "frequency": {"type": "number"},
+            "method": {"type": "string"},
+            "direction": {"type": "string"},
+            "stable": {"type": "boolean"},
+            "amplitude": {"type": "object", "properties": amplitude}
+        },
+        "required": ["speed", "frequency", "method", "stable", "amplitude"]
+    });
+    let ch = log.channel("/lco/points", "fluttersim.LcoPoint", &schema)?;
+    for (i, p) in r.points.iter().enumerate() {
+        log.write(ch, i as f64, &serde_json::to_value(p).unwrap_or_default())?;
+    }
+    Ok(log.finish()?.messages)
+}
