@@ -442,7 +442,7 @@ impl Feedback {
             .solve(&target, 1e-12 * svd.singular_values.max())
             .map_err(|e| invalid("row", format!("{:?}", nl.row), e.to_string()))?;
         let residual = (&bf * &u - &target).norm() / target.norm().max(f64::MIN_POSITIVE);
-        if !(residual <= INPUT_RESIDUAL) {
+        if residual.is_nan() || residual > INPUT_RESIDUAL {
             return Err(invalid(
                 "coordinate",
                 nl.coordinate.clone(),

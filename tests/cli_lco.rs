@@ -93,7 +93,7 @@ fn lco_sweeps_the_cubic_section() {
     assert_eq!(hb[0]["stable"], true);
     assert_eq!(v["onset"], 7.0);
     let uf = v["linear_flutter_speed"].as_f64().unwrap();
-    assert!(uf > 6.28 && uf < 6.29, "{uf}");
+    assert!((uf - 6.2847).abs() < 1e-3, "{uf}");
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("speed,method,direction"), "{text}");
     assert_eq!(text.lines().count(), 1 + points.len());

@@ -61,8 +61,9 @@ impl Regions<'_> {
         )
     }
 
-    fn propagate(&mut self, r: &[usize], x: &DVector<f64>, tau: f64) -> DVector<f64> {
-        if tau == self.dt {
+    /// `x(τ)`; `full` marks a whole output step (`τ` = dt), whose propagator is cached.
+    fn propagate(&mut self, r: &[usize], x: &DVector<f64>, tau: f64, full: bool) -> DVector<f64> {
+        if full {
             if !self.cache.contains_key(r) {
                 let p = self.propagator(r, tau);
                 self.cache.insert(r.to_vec(), p);
@@ -84,7 +85,14 @@ impl Regions<'_> {
 
     /// The time in `[0, h]` at which coordinate `i`, leaving segment `r[i]` towards `to`,
     /// meets the breakpoint between them.
-    fn crossing(&mut self, r: &[usize], x: &DVector<f64>, h: f64, i: usize, up: bool) -> f64 {
+    fn crossing(
+        &mut self,
+        r: &[usize],
+        x: &DVector<f64>,
+        (h, full): (f64, bool),
+        i: usize,
+        up: bool,
+    ) -> f64 {
         let seg = &self.segments[i];
         let boundary = if up {
             seg.breakpoints[r[i]]
@@ -99,7 +107,7 @@ impl Regions<'_> {
         if g0 >= 0.0 {
             return 0.0;
         }
-        let end = self.propagate(r, x, h);
+        let end = self.propagate(r, x, h, full);
         let gh = g_of(&end);
         let (a, gamma) = self.system(r);
         let (mut lo, mut hi) = (0.0, h);
@@ -107,7 +115,7 @@ impl Regions<'_> {
         let tol = SWITCH_RTOL * self.dt;
         let mut tau = lo - glo * (hi - lo) / (ghi - glo);
         for _ in 0..MAX_CROSSING_ITERATIONS {
-            let xt = self.propagate(r, x, tau);
+            let xt = self.propagate(r, x, tau, false);
             let gt = g_of(&xt);
             if gt < 0.0 {
                 lo = tau;
@@ -166,13 +174,10 @@ pub(super) fn run(
         let t_end = step as f64 * dt;
         let mut t = (step - 1) as f64 * dt;
         let mut reached = false;
+        let mut full = true;
         for _ in 0..MAX_SWITCHES_PER_STEP {
-            let h = if t == (step - 1) as f64 * dt {
-                dt
-            } else {
-                t_end - t
-            };
-            let next = regions.propagate(&r, &x, h);
+            let h = if full { dt } else { t_end - t };
+            let next = regions.propagate(&r, &x, h, full);
             let r_next = regions.region(&next);
             if r_next == r {
                 x = next;
@@ -186,7 +191,7 @@ pub(super) fn run(
                     continue;
                 }
                 let up = r_next[i] > r[i];
-                let tau = regions.crossing(&r, &x, h, i, up);
+                let tau = regions.crossing(&r, &x, (h, full), i, up);
                 if first.is_none_or(|(t0, _, _)| tau < t0) {
                     first = Some((tau, i, up));
                 }
@@ -194,8 +199,9 @@ pub(super) fn run(
             let Some((tau, i, up)) = first else {
                 unreachable!("a changed region has a changed coordinate")
             };
-            x = regions.propagate(&r, &x, tau);
+            x = regions.propagate(&r, &x, tau, false);
             t += tau;
+            full = false;
             r[i] = if up { r[i] + 1 } else { r[i] - 1 };
             run.switches.push(Switch {
                 t_s: t,
@@ -235,6 +241,9 @@ pub(super) fn diverged(
     feedbacks
         .iter()
         .zip(bounds)
-        .any(|(f, b)| !(f.y(x).abs() <= *b))
+        .any(|(f, b)| {
+            let y = f.y(x).abs();
+            y.is_nan() || y > *b
+        })
         .then_some(t)
 }
