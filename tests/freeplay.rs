@@ -66,7 +66,8 @@ fn no_gap_is_the_linear_model() {
 }
 
 /// Piecewise linear with boundaries at ±δ: scaling the gap and the initial state together
-/// scales the whole response (the switching times unchanged). Measured: 1.4e-12.
+/// scales the whole response (the switching times unchanged). Measured: 2.9e-12 (1.4e-12 with
+/// the bisection of the first step; switches now by safeguarded Newton).
 #[test]
 fn the_response_scales_with_the_gap() {
     const SCALING_RTOL: f64 = 1e-11;
@@ -96,8 +97,8 @@ fn the_response_scales_with_the_gap() {
     assert!(times < 1e-12, "switching times moved by {times}");
 }
 
-/// Every switch is on the switching surface |β| = δ (90 switches in 2 s). Measured: 8.4e-15
-/// of δ.
+/// Every switch is on the switching surface |β| = δ (90 switches in 2 s). Measured: 5.6e-16
+/// of δ (8.4e-15 with bisection).
 #[test]
 fn every_switch_is_on_the_gap_boundary() {
     const SURFACE_RTOL: f64 = 1e-13;

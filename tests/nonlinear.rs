@@ -228,7 +228,7 @@ fn nan_parameters_are_refused() {
 
 /// A piecewise-linear law with one slope s on pitch is the linear model with k_θ·s: the exact
 /// run equals the linear state space of that model (through the row, the spring and the
-/// inputs of the route). Measured: 3.1e-15 of the largest state over 2 s.
+/// inputs of the route). Measured: 3.4e-14 (pitch) and 1.4e-14 (plunge) of the release over 2 s.
 #[test]
 fn one_slope_is_the_linear_model_with_that_spring() {
     const ROUTE_RTOL: f64 = 1e-12;
@@ -349,7 +349,7 @@ fn the_adaptive_integrator_agrees_with_the_exact_one_on_a_linear_law() {
 }
 
 /// The cubic section's LCO with the default tolerance against a converged reference (1e-12).
-/// Measured: 3.4e-9 of the largest state after 200 nondimensional time units.
+/// Measured: 3.0e-9 of the largest state after 200 nondimensional time units.
 #[test]
 fn the_cubic_run_is_converged() {
     const CONVERGED_RTOL: f64 = 1e-7;
@@ -471,7 +471,8 @@ fn below_flutter_the_hardening_cubic_decays() {
 }
 
 /// For a pure cubic `k(α + βα³)` the amplitude scales as β^(−1/2): α/√β... exactly, since
-/// `y = z/√β` maps one model onto the other. Measured: 2.1e-9 (the integrator's tolerance).
+/// `y = z/√β` maps one model onto the other. Measured: 0 (β = 3 and 12: the factor √4 = 2 is
+/// exact in floating point, and the tolerances scale with the law's scale too).
 #[test]
 fn the_pure_cubic_amplitude_scales_as_beta_to_the_minus_half() {
     const SCALING_RTOL: f64 = 1e-6;
@@ -492,7 +493,7 @@ fn the_pure_cubic_amplitude_scales_as_beta_to_the_minus_half() {
 
 /// A freeplay's LCO amplitude is proportional to its gap (the model is homogeneous of degree
 /// one in (δ, x)): Conner's section at 18 m/s, δ and 2.5δ, releases scaled alike. Measured:
-/// 4.0e-12.
+/// 7.4e-16.
 #[test]
 fn the_freeplay_amplitude_scales_with_the_gap() {
     const SCALING_RTOL: f64 = 1e-9;
@@ -524,5 +525,50 @@ fn the_freeplay_amplitude_scales_with_the_gap() {
         "freeplay LCO amplitude / gap",
         rel(b / 0.025, a / 0.01),
         SCALING_RTOL,
+    );
+}
+
+/// A freeplay on a mode of a 48-state model (Goland's wing, 8 modes, 4 lags): the exact
+/// switching against Dopri5 at 1e-12, blind to the switches, over 0.5 s at 130 m/s (near
+/// flutter). Measured: 2.2e-10 of the largest state, 20 switches.
+#[test]
+fn many_states_freeplay_on_a_mode_agrees_with_dopri5() {
+    const MANY_STATES_RTOL: f64 = 2e-9;
+    let m = with_nonlinear(
+        "goland",
+        json!([{"coordinate": "torsion1", "kind": "freeplay", "gap": 0.002}]),
+    );
+    let ss = state_space(&m, 130.0);
+    assert!(ss.states() >= 40);
+    let fb = feedbacks(&m, &ss);
+    let j = m
+        .system()
+        .structure()
+        .names()
+        .iter()
+        .position(|n| n == "torsion1")
+        .unwrap();
+    let x0 = released(&ss, j, 0.01);
+    let mut s = RunSettings::new(0.5, 1e-3);
+    let exact = integrate(&ss, &fb, &x0, &s).unwrap();
+    s.method = Method::Adaptive { rtol: 1e-12 };
+    let adaptive = integrate(&ss, &fb, &x0, &s).unwrap();
+    let largest = exact.states.iter().map(|x| x.amax()).fold(0.0, f64::max);
+    let worst = exact
+        .states
+        .iter()
+        .zip(&adaptive.states)
+        .map(|(p, q)| (p - q).amax() / largest)
+        .fold(0.0, f64::max);
+    println!(
+        "{} switches on {} states",
+        exact.switches.len(),
+        ss.states()
+    );
+    assert!(exact.switches.len() > 4);
+    within(
+        "Goland torsion1 freeplay: exact vs Dopri5",
+        worst,
+        MANY_STATES_RTOL,
     );
 }
