@@ -572,3 +572,79 @@ fn many_states_freeplay_on_a_mode_agrees_with_dopri5() {
         MANY_STATES_RTOL,
     );
 }
+
+/// The switching times and states do not depend on the output step: Conner's freeplay over
+/// 1 s at dt = 1 ms and 0.1 ms (ten times as many steps, each switch bracketed differently).
+/// Measured: times within 4.6e-15 s (46 switches), the states within 2.2e-13 of the largest.
+#[test]
+fn switching_times_do_not_depend_on_the_step() {
+    const TIME_TOL_S: f64 = 1e-12;
+    const STATE_RTOL: f64 = 1e-11;
+    let m = with_nonlinear(
+        "conner_flap",
+        json!([{"coordinate": "flap", "kind": "freeplay", "gap": 0.037}]),
+    );
+    let ss = state_space(&m, 15.0);
+    let fb = feedbacks(&m, &ss);
+    let x0 = released(&ss, 2, 3.0 * 0.037);
+    let coarse = integrate(&ss, &fb, &x0, &RunSettings::new(1.0, 1e-3)).unwrap();
+    let fine = integrate(&ss, &fb, &x0, &RunSettings::new(1.0, 1e-4)).unwrap();
+    assert_eq!(coarse.switches.len(), fine.switches.len());
+    assert!(coarse.switches.len() > 20);
+    let dt = coarse
+        .switches
+        .iter()
+        .zip(&fine.switches)
+        .map(|(a, b)| (a.t_s - b.t_s).abs())
+        .fold(0.0, f64::max);
+    let largest = coarse.states.iter().map(|x| x.amax()).fold(0.0, f64::max);
+    // The states at the common samples (every 10th fine one).
+    let dx = coarse
+        .states
+        .iter()
+        .zip(fine.states.iter().step_by(10))
+        .map(|(a, b)| (a - b).amax() / largest)
+        .fold(0.0, f64::max);
+    println!("{} switches", coarse.switches.len());
+    within("switching times, dt = 1 ms vs 0.1 ms (s)", dt, TIME_TOL_S);
+    within("states, dt = 1 ms vs 0.1 ms", dx, STATE_RTOL);
+}
+
+/// The describing function of a freeplay computed segment by segment equals the closed form
+/// `k (1 − (2/π)(asin(δ/A) + (δ/A)√(1 − δ²/A²)))`, and a cubic's is `k(1 + ¾βA²)`.
+/// Measured: 2.0e-16 (freeplay), 0 (cubic).
+#[test]
+fn describing_functions_match_their_closed_forms() {
+    const DF_RTOL: f64 = 1e-13;
+    let (k, d) = (3.9, 0.037);
+    let fp = ForceLaw::Freeplay {
+        gap: d,
+        offset: 0.0,
+    };
+    let mut worst: f64 = 0.0;
+    for a in [1.0001 * d, 1.5 * d, 3.0 * d, 30.0 * d] {
+        let r = d / a;
+        let closed = k * (1.0 - 2.0 / std::f64::consts::PI * (r.asin() + r * (1.0 - r * r).sqrt()));
+        worst = worst.max((balance::describing_function(&fp, k, a) - closed).abs() / k);
+    }
+    assert!(balance::describing_function(&fp, k, 0.5 * d).abs() < 1e-15 * k);
+    within("freeplay describing function", worst, DF_RTOL);
+    let cubic = ForceLaw::Polynomial {
+        linear: 1.0,
+        cubic: 3.0,
+        quintic: 0.0,
+    };
+    let e = rel(
+        balance::describing_function(&cubic, k, 0.3),
+        k * (1.0 + 0.75 * 3.0 * 0.09),
+    );
+    within("cubic describing function", e, DF_RTOL);
+    // An offset freeplay is not odd: harmonic balance refuses it.
+    assert!(!balance::is_odd(
+        &ForceLaw::Freeplay {
+            gap: d,
+            offset: 0.01
+        },
+        k
+    ));
+}
