@@ -37,6 +37,10 @@ mod nonlinear {
             (args.gust_file.is_some(), "--gust-file"),
             (args.sigma.is_some(), "--sigma"),
             (args.seed.is_some(), "--seed"),
+            (
+                (args.max_amplitude - job::DEFAULT_MAX_AMPLITUDE).abs() > 0.0,
+                "--max-amplitude (a nonlinear run stops at 1e4 times its law's scale)",
+            ),
         ] {
             if given {
                 return Err(anyhow!(
