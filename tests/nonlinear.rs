@@ -648,3 +648,51 @@ fn describing_functions_match_their_closed_forms() {
         k
     ));
 }
+
+/// The freeplay's limit cycle on Conner's section: harmonic balance refined with the harmonics
+/// 1, 3, 5 against the first harmonic of β by exact time integration, at 14, 18 and 22 m/s.
+/// Measured: 2.0e-4, 3.9e-4, 2.9e-4 in amplitude, ≤ 2.4e-4 in frequency (one harmonic alone:
+/// 2.5–2.7 %; the kinks of the law put energy in every odd harmonic).
+#[test]
+fn harmonic_balance_predicts_the_freeplay_lco() {
+    const FREEPLAY_HB_RTOL: f64 = 4e-3;
+    let m = model("conner_flap_freeplay");
+    let gap = 0.037;
+    for u in [14.0, 18.0, 22.0] {
+        let ss = state_space(&m, u);
+        let fb = feedbacks(&m, &ss);
+        let x0 = released(&ss, 2, 1.5 * gap);
+        let run = integrate(&ss, &fb, &x0, &RunSettings::new(30.0, 1e-3)).unwrap();
+        let beta = coordinate(&ss, &fb[0], &run);
+        let meas = measure(
+            &run.t,
+            std::slice::from_ref(&beta),
+            &["beta".into()],
+            0,
+            1.5 * gap,
+            false,
+            &LcoSettings::default(),
+        );
+        assert_eq!(meas.status, LcoStatus::Settled, "{meas:?}");
+        let ti = meas.amplitudes[0].first_harmonic;
+        let ti_omega = 2.0 * std::f64::consts::PI * meas.frequency_hz.unwrap();
+        let hb = balance::solve(&ss, &fb[0], 1.0001 * gap, 100.0 * gap, 300).unwrap();
+        let stable: Vec<_> = hb.iter().filter(|h| h.stable).collect();
+        assert_eq!(stable.len(), 1, "{hb:?}");
+        let multi = balance::refine(&ss, &fb[0], stable[0], 3).unwrap();
+        println!(
+            "U = {u}: time integration {ti:.6} at {ti_omega:.4}; HB one harmonic {:.6}, three {:.6} at {:.4}",
+            stable[0].amplitude, multi.amplitude, multi.omega
+        );
+        within(
+            &format!("freeplay LCO at {u} m/s: HB (1, 3, 5) vs time integration"),
+            rel(multi.amplitude, ti),
+            FREEPLAY_HB_RTOL,
+        );
+        within(
+            &format!("freeplay LCO frequency at {u} m/s"),
+            rel(multi.omega, ti_omega),
+            FREEPLAY_HB_RTOL,
+        );
+    }
+}

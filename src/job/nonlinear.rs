@@ -634,8 +634,8 @@ pub fn sweep(
 }
 
 /// Harmonic-balance points at each speed: one odd nonlinearity; amplitudes from 1e-3 to 1e2
-/// times its law's scale (a freeplay's from just above its gap); polynomial laws refined with
-/// the harmonics 1, 3, 5.
+/// times its law's scale (a freeplay's from just above its gap), each refined with the
+/// harmonics 1, 3, 5 (kept at one harmonic where the refinement does not converge).
 fn harmonic_points(
     model: &Model,
     fitted: &LinearModel,
@@ -656,13 +656,8 @@ fn harmonic_points(
         let sols: Vec<HarmonicSolution> =
             balance::solve(&ss, &fbs[0], 1e-3 * scale, 1e2 * scale, 300).map_err(run_error)?;
         for h in sols {
-            let (amp, omega) = match nl.law {
-                crate::nonlinear::ForceLaw::Polynomial { .. } => {
-                    balance::refine(&ss, &fbs[0], &h, 3)
-                        .map_or((h.amplitude, h.omega), |m| (m.amplitude, m.omega))
-                }
-                _ => (h.amplitude, h.omega),
-            };
+            let (amp, omega) = balance::refine(&ss, &fbs[0], &h, 3)
+                .map_or((h.amplitude, h.omega), |m| (m.amplitude, m.omega));
             let ratio = amp / h.amplitude;
             let displacements = model.system().io().outputs().len();
             out.push(LcoPoint {
