@@ -16,7 +16,10 @@ fn main() -> anyhow::Result<()> {
         let system = model.system();
         let linear = case.fit(false)?;
         let speeds: Vec<f64> = case.speeds().to_vec();
-        let step = (speeds.len() / 40).max(1);
+        let step = std::env::var("STEP")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or((speeds.len() / 40).max(1));
         let speeds: Vec<f64> = speeds.iter().step_by(step).copied().collect();
         let t = std::time::Instant::now();
         let complex = pk_sweep_with(system, &speeds, PkForm::Complex)?;

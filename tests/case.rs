@@ -305,7 +305,7 @@ fn the_users_rfa_settings_cannot_move_flutter_off_pk() {
 
 /// The damping of every lightly damped mode along the sweep, by a route the case does not use:
 /// the tracked state-space sweep (every eigenvalue, assigned to modes by shape) against p-k's
-/// first-order form solved at each speed, on every shipped model and test table, at up to 40
+/// first-order form solved at each speed, on every shipped model and test table, at up to 100
 /// of the model's speeds. Issue 27: |Δζ| ≤ 0.002 where |ζ| < 0.05. Measured (2026-12-24): at
 /// most 0.0018 (`dimitriadis_dn`, plunge at 25 m/s); p-k's own complex form differs from the
 /// state space by up to 0.0071 on `hodges_pierce` (examples/probe_damping), which is why it is
@@ -326,7 +326,7 @@ fn every_default_linear_model_has_pks_damping_along_the_sweep() {
         let all = m.case().unwrap().speeds().to_vec();
         let speeds: Vec<f64> = all
             .iter()
-            .step_by(all.len().div_ceil(40))
+            .step_by(all.len().div_ceil(100))
             .copied()
             .collect();
         let ss = statespace_sweep(&bare, &fitted.fit.realization, &speeds, &mut |_, _| {}).unwrap();

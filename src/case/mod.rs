@@ -63,9 +63,14 @@ pub const DAMPING_ATOL: f64 = 0.002;
 pub const K_RANGE_FACTOR: f64 = 10.0;
 /// The p-k sweep of the verification runs over at most this many of the case's speeds (evenly
 /// picked, the first and last kept): its crossings are refined to 1e-12 whatever the step, and
-/// the damping is compared at [`SWEEP_CHECKS`] speeds; more would only cost (on the default wing
-/// the 117-speed sweep took a quarter of `simulate --speed 25`).
+/// the damping is compared at its speeds (at most [`DAMPING_CHECKS`] roots); more would only
+/// cost (on the default wing the 117-speed sweep took a quarter of `simulate --speed 25`).
 pub const VERIFY_SPEEDS: usize = 40;
+/// More speeds where the modes × speeds stay below this: a damping difference can peak between
+/// two verification speeds (`hodges_pierce_jones`: 0.0029 at U = 2.10, between checked 2.05 and
+/// 2.15 when its 60 speeds were subsampled to 40). 400 keeps every speed of a section's
+/// sweep (up to 200) and gives Goland with 8 modes 50.
+pub const VERIFY_ROOTS: usize = 400;
 
 /// At most `n` of `speeds`, evenly picked, the first and the last kept.
 fn subsample(speeds: &[f64], n: usize) -> Vec<f64> {
@@ -90,8 +95,8 @@ pub const AGREES: &str = "agrees";
 /// Roots compared along the sweep at most: every verification speed while the speeds × modes
 /// stay below this, fewer speeds (evenly spread, the last kept) above it. 12 speeds instead of
 /// all 40 missed `hodges_pierce_jones`'s largest difference (0.0029 at U = 2.1 between two
-/// checked speeds); 400 keeps the check under a third of the verification on the default wing
-/// and covers every speed of a model with up to 10 modes.
+/// checked speeds); with [`VERIFY_ROOTS`] as large, every verification speed of a model is
+/// compared unless it has more than 10 modes (the 50-mode wing: every 5th of 40).
 pub const DAMPING_CHECKS: usize = 400;
 /// Secant iterations for a state-space crossing, and its tolerance on U (relative).
 const SECANT_ITERATIONS: usize = 40;
@@ -296,7 +301,9 @@ impl<'a> Case<'a> {
     fn verified_fit(&self) -> Result<(Fit, RfaSpec, Trust), CaseError> {
         let first = self.spec.fit(self.system)?;
         let bare = self.system.without_hysteretic_damping();
-        let pk = match pk_sweep(&bare, &subsample(&self.speeds, VERIFY_SPEEDS)) {
+        let n = self.system.structure().mass().nrows().max(1);
+        let count = VERIFY_SPEEDS.max(VERIFY_ROOTS / n);
+        let pk = match pk_sweep(&bare, &subsample(&self.speeds, count)) {
             Ok(pk) => pk,
             Err(e) => {
                 let trust = not_checked(format!("p-k over the case's speeds failed: {e}"));
