@@ -22,6 +22,7 @@ fn ten_seconds_at_1khz(
         impulse: 1.0,
         duration_s: 10.0,
         dt_s: 1e-3,
+        log_every: None,
         integrator: fluttersim::sim::Integrator::Exact,
         max_amplitude: fluttersim::job::DEFAULT_MAX_AMPLITUDE,
         out: out.to_path_buf(),

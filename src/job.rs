@@ -142,6 +142,10 @@ pub struct JobSettings {
     pub max_amplitude: f64,
     /// MCAP output path.
     pub out: PathBuf,
+    /// The log holds every `log_every`-th sample (and the last); `None`: [`default_log_every`].
+    /// The run, its report, its growth measurement and its plots use every sample whatever
+    /// this is.
+    pub log_every: Option<u64>,
 }
 
 /// Default duration (s): several periods of a 1–10 Hz section (longer for slow models, see
@@ -203,6 +207,8 @@ pub struct JobReport {
     pub out: PathBuf,
     pub messages: u64,
     pub samples: u64,
+    /// The log holds every `log_every`-th of the `samples` (and the last).
+    pub log_every: u64,
     pub t_end_s: f64,
     pub stop_reason: String,
     /// Time of the stop for diverged, non-finite and interrupted runs.
@@ -487,6 +493,31 @@ pub fn default_timing(modes: &[CriticalMode]) -> (f64, f64) {
     (duration, dt)
 }
 
+/// Samples per period of the fastest structural mode that a wing's log keeps at least (by
+/// default, [`default_log_every`]): at 4 the log's Nyquist frequency is twice the fastest
+/// mode's, so that every mode appears in the log at its own frequency (none aliased), and the
+/// modes that dominate a response (a flutter mode 10-30 times slower) get 40-120 points per
+/// period. Goland at 130 m/s: bending4 (1754 rad/s) at 4.2 samples per period, bending3 (the
+/// least damped, ζ = 0.064 %) at 7.8, the flutter branch torsion1 at 101.
+pub const LOG_SAMPLES_PER_PERIOD: f64 = 4.0;
+
+/// Which samples of a run its log keeps by default: every sample for a section or a modal
+/// model (1 kHz or faster, small), and for a wing (whose default step resolves its fastest mode
+/// by 50 points, [`default_timing`], and whose outputs and 3D scene make ~0.8 kB per sample)
+/// every k-th, the largest k for which k·`dt_s` is at most the fastest structural mode's period
+/// over [`LOG_SAMPLES_PER_PERIOD`]. The run itself keeps its step.
+pub fn default_log_every(system: &AeroelasticSystem, modes: &[CriticalMode], dt_s: f64) -> u64 {
+    let fastest = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
+    if !matches!(system.visual(), Visual::Wing(_))
+        || !(fastest > 0.0 && dt_s.is_finite() && dt_s > 0.0)
+    {
+        return 1;
+    }
+    let step = std::f64::consts::TAU / fastest / LOG_SAMPLES_PER_PERIOD;
+    // A step that is already a whole multiple of dt (to rounding) keeps that multiple.
+    ((step / dt_s) * (1.0 + 1e-12)).floor().clamp(1.0, 1e9) as u64
+}
+
 /// The amplitude weights of a run: the system's own (`|h|/b`, `|θ|` for a section), else 1 on
 /// every displacement output; 0 on rates and loads.
 fn amplitude_weights(system: &AeroelasticSystem) -> Vec<f64> {
@@ -718,7 +749,17 @@ fn run_job(
 
     let excitation = excitation(system, settings, n_samples)?;
     let view_scale = wing_view_scale(system, &linear.ss, &excitation, &sim_settings, interrupt)?;
-    let mut log = open_log(model, settings, &linear, &critical, &eig, view_scale)?;
+    let log_every = settings
+        .log_every
+        .unwrap_or_else(|| default_log_every(system, &linear.modes, settings.dt_s));
+    let mut log = open_log(
+        model,
+        settings,
+        &linear,
+        (&critical, &eig),
+        view_scale,
+        log_every,
+    )?;
     let mut observer = Observer::new(progress, n_samples, system.io().outputs().len());
     let outcome = {
         let mut tee = Tee(&mut log, &mut observer);
@@ -771,6 +812,7 @@ fn run_job(
         out: summary.path,
         messages: summary.messages,
         samples: outcome.samples,
+        log_every,
         t_end_s: outcome.t_end_s,
         stop_reason: outcome.stop_reason.name().to_string(),
         stop_time_s: outcome.stop_reason.time_s(),
@@ -866,6 +908,13 @@ fn check_job(settings: &JobSettings) -> Result<(), JobError> {
             expected: "a finite, non-zero impulse".into(),
         });
     }
+    if settings.log_every == Some(0) {
+        return Err(JobError::InvalidSetting {
+            field: "log_every".into(),
+            value: "0".into(),
+            expected: "a whole number of samples >= 1 (1 logs every sample)".into(),
+        });
+    }
     Ok(())
 }
 
@@ -933,11 +982,11 @@ fn open_log(
     model: &Model,
     settings: &JobSettings,
     linear: &Linear,
-    critical: &CriticalMode,
-    eig: &[Complex64],
+    (critical, eig): (&CriticalMode, &[Complex64]),
     view_scale: Option<f64>,
+    log_every: u64,
 ) -> Result<McapRecorder, JobError> {
-    let metadata = job_metadata(
+    let mut metadata = job_metadata(
         model,
         settings,
         linear.hysteretic,
@@ -946,6 +995,13 @@ fn open_log(
         eig,
         view_scale,
     );
+    if let Some((_, m)) = metadata.iter_mut().find(|(k, _)| *k == "settings") {
+        m.insert("log_every".into(), log_every.to_string());
+        m.insert(
+            "log_dt_s".into(),
+            (log_every as f64 * settings.dt_s).to_string(),
+        );
+    }
     let rfa_json = rfa_attachment(&linear.fit, linear.gust_fit.as_ref());
     let attachments = [(
         "rfa.json",
@@ -961,6 +1017,7 @@ fn open_log(
         RecorderOptions {
             gust: linear.gust_fit.is_some(),
             view_scale,
+            log_every,
             ..RecorderOptions::default()
         },
     )?)

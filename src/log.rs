@@ -590,10 +590,17 @@ pub struct RecorderOptions {
     pub aero_states: Option<bool>,
     /// The view scale of a wing's deformation in `/scene` (`None`: 1); see [`scene::view_scale`].
     pub view_scale: Option<f64>,
+    /// Write every `log_every`-th sample of the run (0 and 1: every sample), and always the
+    /// last one: the samples written are the run's own, unchanged (no interpolation, no
+    /// filter). A wing's `/scene` frames are drawn from the samples written,
+    /// one frame per [`SCENE_DT_S`] of simulated time at most.
+    pub log_every: u64,
 }
 
-/// Aerodynamic states logged by default (a 2-DOF section with 8 lags has 16).
-pub const AERO_STATES_LOGGED: usize = 32;
+/// Aerodynamic states logged by default: a 2-DOF section with 8 lags has 16. Goland's 8-mode
+/// wing with 4 lags has 32, which were 38 % of its log's bytes (5 s at 130 m/s: 4.3 of 11.3 MB
+/// of JSON before compression), and are not logged unless asked for.
+pub const AERO_STATES_LOGGED: usize = 16;
 
 /// One topic's message template: the JSON written for each sample from the outputs.
 struct TopicWriter {
@@ -668,6 +675,21 @@ pub struct McapRecorder {
     flap: Option<(f64, f64, f64)>,
     wing: Option<WingScene>,
     buf: Vec<u8>,
+    /// [`RecorderOptions::log_every`] (at least 1).
+    every: u64,
+    /// Samples received so far.
+    received: u64,
+    /// The last sample received when it was not written (written by [`McapRecorder::finish`],
+    /// so that the log ends where the run ended).
+    pending: Option<OwnedSample>,
+}
+
+/// A copy of a [`crate::sim::Sample`] held until the run ends.
+struct OwnedSample {
+    t_s: f64,
+    state: Vec<f64>,
+    outputs: Vec<f64>,
+    gust_m_s: Option<f64>,
 }
 
 /// `/<prefix>/aero_states`: every aerodynamic (lag and gust) state.
@@ -690,9 +712,10 @@ struct GustMsg {
     w: f64,
 }
 
-/// Simulated time between two frames of the wing's `/scene` (500 frames per simulated second:
-/// 45 per cycle of Goland's 70 rad/s flutter; a 5 s run writes 2500).
-pub const SCENE_DT_S: f64 = 2e-3;
+/// Simulated time between two frames of the wing's `/scene` (200 frames per simulated second:
+/// 17 per cycle of Goland's 71.6 rad/s torsion1 at 130 m/s; a 5 s run writes 1000, 1.2 MB of
+/// its log; at 2 ms it wrote 2500).
+pub const SCENE_DT_S: f64 = 5e-3;
 
 /// The deformed wing drawn into `/scene` while a run streams.
 struct WingScene {
@@ -812,6 +835,9 @@ impl McapRecorder {
             flap,
             wing,
             buf: Vec::with_capacity(512),
+            every: options.log_every.max(1),
+            received: 0,
+            pending: None,
         })
     }
 
@@ -835,15 +861,56 @@ impl McapRecorder {
         self.log.messages()
     }
 
-    /// Finishes the file (summary, footer, rename).
-    pub fn finish(self) -> Result<LogSummary, LogError> {
+    /// Finishes the file (summary, footer, rename), after the run's last sample if
+    /// [`RecorderOptions::log_every`] skipped it.
+    pub fn finish(mut self) -> Result<LogSummary, LogError> {
+        if let Some(p) = self.pending.take() {
+            self.write_sample(&crate::sim::Sample {
+                t_s: p.t_s,
+                state: &p.state,
+                outputs: &p.outputs,
+                gust_m_s: p.gust_m_s,
+            })?;
+        }
         self.log.finish()
     }
 }
 
 impl crate::sim::Recorder for McapRecorder {
-    /// Writes one sample; refuses non-finite numbers (the simulation stops before them).
+    /// Writes one sample (every [`RecorderOptions::log_every`]-th, and the last at
+    /// [`McapRecorder::finish`]); refuses non-finite numbers (the simulation stops before them).
     fn record(&mut self, s: &crate::sim::Sample) -> Result<(), LogError> {
+        let k = self.received;
+        self.received += 1;
+        if k % self.every == 0 {
+            self.pending = None;
+            return self.write_sample(s);
+        }
+        if let Some(i) = s.outputs.iter().chain(s.state).position(|v| !v.is_finite()) {
+            return Err(LogError::NonFinite {
+                topic: "outputs".into(),
+                t_s: s.t_s,
+                field: format!("value {i}"),
+            });
+        }
+        let p = self.pending.get_or_insert_with(|| OwnedSample {
+            t_s: 0.0,
+            state: Vec::with_capacity(s.state.len()),
+            outputs: Vec::with_capacity(s.outputs.len()),
+            gust_m_s: None,
+        });
+        p.t_s = s.t_s;
+        p.state.clear();
+        p.state.extend_from_slice(s.state);
+        p.outputs.clear();
+        p.outputs.extend_from_slice(s.outputs);
+        p.gust_m_s = s.gust_m_s;
+        Ok(())
+    }
+}
+
+impl McapRecorder {
+    fn write_sample(&mut self, s: &crate::sim::Sample) -> Result<(), LogError> {
         let t = s.t_s;
         let y = s.outputs;
         if let Some(i) = y.iter().chain(s.state).position(|v| !v.is_finite()) {

@@ -150,6 +150,7 @@ fn export_is_what_simulate_integrates() {
             impulse: 1e-3,
             duration_s: 0.2,
             dt_s: 1e-3,
+            log_every: None,
             integrator: Integrator::Exact,
             max_amplitude: job::DEFAULT_MAX_AMPLITUDE,
             out: dir.join("x.mcap"),

@@ -261,6 +261,7 @@ fn the_closed_loop_response_decays_where_the_open_loop_grows() {
         impulse: 1e-3,
         duration_s: 5.0,
         dt_s: 1e-3,
+        log_every: None,
         integrator: fluttersim::sim::Integrator::Exact,
         max_amplitude: 1.0,
         out: dir.join(out),

@@ -180,8 +180,10 @@ fn every_log_of_every_binary_decodes() {
     );
     assert!(decode_all(&d.join("gust.mcap")).contains_key("/gust"));
     let wing = decode_all(&d.join("wing.mcap"));
-    // 0.2 s at one frame per 2 ms of simulated time.
-    assert!((100..=101).contains(&wing["/scene"]), "{wing:?}");
+    // 0.2 s at one frame per SCENE_DT_S of simulated time at most, drawn at logged samples
+    // (a quarter of bending4's period apart): 39 frames measured.
+    let most = (0.2 / fluttersim::log::SCENE_DT_S).round() as usize + 1;
+    assert!((most * 3 / 4..=most).contains(&wing["/scene"]), "{wing:?}");
     let sweep = decode_all(&d.join("sweep.mcap"));
     assert_eq!(sweep["/flutter/crossings"], 1);
     assert!(

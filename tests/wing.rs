@@ -247,6 +247,7 @@ fn impulse_response_grows_above_and_decays_below_flutter() {
             impulse: 10.0,
             duration_s: 40.0 * period,
             dt_s: period / 100.0,
+            log_every: None,
             integrator: fluttersim::sim::Integrator::Exact,
             max_amplitude: job::DEFAULT_MAX_AMPLITUDE,
             out: dir.join(format!("goland_{factor}.mcap")),

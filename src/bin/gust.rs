@@ -476,6 +476,7 @@ fn log_family(
             impulse: 1.0,
             duration_s,
             dt_s,
+            log_every: None,
             integrator: settings.integrator,
             max_amplitude: f64::MAX,
             out: outputs.stage(&dir.join(format!(

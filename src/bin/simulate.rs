@@ -66,6 +66,11 @@ struct Args {
     /// Output step (s) [default: 0.001, between 1/1000 and 1/50 of the fastest mode's period].
     #[arg(long)]
     dt: Option<f64>,
+    /// Log every Nth sample (and the last); 1 logs every sample. The run, its report, growth
+    /// measurement and --plot use every sample [default: 1; for a wing, 4 samples per period
+    /// of the fastest structural mode, docs/logs.md].
+    #[arg(long)]
+    log_every: Option<u64>,
     /// Excitation: impulse-plunge | impulse-pitch (a section); impulse:NAME on an input or mode
     /// of the model (e.g. impulse:mode2); gust-1cos (--gust-length, --gust-velocity); gust-file
     /// (--gust-file); turbulence-vk | turbulence-dryden (--sigma, --scale-length, --seed)
@@ -388,6 +393,7 @@ fn job_settings(
         impulse: args.impulse,
         duration_s,
         dt_s,
+        log_every: args.log_every,
         integrator: match args.integrator {
             IntegratorArg::Exact => Integrator::Exact,
             IntegratorArg::Dopri5 => Integrator::Dopri5,
@@ -607,9 +613,18 @@ fn text_report(
     if written {
         writeln!(
             t,
-            "log        {} ({} messages)",
+            "log        {} ({} messages{})",
             report.out.display(),
-            report.messages
+            report.messages,
+            if report.log_every > 1 {
+                format!(
+                    "; every {}th sample: {:.0} Hz",
+                    report.log_every,
+                    1.0 / (report.log_every as f64 * settings.dt_s)
+                )
+            } else {
+                String::new()
+            }
         )?;
         if let Some(p) = &args.plot {
             writeln!(t, "plot       {}", p.display())?;
