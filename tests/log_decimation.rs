@@ -12,7 +12,7 @@ use common::{model, repo_path};
 use fluttersim::job::{self, InputKind, JobError, JobSettings};
 use fluttersim::sim::Integrator;
 
-/// Goland's default log at 130 m/s (5 s): 58.7 MB when every 72 µs sample was logged; 4.3 MB
+/// Goland's default log at 130 m/s (5 s): 58.7 MB when every 72 µs sample was logged; 4.08 MB
 /// measured with every 12th sample, 200 scene frames per second and no lag states
 /// (2026-12-24). The goal is 5 MB.
 const GOLAND_LOG_MAX_BYTES: u64 = 5_000_000;
@@ -142,6 +142,7 @@ fn the_default_log_step_resolves_the_fastest_mode_by_four_samples() {
 #[test]
 fn log_every_zero_is_refused() {
     let d = std::env::temp_dir().join(format!("fluttersim-decimation0-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
     let e = job::run(
         &model("goland"),
         &goland_settings(d.join("zero.mcap"), Some(0)),
@@ -165,6 +166,7 @@ fn log_every_zero_is_refused() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("log_every") && err.contains(">= 1"), "{err}");
     assert!(!d.join("z.mcap").exists());
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// `simulate --model models/goland.json --speed 130` with every default: 5 s, a log of at most

@@ -277,6 +277,8 @@ fn write_fft_log(
         RecorderOptions {
             gust: false,
             aero_states: Some(false),
+            // Every sample: the FFT's own step.
+            log_every: 1,
             view_scale: match system.visual() {
                 Visual::Wing(v) => Some(scene::wing_view_scale(
                     v,
