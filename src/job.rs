@@ -508,9 +508,8 @@ pub const LOG_SAMPLES_PER_PERIOD: f64 = 4.0;
 /// over [`LOG_SAMPLES_PER_PERIOD`]. The run itself keeps its step.
 pub fn default_log_every(system: &AeroelasticSystem, modes: &[CriticalMode], dt_s: f64) -> u64 {
     let fastest = modes.iter().map(|m| m.frequency).fold(0.0, f64::max);
-    if !matches!(system.visual(), Visual::Wing(_))
-        || !(fastest > 0.0 && dt_s.is_finite() && dt_s > 0.0)
-    {
+    let wing = matches!(system.visual(), Visual::Wing(_));
+    if !(wing && fastest > 0.0 && dt_s.is_finite() && dt_s > 0.0) {
         return 1;
     }
     let step = std::f64::consts::TAU / fastest / LOG_SAMPLES_PER_PERIOD;

@@ -882,7 +882,7 @@ impl crate::sim::Recorder for McapRecorder {
     fn record(&mut self, s: &crate::sim::Sample) -> Result<(), LogError> {
         let k = self.received;
         self.received += 1;
-        if k % self.every == 0 {
+        if k.is_multiple_of(self.every) {
             self.pending = None;
             return self.write_sample(s);
         }

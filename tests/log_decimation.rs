@@ -65,7 +65,10 @@ fn golands_log_keeps_every_kth_sample_of_the_full_run() {
     let dt_s = goland_settings(d.join("x"), None).dt_s;
     assert_eq!(full.log_every, 1);
     assert_eq!(k, job::default_log_every(m.system(), &dec.modes, dt_s));
-    assert!(k > 1, "a wing's default log is decimated: every {k}th sample");
+    assert!(
+        k > 1,
+        "a wing's default log is decimated: every {k}th sample"
+    );
 
     // The run is the same: samples, history, growth measured, stop.
     assert_eq!(full.samples, dec.samples);
@@ -159,7 +162,12 @@ fn log_every_zero_is_refused() {
     let o = Command::new(env!("CARGO_BIN_EXE_simulate"))
         .current_dir(repo_path(""))
         .args(["--model", "models/goland.json", "--speed", "130"])
-        .args(["--log-every", "0", "--out", d.join("z.mcap").to_str().unwrap()])
+        .args([
+            "--log-every",
+            "0",
+            "--out",
+            d.join("z.mcap").to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
@@ -193,6 +201,9 @@ fn golands_default_log_is_at_most_five_megabytes() {
     let samples = v["samples"].as_u64().unwrap();
     let k = v["log_every"].as_u64().unwrap();
     let tip = messages(&out)["/wing/tip"].len() as u64;
-    assert_eq!(tip, samples.div_ceil(k) + u64::from((samples - 1) % k != 0));
+    assert_eq!(
+        tip,
+        samples.div_ceil(k) + u64::from(!(samples - 1).is_multiple_of(k))
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
