@@ -11,7 +11,9 @@ wrote for one fluttersim log opened with one of our Foxglove/Lichtblick layouts.
              resolver, which knows Lichtblick's filters `[:]{name=="torsion1"}`, and
              ../shared/viewer/check_paths.py for the paths without filters), a V-g/V-f series is
              labelled with another name than the mode it selects, or a mode of the log is not plotted;
-- `no-data`: a Plot panel meant to have data has (almost) no plotted pixels in its PNG: the share
+- `no-data`: a panel of the layout is neither meant to have data with this log nor declared empty
+             by design (`Case.empty`), or a Plot panel meant to have data has (almost) no
+             plotted pixels in its PNG: the share
              of its columns crossed by a coloured line (legend swatches and icons aside), or a 3D
              panel meant to show the model is (almost) all background;
 - `series-error`: a Plot legend shows the red error icon of a series (e.g. "Mismatch in the
@@ -73,32 +75,45 @@ class Case:
     times: str = "peaks"  # how to choose the times to open
     topic: str = ""  # the topic and field the peaks are taken from
     modes: bool = False  # V-g/V-f: every mode of the log plotted, by name
+    # Panels of the layout that stay empty with this log by design (a sweep's V-g beside a time
+    # history, the gust plot of an impulse). Every panel of the layout is either meant to have
+    # data or listed here: a panel added to a layout, or renamed, fails the check until it is
+    # placed in one of the two.
+    empty: tuple = ()
 
 
 SECTION = "foxglove/layout.json"
 WING = "foxglove/wing_layout.json"
 FLAP = "foxglove/flap_layout.json"
 SECTION_TH = ["Plot!state", "Plot!loads", "3D!section"]
+SWEEP_ONLY = ("Plot!vg", "Plot!vf")  # V-g and V-f: a sweep log's
+GUST_ONLY = ("Plot!gust",)  # the gust velocity: gust and turbulence runs'
 CASES = {
     # The plate at true scale: an impulse at 25 m/s (just above flutter) grows to 0.9 rad.
     "impulse": Case(SECTION, SECTION_TH, {HIGH_FREQUENCY, TRANSFORMS}, "3D!section", 0.02,
-                    topic="/section/state.theta"),
+                    topic="/section/state.theta", empty=SWEEP_ONLY + GUST_ONLY),
     # A gust and turbulence move the plate by millimetres and milliradians: visible, barely.
     "gust": Case(SECTION, SECTION_TH + ["Plot!gust"], {HIGH_FREQUENCY, TRANSFORMS}, "3D!section",
-                 0.002, topic="/section/state.theta"),
+                 0.002, topic="/section/state.theta", empty=SWEEP_ONLY),
     "turbulence": Case(SECTION, SECTION_TH + ["Plot!gust"], {HIGH_FREQUENCY, TRANSFORMS},
-                       "3D!section", 0.002, topic="/section/state.theta"),
+                       "3D!section", 0.002, topic="/section/state.theta", empty=SWEEP_ONLY),
     "fft": Case(SECTION, SECTION_TH, {HIGH_FREQUENCY, TRANSFORMS}, "3D!section", 0.002,
-                topic="/section/state.theta"),
-    "sweep": Case(SECTION, ["Plot!vg", "Plot!vf"], times="flutter", modes=True),
+                topic="/section/state.theta", empty=SWEEP_ONLY + GUST_ONLY),
+    "sweep": Case(SECTION, ["Plot!vg", "Plot!vf"], times="flutter", modes=True,
+                  empty=tuple(SECTION_TH) + GUST_ONLY),
+    # Goland's impulse: its time histories are logged at 4 samples per period of bending4
+    # (1.2 kHz, docs/logs.md "Log size and rate"). Lichtblick's alert fires above 60 Hz on any
+    # topic, and a 60 Hz log would alias bending2 (53 Hz) to 6.6 Hz and bending3 (148 Hz) to
+    # 28 Hz, so the alert is expected here as for the section's 1 kHz logs.
     "wing": Case(WING, ["3D!wing", "Plot!tip", "Plot!root"], {HIGH_FREQUENCY}, "3D!wing", 0.02,
-                 topic="/wing/tip.deflection"),
+                 topic="/wing/tip.deflection", empty=SWEEP_ONLY + GUST_ONLY),
     # The section with a flap under feedback (simulate --controller): plate, flap, actuator.
     "flap": Case(FLAP, SECTION_TH + ["Plot!gust"], {HIGH_FREQUENCY, TRANSFORMS}, "3D!section",
-                 0.002, topic="/section/state.theta"),
+                 0.002, topic="/section/state.theta", empty=SWEEP_ONLY),
     # After the last speed the flutter mode is animated, one period per second.
     "wing_sweep": Case(WING, ["3D!wing", "Plot!vg", "Plot!vf"], set(), "3D!wing", 0.02,
-                       times="animation", modes=True),
+                       times="animation", modes=True,
+                       empty=("Plot!tip", "Plot!root") + GUST_ONLY),
 }
 
 
@@ -292,6 +307,14 @@ def check(case_name, layout_fn, log_fn, shots, expect):
 
     def fail(kind, msg):
         failures.append((kind, msg))
+
+    # -- every panel either meant to have data or empty by design for this log
+    for pid in leaves(layout["layout"]):
+        if pid not in case.data and pid not in case.empty:
+            fail("no-data", f"{pid}: a panel neither meant to have data with this log nor "
+                            f"declared empty by design (analyse.py CASES[{case_name!r}])")
+        elif pid in case.data and pid in case.empty:
+            fail("no-data", f"{pid}: declared both with data and empty")
 
     # -- message paths of the panels meant to have data
     for pid in case.data:

@@ -9,7 +9,9 @@
 #   tests/viewer/check_viewer.sh [OUTDIR]
 #
 # Environment: PYTHON (with mcap, mcap-protobuf-support, protobuf, numpy, scipy, pillow; default the
-# CI venv), VIEWER (default ../shared/viewer), JOBS (view.sh runs at once, default 4),
+# CI venv), VIEWER (default ../shared/viewer), JOBS (view.sh runs at once, default 4), SETTLE
+# (view.sh --settle, seconds after each load before it waits for the window to stop changing;
+# default 3),
 # BUILD=0 to use target/release as it is, DOCS_IMG=docs/img to refresh the screenshots that
 # docs/logs.md shows. Needs /usr/bin/chromium (Debian's package) and node/npm.
 set -euo pipefail
@@ -25,6 +27,7 @@ if [ -z "${VIEWER:-}" ]; then
 fi
 VIEWER=${VIEWER:-$ROOT/../shared/viewer}
 JOBS=${JOBS:-4}
+SETTLE=${SETTLE:-3}
 OUT=${1:-$(mktemp -d "${TMPDIR:-/tmp}/fluttersim-viewer.XXXXXX")}
 export VIEWER
 mkdir -p "$OUT/logs"
@@ -83,7 +86,7 @@ run_case() {
   [ "$case" = broken ] && kind=impulse
   times=$("$PYTHON" tests/viewer/analyse.py times "$kind" "$L/$log.mcap")
   local t0; t0=$(date +%s)
-  if "$VIEWER/view.sh" "$L/$log.mcap" "$layout" "$OUT/$case" --times="$times" --settle=3 \
+  if "$VIEWER/view.sh" "$L/$log.mcap" "$layout" "$OUT/$case" --times="$times" --settle="$SETTLE" \
       > "$OUT/$case.out" 2>&1; then
     echo "  $case: viewed at t = $times in $(( $(date +%s) - t0 )) s"
   else
