@@ -367,7 +367,7 @@ fn every_default_linear_model_has_pks_damping_along_the_sweep() {
 }
 
 /// The damping check is what refines HA145A (c.g. 45 %): its file's fit has the flutter point
-/// (0.25 % off) but the pitch mode's damping at 160 ft/s 0.0027 off first-order p-k (measured
+/// (0.25 % off) but the pitch mode's damping at 165 ft/s 0.0029 off first-order p-k (measured
 /// 2026-12-24); exact at the flutter k it is 0.0003.
 #[test]
 fn the_damping_check_refines_a_fit_whose_flutter_point_is_right() {
