@@ -198,6 +198,24 @@ pub enum StabilityError {
         iterations: usize,
         reduced_frequency: f64,
     },
+    /// The first-order form's σ̄ = Re p·b/U iteration did not converge.
+    #[error(
+        "p-k (first-order form): sigma-bar = Re p b/U did not converge for mode `{mode}` at \
+         speed {speed:?} after {iterations} iterations (last residual {residual:e}); the root \
+         is too damped for a first-order continuation of Q(k)"
+    )]
+    PkFirstOrderNotConverged {
+        mode: String,
+        speed: f64,
+        iterations: usize,
+        residual: f64,
+    },
+    /// A flutter matrix had no null vector (non-finite entries).
+    #[error(
+        "no flutter mode shape at U = {speed:?}, omega = {frequency:?}: the flutter matrix has \
+         non-finite entries"
+    )]
+    NoModeShape { speed: f64, frequency: f64 },
 }
 
 /// Errors from the rational-function fitter.

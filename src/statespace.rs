@@ -610,14 +610,24 @@ pub const NULL_VECTOR_RESIDUAL: f64 = 1e-9;
 /// [`NULL_VECTOR_SVD_MAX`] rows, two steps of inverse iteration (one LU, O(n³/3) against the
 /// SVD's ~20n³), which for a nearly singular D is the same vector to O(σ_min/σ₂); the SVD when
 /// its residual is above [`NULL_VECTOR_RESIDUAL`].
+///
+/// A matrix with non-finite entries has none: this returns the unit vector e₀ then (a start
+/// for iterations that check their own convergence); [`try_null_vector`] says so instead.
 pub fn null_vector(d: DMatrix<Complex64>) -> Vec<Complex64> {
     let n = d.nrows();
+    try_null_vector(d).unwrap_or_else(|| normalize_shape(Vec::new(), n))
+}
+
+/// [`null_vector`], or `None` for a matrix with non-finite entries (or an SVD that failed),
+/// where [`null_vector`] falls back to e₀.
+pub fn try_null_vector(d: DMatrix<Complex64>) -> Option<Vec<Complex64>> {
+    let n = d.nrows();
     if d.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-        return normalize_shape(Vec::new(), n);
+        return None;
     }
     if n > NULL_VECTOR_SVD_MAX {
         if let Some(v) = inverse_iteration_null_vector(&d) {
-            return normalize_shape(v, n);
+            return Some(normalize_shape(v, n));
         }
     }
     let v: Vec<Complex64> = if n == 1 {
@@ -642,10 +652,10 @@ pub fn null_vector(d: DMatrix<Complex64>) -> Vec<Complex64> {
                     .unwrap_or(0);
                 vt.row(i).iter().map(|z| z.conj()).collect()
             }
-            None => Vec::new(),
+            None => return None,
         }
     };
-    normalize_shape(v, n)
+    Some(normalize_shape(v, n))
 }
 
 /// [`null_vector`] by two inverse-iteration steps from a fixed start; None when a step is not
@@ -818,6 +828,10 @@ mod tests {
         check(&u * w.transpose() + &u2 * w2.transpose(), 1e-14);
         let mut bad = DMatrix::from_element(3, 3, c(1.0, 0.0));
         bad[(1, 2)] = c(f64::NAN, 0.0);
+        assert!(
+            try_null_vector(bad.clone()).is_none(),
+            "no null vector is a None"
+        );
         let e = null_vector(bad);
         assert_eq!(e, vec![c(1.0, 0.0), c(0.0, 0.0), c(0.0, 0.0)]);
     }

@@ -58,7 +58,7 @@ use num_complex::Complex64;
 use super::{bracketed_root, FlutterModeShape, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
 use crate::error::{LinalgError, StabilityError};
 use crate::linalg::{assignment, eigenvalues_complex, nearest, to_complex};
-use crate::statespace::{mac, null_vector};
+use crate::statespace::{mac, null_vector, try_null_vector};
 use crate::system::AeroelasticSystem;
 
 /// Convergence of frequency matching: `|Im p·b/U − k| <= tol·max(k, PK_KFLOOR)` with
@@ -383,6 +383,7 @@ impl<'a> PkProblem<'a> {
         let mut s0 = guess.re * b_over_u;
         let (mut r0, mut g0) = at(s0, guess)?;
         let mut s1 = s0 + g0;
+        let mut g_last = g0;
         for _ in 0..FIRST_ORDER_ITERATIONS {
             let (r1, g1) = at(s1, r0.p)?;
             if g1.abs() <= FIRST_ORDER_RTOL * r1.p.norm() * b_over_u {
@@ -391,13 +392,14 @@ impl<'a> PkProblem<'a> {
             let secant = s1 - g1 * (s1 - s0) / (g1 - g0);
             let next = if secant.is_finite() { secant } else { s1 + g1 };
             (s0, g0, r0) = (s1, g1, r1);
+            g_last = g1;
             s1 = next;
         }
-        Err(StabilityError::PkNotConverged {
+        Err(StabilityError::PkFirstOrderNotConverged {
             mode: mode.into(),
             speed,
             iterations: FIRST_ORDER_ITERATIONS,
-            reduced_frequency: r0.k,
+            residual: g_last,
         })
     }
 
@@ -646,7 +648,13 @@ pub fn flutter_mode_shape(
 ) -> Result<Vec<Complex64>, StabilityError> {
     let problem = PkProblem::new(system)?;
     let k = point.frequency * system.semichord() / point.speed;
-    Ok(problem.shape(point.speed, k, Complex64::new(0.0, point.frequency)))
+    let p = Complex64::new(0.0, point.frequency);
+    let (keff, ceff) = problem.matrices(point.speed, k);
+    let m = to_complex(system.structure().mass());
+    try_null_vector(m * (p * p) + ceff * p + keff).ok_or(StabilityError::NoModeShape {
+        speed: point.speed,
+        frequency: point.frequency,
+    })
 }
 
 /// The shapes of the flutter points where a mode becomes unstable (or may: the determinant
