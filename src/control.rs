@@ -530,76 +530,21 @@ pub fn margins(
     omega: (f64, f64),
     points: usize,
 ) -> Result<Margins, ControlError> {
-    if controller.outputs.len() != 1 {
-        return Err(ControlError::Invalid {
-            source_name: source_name.into(),
-            field: "outputs".into(),
-            found: format!("{} outputs", controller.outputs.len()),
-            expected: "a single command (the loop is broken there) for gain and phase margins"
-                .into(),
-        });
-    }
-    let sensors: Vec<usize> = controller
-        .inputs
-        .iter()
-        .map(|s| index_of(&plant.outputs, s, source_name, "inputs"))
-        .collect::<Result<_, _>>()?;
-    let u = index_of(
-        &plant.inputs,
-        &controller.outputs[0],
-        source_name,
-        "outputs",
-    )?;
-    let loop_at = |w: f64| -> Option<Complex64> {
-        let s = Complex64::new(0.0, w);
-        let g = plant.eval(s)?;
-        let k = controller.eval(s)?;
-        let kg: Complex64 = sensors
-            .iter()
-            .enumerate()
-            .map(|(i, &y)| k[(0, i)] * g[(y, u)])
-            .sum();
-        Some(-kg)
-    };
+    let broken = BrokenLoop::new(plant, controller, source_name)?;
+    let at = |w: f64| broken.at(w).unwrap_or(Complex64::new(f64::NAN, f64::NAN));
     let (w0, w1) = omega;
     let grid: Vec<f64> = (0..points)
         .map(|i| w0 * (w1 / w0).powf(i as f64 / (points - 1).max(1) as f64))
         .collect();
-    let values: Vec<Complex64> = grid
-        .iter()
-        .map(|&w| loop_at(w).unwrap_or(Complex64::new(f64::NAN, f64::NAN)))
-        .collect();
-    let bisect = |a: f64, b: f64, f: &dyn Fn(f64) -> f64| {
-        let (mut lo, mut hi) = (a, b);
-        let flo = f(lo) > 0.0;
-        for _ in 0..100 {
-            let mid = (lo * hi).sqrt();
-            if (f(mid) > 0.0) == flo {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-            if hi - lo < 1e-12 * hi {
-                break;
-            }
-        }
-        (lo * hi).sqrt()
-    };
+    let values: Vec<Complex64> = grid.iter().map(|&w| at(w)).collect();
     let mut out = Margins {
         gain: vec![],
         phase: vec![],
-        open_loop_unstable: eigenvalues_real(&plant.a, || "the open loop".into())?
-            .iter()
-            .filter(|v| v.re > 0.0)
-            .count()
-            + eigenvalues_real(&controller.a, || "the controller".into())
-                .map(|v| v.iter().filter(|v| v.re > 0.0).count())
-                .unwrap_or(0),
+        open_loop_unstable: unstable_poles(plant, controller)?,
     };
-    let at = |w: f64| loop_at(w).unwrap_or(Complex64::new(f64::NAN, f64::NAN));
     // At ω = 0 the loop is real: a negative static loop gain is a phase crossover there (the
     // gain at which the loop would diverge statically).
-    if let Some(l0) = loop_at(0.0) {
+    if let Some(l0) = broken.at(0.0) {
         if l0.re < 0.0 && l0.im.abs() <= 1e-12 * l0.norm() {
             out.gain.push((0.0, 1.0 / l0.norm()));
         }
@@ -608,22 +553,106 @@ pub fn margins(
         let (l0, l1) = (values[i - 1], values[i]);
         // Phase crossover: Im L changes sign on the negative real axis.
         if (l0.im > 0.0) != (l1.im > 0.0) && l0.re < 0.0 && l1.re < 0.0 {
-            let w = bisect(grid[i - 1], grid[i], &|w| at(w).im);
+            let w = bisect_log(grid[i - 1], grid[i], &|w| at(w).im);
             out.gain.push((w, 1.0 / at(w).norm()));
         }
         // Gain crossover: |L| = 1.
         if (l0.norm() > 1.0) != (l1.norm() > 1.0) {
-            let w = bisect(grid[i - 1], grid[i], &|w| at(w).norm() - 1.0);
-            out.phase.push((w, 180.0 + at(w).arg().to_degrees()));
-        }
-    }
-    // Phase margins in (−180, 180].
-    for p in &mut out.phase {
-        if p.1 > 180.0 {
-            p.1 -= 360.0;
+            let w = bisect_log(grid[i - 1], grid[i], &|w| at(w).norm() - 1.0);
+            // Phase margins in (−180, 180].
+            let mut phase = 180.0 + at(w).arg().to_degrees();
+            if phase > 180.0 {
+                phase -= 360.0;
+            }
+            out.phase.push((w, phase));
         }
     }
     Ok(out)
+}
+
+/// The loop broken at the controller's single command: `L(iω) = −K(iω) G(iω)` over the
+/// controller's sensors (positive feedback, [`close_loop`]'s convention).
+struct BrokenLoop<'a> {
+    plant: &'a Lti,
+    controller: &'a Lti,
+    /// The plant outputs the controller reads, in its input order.
+    sensors: Vec<usize>,
+    /// The plant input the command drives.
+    command: usize,
+}
+
+impl<'a> BrokenLoop<'a> {
+    fn new(plant: &'a Lti, controller: &'a Lti, source_name: &str) -> Result<Self, ControlError> {
+        if controller.outputs.len() != 1 {
+            return Err(ControlError::Invalid {
+                source_name: source_name.into(),
+                field: "outputs".into(),
+                found: format!("{} outputs", controller.outputs.len()),
+                expected: "a single command (the loop is broken there) for gain and phase margins"
+                    .into(),
+            });
+        }
+        let sensors: Vec<usize> = controller
+            .inputs
+            .iter()
+            .map(|s| index_of(&plant.outputs, s, source_name, "inputs"))
+            .collect::<Result<_, _>>()?;
+        let command = index_of(
+            &plant.inputs,
+            &controller.outputs[0],
+            source_name,
+            "outputs",
+        )?;
+        Ok(Self {
+            plant,
+            controller,
+            sensors,
+            command,
+        })
+    }
+
+    /// `L(iω)`, `None` where either transfer function is singular.
+    fn at(&self, w: f64) -> Option<Complex64> {
+        let s = Complex64::new(0.0, w);
+        let g = self.plant.eval(s)?;
+        let k = self.controller.eval(s)?;
+        let kg: Complex64 = self
+            .sensors
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| k[(0, i)] * g[(y, self.command)])
+            .sum();
+        Some(-kg)
+    }
+}
+
+/// The root of `f` in `[a, b]` (a sign change) by bisection in log ω, to 1e-12 relative.
+fn bisect_log(a: f64, b: f64, f: &dyn Fn(f64) -> f64) -> f64 {
+    let (mut lo, mut hi) = (a, b);
+    let flo = f(lo) > 0.0;
+    for _ in 0..100 {
+        let mid = (lo * hi).sqrt();
+        if (f(mid) > 0.0) == flo {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo < 1e-12 * hi {
+            break;
+        }
+    }
+    (lo * hi).sqrt()
+}
+
+/// Unstable open-loop poles: the plant's and the controller's.
+fn unstable_poles(plant: &Lti, controller: &Lti) -> Result<usize, ControlError> {
+    let count = |v: &[Complex64]| v.iter().filter(|v| v.re > 0.0).count();
+    Ok(
+        count(&eigenvalues_real(&plant.a, || "the open loop".into())?)
+            + eigenvalues_real(&controller.a, || "the controller".into())
+                .map(|v| count(&v))
+                .unwrap_or(0),
+    )
 }
 
 /// The state space `ss` with `actuators` in series and `controller` closing the loop, over
