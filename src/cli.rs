@@ -152,6 +152,16 @@ pub enum AirError {
     System(#[from] crate::error::SystemError),
 }
 
+/// The model file at `path`, its warnings printed on stderr (`warning: ...`), as every binary
+/// loads it.
+pub fn load_model(path: &Path) -> Result<crate::Model, crate::error::ModelError> {
+    let model = crate::Model::from_path(path)?;
+    for w in model.warnings() {
+        eprintln!("warning: {w}");
+    }
+    Ok(model)
+}
+
 /// `model` at the air density of `--density RHO` (model units) or of the ISA at `--altitude H`
 /// (model length units), and a line saying which; the model itself when neither is given.
 pub fn with_air(

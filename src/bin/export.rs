@@ -9,7 +9,7 @@ use clap::{Parser, ValueEnum};
 
 use fluttersim::io::export::{self, ExportFormat};
 use fluttersim::io::model_file::modal_json;
-use fluttersim::{log, Model};
+use fluttersim::log;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Format {
@@ -65,10 +65,7 @@ const DEFAULT_K: [f64; 18] = [
 ];
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let model = Model::from_path(&args.model)?;
-    for w in model.warnings() {
-        eprintln!("warning: {w}");
-    }
+    let model = fluttersim::cli::load_model(&args.model)?;
     let k = args.k.clone().unwrap_or_else(|| DEFAULT_K.to_vec());
     if let Some((i, v)) = k
         .iter()

@@ -69,10 +69,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let model = Model::from_path(&args.model)?;
-    for w in model.warnings() {
-        eprintln!("warning: {w}");
-    }
+    let model = fluttersim::cli::load_model(&args.model)?;
     let spec = spec_from_args(&args, &model)?;
     let fit = model.fit_rfa_with(&spec).context("rational function fit")?;
     if let Some(out) = &args.out {

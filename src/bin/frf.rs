@@ -81,10 +81,7 @@ const MAX_PAIRS: usize = 16;
 
 fn run(args: Args) -> anyhow::Result<()> {
     check_args(&args)?;
-    let model = Model::from_path(&args.model)?;
-    for w in model.warnings() {
-        eprintln!("warning: {w}");
-    }
+    let model = fluttersim::cli::load_model(&args.model)?;
     let system = model.system();
     let speed = args.speed;
     let io = system.io();

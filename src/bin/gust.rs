@@ -106,10 +106,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let model = Model::from_path(&args.model)?;
-    for w in model.warnings() {
-        eprintln!("warning: {w}");
-    }
+    let model = fluttersim::cli::load_model(&args.model)?;
     let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
     // Options of the other analysis are errors, not silently ignored.
     let turbulence_only = [

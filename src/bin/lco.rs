@@ -12,7 +12,6 @@ use fluttersim::io::model_file::SpeedRange;
 use fluttersim::job::nonlinear::{self as nl, SweepSettings};
 use fluttersim::job::{self, InputKind};
 use fluttersim::nonlinear::{Method, ADAPTIVE_RTOL};
-use fluttersim::Model;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Sweep {
@@ -70,10 +69,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let model = Model::from_path(&args.model)?;
-    for w in model.warnings() {
-        eprintln!("warning: {w}");
-    }
+    let model = fluttersim::cli::load_model(&args.model)?;
     if model.nonlinearities().is_empty() {
         return Err(anyhow!(
             "{}: the model has no `nonlinear` block (docs/model-files.md): its response past \

@@ -373,10 +373,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // First, so that a signal at any time after start finishes the log instead of killing.
     ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
-    let model = Model::from_path(&args.model)?;
-    for w in model.warnings() {
-        eprintln!("warning: {w}");
-    }
+    let model = fluttersim::cli::load_model(&args.model)?;
     let (model, air) = fluttersim::cli::with_air(&model, args.density, args.altitude)?;
     let system = model.system();
     let speed = positive(

@@ -435,6 +435,16 @@ pub enum Direction {
     Down,
 }
 
+impl Direction {
+    /// `up` or `down`, as the JSON and CSV write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Up => "up",
+            Direction::Down => "down",
+        }
+    }
+}
+
 /// Settings of an LCO sweep.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepSettings {
@@ -697,14 +707,14 @@ pub fn sweep_csv(r: &SweepReport) -> String {
             "{},{},{},{},{},{},{}\n",
             p.speed,
             p.method,
-            p.direction
-                .map_or("", |d| if d == Direction::Up { "up" } else { "down" }),
+            p.direction.map_or("", Direction::name),
             p.stable,
             p.status.map_or("", |st| st.name()),
             p.frequency,
             names
                 .iter()
-                .map(|n| p.amplitude.get(n).copied().unwrap_or(0.0).to_string())
+                // A point without this output's amplitude leaves its cell empty, not 0.
+                .map(|n| p.amplitude.get(n).map(f64::to_string).unwrap_or_default())
                 .collect::<Vec<_>>()
                 .join(",")
         );
@@ -727,8 +737,7 @@ pub fn sweep_text(r: &SweepReport) -> String {
             "  {:>10.4} {:<17} {:<5} {:<12} {:>14.6e} {:>12.6}\n",
             p.speed,
             p.method,
-            p.direction
-                .map_or("", |d| if d == Direction::Up { "up" } else { "down" }),
+            p.direction.map_or("", Direction::name),
             p.status
                 .map_or(if p.stable { "stable" } else { "unstable" }, |st| st.name()),
             p.amplitude.get(&r.reference).copied().unwrap_or(0.0),
