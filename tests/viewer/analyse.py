@@ -110,6 +110,11 @@ CASES = {
     # The section with a flap under feedback (simulate --controller): plate, flap, actuator.
     "flap": Case(FLAP, SECTION_TH + ["Plot!gust"], {HIGH_FREQUENCY, TRANSFORMS}, "3D!section",
                  0.002, topic="/section/state.theta", empty=SWEEP_ONLY),
+    # The flap section with hinge freeplay (simulate on a nonlinear model): a limit cycle below
+    # flutter. The flap plot draws beta, but its actuator series has no topic in a model without
+    # an actuator, so that panel is not held to the path check (listed with the empty ones).
+    "lco": Case(FLAP, SECTION_TH, {HIGH_FREQUENCY, TRANSFORMS}, "3D!section", 0.002,
+                topic="/section/state.theta", empty=SWEEP_ONLY + GUST_ONLY),
     # After the last speed the flutter mode is animated, one period per second.
     "wing_sweep": Case(WING, ["3D!wing", "Plot!vg", "Plot!vf"], set(), "3D!wing", 0.02,
                        times="animation", modes=True,
