@@ -152,9 +152,19 @@ fn bench_large(c: &mut Criterion) {
     let _ = std::fs::remove_file(out);
 }
 
+/// The default model's linear model as `simulate --speed 25` makes it: the fit, verified against
+/// p-k along the model's sweep (crossings and the damping of every lightly damped mode).
+fn bench_verified_fit(c: &mut Criterion) {
+    let m = model("wind_tunnel_wing");
+    c.bench_function("case_fit_verified_wind_tunnel_wing", |b| {
+        b.iter(|| m.case().unwrap().fit(false).unwrap())
+    });
+}
+
 criterion_group!(
     benches,
     bench_fit,
+    bench_verified_fit,
     bench_sweep,
     bench_sweep_hysteretic,
     bench_simulate,

@@ -299,7 +299,7 @@ impl<'a> Case<'a> {
     }
 
     fn verified_fit(&self) -> Result<(Fit, RfaSpec, Trust), CaseError> {
-        let first = self.spec.fit(self.system)?;
+        let first = self.spec.fit_unwarned(self.system)?;
         let bare = self.system.without_hysteretic_damping();
         let n = self.system.structure().mass().nrows().max(1);
         let count = VERIFY_SPEEDS.max(VERIFY_ROOTS / n);
@@ -307,7 +307,7 @@ impl<'a> Case<'a> {
             Ok(pk) => pk,
             Err(e) => {
                 let trust = not_checked(format!("p-k over the case's speeds failed: {e}"));
-                return Ok((first, self.spec.clone(), trust));
+                return Ok((with_fit_warning(first, &trust), self.spec.clone(), trust));
             }
         };
         let reference = Reference::new(&bare, &pk)?;
@@ -325,7 +325,7 @@ impl<'a> Case<'a> {
                         continue;
                     }
                 };
-                match spec.fit(self.system) {
+                match spec.fit_unwarned(self.system) {
                     Ok(f) => {
                         attempts.push(reference.attempt(&step, &f));
                         fits.push(Some((f, spec.clone())));
@@ -342,19 +342,23 @@ impl<'a> Case<'a> {
         }
         let trust = judge(attempts, self.spec.refine(), reference.unchecked);
         // The chosen attempt produced a fit (`judge` picks among those; the first always does).
-        let Some((mut fit, spec)) = fits.swap_remove(trust.chosen) else {
+        let Some((fit, spec)) = fits.swap_remove(trust.chosen) else {
             unreachable!("judge chooses an attempt that produced a fit")
         };
-        if trust.status == AGREES && fit.report.max_rel_error > FIT_ERROR_WARNING {
-            let how = "flutter and the lightly damped modes; the fit's error lies elsewhere";
-            let fresh = fit_error_warning(&fit, None);
-            let checked = fit_error_warning(&fit, Some(how));
-            for w in fit.report.warnings.iter_mut().filter(|w| **w == fresh) {
-                w.clone_from(&checked);
-            }
-        }
-        Ok((fit, spec, trust))
+        Ok((with_fit_warning(fit, &trust), spec, trust))
     }
+}
+
+/// `fit` with its fit-error warning when its largest error is above [`FIT_ERROR_WARNING`],
+/// worded by what the verification found: a fit that reproduces p-k is wrong elsewhere only.
+fn with_fit_warning(mut fit: Fit, trust: &Trust) -> Fit {
+    if fit.report.max_rel_error > FIT_ERROR_WARNING {
+        let how = "flutter and the lightly damped modes; the fit's error lies elsewhere";
+        let checked = (trust.status == AGREES).then_some(how);
+        let warning = fit_error_warning(&fit, checked);
+        fit.report.warnings.push(warning);
+    }
+    fit
 }
 
 fn not_checked(reason: String) -> Trust {

@@ -544,8 +544,19 @@ impl RfaSpec {
         }
     }
 
-    /// Fits the Q(k) of `system` (all rows: generalized forces and load rows).
+    /// Fits the Q(k) of `system` (all rows: generalized forces and load rows), with the fit-error
+    /// warning ([`fit_error_warning`]) when its largest error is above [`FIT_ERROR_WARNING`].
     pub fn fit(&self, system: &AeroelasticSystem) -> Result<Fit, FitError> {
+        let mut f = self.fit_unwarned(system)?;
+        if f.report.max_rel_error > FIT_ERROR_WARNING {
+            f.report.warnings.push(fit_error_warning(&f, None));
+        }
+        Ok(f)
+    }
+
+    /// [`Self::fit`] without the fit-error warning: the case words it once it knows whether the
+    /// fit reproduces p-k.
+    pub(super) fn fit_unwarned(&self, system: &AeroelasticSystem) -> Result<Fit, FitError> {
         let k_max = self.k_max(system);
         for (i, &e) in self.exact_at.iter().enumerate() {
             if e > k_max * (1.0 + 1e-12) {
@@ -563,9 +574,6 @@ impl RfaSpec {
             RfaMethod::Roger => fit(&samples, &settings)?,
             RfaMethod::MinimumState => fit_minimum_state(&samples, &settings)?,
         };
-        if f.report.max_rel_error > FIT_ERROR_WARNING {
-            f.report.warnings.push(fit_error_warning(&f, None));
-        }
         let (_, choice) = self.lags_for(system);
         f.report.lag_choice = match &f.report.lag_optimization {
             Some(o) if o.improved => format!("{choice}, then optimized"),

@@ -70,6 +70,69 @@ pub const ZETA_NOISE: f64 = 1e-9;
 /// the bracketed solver gets to within a few ulps of the root, so 1e-12 costs a few iterations.
 pub const CROSSING_RTOL: f64 = 1e-12;
 
+/// A refined crossing must have `|Re λ| <= CROSSING_RESIDUAL·|λ|`: the bracket is
+/// [`CROSSING_RTOL`] of the speed wide, so a true crossing has |Re λ|/|λ| of order 1e-12 (times
+/// dRe λ/dU·U/|λ| = O(1)); more is a jump between roots across the bracket.
+pub const CROSSING_RESIDUAL: f64 = 1e-8;
+
+/// A root with `|Im λ|` below this fraction of the highest frequency of the sweep is static (a
+/// real root, through zero at divergence), not flutter.
+pub const STATIC_FRACTION: f64 = 1e-6;
+
+/// What a sign change of a mode's damping between two speeds of a sweep refines to.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Refined {
+    /// A flutter crossing.
+    Flutter(FlutterPoint),
+    /// A real root through zero (divergence, which each sweep finds its own way).
+    Static,
+    /// No crossing at all, and the warning that says so: a jump between roots.
+    Jump(String),
+}
+
+/// The one crossing refinement of every sweep (p-k's and the state space's): the sign change
+/// of `Re λ` of `mode` from `re0` at `u0` to `re1` at `u1`, refined by [`bracketed_root`] on
+/// `root(U)` (the mode's root continued to U, and its reduced frequency) to [`CROSSING_RTOL`],
+/// then judged: static below [`STATIC_FRACTION`]` · omega_ref`, a jump between roots where Re λ
+/// is not zero to [`CROSSING_RESIDUAL`]. `method` names the sweep in the warning.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn refine_crossing<E>(
+    method: &str,
+    mode: &str,
+    (u0, re0): (f64, f64),
+    (u1, re1): (f64, f64),
+    omega_ref: f64,
+    root: impl Fn(f64) -> Result<(Complex64, f64), E>,
+) -> Result<(f64, Refined), E> {
+    let u = bracketed_root(
+        |u| root(u).map(|(l, _)| l.re),
+        u0,
+        re0,
+        u1,
+        re1,
+        CROSSING_RTOL,
+    )?;
+    let (l, k) = root(u)?;
+    let refined = if l.im.abs() <= STATIC_FRACTION * omega_ref {
+        Refined::Static
+    } else if l.re.abs() > CROSSING_RESIDUAL * l.norm() {
+        Refined::Jump(format!(
+            "{method}: a sign change of the damping of `{mode}` between U = {u0} and {u1} did not \
+             refine to a crossing (Re λ = {:.3e} at U = {u}): a jump between roots, not reported",
+            l.re
+        ))
+    } else {
+        Refined::Flutter(FlutterPoint {
+            speed: u,
+            frequency: l.im.abs(),
+            reduced_frequency: k,
+            mode: mode.into(),
+            onset: Some(re1 > 0.0),
+        })
+    };
+    Ok((u, refined))
+}
+
 /// Maximum iterations of the bracketed root finder: Illinois converges superlinearly, and even
 /// pure bisection halves a bracket to 1e-12 of itself in 40 steps.
 const ROOT_MAX_ITERATIONS: usize = 200;

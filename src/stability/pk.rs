@@ -55,7 +55,9 @@
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
-use super::{bracketed_root, FlutterModeShape, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
+use super::{
+    refine_crossing, FlutterModeShape, FlutterPoint, Refined, STATIC_FRACTION, ZETA_NOISE,
+};
 use crate::error::{LinalgError, StabilityError};
 use crate::linalg::{assignment, eigenvalues_complex, nearest, to_complex};
 use crate::statespace::{mac, null_vector, try_null_vector};
@@ -76,9 +78,11 @@ const PK_MAX_ITERATIONS: usize = 200;
 /// Step halvings allowed when two modes converge to one root before the sweep gives up.
 const PK_MAX_HALVINGS: u32 = 8;
 /// Models with more coordinates than this find each p-k root from its guess by n×n inverse
-/// iteration ([`PkProblem::nearest_eigenvalue`]) before the 2n×2n eigenproblem: on Goland with
-/// 50 modes a p-k sweep then takes a few seconds instead of a minute. Smaller models keep the
-/// full eigenproblem, which costs them nothing.
+/// iteration with Rayleigh shifts ([`PkProblem::nearest_eigenvalue`]) before the 2n×2n
+/// eigenproblem: on Goland with 50 modes a p-k sweep then takes a few seconds instead of a
+/// minute. Smaller models keep the full eigenproblem in p-k: with Rayleigh shifts on Goland's 8
+/// modes two modes met on one root at 340 m/s, and a stiff uncoupled mode (a large ‖K‖ in the
+/// backward error) moved a section's p-k flutter speed by 2.1e-10.
 const FAST_ROOT_MIN_DOF: usize = 12;
 /// Inverse iterations before falling back to the full eigenproblem.
 const FAST_ROOT_ITERATIONS: usize = 40;
@@ -87,9 +91,6 @@ const FAST_ROOT_ITERATIONS: usize = 40;
 const FAST_ROOT_RESIDUAL: f64 = 1e-14;
 /// Isolated: from this residual on, the shift follows λ (Rayleigh iteration, quadratic).
 const FAST_ROOT_ISOLATED: f64 = 1e-6;
-/// A refined crossing must have `|Re p| <= CROSSING_RESIDUAL·|p|` (the bracket's tolerance is
-/// 1e-12 of the speed; Re p is then ~1e-12 of |p| times dRe p/dU·U/|p| = O(1)).
-pub const CROSSING_RESIDUAL: f64 = 1e-8;
 
 /// Whether two modes of a row sit on the same root (to 1e-8 of the frequency scale).
 fn merged(row: &[PkRoot], omega_max: f64) -> bool {
@@ -98,10 +99,6 @@ fn merged(row: &[PkRoot], omega_max: f64) -> bool {
         .enumerate()
         .any(|(a, ra)| row[a + 1..].iter().any(|rb| (ra.p - rb.p).norm() <= tol))
 }
-
-/// A crossing whose matched frequency is below this fraction of the highest wind-off frequency
-/// is a real root through zero (divergence), not flutter.
-const STATIC_ROOT_FRACTION: f64 = 1e-6;
 
 /// One converged p-k root.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -155,6 +152,17 @@ pub struct PkProblem<'a> {
     omega_ref: f64,
 }
 
+/// An LU of T(σ) for [`PkProblem::nearest_eigenvalue`]: faer's above [`FAER_LU_ABOVE`]
+/// coordinates (2.4× nalgebra's at n = 50), nalgebra's below, where faer's aligned allocations
+/// cost more than the factorization.
+enum TLu {
+    Faer(faer::linalg::solvers::PartialPivLu<Complex64>),
+    Small(nalgebra::LU<Complex64, nalgebra::Dyn, nalgebra::Dyn>),
+}
+
+/// Coordinates above which [`TLu`] is faer's.
+const FAER_LU_ABOVE: usize = 8;
+
 /// Which p-k equation is solved (module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PkForm {
@@ -193,6 +201,8 @@ pub const FIRST_ORDER_DK: f64 = 1e-5;
 /// of σ̄ = Re p·b/U, relative to |p|·b/U).
 const FIRST_ORDER_ITERATIONS: usize = 60;
 const FIRST_ORDER_RTOL: f64 = 1e-12;
+/// Broyden iterations of the joint first-order solve before the nested one is tried instead.
+const FIRST_ORDER_JOINT_ITERATIONS: usize = 30;
 
 /// Nastran's form divides Im Q by k: at a static root (k = 0) it is taken at this k instead,
 /// where `Im Q(k)/k` is its limit `d Im Q/dk (0)` to O(k²) (Im Q is odd in k).
@@ -291,25 +301,39 @@ impl<'a> PkProblem<'a> {
     /// matrix `E` with n×n solves (`(E − σI)⁻¹[a; b]` is `u = −T(σ)⁻¹(M b + (C + σM) a)`,
     /// `v = a + σu`, with T(σ) = σ²M + σC + K), a fixed shift σ = `near` until the root is
     /// isolated (which converges to the eigenvalue nearest σ, the one [`Self::eigenvalues`]'s
-    /// `nearest` picks), then Rayleigh shifts to the last digit. `None` when it does not
-    /// converge in [`FAST_ROOT_ITERATIONS`] (the caller then solves the 2n×2n eigenproblem).
+    /// `nearest` picks), then (`rayleigh`) Rayleigh shifts to the last digit. `None` when it
+    /// does not converge in [`FAST_ROOT_ITERATIONS`] (the caller then solves the 2n×2n
+    /// eigenproblem).
     #[allow(non_snake_case)]
-    fn nearest_eigenvalue(&self, speed: f64, k: f64, near: Complex64) -> Option<Complex64> {
+    fn nearest_eigenvalue(
+        &self,
+        speed: f64,
+        k: f64,
+        near: Complex64,
+        rayleigh: bool,
+    ) -> Option<Complex64> {
         let n = self.K.nrows();
         let (Keff, Ceff) = self.matrices(speed, k);
         let t = |s: Complex64| &self.M * (s * s) + &Ceff * s + &Keff;
         let norms = (self.M.norm(), Ceff.norm(), Keff.norm());
         let scale = |l: Complex64| l.norm_sqr() * norms.0 + l.norm() * norms.1 + norms.2;
-        // LUs in faer (2.4× nalgebra's at n = 50).
         let factor = |s: Complex64| {
             let m = t(s);
-            faer::Mat::<Complex64>::from_fn(n, n, |i, j| m[(i, j)]).partial_piv_lu()
+            if n > FAER_LU_ABOVE {
+                TLu::Faer(faer::Mat::<Complex64>::from_fn(n, n, |i, j| m[(i, j)]).partial_piv_lu())
+            } else {
+                TLu::Small(m.lu())
+            }
         };
-        let solve = |lu: &faer::linalg::solvers::PartialPivLu<Complex64>,
-                     r: &DVector<Complex64>| {
-            use faer::linalg::solvers::Solve;
-            let x = lu.solve(faer::Mat::<Complex64>::from_fn(n, 1, |i, _| r[i]));
-            let x = DVector::from_fn(n, |i, _| x[(i, 0)]);
+        let solve = |lu: &TLu, r: &DVector<Complex64>| {
+            let x = match lu {
+                TLu::Faer(lu) => {
+                    use faer::linalg::solvers::Solve;
+                    let x = lu.solve(faer::Mat::<Complex64>::from_fn(n, 1, |i, _| r[i]));
+                    DVector::from_fn(n, |i, _| x[(i, 0)])
+                }
+                TLu::Small(lu) => lu.solve(r)?,
+            };
             x.iter()
                 .all(|z| z.re.is_finite() && z.im.is_finite())
                 .then_some(x)
@@ -338,7 +362,7 @@ impl<'a> PkProblem<'a> {
             if residual <= FAST_ROOT_RESIDUAL {
                 return Some(lambda);
             }
-            if polishing || residual <= FAST_ROOT_ISOLATED {
+            if rayleigh && (polishing || residual <= FAST_ROOT_ISOLATED) {
                 polishing = true;
                 sigma = lambda;
                 lu = factor(sigma);
@@ -375,6 +399,9 @@ impl<'a> PkProblem<'a> {
         if self.form != PkForm::FirstOrder {
             return once(guess);
         }
+        if let Some(root) = self.first_order_joint(speed, guess) {
+            return Ok(root);
+        }
         // σ̄ = Re p(σ̄)·b/U around the frequency matching: the residual r(σ̄) = Re p·b/U − σ̄
         // is zeroed by the secant method from the fixed-point step (which alone contracts only
         // like ζ, and diverges for a heavily damped root at low speed).
@@ -406,6 +433,79 @@ impl<'a> PkProblem<'a> {
         })
     }
 
+    /// The eigenvalue of eq. (1) (of this form, at the current σ̄) at (U, k) nearest `near`, for
+    /// the joint first-order solve, whose `near` is the last iterate: by inverse iteration when
+    /// it converges (Rayleigh shifts above [`FAST_ROOT_MIN_DOF`] coordinates as in p-k, a fixed
+    /// shift below, which converges to the eigenvalue nearest it and no other), else from the
+    /// full eigenproblem.
+    fn root_near(&self, speed: f64, k: f64, near: Complex64) -> Result<Complex64, LinalgError> {
+        let rayleigh = self.K.nrows() > FAST_ROOT_MIN_DOF;
+        if let Some(p) = self.nearest_eigenvalue(speed, k, near, rayleigh) {
+            return Ok(p);
+        }
+        let eigs = self.eigenvalues(speed, k)?;
+        Ok(eigs[nearest(&eigs, near).unwrap_or(0)])
+    }
+
+    /// The first-order root from `guess`, with σ̄ and k iterated together: x = (σ̄, k) solves
+    /// F(x) = p(x)·b/U − (σ̄ + ik) = 0 by Broyden's method (its Jacobian starts at −I, the
+    /// fixed-point step, and is updated from each step). Every iteration is one eigenvalue,
+    /// where the nested iteration (a frequency matching for each σ̄) takes five to ten. `None`
+    /// (the caller then nests) for a root without an oscillatory guess, or one that does not
+    /// converge in [`FIRST_ORDER_JOINT_ITERATIONS`].
+    fn first_order_joint(&self, speed: f64, guess: Complex64) -> Option<PkRoot> {
+        let b_over_u = self.system.semichord() / speed;
+        let k_floor = PK_EPS_FACTOR * f64::EPSILON * self.omega_ref * b_over_u;
+        let mut x = [guess.re * b_over_u, guess.im * b_over_u];
+        if !(x[1] > PK_KFLOOR && x[0].is_finite() && x[1].is_finite()) {
+            return None;
+        }
+        let residual = |x: [f64; 2], near: Complex64| -> Option<(Complex64, [f64; 2])> {
+            self.sigma_bar.set(x[0]);
+            let p = self.root_near(speed, x[1], near).ok()?;
+            let f = [p.re * b_over_u - x[0], p.im * b_over_u - x[1]];
+            (f[0].is_finite() && f[1].is_finite()).then_some((p, f))
+        };
+        let (mut p, mut f) = residual(x, guess)?;
+        // The Jacobian estimate, row-major.
+        let mut j: [[f64; 2]; 2] = [[-1.0, 0.0], [0.0, -1.0]];
+        for _ in 0..FIRST_ORDER_JOINT_ITERATIONS {
+            let k_tol = PK_KTOL.max(PK_EPS_FACTOR * f64::EPSILON * self.omega_ref / p.norm());
+            if f[0].abs() <= FIRST_ORDER_RTOL * p.norm() * b_over_u
+                && f[1].abs() <= k_tol * x[1].max(PK_KFLOOR) + k_floor
+            {
+                return Some(PkRoot {
+                    p,
+                    k: p.im * b_over_u,
+                });
+            }
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            if !(det.is_finite() && det != 0.0) {
+                return None;
+            }
+            let dx = [
+                -(j[1][1] * f[0] - j[0][1] * f[1]) / det,
+                -(-j[1][0] * f[0] + j[0][0] * f[1]) / det,
+            ];
+            let next = [x[0] + dx[0], x[1] + dx[1]];
+            if next[1].is_nan() || next[1] <= 0.0 {
+                return None;
+            }
+            let (p1, f1) = residual(next, p)?;
+            let dx2 = dx[0] * dx[0] + dx[1] * dx[1];
+            if dx2 == 0.0 {
+                return None;
+            }
+            for (r, row) in j.iter_mut().enumerate() {
+                let miss = f1[r] - f[r] - (row[0] * dx[0] + row[1] * dx[1]);
+                row[0] += miss * dx[0] / dx2;
+                row[1] += miss * dx[1] / dx2;
+            }
+            (x, p, f) = (next, p1, f1);
+        }
+        None
+    }
+
     /// Frequency matching, choosing the root among the eigenvalues with `pick`, within
     /// `max_iterations`.
     fn solve_with(
@@ -420,7 +520,7 @@ impl<'a> PkProblem<'a> {
         let b = self.system.semichord();
         let eval = |k: f64, near: Complex64| -> Result<(Complex64, f64), StabilityError> {
             let fast = if fast {
-                self.nearest_eigenvalue(speed, k, near)
+                self.nearest_eigenvalue(speed, k, near, true)
             } else {
                 None
             };
@@ -851,38 +951,18 @@ pub fn pk_sweep_with(
                 continue;
             }
             let (u0, u1) = (speeds[i - 1], speeds[i]);
-            let at = |u: f64| -> Result<PkRoot, StabilityError> {
+            let root = |u: f64| -> Result<(Complex64, f64), StabilityError> {
                 let t = (u - u0) / (u1 - u0);
-                problems[0].solve(u, r0.p + (r1.p - r0.p) * t, &names[j])
+                let r = problems[0].solve(u, r0.p + (r1.p - r0.p) * t, &names[j])?;
+                // A matched root has Im p >= 0; one below zero has gone real (static).
+                Ok((Complex64::new(r.p.re, r.p.im.max(0.0)), r.k))
             };
-            let u = bracketed_root(
-                |u| at(u).map(|r| r.p.re),
-                u0,
-                r0.p.re,
-                u1,
-                r1.p.re,
-                CROSSING_RTOL,
-            )?;
-            let r = at(u)?;
-            if r.p.im <= STATIC_ROOT_FRACTION * omega_max {
-                continue; // a real root through zero: divergence, reported by the static analysis
+            let ends = ((u0, r0.p.re), (u1, r1.p.re));
+            match refine_crossing("p-k", &names[j], ends.0, ends.1, omega_max, root)?.1 {
+                Refined::Flutter(point) => flutter.push(point),
+                Refined::Static => {} // divergence, reported by the static analysis
+                Refined::Jump(warning) => warnings.push(warning),
             }
-            if r.p.re.abs() > CROSSING_RESIDUAL * r.p.norm() {
-                warnings.push(format!(
-                    "p-k: a sign change of the damping of `{}` between U = {u0} and {u1} did not \
-                     refine to a crossing (Re p = {:.3e} at U = {u}): a jump between roots, not \
-                     reported",
-                    names[j], r.p.re
-                ));
-                continue;
-            }
-            flutter.push(FlutterPoint {
-                speed: u,
-                frequency: r.p.im,
-                reduced_frequency: r.k,
-                mode: names[j].clone(),
-                onset: Some(r1.p.re > 0.0),
-            });
         }
     }
     for (j, _) in inert.iter().enumerate().filter(|x| *x.1) {
@@ -914,7 +994,7 @@ pub fn pk_sweep_with(
 /// is already that low.
 ///
 /// The aerodynamic perturbation of a mode grows as 1/k², so the ladder starts where the
-/// *lowest* elastic mode (above [`STATIC_ROOT_FRACTION`] of the highest) has k = [`LADDER_K`]:
+/// *lowest* elastic mode (above [`STATIC_FRACTION`] of the highest) has k = [`LADDER_K`]:
 /// started where only the highest mode did, Goland's wing (8 modes, ω from 49 to 1500 rad/s)
 /// had no ladder below 130 m/s and its bending and torsion modes met on one root there.
 fn wind_off_ladder(system: &AeroelasticSystem, first: f64) -> Vec<f64> {
@@ -923,7 +1003,7 @@ fn wind_off_ladder(system: &AeroelasticSystem, first: f64) -> Vec<f64> {
         .wind_off_modes()
         .iter()
         .map(|m| m.frequency)
-        .filter(|&w| w > STATIC_ROOT_FRACTION * omega_max)
+        .filter(|&w| w > STATIC_FRACTION * omega_max)
         .fold(omega_max, f64::min);
     let low = system.semichord() * omega_low / LADDER_K;
     if !(low > 0.0 && first > 2.0 * low) {

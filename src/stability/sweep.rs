@@ -26,7 +26,7 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{bracketed_root, DivergencePoint, FlutterPoint, CROSSING_RTOL, ZETA_NOISE};
+use super::{refine_crossing, DivergencePoint, FlutterPoint, Refined, STATIC_FRACTION, ZETA_NOISE};
 use crate::error::StabilityError;
 use crate::linalg::{assignment, eigen_real, eigenvalues_real, FAER_ABOVE};
 use crate::rfa::Realization;
@@ -39,9 +39,6 @@ pub const AMBIGUITY_RATIO: f64 = 0.5;
 pub const MAX_HALVINGS: u32 = 10;
 /// Extra speeds the refinement may insert, per requested speed, over the whole sweep.
 pub const REFINEMENT_BUDGET: usize = 4;
-/// A refined crossing must have `|Re λ| <= CROSSING_RESIDUAL·|λ|`: the bracket is 1e-12 of the
-/// speed wide, so a true crossing has |Re λ|/|λ| of order 1e-12.
-pub const CROSSING_RESIDUAL: f64 = 1e-8;
 /// Fixed-point iterations for the hysteretic frequency; it converges like p-k's k matching.
 const HYSTERETIC_MAX_ITERATIONS: usize = 100;
 /// Convergence of the hysteretic frequency (relative), as p-k's matched k.
@@ -53,8 +50,6 @@ const HYSTERETIC_RTOL: f64 = 1e-13;
 /// on its 50-mode wing (g = 0.03), where every match ran all HYSTERETIC_MAX_ITERATIONS. About 10x
 /// the larger.
 const HYSTERETIC_NOISE_RTOL: f64 = 1e-8;
-/// A root with `|Im λ|` below this fraction of the highest in-air frequency is static.
-const STATIC_FRACTION: f64 = 1e-6;
 /// Large models (more states than this, and N³ > [`CONTINUATION_ADVANTAGE`]·n⁴ for N states and
 /// n modes) continue each structural root on its n×n problem ([`super::continuation`]) and solve
 /// the full eigenproblem only every [`CHECK_EVERY`] requested speeds, when a continuation
@@ -912,42 +907,23 @@ fn crossings(
             if l0.im.abs().max(l1.im.abs()) <= STATIC_FRACTION * omega_ref {
                 continue; // a real root through zero: divergence, found from the pencil
             }
-            let at = |u: f64| tracker.matched(s0, u, m);
-            let u = bracketed_root(
-                |u| at(u).map(|l| l.re),
-                s0.speed,
-                f0,
-                s1.speed,
-                f1,
-                CROSSING_RTOL,
-            )?;
+            let root = |u: f64| tracker.matched(s0, u, m).map(|l| (l, l.im.abs() * b / u));
+            let ends = ((s0.speed, f0), (s1.speed, f1));
+            let (u, refined) = refine_crossing("the sweep", name, ends.0, ends.1, omega_ref, root)?;
             if flutter
                 .iter()
                 .any(|p: &FlutterPoint| p.mode == *name && (p.speed - u).abs() <= 1e-9 * u)
             {
                 continue; // the neighbouring interval's sign change found the same crossing
             }
-            let l = at(u)?;
-            if l.im.abs() <= STATIC_FRACTION * omega_ref {
-                continue;
+            match refined {
+                Refined::Flutter(point) => flutter.push(point),
+                Refined::Static => {}
+                Refined::Jump(warning) => {
+                    warnings.push(warning);
+                    jumps.push(i);
+                }
             }
-            if l.re.abs() > CROSSING_RESIDUAL * l.norm() {
-                warnings.push(format!(
-                    "mode `{name}`: a sign change of the damping between U = {} and {} did not \
-                     refine to a crossing (Re λ = {:.3e} at U = {u}): a jump between roots, not \
-                     reported",
-                    s0.speed, s1.speed, l.re
-                ));
-                jumps.push(i);
-                continue;
-            }
-            flutter.push(FlutterPoint {
-                speed: u,
-                frequency: l.im.abs(),
-                reduced_frequency: l.im.abs() * b / u,
-                mode: name.clone(),
-                onset: Some(f1 > 0.0),
-            });
         }
     }
     flutter.sort_by(|a, b| a.speed.total_cmp(&b.speed));
