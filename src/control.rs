@@ -20,7 +20,7 @@
 //!   largest real part of its eigenvalues changing sign, refined by bisection), and
 //!   [`margins`] the gain and phase margins of a single loop broken at the actuator command.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 use serde::Deserialize;
 
@@ -667,23 +667,111 @@ pub fn closed_state_space(
 ) -> Result<StateSpace, ControlError> {
     let plant = plant_with_actuators(&Lti::from_state_space(ss), actuators)?;
     let closed = close_loop(&plant, controller, source_name)?;
+    loop_state_space(ss, actuators, controller.states(), closed, vec![])
+}
+
+/// `ss` with `actuators` in series, open loop or with `controller` (and its name) closing the
+/// loop, and the command of the actuator `actuator` (its name, e.g. `flap`) as an input of its
+/// own: what `simulate --command` integrates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandedStateSpace {
+    /// Over `ss`'s inputs; states `[x, x_actuators, x_controller]`, outputs `ss`'s, then the
+    /// actuator positions, then the command `<actuator>_command` itself (C = 0, D = 1).
+    pub ss: StateSpace,
+    /// The command's column of B (one entry per state).
+    pub column: DVector<f64>,
+    /// The command's column of D (one entry per output).
+    pub feedthrough: DVector<f64>,
+    /// The command's name, `<actuator>_command`.
+    pub command: String,
+}
+
+/// [`CommandedStateSpace`] of `ss`: the plant with its actuators in series
+/// ([`plant_with_actuators`]), closed by `controller` if given ([`close_loop`]: the controller's
+/// output adds to the external command), with the command of `actuator` kept as an input.
+/// An actuator the model does not have is an error listing those it has.
+pub fn commanded_state_space(
+    ss: &StateSpace,
+    actuators: &[Actuator],
+    controller: Option<(&Lti, &str)>,
+    actuator: &str,
+) -> Result<CommandedStateSpace, ControlError> {
+    let names: Vec<String> = actuators.iter().map(|a| a.name.clone()).collect();
+    let which = actuators
+        .iter()
+        .position(|a| a.name == actuator || a.command() == actuator)
+        .ok_or_else(|| ControlError::UnknownSignal {
+            source_name: "--command".into(),
+            field: "actuator".into(),
+            name: actuator.into(),
+            available: if names.is_empty() {
+                "none: the model has no actuator (section.flap.actuator)".into()
+            } else {
+                names.join(", ")
+            },
+        })?;
+    let plant = plant_with_actuators(&Lti::from_state_space(ss), actuators)?;
+    let (closed, nk) = match controller {
+        Some((k, name)) => (close_loop(&plant, k, name)?, k.states()),
+        None => (plant, 0),
+    };
+    let input = ss.b().ncols() + which;
+    let command = actuators[which].command();
+    let column = closed.b.column(input).into_owned();
+    let mut feedthrough = closed.d.column(input).into_owned();
+    let extended = loop_state_space(
+        ss,
+        actuators,
+        nk,
+        closed,
+        vec![Signal::new(command.clone(), "rad")],
+    )?;
+    // the command output: y = r
+    let no = extended.c().nrows();
+    feedthrough = feedthrough.push(1.0);
+    debug_assert_eq!(feedthrough.len(), no);
+    Ok(CommandedStateSpace {
+        ss: extended,
+        column,
+        feedthrough,
+        command,
+    })
+}
+
+/// The loop `closed` (over the plant's inputs: `ss`'s, then the actuator commands) as a
+/// [`StateSpace`] over `ss`'s inputs, with the actuator positions and then `more` outputs
+/// (rows of zeros in C and D) after `ss`'s.
+fn loop_state_space(
+    ss: &StateSpace,
+    actuators: &[Actuator],
+    controller_states: usize,
+    closed: Lti,
+    more: Vec<Signal>,
+) -> Result<StateSpace, ControlError> {
     let ni = ss.b().ncols();
     let mut extra_states: Vec<String> = actuators
         .iter()
         .flat_map(|a| (0..a.lti().states()).map(move |i| format!("{}_actuator_{i}", a.name)))
         .collect();
-    extra_states.extend((0..controller.states()).map(|i| format!("controller_{i}")));
-    let extra_outputs = actuators
+    extra_states.extend((0..controller_states).map(|i| format!("controller_{i}")));
+    let mut extra_outputs: Vec<Signal> = actuators
         .iter()
         .map(|a| Signal::new(a.position(), "rad"))
         .collect();
+    let (ns, extra) = (closed.a.nrows(), more.len());
+    extra_outputs.extend(more);
+    let (c, d) = if extra == 0 {
+        (closed.c, closed.d.columns(0, ni).into_owned())
+    } else {
+        let p = closed.c.nrows();
+        let mut c = DMatrix::zeros(p + extra, ns);
+        c.rows_mut(0, p).copy_from(&closed.c);
+        let mut d = DMatrix::zeros(p + extra, ni);
+        d.rows_mut(0, p).copy_from(&closed.d.columns(0, ni));
+        (c, d)
+    };
     ss.with_loop(
-        (
-            closed.a,
-            closed.b.columns(0, ni).into_owned(),
-            closed.c,
-            closed.d.columns(0, ni).into_owned(),
-        ),
+        (closed.a, closed.b.columns(0, ni).into_owned(), c, d),
         extra_states,
         extra_outputs,
     )

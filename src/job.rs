@@ -22,6 +22,7 @@ use crate::linalg::eigenvalues_real;
 use crate::log::{common_metadata, McapRecorder, RecorderOptions};
 use crate::rfa::{matrix_rows, Fit, Realization};
 use crate::scene;
+use crate::sim::waveform::Waveform;
 use crate::sim::{
     simulate, Excitation, Gust, Integrator, PeakTracker, Recorder, Sample, SimSettings, StopReason,
     Tee, AMPLITUDE_CAP_FACTOR,
@@ -67,6 +68,13 @@ pub enum InputKind {
     /// Continuous turbulence: a realization of `spectrum` from `seed` (module
     /// [`crate::turbulence::filter`]), sampled at the run's step.
     Turbulence { spectrum: Spectrum, seed: u64 },
+    /// A commanded deflection r(t) of the actuator `actuator` (its name, e.g. `flap`): open
+    /// loop, the actuator in series; with a controller, r adds to the controller's command
+    /// ([`crate::control::commanded_state_space`]).
+    Command {
+        actuator: String,
+        waveform: Waveform,
+    },
 }
 
 impl InputKind {
@@ -126,6 +134,9 @@ impl InputKind {
                 Spectrum::VonKarman { .. } => "turbulence-vk".into(),
                 Spectrum::Dryden { .. } => "turbulence-dryden".into(),
             },
+            InputKind::Command { actuator, waveform } => {
+                format!("command-{actuator}-{}", waveform.shape())
+            }
         }
     }
 }
@@ -242,6 +253,9 @@ pub struct JobReport {
     /// Turbulence runs: the measured RMS of every output beside the prediction.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub turbulence: Option<TurbulenceStats>,
+    /// Commanded-deflection runs: the command and every output's static gain from it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub command: Option<CommandReport>,
     /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output, and
     /// the gust velocity last when the run has a gust ([`GUST_COLUMN`]).
     #[serde(skip)]
@@ -285,6 +299,8 @@ struct Observer<'p> {
     count: u64,
     /// Moments of every output and (last) the gust.
     moments: Moments,
+    /// Every output at the last sample.
+    last: Vec<f64>,
 }
 
 impl<'p> Observer<'p> {
@@ -298,6 +314,7 @@ impl<'p> Observer<'p> {
             every: (total / PLOT_POINTS).max(1),
             count: 0,
             moments: Moments::default(),
+            last: Vec::new(),
         }
     }
 }
@@ -318,6 +335,8 @@ impl Recorder for Observer<'_> {
             self.history.push(row);
         }
         self.count += 1;
+        self.last.clear();
+        self.last.extend_from_slice(s.outputs);
         self.moments.push(
             s.outputs
                 .iter()
@@ -550,6 +569,7 @@ pub fn check_input(
 ) -> Result<Option<usize>, JobError> {
     match input {
         InputKind::Impulse { input, .. } => Ok(Some(input_index(system, input)?)),
+        InputKind::Command { .. } => Ok(None),
         InputKind::Gust(_) | InputKind::Turbulence { .. } => {
             if !system.has_gust() {
                 return Err(JobError::InvalidSetting {
@@ -727,7 +747,19 @@ fn run_job(
     // Before the fit: a wrong input is refused at once.
     check_input(system, &settings.input)?;
     let mut linear = linear_model(model, fitted, settings)?;
-    if let Some((k, name)) = controller {
+    let mut command = None;
+    if let InputKind::Command { actuator, waveform } = &settings.input {
+        let commanded = command_the_loop(model, &mut linear, controller, actuator)?;
+        command = Some(Excitation::Command {
+            column: commanded.column,
+            feedthrough: commanded.feedthrough,
+            waveform: waveform.clone(),
+        });
+        // The actuator positions and the command are outputs too, outside the amplitude bound.
+        sim_settings
+            .amplitude_weights
+            .resize(linear.ss.c().nrows(), 0.0);
+    } else if let Some((k, name)) = controller {
         if matches!(settings.input, InputKind::Turbulence { .. }) {
             // Its statistics are checked against the open loop's exact frequency response.
             return Err(JobError::InvalidSetting {
@@ -755,7 +787,14 @@ fn run_job(
         sim_settings.min_record_s = RecordUnit::of(predicted, static_root).needed_s();
     }
 
-    let excitation = excitation(system, settings, n_samples)?;
+    let forced = forced_throughout(&settings.input);
+    let command_report = command
+        .as_ref()
+        .map(|c| command_report(&linear.ss, c, controller.is_some()));
+    let excitation = match command {
+        Some(c) => c,
+        None => excitation(system, settings, n_samples)?,
+    };
     let view_scale = wing_view_scale(system, &linear.ss, &excitation, &sim_settings, interrupt)?;
     let log_every = settings
         .log_every
@@ -784,6 +823,7 @@ fn run_job(
             predicted,
             static_root,
             random: matches!(settings.input, InputKind::Turbulence { .. }),
+            forced,
             t_end_s: outcome.t_end_s,
         },
     );
@@ -836,7 +876,7 @@ fn run_job(
             predicted,
             outcome.t_end_s,
             sim_settings.min_record_s,
-            matches!(settings.input, InputKind::Turbulence { .. }),
+            matches!(settings.input, InputKind::Turbulence { .. }) || forced,
         ),
         rfa_max_rel_error: linear.fit.report.max_rel_error,
         rfa: linear.fit.summary(),
@@ -857,6 +897,12 @@ fn run_job(
         gust_fit_max_rel_error: linear.gust_fit.as_ref().map(|g| g.report.max_rel_error),
         trust: linear.trust.clone(),
         turbulence,
+        command: command_report.map(|mut c| {
+            for (o, last) in c.outputs.iter_mut().zip(&observer.last) {
+                o.last = *last;
+            }
+            c
+        }),
         history: observer.history,
         history_names: linear
             .ss
@@ -883,6 +929,59 @@ fn close_the_loop(
                 value: name.into(),
                 expected: e.to_string(),
             })?;
+    adopt_closed_loop(linear, closed)
+}
+
+/// Replaces the job's state space by the model with its actuators in series and the command
+/// of `actuator` as an input of its own, the loop closed by `controller` if given
+/// ([`crate::control::commanded_state_space`]); returns the command's columns.
+fn command_the_loop(
+    model: &Model,
+    linear: &mut Linear,
+    controller: Option<(&crate::control::Lti, &str)>,
+    actuator: &str,
+) -> Result<crate::control::CommandedStateSpace, JobError> {
+    let actuators = model.actuators();
+    if !actuators
+        .iter()
+        .any(|a| a.name == actuator || a.command() == actuator)
+    {
+        return Err(JobError::InvalidSetting {
+            field: "command".into(),
+            value: actuator.into(),
+            expected: if actuators.is_empty() {
+                "a model with an actuator to command (section.flap.actuator, docs/control.md)"
+                    .into()
+            } else {
+                format!(
+                    "one of the model's actuators: {}",
+                    actuators
+                        .iter()
+                        .map(|a| a.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            },
+        });
+    }
+    let commanded =
+        crate::control::commanded_state_space(&linear.ss, &actuators, controller, actuator)
+            .map_err(|e| JobError::InvalidSetting {
+                field: "controller".into(),
+                value: controller.map_or("(none)", |c| c.1).into(),
+                expected: e.to_string(),
+            })?;
+    if controller.is_some() {
+        adopt_closed_loop(linear, commanded.ss.clone())?;
+    } else {
+        linear.ss = commanded.ss.clone();
+    }
+    Ok(commanded)
+}
+
+/// Takes `closed` as the job's state space, and its least damped oscillatory root as the
+/// critical mode.
+fn adopt_closed_loop(linear: &mut Linear, closed: StateSpace) -> Result<(), JobError> {
     let eig = eigenvalues_real(closed.a(), || "the closed loop".to_string())
         .map_err(StabilityError::from)?;
     if let Some(top) = eig
@@ -900,6 +999,80 @@ fn close_the_loop(
     }
     linear.ss = closed;
     Ok(())
+}
+
+/// What a commanded-deflection run reports: the command, and every output's static gain from
+/// it with its value at the end of the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CommandReport {
+    /// The command input, `<actuator>_command`.
+    pub command: String,
+    /// The signal, in a sentence ([`Waveform::describe`]).
+    pub waveform: String,
+    /// Its shape (`step`, `pulse`, ...) and amplitude (rad).
+    pub shape: String,
+    pub amplitude: f64,
+    /// With a controller: the command adds to the controller's output.
+    pub closed_loop: bool,
+    /// Every output of the run (the model's, the actuator positions, the command).
+    pub outputs: Vec<CommandOutput>,
+}
+
+/// One output of a commanded run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CommandOutput {
+    pub name: String,
+    /// `G(0) = D − C A⁻¹ b` from the command (per radian); `None` where A is singular (a free
+    /// model's rigid-body roots) or the loop is unstable (no steady state to reach).
+    pub static_gain: Option<f64>,
+    /// The value at the last sample.
+    pub last: f64,
+}
+
+/// The static gains of every output of `ss` from the command of `c`.
+fn command_report(ss: &StateSpace, c: &Excitation, closed_loop: bool) -> CommandReport {
+    let Excitation::Command {
+        column,
+        feedthrough,
+        waveform,
+    } = c
+    else {
+        unreachable!("called with a command")
+    };
+    let stable = eigenvalues_real(ss.a(), String::new)
+        .map(|e| e.iter().all(|z| z.re < 0.0))
+        .unwrap_or(false);
+    let gain = stable
+        .then(|| ss.a().clone().lu().solve(column))
+        .flatten()
+        .map(|x| feedthrough - ss.c() * x);
+    CommandReport {
+        command: ss
+            .outputs()
+            .last()
+            .map(|s| s.name.clone())
+            .unwrap_or_default(),
+        waveform: waveform.describe(),
+        shape: waveform.shape().into(),
+        amplitude: waveform.amplitude(),
+        closed_loop,
+        outputs: ss
+            .outputs()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| CommandOutput {
+                name: s.name.clone(),
+                static_gain: gain.as_ref().map(|g| g[i]),
+                last: f64::NAN,
+            })
+            .collect(),
+    }
+}
+
+/// True for an input that forces the response to the end (a sine, a chirp: no free decay to
+/// measure a growth rate on).
+fn forced_throughout(input: &InputKind) -> bool {
+    matches!(input, InputKind::Command { waveform, .. } if !waveform.piecewise_constant())
 }
 
 /// The settings a job checks before anything is computed.
@@ -966,7 +1139,7 @@ fn linear_model(
             Some(g) => Some(g.clone()),
             None => Some(fitted.spec.fit_gust(system, &fit.realization)?),
         },
-        InputKind::Impulse { .. } => None,
+        InputKind::Impulse { .. } | InputKind::Command { .. } => None,
     };
     let hysteretic = LinearModel::hysteretic(system);
     let ss = StateSpace::assemble(
@@ -1048,6 +1221,13 @@ fn excitation(
             input: input_index(system, input)?,
             magnitude: settings.impulse,
         },
+        InputKind::Command { actuator, .. } => {
+            return Err(JobError::InvalidSetting {
+                field: "command".into(),
+                value: actuator.clone(),
+                expected: "a command run's state space (the job builds it)".into(),
+            })
+        }
     })
 }
 
@@ -1129,6 +1309,8 @@ struct Measurement {
     static_root: bool,
     /// A random input: nothing to measure.
     random: bool,
+    /// An input that forces the response throughout (a sine, a chirp): no free response.
+    forced: bool,
     t_end_s: f64,
 }
 
@@ -1166,6 +1348,8 @@ fn measure_growth(
     let t_from = GROWTH_FIT_FROM * m.t_end_s;
     let (rate, by) = if m.random {
         (None, "none (random input)")
+    } else if m.forced {
+        (None, "none (forced input)")
     } else {
         // The pencil separates the slower roots that bend a line through the peaks or ln|y|;
         // those lines are the fallbacks when it finds no such pole.
@@ -1378,6 +1562,10 @@ fn job_metadata(
         ),
     ] {
         sim_meta.insert(k.to_string(), v);
+    }
+    if let InputKind::Command { actuator, waveform } = &settings.input {
+        sim_meta.insert("command_actuator".into(), actuator.clone());
+        sim_meta.insert("command".into(), waveform.describe());
     }
     if let InputKind::Turbulence { spectrum, seed } = &settings.input {
         for (k, v) in [

@@ -29,6 +29,9 @@ use nalgebra::{DMatrix, DVector};
 use crate::error::{LogError, SimError};
 use crate::statespace::StateSpace;
 
+pub mod waveform;
+use waveform::Waveform;
+
 /// Relative and absolute tolerance of Dopri5 (states are O(1e-3..1) in model units).
 pub const DOPRI_TOL: f64 = 1e-10;
 
@@ -196,6 +199,15 @@ pub enum Excitation {
     Impulse { input: usize, magnitude: f64 },
     /// A gust on the last input column (the model must be assembled with a gust).
     Gust(Gust),
+    /// A commanded signal r(t) on an input the state space does not carry: `column` is its
+    /// input column of B (one entry per state) and `feedthrough` its column of D (one entry
+    /// per output). What `simulate --command` integrates, the actuator command being an
+    /// internal input of a loop ([`crate::control::commanded_state_space`]).
+    Command {
+        column: DVector<f64>,
+        feedthrough: DVector<f64>,
+        waveform: Waveform,
+    },
 }
 
 /// A run stops when its amplitude exceeds this many times [`SimSettings::max_amplitude`], even
@@ -391,19 +403,105 @@ pub fn discretize(
     (Phi, G0, G1)
 }
 
+/// The inputs of a run over time: the gust on the state space's last column, or a command on
+/// one extra column after the state space's own.
+struct Forcing<'a> {
+    /// Inputs of the state space (the gust is the last of them).
+    ni: usize,
+    gust: Option<&'a Gust>,
+    command: Option<&'a Waveform>,
+}
+
+impl Forcing<'_> {
+    /// Columns of the input vector: the state space's, and the command's.
+    fn width(&self) -> usize {
+        self.ni + usize::from(self.command.is_some())
+    }
+
+    /// True when some input is not identically zero.
+    fn active(&self) -> bool {
+        self.gust.is_some() || self.command.is_some()
+    }
+
+    /// The input at `t` on the piece `[a, b]` of a step: `t` clamped to it, the command's value
+    /// after a jump at `a` and before one at `b` (the gust is continuous).
+    fn on_piece(&self, t: f64, (a, b): (f64, f64), u: &mut DVector<f64>) {
+        let t = t.clamp(a, b);
+        if let Some(g) = self.gust {
+            u[self.ni - 1] = g.velocity(t);
+        }
+        if let Some(c) = self.command {
+            u[self.ni] = if t >= b { c.left_value(b) } else { c.value(t) };
+        }
+    }
+
+    /// The input vector on a piece (allocating).
+    fn u(&self, t: f64, piece: (f64, f64)) -> DVector<f64> {
+        let mut u = DVector::zeros(self.width());
+        self.on_piece(t, piece, &mut u);
+        u
+    }
+
+    /// The pieces of the step `(t0, t1)` between the inputs' kinks and jumps. A breakpoint
+    /// within 1e-9 of the step's length of an end is that end: the piece then ends (or starts)
+    /// at the breakpoint itself, so that a jump at a sample time whose product `k·dt` rounds
+    /// past it is on the right side.
+    fn pieces(&self, t0: f64, t1: f64) -> Vec<(f64, f64)> {
+        let eps = 1e-9 * (t1 - t0);
+        let mut inner = self
+            .gust
+            .map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
+        let (mut start, mut end) = (t0, t1);
+        if let Some(c) = self.command {
+            inner.extend(c.breakpoints_within(t0, t1));
+            if let Some(b) = c.breakpoints(t0 - eps, t0 + eps).first() {
+                start = *b;
+            }
+            if let Some(b) = c.breakpoints(t1 - eps, t1 + eps).first() {
+                end = *b;
+            }
+            inner.sort_by(f64::total_cmp);
+        }
+        let mut out = Vec::with_capacity(inner.len() + 1);
+        let mut from = start;
+        for to in inner.into_iter().chain([end]) {
+            out.push((from, to));
+            from = to;
+        }
+        out
+    }
+
+    /// The value at the sample time `t` of a step of length `dt` (after a jump within 1e-9 of
+    /// the step there), for the outputs `y = Cx + Du`.
+    fn at_sample(&self, t: f64, dt: f64) -> DVector<f64> {
+        let eps = 1e-9 * dt;
+        let at = self
+            .command
+            .and_then(|c| c.breakpoints(t - eps, t + eps).first().copied())
+            .unwrap_or(t);
+        self.u(at, (at, f64::INFINITY))
+    }
+}
+
 struct Rhs<'a> {
     a: &'a DMatrix<f64>,
     b: &'a DMatrix<f64>,
-    gust: Option<&'a Gust>,
+    forcing: &'a Forcing<'a>,
+    piece: (f64, f64),
+    u: std::cell::RefCell<DVector<f64>>,
 }
 
 impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
     fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
         dy.gemv(1.0, self.a, y, 0.0);
-        if let Some(g) = self.gust {
-            let w = g.velocity(t);
-            let col = self.b.ncols() - 1;
-            dy.axpy(w, &self.b.column(col), 1.0);
+        if self.forcing.active() {
+            let mut u = self.u.borrow_mut();
+            self.forcing.on_piece(t, self.piece, &mut u);
+            for (j, v) in u.iter().enumerate() {
+                if *v != 0.0 {
+                    dy.axpy(*v, &self.b.column(j), 1.0);
+                }
+            }
         }
     }
 }
@@ -423,15 +521,18 @@ pub fn simulate(
     let n_steps = settings.validate()?;
     let ns = ss.states();
     let ni = ss.b().ncols();
-    if settings.amplitude_weights.len() != ss.c().nrows() {
+    let no = ss.c().nrows();
+    if settings.amplitude_weights.len() != no {
         return Err(SimError::InvalidSetting {
             field: "amplitude_weights".into(),
             value: settings.amplitude_weights.len().to_string(),
-            expected: format!("one weight per output ({})", ss.c().nrows()),
+            expected: format!("one weight per output ({no})"),
         });
     }
     let mut x = DVector::<f64>::zeros(ns);
-    let gust = match excitation {
+    // B and D with the command's column, when there is one.
+    let mut extended: Option<(DMatrix<f64>, DMatrix<f64>)> = None;
+    let (gust, command) = match excitation {
         Excitation::Impulse { input, magnitude } => {
             if *input >= ni {
                 return Err(SimError::InvalidSetting {
@@ -448,27 +549,59 @@ pub fn simulate(
                 });
             }
             x.axpy(*magnitude, &ss.b().column(*input), 0.0);
-            None
+            (None, None)
         }
-        Excitation::Gust(g) => Some(g),
+        Excitation::Gust(g) => (Some(g), None),
+        Excitation::Command {
+            column,
+            feedthrough,
+            waveform,
+        } => {
+            if column.len() != ns || feedthrough.len() != no {
+                return Err(SimError::InvalidSetting {
+                    field: "command".into(),
+                    value: format!("columns of {} and {}", column.len(), feedthrough.len()),
+                    expected: format!("one entry per state ({ns}) and per output ({no})"),
+                });
+            }
+            if let Some(v) = column
+                .iter()
+                .chain(feedthrough.iter())
+                .find(|v| !v.is_finite())
+            {
+                return Err(SimError::InvalidSetting {
+                    field: "command".into(),
+                    value: format!("an entry {v}"),
+                    expected: "finite input columns".into(),
+                });
+            }
+            let mut b = DMatrix::zeros(ns, ni + 1);
+            b.columns_mut(0, ni).copy_from(ss.b());
+            b.column_mut(ni).copy_from(column);
+            let mut d = DMatrix::zeros(no, ni + 1);
+            d.columns_mut(0, ni).copy_from(ss.d());
+            d.column_mut(ni).copy_from(feedthrough);
+            extended = Some((b, d));
+            (None, Some(waveform))
+        }
     };
-    let u_at = |t: f64| -> DVector<f64> {
-        let mut u = DVector::zeros(ni);
-        if let Some(g) = gust {
-            u[ni - 1] = g.velocity(t);
-        }
-        u
+    let forcing = Forcing { ni, gust, command };
+    let (b, d) = match &extended {
+        Some((b, d)) => (b, d),
+        None => (ss.b(), ss.d()),
     };
     let dt = settings.dt_s;
-    let mut y = DVector::<f64>::zeros(ss.c().nrows());
+    let mut y = DVector::<f64>::zeros(no);
     let mut emit = |k: u64,
                     x: &DVector<f64>,
                     recorder: &mut dyn Recorder|
      -> Result<Option<StopReason>, SimError> {
         let t = k as f64 * dt;
-        let u = u_at(t);
         y.gemv(1.0, ss.c(), x, 0.0);
-        y.gemv(1.0, ss.d(), &u, 1.0);
+        if forcing.active() {
+            let u = forcing.at_sample(t, dt);
+            y.gemv(1.0, d, &u, 1.0);
+        }
         if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
             return Ok(Some(StopReason::NonFinite { t_s: t }));
         }
@@ -508,7 +641,7 @@ pub fn simulate(
         });
     }
     // One step x(t_{k-1}) -> x(t_k) of the chosen integrator.
-    let mut step = stepper(ss, gust, settings.integrator, dt);
+    let mut step = stepper(ss, b, &forcing, settings.integrator, dt);
     for k in 1..=n_steps {
         if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
             let t_s = (k - 1) as f64 * dt;
@@ -528,29 +661,23 @@ pub fn simulate(
     Ok(finish(n_steps, StopReason::Completed))
 }
 
-/// The step `x(t_{k−1}) → x(t_k)` of `integrator` for `ss` under `gust` (module doc).
+/// The step `x(t_{k−1}) → x(t_k)` of `integrator` for `ss` (with the input matrix `b`, the
+/// state space's or extended by a command's column) under `forcing` (module doc).
 fn stepper<'a>(
     ss: &'a StateSpace,
-    gust: Option<&'a Gust>,
+    b: &'a DMatrix<f64>,
+    forcing: &'a Forcing<'a>,
     integrator: Integrator,
     dt: f64,
 ) -> Box<StepFn<'a>> {
     let ns = ss.states();
-    let ni = ss.b().ncols();
-    let u_at = move |t: f64| -> DVector<f64> {
-        let mut u = DVector::zeros(ni);
-        if let Some(g) = gust {
-            u[ni - 1] = g.velocity(t);
-        }
-        u
-    };
     match integrator {
-        Integrator::Exact if matches!(gust, Some(Gust::OneMinusCosine { .. })) => {
+        Integrator::Exact if matches!(forcing.gust, Some(Gust::OneMinusCosine { .. })) => {
             let Some(Gust::OneMinusCosine {
                 gradient_m,
                 velocity_m_s,
                 speed,
-            }) = gust
+            }) = forcing.gust
             else {
                 unreachable!("matched above")
             };
@@ -562,66 +689,71 @@ fn stepper<'a>(
         }
         Integrator::Exact => {
             #[allow(non_snake_case)]
-            let (Phi, G0, G1) = discretize(ss.a(), ss.b(), dt);
+            let (Phi, G0, G1) = discretize(ss.a(), b, dt);
             let mut next = DVector::<f64>::zeros(ns);
-            let mut u0 = u_at(0.0);
             Box::new(move |k, x| {
                 let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-                let kinks = gust.map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
-                if !kinks.is_empty() {
-                    // a gust table with rows between samples: the hold over each piece, with
-                    // its own (rarely needed) discretization
-                    let mut from = (t0, u_at(t0));
-                    for to in kinks.into_iter().chain([t1]) {
-                        let (phi, g0, g1) = discretize(ss.a(), ss.b(), to - from.0);
-                        let u = u_at(to);
-                        next.gemv(1.0, &phi, x, 0.0);
-                        next.gemv(1.0, &g0, &from.1, 1.0);
-                        next.gemv(1.0, &g1, &(&u - &from.1), 1.0);
-                        std::mem::swap(x, &mut next);
-                        from = (to, u);
-                    }
-                    u0 = from.1;
+                if !forcing.active() {
+                    next.gemv(1.0, &Phi, x, 0.0);
+                    std::mem::swap(x, &mut next);
                     return Ok(());
                 }
-                next.gemv(1.0, &Phi, x, 0.0);
-                if gust.is_some() {
-                    let u1 = u_at(t1);
+                let pieces = forcing.pieces(t0, t1);
+                if let [piece] = pieces[..] {
+                    let u0 = forcing.u(piece.0, piece);
+                    let u1 = forcing.u(piece.1, piece);
+                    next.gemv(1.0, &Phi, x, 0.0);
                     next.gemv(1.0, &G0, &u0, 1.0);
                     next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
-                    u0 = u1;
+                    std::mem::swap(x, &mut next);
+                    return Ok(());
                 }
-                std::mem::swap(x, &mut next);
+                // kinks or jumps inside the step (gust table rows between samples, a
+                // command's jump): the hold over each piece, with its own (rarely needed)
+                // discretization
+                for piece in pieces {
+                    let (phi, g0, g1) = discretize(ss.a(), b, piece.1 - piece.0);
+                    let u0 = forcing.u(piece.0, piece);
+                    let u1 = forcing.u(piece.1, piece);
+                    next.gemv(1.0, &phi, x, 0.0);
+                    next.gemv(1.0, &g0, &u0, 1.0);
+                    next.gemv(1.0, &g1, &(&u1 - &u0), 1.0);
+                    std::mem::swap(x, &mut next);
+                }
                 Ok(())
             })
         }
         Integrator::Dopri5 => Box::new(move |k, x| {
             let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-            // restarted at every kink of the gust inside the step, so that each piece is smooth
-            let mut ends = gust.map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
-            ends.push(t1);
-            let mut from = t0;
-            for to in ends {
-                dopri5_piece(ss, gust, from, to, x)?;
-                from = to;
+            // restarted at every kink of the inputs inside the step, so that each piece is
+            // smooth
+            let pieces = if forcing.active() {
+                forcing.pieces(t0, t1)
+            } else {
+                vec![(t0, t1)]
+            };
+            for piece in pieces {
+                dopri5_piece(ss.a(), b, forcing, piece, x)?;
             }
             Ok(())
         }),
     }
 }
 
-/// Integrates `x` from `t0` to `t1` with Dopri5 (one piece of a step, no kink inside).
+/// Integrates `x` over one piece `(t0, t1)` of a step (no kink inside) with Dopri5.
 fn dopri5_piece(
-    ss: &StateSpace,
-    gust: Option<&Gust>,
-    t0: f64,
-    t1: f64,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    forcing: &Forcing,
+    (t0, t1): (f64, f64),
     x: &mut DVector<f64>,
 ) -> Result<(), SimError> {
     let rhs = Rhs {
-        a: ss.a(),
-        b: ss.b(),
-        gust,
+        a,
+        b,
+        forcing,
+        piece: (t0, t1),
+        u: std::cell::RefCell::new(DVector::zeros(forcing.width())),
     };
     let mut solver = ode_solvers::Dopri5::from_param(
         rhs,

@@ -228,6 +228,7 @@ fn exact_and_dopri5_agree() {
                     Excitation::Impulse { .. } => "impulse",
                     Excitation::Gust(Gust::OneMinusCosine { .. }) => "1-cos gust",
                     Excitation::Gust(_) => "gust table",
+                    Excitation::Command { .. } => "command",
                 }
             ),
             diff / peak,

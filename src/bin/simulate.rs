@@ -30,6 +30,7 @@ mod nonlinear {
     pub(super) fn run(args: &super::Args, model: &Model, speed: f64) -> anyhow::Result<()> {
         for (given, option) in [
             (args.controller.is_some(), "--controller"),
+            (args.command.is_some(), "--command"),
             (args.plot.is_some(), "--plot"),
             (args.gust_length.is_some(), "--gust-length"),
             (args.gust_velocity.is_some(), "--gust-velocity"),
@@ -171,6 +172,14 @@ struct Args {
     /// `/<prefix>/control`.
     #[arg(long)]
     controller: Option<PathBuf>,
+    /// A commanded deflection ACTUATOR=SHAPE:key=value,... instead of --input, e.g.
+    /// `flap=step:amplitude=1deg`, `flap=doublet:amplitude=0.01,duration=0.1`,
+    /// `flap=sine:amplitude=0.5deg,frequency=6`, `flap=chirp:amplitude=0.5deg,from=1,to=10,duration=5`
+    /// (pulse, start=T0 too; docs/control.md). Open loop the actuator is in series; with
+    /// --controller the command adds to the controller's. The command and the actuator
+    /// position are logged on `/<prefix>/control`.
+    #[arg(long, value_name = "ACTUATOR=SHAPE")]
+    command: Option<String>,
     /// Model file (JSON, see docs/model-files.md).
     #[arg(long, default_value = fluttersim::DEFAULT_MODEL)]
     model: PathBuf,
@@ -282,6 +291,9 @@ fn positive(name: &str, v: f64, unit: &str) -> anyhow::Result<f64> {
 /// The input of `--input` and the options that go with it: an option that does not apply to
 /// the chosen input is an error, not silently ignored.
 fn input_kind(args: &Args, model: &Model, speed: f64) -> anyhow::Result<InputKind> {
+    if let Some(text) = &args.command {
+        return command_kind(args, model, text);
+    }
     let system = model.system();
     let b = model.semichord();
     let default_input = if model.section().is_some() {
@@ -374,6 +386,57 @@ fn input_kind(args: &Args, model: &Model, speed: f64) -> anyhow::Result<InputKin
             },
         };
     Ok(input)
+}
+
+/// `--command ACTUATOR=SHAPE`: the actuator must be the model's, and no --input option goes
+/// with it.
+fn command_kind(args: &Args, model: &Model, text: &str) -> anyhow::Result<InputKind> {
+    for (given, option) in [
+        (args.input.is_some(), "--input"),
+        (args.gust_length.is_some(), "--gust-length"),
+        (args.gust_velocity.is_some(), "--gust-velocity"),
+        (args.gust_file.is_some(), "--gust-file"),
+        (args.sigma.is_some(), "--sigma"),
+        (args.scale_length.is_some(), "--scale-length"),
+        (args.seed.is_some(), "--seed"),
+        ((args.impulse - 1.0).abs() > 0.0, "--impulse"),
+    ] {
+        if given {
+            return Err(anyhow!(
+                "--command {text}: {option} does not go with it (the command is the input)"
+            ));
+        }
+    }
+    let actuators: Vec<String> = model.actuators().iter().map(|a| a.name.clone()).collect();
+    let (actuator, shape) = text.split_once('=').ok_or_else(|| {
+        anyhow!(
+            "--command {text}: expected ACTUATOR=SHAPE, e.g. flap=step:amplitude=1deg (the \
+             model's actuators: {})",
+            if actuators.is_empty() {
+                "none".to_string()
+            } else {
+                actuators.join(", ")
+            }
+        )
+    })?;
+    let actuator = actuator.trim();
+    let actuator = actuator.strip_suffix("_command").unwrap_or(actuator);
+    if !actuators.iter().any(|a| a == actuator) {
+        return Err(anyhow!(
+            "--command {text}: the model has no actuator {actuator:?}: {}",
+            if actuators.is_empty() {
+                "it has none (give section.flap.actuator, docs/control.md)".to_string()
+            } else {
+                format!("expected one of {}", actuators.join(", "))
+            }
+        ));
+    }
+    let waveform = fluttersim::sim::waveform::Waveform::parse(shape)
+        .with_context(|| format!("--command {text}"))?;
+    Ok(InputKind::Command {
+        actuator: actuator.to_string(),
+        waveform,
+    })
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -711,6 +774,8 @@ fn text_report(
         || {
             if report.turbulence.is_some() {
                 "not measured (a random response has no free decay)".to_string()
+            } else if report.measured_by == "none (forced input)" {
+                "not measured (the command forces the response to the end)".to_string()
             } else {
                 "not measurable (fewer than 4 peaks)".to_string()
             }
@@ -732,6 +797,9 @@ fn text_report(
     )?;
     if let Some(tb) = &report.turbulence {
         t.push_str(&turbulence_lines(tb, speed * report.t_end_s)?);
+    }
+    if let Some(c) = &report.command {
+        t.push_str(&command_lines(c)?);
     }
     match report.stop_time_s {
         None => writeln!(
@@ -774,6 +842,42 @@ fn text_report(
         }
     } else {
         writeln!(t, "log        not written: an output failed (below)")?;
+    }
+    Ok(t)
+}
+
+/// The command lines: the signal, and for a step every output's settled value `G(0)·A` beside
+/// its value at the end of the run.
+fn command_lines(c: &job::CommandReport) -> anyhow::Result<String> {
+    let mut t = String::new();
+    writeln!(
+        t,
+        "command    {}: {} ({})",
+        c.command,
+        c.waveform,
+        if c.closed_loop {
+            "closed loop: added to the controller's command"
+        } else {
+            "open loop: the actuator in series, no feedback"
+        }
+    )?;
+    if c.shape == "step" {
+        for o in &c.outputs {
+            match o.static_gain {
+                Some(g) => writeln!(
+                    t,
+                    "steady     {:<16} G(0)*A = {:+.9e}  at the end {:+.9e}",
+                    o.name,
+                    g * c.amplitude,
+                    o.last
+                )?,
+                None => writeln!(
+                    t,
+                    "steady     {:<16} no steady state (unstable or free)  at the end {:+.9e}",
+                    o.name, o.last
+                )?,
+            }
+        }
     }
     Ok(t)
 }
