@@ -303,3 +303,314 @@ fn the_closed_loop_response_decays_where_the_open_loop_grows() {
     assert_eq!(closed.history_names.last().unwrap(), "flap_position");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The commanded plant at `u` (open loop, or closed by `k`), and a run of it under `waveform`
+/// (every sample kept in memory).
+fn commanded_run(
+    m: &Model,
+    fitted: &fluttersim::case::LinearModel,
+    u: f64,
+    k: Option<&Lti>,
+    waveform: &str,
+    (duration_s, integrator): (f64, fluttersim::sim::Integrator),
+) -> (
+    fluttersim::control::CommandedStateSpace,
+    fluttersim::sim::MemoryRecorder,
+) {
+    use fluttersim::sim::{simulate, waveform::Waveform, Excitation, MemoryRecorder, SimSettings};
+    let ss = fitted.state_space(m.system(), u).unwrap();
+    let c = fluttersim::control::commanded_state_space(
+        &ss,
+        &m.actuators(),
+        k.map(|k| (k, "k")),
+        "flap",
+    )
+    .unwrap();
+    let settings = SimSettings {
+        duration_s,
+        dt_s: 1e-3,
+        integrator,
+        max_amplitude: 1.0,
+        min_record_s: 0.0,
+        amplitude_weights: vec![0.0; c.ss.c().nrows()],
+    };
+    let mut rec = MemoryRecorder::default();
+    let excitation = Excitation::Command {
+        column: c.column.clone(),
+        feedthrough: c.feedthrough.clone(),
+        waveform: Waveform::parse(waveform).unwrap(),
+    };
+    simulate(&c.ss, &excitation, &settings, &mut rec, None).unwrap();
+    (c, rec)
+}
+
+/// The unit-step response of the commanded plant at `t` (starting at 0), in closed form:
+/// `y(t) = d + C A⁻¹ (e^{At} − I) b` (an independent route: one matrix exponential per time,
+/// no discretization).
+fn step_response(c: &fluttersim::control::CommandedStateSpace, t: f64) -> nalgebra::DVector<f64> {
+    if t < 0.0 {
+        return nalgebra::DVector::zeros(c.feedthrough.len());
+    }
+    let a = c.ss.a();
+    let n = a.nrows();
+    let e = (a * t).exp() - DMatrix::<f64>::identity(n, n);
+    let x = a.clone().lu().solve(&(e * &c.column)).unwrap();
+    &c.feedthrough + c.ss.c() * x
+}
+
+/// Largest difference of a run's outputs from `reference(t)`, relative to the reference's peak.
+fn largest_difference(
+    rec: &fluttersim::sim::MemoryRecorder,
+    reference: &dyn Fn(f64) -> nalgebra::DVector<f64>,
+    every: usize,
+) -> f64 {
+    let mut diff: f64 = 0.0;
+    let mut peak: Vec<f64> = vec![0.0; rec.outputs[0].len()];
+    let mut worst: Vec<f64> = vec![0.0; rec.outputs[0].len()];
+    for (t, y) in rec.t.iter().zip(&rec.outputs).step_by(every) {
+        let r = reference(*t);
+        for i in 0..y.len() {
+            peak[i] = peak[i].max(r[i].abs());
+            worst[i] = worst[i].max((y[i] - r[i]).abs());
+        }
+    }
+    for (w, p) in worst.iter().zip(&peak) {
+        // rates settle to 0: measured against their peak, which is not small
+        if *p > 0.0 {
+            diff = diff.max(w / p);
+        }
+    }
+    diff
+}
+
+/// `simulate --command flap=step`: the response to a step equals the closed-form step response
+/// `d + C A⁻¹(e^{At} − I) b` (one matrix exponential at each time, no time stepping), open and
+/// closed loop at 20 m/s, and settles at the static gain `G(0) = d − C A⁻¹ b`. Measured: 2.8e-13
+/// (open) and 1.7e-13 (closed) of each output's peak; settled to 4.6e-12 after 12 s.
+#[test]
+fn a_step_command_is_the_closed_form_step_response_and_settles_at_the_static_gain() {
+    use fluttersim::sim::Integrator;
+    // 5000 steps of the first-order hold (exact for a step) against e^{At}: round-off of the
+    // propagation, about 1e-15 a step.
+    const STEP_RTOL: f64 = 3e-12;
+    const SETTLED_RTOL: f64 = 5e-11;
+    let m = model("conner_flap_ase");
+    let fitted = m.case().unwrap().fit(false).unwrap();
+    let k = suppression();
+    for (what, k) in [("open loop", None), ("closed loop", Some(&k))] {
+        let (c, rec) = commanded_run(
+            &m,
+            &fitted,
+            20.0,
+            k,
+            "step:amplitude=1",
+            (12.0, Integrator::Exact),
+        );
+        assert_eq!(c.command, "flap_command");
+        let d = largest_difference(&rec, &|t| step_response(&c, t), 97);
+        println!("{what}: step vs closed form {d:.2e}");
+        within(
+            &format!("{what}: step response vs closed form"),
+            d,
+            STEP_RTOL,
+        );
+        // the static gain
+        let g0 = &c.feedthrough - c.ss.c() * c.ss.a().clone().lu().solve(&c.column).unwrap();
+        let last = rec.outputs.last().unwrap();
+        let names: Vec<&str> = c.ss.outputs().iter().map(|s| s.name.as_str()).collect();
+        for name in [
+            "h",
+            "theta",
+            "beta",
+            "lift",
+            "moment",
+            "hinge_moment",
+            "flap_position",
+        ] {
+            let i = names.iter().position(|n| *n == name).unwrap();
+            let off = rel(last[i], g0[i]);
+            println!(
+                "{what}: {name} settles at {:.6e}, G(0) = {:.6e}: {off:.1e}",
+                last[i], g0[i]
+            );
+            within(
+                &format!("{what}: {name} settled vs G(0)"),
+                off,
+                SETTLED_RTOL,
+            );
+        }
+        // The actuator follows the command exactly in the steady state (G = 1 from command
+        // to position), open loop; the command is an output (y = r).
+        assert_eq!(names[names.len() - 1], "flap_command");
+        assert!((last[names.len() - 1] - 1.0).abs() <= 0.0);
+    }
+}
+
+/// A pulse and a doublet are sums of shifted steps (linearity), here with jumps inside a step
+/// (a pulse of 0.1234 s) and on sample times (a doublet from 0.5 s, 0.25 s each half): the
+/// exact integrator stops at every jump. Against the closed-form step responses, open loop at
+/// 20 m/s; Dopri5 (restarted at the jumps too) agrees to its tolerance. Measured: 1.7e-13 and
+/// 2.4e-13 (exact), 3.4e-9 and 2.2e-9 (Dopri5) of each output's peak.
+#[test]
+fn pulses_and_doublets_are_shifted_steps() {
+    use fluttersim::sim::Integrator;
+    const EXACT_RTOL: f64 = 3e-12;
+    // Dopri5 at rtol = atol = 1e-10, restarted at every sample.
+    const DOPRI_RTOL: f64 = 3e-8;
+    let m = model("conner_flap_ase");
+    let fitted = m.case().unwrap().fit(false).unwrap();
+    let a = 0.01;
+    for (integrator, tol) in [
+        (Integrator::Exact, EXACT_RTOL),
+        (Integrator::Dopri5, DOPRI_RTOL),
+    ] {
+        let (c, rec) = commanded_run(
+            &m,
+            &fitted,
+            20.0,
+            None,
+            "pulse:amplitude=0.01,duration=0.1234",
+            (3.0, integrator),
+        );
+        let d = largest_difference(
+            &rec,
+            &|t| (step_response(&c, t) - step_response(&c, t - 0.1234)) * a,
+            1,
+        );
+        println!("{integrator:?}: pulse vs shifted steps {d:.2e}");
+        within(&format!("{integrator:?}: pulse vs two steps"), d, tol);
+        let (c, rec) = commanded_run(
+            &m,
+            &fitted,
+            20.0,
+            None,
+            "doublet:amplitude=0.01,duration=0.25,start=0.5",
+            (3.0, integrator),
+        );
+        let d = largest_difference(
+            &rec,
+            &|t| {
+                (step_response(&c, t - 0.5) - step_response(&c, t - 0.75) * 2.0
+                    + step_response(&c, t - 1.0))
+                    * a
+            },
+            1,
+        );
+        println!("{integrator:?}: doublet vs shifted steps {d:.2e}");
+        within(&format!("{integrator:?}: doublet vs three steps"), d, tol);
+    }
+}
+
+/// The `simulate` job with `--command`: open loop and with a zero-gain controller the same
+/// response bit for bit (the zero loop adds exact zeros); the report's settled values are the
+/// static gains; the actuator position and the command are the last outputs (logged on
+/// `/section/control`); a sine forces the response to the end (no growth measured).
+#[test]
+fn the_command_job_open_closed_and_zero_gain() {
+    use fluttersim::job::{self, InputKind, JobSettings};
+    use fluttersim::sim::waveform::Waveform;
+    // 12 s against the slowest root (2.03 1/s at 20 m/s): e^{-24} = 4e-11 left. Measured 4.6e-12.
+    const SETTLED_RTOL: f64 = 5e-11;
+    let m = model("conner_flap_ase");
+    let fitted = job::fit_for(&m, &InputKind::impulse_plunge()).unwrap();
+    let dir = std::env::temp_dir().join(format!("fluttersim-command-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let settings = |out: &str, shape: &str| JobSettings {
+        speed: 20.0,
+        input: InputKind::Command {
+            actuator: "flap".into(),
+            waveform: Waveform::parse(shape).unwrap(),
+        },
+        impulse: 1.0,
+        duration_s: 12.0,
+        dt_s: 1e-3,
+        log_every: None,
+        integrator: fluttersim::sim::Integrator::Exact,
+        max_amplitude: 1.0,
+        out: dir.join(out),
+    };
+    let step = "step:amplitude=1deg";
+    let open = job::run_with_progress(
+        &m,
+        &fitted,
+        &settings("open.mcap", step),
+        None,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let zero = suppression().scaled(0.0);
+    let closed = job::run_closed_loop(
+        &m,
+        &fitted,
+        &settings("zero.mcap", step),
+        (&zero, "zero"),
+        None,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(
+        open.history, closed.history,
+        "a zero-gain loop is the open loop"
+    );
+    assert_eq!(open.input, "command-flap-step");
+    assert_eq!(
+        open.history_names[open.history_names.len() - 2..],
+        ["flap_position", "flap_command"]
+    );
+    assert!(
+        open.topics.iter().any(|t| t == "/section/control"),
+        "{:?}",
+        open.topics
+    );
+    let c = open.command.as_ref().unwrap();
+    assert!(!c.closed_loop && closed.command.as_ref().unwrap().closed_loop);
+    for o in &c.outputs {
+        let g = o.static_gain.unwrap() * c.amplitude;
+        if g.abs() > 1e-12 {
+            within(
+                &format!("{}: settled vs G(0)·A", o.name),
+                rel(o.last, g),
+                SETTLED_RTOL,
+            );
+        }
+    }
+    // A sine is forced to the end: no growth rate to measure, and no warning about it.
+    let sine = job::run_with_progress(
+        &m,
+        &fitted,
+        &JobSettings {
+            duration_s: 2.0,
+            ..settings("sine.mcap", "sine:amplitude=0.5deg,frequency=6")
+        },
+        None,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(sine.measured_by, "none (forced input)");
+    assert!(sine.measurement_warning.is_none());
+    // Errors name the field: an actuator the model lacks, a model without actuators.
+    let bad = JobSettings {
+        input: InputKind::Command {
+            actuator: "rudder".into(),
+            waveform: Waveform::parse(step).unwrap(),
+        },
+        ..settings("bad.mcap", step)
+    };
+    let e = job::run_with_progress(&m, &fitted, &bad, None, &mut |_, _| {}).unwrap_err();
+    assert!(
+        e.to_string().contains("`command` = rudder") && e.to_string().contains("flap"),
+        "{e}"
+    );
+    let plain = model("conner_flap");
+    let fitted_plain = job::fit_for(&plain, &InputKind::impulse_plunge()).unwrap();
+    let e = job::run_with_progress(
+        &plain,
+        &fitted_plain,
+        &settings("bad.mcap", step),
+        None,
+        &mut |_, _| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("section.flap.actuator"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
