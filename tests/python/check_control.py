@@ -8,7 +8,11 @@ the controller of models/controllers/conner_flap_suppression.json and must find
    imaginary axis at the reported frequency, stable just below and unstable just above;
 2. the gain and phase margins fluttersim reports at 20 m/s (`ct.stability_margins` of the loop
    broken at the flap command);
-3. with the controller's gain zero, the open-loop poles.
+3. with the controller's gain zero, the open-loop poles;
+4. for `simulate --command flap=step:...` at 20 m/s, open and closed loop, the logged response
+   (h, theta, beta, the flap position) equal to `ct.forced_response` of the exported plant (with
+   the loop closed by `ct.feedback`) under the same step, and the settled values the report
+   gives equal to `ct.dcgain`.
 
 Usage: check_control.py BIN_DIR OUT_DIR
 """
@@ -34,6 +38,13 @@ FREQUENCY_RTOL = 1e-9
 # Margins: fluttersim bisects each crossover to 1e-12 in ω; python-control interpolates on its
 # own grid and refines. Measured: 2e-12 (gain and its frequency), 5e-12 (phase).
 MARGIN_RTOL = 1e-10
+# A step command: both sides exact for a step (fluttersim's first-order hold, python-control's
+# matrix exponential with linear interpolation of the input between samples), so only
+# round-off over 3000 steps. Measured: 3.7e-14 (open), 4.9e-14 (closed) of each output's peak.
+STEP_RTOL = 5e-13
+# The static gain: fluttersim's d - C A^-1 b against ct.dcgain (its own solve). Measured: 2.5e-15
+# (open), 1.3e-15 (closed).
+DC_RTOL = 3e-14
 
 
 def run(bin_dir, *args):
@@ -60,6 +71,65 @@ def closed_loop(plant, inputs, outputs, controller, gain=1.0):
     # python-control: feedback(sys1, sys2, sign=+1) closes u1 = r + sys2 y1.
     loop = ct.feedback(plant[sensors, commands], ct.ss([], [], [], K), sign=+1)
     return loop
+
+
+def full_loop(plant, inputs, outputs, controller):
+    """The plant with every input and output, u_command += K y_sensors (positive feedback)."""
+    K = np.zeros((len(inputs), len(outputs)))
+    gain = np.array(controller["gain"], dtype=float)
+    for r, c in enumerate(controller["outputs"]):
+        for q, y in enumerate(controller["inputs"]):
+            K[inputs.index(c), outputs.index(y)] = gain[r, q]
+    return ct.feedback(plant, ct.ss([], [], [], K), sign=+1)
+
+
+def read_log(log, topics_fields):
+    from mcap.reader import make_reader
+    series = {f: [] for _, f in topics_fields}
+    with open(log, "rb") as f:
+        for _, ch, m in make_reader(f).iter_messages(topics=[t for t, _ in topics_fields]):
+            msg = json.loads(m.data)
+            for t, field in topics_fields:
+                if ch.topic == t:
+                    series[field].append(msg[field])
+    return {k: np.array(v) for k, v in series.items()}
+
+
+def check_step_command(bin_dir, out_dir, controller):
+    """simulate --command flap=step against python-control, open and closed loop."""
+    amplitude, duration = 0.01, 3.0
+    p, i, o = plant_at(bin_dir, out_dir, 20.0)
+    command = i.index("flap_command")
+    for label, extra, system in [
+        ("open", [], p),
+        ("closed", ["--controller", CONTROLLER], full_loop(p, i, o, controller)),
+    ]:
+        log = Path(out_dir) / f"command_step_{label}.mcap"
+        report = json.loads(run(bin_dir, "simulate", "--model", MODEL, "--speed", "20",
+                                "--command", f"flap=step:amplitude={amplitude}",
+                                "--duration", repr(duration), "--dt", "0.001",
+                                "--out", str(log), "--json", *extra))
+        fields = [("/section/state", "h"), ("/section/state", "theta"),
+                  ("/section/state", "beta"), ("/section/control", "flap_position"),
+                  ("/section/control", "flap_command")]
+        ours = read_log(log, fields)
+        n = len(ours["h"])
+        T = np.arange(n) * 1e-3
+        resp = ct.forced_response(system[:, command], T, np.full(n, amplitude))
+        dc = ct.dcgain(system[:, command])
+        gains = {g["name"]: g["static_gain"] for g in report["command"]["outputs"]}
+        worst, dc_worst = 0.0, 0.0
+        for _, name in fields[:4]:
+            theirs = resp.outputs[o.index(name)]
+            err = np.max(np.abs(ours[name] - theirs)) / np.max(np.abs(theirs))
+            worst = max(worst, err)
+            assert err < STEP_RTOL, (label, name, err)
+            g = float(np.ravel(dc)[o.index(name)])
+            dc_worst = max(dc_worst, abs(gains[name] - g) / abs(g))
+            assert abs(gains[name] - g) <= DC_RTOL * abs(g), (label, name, gains[name], g)
+        assert np.all(ours["flap_command"] == amplitude)
+        print(f"simulate --command flap=step ({label} loop): python-control's forced_response "
+              f"within {worst:.1e} of the peak, static gains within {dc_worst:.1e} of ct.dcgain")
 
 
 def main(bin_dir, out_dir):
@@ -131,7 +201,9 @@ def main(bin_dir, out_dir):
         positions = [json.loads(m.data)["flap_position"]
                      for _, ch, m in reader.iter_messages(topics=["/section/control"])]
     assert len(positions) > 1000 and max(abs(x) for x in positions) > 0, len(positions)
-    print("closed loop, margins, zero-gain loop and closed-loop response agree with python-control")
+    check_step_command(bin_dir, out_dir, controller)
+    print("closed loop, margins, zero-gain loop, closed-loop and commanded responses agree with "
+          "python-control")
 
 
 if __name__ == "__main__":
