@@ -28,6 +28,8 @@ use crate::linalg::eigenvalues_real;
 use crate::statespace::StateSpace;
 use crate::system::Signal;
 
+pub mod limits;
+
 /// Errors of the control layer.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -248,6 +250,24 @@ pub enum ActuatorDynamics {
     SecondOrder { frequency: f64, damping: f64 },
 }
 
+/// Rate and position limits of an actuator (none by default). They are not in any linear
+/// analysis (the flutter sweep, the margins, the export): the time domain enforces them as
+/// saturation ([`limits`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ActuatorLimits {
+    /// Largest |position| (rad for a flap): a hard stop.
+    pub max_position: Option<f64>,
+    /// Largest |rate| of the position (rad/s for a flap).
+    pub max_rate: Option<f64>,
+}
+
+impl ActuatorLimits {
+    /// True when neither limit is given.
+    pub fn is_none(&self) -> bool {
+        self.max_position.is_none() && self.max_rate.is_none()
+    }
+}
+
 /// An actuator: `<name>_command` → `<name>_position`, driving the plant input `drives` with
 /// `gain` per unit position (for a flap, `hinge_moment` with `k_β`).
 #[derive(Debug, Clone, PartialEq)]
@@ -256,6 +276,8 @@ pub struct Actuator {
     pub drives: String,
     pub gain: f64,
     pub dynamics: ActuatorDynamics,
+    /// Rate and position limits, enforced in the time domain only.
+    pub limits: ActuatorLimits,
 }
 
 impl Actuator {

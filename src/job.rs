@@ -256,6 +256,10 @@ pub struct JobReport {
     /// Commanded-deflection runs: the command and every output's static gain from it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub command: Option<CommandReport>,
+    /// Each rate or position limit of an actuator in the loop: whether, when and how long it
+    /// was reached, and the largest demanded value ([`crate::control::limits`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub limits: Vec<crate::control::limits::LimitReport>,
     /// Decimated time histories for plots: rows `[t, y_0, y_1, ...]` over every output, and
     /// the gust velocity last when the run has a gust ([`GUST_COLUMN`]).
     #[serde(skip)]
@@ -747,6 +751,7 @@ fn run_job(
     // Before the fit: a wrong input is refused at once.
     check_input(system, &settings.input)?;
     let mut linear = linear_model(model, fitted, settings)?;
+    let open_states = linear.ss.states();
     let mut command = None;
     if let InputKind::Command { actuator, waveform } = &settings.input {
         let commanded = command_the_loop(model, &mut linear, controller, actuator)?;
@@ -808,9 +813,37 @@ fn run_job(
         log_every,
     )?;
     let mut observer = Observer::new(progress, n_samples, system.io().outputs().len());
-    let outcome = {
+    // Actuator limits, where the actuators are in the loop (a command or a controller).
+    let bounds = if command_report.is_some() || controller.is_some() {
+        crate::control::limits::bounded_states(&model.actuators(), open_states).map_err(|e| {
+            JobError::InvalidSetting {
+                field: "actuator".into(),
+                value: "limits".into(),
+                expected: e.to_string(),
+            }
+        })?
+    } else {
+        vec![]
+    };
+    let (outcome, limits) = {
         let mut tee = Tee(&mut log, &mut observer);
-        simulate(&linear.ss, &excitation, &sim_settings, &mut tee, interrupt)?
+        if bounds.is_empty() {
+            let o = simulate(&linear.ss, &excitation, &sim_settings, &mut tee, interrupt)?;
+            (o, vec![])
+        } else {
+            let states: Vec<_> = bounds.iter().map(|(_, b)| b.clone()).collect();
+            let (o, activity) = crate::sim::simulate_bounded(
+                &linear.ss,
+                &excitation,
+                &sim_settings,
+                &mut tee,
+                interrupt,
+                &states,
+            )?;
+            let limits =
+                crate::control::limits::limit_reports(&bounds, &activity, o.samples, settings.dt_s);
+            (o, limits)
+        }
     };
     let summary = log.finish()?;
 
@@ -843,7 +876,11 @@ fn run_job(
         model: model.name().to_string(),
         speed: settings.speed,
         input: settings.input.name(),
-        integrator: format!("{:?}", settings.integrator).to_lowercase(),
+        integrator: if bounds.is_empty() {
+            format!("{:?}", settings.integrator).to_lowercase()
+        } else {
+            "dopri5 (actuator limits)".into()
+        },
         critical_mode: CriticalMode {
             re: predicted.re,
             im: predicted.im.abs(),
@@ -897,6 +934,7 @@ fn run_job(
         gust_fit_max_rel_error: linear.gust_fit.as_ref().map(|g| g.report.max_rel_error),
         trust: linear.trust.clone(),
         turbulence,
+        limits,
         command: command_report.map(|mut c| {
             for (o, last) in c.outputs.iter_mut().zip(&observer.last) {
                 o.last = *last;

@@ -12,7 +12,7 @@ use nalgebra::DMatrix;
 
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
 use crate::aero::Aero;
-use crate::control::{Actuator, ActuatorDynamics};
+use crate::control::{Actuator, ActuatorDynamics, ActuatorLimits};
 use crate::error::SystemError;
 use crate::structure::Structure;
 use crate::system::{AeroelasticSystem, IoMaps, Signal, Topic, TopicLayout, Visual};
@@ -64,6 +64,8 @@ pub struct Flap {
     pub zeta_beta: f64,
     /// The actuator that moves the hinge spring's anchor, if the flap is controlled.
     pub actuator: Option<ActuatorDynamics>,
+    /// The actuator's rate and position limits (time domain only).
+    pub actuator_limits: ActuatorLimits,
 }
 
 impl Flap {
@@ -81,6 +83,7 @@ impl Flap {
             drives: "hinge_moment".into(),
             gain: self.k_beta,
             dynamics,
+            limits: self.actuator_limits,
         })
     }
 }

@@ -489,6 +489,7 @@ struct Rhs<'a> {
     forcing: &'a Forcing<'a>,
     piece: (f64, f64),
     u: std::cell::RefCell<DVector<f64>>,
+    bounds: &'a [BoundedState],
 }
 
 impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
@@ -503,8 +504,82 @@ impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
                 }
             }
         }
+        for bound in self.bounds {
+            dy[bound.state] = bound.limited_rate(y[bound.state], dy[bound.state]);
+        }
     }
 }
+
+/// A state whose rate and value are bounded (an actuator's position with its rate and position
+/// limits): `ẋ_i = clamp(ẋ_i,d, ±max_rate)`, and `ẋ_i = 0` at `±max_value` when the demanded
+/// rate `ẋ_i,d` (the linear model's) points outward; after every step `x_i` is clamped to
+/// `±max_value`. See [`simulate_bounded`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundedState {
+    /// Index in the state vector.
+    pub state: usize,
+    pub max_value: Option<f64>,
+    pub max_rate: Option<f64>,
+    /// The demanded value is `x_i + lead·ẋ_i,d` (for a first-order actuator of time constant
+    /// τ, `lead = τ`: its input, the position it is asked to reach).
+    pub lead: f64,
+}
+
+impl BoundedState {
+    /// The rate with the limits applied, at the value `x` and the demanded rate `d`.
+    fn limited_rate(&self, x: f64, d: f64) -> f64 {
+        let d = match self.max_rate {
+            Some(r) => d.clamp(-r, r),
+            None => d,
+        };
+        match self.max_value {
+            Some(p) if x.abs() >= p && d * x > 0.0 => 0.0,
+            _ => d,
+        }
+    }
+
+    /// The value clamped to the bound.
+    fn project(&self, x: f64) -> f64 {
+        match self.max_value {
+            Some(p) => x.clamp(-p, p),
+            None => x,
+        }
+    }
+}
+
+/// What a bound did over a run: for each of its two limits, whether and when it was active.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BoundActivity {
+    /// The rate limit: first sample time it was active, samples active, largest |demanded rate|.
+    pub rate: LimitActivity,
+    /// The value limit: the same, with the largest |demanded value| (`x + lead·ẋ_d`).
+    pub value: LimitActivity,
+}
+
+/// One limit's activity over a run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LimitActivity {
+    /// First sample time at which it was active (s).
+    pub first_s: Option<f64>,
+    /// Samples at which it was active.
+    pub samples: u64,
+    /// The largest |demanded| value over the run (rate or value).
+    pub peak_demanded: f64,
+}
+
+impl LimitActivity {
+    fn push(&mut self, t: f64, active: bool, demanded: f64) {
+        self.peak_demanded = self.peak_demanded.max(demanded.abs());
+        if active {
+            self.samples += 1;
+            self.first_s.get_or_insert(t);
+        }
+    }
+}
+
+/// Relative margin at which a value counts as at its bound (the projection puts it exactly
+/// there; an adaptive step may stop a hair short).
+const AT_BOUND: f64 = 1e-9;
 
 /// One integrator step `x(t_{k−1}) → x(t_k)` for sample k.
 type StepFn<'a> = dyn FnMut(u64, &mut DVector<f64>) -> Result<(), SimError> + 'a;
@@ -518,6 +593,45 @@ pub fn simulate(
     recorder: &mut dyn Recorder,
     interrupt: Option<&AtomicBool>,
 ) -> Result<SimOutcome, SimError> {
+    run(ss, excitation, settings, recorder, interrupt, &[]).map(|(o, _)| o)
+}
+
+/// [`simulate`] with `bounds` on some states (saturation: a nonlinear element), and what each
+/// bound did. The run is Dopri5's whatever `settings.integrator` (the rate limit makes the
+/// right-hand side non-smooth, the value limit discontinuous: the adaptive step shortens there),
+/// restarted at every sample and every jump of the input, the bounded values clamped after
+/// every piece. With no bound ever active the response is the linear Dopri5 run's (the
+/// clamps do nothing).
+pub fn simulate_bounded(
+    ss: &StateSpace,
+    excitation: &Excitation,
+    settings: &SimSettings,
+    recorder: &mut dyn Recorder,
+    interrupt: Option<&AtomicBool>,
+    bounds: &[BoundedState],
+) -> Result<(SimOutcome, Vec<BoundActivity>), SimError> {
+    if let Some(b) = bounds.iter().find(|b| b.state >= ss.states()) {
+        return Err(SimError::InvalidSetting {
+            field: "bounds".into(),
+            value: b.state.to_string(),
+            expected: format!("a state index < {}", ss.states()),
+        });
+    }
+    let settings = SimSettings {
+        integrator: Integrator::Dopri5,
+        ..settings.clone()
+    };
+    run(ss, excitation, &settings, recorder, interrupt, bounds)
+}
+
+fn run(
+    ss: &StateSpace,
+    excitation: &Excitation,
+    settings: &SimSettings,
+    recorder: &mut dyn Recorder,
+    interrupt: Option<&AtomicBool>,
+    bounds: &[BoundedState],
+) -> Result<(SimOutcome, Vec<BoundActivity>), SimError> {
     let n_steps = settings.validate()?;
     let ns = ss.states();
     let ni = ss.b().ncols();
@@ -592,15 +706,37 @@ pub fn simulate(
     };
     let dt = settings.dt_s;
     let mut y = DVector::<f64>::zeros(no);
+    let mut activity = vec![BoundActivity::default(); bounds.len()];
     let mut emit = |k: u64,
                     x: &DVector<f64>,
                     recorder: &mut dyn Recorder|
      -> Result<Option<StopReason>, SimError> {
         let t = k as f64 * dt;
         y.gemv(1.0, ss.c(), x, 0.0);
-        if forcing.active() {
-            let u = forcing.at_sample(t, dt);
-            y.gemv(1.0, d, &u, 1.0);
+        let u = forcing.active().then(|| forcing.at_sample(t, dt));
+        if let Some(u) = &u {
+            y.gemv(1.0, d, u, 1.0);
+        }
+        for (bound, act) in bounds.iter().zip(activity.iter_mut()) {
+            let i = bound.state;
+            let mut demanded = (ss.a().row(i) * x)[0];
+            if let Some(u) = &u {
+                demanded += (b.row(i) * u)[0];
+            }
+            let v = x[i];
+            act.rate.push(
+                t,
+                bound.max_rate.is_some_and(|r| demanded.abs() > r),
+                demanded,
+            );
+            let wanted = v + bound.lead * demanded;
+            act.value.push(
+                t,
+                bound
+                    .max_value
+                    .is_some_and(|p| v.abs() >= p * (1.0 - AT_BOUND) && demanded * v > 0.0),
+                wanted,
+            );
         }
         if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
             return Ok(Some(StopReason::NonFinite { t_s: t }));
@@ -634,18 +770,24 @@ pub fn simulate(
         } else {
             1
         };
-        return Ok(SimOutcome {
-            samples: k,
-            t_end_s: 0.0,
-            stop_reason: r,
-        });
+        drop(emit);
+        return Ok((
+            SimOutcome {
+                samples: k,
+                t_end_s: 0.0,
+                stop_reason: r,
+            },
+            activity,
+        ));
     }
     // One step x(t_{k-1}) -> x(t_k) of the chosen integrator.
-    let mut step = stepper(ss, b, &forcing, settings.integrator, dt);
+    let mut step = stepper(ss, b, &forcing, settings.integrator, dt, bounds);
+    let mut outcome = finish(n_steps, StopReason::Completed);
     for k in 1..=n_steps {
         if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
             let t_s = (k - 1) as f64 * dt;
-            return Ok(finish(k - 1, StopReason::Interrupted { t_s }));
+            outcome = finish(k - 1, StopReason::Interrupted { t_s });
+            break;
         }
         step(k, &mut x)?;
         if let Some(r) = emit(k, &x, recorder)? {
@@ -655,10 +797,12 @@ pub fn simulate(
             } else {
                 k
             };
-            return Ok(finish(last, r));
+            outcome = finish(last, r);
+            break;
         }
     }
-    Ok(finish(n_steps, StopReason::Completed))
+    drop(emit);
+    Ok((outcome, activity))
 }
 
 /// The step `x(t_{k−1}) → x(t_k)` of `integrator` for `ss` (with the input matrix `b`, the
@@ -669,6 +813,7 @@ fn stepper<'a>(
     forcing: &'a Forcing<'a>,
     integrator: Integrator,
     dt: f64,
+    bounds: &'a [BoundedState],
 ) -> Box<StepFn<'a>> {
     let ns = ss.states();
     match integrator {
@@ -733,7 +878,10 @@ fn stepper<'a>(
                 vec![(t0, t1)]
             };
             for piece in pieces {
-                dopri5_piece(ss.a(), b, forcing, piece, x)?;
+                dopri5_piece(ss.a(), b, (forcing, bounds), piece, x)?;
+                for bound in bounds {
+                    x[bound.state] = bound.project(x[bound.state]);
+                }
             }
             Ok(())
         }),
@@ -744,7 +892,7 @@ fn stepper<'a>(
 fn dopri5_piece(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
-    forcing: &Forcing,
+    (forcing, bounds): (&Forcing, &[BoundedState]),
     (t0, t1): (f64, f64),
     x: &mut DVector<f64>,
 ) -> Result<(), SimError> {
@@ -754,6 +902,7 @@ fn dopri5_piece(
         forcing,
         piece: (t0, t1),
         u: std::cell::RefCell::new(DVector::zeros(forcing.width())),
+        bounds,
     };
     let mut solver = ode_solvers::Dopri5::from_param(
         rhs,

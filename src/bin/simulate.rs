@@ -801,6 +801,31 @@ fn text_report(
     if let Some(c) = &report.command {
         t.push_str(&command_lines(c)?);
     }
+    for l in &report.limits {
+        let unit = if l.limit == "max_rate" {
+            "rad/s"
+        } else {
+            "rad"
+        };
+        match l.first_s {
+            Some(first) => writeln!(
+                t,
+                "limit      {} {} = {} {unit}: REACHED at t = {first:.6} s, saturated {:.6} s \
+                 ({:.2} % of the run); peak demanded {:.6} {unit}",
+                l.actuator,
+                l.limit,
+                l.value,
+                l.saturated_s,
+                100.0 * l.fraction,
+                l.peak_demanded
+            )?,
+            None => writeln!(
+                t,
+                "limit      {} {} = {} {unit}: never reached (peak demanded {:.6} {unit})",
+                l.actuator, l.limit, l.value, l.peak_demanded
+            )?,
+        }
+    }
     match report.stop_time_s {
         None => writeln!(
             t,

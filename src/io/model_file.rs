@@ -20,7 +20,7 @@ use crate::aero::table::{AeroTable, Interpolation, Tabulated};
 use crate::aero::theodorsen::TheodorsenKind;
 use crate::aero::Aero;
 use crate::case::{Case, CaseError};
-use crate::control::{Actuator, ActuatorDynamics};
+use crate::control::{Actuator, ActuatorDynamics, ActuatorLimits};
 use crate::error::{FitError, ModelError, SystemError};
 use crate::io::op4::{self, Op4Matrix};
 use crate::rfa::{Fit, Realization};
@@ -288,6 +288,27 @@ struct RawActuator {
     time_constant: Option<f64>,
     frequency: Option<f64>,
     damping: Option<f64>,
+    /// Largest |position| (rad) and |rate| (rad/s), time domain only.
+    max_position: Option<f64>,
+    max_rate: Option<f64>,
+}
+
+/// An actuator's `max_position` (rad) and `max_rate` (rad/s): finite and > 0 when given.
+fn actuator_limits_from_raw(
+    check: &Checker,
+    field: &str,
+    raw: &RawActuator,
+) -> Result<ActuatorLimits, ModelError> {
+    Ok(ActuatorLimits {
+        max_position: raw
+            .max_position
+            .map(|v| check.positive(&format!("{field}.max_position"), v, "rad"))
+            .transpose()?,
+        max_rate: raw
+            .max_rate
+            .map(|v| check.positive(&format!("{field}.max_rate"), v, "rad/s"))
+            .transpose()?,
+    })
 }
 
 fn actuator_from_raw(
@@ -1421,6 +1442,10 @@ fn flap_from_raw(
         Some(a) => Some(actuator_from_raw(check, "section.flap.actuator", a)?),
         None => None,
     };
+    let actuator_limits = match &raw.actuator {
+        Some(a) => actuator_limits_from_raw(check, "section.flap.actuator", a)?,
+        None => ActuatorLimits::default(),
+    };
     Ok(Flap {
         hinge,
         static_moment,
@@ -1428,6 +1453,7 @@ fn flap_from_raw(
         k_beta,
         zeta_beta,
         actuator,
+        actuator_limits,
     })
 }
 

@@ -1,0 +1,133 @@
+//! Rate and position limits of actuators in the time domain.
+//!
+//! A limited actuator is a nonlinear element: its position `p` follows its linear dynamics only
+//! while neither limit is reached. For a first-order actuator `ṗ = (u − p)/τ` becomes
+//!
+//! ```text
+//! ṗ = clamp((u − p)/τ, −max_rate, max_rate),   and ṗ = 0 at p = ±max_position when it points outward
+//! ```
+//!
+//! ([`crate::sim::BoundedState`] with `lead = τ`: the demanded position is the actuator's input
+//! `u = p + τ ṗ_demanded`). The plant around it stays linear; [`crate::sim::simulate_bounded`]
+//! integrates the whole by Dopri5 with the actuator state clamped. Limits are not part of any
+//! linear analysis (flutter sweeps, margins, exports), which say so.
+//!
+//! Second-order actuators with limits are refused for now (a rate limit on a second-order
+//! actuator needs a model of where it acts: on the command's rate or on the position's).
+
+use serde::Serialize;
+
+use super::{Actuator, ActuatorDynamics, ControlError};
+use crate::sim::{BoundActivity, BoundedState};
+
+/// The bounded states of `actuators` whose states start at `first_state` in the loop's state
+/// vector (`[x, x_actuators, x_controller]`: `first_state` is the open loop's state count), in
+/// the actuators' order, with the actuator each belongs to. Actuators without limits have none.
+pub fn bounded_states(
+    actuators: &[Actuator],
+    first_state: usize,
+) -> Result<Vec<(String, BoundedState)>, ControlError> {
+    let mut out = Vec::new();
+    let mut at = first_state;
+    for a in actuators {
+        let states = a.lti().states();
+        if !a.limits.is_none() {
+            let ActuatorDynamics::FirstOrder { time_constant } = a.dynamics else {
+                return Err(ControlError::Invalid {
+                    source_name: a.name.clone(),
+                    field: "max_rate / max_position".into(),
+                    found: "limits on a second-order actuator".into(),
+                    expected: "a first-order actuator (time_constant) for rate and position \
+                               limits: second-order ones are not supported yet"
+                        .into(),
+                });
+            };
+            out.push((
+                a.name.clone(),
+                BoundedState {
+                    state: at,
+                    max_value: a.limits.max_position,
+                    max_rate: a.limits.max_rate,
+                    lead: time_constant,
+                },
+            ));
+        }
+        at += states;
+    }
+    Ok(out)
+}
+
+/// One limit of one actuator over a run, as the reports list it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LimitReport {
+    pub actuator: String,
+    /// `max_rate` or `max_position`.
+    pub limit: String,
+    /// The limit (rad/s or rad).
+    pub value: f64,
+    /// Whether it was reached.
+    pub hit: bool,
+    /// First sample time at which it was active (s).
+    pub first_s: Option<f64>,
+    /// Time it was active (s): the samples at which it was, times the step.
+    pub saturated_s: f64,
+    /// `saturated_s` over the run's duration.
+    pub fraction: f64,
+    /// The largest |demanded| rate or position over the run (what the linear actuator would
+    /// have done, from the state as it was).
+    pub peak_demanded: f64,
+}
+
+/// The reports of `bounds` (from [`bounded_states`]) after a run of `samples` samples at `dt`.
+pub fn limit_reports(
+    bounds: &[(String, BoundedState)],
+    activity: &[BoundActivity],
+    samples: u64,
+    dt: f64,
+) -> Vec<LimitReport> {
+    let mut out = Vec::new();
+    for ((name, b), act) in bounds.iter().zip(activity) {
+        for (limit, value, a) in [
+            ("max_rate", b.max_rate, &act.rate),
+            ("max_position", b.max_value, &act.value),
+        ] {
+            let Some(value) = value else { continue };
+            out.push(LimitReport {
+                actuator: name.clone(),
+                limit: limit.into(),
+                value,
+                hit: a.samples > 0,
+                first_s: a.first_s,
+                saturated_s: a.samples as f64 * dt,
+                fraction: a.samples as f64 / samples.max(1) as f64,
+                peak_demanded: a.peak_demanded,
+            });
+        }
+    }
+    out
+}
+
+/// A sentence for a linear analysis of a model whose actuators have limits: they are not in it.
+pub fn linear_note(actuators: &[Actuator]) -> Option<String> {
+    let limited: Vec<String> = actuators
+        .iter()
+        .filter(|a| !a.limits.is_none())
+        .map(|a| {
+            let mut parts = vec![];
+            if let Some(r) = a.limits.max_rate {
+                parts.push(format!("max_rate {r} rad/s"));
+            }
+            if let Some(p) = a.limits.max_position {
+                parts.push(format!("max_position {p} rad"));
+            }
+            format!("{} ({})", a.name, parts.join(", "))
+        })
+        .collect();
+    (!limited.is_empty()).then(|| {
+        format!(
+            "actuator limits are not in the linear model (a linear analysis assumes they are \
+             never reached): {}; simulate enforces them",
+            limited.join("; ")
+        )
+    })
+}
