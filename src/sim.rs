@@ -878,14 +878,107 @@ fn stepper<'a>(
                 vec![(t0, t1)]
             };
             for piece in pieces {
-                dopri5_piece(ss.a(), b, (forcing, bounds), piece, x)?;
-                for bound in bounds {
-                    x[bound.state] = bound.project(x[bound.state]);
+                if bounds.is_empty() {
+                    dopri5_piece(ss.a(), b, (forcing, bounds), piece, x)?;
+                } else {
+                    bounded_piece(ss.a(), b, (forcing, bounds), piece, x)?;
                 }
             }
             Ok(())
         }),
     }
+}
+
+/// Which limit of each bound is active at `t` on `piece`: `(rate, value)` with the rate's
+/// sign (−1, 0, 1) and whether the value is held at its stop.
+fn bound_modes(
+    (a, b): (&DMatrix<f64>, &DMatrix<f64>),
+    (forcing, bounds): (&Forcing, &[BoundedState]),
+    piece: (f64, f64),
+    t: f64,
+    x: &DVector<f64>,
+) -> Vec<(i8, bool)> {
+    let u = forcing.active().then(|| forcing.u(t, piece));
+    bounds
+        .iter()
+        .map(|bound| {
+            let i = bound.state;
+            let mut d = (a.row(i) * x)[0];
+            if let Some(u) = &u {
+                d += (b.row(i) * u)[0];
+            }
+            let rate = match bound.max_rate {
+                Some(r) if d > r => 1,
+                Some(r) if d < -r => -1,
+                _ => 0,
+            };
+            let v = x[i];
+            let held = bound
+                .max_value
+                .is_some_and(|p| v.abs() >= p * (1.0 - AT_BOUND) && d * v > 0.0);
+            (rate, held)
+        })
+        .collect()
+}
+
+/// Most switches of the bounds located within one piece before the rest of it is taken whole
+/// (a chattering stop).
+const MAX_SWITCHES_PER_PIECE: usize = 64;
+
+/// One piece with bounded states: Dopri5 from one switch of a limit to the next, each switch
+/// located by bisection in time (to 1e-12 of the piece) and the integration restarted there, so
+/// that no Dopri5 step straddles a kink of the right-hand side (its error estimate does not see
+/// one: measured 1.5e-8 rad of error at a rate limit's release inside a 1 ms step, against
+/// 2.2e-12 with the switch located, tests/control.rs).
+fn bounded_piece(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    (forcing, bounds): (&Forcing, &[BoundedState]),
+    piece: (f64, f64),
+    x: &mut DVector<f64>,
+) -> Result<(), SimError> {
+    let project = |y: &mut DVector<f64>| {
+        for bound in bounds {
+            y[bound.state] = bound.project(y[bound.state]);
+        }
+    };
+    let modes = |t: f64, y: &DVector<f64>| bound_modes((a, b), (forcing, bounds), piece, t, y);
+    let run = |from: f64, to: f64, y: &mut DVector<f64>| -> Result<(), SimError> {
+        dopri5_piece(a, b, (forcing, bounds), (from, to), y)?;
+        project(y);
+        Ok(())
+    };
+    let (mut from, end) = piece;
+    let resolution = 1e-12 * (piece.1 - piece.0);
+    for _ in 0..MAX_SWITCHES_PER_PIECE {
+        if from >= end {
+            return Ok(());
+        }
+        let m0 = modes(from, x);
+        let mut trial = x.clone();
+        run(from, end, &mut trial)?;
+        if modes(end, &trial) == m0 {
+            *x = trial;
+            return Ok(());
+        }
+        let (mut lo, mut hi) = (from, end);
+        while hi - lo > resolution {
+            let mid = 0.5 * (lo + hi);
+            let mut y = x.clone();
+            run(from, mid, &mut y)?;
+            if modes(mid, &y) == m0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        run(from, hi, x)?;
+        from = hi;
+    }
+    if from < end {
+        run(from, end, x)?;
+    }
+    Ok(())
 }
 
 /// Integrates `x` over one piece `(t0, t1)` of a step (no kink inside) with Dopri5.

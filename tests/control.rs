@@ -614,3 +614,219 @@ fn the_command_job_open_closed_and_zero_gain() {
     assert!(e.to_string().contains("section.flap.actuator"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `models/conner_flap_ase.json` with `changes` merged into its flap actuator.
+fn limited_model(changes: serde_json::Value) -> Model {
+    let text = std::fs::read_to_string(common::repo_path("models/conner_flap_ase.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let act = &mut v["section"]["flap"]["actuator"];
+    for (k, x) in changes.as_object().unwrap() {
+        act[k] = x.clone();
+    }
+    Model::from_json_str(&v.to_string(), "limited.json").unwrap()
+}
+
+fn command_settings(
+    shape: &str,
+    duration_s: f64,
+    integrator: fluttersim::sim::Integrator,
+    out: std::path::PathBuf,
+) -> fluttersim::job::JobSettings {
+    fluttersim::job::JobSettings {
+        speed: 20.0,
+        input: fluttersim::job::InputKind::Command {
+            actuator: "flap".into(),
+            waveform: fluttersim::sim::waveform::Waveform::parse(shape).unwrap(),
+        },
+        impulse: 1.0,
+        duration_s,
+        dt_s: 1e-3,
+        log_every: None,
+        integrator,
+        max_amplitude: 1.0,
+        out,
+    }
+}
+
+/// Limits that are never reached change nothing: the limited run (Dopri5 with the clamps) is
+/// the linear Dopri5 run bit for bit, open and closed loop, and the report says each limit was
+/// not reached, with the peak demanded (the step's amplitude and A/τ).
+#[test]
+fn limits_never_reached_give_the_linear_response() {
+    use fluttersim::job::{self, InputKind};
+    use fluttersim::sim::Integrator;
+    let plain = model("conner_flap_ase");
+    let far = limited_model(serde_json::json!({"max_rate": 1e3, "max_position": 1.0}));
+    let fitted = job::fit_for(&plain, &InputKind::impulse_plunge()).unwrap();
+    let dir = std::env::temp_dir().join(format!("fluttersim-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let s = |out: &str| {
+        command_settings(
+            "doublet:amplitude=1deg,duration=0.05",
+            1.0,
+            Integrator::Dopri5,
+            dir.join(out),
+        )
+    };
+    let k = suppression();
+    for closed in [false, true] {
+        let run = |m: &Model, out: &str| {
+            match closed {
+                false => job::run_with_progress(m, &fitted, &s(out), None, &mut |_, _| {}),
+                true => job::run_closed_loop(m, &fitted, &s(out), (&k, "k"), None, &mut |_, _| {}),
+            }
+            .unwrap()
+        };
+        let linear = run(&plain, "linear.mcap");
+        let limited = run(&far, "limited.mcap");
+        assert!(linear.limits.is_empty());
+        assert_eq!(limited.integrator, "dopri5 (actuator limits)");
+        assert_eq!(linear.history, limited.history, "closed loop: {closed}");
+        assert_eq!(limited.limits.len(), 2);
+        for l in &limited.limits {
+            assert!(
+                !l.hit && l.first_s.is_none() && l.saturated_s == 0.0,
+                "{l:?}"
+            );
+        }
+        if !closed {
+            // open loop the actuator sees the command alone: demanded A (position); the rate's
+            // peak is at the doublet's reversal, (−A − p)/τ with p within e^{−10} of A
+            let a = 1f64.to_radians();
+            let pos = &limited.limits[1];
+            assert!(rel(pos.peak_demanded, a) < 1e-15, "{pos:?}");
+            let rate = &limited.limits[0];
+            assert!(rel(rate.peak_demanded, 2.0 * a / 0.005) < 1e-4, "{rate:?}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A saturating case against its hand-integrated solution: open loop, the actuator (τ = 5 ms)
+/// is in series and sees the step A = 1° alone. Rate-limited at R = 1 rad/s it ramps, `p = R t`,
+/// until the linear rate `(A − p)/τ` falls below R at `t₁ = A/R − τ`; then `p = A − τR
+/// e^{−(t−t₁)/τ}` until the stop P = 0.015 rad at `t_P = t₁ − τ ln((A − P)/(τR))`; then `p = P`.
+/// The logged position against that, and the report: the rate limit active from t = 0 to t₁,
+/// the stop from t_P on. Measured: 2.2e-12 rad (Dopri5 at atol 1e-10, the switches located).
+#[test]
+fn a_rate_and_position_limited_actuator_matches_its_closed_form() {
+    use fluttersim::job::{self, InputKind};
+    use fluttersim::sim::Integrator;
+    const POSITION_ATOL: f64 = 2e-11;
+    let (a, r, p, tau) = (1f64.to_radians(), 1.0, 0.015, 0.005);
+    let m = limited_model(serde_json::json!({"max_rate": r, "max_position": p}));
+    let fitted = job::fit_for(&m, &InputKind::impulse_plunge()).unwrap();
+    let dir = std::env::temp_dir().join(format!("fluttersim-limits2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report = job::run_with_progress(
+        &m,
+        &fitted,
+        &command_settings(
+            "step:amplitude=1deg",
+            1.0,
+            Integrator::Exact,
+            dir.join("l.mcap"),
+        ),
+        None,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let t1 = a / r - tau;
+    let tp = t1 - tau * ((a - p) / (tau * r)).ln();
+    let exact = |t: f64| {
+        if t <= t1 {
+            r * t
+        } else if t <= tp {
+            a - tau * r * (-(t - t1) / tau).exp()
+        } else {
+            p
+        }
+    };
+    let col = report
+        .history_names
+        .iter()
+        .position(|n| n == "flap_position")
+        .unwrap()
+        + 1;
+    let worst = report
+        .history
+        .iter()
+        .map(|row| (row[col] - exact(row[0])).abs())
+        .fold(0.0, f64::max);
+    within(
+        "limited position vs closed form (rad)",
+        worst,
+        POSITION_ATOL,
+    );
+    let (rate, pos) = (&report.limits[0], &report.limits[1]);
+    assert_eq!(
+        (rate.limit.as_str(), pos.limit.as_str()),
+        ("max_rate", "max_position")
+    );
+    // samples 0..=12 (t₁ = 12.45 ms) have a demanded rate above R
+    assert_eq!(rate.first_s, Some(0.0));
+    assert!((rate.saturated_s - 0.013).abs() < 1e-12, "{rate:?}");
+    // the first sample past t_P = 16.02 ms is 17 ms, and it stays there to the end (1 s)
+    assert!(
+        (tp - 0.016).abs() < 1e-3 && pos.first_s == Some(0.017),
+        "{tp} {pos:?}"
+    );
+    assert!(
+        (pos.saturated_s - (1.0 - 0.017 + 0.001)).abs() < 1e-9,
+        "{pos:?}"
+    );
+    assert!(rel(pos.peak_demanded, a) < 1e-15 && rel(rate.peak_demanded, a / tau) < 1e-12);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_actuator_limits_are_refused_with_the_field() {
+    use fluttersim::job::{self, InputKind};
+    for (limits, field) in [
+        (r#"{"max_rate": 0}"#, "section.flap.actuator.max_rate"),
+        (r#"{"max_rate": -2}"#, "section.flap.actuator.max_rate"),
+        (
+            r#"{"max_position": 0}"#,
+            "section.flap.actuator.max_position",
+        ),
+    ] {
+        let text =
+            std::fs::read_to_string(common::repo_path("models/conner_flap_ase.json")).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let extra: serde_json::Value = serde_json::from_str(limits).unwrap();
+        for (k, x) in extra.as_object().unwrap() {
+            v["section"]["flap"]["actuator"][k] = x.clone();
+        }
+        let text = v.to_string();
+        let err = Model::from_json_str(&text, "bad.json").unwrap_err();
+        let mut e = err.to_string();
+        let mut source = std::error::Error::source(&err);
+        while let Some(s) = source {
+            e += &format!(": {s}");
+            source = s.source();
+        }
+        assert!(e.contains(field), "{limits}: {e}");
+    }
+    // A second-order actuator with limits: refused by the time domain, naming the limits.
+    let m = limited_model(
+        serde_json::json!({"time_constant": null, "frequency": 300.0,
+        "damping": 0.7, "max_rate": 1.0}),
+    );
+    let fitted = job::fit_for(&m, &InputKind::impulse_plunge()).unwrap();
+    let out = std::env::temp_dir().join(format!("fluttersim-lim3-{}.mcap", std::process::id()));
+    let e = job::run_with_progress(
+        &m,
+        &fitted,
+        &command_settings(
+            "step:amplitude=1deg",
+            0.1,
+            fluttersim::sim::Integrator::Exact,
+            out,
+        ),
+        None,
+        &mut |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("max_rate") && e.contains("second-order"), "{e}");
+}
