@@ -12,7 +12,10 @@ the controller of models/controllers/conner_flap_suppression.json and must find
 4. for `simulate --command flap=step:...` at 20 m/s, open and closed loop, the logged response
    (h, theta, beta, the flap position) equal to `ct.forced_response` of the exported plant (with
    the loop closed by `ct.feedback`) under the same step, and the settled values the report
-   gives equal to `ct.dcgain`.
+   gives equal to `ct.dcgain`;
+5. with a rate- and position-limited actuator (closed loop, a step that saturates both), the
+   logged response equal to SciPy's `solve_ivp` of the same closed loop with the same
+   saturation (the rate clipped, a hard stop), and the same limits reported as reached.
 
 Usage: check_control.py BIN_DIR OUT_DIR
 """
@@ -132,6 +135,62 @@ def check_step_command(bin_dir, out_dir, controller):
               f"within {worst:.1e} of the peak, static gains within {dc_worst:.1e} of ct.dcgain")
 
 
+# Saturation: SciPy's DOP853 at rtol 1e-12 with max_step 1e-4 s (its error estimate does not
+# see the kinks of a clipped rate; the short step bounds what it misses) against fluttersim's
+# Dopri5 with every switch located. Measured: 1.4e-9 of each output's peak.
+LIMITED_RTOL = 2e-8
+
+
+def check_limited_actuator(bin_dir, out_dir, controller):
+    """A saturating closed-loop step against solve_ivp with the same rate limit and stop."""
+    from scipy.integrate import solve_ivp
+    rate, stop, amplitude, duration = 1.0, 0.015, np.radians(1.0), 0.5
+    model = json.loads(Path(MODEL).read_text())
+    model["section"]["flap"]["actuator"].update({"max_rate": rate, "max_position": stop})
+    limited = Path(out_dir) / "conner_flap_ase_limited.json"
+    limited.write_text(json.dumps(model))
+    log = Path(out_dir) / "command_limited.mcap"
+    report = json.loads(run(bin_dir, "simulate", "--model", str(limited), "--speed", "20",
+                            "--controller", CONTROLLER, "--command", "flap=step:amplitude=1deg",
+                            "--duration", repr(duration), "--dt", "0.001", "--out", str(log),
+                            "--json"))
+    hit = {l["limit"]: l for l in report["limits"]}
+    assert hit["max_rate"]["hit"] and hit["max_position"]["hit"], report["limits"]
+    p, i, o = plant_at(bin_dir, out_dir, 20.0)
+    z = np.load(Path(out_dir) / "plant_20.000000.npz")
+    act = [str(s) for s in z["plant_state_names"]].index("flap_actuator_0")
+    loop = full_loop(p, i, o, controller)
+    A, b = np.asarray(loop.A), np.asarray(loop.B)[:, i.index("flap_command")]
+    C = np.asarray(loop.C)
+
+    def rhs(t, x):
+        dx = A @ x + b * amplitude
+        d = np.clip(dx[act], -rate, rate)
+        if abs(x[act]) >= stop and d * x[act] > 0:
+            d = 0.0
+        dx[act] = d
+        return dx
+
+    T = np.arange(int(round(duration / 1e-3)) + 1) * 1e-3
+    sol = solve_ivp(rhs, (0, duration), np.zeros(A.shape[0]), method="DOP853", t_eval=T,
+                    rtol=1e-12, atol=1e-15, max_step=1e-4)
+    x = sol.y
+    x[act] = np.clip(x[act], -stop, stop)
+    theirs = C @ x
+    fields = [("/section/state", "h"), ("/section/state", "theta"),
+              ("/section/state", "beta"), ("/section/control", "flap_position")]
+    ours = read_log(log, fields)
+    worst = 0.0
+    for _, name in fields:
+        y = theirs[o.index(name)]
+        err = np.max(np.abs(ours[name] - y)) / np.max(np.abs(y))
+        worst = max(worst, err)
+        assert err < LIMITED_RTOL, (name, err)
+    print(f"limited actuator (closed loop, rate {rate} rad/s, stop {stop} rad): solve_ivp within "
+          f"{worst:.1e} of the peak; rate limit first at t = {hit['max_rate']['first_s']} s, "
+          f"stop at t = {hit['max_position']['first_s']} s")
+
+
 def main(bin_dir, out_dir):
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     controller = json.loads(Path(CONTROLLER).read_text())
@@ -202,6 +261,7 @@ def main(bin_dir, out_dir):
                      for _, ch, m in reader.iter_messages(topics=["/section/control"])]
     assert len(positions) > 1000 and max(abs(x) for x in positions) > 0, len(positions)
     check_step_command(bin_dir, out_dir, controller)
+    check_limited_actuator(bin_dir, out_dir, controller)
     print("closed loop, margins, zero-gain loop, closed-loop and commanded responses agree with "
           "python-control")
 

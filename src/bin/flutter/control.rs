@@ -144,6 +144,10 @@ pub fn report(
         out["margins"] = json!({"speed": u, "gain": m.gain, "phase": m.phase,
             "open_loop_unstable": m.open_loop_unstable});
     }
+    if let Some(note) = fluttersim::control::limits::linear_note(&model.actuators()) {
+        lines.push(format!("  note: {note}"));
+        out["note"] = json!(note);
+    }
     Ok(Some(ClosedLoop { json: out, lines }))
 }
 
