@@ -770,7 +770,6 @@ fn run(
         } else {
             1
         };
-        drop(emit);
         return Ok((
             SimOutcome {
                 samples: k,
@@ -801,7 +800,6 @@ fn run(
             break;
         }
     }
-    drop(emit);
     Ok((outcome, activity))
 }
 

@@ -830,3 +830,98 @@ fn bad_actuator_limits_are_refused_with_the_field() {
     .to_string();
     assert!(e.contains("max_rate") && e.contains("second-order"), "{e}");
 }
+
+/// `simulate --command` end to end: a run's JSON (the command's report, no `limits` without
+/// limits) and every bad `--command` refused with a message naming what is wrong.
+#[test]
+fn the_command_option_of_the_binary() {
+    let out = std::env::temp_dir().join(format!("fluttersim-cmd-cli-{}.mcap", std::process::id()));
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "--model",
+            "models/conner_flap_ase.json",
+            "--speed",
+            "20",
+            "--duration",
+            "0.5",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        std::process::Command::new(env!("CARGO_BIN_EXE_simulate"))
+            .current_dir(common::repo_path(""))
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[
+        "--command",
+        "flap=pulse:amplitude=0.5deg,duration=0.05",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["input"], "command-flap-pulse");
+    assert_eq!(v["command"]["command"], "flap_command");
+    assert_eq!(v["command"]["closed_loop"], false);
+    assert!(v.get("limits").is_none());
+    for (args, wanted) in [
+        (
+            vec!["--command", "rudder=step:amplitude=1"],
+            vec!["rudder", "flap"],
+        ),
+        (vec!["--command", "flap"], vec!["ACTUATOR=SHAPE"]),
+        (
+            vec!["--command", "flap=ramp:amplitude=1"],
+            vec!["command shape", "ramp"],
+        ),
+        (
+            vec!["--command", "flap=step:amplitude=0"],
+            vec!["amplitude", "non-zero"],
+        ),
+        (
+            vec!["--command", "flap=pulse:amplitude=1"],
+            vec!["duration", "missing"],
+        ),
+        (
+            vec![
+                "--command",
+                "flap=step:amplitude=1",
+                "--input",
+                "impulse-pitch",
+            ],
+            vec!["--input does not go with it"],
+        ),
+        (
+            vec!["--command", "flap=step:amplitude=1", "--impulse", "2"],
+            vec!["--impulse does not go with it"],
+        ),
+    ] {
+        let o = run(&args);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?}");
+        for w in wanted {
+            assert!(e.contains(w), "{args:?}: {e}");
+        }
+    }
+    // A model without actuators.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_simulate"))
+        .current_dir(common::repo_path(""))
+        .args([
+            "--model",
+            "models/conner_flap.json",
+            "--speed",
+            "20",
+            "--command",
+            "flap=step:amplitude=1",
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("section.flap.actuator"),
+        "{e}"
+    );
+    let _ = std::fs::remove_file(&out);
+    let _ = std::fs::remove_file(out.with_extension("layout.json"));
+}
