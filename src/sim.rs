@@ -29,6 +29,9 @@ use nalgebra::{DMatrix, DVector};
 use crate::error::{LogError, SimError};
 use crate::statespace::StateSpace;
 
+pub mod waveform;
+use waveform::Waveform;
+
 /// Relative and absolute tolerance of Dopri5 (states are O(1e-3..1) in model units).
 pub const DOPRI_TOL: f64 = 1e-10;
 
@@ -196,6 +199,15 @@ pub enum Excitation {
     Impulse { input: usize, magnitude: f64 },
     /// A gust on the last input column (the model must be assembled with a gust).
     Gust(Gust),
+    /// A commanded signal r(t) on an input the state space does not carry: `column` is its
+    /// input column of B (one entry per state) and `feedthrough` its column of D (one entry
+    /// per output). What `simulate --command` integrates, the actuator command being an
+    /// internal input of a loop ([`crate::control::commanded_state_space`]).
+    Command {
+        column: DVector<f64>,
+        feedthrough: DVector<f64>,
+        waveform: Waveform,
+    },
 }
 
 /// A run stops when its amplitude exceeds this many times [`SimSettings::max_amplitude`], even
@@ -391,22 +403,183 @@ pub fn discretize(
     (Phi, G0, G1)
 }
 
+/// The inputs of a run over time: the gust on the state space's last column, or a command on
+/// one extra column after the state space's own.
+struct Forcing<'a> {
+    /// Inputs of the state space (the gust is the last of them).
+    ni: usize,
+    gust: Option<&'a Gust>,
+    command: Option<&'a Waveform>,
+}
+
+impl Forcing<'_> {
+    /// Columns of the input vector: the state space's, and the command's.
+    fn width(&self) -> usize {
+        self.ni + usize::from(self.command.is_some())
+    }
+
+    /// True when some input is not identically zero.
+    fn active(&self) -> bool {
+        self.gust.is_some() || self.command.is_some()
+    }
+
+    /// The input at `t` on the piece `[a, b]` of a step: `t` clamped to it, the command's value
+    /// after a jump at `a` and before one at `b` (the gust is continuous).
+    fn on_piece(&self, t: f64, (a, b): (f64, f64), u: &mut DVector<f64>) {
+        let t = t.clamp(a, b);
+        if let Some(g) = self.gust {
+            u[self.ni - 1] = g.velocity(t);
+        }
+        if let Some(c) = self.command {
+            u[self.ni] = if t >= b { c.left_value(b) } else { c.value(t) };
+        }
+    }
+
+    /// The input vector on a piece (allocating).
+    fn u(&self, t: f64, piece: (f64, f64)) -> DVector<f64> {
+        let mut u = DVector::zeros(self.width());
+        self.on_piece(t, piece, &mut u);
+        u
+    }
+
+    /// The pieces of the step `(t0, t1)` between the inputs' kinks and jumps. A breakpoint
+    /// within 1e-9 of the step's length of an end is that end: the piece then ends (or starts)
+    /// at the breakpoint itself, so that a jump at a sample time whose product `k·dt` rounds
+    /// past it is on the right side.
+    fn pieces(&self, t0: f64, t1: f64) -> Vec<(f64, f64)> {
+        let eps = 1e-9 * (t1 - t0);
+        let mut inner = self
+            .gust
+            .map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
+        let (mut start, mut end) = (t0, t1);
+        if let Some(c) = self.command {
+            inner.extend(c.breakpoints_within(t0, t1));
+            if let Some(b) = c.breakpoints(t0 - eps, t0 + eps).first() {
+                start = *b;
+            }
+            if let Some(b) = c.breakpoints(t1 - eps, t1 + eps).first() {
+                end = *b;
+            }
+            inner.sort_by(f64::total_cmp);
+        }
+        let mut out = Vec::with_capacity(inner.len() + 1);
+        let mut from = start;
+        for to in inner.into_iter().chain([end]) {
+            out.push((from, to));
+            from = to;
+        }
+        out
+    }
+
+    /// The value at the sample time `t` of a step of length `dt` (after a jump within 1e-9 of
+    /// the step there), for the outputs `y = Cx + Du`.
+    fn at_sample(&self, t: f64, dt: f64) -> DVector<f64> {
+        let eps = 1e-9 * dt;
+        let at = self
+            .command
+            .and_then(|c| c.breakpoints(t - eps, t + eps).first().copied())
+            .unwrap_or(t);
+        self.u(at, (at, f64::INFINITY))
+    }
+}
+
 struct Rhs<'a> {
     a: &'a DMatrix<f64>,
     b: &'a DMatrix<f64>,
-    gust: Option<&'a Gust>,
+    forcing: &'a Forcing<'a>,
+    piece: (f64, f64),
+    u: std::cell::RefCell<DVector<f64>>,
+    bounds: &'a [BoundedState],
 }
 
 impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
     fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
         dy.gemv(1.0, self.a, y, 0.0);
-        if let Some(g) = self.gust {
-            let w = g.velocity(t);
-            let col = self.b.ncols() - 1;
-            dy.axpy(w, &self.b.column(col), 1.0);
+        if self.forcing.active() {
+            let mut u = self.u.borrow_mut();
+            self.forcing.on_piece(t, self.piece, &mut u);
+            for (j, v) in u.iter().enumerate() {
+                if *v != 0.0 {
+                    dy.axpy(*v, &self.b.column(j), 1.0);
+                }
+            }
+        }
+        for bound in self.bounds {
+            dy[bound.state] = bound.limited_rate(y[bound.state], dy[bound.state]);
         }
     }
 }
+
+/// A state whose rate and value are bounded (an actuator's position with its rate and position
+/// limits): `ẋ_i = clamp(ẋ_i,d, ±max_rate)`, and `ẋ_i = 0` at `±max_value` when the demanded
+/// rate `ẋ_i,d` (the linear model's) points outward; after every step `x_i` is clamped to
+/// `±max_value`. See [`simulate_bounded`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundedState {
+    /// Index in the state vector.
+    pub state: usize,
+    pub max_value: Option<f64>,
+    pub max_rate: Option<f64>,
+    /// The demanded value is `x_i + lead·ẋ_i,d` (for a first-order actuator of time constant
+    /// τ, `lead = τ`: its input, the position it is asked to reach).
+    pub lead: f64,
+}
+
+impl BoundedState {
+    /// The rate with the limits applied, at the value `x` and the demanded rate `d`.
+    fn limited_rate(&self, x: f64, d: f64) -> f64 {
+        let d = match self.max_rate {
+            Some(r) => d.clamp(-r, r),
+            None => d,
+        };
+        match self.max_value {
+            Some(p) if x.abs() >= p && d * x > 0.0 => 0.0,
+            _ => d,
+        }
+    }
+
+    /// The value clamped to the bound.
+    fn project(&self, x: f64) -> f64 {
+        match self.max_value {
+            Some(p) => x.clamp(-p, p),
+            None => x,
+        }
+    }
+}
+
+/// What a bound did over a run: for each of its two limits, whether and when it was active.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BoundActivity {
+    /// The rate limit: first sample time it was active, samples active, largest |demanded rate|.
+    pub rate: LimitActivity,
+    /// The value limit: the same, with the largest |demanded value| (`x + lead·ẋ_d`).
+    pub value: LimitActivity,
+}
+
+/// One limit's activity over a run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LimitActivity {
+    /// First sample time at which it was active (s).
+    pub first_s: Option<f64>,
+    /// Samples at which it was active.
+    pub samples: u64,
+    /// The largest |demanded| value over the run (rate or value).
+    pub peak_demanded: f64,
+}
+
+impl LimitActivity {
+    fn push(&mut self, t: f64, active: bool, demanded: f64) {
+        self.peak_demanded = self.peak_demanded.max(demanded.abs());
+        if active {
+            self.samples += 1;
+            self.first_s.get_or_insert(t);
+        }
+    }
+}
+
+/// Relative margin at which a value counts as at its bound (the projection puts it exactly
+/// there; an adaptive step may stop a hair short).
+const AT_BOUND: f64 = 1e-9;
 
 /// One integrator step `x(t_{k−1}) → x(t_k)` for sample k.
 type StepFn<'a> = dyn FnMut(u64, &mut DVector<f64>) -> Result<(), SimError> + 'a;
@@ -420,18 +593,60 @@ pub fn simulate(
     recorder: &mut dyn Recorder,
     interrupt: Option<&AtomicBool>,
 ) -> Result<SimOutcome, SimError> {
+    run(ss, excitation, settings, recorder, interrupt, &[]).map(|(o, _)| o)
+}
+
+/// [`simulate`] with `bounds` on some states (saturation: a nonlinear element), and what each
+/// bound did. The run is Dopri5's whatever `settings.integrator` (the rate limit makes the
+/// right-hand side non-smooth, the value limit discontinuous: the adaptive step shortens there),
+/// restarted at every sample and every jump of the input, the bounded values clamped after
+/// every piece. With no bound ever active the response is the linear Dopri5 run's (the
+/// clamps do nothing).
+pub fn simulate_bounded(
+    ss: &StateSpace,
+    excitation: &Excitation,
+    settings: &SimSettings,
+    recorder: &mut dyn Recorder,
+    interrupt: Option<&AtomicBool>,
+    bounds: &[BoundedState],
+) -> Result<(SimOutcome, Vec<BoundActivity>), SimError> {
+    if let Some(b) = bounds.iter().find(|b| b.state >= ss.states()) {
+        return Err(SimError::InvalidSetting {
+            field: "bounds".into(),
+            value: b.state.to_string(),
+            expected: format!("a state index < {}", ss.states()),
+        });
+    }
+    let settings = SimSettings {
+        integrator: Integrator::Dopri5,
+        ..settings.clone()
+    };
+    run(ss, excitation, &settings, recorder, interrupt, bounds)
+}
+
+fn run(
+    ss: &StateSpace,
+    excitation: &Excitation,
+    settings: &SimSettings,
+    recorder: &mut dyn Recorder,
+    interrupt: Option<&AtomicBool>,
+    bounds: &[BoundedState],
+) -> Result<(SimOutcome, Vec<BoundActivity>), SimError> {
     let n_steps = settings.validate()?;
     let ns = ss.states();
     let ni = ss.b().ncols();
-    if settings.amplitude_weights.len() != ss.c().nrows() {
+    let no = ss.c().nrows();
+    if settings.amplitude_weights.len() != no {
         return Err(SimError::InvalidSetting {
             field: "amplitude_weights".into(),
             value: settings.amplitude_weights.len().to_string(),
-            expected: format!("one weight per output ({})", ss.c().nrows()),
+            expected: format!("one weight per output ({no})"),
         });
     }
     let mut x = DVector::<f64>::zeros(ns);
-    let gust = match excitation {
+    // B and D with the command's column, when there is one.
+    let mut extended: Option<(DMatrix<f64>, DMatrix<f64>)> = None;
+    let (gust, command) = match excitation {
         Excitation::Impulse { input, magnitude } => {
             if *input >= ni {
                 return Err(SimError::InvalidSetting {
@@ -448,27 +663,81 @@ pub fn simulate(
                 });
             }
             x.axpy(*magnitude, &ss.b().column(*input), 0.0);
-            None
+            (None, None)
         }
-        Excitation::Gust(g) => Some(g),
+        Excitation::Gust(g) => (Some(g), None),
+        Excitation::Command {
+            column,
+            feedthrough,
+            waveform,
+        } => {
+            if column.len() != ns || feedthrough.len() != no {
+                return Err(SimError::InvalidSetting {
+                    field: "command".into(),
+                    value: format!("columns of {} and {}", column.len(), feedthrough.len()),
+                    expected: format!("one entry per state ({ns}) and per output ({no})"),
+                });
+            }
+            if let Some(v) = column
+                .iter()
+                .chain(feedthrough.iter())
+                .find(|v| !v.is_finite())
+            {
+                return Err(SimError::InvalidSetting {
+                    field: "command".into(),
+                    value: format!("an entry {v}"),
+                    expected: "finite input columns".into(),
+                });
+            }
+            let mut b = DMatrix::zeros(ns, ni + 1);
+            b.columns_mut(0, ni).copy_from(ss.b());
+            b.column_mut(ni).copy_from(column);
+            let mut d = DMatrix::zeros(no, ni + 1);
+            d.columns_mut(0, ni).copy_from(ss.d());
+            d.column_mut(ni).copy_from(feedthrough);
+            extended = Some((b, d));
+            (None, Some(waveform))
+        }
     };
-    let u_at = |t: f64| -> DVector<f64> {
-        let mut u = DVector::zeros(ni);
-        if let Some(g) = gust {
-            u[ni - 1] = g.velocity(t);
-        }
-        u
+    let forcing = Forcing { ni, gust, command };
+    let (b, d) = match &extended {
+        Some((b, d)) => (b, d),
+        None => (ss.b(), ss.d()),
     };
     let dt = settings.dt_s;
-    let mut y = DVector::<f64>::zeros(ss.c().nrows());
+    let mut y = DVector::<f64>::zeros(no);
+    let mut activity = vec![BoundActivity::default(); bounds.len()];
     let mut emit = |k: u64,
                     x: &DVector<f64>,
                     recorder: &mut dyn Recorder|
      -> Result<Option<StopReason>, SimError> {
         let t = k as f64 * dt;
-        let u = u_at(t);
         y.gemv(1.0, ss.c(), x, 0.0);
-        y.gemv(1.0, ss.d(), &u, 1.0);
+        let u = forcing.active().then(|| forcing.at_sample(t, dt));
+        if let Some(u) = &u {
+            y.gemv(1.0, d, u, 1.0);
+        }
+        for (bound, act) in bounds.iter().zip(activity.iter_mut()) {
+            let i = bound.state;
+            let mut demanded = (ss.a().row(i) * x)[0];
+            if let Some(u) = &u {
+                demanded += (b.row(i) * u)[0];
+            }
+            let v = x[i];
+            act.rate.push(
+                t,
+                bound.max_rate.is_some_and(|r| demanded.abs() > r),
+                demanded,
+            );
+            let wanted = v + bound.lead * demanded;
+            act.value.push(
+                t,
+                bound
+                    .max_value
+                    .is_some_and(|p| v.abs() >= p * (1.0 - AT_BOUND) && demanded * v > 0.0),
+                wanted,
+            );
+        }
         if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
             return Ok(Some(StopReason::NonFinite { t_s: t }));
         }
@@ -501,18 +770,23 @@ pub fn simulate(
         } else {
             1
         };
-        return Ok(SimOutcome {
-            samples: k,
-            t_end_s: 0.0,
-            stop_reason: r,
-        });
+        return Ok((
+            SimOutcome {
+                samples: k,
+                t_end_s: 0.0,
+                stop_reason: r,
+            },
+            activity,
+        ));
     }
     // One step x(t_{k-1}) -> x(t_k) of the chosen integrator.
-    let mut step = stepper(ss, gust, settings.integrator, dt);
+    let mut step = stepper(ss, b, &forcing, settings.integrator, dt, bounds);
+    let mut outcome = finish(n_steps, StopReason::Completed);
     for k in 1..=n_steps {
         if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
             let t_s = (k - 1) as f64 * dt;
-            return Ok(finish(k - 1, StopReason::Interrupted { t_s }));
+            outcome = finish(k - 1, StopReason::Interrupted { t_s });
+            break;
         }
         step(k, &mut x)?;
         if let Some(r) = emit(k, &x, recorder)? {
@@ -522,35 +796,31 @@ pub fn simulate(
             } else {
                 k
             };
-            return Ok(finish(last, r));
+            outcome = finish(last, r);
+            break;
         }
     }
-    Ok(finish(n_steps, StopReason::Completed))
+    Ok((outcome, activity))
 }
 
-/// The step `x(t_{k−1}) → x(t_k)` of `integrator` for `ss` under `gust` (module doc).
+/// The step `x(t_{k−1}) → x(t_k)` of `integrator` for `ss` (with the input matrix `b`, the
+/// state space's or extended by a command's column) under `forcing` (module doc).
 fn stepper<'a>(
     ss: &'a StateSpace,
-    gust: Option<&'a Gust>,
+    b: &'a DMatrix<f64>,
+    forcing: &'a Forcing<'a>,
     integrator: Integrator,
     dt: f64,
+    bounds: &'a [BoundedState],
 ) -> Box<StepFn<'a>> {
     let ns = ss.states();
-    let ni = ss.b().ncols();
-    let u_at = move |t: f64| -> DVector<f64> {
-        let mut u = DVector::zeros(ni);
-        if let Some(g) = gust {
-            u[ni - 1] = g.velocity(t);
-        }
-        u
-    };
     match integrator {
-        Integrator::Exact if matches!(gust, Some(Gust::OneMinusCosine { .. })) => {
+        Integrator::Exact if matches!(forcing.gust, Some(Gust::OneMinusCosine { .. })) => {
             let Some(Gust::OneMinusCosine {
                 gradient_m,
                 velocity_m_s,
                 speed,
-            }) = gust
+            }) = forcing.gust
             else {
                 unreachable!("matched above")
             };
@@ -562,66 +832,168 @@ fn stepper<'a>(
         }
         Integrator::Exact => {
             #[allow(non_snake_case)]
-            let (Phi, G0, G1) = discretize(ss.a(), ss.b(), dt);
+            let (Phi, G0, G1) = discretize(ss.a(), b, dt);
             let mut next = DVector::<f64>::zeros(ns);
-            let mut u0 = u_at(0.0);
             Box::new(move |k, x| {
                 let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-                let kinks = gust.map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
-                if !kinks.is_empty() {
-                    // a gust table with rows between samples: the hold over each piece, with
-                    // its own (rarely needed) discretization
-                    let mut from = (t0, u_at(t0));
-                    for to in kinks.into_iter().chain([t1]) {
-                        let (phi, g0, g1) = discretize(ss.a(), ss.b(), to - from.0);
-                        let u = u_at(to);
-                        next.gemv(1.0, &phi, x, 0.0);
-                        next.gemv(1.0, &g0, &from.1, 1.0);
-                        next.gemv(1.0, &g1, &(&u - &from.1), 1.0);
-                        std::mem::swap(x, &mut next);
-                        from = (to, u);
-                    }
-                    u0 = from.1;
+                if !forcing.active() {
+                    next.gemv(1.0, &Phi, x, 0.0);
+                    std::mem::swap(x, &mut next);
                     return Ok(());
                 }
-                next.gemv(1.0, &Phi, x, 0.0);
-                if gust.is_some() {
-                    let u1 = u_at(t1);
+                let pieces = forcing.pieces(t0, t1);
+                if let [piece] = pieces[..] {
+                    let u0 = forcing.u(piece.0, piece);
+                    let u1 = forcing.u(piece.1, piece);
+                    next.gemv(1.0, &Phi, x, 0.0);
                     next.gemv(1.0, &G0, &u0, 1.0);
                     next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
-                    u0 = u1;
+                    std::mem::swap(x, &mut next);
+                    return Ok(());
                 }
-                std::mem::swap(x, &mut next);
+                // kinks or jumps inside the step (gust table rows between samples, a
+                // command's jump): the hold over each piece, with its own (rarely needed)
+                // discretization
+                for piece in pieces {
+                    let (phi, g0, g1) = discretize(ss.a(), b, piece.1 - piece.0);
+                    let u0 = forcing.u(piece.0, piece);
+                    let u1 = forcing.u(piece.1, piece);
+                    next.gemv(1.0, &phi, x, 0.0);
+                    next.gemv(1.0, &g0, &u0, 1.0);
+                    next.gemv(1.0, &g1, &(&u1 - &u0), 1.0);
+                    std::mem::swap(x, &mut next);
+                }
                 Ok(())
             })
         }
         Integrator::Dopri5 => Box::new(move |k, x| {
             let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-            // restarted at every kink of the gust inside the step, so that each piece is smooth
-            let mut ends = gust.map_or_else(Vec::new, |g| g.breakpoints_within(t0, t1));
-            ends.push(t1);
-            let mut from = t0;
-            for to in ends {
-                dopri5_piece(ss, gust, from, to, x)?;
-                from = to;
+            // restarted at every kink of the inputs inside the step, so that each piece is
+            // smooth
+            let pieces = if forcing.active() {
+                forcing.pieces(t0, t1)
+            } else {
+                vec![(t0, t1)]
+            };
+            for piece in pieces {
+                if bounds.is_empty() {
+                    dopri5_piece(ss.a(), b, (forcing, bounds), piece, x)?;
+                } else {
+                    bounded_piece(ss.a(), b, (forcing, bounds), piece, x)?;
+                }
             }
             Ok(())
         }),
     }
 }
 
-/// Integrates `x` from `t0` to `t1` with Dopri5 (one piece of a step, no kink inside).
+/// Which limit of each bound is active at `t` on `piece`: `(rate, value)` with the rate's
+/// sign (−1, 0, 1) and whether the value is held at its stop.
+fn bound_modes(
+    (a, b): (&DMatrix<f64>, &DMatrix<f64>),
+    (forcing, bounds): (&Forcing, &[BoundedState]),
+    piece: (f64, f64),
+    t: f64,
+    x: &DVector<f64>,
+) -> Vec<(i8, bool)> {
+    let u = forcing.active().then(|| forcing.u(t, piece));
+    bounds
+        .iter()
+        .map(|bound| {
+            let i = bound.state;
+            let mut d = (a.row(i) * x)[0];
+            if let Some(u) = &u {
+                d += (b.row(i) * u)[0];
+            }
+            let rate = match bound.max_rate {
+                Some(r) if d > r => 1,
+                Some(r) if d < -r => -1,
+                _ => 0,
+            };
+            let v = x[i];
+            let held = bound
+                .max_value
+                .is_some_and(|p| v.abs() >= p * (1.0 - AT_BOUND) && d * v > 0.0);
+            (rate, held)
+        })
+        .collect()
+}
+
+/// Most switches of the bounds located within one piece before the rest of it is taken whole
+/// (a chattering stop).
+const MAX_SWITCHES_PER_PIECE: usize = 64;
+
+/// One piece with bounded states: Dopri5 from one switch of a limit to the next, each switch
+/// located by bisection in time (to 1e-12 of the piece) and the integration restarted there, so
+/// that no Dopri5 step straddles a kink of the right-hand side (its error estimate does not see
+/// one: measured 1.5e-8 rad of error at a rate limit's release inside a 1 ms step, against
+/// 2.2e-12 with the switch located, tests/control.rs).
+fn bounded_piece(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    (forcing, bounds): (&Forcing, &[BoundedState]),
+    piece: (f64, f64),
+    x: &mut DVector<f64>,
+) -> Result<(), SimError> {
+    let project = |y: &mut DVector<f64>| {
+        for bound in bounds {
+            y[bound.state] = bound.project(y[bound.state]);
+        }
+    };
+    let modes = |t: f64, y: &DVector<f64>| bound_modes((a, b), (forcing, bounds), piece, t, y);
+    let run = |from: f64, to: f64, y: &mut DVector<f64>| -> Result<(), SimError> {
+        dopri5_piece(a, b, (forcing, bounds), (from, to), y)?;
+        project(y);
+        Ok(())
+    };
+    let (mut from, end) = piece;
+    let resolution = 1e-12 * (piece.1 - piece.0);
+    for _ in 0..MAX_SWITCHES_PER_PIECE {
+        if from >= end {
+            return Ok(());
+        }
+        let m0 = modes(from, x);
+        let mut trial = x.clone();
+        run(from, end, &mut trial)?;
+        if modes(end, &trial) == m0 {
+            *x = trial;
+            return Ok(());
+        }
+        let (mut lo, mut hi) = (from, end);
+        while hi - lo > resolution {
+            let mid = 0.5 * (lo + hi);
+            let mut y = x.clone();
+            run(from, mid, &mut y)?;
+            if modes(mid, &y) == m0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        run(from, hi, x)?;
+        from = hi;
+    }
+    if from < end {
+        run(from, end, x)?;
+    }
+    Ok(())
+}
+
+/// Integrates `x` over one piece `(t0, t1)` of a step (no kink inside) with Dopri5.
 fn dopri5_piece(
-    ss: &StateSpace,
-    gust: Option<&Gust>,
-    t0: f64,
-    t1: f64,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    (forcing, bounds): (&Forcing, &[BoundedState]),
+    (t0, t1): (f64, f64),
     x: &mut DVector<f64>,
 ) -> Result<(), SimError> {
     let rhs = Rhs {
-        a: ss.a(),
-        b: ss.b(),
-        gust,
+        a,
+        b,
+        forcing,
+        piece: (t0, t1),
+        u: std::cell::RefCell::new(DVector::zeros(forcing.width())),
+        bounds,
     };
     let mut solver = ode_solvers::Dopri5::from_param(
         rhs,
