@@ -197,6 +197,29 @@ impl Tabulated {
         self.values[0].shape()
     }
 
+    /// The table with its rows and columns picked and reordered: element `(i, j)` of the
+    /// result is element `(rows[i], cols[j])` of this one, or zero where `rows[i]` is `None`.
+    ///
+    /// The spline's second derivatives are picked the same way: they are linear in the data,
+    /// element by element, so the result interpolates exactly as a table built from the
+    /// picked values would (a zero row has zero curvature), and the k = 0 knot of the rule
+    /// stays what it was. Indices must be in range (the caller validates them).
+    pub fn rearranged(&self, rows: &[Option<usize>], cols: &[usize]) -> Self {
+        let pick = |m: &DMatrix<Complex64>| {
+            DMatrix::from_fn(rows.len(), cols.len(), |i, j| match rows[i] {
+                Some(r) => m[(r, cols[j])],
+                None => Complex64::new(0.0, 0.0),
+            })
+        };
+        Self {
+            k: self.k.clone(),
+            values: self.values.iter().map(pick).collect(),
+            d2: self.d2.iter().map(pick).collect(),
+            interpolation: self.interpolation,
+            added_zero: self.added_zero,
+        }
+    }
+
     /// The interpolated matrix at k; `k < 0` gives the conjugate of `|k|` (a real system).
     pub fn eval(&self, k: f64) -> DMatrix<Complex64> {
         if k < 0.0 {
@@ -384,6 +407,40 @@ mod tests {
         assert!(t.added_zero());
         assert!(t.k()[0].abs() < f64::MIN_POSITIVE);
         assert!((t.eval(0.0)[(0, 0)] - Complex64::new(1.001, 0.0)).norm() < 1e-15);
+    }
+
+    /// Picking rows and columns of a table interpolates exactly as a table built from the
+    /// picked values (the spline is per element): bit for bit, added k = 0 knot included.
+    #[test]
+    fn a_rearranged_table_is_the_table_of_the_picked_values() {
+        let k = [0.001, 0.1, 0.3, 0.7, 1.5];
+        let f = |k: f64, r: usize, c: usize| {
+            Complex64::new((r + 2 * c) as f64 + k * k, (r as f64 - c as f64) * k.sin())
+        };
+        let full = |rows: usize, cols: usize, g: &dyn Fn(usize, usize) -> Option<(usize, usize)>| {
+            Tabulated::new(
+                k.to_vec(),
+                k.iter()
+                    .map(|&k| {
+                        DMatrix::from_fn(rows, cols, |i, j| {
+                            g(i, j).map_or(Complex64::new(0.0, 0.0), |(r, c)| f(k, r, c))
+                        })
+                    })
+                    .collect(),
+                Interpolation::Spline,
+                "t",
+            )
+            .unwrap()
+        };
+        let original = full(3, 3, &|i, j| Some((i, j)));
+        let rows = [Some(0), Some(2), None];
+        let cols = [2, 0];
+        let picked = original.rearranged(&rows, &cols);
+        let direct = full(3, 2, &|i, j| rows[i].map(|r| (r, cols[j])));
+        assert_eq!(picked, direct);
+        for x in [0.0, 0.05, 0.5, 1.2, 2.0] {
+            assert_eq!(picked.eval(x), direct.eval(x));
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! layer knows file formats; it builds an [`crate::system::AeroelasticSystem`].
 
 pub mod bdf;
+pub(crate) mod control_columns;
 pub mod export;
 pub mod f06;
 pub mod model_file;

@@ -181,6 +181,8 @@ pub struct Model {
     warnings: Vec<String>,
     /// The `nonlinear` block (empty for a linear model).
     nonlinear: Vec<crate::nonlinear::Nonlinearity>,
+    /// The actuators of a modal model's control surfaces (`modal.controls`).
+    control_actuators: Vec<Actuator>,
 }
 
 /// What a model took from a Nastran bulk data deck (`nastran` in the model file).
@@ -284,13 +286,13 @@ struct RawFlap {
 /// An actuator: `time_constant` (first order) or `frequency` and `damping` (second order).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawActuator {
+pub(crate) struct RawActuator {
     time_constant: Option<f64>,
     frequency: Option<f64>,
     damping: Option<f64>,
 }
 
-fn actuator_from_raw(
+pub(crate) fn actuator_from_raw(
     check: &Checker,
     field: &str,
     raw: &RawActuator,
@@ -321,6 +323,9 @@ struct RawModal {
     damping: Option<Value>,
     zeta: Option<Vec<f64>>,
     g: Option<RawG>,
+    /// Control surfaces whose deflections are columns of the table
+    /// ([`crate::io::control_columns`]).
+    controls: Option<Vec<crate::io::control_columns::RawControl>>,
 }
 
 /// `modal.g`: one hysteretic g for every mode, one per mode, or a table against frequency.
@@ -778,7 +783,7 @@ impl Checker<'_> {
         }
     }
 
-    fn system(&self, source: SystemError) -> ModelError {
+    pub(crate) fn system(&self, source: SystemError) -> ModelError {
         ModelError::System {
             path: self.path.to_path_buf(),
             source,
@@ -887,6 +892,7 @@ impl Model {
                 "a `modal` model (the deck's QHH are generalized forces of its modes)",
             ));
         }
+        let mut control_actuators = Vec::new();
         let (form, system) = if let Some(w) = &raw.wing {
             let wing = crate::wing::UniformWing {
                 semi_span: w.semi_span,
@@ -915,7 +921,7 @@ impl Model {
             (ModelForm::Section(section), system)
         } else if let Some(m) = &raw.modal {
             let deck_damping = nastran.as_ref().and_then(|(n, _)| n.damping.as_ref());
-            let system = modal_from_raw(
+            let (system, actuators) = modal_from_raw(
                 &check,
                 &raw.name,
                 m,
@@ -924,6 +930,7 @@ impl Model {
                 units,
                 deck_damping,
             )?;
+            control_actuators = actuators;
             (ModelForm::Modal, system)
         } else {
             return Err(check.missing(
@@ -998,6 +1005,7 @@ impl Model {
         };
         Ok(Self {
             nonlinear,
+            control_actuators,
             name: raw.name,
             description: raw.description,
             source: raw.source,
@@ -1066,12 +1074,14 @@ impl Model {
             _ => None,
         }
     }
-    /// The model's actuators (a section's flap actuator), empty if it has none.
+    /// The model's actuators (a section's flap actuator, a modal model's control surfaces'),
+    /// empty if it has none.
     pub fn actuators(&self) -> Vec<Actuator> {
         self.section()
             .and_then(|s| s.flap.as_ref())
             .and_then(Flap::actuator)
             .into_iter()
+            .chain(self.control_actuators.iter().cloned())
             .collect()
     }
     /// The aeroelastic system every analysis takes.
@@ -1706,11 +1716,25 @@ fn op4_matrix_value(
     }
 }
 
-/// Q(k) at one Mach number from the QHH records of an OP4 file, in MKAERO order.
+/// `n = 2 modes` or `2 modes and 1 control column of modal.controls`.
+fn columns_described(n: usize, columns: usize) -> String {
+    if columns == n {
+        format!("n = {n} modes")
+    } else {
+        format!(
+            "{n} modes and {} control columns of modal.controls",
+            columns - n
+        )
+    }
+}
+
+/// Q(k) at one Mach number from the QHH records of an OP4 file, in MKAERO order: `n` modes and
+/// `columns - n` control columns.
 fn table_from_op4(
     check: &Checker,
     raw: &RawOp4Aero,
     n: usize,
+    columns: usize,
     interpolation: Interpolation,
 ) -> Result<Tabulated, ModelError> {
     let op4_err = |problem: String| op4_error(check, "aero.op4", problem);
@@ -1740,15 +1764,20 @@ fn table_from_op4(
     let blocks = op4_blocks(check, raw, &records, pairs.len())?;
     let mut chosen: Vec<(f64, DMatrix<Complex64>)> = Vec::new();
     for (i, (&(m, k), q)) in pairs.iter().zip(blocks).enumerate() {
-        if q.ncols() != n || q.nrows() < n {
+        if q.ncols() != columns || q.nrows() < n {
             return Err(op4_err(format!(
-                "record {} of {} ({} at Mach {m}, k = {k}) is {}x{}: expected {n} columns (one \
-                 per mode) and at least {n} rows",
+                "record {} of {} ({} at Mach {m}, k = {k}) is {}x{}: expected {columns} columns \
+                 ({}) and at least {n} rows",
                 i + 1,
                 raw.matrix,
                 raw.file,
                 q.nrows(),
-                q.ncols()
+                q.ncols(),
+                if columns == n {
+                    "one per mode".to_string()
+                } else {
+                    columns_described(n, columns)
+                }
             )));
         }
         if same(m) {
@@ -1888,7 +1917,7 @@ fn modal_from_raw(
     density: f64,
     units: UnitSystem,
     deck_damping: Option<&(i64, crate::structure::DampingTable)>,
-) -> Result<AeroelasticSystem, ModelError> {
+) -> Result<(AeroelasticSystem, Vec<Actuator>), ModelError> {
     let mass = matrix_value(check, "modal.mass", &raw.mass, None)?;
     let n = mass.nrows();
     let stiffness = matrix_value(check, "modal.stiffness", &raw.stiffness, Some(n))?;
@@ -1976,9 +2005,29 @@ fn modal_from_raw(
             )
         })?,
     };
+    let controls = raw.controls.as_deref().unwrap_or_default();
+    if !controls.is_empty() {
+        // The surfaces are coordinates of their own: damping given per wind-off mode of the
+        // modes alone has no meaning for them.
+        let per_mode = match (&raw.g, deck_damping, &raw.zeta) {
+            (Some(RawG::PerMode(_) | RawG::Table(_)), _, _) => Some("modal.g"),
+            (_, Some(_), _) => Some("nastran.bdf (TABDMP1)"),
+            (_, _, Some(_)) => Some("modal.zeta"),
+            _ => None,
+        };
+        if let Some(field) = per_mode {
+            return Err(check.invalid_text(
+                field,
+                "damping per mode, given with `modal.controls`".into(),
+                "with control surfaces, a viscous `modal.damping` matrix and the surfaces' own \
+                 `damping` (a single `modal.g` applies to every stiffness, the hinges' included)",
+            ));
+        }
+    }
+    let columns = n + controls.len();
     let q = match (&aero.table, &aero.op4) {
-        (Some(table), None) => table_from_raw(check, table, n, interpolation)?,
-        (None, Some(op4)) => table_from_op4(check, op4, n, interpolation)?,
+        (Some(table), None) => table_from_raw(check, table, n, columns, interpolation)?,
+        (None, Some(op4)) => table_from_op4(check, op4, n, columns, interpolation)?,
         (Some(_), Some(_)) => {
             return Err(check.invalid_text(
                 "aero",
@@ -1995,8 +2044,10 @@ fn modal_from_raw(
         }
     };
     let rows = q.shape().0;
+    let hinge_rows = crate::io::control_columns::hinge_rows(check, controls, &names, rows)?;
+    let n_extra = rows - n - hinge_rows.len();
     let extra: Vec<Signal> = match &aero.load_rows {
-        Some(names) if names.len() == rows - n => {
+        Some(names) if names.len() == n_extra => {
             names.iter().map(|s| Signal::new(s.clone(), "")).collect()
         }
         Some(names) => {
@@ -2004,16 +2055,28 @@ fn modal_from_raw(
                 "aero.load_rows",
                 format!("{} names", names.len()),
                 &format!(
-                    "one name per table row beyond the {n} generalized forces ({})",
-                    rows - n
+                    "one name per table row beyond the {n} generalized forces ({n_extra}{})",
+                    if hinge_rows.is_empty() {
+                        ""
+                    } else {
+                        ", the hinge rows of modal.controls not counted"
+                    }
                 ),
             ))
         }
-        None if rows > n => {
+        None if n_extra > 0 => {
             return Err(check.invalid_text(
                 "aero.table",
                 format!("{rows} rows"),
-                &format!("{n} rows (one per mode), or name the extra load rows in aero.load_rows"),
+                &format!(
+                    "{} rows (one per mode{}), or name the extra load rows in aero.load_rows",
+                    n + hinge_rows.len(),
+                    if hinge_rows.is_empty() {
+                        ""
+                    } else {
+                        " and per hinge_row of modal.controls"
+                    }
+                ),
             ))
         }
         None => Vec::new(),
@@ -2022,8 +2085,16 @@ fn modal_from_raw(
         None => None,
         Some(g) => Some(gust_from_raw(check, g, rows, interpolation)?),
     };
+    let (structure, q, gust, names, actuators) = if controls.is_empty() {
+        (structure, q, gust, names, Vec::new())
+    } else {
+        let w = crate::io::control_columns::apply(check, controls, &structure, &q, gust.as_ref())?;
+        debug_assert_eq!(w.load_rows.len(), extra.len());
+        (w.structure, w.q, w.gust, w.names, w.actuators)
+    };
+    let rows = q.shape().0;
     let io = IoMaps::modal(&names, rows, &extra, "modal", units);
-    AeroelasticSystem::new(
+    let system = AeroelasticSystem::new(
         name,
         structure,
         Aero::Table(AeroTable::new(q, gust).map_err(|e| check.system(e))?),
@@ -2034,15 +2105,19 @@ fn modal_from_raw(
         Visual::None,
         "modal",
     )
-    .map_err(|e| check.system(e))
+    .map_err(|e| check.system(e))?;
+    Ok((system, actuators))
 }
 
+/// The table of `n` modes and `columns - n` control columns.
 fn table_from_raw(
     check: &Checker,
     raw: &RawTable,
     n: usize,
+    columns: usize,
     interpolation: Interpolation,
 ) -> Result<Tabulated, ModelError> {
+    let what = columns_described(n, columns);
     let nk = raw.k.len();
     for (part, v) in [("real", &raw.real), ("imag", &raw.imag)] {
         if v.len() != nk {
@@ -2057,7 +2132,10 @@ fn table_from_raw(
     let mut values = Vec::with_capacity(nk);
     for i in 0..nk {
         let (re, im) = (&raw.real[i], &raw.imag[i]);
-        if re.len() != rows || im.len() != rows || re.iter().chain(im).any(|r| r.len() != n) {
+        if re.len() != rows
+            || im.len() != rows
+            || re.iter().chain(im).any(|r| r.len() != columns)
+        {
             return Err(check.invalid_text(
                 &format!("aero.table (k = {})", raw.k[i]),
                 format!(
@@ -2067,10 +2145,10 @@ fn table_from_raw(
                     im.len(),
                     im.iter().map(Vec::len).collect::<Vec<_>>()
                 ),
-                &format!("{rows} rows of {n} numbers each (n = {n} modes), as the first k"),
+                &format!("{rows} rows of {columns} numbers each ({what}), as the first k"),
             ));
         }
-        values.push(DMatrix::from_fn(rows, n, |r, c| {
+        values.push(DMatrix::from_fn(rows, columns, |r, c| {
             Complex64::new(re[r][c], im[r][c])
         }));
     }
