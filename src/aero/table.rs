@@ -417,21 +417,22 @@ mod tests {
         let f = |k: f64, r: usize, c: usize| {
             Complex64::new((r + 2 * c) as f64 + k * k, (r as f64 - c as f64) * k.sin())
         };
-        let full = |rows: usize, cols: usize, g: &dyn Fn(usize, usize) -> Option<(usize, usize)>| {
-            Tabulated::new(
-                k.to_vec(),
-                k.iter()
-                    .map(|&k| {
-                        DMatrix::from_fn(rows, cols, |i, j| {
-                            g(i, j).map_or(Complex64::new(0.0, 0.0), |(r, c)| f(k, r, c))
+        let full =
+            |rows: usize, cols: usize, g: &dyn Fn(usize, usize) -> Option<(usize, usize)>| {
+                Tabulated::new(
+                    k.to_vec(),
+                    k.iter()
+                        .map(|&k| {
+                            DMatrix::from_fn(rows, cols, |i, j| {
+                                g(i, j).map_or(Complex64::new(0.0, 0.0), |(r, c)| f(k, r, c))
+                            })
                         })
-                    })
-                    .collect(),
-                Interpolation::Spline,
-                "t",
-            )
-            .unwrap()
-        };
+                        .collect(),
+                    Interpolation::Spline,
+                    "t",
+                )
+                .unwrap()
+            };
         let original = full(3, 3, &|i, j| Some((i, j)));
         let rows = [Some(0), Some(2), None];
         let cols = [2, 0];

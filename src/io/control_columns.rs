@@ -230,11 +230,7 @@ pub(crate) fn apply(
                 name: s.name.clone(),
                 drives: format!("force:{}", s.name),
                 gain: s.stiffness,
-                dynamics: actuator_from_raw(
-                    check,
-                    &format!("modal.controls[{i}].actuator"),
-                    a,
-                )?,
+                dynamics: actuator_from_raw(check, &format!("modal.controls[{i}].actuator"), a)?,
             })
         })
         .collect::<Result<Vec<_>, ModelError>>()?;

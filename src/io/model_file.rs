@@ -2132,10 +2132,7 @@ fn table_from_raw(
     let mut values = Vec::with_capacity(nk);
     for i in 0..nk {
         let (re, im) = (&raw.real[i], &raw.imag[i]);
-        if re.len() != rows
-            || im.len() != rows
-            || re.iter().chain(im).any(|r| r.len() != columns)
-        {
+        if re.len() != rows || im.len() != rows || re.iter().chain(im).any(|r| r.len() != columns) {
             return Err(check.invalid_text(
                 &format!("aero.table (k = {})", raw.k[i]),
                 format!(
