@@ -335,6 +335,48 @@ fn the_op4_route_is_the_json_route() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `models/conner_flap_table_ase.json` is [`as_table`] of `conner_flap_ase` (regenerate it with
+/// `FLUTTERSIM_WRITE_MODELS=1 cargo test --release --test control_columns shipped`), and its
+/// controller `models/controllers/conner_flap_table_suppression.json` the section's in modal
+/// coordinates.
+#[test]
+fn the_shipped_table_model_is_the_tabulated_section() {
+    let section = model("conner_flap_ase");
+    let mut v = as_table(&section, &knots(), 2);
+    v["name"] = json!("conner_flap_table_ase");
+    v["description"] = json!(
+        "conner_flap_ase as a modal model: modes plunge (h/b) and pitch, the flap a control \
+         surface (modal.controls) whose column and hinge-moment row are Theodorsen's, Q(k) and \
+         the gust column tabulated at 61 k from 0.001 to 3 (tests/control_columns.rs writes it \
+         and checks it equals the section; docs/control.md)"
+    );
+    v["source"] = json!("models/conner_flap_ase.json, tabulated");
+    let path = common::repo_path("models/conner_flap_table_ase.json");
+    if std::env::var_os("FLUTTERSIM_WRITE_MODELS").is_some() {
+        std::fs::write(&path, serde_json::to_string_pretty(&v).unwrap() + "\n").unwrap();
+    }
+    let shipped = model("conner_flap_table_ase");
+    let generated = load(&v, "generated.json");
+    assert_eq!(shipped.system().aero(), generated.system().aero());
+    assert_eq!(shipped.system().structure(), generated.system().structure());
+    assert_eq!(shipped.actuators(), generated.actuators());
+    let text = std::fs::read_to_string(common::repo_path(
+        "models/controllers/conner_flap_table_suppression.json",
+    ))
+    .unwrap();
+    let shipped_k = Lti::from_json(&text, "shipped").unwrap();
+    let (_, k) = controllers(section.system().semichord());
+    assert_eq!(
+        (shipped_k.inputs, shipped_k.outputs),
+        (k.inputs.clone(), k.outputs.clone())
+    );
+    within(
+        "shipped table controller vs the section's in modal coordinates",
+        (&shipped_k.d - &k.d).norm(),
+        1e-15,
+    );
+}
+
 /// Every malformed `modal.controls` is refused naming the field, the value and what was
 /// expected.
 #[test]
