@@ -134,5 +134,56 @@ def main(bin_dir, out_dir):
     print("closed loop, margins, zero-gain loop and closed-loop response agree with python-control")
 
 
+# Control columns of a modal table (issue 30, item 1): models/conner_flap_table_ase.json is the
+# same flap section as 2 modes + a flap control column and hinge row (modal.controls). Its
+# closed-loop flutter speed equals the section's to the difference of the two fits (measured
+# 4.2e-4 in tests/control_columns.rs); 10x.
+TABLE_MODEL = "models/conner_flap_table_ase.json"
+TABLE_CONTROLLER = "models/controllers/conner_flap_table_suppression.json"
+TABLE_VS_SECTION_RTOL = 5e-3
+
+
+def check_control_columns(bin_dir, out_dir):
+    """python-control on the exported plant of the table model: a neutral closed-loop pole at
+    the closed-loop flutter speed fluttersim reports, stable below and unstable above; the speed
+    is the section's."""
+    out = Path(out_dir) / "columns"
+    out.mkdir(parents=True, exist_ok=True)
+    controller = json.loads(Path(TABLE_CONTROLLER).read_text())
+
+    def onset(model, ctrl):
+        report = json.loads(run(bin_dir, "flutter", "--model", model, "--controller", ctrl,
+                                "--json", "--quiet"))
+        return [c for c in report["control"]["closed_loop"]["changes"] if c["onset"]][0]
+
+    def plant(speed):
+        path = out / f"plant_{speed:.6f}.npz"
+        run(bin_dir, "export", "--model", TABLE_MODEL, "--speed", repr(speed), "--format",
+            "npz", "--out", str(path))
+        z = np.load(path)
+        names = lambda key: [str(s) for s in z[key]]
+        return (ct.ss(z["plant_A"], z["plant_B"], z["plant_C"], z["plant_D"]),
+                names("plant_input_names"), names("plant_output_names"))
+
+    table = onset(TABLE_MODEL, TABLE_CONTROLLER)
+    section = onset(MODEL, CONTROLLER)
+    u_f, w_f = table["speed"], table["frequency"]
+    print(f"table model closed-loop flutter: U = {u_f:.10f} (section {section['speed']:.10f})")
+    assert abs(u_f / section["speed"] - 1) < TABLE_VS_SECTION_RTOL, (u_f, section["speed"])
+    p, i, o = plant(u_f)
+    assert "flap_command" in i and "flap_position" in o, (i, o)
+    poles = ct.poles(closed_loop(p, i, o, controller))
+    crit = poles[np.argmax(poles.real)]
+    print(f"python-control at that speed: critical pole {crit}")
+    assert abs(crit.real) / abs(crit) < NEUTRAL_RTOL, crit
+    assert abs(abs(crit.imag) - w_f) / w_f < FREQUENCY_RTOL, (crit, w_f)
+    for factor, stable in [(0.999, True), (1.001, False)]:
+        p, i, o = plant(u_f * factor)
+        top = ct.poles(closed_loop(p, i, o, controller)).real.max()
+        assert (top < 0) == stable, (factor, top)
+    print("control columns: the table model's closed loop agrees with python-control")
+
+
 if __name__ == "__main__":
     main(sys.argv[1], sys.argv[2])
+    check_control_columns(sys.argv[1], sys.argv[2])
