@@ -347,7 +347,7 @@ fn the_shipped_table_model_is_the_tabulated_section() {
     v["description"] = json!(
         "conner_flap_ase as a modal model: modes plunge (h/b) and pitch, the flap a control \
          surface (modal.controls) whose column and hinge-moment row are Theodorsen's, Q(k) and \
-         the gust column tabulated at 61 k from 0.001 to 3 (tests/control_columns.rs writes it \
+         the gust column tabulated at 60 k from 0.001 to 3 (tests/control_columns.rs writes it \
          and checks it equals the section; docs/control.md)"
     );
     v["source"] = json!("models/conner_flap_ase.json, tabulated");
