@@ -377,6 +377,71 @@ fn the_shipped_table_model_is_the_tabulated_section() {
     );
 }
 
+/// A locked surface is the plain modal model: the table's hinge stiffness x 1e3 and x 1e5
+/// against the same table without the control column and hinge row (flutter determinant on
+/// both, the same spline). The speed and frequency converge as 1/k_δ; extrapolated from the two
+/// (Richardson), they are the plain model's. Measured: 9.3e-6 and 9.3e-8 (speed at x 1e3, x 1e5),
+/// extrapolated 2.2e-10 (speed) and 3.8e-10 (frequency); tolerances about 10x.
+#[test]
+fn a_locked_surface_is_the_plain_modal_model() {
+    const LIMIT_RTOL: f64 = 4e-9;
+    use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
+    let section = model("conner_flap_ase");
+    let k = knots();
+    let flutter = |m: &Model| {
+        determinant_flutter(
+            m.system(),
+            &DeterminantSettings {
+                k_min: 0.05,
+                k_max: 1.0,
+                ..DeterminantSettings::default()
+            },
+        )
+        .unwrap()
+        .into_iter()
+        .find(|p| (10.0..40.0).contains(&p.speed))
+        .expect("a crossing")
+    };
+    let stiff = |factor: f64| {
+        let mut v = as_table(&section, &k, 2);
+        let c = &mut v["modal"]["controls"][0];
+        c["stiffness"] = json!(c["stiffness"].as_f64().unwrap() * factor);
+        flutter(&load(&v, "stiff.json"))
+    };
+    let mut plain = as_table(&section, &k, 2);
+    plain["modal"].as_object_mut().unwrap().remove("controls");
+    for part in ["real", "imag"] {
+        for m in plain["aero"]["table"][part].as_array_mut().unwrap() {
+            let rows = m.as_array_mut().unwrap();
+            rows.truncate(2);
+            for row in rows {
+                row.as_array_mut().unwrap().truncate(2);
+            }
+        }
+    }
+    for part in ["real", "imag"] {
+        for col in plain["aero"]["gust"][part].as_array_mut().unwrap() {
+            col.as_array_mut().unwrap().truncate(2);
+        }
+    }
+    let p = flutter(&load(&plain, "plain.json"));
+    let (p3, p5) = (stiff(1e3), stiff(1e5));
+    within("k x 1e3 vs plain, speed", rel(p3.speed, p.speed), 1e-4);
+    within("k x 1e5 vs plain, speed", rel(p5.speed, p.speed), 1e-6);
+    // Error ~ 1/k: U(∞) = U₅ + (U₅ − U₃)/(100 − 1).
+    let extrapolate = |a: f64, b: f64| b + (b - a) / 99.0;
+    within(
+        "locked surface (extrapolated) vs plain, speed",
+        rel(extrapolate(p3.speed, p5.speed), p.speed),
+        LIMIT_RTOL,
+    );
+    within(
+        "locked surface (extrapolated) vs plain, frequency",
+        rel(extrapolate(p3.frequency, p5.frequency), p.frequency),
+        LIMIT_RTOL,
+    );
+}
+
 /// Every malformed `modal.controls` is refused naming the field, the value and what was
 /// expected.
 #[test]
