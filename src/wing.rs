@@ -42,7 +42,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::aero::strip::{StripAero, LOAD_ROWS};
+use crate::aero::strip::{StripAero, StripFlap, LOAD_ROWS};
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
 use crate::aero::Aero;
 use crate::error::SystemError;
@@ -385,26 +385,8 @@ impl UniformWing {
         if let Some(z) = zeta {
             structure = structure.with_modal_damping(z, "wing.zeta")?;
         }
-        let vec_of = |f: &dyn Fn(usize, usize) -> f64, rows: usize| {
-            DVector::from_fn(rows, |r, _| integral(&|p| f(r, p)))
-        };
-        let int_phi = vec_of(&|i, p| s.phi[(i, p)], nb);
-        let int_psi = vec_of(&|j, p| s.psi[(j, p)], nt);
-        let int_y_phi = vec_of(&|i, p| s.y[p] * s.phi[(i, p)], nb);
-        let int_y_psi = vec_of(&|j, p| s.y[p] * s.psi[(j, p)], nt);
+        let aero = self.strip_aero(&s, kind, phi_phi, phi_psi, psi_psi);
         let b = self.semichord();
-        let section = SectionAero::new(b, self.a(), kind);
-        let aero = StripAero::new(
-            section,
-            phi_phi,
-            phi_psi,
-            psi_psi,
-            int_phi,
-            int_psi,
-            int_y_phi,
-            int_y_psi,
-            self.semi_span,
-        );
         let io = self.io_maps(&s, units);
         AeroelasticSystem::new(
             name,
@@ -417,6 +399,127 @@ impl UniformWing {
             Visual::Wing(self.visual(&s)),
             "wing",
         )
+    }
+
+    /// The strip aerodynamics from the overlap integrals.
+    fn strip_aero(
+        &self,
+        s: &Shapes,
+        kind: TheodorsenKind,
+        phi_phi: DMatrix<f64>,
+        phi_psi: DMatrix<f64>,
+        psi_psi: DMatrix<f64>,
+    ) -> StripAero {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let np = s.y.len();
+        let integral = |f: &dyn Fn(usize) -> f64| (0..np).map(|k| s.w[k] * f(k)).sum::<f64>();
+        let vec_of = |f: &dyn Fn(usize, usize) -> f64, rows: usize| {
+            DVector::from_fn(rows, |r, _| integral(&|p| f(r, p)))
+        };
+        let int_phi = vec_of(&|i, p| s.phi[(i, p)], nb);
+        let int_psi = vec_of(&|j, p| s.psi[(j, p)], nt);
+        let int_y_phi = vec_of(&|i, p| s.y[p] * s.phi[(i, p)], nb);
+        let int_y_psi = vec_of(&|j, p| s.y[p] * s.psi[(j, p)], nt);
+        let section = SectionAero::new(self.semichord(), self.a(), kind);
+        StripAero::new(
+            section,
+            phi_phi,
+            phi_psi,
+            psi_psi,
+            int_phi,
+            int_psi,
+            int_y_phi,
+            int_y_psi,
+            self.semi_span,
+        )
+    }
+
+    /// The bending shapes `φ_i(y)` (normalised, `∫ φ_i² = l`) and torsion shapes `ψ_j(y)` at
+    /// one spanwise station.
+    pub fn mode_shapes_at(&self, y: f64) -> (Vec<f64>, Vec<f64>) {
+        let s = self.shapes();
+        (
+            (0..self.bending_modes)
+                .map(|i| self.phi_at(&s, i, y).0)
+                .collect(),
+            (0..self.torsion_modes)
+                .map(|j| self.psi_at(j, y).0)
+                .collect(),
+        )
+    }
+
+    /// The strip aerodynamics of the wing with a trailing-edge flap hinged `hinge` semichords
+    /// aft of mid-chord over `y0 ≤ y ≤ y1` ([`crate::aero::strip`]): the coordinates `[q, p,
+    /// β]`. The flap integrals are Gauss–Legendre over the flap's own span (8 points on each of
+    /// as many panels as the wing's quadrature has over the whole span).
+    ///
+    /// Only the aerodynamics: the flap's structure (inertia, hinge spring, actuator) and the
+    /// system around it are not built yet.
+    pub fn flap_aero(
+        &self,
+        kind: TheodorsenKind,
+        y0: f64,
+        y1: f64,
+        hinge: f64,
+    ) -> Result<StripAero, SystemError> {
+        self.validate()?;
+        let l = self.semi_span;
+        if !(y0.is_finite() && y0 >= 0.0 && y0 < l) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.y0".into(),
+                value: format!("{y0:?}"),
+                expected: format!("a spanwise station from the root, 0 <= y0 < {l}"),
+            });
+        }
+        if !(y1.is_finite() && y1 > y0 && y1 <= l) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.y1".into(),
+                value: format!("{y1:?}"),
+                expected: format!("a spanwise station with y0 = {y0} < y1 <= {l}"),
+            });
+        }
+        let a = self.a();
+        if !(hinge.is_finite() && hinge > a && hinge < 1.0) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.hinge".into(),
+                value: format!("{hinge:?}"),
+                expected: format!(
+                    "a hinge aft of the elastic axis and ahead of the trailing edge: {a} < c < 1 \
+                     semichords aft of mid-chord"
+                ),
+            });
+        }
+        let s = self.shapes();
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let np = s.y.len();
+        let integral = |f: &dyn Fn(usize) -> f64| (0..np).map(|k| s.w[k] * f(k)).sum::<f64>();
+        let phi_phi = DMatrix::from_fn(nb, nb, |i, k| integral(&|p| s.phi[(i, p)] * s.phi[(k, p)]));
+        let phi_psi = DMatrix::from_fn(nb, nt, |i, j| integral(&|p| s.phi[(i, p)] * s.psi[(j, p)]));
+        let psi_psi = DMatrix::from_fn(nt, nt, |j, m| integral(&|p| s.psi[(j, p)] * s.psi[(m, p)]));
+        let plain = self.strip_aero(&s, kind, phi_phi, phi_psi, psi_psi);
+        let panels = np / 8;
+        let (gx, gw) = gauss_legendre(8);
+        let h = (y1 - y0) / panels as f64;
+        let (mut int_phi, mut int_psi) = (DVector::zeros(nb), DVector::zeros(nt));
+        for p in 0..panels {
+            for (x, wt) in gx.iter().zip(&gw) {
+                let y = y0 + h * (p as f64 + 0.5 * (x + 1.0));
+                let w = 0.5 * h * wt;
+                for i in 0..nb {
+                    int_phi[i] += w * self.phi_at(&s, i, y).0;
+                }
+                for j in 0..nt {
+                    int_psi[j] += w * self.psi_at(j, y).0;
+                }
+            }
+        }
+        Ok(plain.with_flap(StripFlap {
+            section: SectionAero::new(self.semichord(), a, kind).with_flap(hinge),
+            int_phi,
+            int_psi,
+            length: y1 - y0,
+            int_y: 0.5 * (y1 * y1 - y0 * y0),
+        }))
     }
 
     #[allow(non_snake_case)]

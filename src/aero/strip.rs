@@ -18,6 +18,20 @@
 //! gives `Q_G = [G_h/b ∫φ_i; G_θ ∫ψ_j; load rows]` from the section's gust column `[G_h, G_θ]`.
 //! The wing is analytic at every k: no table.
 //!
+//! ## A trailing-edge flap over part of the span
+//! With a [`StripFlap`] (hinge `c` semichords aft of mid-chord, over `y₀ ≤ y ≤ y₁`, rotating
+//! rigidly by β, trailing edge down) the coordinates are `[q, p, β]` and each strip of the flap
+//! carries the flap section's 3×3 forces `[−L b, M_ea, M_β]` ([`super::flap`]). The plain blocks
+//! are unchanged (the flap section's plunge-pitch block is the section's), and with the flap
+//! integrals `(φ)_f = ∫_{y₀}^{y₁} φ_i dy`, `(ψ)_f`, the flap's span `l_f = y₁ − y₀`:
+//!
+//! ```text
+//! Q_qβ = Q_hβ/b (φ)_f,  Q_pβ = Q_θβ (ψ)_f,  Q_βq = Q_βh/b (φ)_f,  Q_βp = Q_βθ (ψ)_f,  Q_ββ = Q_ββ l_f,
+//! ```
+//!
+//! and the load rows gain the flap's lift `−Q_hβ/b l_f`, root bending `−Q_hβ/b ∫_f y dy` and
+//! torque `Q_θβ l_f`; the gust column gains the flap row `G_β l_f`.
+//!
 //! ## References
 //! - R. L. Bisplinghoff, H. Ashley, R. L. Halfman, *Aeroelasticity*, 1955, §9.2 (strip theory
 //!   with assumed modes).
@@ -45,6 +59,21 @@ pub struct StripAero {
     int_y_phi: DVector<f64>,
     int_y_psi: DVector<f64>,
     span: f64,
+    flap: Option<StripFlap>,
+}
+
+/// A trailing-edge flap over a span range of the wing (module doc): the flap section's
+/// aerodynamics and the span integrals of the mode shapes over the flap.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StripFlap {
+    /// The section with its flap (`SectionAero::with_flap`).
+    pub section: SectionAero,
+    /// ∫_{y₀}^{y₁} φ_i dy and ∫_{y₀}^{y₁} ψ_j dy.
+    pub int_phi: DVector<f64>,
+    pub int_psi: DVector<f64>,
+    /// The flap's span `y₁ − y₀` and `∫_{y₀}^{y₁} y dy`.
+    pub length: f64,
+    pub int_y: f64,
 }
 
 impl StripAero {
@@ -71,7 +100,21 @@ impl StripAero {
             int_y_phi,
             int_y_psi,
             span,
+            flap: None,
         }
+    }
+
+    /// The same wing with a trailing-edge flap (module doc): one more coordinate β.
+    pub fn with_flap(self, flap: StripFlap) -> Self {
+        Self {
+            flap: Some(flap),
+            ..self
+        }
+    }
+
+    /// The flap, if the wing has one.
+    pub fn flap(&self) -> Option<&StripFlap> {
+        self.flap.as_ref()
     }
 
     pub fn bending(&self) -> usize {
@@ -82,9 +125,9 @@ impl StripAero {
         self.psi_psi.nrows()
     }
 
-    /// Generalized coordinates n = bending + torsion.
+    /// Generalized coordinates n = bending + torsion (+ 1 with a flap).
     pub fn dof(&self) -> usize {
-        self.bending() + self.torsion()
+        self.bending() + self.torsion() + usize::from(self.flap.is_some())
     }
 
     /// n generalized rows and the three load rows.
@@ -98,6 +141,43 @@ impl StripAero {
 
     /// Q(k) (rows × n).
     pub fn q(&self, k: f64) -> DMatrix<Complex64> {
+        let plain = self.plain_q(k);
+        let Some(f) = &self.flap else {
+            return plain;
+        };
+        let (nb, nt) = (self.bending(), self.torsion());
+        let n = nb + nt;
+        let b = self.section.semichord;
+        let s = f.section.q(k);
+        let (hb, tb, bh, bt, bb) = (
+            s[(0, 2)] / b,
+            s[(1, 2)],
+            s[(2, 0)] / b,
+            s[(2, 1)],
+            s[(2, 2)],
+        );
+        let mut q = DMatrix::zeros(n + 1 + LOAD_ROWS.len(), n + 1);
+        q.view_mut((0, 0), (n, n))
+            .copy_from(&plain.view((0, 0), (n, n)));
+        q.view_mut((n + 1, 0), (LOAD_ROWS.len(), n))
+            .copy_from(&plain.view((n, 0), (LOAD_ROWS.len(), n)));
+        for i in 0..nb {
+            q[(i, n)] = hb * f.int_phi[i];
+            q[(n, i)] = bh * f.int_phi[i];
+        }
+        for j in 0..nt {
+            q[(nb + j, n)] = tb * f.int_psi[j];
+            q[(n, nb + j)] = bt * f.int_psi[j];
+        }
+        q[(n, n)] = bb * f.length;
+        q[(n + 1, n)] = -hb * f.length;
+        q[(n + 2, n)] = -hb * f.int_y;
+        q[(n + 3, n)] = tb * f.length;
+        q
+    }
+
+    /// Q(k) of the wing without its flap.
+    fn plain_q(&self, k: f64) -> DMatrix<Complex64> {
         let (nb, nt) = (self.bending(), self.torsion());
         let n = nb + nt;
         let b = self.section.semichord;
@@ -145,6 +225,15 @@ impl StripAero {
         q[(n, 0)] = -gh * l;
         q[(n + 1, 0)] = -gh * 0.5 * l * l;
         q[(n + 2, 0)] = gt * l;
-        q
+        let Some(f) = &self.flap else {
+            return q;
+        };
+        let mut out = DMatrix::zeros(n + 1 + LOAD_ROWS.len(), 1);
+        out.view_mut((0, 0), (n, 1))
+            .copy_from(&q.view((0, 0), (n, 1)));
+        out[(n, 0)] = f.section.gust_column(k)[(2, 0)] * f.length;
+        out.view_mut((n + 1, 0), (LOAD_ROWS.len(), 1))
+            .copy_from(&q.view((n, 0), (LOAD_ROWS.len(), 1)));
+        out
     }
 }
