@@ -45,6 +45,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::aero::strip::{StripAero, StripFlap, LOAD_ROWS};
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
 use crate::aero::Aero;
+use crate::control::{Actuator, ActuatorDynamics};
 use crate::error::SystemError;
 use crate::structure::Structure;
 use crate::system::{AeroelasticSystem, IoMaps, Signal, Topic, TopicLayout, Visual, WingVisual};
@@ -54,6 +55,41 @@ use crate::units::UnitSystem;
 pub const MAX_MODES: usize = 64;
 /// Spanwise stations of the 3D view.
 pub const VIEW_STATIONS: usize = 21;
+
+/// A trailing-edge flap over a span range of a [`UniformWing`] (per unit span, as the section's
+/// [`crate::section::Flap`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WingFlap {
+    /// The span range from the root, `0 <= y0 < y1 <= semi_span`.
+    pub y0: f64,
+    pub y1: f64,
+    /// Hinge `c` semichords aft of mid-chord (Theodorsen's c), `a < c < 1`.
+    pub hinge: f64,
+    /// Static moment about the hinge per unit span S_β (positive for the flap's centre of mass
+    /// aft of the hinge).
+    pub static_moment: f64,
+    /// Inertia about the hinge per unit span I_β.
+    pub inertia: f64,
+    /// Hinge stiffness per unit span k_β.
+    pub k_beta: f64,
+    /// Viscous damping ratio of the hinge.
+    pub zeta_beta: f64,
+    /// The actuator moving the hinge spring's anchor, if the flap is controlled.
+    pub actuator: Option<ActuatorDynamics>,
+}
+
+impl WingFlap {
+    /// The flap's actuator: command `flap_command`, position `flap_position`, driving
+    /// `force:flap` with the total hinge stiffness `k_β (y1 − y0)`.
+    pub fn actuator(&self) -> Option<Actuator> {
+        self.actuator.map(|dynamics| Actuator {
+            name: "flap".into(),
+            drives: "force:flap".into(),
+            gain: self.k_beta * (self.y1 - self.y0),
+            dynamics,
+        })
+    }
+}
 
 /// A uniform cantilever wing (per unit span).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -387,7 +423,7 @@ impl UniformWing {
         }
         let aero = self.strip_aero(&s, kind, phi_phi, phi_psi, psi_psi);
         let b = self.semichord();
-        let io = self.io_maps(&s, units);
+        let io = self.io_maps(&s, units, &self.names());
         AeroelasticSystem::new(
             name,
             structure,
@@ -396,7 +432,94 @@ impl UniformWing {
             b,
             io,
             units,
-            Visual::Wing(self.visual(&s)),
+            Visual::Wing(self.visual(&s, n)),
+            "wing",
+        )
+    }
+
+    /// The wing with a trailing-edge flap ([`WingFlap`]): coordinates `[q, p, β]`, the flap
+    /// rotating rigidly over its span range. As for the section's flap, the wing's mass and
+    /// inertia are the whole wing's, flap included, so that a locked flap is the plain wing:
+    ///
+    /// ```text
+    /// M_qβ = S_β (φ)_f,  M_pβ = (I_β + b(c − a)S_β) (ψ)_f,  M_ββ = I_β l_f,  K_ββ = k_β l_f,
+    /// C_ββ = 2 ζ_β √(K_ββ M_ββ)
+    /// ```
+    ///
+    /// (per unit span S_β, I_β about the hinge and k_β; `(φ)_f`, `(ψ)_f` the mode shapes'
+    /// integrals over the flap, `l_f` its span). The aerodynamics are [`Self::flap_aero`]'s; the
+    /// flap adds the output `flap` (β, trailing edge down), the input `force:flap` (an applied
+    /// hinge moment) and the load `F_flap` (the aerodynamic hinge moment). The 3D view does not
+    /// draw the flap.
+    #[allow(non_snake_case)]
+    pub fn system_with_flap(
+        &self,
+        name: &str,
+        kind: TheodorsenKind,
+        density: f64,
+        units: UnitSystem,
+        zeta: Option<&[f64]>,
+        flap: &WingFlap,
+    ) -> Result<AeroelasticSystem, SystemError> {
+        let plain = self.system(name, kind, density, units, zeta)?;
+        let aero = self.flap_aero(kind, flap.y0, flap.y1, flap.hinge)?;
+        let bad = |field: &str, value: f64, expected: &str| SystemError::InvalidValue {
+            field: format!("wing.flap.{field}"),
+            value: format!("{value:?}"),
+            expected: expected.into(),
+        };
+        for (field, v) in [("inertia", flap.inertia), ("k_beta", flap.k_beta)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(field, v, "a finite number > 0 (per unit span)"));
+            }
+        }
+        if !flap.static_moment.is_finite() {
+            return Err(bad("static_moment", flap.static_moment, "a finite number"));
+        }
+        if !(flap.zeta_beta.is_finite() && flap.zeta_beta >= 0.0) {
+            return Err(bad(
+                "zeta_beta",
+                flap.zeta_beta,
+                "a finite damping ratio >= 0",
+            ));
+        }
+        let f = aero.flap().expect("flap_aero gives a flap");
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let n = nb + nt;
+        let st = plain.structure();
+        let grow = |m: &DMatrix<f64>| {
+            let mut g = DMatrix::zeros(n + 1, n + 1);
+            g.view_mut((0, 0), (n, n)).copy_from(m);
+            g
+        };
+        let (mut M, mut C, mut K) = (grow(st.mass()), grow(st.damping()), grow(st.stiffness()));
+        let b = self.semichord();
+        let coupling = flap.inertia + b * (flap.hinge - self.a()) * flap.static_moment;
+        for i in 0..nb {
+            M[(i, n)] = flap.static_moment * f.int_phi[i];
+            M[(n, i)] = M[(i, n)];
+        }
+        for j in 0..nt {
+            M[(nb + j, n)] = coupling * f.int_psi[j];
+            M[(n, nb + j)] = M[(nb + j, n)];
+        }
+        M[(n, n)] = flap.inertia * f.length;
+        K[(n, n)] = flap.k_beta * f.length;
+        C[(n, n)] = 2.0 * flap.zeta_beta * (K[(n, n)] * M[(n, n)]).sqrt();
+        let mut names = self.names();
+        names.push("flap".into());
+        let structure = Structure::new(M, C, K, self.g, names.clone(), "wing")?;
+        let s = self.shapes();
+        let io = self.io_maps(&s, units, &names);
+        AeroelasticSystem::new(
+            name,
+            structure,
+            Aero::Strip(aero),
+            density,
+            b,
+            io,
+            units,
+            Visual::Wing(self.visual(&s, n + 1)),
             "wing",
         )
     }
@@ -522,12 +645,13 @@ impl UniformWing {
         }))
     }
 
+    /// The I/O maps over the coordinates `names` (the modes, then a flap's β if any).
     #[allow(non_snake_case)]
-    fn io_maps(&self, s: &Shapes, units: UnitSystem) -> IoMaps {
+    fn io_maps(&self, s: &Shapes, units: UnitSystem, names: &[String]) -> IoMaps {
         let (nb, nt) = (self.bending_modes, self.torsion_modes);
-        let n = nb + nt;
+        let n = names.len();
         let l = self.semi_span;
-        let names = self.names();
+        let names = names.to_vec();
         // Outputs: coordinates, tip deflection and twist, root bending moment and torque.
         let no = n + 4;
         let mut O = DMatrix::zeros(no, n);
@@ -639,9 +763,9 @@ impl UniformWing {
         )
     }
 
-    fn visual(&self, s: &Shapes) -> WingVisual {
-        let (nb, nt) = (self.bending_modes, self.torsion_modes);
-        let n = nb + nt;
+    /// The 3D view over `n` coordinates (a flap's column is zero: the flap is not drawn).
+    fn visual(&self, s: &Shapes, n: usize) -> WingVisual {
+        let nb = self.bending_modes;
         let stations: Vec<f64> = (0..VIEW_STATIONS)
             .map(|i| self.semi_span * i as f64 / (VIEW_STATIONS - 1) as f64)
             .collect();
@@ -653,7 +777,7 @@ impl UniformWing {
             }
         });
         let twist = DMatrix::from_fn(VIEW_STATIONS, n, |r, c| {
-            if c >= nb {
+            if c >= nb && c < nb + self.torsion_modes {
                 self.psi_at(c - nb, stations[r]).0
             } else {
                 0.0

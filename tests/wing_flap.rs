@@ -183,3 +183,122 @@ fn a_flap_outside_the_wing_is_refused_with_the_field() {
         assert!(e.contains(wants), "{wants} not in {e}");
     }
 }
+
+/// Goland's wing with a flap over 30-80 % of the span (model file `wing.flap`), its hinge
+/// stiffness scaled by `factor`; the flap's static moment and inertia are in the proportions of
+/// Conner's flap to its section (S_β/S = 0.046, I_β/I_α = 0.024), its hinge frequency
+/// √(k_β/I_β) = 200 rad/s.
+fn goland_flap(factor: f64, actuator: bool) -> fluttersim::Model {
+    common::model_edited("goland", |v| {
+        let mut flap = serde_json::json!({
+            "y0": 0.3 * 6.096, "y1": 0.8 * 6.096, "hinge": 0.2,
+            "static_moment": 0.3, "inertia": 0.2,
+            "k_beta": 8.0e3 * factor, "zeta_beta": 0.01
+        });
+        if actuator {
+            flap["actuator"] = serde_json::json!({"time_constant": 0.01});
+        }
+        v["wing"]["flap"] = flap;
+    })
+}
+
+/// A locked flap is the plain wing: the hinge stiffness x 1e3 and x 1e5 converge to Goland's
+/// flutter point as 1/k_β (flutter determinant), and extrapolated (Richardson) equal it.
+/// Measured: 2.0e-5 and 2.0e-7 (speed at x 1e3, x 1e5), extrapolated 9.2e-11 (speed) and
+/// 1.2e-10 (frequency); tolerances about 10x.
+#[test]
+fn a_locked_wing_flap_is_the_plain_wing() {
+    const LIMIT_RTOL: f64 = 1.2e-9;
+    use fluttersim::stability::determinant::{determinant_flutter, DeterminantSettings};
+    let flutter = |m: &fluttersim::Model| {
+        determinant_flutter(
+            m.system(),
+            &DeterminantSettings {
+                k_min: 0.05,
+                k_max: 2.0,
+                ..DeterminantSettings::default()
+            },
+        )
+        .unwrap()
+        .into_iter()
+        .find(|p| (100.0..200.0).contains(&p.speed))
+        .expect("a crossing")
+    };
+    let plain = flutter(&common::model("goland"));
+    let (p3, p5) = (
+        flutter(&goland_flap(1e3, false)),
+        flutter(&goland_flap(1e5, false)),
+    );
+    within(
+        "wing flap k x 1e3 vs plain wing",
+        common::rel(p3.speed, plain.speed),
+        2e-4,
+    );
+    within(
+        "wing flap k x 1e5 vs plain wing",
+        common::rel(p5.speed, plain.speed),
+        2e-6,
+    );
+    let extrapolate = |a: f64, b: f64| b + (b - a) / 99.0;
+    within(
+        "locked wing flap (extrapolated) vs plain wing, speed",
+        common::rel(extrapolate(p3.speed, p5.speed), plain.speed),
+        LIMIT_RTOL,
+    );
+    within(
+        "locked wing flap (extrapolated) vs plain wing, frequency",
+        common::rel(extrapolate(p3.frequency, p5.frequency), plain.frequency),
+        LIMIT_RTOL,
+    );
+}
+
+/// `wing.flap` with an actuator gives the flap coordinate, its signals and the actuator
+/// (gain the total hinge stiffness); a zero-gain loop around it crosses where the open loop
+/// does (the same matrices: exactly).
+#[test]
+fn a_wing_flap_with_an_actuator_is_an_actuated_input() {
+    use fluttersim::control::{close_loop, plant_with_actuators, Lti};
+    let m = goland_flap(1.0, true);
+    let s = m.system();
+    let n = 8;
+    assert_eq!(s.dof(), n + 1);
+    assert_eq!(s.structure().names()[n], "flap");
+    assert!(s.io().input_index("force:flap").is_some());
+    let acts = m.actuators();
+    assert_eq!(acts.len(), 1);
+    assert_eq!(acts[0].drives, "force:flap");
+    within(
+        "wing flap actuator gain vs k_beta (y1 - y0)",
+        common::rel(acts[0].gain, 8.0e3 * 0.5 * 6.096),
+        1e-15,
+    );
+    let fitted = m.case().unwrap().fit(false).unwrap();
+    let ss = fitted.state_space(s, 120.0).unwrap();
+    let p = plant_with_actuators(&Lti::from_state_space(&ss), &acts).unwrap();
+    let k = Lti::from_json(
+        r#"{"inputs": ["torsion1"], "outputs": ["flap_command"], "gain": [[0.0]]}"#,
+        "zero",
+    )
+    .unwrap();
+    assert_eq!(close_loop(&p, &k, "zero").unwrap().a, p.a);
+    // A bad field of the block is named.
+    let e = fluttersim::Model::from_json_str(
+        &{
+            let text = std::fs::read_to_string(common::repo_path("models/goland.json")).unwrap();
+            let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            v["wing"]["flap"] = serde_json::json!({"y0": 1.0, "y1": 2.0, "hinge": 0.2,
+                "static_moment": 0.1, "inertia": 0.0, "k_beta": 1.0});
+            v.to_string()
+        },
+        "bad.json",
+    )
+    .map(|_| ())
+    .unwrap_err();
+    let mut msg = e.to_string();
+    let mut src = std::error::Error::source(&e);
+    while let Some(x) = src {
+        msg.push_str(&format!(": {x}"));
+        src = x.source();
+    }
+    assert!(msg.contains("wing.flap.inertia"), "{msg}");
+}

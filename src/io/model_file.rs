@@ -390,6 +390,22 @@ struct RawWing {
     torsion_modes: usize,
     zeta: Option<Vec<f64>>,
     g: Option<f64>,
+    /// A trailing-edge flap over a span range ([`crate::wing::WingFlap`]).
+    flap: Option<RawWingFlap>,
+}
+
+/// `wing.flap`: span range, hinge, per-unit-span inertia and stiffness, optional actuator.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWingFlap {
+    y0: f64,
+    y1: f64,
+    hinge: f64,
+    static_moment: f64,
+    inertia: f64,
+    k_beta: f64,
+    zeta_beta: Option<f64>,
+    actuator: Option<RawActuator>,
 }
 
 #[derive(Deserialize)]
@@ -908,9 +924,27 @@ impl Model {
                 g: w.g.unwrap_or(0.0),
             };
             let kind = theodorsen_kind(&check, &raw.aero)?;
-            let system = wing
-                .system(&raw.name, kind, density, units, w.zeta.as_deref())
-                .map_err(|e| check.system(e))?;
+            let system = match &w.flap {
+                None => wing.system(&raw.name, kind, density, units, w.zeta.as_deref()),
+                Some(f) => {
+                    let flap = crate::wing::WingFlap {
+                        y0: f.y0,
+                        y1: f.y1,
+                        hinge: f.hinge,
+                        static_moment: f.static_moment,
+                        inertia: f.inertia,
+                        k_beta: f.k_beta,
+                        zeta_beta: f.zeta_beta.unwrap_or(0.0),
+                        actuator: match &f.actuator {
+                            Some(a) => Some(actuator_from_raw(&check, "wing.flap.actuator", a)?),
+                            None => None,
+                        },
+                    };
+                    control_actuators.extend(flap.actuator());
+                    wing.system_with_flap(&raw.name, kind, density, units, w.zeta.as_deref(), &flap)
+                }
+            }
+            .map_err(|e| check.system(e))?;
             (ModelForm::Wing(wing), system)
         } else if let Some(s) = &raw.section {
             let section = section_from_raw(&check, s, density)?;
