@@ -59,7 +59,8 @@ pub struct StripAero {
     int_y_phi: DVector<f64>,
     int_y_psi: DVector<f64>,
     span: f64,
-    flap: Option<StripFlap>,
+    /// Boxed: the flap's integrals would make every `Aero` as large as a flapped wing.
+    flap: Option<Box<StripFlap>>,
 }
 
 /// A trailing-edge flap over a span range of the wing (module doc): the flap section's
@@ -107,14 +108,14 @@ impl StripAero {
     /// The same wing with a trailing-edge flap (module doc): one more coordinate β.
     pub fn with_flap(self, flap: StripFlap) -> Self {
         Self {
-            flap: Some(flap),
+            flap: Some(Box::new(flap)),
             ..self
         }
     }
 
     /// The flap, if the wing has one.
     pub fn flap(&self) -> Option<&StripFlap> {
-        self.flap.as_ref()
+        self.flap.as_deref()
     }
 
     pub fn bending(&self) -> usize {
