@@ -42,9 +42,10 @@ use std::f64::consts::PI;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::aero::strip::{StripAero, LOAD_ROWS};
+use crate::aero::strip::{StripAero, StripFlap, LOAD_ROWS};
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
 use crate::aero::Aero;
+use crate::control::{Actuator, ActuatorDynamics};
 use crate::error::SystemError;
 use crate::structure::Structure;
 use crate::system::{AeroelasticSystem, IoMaps, Signal, Topic, TopicLayout, Visual, WingVisual};
@@ -54,6 +55,41 @@ use crate::units::UnitSystem;
 pub const MAX_MODES: usize = 64;
 /// Spanwise stations of the 3D view.
 pub const VIEW_STATIONS: usize = 21;
+
+/// A trailing-edge flap over a span range of a [`UniformWing`] (per unit span, as the section's
+/// [`crate::section::Flap`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WingFlap {
+    /// The span range from the root, `0 <= y0 < y1 <= semi_span`.
+    pub y0: f64,
+    pub y1: f64,
+    /// Hinge `c` semichords aft of mid-chord (Theodorsen's c), `a < c < 1`.
+    pub hinge: f64,
+    /// Static moment about the hinge per unit span S_β (positive for the flap's centre of mass
+    /// aft of the hinge).
+    pub static_moment: f64,
+    /// Inertia about the hinge per unit span I_β.
+    pub inertia: f64,
+    /// Hinge stiffness per unit span k_β.
+    pub k_beta: f64,
+    /// Viscous damping ratio of the hinge.
+    pub zeta_beta: f64,
+    /// The actuator moving the hinge spring's anchor, if the flap is controlled.
+    pub actuator: Option<ActuatorDynamics>,
+}
+
+impl WingFlap {
+    /// The flap's actuator: command `flap_command`, position `flap_position`, driving
+    /// `force:flap` with the total hinge stiffness `k_β (y1 − y0)`.
+    pub fn actuator(&self) -> Option<Actuator> {
+        self.actuator.map(|dynamics| Actuator {
+            name: "flap".into(),
+            drives: "force:flap".into(),
+            gain: self.k_beta * (self.y1 - self.y0),
+            dynamics,
+        })
+    }
+}
 
 /// A uniform cantilever wing (per unit span).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -385,6 +421,121 @@ impl UniformWing {
         if let Some(z) = zeta {
             structure = structure.with_modal_damping(z, "wing.zeta")?;
         }
+        let aero = self.strip_aero(&s, kind, phi_phi, phi_psi, psi_psi);
+        let b = self.semichord();
+        let io = self.io_maps(&s, units, &self.names());
+        AeroelasticSystem::new(
+            name,
+            structure,
+            Aero::Strip(aero),
+            density,
+            b,
+            io,
+            units,
+            Visual::Wing(self.visual(&s, n)),
+            "wing",
+        )
+    }
+
+    /// The wing with a trailing-edge flap ([`WingFlap`]): coordinates `[q, p, β]`, the flap
+    /// rotating rigidly over its span range. As for the section's flap, the wing's mass and
+    /// inertia are the whole wing's, flap included, so that a locked flap is the plain wing:
+    ///
+    /// ```text
+    /// M_qβ = S_β (φ)_f,  M_pβ = (I_β + b(c − a)S_β) (ψ)_f,  M_ββ = I_β l_f,  K_ββ = k_β l_f,
+    /// C_ββ = 2 ζ_β √(K_ββ M_ββ)
+    /// ```
+    ///
+    /// (per unit span S_β, I_β about the hinge and k_β; `(φ)_f`, `(ψ)_f` the mode shapes'
+    /// integrals over the flap, `l_f` its span). The aerodynamics are [`Self::flap_aero`]'s; the
+    /// flap adds the output `flap` (β, trailing edge down), the input `force:flap` (an applied
+    /// hinge moment) and the load `F_flap` (the aerodynamic hinge moment). The 3D view does not
+    /// draw the flap.
+    #[allow(non_snake_case)]
+    pub fn system_with_flap(
+        &self,
+        name: &str,
+        kind: TheodorsenKind,
+        density: f64,
+        units: UnitSystem,
+        zeta: Option<&[f64]>,
+        flap: &WingFlap,
+    ) -> Result<AeroelasticSystem, SystemError> {
+        let plain = self.system(name, kind, density, units, zeta)?;
+        let aero = self.flap_aero(kind, flap.y0, flap.y1, flap.hinge)?;
+        let bad = |field: &str, value: f64, expected: &str| SystemError::InvalidValue {
+            field: format!("wing.flap.{field}"),
+            value: format!("{value:?}"),
+            expected: expected.into(),
+        };
+        for (field, v) in [("inertia", flap.inertia), ("k_beta", flap.k_beta)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(field, v, "a finite number > 0 (per unit span)"));
+            }
+        }
+        if !flap.static_moment.is_finite() {
+            return Err(bad("static_moment", flap.static_moment, "a finite number"));
+        }
+        if !(flap.zeta_beta.is_finite() && flap.zeta_beta >= 0.0) {
+            return Err(bad(
+                "zeta_beta",
+                flap.zeta_beta,
+                "a finite damping ratio >= 0",
+            ));
+        }
+        let f = aero.flap().expect("flap_aero gives a flap");
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let n = nb + nt;
+        let st = plain.structure();
+        let grow = |m: &DMatrix<f64>| {
+            let mut g = DMatrix::zeros(n + 1, n + 1);
+            g.view_mut((0, 0), (n, n)).copy_from(m);
+            g
+        };
+        let (mut M, mut C, mut K) = (grow(st.mass()), grow(st.damping()), grow(st.stiffness()));
+        let b = self.semichord();
+        let coupling = flap.inertia + b * (flap.hinge - self.a()) * flap.static_moment;
+        for i in 0..nb {
+            M[(i, n)] = flap.static_moment * f.int_phi[i];
+            M[(n, i)] = M[(i, n)];
+        }
+        for j in 0..nt {
+            M[(nb + j, n)] = coupling * f.int_psi[j];
+            M[(n, nb + j)] = M[(nb + j, n)];
+        }
+        M[(n, n)] = flap.inertia * f.length;
+        K[(n, n)] = flap.k_beta * f.length;
+        C[(n, n)] = 2.0 * flap.zeta_beta * (K[(n, n)] * M[(n, n)]).sqrt();
+        let mut names = self.names();
+        names.push("flap".into());
+        let structure = Structure::new(M, C, K, self.g, names.clone(), "wing")?;
+        let s = self.shapes();
+        let io = self.io_maps(&s, units, &names);
+        AeroelasticSystem::new(
+            name,
+            structure,
+            Aero::Strip(aero),
+            density,
+            b,
+            io,
+            units,
+            Visual::Wing(self.visual(&s, n + 1)),
+            "wing",
+        )
+    }
+
+    /// The strip aerodynamics from the overlap integrals.
+    fn strip_aero(
+        &self,
+        s: &Shapes,
+        kind: TheodorsenKind,
+        phi_phi: DMatrix<f64>,
+        phi_psi: DMatrix<f64>,
+        psi_psi: DMatrix<f64>,
+    ) -> StripAero {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let np = s.y.len();
+        let integral = |f: &dyn Fn(usize) -> f64| (0..np).map(|k| s.w[k] * f(k)).sum::<f64>();
         let vec_of = |f: &dyn Fn(usize, usize) -> f64, rows: usize| {
             DVector::from_fn(rows, |r, _| integral(&|p| f(r, p)))
         };
@@ -392,9 +543,8 @@ impl UniformWing {
         let int_psi = vec_of(&|j, p| s.psi[(j, p)], nt);
         let int_y_phi = vec_of(&|i, p| s.y[p] * s.phi[(i, p)], nb);
         let int_y_psi = vec_of(&|j, p| s.y[p] * s.psi[(j, p)], nt);
-        let b = self.semichord();
-        let section = SectionAero::new(b, self.a(), kind);
-        let aero = StripAero::new(
+        let section = SectionAero::new(self.semichord(), self.a(), kind);
+        StripAero::new(
             section,
             phi_phi,
             phi_psi,
@@ -404,27 +554,104 @@ impl UniformWing {
             int_y_phi,
             int_y_psi,
             self.semi_span,
-        );
-        let io = self.io_maps(&s, units);
-        AeroelasticSystem::new(
-            name,
-            structure,
-            Aero::Strip(aero),
-            density,
-            b,
-            io,
-            units,
-            Visual::Wing(self.visual(&s)),
-            "wing",
         )
     }
 
-    #[allow(non_snake_case)]
-    fn io_maps(&self, s: &Shapes, units: UnitSystem) -> IoMaps {
-        let (nb, nt) = (self.bending_modes, self.torsion_modes);
-        let n = nb + nt;
+    /// The bending shapes `φ_i(y)` (normalised, `∫ φ_i² = l`) and torsion shapes `ψ_j(y)` at
+    /// one spanwise station.
+    pub fn mode_shapes_at(&self, y: f64) -> (Vec<f64>, Vec<f64>) {
+        let s = self.shapes();
+        (
+            (0..self.bending_modes)
+                .map(|i| self.phi_at(&s, i, y).0)
+                .collect(),
+            (0..self.torsion_modes)
+                .map(|j| self.psi_at(j, y).0)
+                .collect(),
+        )
+    }
+
+    /// The strip aerodynamics of the wing with a trailing-edge flap hinged `hinge` semichords
+    /// aft of mid-chord over `y0 ≤ y ≤ y1` ([`crate::aero::strip`]): the coordinates `[q, p,
+    /// β]`. The flap integrals are Gauss–Legendre over the flap's own span (8 points on each of
+    /// as many panels as the wing's quadrature has over the whole span).
+    ///
+    /// Only the aerodynamics: the flap's structure (inertia, hinge spring, actuator) and the
+    /// system around it are not built yet.
+    pub fn flap_aero(
+        &self,
+        kind: TheodorsenKind,
+        y0: f64,
+        y1: f64,
+        hinge: f64,
+    ) -> Result<StripAero, SystemError> {
+        self.validate()?;
         let l = self.semi_span;
-        let names = self.names();
+        if !(y0.is_finite() && y0 >= 0.0 && y0 < l) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.y0".into(),
+                value: format!("{y0:?}"),
+                expected: format!("a spanwise station from the root, 0 <= y0 < {l}"),
+            });
+        }
+        if !(y1.is_finite() && y1 > y0 && y1 <= l) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.y1".into(),
+                value: format!("{y1:?}"),
+                expected: format!("a spanwise station with y0 = {y0} < y1 <= {l}"),
+            });
+        }
+        let a = self.a();
+        if !(hinge.is_finite() && hinge > a && hinge < 1.0) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.hinge".into(),
+                value: format!("{hinge:?}"),
+                expected: format!(
+                    "a hinge aft of the elastic axis and ahead of the trailing edge: {a} < c < 1 \
+                     semichords aft of mid-chord"
+                ),
+            });
+        }
+        let s = self.shapes();
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let np = s.y.len();
+        let integral = |f: &dyn Fn(usize) -> f64| (0..np).map(|k| s.w[k] * f(k)).sum::<f64>();
+        let phi_phi = DMatrix::from_fn(nb, nb, |i, k| integral(&|p| s.phi[(i, p)] * s.phi[(k, p)]));
+        let phi_psi = DMatrix::from_fn(nb, nt, |i, j| integral(&|p| s.phi[(i, p)] * s.psi[(j, p)]));
+        let psi_psi = DMatrix::from_fn(nt, nt, |j, m| integral(&|p| s.psi[(j, p)] * s.psi[(m, p)]));
+        let plain = self.strip_aero(&s, kind, phi_phi, phi_psi, psi_psi);
+        let panels = np / 8;
+        let (gx, gw) = gauss_legendre(8);
+        let h = (y1 - y0) / panels as f64;
+        let (mut int_phi, mut int_psi) = (DVector::zeros(nb), DVector::zeros(nt));
+        for p in 0..panels {
+            for (x, wt) in gx.iter().zip(&gw) {
+                let y = y0 + h * (p as f64 + 0.5 * (x + 1.0));
+                let w = 0.5 * h * wt;
+                for i in 0..nb {
+                    int_phi[i] += w * self.phi_at(&s, i, y).0;
+                }
+                for j in 0..nt {
+                    int_psi[j] += w * self.psi_at(j, y).0;
+                }
+            }
+        }
+        Ok(plain.with_flap(StripFlap {
+            section: SectionAero::new(self.semichord(), a, kind).with_flap(hinge),
+            int_phi,
+            int_psi,
+            length: y1 - y0,
+            int_y: 0.5 * (y1 * y1 - y0 * y0),
+        }))
+    }
+
+    /// The I/O maps over the coordinates `names` (the modes, then a flap's β if any).
+    #[allow(non_snake_case)]
+    fn io_maps(&self, s: &Shapes, units: UnitSystem, names: &[String]) -> IoMaps {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let n = names.len();
+        let l = self.semi_span;
+        let names = names.to_vec();
         // Outputs: coordinates, tip deflection and twist, root bending moment and torque.
         let no = n + 4;
         let mut O = DMatrix::zeros(no, n);
@@ -536,9 +763,9 @@ impl UniformWing {
         )
     }
 
-    fn visual(&self, s: &Shapes) -> WingVisual {
-        let (nb, nt) = (self.bending_modes, self.torsion_modes);
-        let n = nb + nt;
+    /// The 3D view over `n` coordinates (a flap's column is zero: the flap is not drawn).
+    fn visual(&self, s: &Shapes, n: usize) -> WingVisual {
+        let nb = self.bending_modes;
         let stations: Vec<f64> = (0..VIEW_STATIONS)
             .map(|i| self.semi_span * i as f64 / (VIEW_STATIONS - 1) as f64)
             .collect();
@@ -550,7 +777,7 @@ impl UniformWing {
             }
         });
         let twist = DMatrix::from_fn(VIEW_STATIONS, n, |r, c| {
-            if c >= nb {
+            if c >= nb && c < nb + self.torsion_modes {
                 self.psi_at(c - nb, stations[r]).0
             } else {
                 0.0
