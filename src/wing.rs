@@ -45,7 +45,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::aero::strip::{StripAero, StripFlap, LOAD_ROWS};
 use crate::aero::theodorsen::{SectionAero, TheodorsenKind};
 use crate::aero::Aero;
-use crate::control::{Actuator, ActuatorDynamics};
+use crate::control::{Actuator, ActuatorDynamics, ActuatorLimits};
 use crate::error::SystemError;
 use crate::structure::Structure;
 use crate::system::{AeroelasticSystem, IoMaps, Signal, Topic, TopicLayout, Visual, WingVisual};
@@ -76,6 +76,8 @@ pub struct WingFlap {
     pub zeta_beta: f64,
     /// The actuator moving the hinge spring's anchor, if the flap is controlled.
     pub actuator: Option<ActuatorDynamics>,
+    /// Its rate and position limits (time domain only).
+    pub actuator_limits: ActuatorLimits,
 }
 
 impl WingFlap {
@@ -87,6 +89,7 @@ impl WingFlap {
             drives: "force:flap".into(),
             gain: self.k_beta * (self.y1 - self.y0),
             dynamics,
+            limits: self.actuator_limits,
         })
     }
 }

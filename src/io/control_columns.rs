@@ -27,7 +27,7 @@ use serde::Deserialize;
 use crate::aero::table::Tabulated;
 use crate::control::Actuator;
 use crate::error::ModelError;
-use crate::io::model_file::{actuator_from_raw, Checker, RawActuator};
+use crate::io::model_file::{actuator_from_raw, actuator_limits_from_raw, Checker, RawActuator};
 use crate::structure::Structure;
 
 /// One control surface of `modal.controls`.
@@ -231,6 +231,11 @@ pub(crate) fn apply(
                 drives: format!("force:{}", s.name),
                 gain: s.stiffness,
                 dynamics: actuator_from_raw(check, &format!("modal.controls[{i}].actuator"), a)?,
+                limits: actuator_limits_from_raw(
+                    check,
+                    &format!("modal.controls[{i}].actuator"),
+                    a,
+                )?,
             })
         })
         .collect::<Result<Vec<_>, ModelError>>()?;

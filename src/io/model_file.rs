@@ -296,7 +296,7 @@ pub(crate) struct RawActuator {
 }
 
 /// An actuator's `max_position` (rad) and `max_rate` (rad/s): finite and > 0 when given.
-fn actuator_limits_from_raw(
+pub(crate) fn actuator_limits_from_raw(
     check: &Checker,
     field: &str,
     raw: &RawActuator,
@@ -959,6 +959,10 @@ impl Model {
                         actuator: match &f.actuator {
                             Some(a) => Some(actuator_from_raw(&check, "wing.flap.actuator", a)?),
                             None => None,
+                        },
+                        actuator_limits: match &f.actuator {
+                            Some(a) => actuator_limits_from_raw(&check, "wing.flap.actuator", a)?,
+                            None => ActuatorLimits::default(),
                         },
                     };
                     control_actuators.extend(flap.actuator());
