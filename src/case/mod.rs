@@ -13,7 +13,8 @@
 //!    every lightly damped mode (`|ζ| <` [`LIGHT_DAMPING`]) is compared as well
 //!    ([`DAMPING_ATOL`]) against p-k's first-order form ([`PkForm::FirstOrder`], exact to O(ζ²)
 //!    off the neutral boundary, where p-k's own form is not), at every verification speed (at
-//!    most [`DAMPING_CHECKS`] roots).
+//!    most [`DAMPING_CHECKS`] roots; [`VERIFY_ROOTS`] of them, more than p-k's own
+//!    [`VERIFY_SPEEDS`], each first-order root started from p-k's interpolated in U).
 //! 3. If anything disagrees, refined fits are tried in order (each from the one before): exact
 //!    at the p-k flutter reduced frequencies (the table's own interpolant there), a k range
 //!    from the flutter reduced frequencies ([`K_RANGE_FACTOR`]) instead of the table's last
@@ -63,11 +64,12 @@ pub const DAMPING_ATOL: f64 = 0.002;
 pub const K_RANGE_FACTOR: f64 = 10.0;
 /// The p-k sweep of the verification runs over at most this many of the case's speeds (evenly
 /// picked, the first and last kept): its crossings are refined to 1e-12 whatever the step, and
-/// the damping is compared at its speeds (at most [`DAMPING_CHECKS`] roots); more would only
-/// cost (on the default wing the 117-speed sweep took a quarter of `simulate --speed 25`).
+/// its roots, interpolated in U, start the first-order roots of the damping check; more would
+/// only cost (on the default wing a p-k sweep over all 117 speeds took a quarter of `simulate
+/// --speed 25`).
 pub const VERIFY_SPEEDS: usize = 40;
-/// More speeds where the modes × speeds stay below this: a damping difference can peak between
-/// two verification speeds (`hodges_pierce_jones`: 0.0029 at U = 2.10, between checked 2.05 and
+/// The damping is compared at more speeds than the p-k sweep's where the modes × speeds stay
+/// below this: a damping difference can peak between two verification speeds (`hodges_pierce_jones`: 0.0029 at U = 2.10, between checked 2.05 and
 /// 2.15 when its 60 speeds were subsampled to 40). 400 keeps every speed of a section's
 /// sweep (up to 200) and gives Goland with 8 modes 50.
 pub const VERIFY_ROOTS: usize = 400;
@@ -302,15 +304,15 @@ impl<'a> Case<'a> {
         let first = self.spec.fit_unwarned(self.system)?;
         let bare = self.system.without_hysteretic_damping();
         let n = self.system.structure().mass().nrows().max(1);
-        let count = VERIFY_SPEEDS.max(VERIFY_ROOTS / n);
-        let pk = match pk_sweep(&bare, &subsample(&self.speeds, count)) {
+        let checked = subsample(&self.speeds, VERIFY_SPEEDS.max(VERIFY_ROOTS / n));
+        let pk = match pk_sweep(&bare, &subsample(&self.speeds, VERIFY_SPEEDS)) {
             Ok(pk) => pk,
             Err(e) => {
                 let trust = not_checked(format!("p-k over the case's speeds failed: {e}"));
                 return Ok((with_fit_warning(first, &trust), self.spec.clone(), trust));
             }
         };
-        let reference = Reference::new(&bare, &pk)?;
+        let reference = Reference::new(&bare, &pk, &checked)?;
         let mut attempts = vec![reference.attempt("the file's settings", &first)];
         // The fit of each attempt, `None` for one that could not be made.
         let mut fits = vec![Some((first, self.spec.clone()))];
@@ -608,22 +610,45 @@ struct DampingPoint {
 }
 
 impl<'s> Reference<'s> {
-    fn new(system: &'s AeroelasticSystem, pk: &'s PkSweep) -> Result<Self, StabilityError> {
+    /// The reference of `pk` (a sweep over [`VERIFY_SPEEDS`] of the case's speeds), with the
+    /// first-order roots of its lightly damped modes at `checked` (more of the case's speeds,
+    /// the same first and last): each started from p-k's root of its mode interpolated in U
+    /// between the two sweep speeds around it.
+    fn new(
+        system: &'s AeroelasticSystem,
+        pk: &'s PkSweep,
+        checked: &[f64],
+    ) -> Result<Self, StabilityError> {
         let first = PkProblem::with_form(system, PkForm::FirstOrder)?;
         let b = system.semichord();
         let (mut damped, mut unchecked) = (Vec::new(), Vec::new());
-        let n = pk.speeds.len();
-        // Every speed of the sweep, or every `stride`-th where that would be more than
+        let n = checked.len();
+        // Every checked speed, or every `stride`-th where that would be more than
         // DAMPING_CHECKS roots.
         let stride = (n * pk.mode_names.len()).div_ceil(DAMPING_CHECKS).max(1);
+        let last = pk.speeds.len().saturating_sub(1);
         for i in (0..n).rev().step_by(stride) {
-            let u = pk.speeds[i];
-            for (root, mode) in pk.roots[i].iter().zip(&pk.mode_names) {
+            let u = checked[i];
+            // The sweep's interval [j, j1] around u (u is within the sweep: the same ends).
+            let j = pk
+                .speeds
+                .partition_point(|&s| s <= u)
+                .saturating_sub(1)
+                .min(last);
+            let j1 = (j + 1).min(last);
+            let t = if j1 > j {
+                (u - pk.speeds[j]) / (pk.speeds[j1] - pk.speeds[j])
+            } else {
+                0.0
+            };
+            for (m, mode) in pk.mode_names.iter().enumerate() {
+                let (p0, p1) = (pk.roots[j][m].p, pk.roots[j1][m].p);
+                let guess = p0 + (p1 - p0) * t;
                 // p-k's ζ is within a fifth of the first-order one: a margin of 1.5.
-                if root.p.im <= 0.0 || root.damping().abs() >= 1.5 * LIGHT_DAMPING {
+                if guess.im <= 0.0 || damping_ratio(guess).abs() >= 1.5 * LIGHT_DAMPING {
                     continue;
                 }
-                match first.solve(u, root.p, mode) {
+                match first.solve(u, guess, mode) {
                     Ok(r) if r.damping().abs() < LIGHT_DAMPING && r.p.im > 0.0 => {
                         let shape = first.shape(u, r.p.im * b / u, r.p);
                         damped.push(DampingPoint {
