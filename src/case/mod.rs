@@ -650,7 +650,10 @@ impl<'s> Reference<'s> {
                 }
                 match first.solve(u, guess, mode) {
                     Ok(r) if r.damping().abs() < LIGHT_DAMPING && r.p.im > 0.0 => {
-                        let shape = first.shape(u, r.p.im * b / u, r.p);
+                        let Some(shape) = first.try_shape(u, r.p.im * b / u, r.p) else {
+                            unchecked.push(format!("`{mode}` at U = {u:.4}: no mode shape"));
+                            continue;
+                        };
                         damped.push(DampingPoint {
                             row: i,
                             mode: mode.clone(),
@@ -710,7 +713,7 @@ impl<'s> Reference<'s> {
         let ss = StateSpace::assemble(self.system, r, None, speed, Hysteretic::Omit).ok()?;
         let b = self.system.semichord();
         let k = sigma.im.abs() * b / speed;
-        let x0 = self.problem.shape(speed, k, sigma);
+        let x0 = self.problem.try_shape(speed, k, sigma)?;
         continue_root(&TParts::new(&ss), sigma, &x0).map(|c| c.lambda)
     }
 

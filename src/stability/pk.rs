@@ -379,6 +379,16 @@ impl<'a> PkProblem<'a> {
         null_vector(m * (p * p) + Ceff * p + Keff)
     }
 
+    /// [`Self::shape`], or `None` where the matrix has no null vector to find (non-finite
+    /// entries), instead of [`null_vector`]'s fallback e₀: for a caller that must not start
+    /// from a made-up shape.
+    #[allow(non_snake_case)]
+    pub fn try_shape(&self, speed: f64, k: f64, p: Complex64) -> Option<Vec<Complex64>> {
+        let (Keff, Ceff) = self.matrices(speed, k);
+        let m = to_complex(self.system.structure().mass());
+        try_null_vector(m * (p * p) + Ceff * p + Keff)
+    }
+
     /// Frequency matching for one mode from the estimate `guess`.
     pub fn solve(
         &self,
