@@ -877,7 +877,7 @@ fn solve_row(
 }
 
 /// p-k over the given speeds (ascending, > 0), each mode continued from the previous speed,
-/// with every zero crossing of a damping refined to [`CROSSING_RTOL`] and checked.
+/// with every zero crossing of a damping refined to [`CROSSING_RTOL`](super::CROSSING_RTOL) and checked.
 pub fn pk_sweep(system: &AeroelasticSystem, speeds: &[f64]) -> Result<PkSweep, StabilityError> {
     pk_sweep_with(system, speeds, PkForm::Complex)
 }
