@@ -28,6 +28,7 @@ use crate::linalg::eigenvalues_real;
 use crate::statespace::StateSpace;
 use crate::system::Signal;
 
+pub mod filters;
 pub mod limits;
 
 /// Errors of the control layer.
@@ -161,7 +162,8 @@ impl Lti {
 
     /// Reads a controller file: JSON `{"inputs": [...], "outputs": [...], "gain": [[...]]}` (a
     /// static gain, outputs × inputs) or with `"a"`, `"b"`, `"c"`, `"d"` (a state space; `d`
-    /// may be omitted for zero).
+    /// may be omitted for zero), and optionally `"filters"`: first-order low-passes on some of
+    /// its inputs, put in series before it ([`filters::with_input_filters`]).
     pub fn from_json(text: &str, source_name: &str) -> Result<Self, ControlError> {
         #[derive(Deserialize)]
         #[serde(deny_unknown_fields)]
@@ -173,6 +175,7 @@ impl Lti {
             b: Option<Vec<Vec<f64>>>,
             c: Option<Vec<Vec<f64>>>,
             d: Option<Vec<Vec<f64>>>,
+            filters: Option<std::collections::BTreeMap<String, filters::RawFilter>>,
             #[allow(dead_code)]
             description: Option<String>,
         }
@@ -186,7 +189,7 @@ impl Lti {
             invalid(
                 "(file)",
                 e.to_string(),
-                "a JSON controller: inputs, outputs, and gain or a, b, c (, d)",
+                "a JSON controller: inputs, outputs, gain or a, b, c (, d), and optionally filters",
             )
         })?;
         let (m, p) = (raw.inputs.len(), raw.outputs.len());
@@ -237,7 +240,12 @@ impl Lti {
                 ))
             }
         };
-        Self::new(source_name, mats, raw.inputs, raw.outputs)
+        let sensor_filters = match &raw.filters {
+            Some(f) => filters::parse_filters(f, &raw.inputs, source_name)?,
+            None => vec![],
+        };
+        let controller = Self::new(source_name, mats, raw.inputs, raw.outputs)?;
+        Ok(filters::with_input_filters(&controller, &sensor_filters))
     }
 }
 
