@@ -316,6 +316,79 @@ def check_control_columns(bin_dir, out_dir):
     print("control columns: the table model's closed loop agrees with python-control")
 
 
+# Sensor filters (issue 30): the suppression controller with first-order low-passes on its two
+# sensors, declared in the controller file ("filters"). python-control builds the same filters
+# with ct.tf and closes the loop on our exported plant (which has no filter: they are the
+# controller's). Tolerances: as NEUTRAL_RTOL, FREQUENCY_RTOL and MARGIN_RTOL above; the zero-gain
+# spectrum (open loop plus the filter poles, both sides LAPACK) to FILTER_POLES_RTOL, measured
+# 1e-14 of the spectral radius in tests/control_filters.rs.
+FILTERS = {"theta": {"time_constant": 0.004}, "h_dot": {"corner_hz": 30.0}}
+FILTER_POLES_RTOL = 1e-12
+
+
+def check_sensor_filters(bin_dir, out_dir):
+    """A filtered controller: fluttersim's closed-loop flutter point and margins against
+    python-control's ct.feedback of the exported plant with K * diag(1/(tau s + 1))."""
+    out = Path(out_dir) / "filters"
+    out.mkdir(parents=True, exist_ok=True)
+    controller = json.loads(Path(CONTROLLER).read_text())
+    controller["filters"] = FILTERS
+    path = out / "filtered_controller.json"
+    path.write_text(json.dumps(controller))
+    taus = [FILTERS[s].get("time_constant", None) or 1.0 / (2 * np.pi * FILTERS[s]["corner_hz"])
+            for s in controller["inputs"]]
+    # Each SISO filter realized by python-control (tf -> ss; MIMO tf conversion needs Slycot).
+    F = ct.append(*[ct.ss(ct.tf([1.0], [tau, 1.0])) for tau in taus])
+
+    def loop(plant, inputs, outputs, gain=1.0):
+        sensors = [outputs.index(s) for s in controller["inputs"]]
+        commands = [inputs.index(c) for c in controller["outputs"]]
+        K = ct.ss([], [], [], gain * np.array(controller["gain"], dtype=float))
+        KF = K * F
+        return ct.feedback(plant[sensors, commands], KF, sign=+1), KF, sensors, commands
+
+    report = json.loads(run(bin_dir, "flutter", "--model", MODEL, "--controller", str(path),
+                            "--margins-at", "20", "--json", "--quiet"))
+    control = report["control"]
+    onset = [c for c in control["closed_loop"]["changes"] if c["onset"]][0]
+    u_f, w_f = onset["speed"], onset["frequency"]
+    print(f"filtered controller: closed-loop flutter U = {u_f:.10f}, omega = {w_f:.8f} rad/s")
+    p, i, o = plant_at(bin_dir, out_dir, u_f)
+    poles = ct.poles(loop(p, i, o)[0])
+    crit = poles[np.argmax(poles.real)]
+    print(f"python-control at that speed: critical pole {crit}")
+    assert abs(crit.real) / abs(crit) < NEUTRAL_RTOL, crit
+    assert abs(abs(crit.imag) - w_f) / w_f < FREQUENCY_RTOL, (crit, w_f)
+    for factor, stable in [(0.999, True), (1.001, False)]:
+        pf, i_f, o_f = plant_at(bin_dir, out_dir, u_f * factor)
+        top = ct.poles(loop(pf, i_f, o_f)[0]).real.max()
+        assert (top < 0) == stable, (factor, top)
+    # Zero gain: the open loop's poles plus the filter poles -1/tau.
+    p0 = np.sort_complex(ct.poles(loop(p, i, o, gain=0.0)[0]))
+    expected = np.sort_complex(np.concatenate([ct.poles(p), [-1.0 / t for t in taus]]))
+    scale = abs(expected).max()
+    assert np.allclose(p0, expected, rtol=0, atol=FILTER_POLES_RTOL * scale), (p0, expected)
+    # Margins at 20 m/s of the loop broken at the flap command, the filters in it.
+    p, i, o = plant_at(bin_dir, out_dir, 20.0)
+    _, KF, sensors, commands = loop(p, i, o)
+    L = -(KF * p[sensors, commands[0]])
+    gm, pm, sm, wpc, wgc, wms = ct.stability_margins(L, returnall=True)
+    ours = control["margins"]
+    print("python-control gain margins", list(zip(wpc, gm)), "phase", list(zip(wgc, pm)))
+    print("fluttersim     gain margins", ours["gain"], "phase", ours["phase"])
+    for w, g in ours["gain"]:
+        j = np.argmin(abs(np.asarray(wpc) - w))
+        assert abs(wpc[j] - w) <= MARGIN_RTOL * max(w, 1.0) and abs(gm[j] - g) / g < MARGIN_RTOL, (w, g)
+    for w, ph in ours["phase"]:
+        j = np.argmin(abs(np.asarray(wgc) - w))
+        theirs = (pm[j] + 180.0) % 360.0 - 180.0
+        assert abs(wgc[j] - w) / w < MARGIN_RTOL and abs(theirs - ph) < MARGIN_RTOL * 180, (w, ph)
+    assert len(ours["gain"]) == len(gm) and len(ours["phase"]) == len(pm)
+    print("sensor filters: the filtered closed loop, its zero-gain spectrum and its margins agree "
+          "with python-control")
+
+
 if __name__ == "__main__":
     main(sys.argv[1], sys.argv[2])
+    check_sensor_filters(sys.argv[1], sys.argv[2])
     check_control_columns(sys.argv[1], sys.argv[2])
