@@ -256,6 +256,90 @@ pub enum ActuatorDynamics {
     FirstOrder { time_constant: f64 },
     /// `ω²/(s² + 2ζωs + ω²)`.
     SecondOrder { frequency: f64, damping: f64 },
+    /// A user transfer function, strictly proper, as given (its DC gain is the user's):
+    /// `(b₁ s^{n−1} + … + b_n)/(s^n + a₁ s^{n−1} + … + a_n)`, normalized by the leading
+    /// coefficient of the denominator ([`ActuatorDynamics::transfer`]). `numerator` holds
+    /// `b₁ … b_n` and `denominator` `a₁ … a_n` in their first `order` entries (zeros after).
+    /// Realized in controllable canonical form (scipy's `tf2ss`).
+    Transfer {
+        numerator: [f64; MAX_TRANSFER_ORDER],
+        denominator: [f64; MAX_TRANSFER_ORDER],
+        order: usize,
+    },
+}
+
+/// Largest order (degree of the denominator) of a transfer-function actuator.
+pub const MAX_TRANSFER_ORDER: usize = 8;
+
+/// Why a transfer function was refused: the field (`numerator` or `denominator`), what it was,
+/// what was expected.
+pub type TransferRefusal = (&'static str, String, String);
+
+impl ActuatorDynamics {
+    /// A transfer-function actuator from its `numerator` and `denominator` in descending powers
+    /// of s. Refused: an empty list, a non-finite coefficient, a leading zero of the
+    /// denominator, a numerator of degree ≥ the denominator's (not strictly proper: the
+    /// actuator has no feed-through), a denominator of degree 0 or above
+    /// [`MAX_TRANSFER_ORDER`].
+    pub fn transfer(numerator: &[f64], denominator: &[f64]) -> Result<Self, TransferRefusal> {
+        let list = |v: &[f64]| format!("{v:?}");
+        for (field, v) in [("numerator", numerator), ("denominator", denominator)] {
+            if v.is_empty() {
+                return Err((
+                    field,
+                    "an empty list".into(),
+                    "coefficients in descending powers of s".into(),
+                ));
+            }
+            if v.iter().any(|c| !c.is_finite()) {
+                return Err((field, list(v), "finite coefficients".into()));
+            }
+        }
+        if denominator[0] == 0.0 {
+            return Err((
+                "denominator",
+                list(denominator),
+                "a nonzero leading coefficient (descending powers of s, no leading zeros)".into(),
+            ));
+        }
+        let n = denominator.len() - 1;
+        // Leading zeros of the numerator do not count in its degree.
+        let num = &numerator[numerator
+            .iter()
+            .position(|c| *c != 0.0)
+            .unwrap_or(numerator.len())..];
+        if n == 0 || n > MAX_TRANSFER_ORDER {
+            return Err((
+                "denominator",
+                list(denominator),
+                format!("a polynomial of degree 1 to {MAX_TRANSFER_ORDER}"),
+            ));
+        }
+        if num.len() > n {
+            return Err((
+                "numerator",
+                list(numerator),
+                format!(
+                    "a degree below the denominator's ({n}): a strictly proper transfer function \
+                     (an actuator has no feed-through)"
+                ),
+            ));
+        }
+        let lead = denominator[0];
+        let mut a = [0.0; MAX_TRANSFER_ORDER];
+        let mut b = [0.0; MAX_TRANSFER_ORDER];
+        for i in 0..n {
+            a[i] = denominator[i + 1] / lead;
+        }
+        for (i, c) in num.iter().enumerate() {
+            b[n - num.len() + i] = c / lead;
+        }
+        Ok(Self::Transfer {
+            numerator: b,
+            denominator: a,
+            order: n,
+        })
+    }
 }
 
 /// Rate and position limits of an actuator (none by default). They are not in any linear
@@ -313,6 +397,21 @@ impl Actuator {
                 DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -w * w, -2.0 * z * w]),
                 DMatrix::from_row_slice(2, 1, &[0.0, w * w]),
                 DMatrix::from_row_slice(1, 2, &[1.0, 0.0]),
+            ),
+            ActuatorDynamics::Transfer {
+                numerator: b,
+                denominator: a,
+                order: n,
+            } => (
+                DMatrix::from_fn(n, n, |i, j| {
+                    if i == 0 {
+                        -a[j]
+                    } else {
+                        f64::from(u8::from(j + 1 == i))
+                    }
+                }),
+                DMatrix::from_fn(n, 1, |i, _| f64::from(u8::from(i == 0))),
+                DMatrix::from_fn(1, n, |_, j| b[j]),
             ),
         };
         Lti {

@@ -36,9 +36,15 @@ pub fn bounded_states(
                 return Err(ControlError::Invalid {
                     source_name: a.name.clone(),
                     field: "max_rate / max_position".into(),
-                    found: "limits on a second-order actuator".into(),
+                    found: match a.dynamics {
+                        ActuatorDynamics::Transfer { .. } => {
+                            "limits on a transfer-function actuator".into()
+                        }
+                        _ => "limits on a second-order actuator".into(),
+                    },
                     expected: "a first-order actuator (time_constant) for rate and position \
-                               limits: second-order ones are not supported yet"
+                               limits: second-order and transfer-function ones are not \
+                               supported yet"
                         .into(),
                 });
             };

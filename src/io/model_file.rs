@@ -290,6 +290,9 @@ pub(crate) struct RawActuator {
     time_constant: Option<f64>,
     frequency: Option<f64>,
     damping: Option<f64>,
+    /// A transfer function, descending powers of s.
+    numerator: Option<Vec<f64>>,
+    denominator: Option<Vec<f64>>,
     /// Largest |position| (rad) and |rate| (rad/s), time domain only.
     max_position: Option<f64>,
     max_rate: Option<f64>,
@@ -318,6 +321,20 @@ pub(crate) fn actuator_from_raw(
     field: &str,
     raw: &RawActuator,
 ) -> Result<ActuatorDynamics, ModelError> {
+    if let (None, None, None) = (raw.time_constant, raw.frequency, raw.damping) {
+        if let (Some(num), Some(den)) = (&raw.numerator, &raw.denominator) {
+            return ActuatorDynamics::transfer(num, den).map_err(|(which, found, expected)| {
+                check.invalid_text(&format!("{field}.{which}"), found, &expected)
+            });
+        }
+    }
+    if raw.numerator.is_some() || raw.denominator.is_some() {
+        return Err(check.invalid_text(
+            field,
+            "a numerator or denominator without the other, or with other dynamics".into(),
+            "{\"numerator\": [...], \"denominator\": [...]} alone (a transfer function)",
+        ));
+    }
     match (raw.time_constant, raw.frequency, raw.damping) {
         (Some(t), None, None) => Ok(ActuatorDynamics::FirstOrder {
             time_constant: check.positive(&format!("{field}.time_constant"), t, "s")?,
@@ -329,8 +346,9 @@ pub(crate) fn actuator_from_raw(
         _ => Err(check.invalid_text(
             field,
             "neither a time_constant alone nor a frequency with a damping".into(),
-            "{\"time_constant\": s} (first order) or {\"frequency\": rad/s, \"damping\": ratio} \
-             (second order)",
+            "{\"time_constant\": s} (first order), {\"frequency\": rad/s, \"damping\": ratio} \
+             (second order) or {\"numerator\": [...], \"denominator\": [...]} (a transfer \
+             function)",
         )),
     }
 }
