@@ -88,7 +88,7 @@ fn a_first_order_transfer_function_is_the_time_constant_actuator() {
     within(
         "frequency",
         (fa.frequency / fb.frequency - 1.0).abs(),
-        SAME_RTOL,
+        FREQ_RTOL,
     );
 }
 
