@@ -388,7 +388,49 @@ def check_sensor_filters(bin_dir, out_dir):
           "with python-control")
 
 
+# Transfer-function actuators (issue 30): the flap actuator of conner_flap_ase replaced by a
+# third-order TF (DC gain 2, as given). In the exported plant, flap_command -> flap_position is
+# the actuator alone (its position does not depend on the structure), so python-control's
+# ct.tf of the same coefficients must give its frequency response, and its poles (ct.poles,
+# and the eigenvalues of ct.tf2ss's realization) must be among the plant's. Tolerances: the
+# response, two evaluations of the same rational function, measured 1.8e-16; the poles,
+# eigenvalues of different realizations (LAPACK on the whole plant), measured 3.2e-15 of |p|.
+TF_NUM, TF_DEN = [3.0, 2.0e4], [1.0e-2, 3.0, 1.5e3, 1.0e4]
+TF_RESPONSE_RTOL = 2e-15
+TF_POLE_RTOL = 3e-14
+
+
+def check_transfer_actuator(bin_dir, out_dir):
+    out = Path(out_dir) / "transfer"
+    out.mkdir(parents=True, exist_ok=True)
+    model = json.loads(Path(MODEL).read_text())
+    model["section"]["flap"]["actuator"] = {"numerator": TF_NUM, "denominator": TF_DEN}
+    path = out / "tf_actuator.json"
+    path.write_text(json.dumps(model))
+    npz = out / "plant.npz"
+    run(bin_dir, "export", "--model", str(path), "--speed", "20", "--format", "npz",
+        "--out", str(npz))
+    z = np.load(npz)
+    plant = ct.ss(z["plant_A"], z["plant_B"], z["plant_C"], z["plant_D"])
+    inputs = [str(s) for s in z["plant_input_names"]]
+    outputs = [str(s) for s in z["plant_output_names"]]
+    g = plant[outputs.index("flap_position"), inputs.index("flap_command")]
+    tf = ct.tf(TF_NUM, TF_DEN)
+    worst = 0.0
+    for w in [0.0, 1.0, 10.0, 70.0, 400.0, 3000.0]:
+        ours, theirs = complex(g(1j * w)), complex(tf(1j * w))
+        worst = max(worst, abs(ours - theirs) / abs(theirs))
+    print(f"TF actuator: exported response vs ct.tf, worst {worst:.2e}")
+    assert worst < TF_RESPONSE_RTOL, worst
+    plant_poles = ct.poles(plant)
+    for p in list(ct.poles(tf)) + list(np.linalg.eigvals(ct.tf2ss(tf).A)):
+        d = abs(plant_poles - p).min()
+        assert d < TF_POLE_RTOL * abs(p), (p, d)
+    print("TF actuator: the exported plant has the transfer function's response and poles")
+
+
 if __name__ == "__main__":
     main(sys.argv[1], sys.argv[2])
     check_sensor_filters(sys.argv[1], sys.argv[2])
+    check_transfer_actuator(sys.argv[1], sys.argv[2])
     check_control_columns(sys.argv[1], sys.argv[2])
