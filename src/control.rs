@@ -269,7 +269,7 @@ pub enum ActuatorDynamics {
 }
 
 /// Largest order (degree of the denominator) of a transfer-function actuator.
-pub const MAX_TRANSFER_ORDER: usize = 8;
+pub const MAX_TRANSFER_ORDER: usize = 4;
 
 /// Why a transfer function was refused: the field (`numerator` or `denominator`), what it was,
 /// what was expected.

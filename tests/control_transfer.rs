@@ -146,6 +146,10 @@ fn bad_transfer_functions_are_refused_with_the_field() {
             format!("{f}.numerator"),
         ),
         (
+            r#"{"numerator": [1], "denominator": [1, 1, 1, 1, 1, 1]}"#,
+            format!("{f}.denominator"),
+        ),
+        (
             r#"{"numerator": [1], "denominator": [2]}"#,
             format!("{f}.denominator"),
         ),
