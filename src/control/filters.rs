@@ -97,7 +97,7 @@ pub(crate) fn parse_filters(
 /// (the filters in the order of the inputs they filter); inputs and outputs the controller's. With
 /// `ż = (y − z)/τ`: `A = [[A_F, 0], [B_K C_F, A_K]]`, `B = [[B_F], [B_K D_F]]`,
 /// `C = [D_K C_F, C_K]`, `D = D_K D_F`. Every filter must name an input (see
-/// [`parse_filters`]); none leaves the controller unchanged.
+/// [`Lti::from_json`], which checks it); none leaves the controller unchanged.
 pub fn with_input_filters(controller: &Lti, filters: &[SensorFilter]) -> Lti {
     if filters.is_empty() {
         return controller.clone();
