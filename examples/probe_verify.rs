@@ -1,5 +1,5 @@
-//! Where the verification of a model's linear model spends its time: the p-k sweep over the
-//! model's speeds, the first-order p-k roots of its lightly damped modes, the whole verified fit
+//! Where the verification of a model's linear model spends its time: the p-k sweep over
+//! [`fluttersim::case::VERIFY_SPEEDS`] of the model's speeds, the first-order p-k roots of its lightly damped modes, the whole verified fit
 //! ([`fluttersim::case::Case::fit`]) and the bare fit, each averaged over `N` runs:
 //!
 //! ```sh
@@ -17,22 +17,33 @@ fn main() -> anyhow::Result<()> {
     let n: u32 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let model = fluttersim::Model::from_path(&path)?;
     let system = model.system().without_hysteretic_damping();
-    let speeds = model.case()?.speeds().to_vec();
+    let all = model.case()?.speeds().to_vec();
+    // The verification's p-k sweep: VERIFY_SPEEDS of the case's speeds, evenly picked.
+    let count = fluttersim::case::VERIFY_SPEEDS.min(all.len());
+    let last = all.len() - 1;
+    let speeds: Vec<f64> = (0..count)
+        .map(|i| all[i * last / (count - 1).max(1)])
+        .collect();
     let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3 / f64::from(n);
 
     let t = std::time::Instant::now();
-    let mut pk = pk_sweep(&system, &speeds)?;
-    for _ in 1..n {
-        pk = pk_sweep(&system, &speeds)?;
+    for _ in 0..n {
+        std::hint::black_box(pk_sweep(&system, &speeds)?);
     }
     println!("p-k sweep, {} speeds: {:.3} ms", speeds.len(), ms(t));
 
     let first = PkProblem::with_form(&system, PkForm::FirstOrder)?;
-    let light: Vec<_> = pk
+    // The damping check's roots (at every speed, as the verification compares them).
+    let pk_all = pk_sweep(&system, &all)?;
+    let light: Vec<_> = pk_all
         .speeds
         .iter()
-        .zip(&pk.roots)
-        .flat_map(|(u, row)| row.iter().zip(&pk.mode_names).map(move |(r, m)| (*u, r, m)))
+        .zip(&pk_all.roots)
+        .flat_map(|(u, row)| {
+            row.iter()
+                .zip(&pk_all.mode_names)
+                .map(move |(r, m)| (*u, r, m))
+        })
         .filter(|(_, r, _)| r.p.im > 0.0 && r.damping().abs() < 1.5 * LIGHT_DAMPING)
         .collect();
     let t = std::time::Instant::now();

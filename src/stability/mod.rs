@@ -95,7 +95,6 @@ pub(crate) enum Refined {
 /// `root(U)` (the mode's root continued to U, and its reduced frequency) to [`CROSSING_RTOL`],
 /// then judged: static below [`STATIC_FRACTION`]` · omega_ref`, a jump between roots where Re λ
 /// is not zero to [`CROSSING_RESIDUAL`]. `method` names the sweep in the warning.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn refine_crossing<E>(
     method: &str,
     mode: &str,
