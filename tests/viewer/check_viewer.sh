@@ -114,17 +114,42 @@ while read -r case log layout; do
 done <<< "$CASES"
 wait
 
+judge() {
+  local case=$1 log=$2 layout=$3
+  if [ "$case" = broken ]; then
+    "$PYTHON" tests/viewer/analyse.py check impulse "$layout" "$L/$log.mcap" "$OUT/$case" \
+      --expect=path,no-data,title,static
+  else
+    "$PYTHON" tests/viewer/analyse.py check "$case" "$layout" "$L/$log.mcap" "$OUT/$case"
+  fi
+}
 echo "== what the viewer showed ($(elapsed))"
 failed=""
 while read -r case log layout; do
-  if [ "$case" = broken ]; then
-    "$PYTHON" tests/viewer/analyse.py check impulse "$layout" "$L/$log.mcap" "$OUT/$case" \
-      --expect=path,no-data,title,static || failed="$failed $case"
-  else
-    "$PYTHON" tests/viewer/analyse.py check "$case" "$layout" "$L/$log.mcap" "$OUT/$case" \
-      || failed="$failed $case"
-  fi
+  judge "$case" "$log" "$layout" || failed="$failed $case"
 done <<< "$CASES"
+
+# A case that failed is viewed once more, alone and with a longer settle. Under load (CI's two
+# cores, four Chromiums at a time, each view 2-4x slower than alone) the viewer has once been
+# screenshotted with one Plot panel still empty while its neighbours were drawn (flap, t = 0.2,
+# 0 % of columns; the same log passed alone and four at a time on this machine, 6 runs). A real
+# defect (a wrong path, no data in the log, a missing title) fails both views; the first
+# verdict stays in the output above, and the second decides.
+if [ -n "$failed" ]; then
+  retry=$failed
+  failed=""
+  for case in $retry; do
+    read -r _ log layout <<< "$(grep "^$case " <<< "$CASES")"
+    echo "== $case again, alone, settle $(( SETTLE * 3 )) s (its first view failed)"
+    rm -rf "${OUT:?}/$case"
+    SETTLE=$(( SETTLE * 3 )) run_case "$case" "$log" "$layout"
+    if judge "$case" "$log" "$layout"; then
+      echo "  $case: passed when viewed alone (first view failed: see above)"
+    else
+      failed="$failed $case"
+    fi
+  done
+fi
 
 [ "$rate_ok" = 1 ] || failed="$failed rate-self-test"
 
