@@ -27,7 +27,6 @@ use crate::sim::{
     simulate, Excitation, Gust, Integrator, PeakTracker, Recorder, Sample, SimSettings, StopReason,
     Tee, AMPLITUDE_CAP_FACTOR,
 };
-use crate::stability::sweep::statespace_sweep;
 use crate::statespace::{Hysteretic, StateSpace};
 use crate::system::{AeroelasticSystem, Visual, WingVisual};
 use crate::turbulence::filter::GustFilter;
@@ -184,14 +183,7 @@ pub const MEASURE_PERIODS: f64 = 4.0;
 pub const MEASURE_TIME_CONSTANTS: f64 = 10.0;
 
 /// A structural mode's eigenvalue at the job's speed.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CriticalMode {
-    pub name: String,
-    pub re: f64,
-    pub im: f64,
-    pub frequency: f64,
-    pub damping: f64,
-}
+pub use crate::stability::sweep::CriticalMode;
 
 /// A finished job.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -464,38 +456,32 @@ impl Moments {
     }
 }
 
-/// Eigenvalues of the structural modes at `speed`, tracked from low speed (named).
+/// Eigenvalues of the structural modes at `speed`, tracked from low speed (named):
+/// [`crate::stability::sweep::modes_at`]. [`LinearModel::modes_at`] keeps them for its
+/// realization, so that a binary that asks for them (the default timing) and the job that
+/// follows compute them once.
 pub fn modes_at(
     system: &AeroelasticSystem,
     realization: &Realization,
     speed: f64,
 ) -> Result<Vec<CriticalMode>, JobError> {
-    const LADDER: usize = 40;
-    if !(speed.is_finite() && speed > 0.0) {
-        return Err(JobError::InvalidSetting {
-            field: "speed".into(),
-            value: format!("{speed:?}"),
-            expected: "a finite airspeed > 0 (model units)".into(),
-        });
+    check_speed(speed)?;
+    Ok(crate::stability::sweep::modes_at(
+        system,
+        realization,
+        speed,
+    )?)
+}
+
+fn check_speed(speed: f64) -> Result<(), JobError> {
+    if speed.is_finite() && speed > 0.0 {
+        return Ok(());
     }
-    let speeds: Vec<f64> = (1..=LADDER)
-        .map(|i| speed * i as f64 / LADDER as f64)
-        .collect();
-    let sweep = statespace_sweep(system, realization, &speeds, &mut |_, _| {})?;
-    Ok(sweep
-        .modes
-        .iter()
-        .filter_map(|m| {
-            let p = m.points.last()?;
-            Some(CriticalMode {
-                name: m.name.clone(),
-                re: p.eigenvalue.re,
-                im: p.eigenvalue.im,
-                frequency: p.frequency(),
-                damping: p.damping(),
-            })
-        })
-        .collect())
+    Err(JobError::InvalidSetting {
+        field: "speed".into(),
+        value: format!("{speed:?}"),
+        expected: "a finite airspeed > 0 (model units)".into(),
+    })
 }
 
 /// Default duration and step from the modes at the speed: 5 s at 1 kHz, the duration
@@ -1162,7 +1148,8 @@ fn linear_model(
 ) -> Result<Linear, JobError> {
     let system = model.system();
     let fit = fitted.fit.clone();
-    let modes = modes_at(system, &fit.realization, settings.speed)?;
+    check_speed(settings.speed)?;
+    let modes = fitted.modes_at(system, settings.speed)?;
     let critical = modes
         .iter()
         .max_by(|a, b| a.re.total_cmp(&b.re))

@@ -389,3 +389,24 @@ fn the_damping_check_refines_a_fit_whose_flutter_point_is_right() {
     assert_eq!(refined.status, AGREES, "{:?}", refined.attempts);
     assert!(refined.chosen > 0);
 }
+
+/// `LinearModel::modes_at` keeps the modes of its realization at a speed (simulate asks twice):
+/// the kept answer is `job::modes_at`'s exactly, a second speed is computed afresh, and a
+/// model whose realization was replaced does not get the old one's modes.
+#[test]
+fn the_kept_modes_are_the_ladders_and_follow_the_realization() {
+    let m = model("goland");
+    let mut fitted = m.case().unwrap().fit(false).unwrap();
+    let direct = job::modes_at(m.system(), &fitted.fit.realization, 130.0).unwrap();
+    assert_eq!(fitted.modes_at(m.system(), 130.0).unwrap(), direct);
+    assert_eq!(fitted.modes_at(m.system(), 130.0).unwrap(), direct);
+    let other = job::modes_at(m.system(), &fitted.fit.realization, 90.0).unwrap();
+    assert_eq!(fitted.modes_at(m.system(), 90.0).unwrap(), other);
+    assert_ne!(other, direct);
+    // Another model's fit in this one's place (the same structure, a 6-lag realization).
+    let six = with_rfa("models/goland.json", serde_json::json!({"lags": 6}));
+    fitted.fit = six.case().unwrap().fit(false).unwrap().fit;
+    let replaced = job::modes_at(m.system(), &fitted.fit.realization, 130.0).unwrap();
+    assert_eq!(fitted.modes_at(m.system(), 130.0).unwrap(), replaced);
+    assert_ne!(replaced, direct);
+}

@@ -581,7 +581,7 @@ fn job_settings(
     let (duration_s, dt_s) = match (args.duration, args.dt) {
         (Some(d), Some(t)) => (d, t),
         (d, t) => {
-            let modes = job::modes_at(model.system(), &fitted.fit.realization, speed)?;
+            let modes = fitted.modes_at(model.system(), speed)?;
             let (dd, dt) = job::default_timing(&modes);
             (d.unwrap_or(dd), t.unwrap_or(dt))
         }

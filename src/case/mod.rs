@@ -33,6 +33,8 @@
 //! wind-off mode at its own frequency ([`Hysteretic::Modal`], Nastran's KDAMP = 1), so that
 //! what is simulated, swept and exported is the same matrix.
 
+use std::sync::OnceLock;
+
 use num_complex::Complex64;
 use serde::Serialize;
 
@@ -43,6 +45,7 @@ use crate::rfa::{Fit, Realization};
 use crate::stability::continuation::{continue_root, continue_roots, TParts};
 use crate::stability::damping_ratio;
 use crate::stability::pk::{pk_sweep, PkForm, PkProblem, PkSweep};
+use crate::stability::sweep::{modes_at, CriticalMode};
 use crate::statespace::{Hysteretic, StateSpace};
 use crate::system::AeroelasticSystem;
 use spec::{fit_error_warning, RfaSpec, FIT_ERROR_WARNING};
@@ -218,9 +221,36 @@ pub struct LinearModel {
     /// The spec of the fit used (the case's, or its refinement).
     pub spec: RfaSpec,
     pub trust: Trust,
+    /// The last [`Self::modes_at`]: its speed (bits), the realization it was computed for
+    /// and the modes.
+    modes: OnceLock<(u64, Realization, Vec<CriticalMode>)>,
 }
 
 impl LinearModel {
+    /// The structural modes at `speed` with this model's realization on `system` (the system it
+    /// was fitted for): [`crate::stability::sweep::modes_at`], a
+    /// [`MODES_LADDER`](crate::stability::sweep::MODES_LADDER)-speed
+    /// state-space sweep, kept for the first speed asked and returned again for it while the
+    /// realization is the same (`simulate` wants them for its default timing and again in the
+    /// job; on a 300-state wing the ladder is most of the run's set-up).
+    pub fn modes_at(
+        &self,
+        system: &AeroelasticSystem,
+        speed: f64,
+    ) -> Result<Vec<CriticalMode>, StabilityError> {
+        if let Some((bits, realization, modes)) = self.modes.get() {
+            if *bits == speed.to_bits() && *realization == self.fit.realization {
+                return Ok(modes.clone());
+            }
+        }
+        let modes = modes_at(system, &self.fit.realization, speed)?;
+        // Kept only the first time (a second speed is computed afresh each time it is asked).
+        let _ = self
+            .modes
+            .set((speed.to_bits(), self.fit.realization.clone(), modes.clone()));
+        Ok(modes)
+    }
+
     /// The time-domain damping policy (module doc).
     pub fn hysteretic(system: &AeroelasticSystem) -> Hysteretic {
         if system.structure().has_hysteretic_damping() {
@@ -297,6 +327,7 @@ impl<'a> Case<'a> {
             gust_fit,
             spec,
             trust,
+            modes: OnceLock::new(),
         })
     }
 

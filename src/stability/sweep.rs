@@ -631,6 +631,55 @@ impl<'a> Tracker<'a> {
     }
 }
 
+/// A structural mode's eigenvalue at one speed, named: what [`modes_at`] returns.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CriticalMode {
+    pub name: String,
+    pub re: f64,
+    pub im: f64,
+    /// `|Im λ|` (rad/s).
+    pub frequency: f64,
+    /// `ζ = −Re λ/|λ|`.
+    pub damping: f64,
+}
+
+/// Speeds of the ladder [`modes_at`] tracks the structural roots along: U/40, 2U/40, ..., U.
+pub const MODES_LADDER: usize = 40;
+
+/// The structural modes' eigenvalues at `speed` (finite, > 0), named, tracked from low speed
+/// along [`MODES_LADDER`] speeds of a [`statespace_sweep`].
+pub fn modes_at(
+    system: &AeroelasticSystem,
+    realization: &Realization,
+    speed: f64,
+) -> Result<Vec<CriticalMode>, StabilityError> {
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(StabilityError::InvalidSetting {
+            field: "speed".into(),
+            value: format!("{speed:?}"),
+            expected: "a finite airspeed > 0 (model units)".into(),
+        });
+    }
+    let speeds: Vec<f64> = (1..=MODES_LADDER)
+        .map(|i| speed * i as f64 / MODES_LADDER as f64)
+        .collect();
+    let sweep = statespace_sweep(system, realization, &speeds, &mut |_, _| {})?;
+    Ok(sweep
+        .modes
+        .iter()
+        .filter_map(|m| {
+            let p = m.points.last()?;
+            Some(CriticalMode {
+                name: m.name.clone(),
+                re: p.eigenvalue.re,
+                im: p.eigenvalue.im,
+                frequency: p.frequency(),
+                damping: p.damping(),
+            })
+        })
+        .collect())
+}
+
 /// Eigenvalues of the RFA state-space model of `system` with `realization` over `speeds`
 /// (ascending, positive), tracked, with flutter and divergence points. `progress(i, n)` is
 /// called after each requested speed.
