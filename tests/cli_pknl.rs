@@ -265,6 +265,162 @@ fn matched_points_write_vg_plot_and_f06() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The largest difference between two flutter eigenvectors of `--json` (components re, im).
+fn eigenvector_gap(a: &Value, b: &Value) -> f64 {
+    let (a, b) = (
+        a["components"].as_array().unwrap(),
+        b["components"].as_array().unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| {
+            ["re", "im"].map(|key| (x[key].as_f64().unwrap() - y[key].as_f64().unwrap()).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Matched points give the flutter eigenvector of each crossing, in the JSON, the CSV, the text
+/// and the F06, as a sweep does: PKNL triplets at one density and Mach number that bracket the
+/// flutter speed give the constant-density sweep's vector, and so does `--mach` with
+/// `--altitudes` at its matched flutter point (the sweep at that altitude's density).
+#[test]
+fn matched_points_give_the_sweeps_flutter_eigenvector() {
+    // The PKNL crossing (bisected to 1e-12 of the segment) against the sweep's (refined to
+    // CROSSING_RTOL) at the same density, largest component 1: the vectors of two points
+    // 2.5e-14 apart in speed; measured 1.8e-14 (2026-12-24).
+    const PKNL_ATOL: f64 = 2e-13;
+    // The matched flutter point (the sweep at the bisected altitude's density) against a sweep
+    // at that density on another speed grid, both crossings refined to CROSSING_RTOL: measured
+    // 2.0e-15.
+    const MATCHED_ATOL: f64 = 2e-14;
+    let dir = tmpdir("eigenvectors");
+    let deck = deck_model(&dir, PKNL_CARDS);
+    let deck_path = write(&dir, "deck.json", &deck);
+    let hand_path = write(&dir, "hand.json", &hand_model(&deck));
+    let (f06, csv) = (dir.join("m.f06"), dir.join("ev.csv"));
+    let a = json_of(&[
+        "--model",
+        &deck_path,
+        "--method",
+        "pk",
+        "--f06",
+        &f06.to_string_lossy(),
+        "--eigenvectors",
+        &csv.to_string_lossy(),
+        "--json",
+    ]);
+    let crossings = a["flutter"].as_array().unwrap();
+    let vectors = a["flutter_eigenvectors"].as_array().unwrap();
+    assert!(!crossings.is_empty());
+    assert_eq!(vectors.len(), crossings.len(), "one vector per crossing");
+    let i = crossings
+        .iter()
+        .position(|c| c["between"] == json!([3, 4]))
+        .expect("a crossing between points 3 and 4");
+    assert_eq!(vectors[i]["point"]["speed"], crossings[i]["velocity"]);
+    let pk = json_of(&[
+        "--model", &hand_path, "--method", "pk", "--speeds", "20:26:1", "--json",
+    ]);
+    let gap = eigenvector_gap(&vectors[i], &pk["flutter_eigenvectors"][0]);
+    common::within("PKNL eigenvector vs the sweep's", gap, PKNL_ATOL);
+    // A bisected crossing is a root of the flutter matrix: its vector a null vector (measured
+    // residual 1e-15). One interpolated linearly between two Mach numbers is not: its vector,
+    // from the nearer point's records, says how far from singular the matrix is there.
+    for (c, v) in crossings.iter().zip(vectors) {
+        let residual = v["residual"].as_f64().unwrap();
+        match c["refined"].as_str().unwrap() {
+            "bisection" => assert!(residual < 1e-12, "{v}"),
+            _ => assert!(residual > 1e-6, "{v}"),
+        }
+    }
+    // The F06: a page per vector after the PKNL tables, each with its crossing's Mach number.
+    let text = std::fs::read_to_string(&f06).unwrap();
+    assert_eq!(
+        text.matches("EIGENVECTOR FROM THE PK METHOD").count(),
+        vectors.len()
+    );
+    assert!(text.find("METHOD = PKNL").unwrap() < text.find("EIGENVECTOR FROM").unwrap());
+    // (A crossing between two Mach numbers: the Mach number of the records its vector used.)
+    let points = a["points"].as_array().unwrap();
+    for (c, line) in crossings.iter().zip(
+        text.lines()
+            .filter(|l| l.trim_start().starts_with("POINT =") && l.contains("VELOCITY =")),
+    ) {
+        let mach =
+            |i: usize| points[c["between"][i].as_u64().unwrap() as usize - 1]["mach"].clone();
+        let machs = match c["refined"].as_str().unwrap() {
+            "bisection" => vec![c["mach"].clone()],
+            _ => vec![mach(0), mach(1)],
+        };
+        assert!(
+            machs
+                .iter()
+                .any(|m| line.contains(&format!("MACH NUMBER = {:.4}", m.as_f64().unwrap()))),
+            "{line}"
+        );
+    }
+    // The CSV: a row per (crossing, component).
+    let csv = std::fs::read_to_string(&csv).unwrap();
+    let components: usize = vectors
+        .iter()
+        .map(|v| v["components"].as_array().unwrap().len())
+        .sum();
+    assert_eq!(csv.lines().count(), 1 + components);
+    // The text report lists them.
+    let out = flutter(&["--model", &deck_path, "--method", "pk"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("flutter eigenvectors"));
+
+    // ISA matched points: the eigenvector at the matched flutter point is that of the sweep at
+    // its altitude's density.
+    let f06 = dir.join("isa.f06");
+    let isa = json_of(&[
+        "--model",
+        "models/wind_tunnel_wing.json",
+        "--mach",
+        "0.075",
+        "--altitudes",
+        "0:6000:250",
+        "--method",
+        "pk",
+        "--f06",
+        &f06.to_string_lossy(),
+        "--json",
+    ]);
+    let matched = &isa["matched_flutter"];
+    let e = &isa["flutter_eigenvectors"].as_array().unwrap()[0];
+    assert_eq!(e["point"]["mode"], matched["mode"]);
+    let rho = matched["density"].as_f64().unwrap();
+    let tas = matched["speed_forms"]["tas"].as_f64().unwrap();
+    let sweep = json_of(&[
+        "--model",
+        "models/wind_tunnel_wing.json",
+        "--method",
+        "pk",
+        "--density",
+        &rho.to_string(),
+        "--speeds",
+        &format!("{}:{}:0.5", (tas - 2.0).floor(), (tas + 2.0).ceil()),
+        "--json",
+    ]);
+    let want = sweep["flutter_eigenvectors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["point"]["mode"] == matched["mode"])
+        .expect("the sweep at the matched density flutters in that mode");
+    let gap = eigenvector_gap(e, want);
+    common::within(
+        "matched-point eigenvector vs the sweep's",
+        gap,
+        MATCHED_ATOL,
+    );
+    let text = std::fs::read_to_string(&f06).unwrap();
+    assert_eq!(text.matches("EIGENVECTOR FROM THE PK METHOD").count(), 1);
+    assert!(text.contains("MACH NUMBER = 0.0750"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Every option or point that does not fit is refused with a message saying why.
 #[test]
 fn matched_points_refuse_what_does_not_apply() {

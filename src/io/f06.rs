@@ -233,8 +233,24 @@ pub fn flutter_eigenvectors(
     points: &[String],
     condition: &F06Condition,
 ) -> String {
+    flutter_eigenvectors_each(vectors, points, &vec![*condition; vectors.len()])
+}
+
+/// [`flutter_eigenvectors`] with a flight condition per vector (`conditions[n]` for
+/// `vectors[n]`: matched points, PKNL, whose crossings each have their own Mach number and
+/// density). A vector without a condition is printed with Mach 0 and density ratio 1.
+pub fn flutter_eigenvectors_each(
+    vectors: &[FlutterEigenvector],
+    points: &[String],
+    conditions: &[F06Condition],
+) -> String {
     let mut s = String::new();
     for (n, e) in vectors.iter().enumerate() {
+        let condition = conditions.get(n).copied().unwrap_or(F06Condition {
+            semichord: 0.0,
+            mach: 0.0,
+            density_ratio: 1.0,
+        });
         let point = points
             .iter()
             .position(|m| *m == e.point.mode)

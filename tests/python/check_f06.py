@@ -13,7 +13,8 @@ Matched points (Nastran's PKNL layout, with DENSITY and MACH NO. columns): `flut
 --altitudes ...` writes one row per altitude; pyNastran reads it as PKNL, its density and
 velocity columns are ours, its EAS (TAS·sqrt(rho/rho_SL)) and altitude (from the density, its
 own standard atmosphere) are ISA's, the altitude where g crosses zero is our matched flutter
-altitude, and `plot_vg_vf` draws with plot_type 'tas', 'eas' and 'alt'.
+altitude, and `plot_vg_vf` draws with plot_type 'tas', 'eas' and 'alt'; the eigenvector page
+of the matched flutter point carries the JSON's vector.
 
 Flutter eigenvectors: the F06 has an "EIGENVECTOR FROM THE PK METHOD" page per crossing after
 the summary tables; pyNastran reads the tables with them present (it has no reader for the
@@ -96,6 +97,8 @@ def check_matched(bin_dir, work):
         response.plot_vg_vf(plot_type=plot_type, show=False, png_filename=str(png))
         assert png.stat().st_size > 0
     print("matched points: pyNastran's plot_vg_vf draws plot_type 'tas', 'eas' and 'alt'")
+    # The matched flutter point's eigenvector page, read above by pyNastran with it present.
+    check_eigenvector_pages("matched points", f06, ours["flutter_eigenvectors"])
 
 
 def main(bin_dir, work):

@@ -8,6 +8,10 @@ use serde_json::json;
 
 use fluttersim::case::LinearModel;
 use fluttersim::flight::{Air, SpeedKind};
+use fluttersim::io::f06::F06Condition;
+use fluttersim::stability::eigenvector::{
+    flutter_eigenvectors, statespace_flutter_eigenvectors, FlutterEigenvector,
+};
 use fluttersim::stability::pk::{pk_sweep_with, PkForm};
 use fluttersim::stability::sweep::statespace_sweep;
 use fluttersim::stability::{FlutterPoint, ModeTable};
@@ -201,12 +205,36 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
             ..f.clone()
         })
         .collect();
-    let written = super::pknl::write_outputs(args, model, &triplets, &table, &flutter);
+    let eigenvectors = match &crossing {
+        Some((p, f)) => matched_eigenvectors(&m, p, f)?,
+        None => Vec::new(),
+    };
+    let conditions = vec![
+        F06Condition {
+            semichord: model.system().semichord(),
+            mach,
+            density_ratio: crossing.as_ref().map_or(1.0, |(p, _)| p.density
+                / super::pknl::reference_density(model)),
+        };
+        eigenvectors.len()
+    ];
+    let written = super::pknl::write_outputs(
+        args,
+        model,
+        &triplets,
+        &table,
+        &flutter,
+        &eigenvectors,
+        &conditions,
+    );
     let text = if args.json {
-        serde_json::to_string_pretty(&json_report(&m, &points, crossing.as_ref(), &warnings))?
-            + "\n"
+        let mut report = json_report(&m, &points, crossing.as_ref(), &warnings);
+        report["flutter_eigenvectors"] = json!(eigenvectors);
+        serde_json::to_string_pretty(&report)? + "\n"
     } else {
-        text_report(&m, &points, crossing.as_ref())?
+        let mut text = text_report(&m, &points, crossing.as_ref())?;
+        super::eigenvector_lines(&mut text, &eigenvectors)?;
+        text
     };
     fluttersim::cli::emit(&text)?;
     written
@@ -410,6 +438,25 @@ fn matched_flutter(m: &Matched, points: &[Point]) -> anyhow::Result<Option<(Poin
         anyhow!("the matched flutter point at h = {end} lost its flutter on a repeated sweep")
     })?;
     Ok(Some((p, f)))
+}
+
+/// The flutter eigenvector at the matched flutter point: that of the constant-density sweep's
+/// crossing at the matched altitude (its density, speed and frequency), from the flutter matrix
+/// (p-k) or the state space's own `T(iω)` (state space), as a constant-density sweep gives it.
+fn matched_eigenvectors(
+    m: &Matched,
+    p: &Point,
+    f: &FlutterPoint,
+) -> anyhow::Result<Vec<FlutterEigenvector>> {
+    let system = m.model.system().with_density(p.density)?;
+    let point = std::slice::from_ref(f);
+    let found = match (m.method, &m.fit) {
+        (Method::Statespace, Some(fitted)) => {
+            statespace_flutter_eigenvectors(&system, &fitted.fit.realization, point)
+        }
+        _ => flutter_eigenvectors(&system, point),
+    };
+    found.context("the flutter eigenvector at the matched flutter point")
 }
 
 /// Most matched points a `--altitudes` range may give.

@@ -11,7 +11,10 @@ use num_complex::Complex64;
 use serde::Serialize;
 use serde_json::json;
 
-use fluttersim::io::f06::{flutter_summary_matched, MatchedCondition};
+use fluttersim::io::f06::{
+    flutter_eigenvectors_each, flutter_summary_matched, F06Condition, MatchedCondition,
+};
+use fluttersim::stability::eigenvector::{self, flutter_eigenvectors, FlutterEigenvector};
 use fluttersim::stability::pk::{pk_sweep_with, PkForm};
 use fluttersim::stability::{FlutterPoint, ModeTable};
 use fluttersim::{log, plot, Model};
@@ -384,7 +387,17 @@ pub(crate) fn run(
             onset: Some(c.onset),
         })
         .collect();
-    let written = write_outputs(args, model, &points, &table, &flutter);
+    let (eigenvectors, conditions) =
+        crossing_eigenvectors(&mut solver, &points, &crossings, &flutter)?;
+    let written = write_outputs(
+        args,
+        model,
+        &points,
+        &table,
+        &flutter,
+        &eigenvectors,
+        &conditions,
+    );
     let text = if args.json {
         let rows: Vec<serde_json::Value> = points
             .iter()
@@ -408,13 +421,62 @@ pub(crate) fn run(
             "matched_points": source,
             "points": rows,
             "flutter": crossings,
+            "flutter_eigenvectors": eigenvectors,
             "warnings": warnings,
         }))? + "\n"
     } else {
-        text_report(model, &source, &points, &table, &crossings)?
+        text_report(model, &source, &points, &table, &crossings, &eigenvectors)?
     };
     fluttersim::cli::emit(&text)?;
     written
+}
+
+/// The flutter eigenvector of every oscillatory crossing, with the flight condition its F06 page
+/// prints: the null vector of the flutter matrix at the crossing's density, velocity and
+/// frequency with the QHH records of its Mach number (a crossing refined linearly between two
+/// Mach numbers: those of the nearer point, and the residual says how far from singular the
+/// matrix is there).
+fn crossing_eigenvectors(
+    solver: &mut Solver,
+    points: &[Triplet],
+    crossings: &[Crossing],
+    flutter: &[FlutterPoint],
+) -> anyhow::Result<(Vec<FlutterEigenvector>, Vec<F06Condition>)> {
+    let mut vectors = Vec::new();
+    let mut conditions = Vec::new();
+    for (c, f) in crossings.iter().zip(flutter) {
+        let (a, b) = (points[c.between[0] - 1], points[c.between[1] - 1]);
+        let mach = if (c.mach - a.mach).abs() <= (c.mach - b.mach).abs() {
+            a.mach
+        } else {
+            b.mach
+        };
+        let i = solver.model(mach)?;
+        let model = &solver.models[i].1;
+        let system = model.system().with_density(c.density)?;
+        let found = flutter_eigenvectors(&system, std::slice::from_ref(f)).with_context(|| {
+            format!(
+                "the flutter eigenvector of mode {} at V = {}",
+                c.mode, c.velocity
+            )
+        })?;
+        for v in found {
+            conditions.push(F06Condition {
+                semichord: system.semichord(),
+                mach,
+                density_ratio: c.density / reference_density(solver.base),
+            });
+            vectors.push(v);
+        }
+    }
+    Ok((vectors, conditions))
+}
+
+/// The density an F06's DENSITY RATIO refers to: the deck's RHOREF, else the model file's.
+pub(crate) fn reference_density(model: &Model) -> f64 {
+    model
+        .nastran()
+        .map_or(model.system().density(), |n| n.rhoref)
 }
 
 /// Sign changes of each mode's damping between consecutive points, refined by bisection on
@@ -491,6 +553,7 @@ fn text_report(
     points: &[Triplet],
     table: &ModeTable,
     crossings: &[Crossing],
+    eigenvectors: &[FlutterEigenvector],
 ) -> anyhow::Result<String> {
     let units = model.system().units();
     let mut t = String::new();
@@ -559,17 +622,21 @@ fn text_report(
             c.refined
         )?;
     }
+    super::eigenvector_lines(&mut t, eigenvectors)?;
     Ok(t)
 }
 
-/// --vg (the V-g CSV with each row's density and Mach number first), --plot and --f06 (the
-/// PKNL layout) of matched points (`table` has a row per point), all or none.
+/// --vg (the V-g CSV with each row's density and Mach number first), --plot, --f06 (the
+/// PKNL layout, then a page per flutter eigenvector, each with its condition) and
+/// --eigenvectors of matched points (`table` has a row per point), all or none.
 pub(crate) fn write_outputs(
     args: &Args,
     model: &Model,
     points: &[Triplet],
     table: &ModeTable,
     flutter: &[FlutterPoint],
+    eigenvectors: &[FlutterEigenvector],
+    conditions: &[F06Condition],
 ) -> anyhow::Result<()> {
     let system = model.system();
     let mut outputs = fluttersim::cli::Outputs::new();
@@ -615,20 +682,16 @@ pub(crate) fn write_outputs(
             machs: points.iter().map(|p| p.mach).collect(),
         };
         let tmp = outputs.stage(path)?;
-        log::write_atomically(
-            &tmp,
-            flutter_summary_matched(
-                table,
-                model.name(),
-                &format!(
-                    "p-k ({} form) at matched points",
-                    args.pk_form.form().name()
-                ),
-                &condition,
-            )
-            .as_bytes(),
-        )
-        .with_context(|| format!("writing the flutter summary {}", path.display()))?;
+        let computed_by = format!("{} at matched points", args.computed_by());
+        let text = flutter_summary_matched(table, model.name(), &computed_by, &condition)
+            + &flutter_eigenvectors_each(eigenvectors, &table.names, conditions);
+        log::write_atomically(&tmp, text.as_bytes())
+            .with_context(|| format!("writing the flutter summary {}", path.display()))?;
+    }
+    if let Some(path) = &args.eigenvectors {
+        let tmp = outputs.stage(path)?;
+        log::write_atomically(&tmp, eigenvector::to_csv(eigenvectors).as_bytes())
+            .with_context(|| format!("writing the flutter eigenvectors {}", path.display()))?;
     }
     outputs.commit()?;
     Ok(())
