@@ -7,7 +7,7 @@ classical p-k in NumPy on the same data.
     python3 benches/pk_numpy.py check WORK BIN_DIR         # fluttersim's p-k = NumPy's, root by root
 
 `benches/pk_numpy.sh` builds, checks and times both as whole commands. CI runs `build` and
-`check` on a small case (`--blocks 3`, 6 modes: tests/python/check_pk_bench.py).
+`check` on a small case (`--blocks 3`, 6 modes, about 3 s: .ci/run).
 
 The model
 ---------
@@ -33,7 +33,8 @@ milliseconds; fluttersim parses the OP4 text files, so the comparison does not f
 
 The NumPy p-k (the classical iteration, as a user would write it)
 ------------------------------------------------------------------
-For each speed, for each mode: start from the mode's root at the previous speed, then repeat:
+For each speed, for each mode: start from the mode's roots at the previous two speeds
+extrapolated linearly (as fluttersim does), then repeat:
 k = Im p b / U, Q(k) linearly interpolated between the knots (a knot Q(0) = Re Q(k1) added below
 the table, extrapolated from the last two knots above it, as fluttersim does), a full
 `numpy.linalg.eig` of the 2n x 2n first-order matrix
@@ -211,18 +212,29 @@ class Pk:
         return any(abs(a - b) <= MERGED_TOL * self.omega_max
                    for i, a in enumerate(row) for b in row[i + 1:])
 
-    def advance(self, u0, prev, u):
-        """The roots at u from those at u0; halved sub-steps while two modes meet on one root."""
-        row = self.row(u, prev)
+    def advance(self, history, u):
+        """The roots at u from the rows before it, `history` = [(speed, row), ...] (the last
+        one or two): each guess extrapolated linearly in speed from the last two rows, as
+        fluttersim does, which keeps approaching branches apart; halved sub-steps while two
+        modes meet on one root."""
+        def guesses(hist, u):
+            (ua, a), (ub, b) = (hist[-2], hist[-1]) if len(hist) > 1 else (hist[-1], hist[-1])
+            t = (u - ub) / (ub - ua) if ub > ua else 0.0
+            return [y + (y - x) * t for x, y in zip(a, b)]
+
+        row = self.row(u, guesses(history, u))
         halvings = 0
         while self.merged(row):
             halvings += 1
             if halvings > MAX_HALVINGS:
                 raise RuntimeError(f"two modes on one root at U = {u}")
             n = 1 << halvings
-            row = prev
+            hist = list(history[-2:])
+            u0 = hist[-1][0]
             for m in range(1, n + 1):
-                row = self.row(u0 + (u - u0) * m / n, row)
+                um = u0 + (u - u0) * m / n
+                row = self.row(um, guesses(hist, um))
+                hist = [hist[-1], (um, row)]
         return row
 
     def sweep(self, speeds):
@@ -233,12 +245,13 @@ class Pk:
         # nearest eigenvalue puts two modes on one root.
         low = self.b * w0[0] / LADDER_K
         ladder = [low * (speeds[0] / low) ** (i / LADDER_STEPS) for i in range(LADDER_STEPS)]
-        prev = self.row(ladder[0], [1j * w for w in w0])
-        for u0, u in zip(ladder, ladder[1:] + [speeds[0]]):
-            prev = self.advance(u0, prev, u)
-        rows, flutter = [prev], []
+        history = [(ladder[0], self.row(ladder[0], [1j * w for w in w0]))]
+        for u in ladder[1:] + [speeds[0]]:
+            history = [history[-1], (u, self.advance(history, u))]
+        rows, flutter = [history[-1][1]], []
         for u0, u in zip(speeds, speeds[1:]):
-            roots = self.advance(u0, rows[-1], u)
+            roots = self.advance(history, u)
+            history = [history[-1], (u, roots)]
             for j, (a, b) in enumerate(zip(rows[-1], roots)):
                 if (a.real < 0) != (b.real < 0):
                     uf, pf = self.crossing(u0, u, a, b)
@@ -272,13 +285,17 @@ def run_pk(work):
 # fluttersim's p-k roots against the NumPy p-k's, relative |dp|/|p| over all roots of all speeds:
 # both converge p to round-off in k (NumPy to P_RTOL, fluttersim to its own k tolerance), and the
 # 2n x 2n eig against fluttersim's n x n route differs by round-off of the conditioning.
-# Measured 2026-12-24: 1.1e-13 (30 modes), 4.6e-14 (6 modes).
-ROOT_RTOL = 1e-11
-# The two crossings, each refined to 1e-12 of the speed: measured 3.4e-13 (30 modes).
-FLUTTER_RTOL = 1e-10
+# Measured 2026-12-24: 1.0e-13 (30 modes), 8.6e-14 (6 modes).
+ROOT_RTOL = 1e-12
 # Nastran's g = 2 Re p / Im p at every root: absolute, since g passes through zero; measured
-# 1.0e-13.
-G_ATOL = 1e-11
+# 2.0e-13 (30 modes), 1.6e-13 (6 modes).
+G_ATOL = 2e-12
+# The first crossing, each refined to 1e-12 of the speed, speed and frequency: measured 9.0e-15
+# (30 modes), 7.4e-15 (6 modes).
+FLUTTER_RTOL = 1e-13
+# Every crossing against the plate's own flutter point, scaled: the congruence T^T (.) T in
+# floating point and the plate's separate sweep; measured 2.2e-13 (30 modes), 3.6e-13 (6).
+BLOCK_RTOL = 4e-12
 
 
 def check(work, bin_dir):
@@ -294,8 +311,8 @@ def check(work, bin_dir):
     pk, speeds, rows, flutter = run_pk(work)
     worst_p = worst_g = 0.0
     assert len(ours["sweep"]) == len(speeds)
-    for row, theirs in zip(ours["sweep"], rows):
-        assert abs(row["speed"] - theirs and row["speed"]) is not None
+    for row, u, theirs in zip(ours["sweep"], speeds, rows):
+        assert abs(row["speed"] - u) <= 1e-12 * u, (row["speed"], u)
         mine = [complex(m["re"], m["im"]) for m in row["modes"]]
         assert len(mine) == len(theirs), (len(mine), len(theirs))
         for p in theirs:
@@ -314,7 +331,33 @@ def check(work, bin_dir):
     print(f"flutter: fluttersim U = {f['speed']:.10f}, omega = {f['frequency']:.8f}; NumPy U = "
           f"{uf:.10f}, omega = {pf.imag:.8f}: {du:.1e}, {dw:.1e} (tolerance {FLUTTER_RTOL:.0e})")
     assert du <= FLUTTER_RTOL and dw <= FLUTTER_RTOL, onsets
+    check_blocks(work, bin_dir, onsets)
     return ours, f
+
+
+def check_blocks(work, bin_dir, onsets):
+    """The exact reference: every crossing of the mixed model is block b's, the plate's flutter
+    point scaled by STIFFNESS_RATIO**(b/2) in speed and frequency (the same k)."""
+    import subprocess
+
+    plate_model = json.loads(PLATE.read_text())
+    plate_model["aero"]["interpolation"] = "linear"
+    path = Path(work) / "plate_linear.json"
+    path.write_text(json.dumps(plate_model))
+    out = subprocess.run([str(Path(bin_dir) / "flutter"), "--model", str(path), "--method", "pk",
+                          "--speeds", "100:195:5", "--json", "--quiet"],
+                         capture_output=True, text=True, check=True)
+    f0 = json.loads(out.stdout)["flutter"][0]
+    worst = 0.0
+    for f in onsets:
+        b = round(2.0 * np.log(f["speed"] / f0["speed"]) / np.log(STIFFNESS_RATIO))
+        s = STIFFNESS_RATIO ** (b / 2.0)
+        worst = max(worst, abs(f["speed"] / (s * f0["speed"]) - 1),
+                    abs(f["frequency"] / (s * f0["frequency"]) - 1))
+    print(f"{len(onsets)} crossings = the plate's ({f0['speed']:.10f} m/s, {f0['frequency']:.8f} "
+          f"rad/s) scaled by {STIFFNESS_RATIO}^(b/2): within {worst:.1e} (tolerance "
+          f"{BLOCK_RTOL:.0e})")
+    assert worst <= BLOCK_RTOL
 
 
 def main():
