@@ -2,7 +2,7 @@
 """The 30-mode p-k benchmark of issue 28: a Nastran-like OP4 model, fluttersim's p-k against a
 classical p-k in NumPy on the same data.
 
-    python3 benches/pk_numpy.py build WORK [--blocks 15]   # write WORK/{struct,qhh}.op4, pk30.json, pk30.npz
+    python3 benches/pk_numpy.py build WORK [--blocks 15]   # write WORK/{struct,qhh}.op4, pkN.json, pk.npz
     python3 benches/pk_numpy.py pk WORK                    # the NumPy p-k alone (what is timed)
     python3 benches/pk_numpy.py check WORK BIN_DIR         # fluttersim's p-k = NumPy's, root by root
 
@@ -14,7 +14,7 @@ The model
 The doublet-lattice plate of tests/data/dlm_plate.json (DLR's PanelAero, Mach 0.5; a bending and
 a torsion mode; 15 k from 0.001 to 2, as an MKAERO1 card lists them) taken `--blocks` times, the
 stiffness of block b scaled by 1.2**b (so the wind-off frequencies of its two modes by 1.2**(b/2):
-with 15 blocks, 30 modes from 49 to 362 rad/s, bending and torsion branches interleaved), then
+with 15 blocks, 30 modes from 49 to 370 rad/s, bending and torsion branches interleaved), then
 seen in other coordinates: q = T x with T = I + 0.05 R (R seeded Gaussian / sqrt(n)), so
 
     MHH = T^T M T,  KHH = T^T K T,  QHH(k) = T^T Q(k) T      (all full, M and K positive definite)
@@ -28,7 +28,7 @@ its stiffness (by 1.2**(b/2)), so the first block flutters first (about 149.8 m/
 pyNastran writes MHH and KHH to struct.op4 and QHH as one complex record per k (one MKAERO1
 card, Mach 0.5), as a SOL 145 DMAP loop writes it; the model file points at them with linear
 interpolation in k (Nastran's default), the density 1.225 kg/m^3, the semichord 0.5 m and 20
-speeds, 100 to 195 m/s. The same matrices go to pk30.npz for the NumPy script (it reads them in
+speeds, 100 to 195 m/s. The same matrices go to pk.npz for the NumPy script (it reads them in
 milliseconds; fluttersim parses the OP4 text files, so the comparison does not favour us).
 
 The NumPy p-k (the classical iteration, as a user would write it)
