@@ -322,7 +322,7 @@ def check(work, bin_dir):
     print(f"every root within {worst_p:.1e} of NumPy's (tolerance {ROOT_RTOL:.0e}), Nastran's g "
           f"within {worst_g:.1e} (tolerance {G_ATOL:.0e})")
     assert worst_p <= ROOT_RTOL and worst_g <= G_ATOL
-    onsets = [f for f in ours["flutter"] if f.get("kind", "onset") != "restabilization"]
+    onsets = [f for f in ours["flutter"] if f.get("onset") is not False]
     assert flutter, "the NumPy p-k found no crossing"
     uf, pf, _ = flutter[0]
     f = ours["flutter"][0]
