@@ -39,6 +39,7 @@ pub mod adaptive;
 pub mod balance;
 pub mod exact;
 pub mod floquet;
+pub mod forcing;
 pub mod lco;
 
 use nalgebra::{DMatrix, DVector};
@@ -410,6 +411,9 @@ pub struct Feedback {
     pub c: DVector<f64>,
     pub b: DVector<f64>,
     pub d: DVector<f64>,
+    /// The input combination u the force goes through (`b = B u`, `d = D u`), one entry per
+    /// input of the state space it was resolved against.
+    pub inputs: DVector<f64>,
     pub nonlinearity: Nonlinearity,
 }
 
@@ -454,18 +458,56 @@ impl Feedback {
                 ),
             ));
         }
-        let mut b = DVector::zeros(ss.states());
-        let mut d = DVector::zeros(ss.c().nrows());
+        let mut inputs = DVector::zeros(ss.b().ncols());
         for (j, &col) in cols.iter().enumerate() {
-            b.axpy(u[j], &ss.b().column(col), 1.0);
-            d.axpy(u[j], &ss.d().column(col), 1.0);
+            inputs[col] = u[j];
         }
         Ok(Self {
             c,
-            b,
-            d,
+            b: ss.b() * &inputs,
+            d: ss.d() * &inputs,
+            inputs,
             nonlinearity: nl.clone(),
         })
+    }
+
+    /// This feedback (resolved against an open-loop state space) carried onto `closed`, a
+    /// state space with the same inputs whose first states are the open loop's (a loop closed
+    /// around it, [`crate::control::closed_state_space`]): the force goes through the same
+    /// input combination, now `b = B_closed u`, `d = D_closed u`, so the controller sees it as
+    /// it sees any force on that input; `c` reads the same coordinate (zeros on the added
+    /// states).
+    pub fn carried(&self, closed: &StateSpace) -> Result<Self, NonlinearError> {
+        if closed.b().ncols() != self.inputs.len() || closed.states() < self.c.len() {
+            return Err(invalid(
+                "feedback",
+                self.nonlinearity.coordinate.clone(),
+                format!(
+                    "a state space with the same {} inputs and at least {} states (a loop \
+                     closed around the one it was resolved against)",
+                    self.inputs.len(),
+                    self.c.len()
+                ),
+            ));
+        }
+        let mut c = DVector::zeros(closed.states());
+        c.rows_mut(0, self.c.len()).copy_from(&self.c);
+        Ok(Self {
+            c,
+            b: closed.b() * &self.inputs,
+            d: closed.d() * &self.inputs,
+            inputs: self.inputs.clone(),
+            nonlinearity: self.nonlinearity.clone(),
+        })
+    }
+
+    /// The coordinate measured from a moving anchor: `y = r·q − a`, `a = row·x` (an actuator
+    /// that moves the spring's anchor: the spring's deflection is what the law acts on).
+    pub fn anchored(mut self, row: &DVector<f64>) -> Self {
+        if row.len() == self.c.len() {
+            self.c -= row;
+        }
+        self
     }
 
     /// Feeds `k y − g(y)` of the output `output` back through the input `input` of `ss` (the
@@ -493,10 +535,13 @@ impl Feedback {
                 "an output without feed-through from the input (a displacement)",
             ));
         }
+        let mut inputs = DVector::zeros(ss.b().ncols());
+        inputs[inp] = 1.0;
         Ok(Self {
             c: ss.c().row(out).transpose(),
             b: ss.b().column(inp).into_owned(),
             d: ss.d().column(inp).into_owned(),
+            inputs,
             nonlinearity: nl,
         })
     }
@@ -580,17 +625,33 @@ pub struct NonlinearRun {
     pub stop: RunStop,
     /// Right-hand-side evaluations (adaptive) or matrix exponentials (exact).
     pub work: u64,
+    /// The input `w` at every sample (empty without a [`forcing::Forcing`]).
+    pub input: Vec<f64>,
 }
 
 impl NonlinearRun {
     /// The outputs `C x + Σ d φ(c x)` of every sample.
     pub fn outputs(&self, ss: &StateSpace, feedbacks: &[Feedback]) -> Vec<DVector<f64>> {
+        self.outputs_forced(ss, feedbacks, None)
+    }
+
+    /// The outputs `C x + Σ d φ(c x) + d_w w` of every sample of a run with `forcing`.
+    pub fn outputs_forced(
+        &self,
+        ss: &StateSpace,
+        feedbacks: &[Feedback],
+        forcing: Option<&forcing::Forcing>,
+    ) -> Vec<DVector<f64>> {
         self.states
             .iter()
-            .map(|x| {
+            .enumerate()
+            .map(|(i, x)| {
                 let mut y = ss.c() * x;
                 for f in feedbacks {
                     y.axpy(f.nonlinearity.feedback(f.y(x)), &f.d, 1.0);
+                }
+                if let (Some(f), Some(w)) = (forcing, self.input.get(i)) {
+                    y.axpy(*w, &f.feedthrough, 1.0);
                 }
                 y
             })
@@ -664,16 +725,55 @@ pub fn integrate(
     x0: &DVector<f64>,
     settings: &RunSettings,
 ) -> Result<NonlinearRun, NonlinearError> {
+    integrate_forced(ss, feedbacks, None, x0, settings)
+}
+
+/// Integrates the response of `ss` with `feedbacks` from `x0` to the input `forcing` (none:
+/// the free response), exactly region by region or adaptively as [`integrate`] does, over
+/// the state augmented with the input's generator ([`forcing`]).
+pub fn integrate_forced(
+    ss: &StateSpace,
+    feedbacks: &[Feedback],
+    forcing: Option<&forcing::Forcing>,
+    x0: &DVector<f64>,
+    settings: &RunSettings,
+) -> Result<NonlinearRun, NonlinearError> {
     let steps = check_run(ss, feedbacks, x0, settings)?;
+    if let Some(f) = forcing {
+        let m = f.signal.order();
+        let shapes_ok = f.column.len() == ss.states()
+            && f.feedthrough.len() == ss.c().nrows()
+            && f.signal.g.shape() == (m, m)
+            && f.signal.h.len() == m;
+        if !shapes_ok {
+            return Err(invalid(
+                "forcing",
+                f.name.clone(),
+                format!(
+                    "an input column of this state space ({} states, {} outputs) and a square \
+                     generator",
+                    ss.states(),
+                    ss.c().nrows()
+                ),
+            ));
+        }
+    }
     let bounds = divergence_bounds(feedbacks, x0, settings.divergence_factor);
     let piecewise: Option<Vec<Segments>> = feedbacks
         .iter()
         .map(|f| f.nonlinearity.law.segments(f.nonlinearity.stiffness))
         .collect();
     match (settings.method, piecewise) {
-        (Method::Auto | Method::Exact, Some(segs)) => {
-            exact::run(ss, feedbacks, &segs, x0, steps, settings.dt_s, &bounds)
-        }
+        (Method::Auto | Method::Exact, Some(segs)) => exact::run(
+            ss,
+            feedbacks,
+            &segs,
+            forcing,
+            x0,
+            steps,
+            settings.dt_s,
+            &bounds,
+        ),
         (Method::Exact, None) => Err(invalid(
             "method",
             "exact",
@@ -683,6 +783,7 @@ pub fn integrate(
         (Method::Auto, None) => adaptive::run(
             ss,
             feedbacks,
+            forcing,
             x0,
             steps,
             settings.dt_s,
@@ -697,7 +798,16 @@ pub fn integrate(
                     "a relative tolerance in (0, 1e-2)",
                 ));
             }
-            adaptive::run(ss, feedbacks, x0, steps, settings.dt_s, rtol, &bounds)
+            adaptive::run(
+                ss,
+                feedbacks,
+                forcing,
+                x0,
+                steps,
+                settings.dt_s,
+                rtol,
+                &bounds,
+            )
         }
     }
 }

@@ -29,14 +29,12 @@ mod nonlinear {
 
     pub(super) fn run(args: &super::Args, model: &Model, speed: f64) -> anyhow::Result<()> {
         for (given, option) in [
-            (args.controller.is_some(), "--controller"),
-            (args.command.is_some(), "--command"),
-            (args.plot.is_some(), "--plot"),
-            (args.gust_length.is_some(), "--gust-length"),
-            (args.gust_velocity.is_some(), "--gust-velocity"),
-            (args.gust_file.is_some(), "--gust-file"),
-            (args.sigma.is_some(), "--sigma"),
-            (args.seed.is_some(), "--seed"),
+            (
+                args.command.is_some(),
+                "--command (a commanded deflection; --controller and the discrete gusts are supported)",
+            ),
+            (args.sigma.is_some(), "--sigma (turbulence)"),
+            (args.seed.is_some(), "--seed (turbulence)"),
             (
                 (args.max_amplitude - job::DEFAULT_MAX_AMPLITUDE).abs() > 0.0,
                 "--max-amplitude (a nonlinear run stops at 1e4 times its law's scale)",
@@ -44,8 +42,8 @@ mod nonlinear {
         ] {
             if given {
                 return Err(anyhow!(
-                    "{option} is not supported on a nonlinear model yet (its response is a free \
-                     release or an impulse; --linear runs the linear model)"
+                    "{option} is not supported on a nonlinear model yet (--linear runs the \
+                     linear model)"
                 ));
             }
         }
@@ -63,20 +61,32 @@ mod nonlinear {
                 Ok((name.trim().to_string(), v))
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
-        let impulse = match &args.input {
+        let kind = match &args.input {
             None => None,
-            Some(text) => match super::input_kind(args, model, speed)? {
-                InputKind::Impulse { input, .. } => Some((input, args.impulse)),
-                _ => {
-                    return Err(anyhow!(
-                        "--input {text}: a nonlinear run takes an impulse (impulse-plunge, \
-                         impulse-pitch, impulse:NAME) or --initial, not a gust"
-                    ))
-                }
-            },
+            Some(_) => Some(super::input_kind(args, model, speed)?),
         };
-        let fitted =
-            job::fit_for(model, &InputKind::impulse_plunge()).context("the linear model")?;
+        let (impulse, gust) = match &kind {
+            None => (None, None),
+            Some(InputKind::Impulse { input, .. }) => (Some((input.clone(), args.impulse)), None),
+            Some(k @ InputKind::Gust(g)) => {
+                job::check_input(model.system(), k)?;
+                (None, Some(g.clone()))
+            }
+            Some(other) => {
+                return Err(anyhow!(
+                    "--input {}: a nonlinear run takes an impulse (impulse-plunge, \
+                     impulse-pitch, impulse:NAME), a discrete gust (gust-1cos, gust-file) or \
+                     --initial; turbulence on a nonlinear model is not supported yet",
+                    other.name()
+                ))
+            }
+        };
+        if args.plot.is_some() {
+            super::check_plot_outputs(args, model)?;
+        }
+        let controller = super::load_controller(args, model)?;
+        let fitted = job::fit_for(model, kind.as_ref().unwrap_or(&InputKind::impulse_plunge()))
+            .context("the linear model")?;
         let (duration_s, dt_s) = match (args.duration, args.dt) {
             (Some(d), Some(t)) => (d, t),
             (d, t) => {
@@ -85,10 +95,15 @@ mod nonlinear {
                 (d.unwrap_or(DURATION_FACTOR * dd), t.unwrap_or(dt))
             }
         };
-        let label = if impulse.is_some() {
-            "impulse"
+        let label = match (&gust, &impulse) {
+            (Some(g), _) => InputKind::Gust(g.clone()).name(),
+            (None, Some(_)) => "impulse".into(),
+            (None, None) => "release".into(),
+        };
+        let label = if controller.is_some() {
+            format!("{label}-closed")
         } else {
-            "release"
+            label
         };
         let out = fluttersim::cli::output_path(
             args.out.as_deref(),
@@ -96,6 +111,7 @@ mod nonlinear {
         )?;
         let mut outputs = fluttersim::cli::Outputs::new();
         let tmp = outputs.stage(&out)?;
+        let plot_tmp = args.plot.as_ref().map(|p| outputs.stage(p)).transpose()?;
         let settings = NonlinearSettings {
             speed,
             duration_s,
@@ -110,7 +126,20 @@ mod nonlinear {
             },
             lco: Default::default(),
         };
-        let mut report = nl::run(model, &fitted, &settings, None, Some(&tmp))?;
+        let drive = nl::Drive {
+            gust: gust.as_ref(),
+            controller: controller.as_ref().map(|(k, n)| (k, n.as_str())),
+        };
+        let mut report = nl::run_driven(model, &fitted, &settings, drive, None, Some(&tmp))?;
+        if let (Some(path), Some(tmp)) = (&args.plot, &plot_tmp) {
+            draw_plot(args, model, &report, tmp).with_context(|| {
+                format!(
+                    "drawing {} (neither it nor the log {} was written)",
+                    path.display(),
+                    out.display()
+                )
+            })?;
+        }
         report.layout = fluttersim::cli::stage_layout(
             &mut outputs,
             &out,
@@ -126,6 +155,62 @@ mod nonlinear {
             fluttersim::cli::emit(&nl::report_text(&report))?;
         }
         Ok(())
+    }
+
+    /// `--plot` of a nonlinear run: the time plot the linear path draws (the same panels,
+    /// from `--plot-outputs`), without the linear growth envelope (a limit cycle neither grows
+    /// nor decays), titled with the response's status.
+    fn draw_plot(
+        args: &super::Args,
+        model: &Model,
+        report: &nl::NonlinearReport,
+        tmp: &std::path::Path,
+    ) -> anyhow::Result<()> {
+        use fluttersim::plot;
+        let units = model.system().units();
+        let system = model.system();
+        let mut title = format!(
+            "{} at U = {} {} ({}{}), nonlinear: {}",
+            model.name(),
+            report.speed,
+            units.speed(),
+            report.input,
+            if report.controller.is_some() {
+                ", closed loop"
+            } else {
+                ""
+            },
+            report.lco.status.name()
+        );
+        if let Some(f) = report.lco.frequency_hz {
+            title += &format!(" at {f:.4} Hz");
+        }
+        let mut panels = plot::time_panels(
+            system.io(),
+            system.structure().names(),
+            &report.history_names,
+            &plot::parse_plot_outputs(&args.plot_outputs),
+            "",
+            Some((job::GUST_COLUMN, units.speed())),
+        )?;
+        for p in &mut panels {
+            p.envelopes.clear();
+        }
+        Ok(plot::time_plot(
+            tmp,
+            &title,
+            &format!("t ({})", units.time()),
+            &panels,
+            &report.history,
+            plot::Critical {
+                name: "",
+                sigma: 0.0,
+            },
+            match args.plot_scale {
+                super::PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
+                super::PlotScaleArg::Log => plot::AmplitudeScale::Log,
+            },
+        )?)
     }
 }
 
@@ -479,21 +564,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.plot.is_some() {
         check_plot_outputs(&args, &model)?;
     }
-    let controller = match &args.controller {
-        Some(path) => {
-            let name = path.display().to_string();
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read the controller file {name}"))?;
-            if model.actuators().is_empty() {
-                return Err(anyhow::anyhow!(
-                    "--controller {name}: the model has no actuator to command (give \
-                     section.flap.actuator, docs/control.md)"
-                ));
-            }
-            Some((fluttersim::control::Lti::from_json(&text, &name)?, name))
-        }
-        None => None,
-    };
+    let controller = load_controller(&args, &model)?;
     let bar = progress_bar((settings.duration_s / settings.dt_s).round() + 1.0);
     let mut on_progress = |done: u64, _: u64| {
         if let Some(b) = &bar {
@@ -662,6 +733,29 @@ fn progress_bar(samples: f64) -> Option<indicatif::ProgressBar> {
         );
         bar
     })
+}
+
+/// `--controller FILE`: the controller and its name, refused on a model without actuators.
+fn load_controller(
+    args: &Args,
+    model: &Model,
+) -> anyhow::Result<Option<(fluttersim::control::Lti, String)>> {
+    let Some(path) = &args.controller else {
+        return Ok(None);
+    };
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the controller file {name}"))?;
+    if model.actuators().is_empty() {
+        return Err(anyhow::anyhow!(
+            "--controller {name}: the model has no actuator to command (give \
+             section.flap.actuator, docs/control.md)"
+        ));
+    }
+    Ok(Some((
+        fluttersim::control::Lti::from_json(&text, &name)?,
+        name,
+    )))
 }
 
 /// `--plot-outputs`: a name the model lacks fails before the run, not after it.

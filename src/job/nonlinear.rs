@@ -9,15 +9,17 @@ use std::path::{Path, PathBuf};
 use nalgebra::DVector;
 use serde::Serialize;
 
-use super::JobError;
+use super::{InputKind, JobError};
 use crate::case::LinearModel;
+use crate::control::Lti;
 use crate::io::model_file::Model;
 use crate::log::{common_metadata, McapLog, McapRecorder, RecorderOptions};
 use crate::nonlinear::balance::{self, HarmonicSolution};
 use crate::nonlinear::floquet::{floquet, Floquet};
+use crate::nonlinear::forcing::{Forcing, Generator};
 use crate::nonlinear::lco::{measure, LcoMeasurement, LcoSettings, LcoStatus};
-use crate::nonlinear::{integrate, Feedback, Method, RunSettings, RunStop};
-use crate::sim::{Recorder, Sample};
+use crate::nonlinear::{integrate_forced, Feedback, Method, RunSettings, RunStop};
+use crate::sim::{Gust, Recorder, Sample};
 use crate::statespace::StateSpace;
 
 /// Settings of a nonlinear run at one speed.
@@ -200,6 +202,12 @@ pub fn linear_critical(ss: &StateSpace) -> Result<(f64, f64), JobError> {
 pub struct NonlinearReport {
     pub model: String,
     pub speed: f64,
+    /// What started the response: `release`, `impulse:<input>`, or a gust (`gust-1cos`,
+    /// `gust-file`), with any release or impulse added.
+    pub input: String,
+    /// The controller closing the loop around the model's actuators (its file), if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
     /// `exact` (region by region) or `dopri5`.
     pub integrator: String,
     /// `coordinate: kind` of each nonlinearity.
@@ -232,6 +240,86 @@ pub struct NonlinearReport {
     /// The last state (for continuation).
     #[serde(skip)]
     pub last_state: Vec<f64>,
+    /// Rows `[t, outputs…, gust w]` of at most [`HISTORY_POINTS`] samples, for a time plot.
+    #[serde(skip)]
+    pub history: Vec<Vec<f64>>,
+    /// The names of the history's columns after t: the state space's outputs (the actuator
+    /// positions of a closed loop included), then [`super::GUST_COLUMN`] with a gust.
+    #[serde(skip)]
+    pub history_names: Vec<String>,
+}
+
+/// Samples kept in [`NonlinearReport::history`] (as the linear job keeps for its plots).
+pub const HISTORY_POINTS: usize = 4000;
+
+/// What drives a nonlinear run besides its release: a gust, and a controller closing a loop
+/// around the model's actuators (named by its file in errors and reports).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Drive<'a> {
+    pub gust: Option<&'a Gust>,
+    pub controller: Option<(&'a Lti, &'a str)>,
+}
+
+/// Relative agreement of an actuator's gain with the spring `α k` of a nonlinearity acting
+/// through the input it drives, for the actuator to be the spring's anchor (a flap's actuator
+/// drives `hinge_moment` with exactly `k_β`; rounding of a product is far below this).
+const ANCHOR_RTOL: f64 = 1e-9;
+
+/// The loop of `drive.controller` closed around `ss` with the model's actuators, and the
+/// feedbacks carried onto it; a nonlinearity whose spring an actuator anchors (it drives the
+/// nonlinearity's input, alone, with the gain `α k`) acts on the spring's deflection
+/// `r·q − position`.
+fn close_nonlinear_loop(
+    model: &Model,
+    ss: &StateSpace,
+    fbs: &[Feedback],
+    (controller, name): (&Lti, &str),
+) -> Result<(StateSpace, Vec<Feedback>), JobError> {
+    let actuators = model.actuators();
+    let refuse = |expected: String| JobError::InvalidSetting {
+        field: "controller".into(),
+        value: name.into(),
+        expected,
+    };
+    if actuators.is_empty() {
+        return Err(refuse(
+            "a model with an actuator to command (section.flap.actuator, docs/control.md)".into(),
+        ));
+    }
+    if let Some(a) = actuators.iter().find(|a| !a.limits.is_none()) {
+        return Err(refuse(format!(
+            "actuators without rate or position limits on a nonlinear model (`{}` has limits: \
+             they are not supported with a nonlinear structure yet)",
+            a.name
+        )));
+    }
+    let closed = crate::control::closed_state_space(ss, &actuators, controller, name)
+        .map_err(|e| refuse(e.to_string()))?;
+    let mut out = Vec::with_capacity(fbs.len());
+    for (i, f) in fbs.iter().enumerate() {
+        let mut g = f.carried(&closed).map_err(|e| nonlinear_error(i, e))?;
+        let scale = f.inputs.amax();
+        for a in &actuators {
+            let Some(j) = ss.input_names().iter().position(|n| *n == a.drives) else {
+                continue;
+            };
+            let alone = f
+                .inputs
+                .iter()
+                .enumerate()
+                .all(|(l, v)| l == j || v.abs() <= ANCHOR_RTOL * scale);
+            let alpha = f.inputs[j];
+            let spring = alpha * f.nonlinearity.stiffness;
+            if !(alone && spring != 0.0 && (a.gain / spring - 1.0).abs() <= ANCHOR_RTOL) {
+                continue;
+            }
+            if let Some(r) = closed.outputs().iter().position(|s| s.name == a.position()) {
+                g = g.anchored(&closed.c().row(r).transpose());
+            }
+        }
+        out.push(g);
+    }
+    Ok((closed, out))
 }
 
 /// The response at one speed: integrated, measured, and logged to `out` when given.
@@ -242,6 +330,24 @@ pub fn run(
     x0: Option<&DVector<f64>>,
     out: Option<&Path>,
 ) -> Result<NonlinearReport, JobError> {
+    run_driven(model, fitted, settings, Drive::default(), x0, out)
+}
+
+/// [`run`] with a gust and a controller ([`Drive`]): the nonlinear forces are fed back on the
+/// linear part, which is the closed loop of [`crate::control::closed_state_space`] (plant,
+/// actuators in series, controller) when a controller is given, and the gust is one more
+/// input of it ([`crate::nonlinear::forcing`]). With a gust the response starts at rest
+/// unless `settings` give a release or an impulse. `x0` is over the open loop's states (the
+/// actuators and controller start at rest). `fitted` must hold the gust column's fit for a
+/// gust ([`super::fit_for`] with a gust input).
+pub fn run_driven(
+    model: &Model,
+    fitted: &LinearModel,
+    settings: &NonlinearSettings,
+    drive: Drive,
+    x0: Option<&DVector<f64>>,
+    out: Option<&Path>,
+) -> Result<NonlinearReport, JobError> {
     if !(settings.speed.is_finite() && settings.speed > 0.0) {
         return Err(JobError::InvalidSetting {
             field: "speed".into(),
@@ -249,23 +355,41 @@ pub fn run(
             expected: "a finite airspeed > 0 (model units)".into(),
         });
     }
-    let ss = fitted.state_space(model.system(), settings.speed)?;
-    let fbs = feedbacks(model, &ss)?;
-    let initial = if settings.initial.is_empty() && settings.impulse.is_none() {
+    let open = fitted.state_space(model.system(), settings.speed)?;
+    let open_fbs = feedbacks(model, &open)?;
+    let released = settings.initial.is_empty() && settings.impulse.is_none();
+    let initial = if released && drive.gust.is_none() {
         default_release(model)
     } else {
         settings.initial.clone()
     };
-    let x0 = match x0 {
+    let x_open = match x0 {
         Some(x) => x.clone(),
-        None => initial_state(model, &ss, &fbs, &initial, settings.impulse.as_ref())?,
+        None => initial_state(model, &open, &open_fbs, &initial, settings.impulse.as_ref())?,
+    };
+    let (ss, fbs) = match drive.controller {
+        Some(k) => close_nonlinear_loop(model, &open, &open_fbs, k)?,
+        None => (open.clone(), open_fbs.clone()),
+    };
+    let mut x0 = DVector::zeros(ss.states());
+    if x_open.len() != open.states() {
+        return Err(JobError::InvalidSetting {
+            field: "x0".into(),
+            value: format!("{} states", x_open.len()),
+            expected: format!("{} states (the open loop's)", open.states()),
+        });
+    }
+    x0.rows_mut(0, open.states()).copy_from(&x_open);
+    let forcing = match drive.gust {
+        Some(g) => Some(gust_forcing(&ss, g)?),
+        None => None,
     };
     let mut rs = RunSettings::new(settings.duration_s, settings.dt_s);
     rs.method = settings.method;
-    let run = integrate(&ss, &fbs, &x0, &rs).map_err(run_error)?;
-    let outputs = run.outputs(&ss, &fbs);
+    let run = integrate_forced(&ss, &fbs, forcing.as_ref(), &x0, &rs).map_err(run_error)?;
+    let outputs = run.outputs_forced(&ss, &fbs, forcing.as_ref());
     let displacements = model.system().io().outputs().len();
-    let reference = reference_output(&ss, displacements, &fbs);
+    let reference = reference_output(&open, displacements, &open_fbs);
     let names: Vec<String> = ss.outputs()[..displacements]
         .iter()
         .map(|s| s.name.clone())
@@ -288,7 +412,10 @@ pub fn run(
         &settings.lco,
     );
     let (re, im) = linear_critical(&ss)?;
-    let floquet = settled_floquet(&ss, &fbs, &run.states, &lco, settings);
+    // A cycle is autonomous once the gust has passed: Floquet only then.
+    let quiet_from = forcing.as_ref().map_or(0.0, |f| f.signal.quiet_from);
+    let floquet = settled_floquet(&ss, &fbs, &run, &lco, settings, quiet_from);
+    let gust_w = |i: usize| forcing.as_ref().and_then(|_| run.input.get(i).copied());
     let mut summary = None;
     if let Some(path) = out {
         summary = Some(write_log(
@@ -296,17 +423,39 @@ pub fn run(
             fitted,
             settings,
             &ss,
-            &run.t,
-            &run.states,
-            &outputs,
+            (&run.t, &run.states, &outputs),
+            &gust_w,
             &lco,
             path,
         )?);
     }
+    let every = (run.t.len() / HISTORY_POINTS).max(1);
+    let history: Vec<Vec<f64>> = (0..run.t.len())
+        .filter(|i| i % every == 0 || *i + 1 == run.t.len())
+        .map(|i| {
+            std::iter::once(run.t[i])
+                .chain(outputs[i].iter().copied())
+                .chain(gust_w(i))
+                .collect()
+        })
+        .collect();
+    let history_names: Vec<String> = ss
+        .outputs()
+        .iter()
+        .map(|s| s.name.clone())
+        .chain(forcing.is_some().then(|| super::GUST_COLUMN.to_string()))
+        .collect();
+    let input = match (drive.gust, &settings.impulse) {
+        (Some(g), _) => InputKind::Gust(g.clone()).name(),
+        (None, Some((i, _))) => format!("impulse:{i}"),
+        (None, None) => "release".into(),
+    };
     let (messages, topics) = summary.map_or((0, Vec::new()), |s| (s.messages, s.topics));
     Ok(NonlinearReport {
         model: model.name().to_string(),
         speed: settings.speed,
+        input,
+        controller: drive.controller.map(|(_, n)| n.to_string()),
         integrator: run.method.to_string(),
         nonlinearities: model
             .nonlinearities()
@@ -334,6 +483,29 @@ pub fn run(
             .last()
             .map(|x| x.as_slice().to_vec())
             .unwrap_or_default(),
+        history,
+        history_names,
+    })
+}
+
+/// The gust input of `ss` (its `gust_velocity` column) driven by `gust`.
+fn gust_forcing(ss: &StateSpace, gust: &Gust) -> Result<Forcing, JobError> {
+    let j = ss
+        .input_names()
+        .iter()
+        .position(|n| n == "gust_velocity")
+        .ok_or_else(|| JobError::InvalidSetting {
+            field: "input".into(),
+            value: InputKind::Gust(gust.clone()).name(),
+            expected: "a linear model fitted with its gust column (job::fit_for with a gust \
+                       input; a modal model needs aero.gust)"
+                .into(),
+        })?;
+    Ok(Forcing {
+        column: ss.b().column(j).into_owned(),
+        feedthrough: ss.d().column(j).into_owned(),
+        signal: Generator::of_gust(gust).map_err(run_error)?,
+        name: "gust_velocity".into(),
     })
 }
 
@@ -342,11 +514,17 @@ pub fn run(
 fn settled_floquet(
     ss: &StateSpace,
     fbs: &[Feedback],
-    states: &[DVector<f64>],
+    run: &crate::nonlinear::NonlinearRun,
     lco: &LcoMeasurement,
     settings: &NonlinearSettings,
+    quiet_from: f64,
 ) -> Option<Floquet> {
+    let states = &run.states;
     let period = lco.period_s.filter(|_| lco.status == LcoStatus::Settled)?;
+    let t_end = run.t.last().copied().unwrap_or(0.0);
+    if quiet_from > t_end - 2.0 * period {
+        return None;
+    }
     let k = ((period / settings.dt_s).ceil() as usize + 1).min(states.len());
     let orbit: Vec<DVector<f64>> = states[states.len() - k..].iter().rev().cloned().collect();
     floquet(ss, fbs, &orbit, period, settings.dt_s, settings.method).ok()
@@ -358,9 +536,8 @@ fn write_log(
     fitted: &LinearModel,
     settings: &NonlinearSettings,
     ss: &StateSpace,
-    t: &[f64],
-    states: &[DVector<f64>],
-    outputs: &[DVector<f64>],
+    (t, states, outputs): (&[f64], &[DVector<f64>], &[DVector<f64>]),
+    gust_w: &dyn Fn(usize) -> Option<f64>,
     lco: &LcoMeasurement,
     path: &Path,
 ) -> Result<crate::log::LogSummary, JobError> {
@@ -388,14 +565,17 @@ fn write_log(
         &attachments,
         model.system(),
         ss,
-        RecorderOptions::default(),
+        RecorderOptions {
+            gust: gust_w(0).is_some(),
+            ..RecorderOptions::default()
+        },
     )?;
-    for ((t_s, x), y) in t.iter().zip(states).zip(outputs) {
+    for (i, ((t_s, x), y)) in t.iter().zip(states).zip(outputs).enumerate() {
         rec.record(&Sample {
             t_s: *t_s,
             state: x.as_slice(),
             outputs: y.as_slice(),
-            gust_m_s: None,
+            gust_m_s: gust_w(i),
         })?;
     }
     Ok(rec.finish()?)
@@ -417,8 +597,18 @@ pub fn report_text(r: &NonlinearReport) -> String {
         r.t_end_s,
         r.switches
     );
+    s += &format!("input: {}", r.input);
+    if let Some(c) = &r.controller {
+        s += &format!("; loop closed by {c} around the actuators");
+    }
+    s += "\n";
     s += &format!(
-        "linear model: least stable root {:.6} ± {:.6}i ({})\n",
+        "{}: least stable root {:.6} ± {:.6}i ({})\n",
+        if r.controller.is_some() {
+            "linear closed loop"
+        } else {
+            "linear model"
+        },
         r.linear_growth_rate,
         r.linear_frequency,
         if r.linear_growth_rate > 0.0 {

@@ -2,10 +2,13 @@
 //! (ode_solvers' `Dopri5`), restarted at every output sample so that each recorded state is
 //! a step end (its dense output is far less accurate, docs/../STYLE pitfalls). The absolute
 //! tolerance is the relative one times the largest of the initial state and the laws' scales.
+//! With an input ([`Forcing`]) the state is augmented with its generator's, `[x; z]`, and an
+//! output interval with a reset of the generator inside is integrated in two pieces.
 
 use nalgebra::DVector;
 
 use super::exact::diverged;
+use super::forcing::{Forcing, RESET_SNAP};
 use super::{invalid, Feedback, NonlinearError, NonlinearRun, RunStop};
 use crate::statespace::StateSpace;
 
@@ -16,27 +19,40 @@ const MAX_STEPS_PER_SAMPLE: u32 = 100_000;
 struct Rhs<'a> {
     ss: &'a StateSpace,
     feedbacks: &'a [Feedback],
+    forcing: Option<&'a Forcing>,
 }
 
 impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
     fn system(&self, _t: f64, x: &DVector<f64>, dx: &mut DVector<f64>) {
-        dx.gemv(1.0, self.ss.a(), x, 0.0);
+        let n = self.ss.states();
+        let state = x.rows(0, n);
+        let mut d = dx.rows_mut(0, n);
+        d.gemv(1.0, self.ss.a(), &state, 0.0);
         for f in self.feedbacks {
-            dx.axpy(f.nonlinearity.feedback(f.y(x)), &f.b, 1.0);
+            d.axpy(f.nonlinearity.feedback(f.c.dot(&state)), &f.b, 1.0);
+        }
+        if let Some(f) = self.forcing {
+            let m = f.signal.order();
+            let z = x.rows(n, m);
+            d.axpy(f.signal.h.dot(&z), &f.column, 1.0);
+            dx.rows_mut(n, m).gemv(1.0, &f.signal.g, &z, 0.0);
         }
     }
 }
 
-/// The adaptive run of [`super::integrate`].
+/// The adaptive run of [`super::integrate_forced`].
+#[allow(clippy::too_many_arguments)]
 pub(super) fn run(
     ss: &StateSpace,
     feedbacks: &[Feedback],
+    forcing: Option<&Forcing>,
     x0: &DVector<f64>,
     steps: usize,
     dt: f64,
     rtol: f64,
     bounds: &[f64],
 ) -> Result<NonlinearRun, NonlinearError> {
+    let n = ss.states();
     let scale = feedbacks
         .iter()
         .filter_map(|f| f.nonlinearity.law.scale())
@@ -50,15 +66,29 @@ pub(super) fn run(
         method: "dopri5",
         stop: RunStop::Completed,
         work: 0,
+        input: vec![],
     };
-    let mut x = x0.clone();
-    for step in 1..=steps {
-        let (t0, t1) = ((step - 1) as f64 * dt, step as f64 * dt);
+    let mut x = match forcing {
+        Some(f) => {
+            let mut x = DVector::zeros(n + f.signal.order());
+            x.rows_mut(0, n).copy_from(x0);
+            x.rows_mut(n, f.signal.order()).copy_from(&f.signal.z0);
+            run.input.push(f.signal.h.dot(&f.signal.z0));
+            x
+        }
+        None => x0.clone(),
+    };
+    let snap = RESET_SNAP * dt;
+    let piece = |x: &DVector<f64>, t0: f64, t1: f64, work: &mut u64| {
         let mut solver = ode_solvers::Dopri5::from_param(
-            Rhs { ss, feedbacks },
+            Rhs {
+                ss,
+                feedbacks,
+                forcing,
+            },
             t0,
             t1,
-            dt,
+            t1 - t0,
             x.clone(),
             rtol,
             atol,
@@ -66,8 +96,8 @@ pub(super) fn run(
             0.04,
             0.2,
             10.0,
-            dt,
-            dt,
+            t1 - t0,
+            t1 - t0,
             MAX_STEPS_PER_SAMPLE,
             1000,
             ode_solvers::dop_shared::OutputType::Sparse,
@@ -79,15 +109,37 @@ pub(super) fn run(
                 format!("an interval the adaptive integrator can cross ({e:?} at t = {t0} s)"),
             )
         })?;
-        run.work += u64::from(stats.num_eval);
-        x = solver
+        *work += u64::from(stats.num_eval);
+        solver
             .y_out()
             .last()
             .cloned()
-            .ok_or_else(|| invalid("dt", dt.to_string(), "an interval with a step"))?;
+            .ok_or_else(|| invalid("dt", dt.to_string(), "an interval with a step"))
+    };
+    for step in 1..=steps {
+        let (t0, t1) = ((step - 1) as f64 * dt, step as f64 * dt);
+        let mut t = t0;
+        if let Some(f) = forcing {
+            for i in f.signal.resets_in(t0 + snap, t1 - snap) {
+                let (t_r, z) = &f.signal.resets[i];
+                x = piece(&x, t, *t_r, &mut run.work)?;
+                x.rows_mut(n, z.len()).copy_from(z);
+                t = *t_r;
+            }
+        }
+        x = piece(&x, t, t1, &mut run.work)?;
+        if let Some(f) = forcing {
+            if let Some(last) = f.signal.resets_in(t1 - snap, t1 + snap).last() {
+                let z = &f.signal.resets[last].1;
+                x.rows_mut(n, z.len()).copy_from(z);
+            }
+            run.input.push(f.signal.h.dot(&x.rows(n, f.signal.order())));
+        }
         run.t.push(t1);
-        run.states.push(x.clone());
-        if let Some(t_s) = diverged(feedbacks, bounds, &x, t1) {
+        let state = x.rows(0, n).into_owned();
+        let stop = diverged(feedbacks, bounds, &state, t1);
+        run.states.push(state);
+        if let Some(t_s) = stop {
             run.stop = RunStop::Diverged { t_s };
             break;
         }

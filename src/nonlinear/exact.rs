@@ -9,11 +9,16 @@
 //! (the derivative `c·(A_r x + γ_r)`), safeguarded by bisection within the bracket `[0, h]`,
 //! to [`SWITCH_RTOL`] of the step; the earliest is taken. A pair of crossings that leaves and
 //! re-enters a segment within one output step (a graze shorter than the step) is not seen.
+//!
+//! With an input ([`Forcing`]) the state is augmented with its generator's, `[x; z]`, and the
+//! region's matrix with `b_w hᵀ` and `G`: still affine and time-invariant between the
+//! generator's resets, which split a step where they fall inside it.
 
 use std::collections::HashMap;
 
 use nalgebra::{DMatrix, DVector};
 
+use super::forcing::{Forcing, RESET_SNAP};
 use super::{
     invalid, Feedback, NonlinearError, NonlinearRun, RunStop, Segments, Switch,
     MAX_SWITCHES_PER_STEP, SWITCH_RTOL,
@@ -26,6 +31,7 @@ const MAX_CROSSING_ITERATIONS: usize = 200;
 
 struct Regions<'a> {
     a: &'a DMatrix<f64>,
+    forcing: Option<&'a Forcing>,
     feedbacks: &'a [Feedback],
     segments: &'a [Segments],
     dt: f64,
@@ -34,15 +40,28 @@ struct Regions<'a> {
 }
 
 impl Regions<'_> {
+    /// The region's affine system over the augmented state `[x; z]`.
     fn system(&self, r: &[usize]) -> (DMatrix<f64>, DVector<f64>) {
-        let mut a = self.a.clone();
-        let mut g = DVector::zeros(a.nrows());
-        for ((f, s), &j) in self.feedbacks.iter().zip(self.segments).zip(r) {
-            let gain = f.nonlinearity.stiffness - s.slope[j];
-            if gain != 0.0 {
-                a.ger(gain, &f.b, &f.c, 1.0);
+        let n = self.a.nrows();
+        let m = self.forcing.map_or(0, |f| f.signal.order());
+        let mut a = DMatrix::zeros(n + m, n + m);
+        let mut g = DVector::zeros(n + m);
+        {
+            let mut ax = a.view_mut((0, 0), (n, n));
+            ax.copy_from(self.a);
+            let mut gx = g.rows_mut(0, n);
+            for ((f, s), &j) in self.feedbacks.iter().zip(self.segments).zip(r) {
+                let gain = f.nonlinearity.stiffness - s.slope[j];
+                if gain != 0.0 {
+                    ax.ger(gain, &f.b, &f.c, 1.0);
+                }
+                gx.axpy(-s.intercept[j], &f.b, 1.0);
             }
-            g.axpy(-s.intercept[j], &f.b, 1.0);
+        }
+        if let Some(f) = self.forcing {
+            a.view_mut((0, n), (n, m))
+                .copy_from(&(&f.column * f.signal.h.transpose()));
+            a.view_mut((n, n), (m, m)).copy_from(&f.signal.g);
         }
         (a, g)
     }
@@ -79,7 +98,7 @@ impl Regions<'_> {
         self.feedbacks
             .iter()
             .zip(self.segments)
-            .map(|(f, s)| s.segment(f.y(x)))
+            .map(|(f, s)| s.segment(coordinate(f, x)))
             .collect()
     }
 
@@ -102,7 +121,7 @@ impl Regions<'_> {
         let f = &self.feedbacks[i];
         // Inside the old segment g < 0 (signed towards the new one).
         let sign = if up { 1.0 } else { -1.0 };
-        let g_of = |x: &DVector<f64>| sign * (f.y(x) - boundary);
+        let g_of = |x: &DVector<f64>| sign * (coordinate(f, x) - boundary);
         let g0 = g_of(x);
         if g0 >= 0.0 {
             return 0.0;
@@ -127,7 +146,7 @@ impl Regions<'_> {
             if gt == 0.0 {
                 return tau;
             }
-            let slope = sign * f.c.dot(&(&a * &xt + &gamma));
+            let slope = sign * f.c.dot(&(&a * &xt + &gamma).rows(0, f.c.len()));
             let mut next = tau - gt / slope;
             if !(next > lo && next < hi) {
                 next = 0.5 * (lo + hi);
@@ -142,18 +161,27 @@ impl Regions<'_> {
     }
 }
 
-/// The region-by-region run of [`super::integrate`].
+/// The coordinate of `f` in an (augmented) state.
+fn coordinate(f: &Feedback, x: &DVector<f64>) -> f64 {
+    f.c.dot(&x.rows(0, f.c.len()))
+}
+
+/// The region-by-region run of [`super::integrate_forced`].
+#[allow(clippy::too_many_arguments)]
 pub(super) fn run(
     ss: &StateSpace,
     feedbacks: &[Feedback],
     segments: &[Segments],
+    forcing: Option<&Forcing>,
     x0: &DVector<f64>,
     steps: usize,
     dt: f64,
     bounds: &[f64],
 ) -> Result<NonlinearRun, NonlinearError> {
+    let n = ss.states();
     let mut regions = Regions {
         a: ss.a(),
+        forcing,
         feedbacks,
         segments,
         dt,
@@ -167,68 +195,120 @@ pub(super) fn run(
         method: "exact",
         stop: RunStop::Completed,
         work: 0,
+        input: vec![],
     };
-    let mut x = x0.clone();
-    let mut r = regions.region(&x);
-    for step in 1..=steps {
-        let t_end = step as f64 * dt;
-        let mut t = (step - 1) as f64 * dt;
-        let mut reached = false;
-        let mut full = true;
-        for _ in 0..MAX_SWITCHES_PER_STEP {
-            let h = if full { dt } else { t_end - t };
-            let next = regions.propagate(&r, &x, h, full);
-            let r_next = regions.region(&next);
-            if r_next == r {
-                x = next;
-                reached = true;
-                break;
-            }
-            // The earliest crossing of the coordinates that changed segment.
-            let mut first: Option<(f64, usize, bool)> = None;
-            for i in 0..r.len() {
-                if r_next[i] == r[i] {
-                    continue;
-                }
-                let up = r_next[i] > r[i];
-                let tau = regions.crossing(&r, &x, (h, full), i, up);
-                if first.is_none_or(|(t0, _, _)| tau < t0) {
-                    first = Some((tau, i, up));
-                }
-            }
-            let Some((tau, i, up)) = first else {
-                unreachable!("a changed region has a changed coordinate")
-            };
-            x = regions.propagate(&r, &x, tau, false);
-            t += tau;
-            full = false;
-            r[i] = if up { r[i] + 1 } else { r[i] - 1 };
-            run.switches.push(Switch {
-                t_s: t,
-                nonlinearity: i,
-                y: feedbacks[i].y(&x),
-                segment: r[i],
-            });
+    // The augmented state [x; z].
+    let mut x = match forcing {
+        Some(f) => {
+            let mut x = DVector::zeros(n + f.signal.order());
+            x.rows_mut(0, n).copy_from(x0);
+            x.rows_mut(n, f.signal.order()).copy_from(&f.signal.z0);
+            run.input.push(f.signal.h.dot(&f.signal.z0));
+            x
         }
-        if !reached {
-            return Err(invalid(
-                "dt",
-                dt.to_string(),
-                format!(
-                    "a step with at most {MAX_SWITCHES_PER_STEP} switches (a coordinate \
-                     chatters at a breakpoint near t = {t}: use a smaller dt)"
-                ),
-            ));
+        None => x0.clone(),
+    };
+    let mut r = regions.region(&x);
+    let snap = RESET_SNAP * dt;
+    for step in 1..=steps {
+        let t_start = (step - 1) as f64 * dt;
+        let t_end = step as f64 * dt;
+        let mut t = t_start;
+        // The resets inside the step split it; one within `snap` of its end is at the end.
+        let inside: Vec<usize> = forcing.map_or_else(Vec::new, |f| {
+            f.signal.resets_in(t_start + snap, t_end - snap).collect()
+        });
+        for &i in &inside {
+            let f = forcing.map(|f| &f.signal.resets[i]);
+            let Some((t_r, z)) = f else { break };
+            advance(&mut regions, &mut r, &mut x, (t, *t_r), false, &mut run)?;
+            t = *t_r;
+            x.rows_mut(n, z.len()).copy_from(z);
+            r = regions.region(&x);
+        }
+        advance(
+            &mut regions,
+            &mut r,
+            &mut x,
+            (t, t_end),
+            inside.is_empty(),
+            &mut run,
+        )?;
+        if let Some(f) = forcing {
+            if let Some(last) = f.signal.resets_in(t_end - snap, t_end + snap).last() {
+                let z = &f.signal.resets[last].1;
+                x.rows_mut(n, z.len()).copy_from(z);
+                r = regions.region(&x);
+            }
+            run.input.push(f.signal.h.dot(&x.rows(n, f.signal.order())));
         }
         run.t.push(t_end);
-        run.states.push(x.clone());
-        if let Some(t_s) = diverged(feedbacks, bounds, &x, t_end) {
+        let state = x.rows(0, n).into_owned();
+        let stop = diverged(feedbacks, bounds, &state, t_end);
+        run.states.push(state);
+        if let Some(t_s) = stop {
             run.stop = RunStop::Diverged { t_s };
             break;
         }
     }
     run.work = regions.work;
     Ok(run)
+}
+
+/// Propagates `x` (in region `r`) from `t0` to `t1`, splitting at every switch; `full` marks
+/// a whole output step, whose propagator is cached.
+fn advance(
+    regions: &mut Regions,
+    r: &mut Vec<usize>,
+    x: &mut DVector<f64>,
+    (t0, t1): (f64, f64),
+    full: bool,
+    run: &mut NonlinearRun,
+) -> Result<(), NonlinearError> {
+    let mut t = t0;
+    let mut full = full;
+    for _ in 0..MAX_SWITCHES_PER_STEP {
+        let h = if full { regions.dt } else { t1 - t };
+        let next = regions.propagate(r, x, h, full);
+        let r_next = regions.region(&next);
+        if r_next == *r {
+            *x = next;
+            return Ok(());
+        }
+        // The earliest crossing of the coordinates that changed segment.
+        let mut first: Option<(f64, usize, bool)> = None;
+        for i in 0..r.len() {
+            if r_next[i] == r[i] {
+                continue;
+            }
+            let up = r_next[i] > r[i];
+            let tau = regions.crossing(r, x, (h, full), i, up);
+            if first.is_none_or(|(t0, _, _)| tau < t0) {
+                first = Some((tau, i, up));
+            }
+        }
+        let Some((tau, i, up)) = first else {
+            unreachable!("a changed region has a changed coordinate")
+        };
+        *x = regions.propagate(r, x, tau, false);
+        t += tau;
+        full = false;
+        r[i] = if up { r[i] + 1 } else { r[i] - 1 };
+        run.switches.push(Switch {
+            t_s: t,
+            nonlinearity: i,
+            y: coordinate(&regions.feedbacks[i], x),
+            segment: r[i],
+        });
+    }
+    Err(invalid(
+        "dt",
+        regions.dt.to_string(),
+        format!(
+            "a step with at most {MAX_SWITCHES_PER_STEP} switches (a coordinate \
+             chatters at a breakpoint near t = {t}: use a smaller dt)"
+        ),
+    ))
 }
 
 /// `Some(t)` when a coordinate of `x` is past its bound or not finite.
