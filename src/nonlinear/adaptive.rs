@@ -1,7 +1,8 @@
 //! Smooth nonlinearities: `ẋ = A x + Σ b φ(c x)` by Dormand–Prince 5(4) with error control
 //! (ode_solvers' `Dopri5`), restarted at every output sample so that each recorded state is
 //! a step end (its dense output is far less accurate, docs/../STYLE pitfalls). The absolute
-//! tolerance is the relative one times the largest of the initial state and the laws' scales.
+//! tolerance is the relative one times the largest of the initial state and the laws' scales
+//! (1 when both are zero: a gust on a structure at rest whose laws have no scale).
 //! With an input ([`Forcing`]) the state is augmented with its generator's, `[x; z]`, and an
 //! output interval with a reset of the generator inside is integrated in two pieces.
 
@@ -56,8 +57,9 @@ pub(super) fn run(
     let scale = feedbacks
         .iter()
         .filter_map(|f| f.nonlinearity.law.scale())
-        .fold(x0.amax(), f64::max)
-        .max(f64::MIN_POSITIVE);
+        .fold(x0.amax(), f64::max);
+    // From rest with only linear laws (a response driven by a gust alone): unit scale.
+    let scale = if scale > 0.0 { scale } else { 1.0 };
     let atol = rtol * scale;
     let mut run = NonlinearRun {
         t: vec![0.0],

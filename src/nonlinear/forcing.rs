@@ -94,9 +94,9 @@ impl Generator {
         };
         let mut resets = Vec::with_capacity(t.len());
         let mut z0 = DVector::zeros(2);
-        for i in 0..t.len() - 1 {
-            if t[i] > 0.0 {
-                resets.push((t[i], row(i)));
+        for (i, &ti) in t[..t.len() - 1].iter().enumerate() {
+            if ti > 0.0 {
+                resets.push((ti, row(i)));
             } else {
                 z0 = row(i);
             }
