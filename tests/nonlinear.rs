@@ -1013,3 +1013,77 @@ fn floquet_agrees_with_harmonic_balance_on_the_freeplay_branches() {
         SAME_CYCLE_RTOL,
     );
 }
+
+/// `lco` shoots from each harmonic-balance point (its one-harmonic cycle as the start): the
+/// Floquet verdict agrees with the describing function's slope where the branch is a clean
+/// cycle (the cubic at U* = 6.5 and 7.5; both freeplay branches at 6 m/s, stable 0.771 and
+/// unstable 18.07), and the largest multiplier equals the time integration's at the same speed
+/// (measured 2.6e-10 on the cubic, 1.4e-9 on the freeplay's stable branch: the same orbit
+/// found from two starts). Where they disagree the shooting is the one that sees the time-domain
+/// model: at 12 m/s on the freeplay the slope calls the branch stable, the multipliers
+/// (max 1.079) unstable, and time integration finds no settled cycle there (aperiodic,
+/// docs/nonlinear.md).
+#[test]
+fn lco_shoots_from_harmonic_balance() {
+    /// Largest |μ| from the harmonic start against the time integration's: measured 1.4e-9.
+    const SAME_ORBIT_TOL: f64 = 2e-8;
+    for (name, speeds, stable_only) in [
+        ("lee_price_wong_cubic", vec![6.5, 7.5], true),
+        ("conner_flap_freeplay", vec![6.0, 12.0], false),
+    ] {
+        let m = model(name);
+        let (fitted, mut settings) = lco_settings(&m, speeds.clone());
+        settings.harmonic_balance = true;
+        let r = job::nonlinear::sweep(&m, &fitted, &settings, &mut |_, _| {}).unwrap();
+        let hb: Vec<_> = r
+            .points
+            .iter()
+            .filter(|p| p.method == "harmonic_balance")
+            .collect();
+        assert!(!hb.is_empty(), "{name}: harmonic balance finds cycles");
+        for p in &hb {
+            assert_eq!(
+                p.shooting.as_deref(),
+                Some("converged"),
+                "{name} at {}",
+                p.speed
+            );
+            let (mu, trivial) = (p.floquet_max.unwrap(), p.floquet_trivial_error.unwrap());
+            within(
+                &format!("{name} at {}: HB shooting, trivial |mu - 1|", p.speed),
+                trivial,
+                FLOQUET_TRIVIAL_TOL,
+            );
+            let clean = stable_only || p.speed < 10.0;
+            if clean {
+                assert_eq!(mu < 1.0, p.stable, "{name} at {}: |mu| {mu}", p.speed);
+            }
+            let ti = r.points.iter().find(|q| {
+                q.method == "time_integration"
+                    && q.speed == p.speed
+                    && q.status == Some(LcoStatus::Settled)
+            });
+            if let (Some(q), true) = (ti, p.stable && clean) {
+                within(
+                    &format!(
+                        "{name} at {}: largest |mu|, HB start vs time integration",
+                        p.speed
+                    ),
+                    (mu - q.floquet_max.unwrap()).abs(),
+                    SAME_ORBIT_TOL,
+                );
+            }
+        }
+        if name == "conner_flap_freeplay" {
+            let at12: Vec<_> = hb.iter().filter(|p| p.speed == 12.0).collect();
+            assert!(at12
+                .iter()
+                .any(|p| p.stable && p.floquet_max.unwrap() > 1.0));
+            let ti = r
+                .points
+                .iter()
+                .find(|q| q.speed == 12.0 && q.method == "time_integration");
+            assert_ne!(ti.and_then(|q| q.status), Some(LcoStatus::Settled));
+        }
+    }
+}

@@ -15,7 +15,7 @@ use crate::control::Lti;
 use crate::io::model_file::Model;
 use crate::log::{common_metadata, McapLog, McapRecorder, RecorderOptions};
 use crate::nonlinear::balance::{self, HarmonicSolution};
-use crate::nonlinear::floquet::{floquet, Floquet};
+use crate::nonlinear::floquet::{floquet, harmonic_orbit, Floquet};
 use crate::nonlinear::forcing::{Forcing, Generator};
 use crate::nonlinear::lco::{measure, LcoMeasurement, LcoSettings, LcoStatus};
 use crate::nonlinear::{integrate_forced, Feedback, Method, RunSettings, RunStop};
@@ -726,6 +726,10 @@ pub struct LcoPoint {
     /// `|μ − 1|` of its trivial multiplier: the accuracy check of the monodromy matrix.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub floquet_trivial_error: Option<f64>,
+    /// Harmonic balance: how the shooting from the point's one-harmonic cycle ended,
+    /// `converged` (the Floquet fields are its multipliers) or `failed: <why>` (none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shooting: Option<String>,
 }
 
 /// A bifurcation diagram.
@@ -844,6 +848,7 @@ pub fn sweep(
                     status: Some(r.lco.status),
                     floquet_max: r.floquet.as_ref().map(|f| f.max_modulus),
                     floquet_trivial_error: r.floquet.as_ref().map(|f| f.trivial_error),
+                    shooting: None,
                 });
                 done += 1;
                 progress(done, total);
@@ -862,8 +867,28 @@ pub fn sweep(
     }
     let mut warnings = Vec::new();
     if settings.harmonic_balance {
-        match harmonic_points(model, fitted, speeds) {
-            Ok(p) => points.extend(p),
+        match harmonic_points(model, fitted, speeds, (settings.dt_s, settings.method)) {
+            Ok(p) => {
+                let failed: Vec<String> = p
+                    .iter()
+                    .filter(|q| q.floquet_max.is_none())
+                    .map(|q| {
+                        format!(
+                            "U = {} ({:.4e})",
+                            q.speed,
+                            q.amplitude.get(&reference).copied().unwrap_or(0.0)
+                        )
+                    })
+                    .collect();
+                if !failed.is_empty() {
+                    warnings.push(format!(
+                        "the shooting from harmonic balance did not converge at {} (no Floquet \
+                         multipliers there; the stability is the describing function's slope)",
+                        failed.join(", ")
+                    ));
+                }
+                points.extend(p)
+            }
             Err(e) => warnings.push(format!("no harmonic balance: {e}")),
         }
     }
@@ -890,13 +915,21 @@ pub fn sweep(
     })
 }
 
+/// Samples of the one-harmonic cycle given to the shooting as its orbit (they set each
+/// state's amplitude for the phase condition and the differences).
+const HARMONIC_ORBIT_SAMPLES: usize = 64;
+
 /// Harmonic-balance points at each speed: one odd nonlinearity; amplitudes from 1e-3 to 1e2
 /// times its law's scale (a freeplay's from just above its gap), each refined with the
-/// harmonics 1, 3, 5 (kept at one harmonic where the refinement does not converge).
+/// harmonics 1, 3, 5 (kept at one harmonic where the refinement does not converge), and shot
+/// from its one-harmonic cycle ([`harmonic_orbit`]) to the periodic orbit of the time-domain
+/// model, integrated with `(dt, method)` as the sweep's runs are: its Floquet multipliers
+/// where the shooting converges.
 fn harmonic_points(
     model: &Model,
     fitted: &LinearModel,
     speeds: &[f64],
+    (dt_s, method): (f64, Method),
 ) -> Result<Vec<LcoPoint>, JobError> {
     let [nl] = model.nonlinearities() else {
         return Err(JobError::InvalidSetting {
@@ -917,6 +950,9 @@ fn harmonic_points(
                 .map_or((h.amplitude, h.omega), |m| (m.amplitude, m.omega));
             let ratio = amp / h.amplitude;
             let displacements = model.system().io().outputs().len();
+            let orbit = harmonic_orbit(&ss, &fbs[0], &h, HARMONIC_ORBIT_SAMPLES);
+            let period = 2.0 * std::f64::consts::PI / h.omega;
+            let shot = floquet(&ss, &fbs, &orbit, period, dt_s, method);
             out.push(LcoPoint {
                 speed: u,
                 amplitude: h.outputs[..displacements]
@@ -928,8 +964,12 @@ fn harmonic_points(
                 direction: None,
                 stable: h.stable,
                 status: None,
-                floquet_max: None,
-                floquet_trivial_error: None,
+                floquet_max: shot.as_ref().ok().map(|f| f.max_modulus),
+                floquet_trivial_error: shot.as_ref().ok().map(|f| f.trivial_error),
+                shooting: Some(match &shot {
+                    Ok(_) => "converged".into(),
+                    Err(e) => format!("failed: {e}"),
+                }),
             });
         }
     }
