@@ -48,6 +48,9 @@ $B/frf --speed 15 --out "$OUT/section_fft.mcap" --plot "$P/section_frf.svg" > /d
 $B/gust --speed 15 --tuned --plot "$P/section_tuned.svg" > /dev/null
 $B/lco --model models/conner_flap_freeplay.json --speeds 6:26:2 --plot "$P/section_lco.svg" \
   > /dev/null 2>&1
+$B/simulate --model models/conner_flap_ase_freeplay.json --speed 15 --input gust-1cos --gust-length 1.5 \
+  --gust-velocity 0.3 --duration 3 --controller models/controllers/conner_flap_suppression.json \
+  --out "$OUT/freeplay_closed.mcap" --plot "$P/section_simulate_freeplay_closed.svg" > /dev/null
 rm -f "$OUT"/*.mcap
 echo "== the plots in headless Chromium"
 NODE_PATH="$DRIVER/node_modules" node tests/plots/check_plots.js --png="$OUT/png" "$P"/*.svg
