@@ -73,6 +73,14 @@ pub enum ModelError {
         #[source]
         source: Box<BdfError>,
     },
+    /// The model cannot be written as a `modal` model file without losing `lost`
+    /// (`export --format model`).
+    #[error("{path}: cannot export `{field}` as a modal model file without losing {lost}")]
+    NotExportable {
+        path: PathBuf,
+        field: String,
+        lost: String,
+    },
     /// The parts of the file do not make a valid aeroelastic system (the source says which
     /// field and why).
     #[error("{path}")]

@@ -8,7 +8,7 @@ use anyhow::{anyhow, Context};
 use clap::{Parser, ValueEnum};
 
 use fluttersim::io::export::{self, ExportFormat};
-use fluttersim::io::model_file::modal_json;
+use fluttersim::io::model_export::model_as_modal;
 use fluttersim::log;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -25,7 +25,8 @@ enum Format {
     /// The same as a binary OP4 file (Fortran unformatted records, little-endian, double)
     Op4Binary,
     /// The model as a `modal` model file: M, C, K and Q(k) tabulated at --k (in mass-normalised
-    /// wind-off modes with --modal-coordinates).
+    /// wind-off modes with --modal-coordinates), with its control surfaces and actuators
+    /// (`modal.controls`) and its `rfa` block.
     Model,
 }
 
@@ -89,15 +90,6 @@ fn run(args: Args) -> anyhow::Result<()> {
                     "--speed does not apply to --format model (a model has no speed)"
                 ));
             }
-            let system = if args.modal_coordinates {
-                let modes = model.system().wind_off_modes();
-                let n = modes.len();
-                let phi = nalgebra::DMatrix::from_fn(n, n, |i, j| modes[j].shape[i]);
-                let names = modes.iter().map(|m| m.name.clone()).collect();
-                model.system().transformed(&phi, names)?
-            } else {
-                model.system().clone()
-            };
             let mut header = serde_json::Map::new();
             header.insert("name".into(), format!("{}_modal", model.name()).into());
             header.insert(
@@ -118,13 +110,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 "source".into(),
                 format!("{} ({})", model.source(), model.path().display()).into(),
             );
-            if let Some(s) = model.speeds() {
-                header.insert(
-                    "speeds".into(),
-                    serde_json::json!({"start": s.start(), "stop": s.stop(), "step": s.step()}),
-                );
-            }
-            let v = modal_json(&system, &k, header);
+            let v = model_as_modal(&model, &k, header, args.modal_coordinates)?;
             let text = serde_json::to_string_pretty(&v)? + "\n";
             log::write_atomically(&out, text.as_bytes())
                 .with_context(|| format!("writing {}", out.display()))?;

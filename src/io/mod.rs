@@ -5,6 +5,7 @@ pub mod bdf;
 pub(crate) mod control_columns;
 pub mod export;
 pub mod f06;
+pub mod model_export;
 pub mod model_file;
 pub mod nonlinear_block;
 pub mod op4;

@@ -2352,7 +2352,7 @@ pub fn with_fitted_rfa(
 }
 
 /// A matrix as JSON: nested rows, or the list of its diagonal when it is diagonal.
-fn matrix_json(m: &DMatrix<f64>) -> Value {
+pub(crate) fn matrix_json(m: &DMatrix<f64>) -> Value {
     let diagonal = (0..m.nrows()).all(|i| (0..m.ncols()).all(|j| i == j || m[(i, j)] == 0.0));
     if diagonal && m.is_square() {
         Value::from((0..m.nrows()).map(|i| m[(i, i)]).collect::<Vec<_>>())
