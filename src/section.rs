@@ -211,6 +211,21 @@ impl TypicalSection {
             2.0 * self.zeta_theta * (self.k_theta * self.inertia).sqrt(),
             2.0 * f.zeta_beta * (f.k_beta * f.inertia).sqrt(),
         ]));
+        if let Some((_, schur)) = crate::structure::first_indefinite_appended(&M, 1) {
+            return Err(SystemError::InvalidValue {
+                field: "section.flap.static_moment".into(),
+                value: format!(
+                    "{:?} with section.flap.inertia = {:?} (x_beta and r2_beta in the \
+                     nondimensional form)",
+                    f.static_moment, f.inertia
+                ),
+                expected: format!(
+                    "a flap whose inertia about the hinge exceeds its inertial coupling with \
+                     plunge and pitch, I_beta - m_betaT M^-1 m_beta > 0, so that the mass matrix \
+                     is positive definite (here {schur:.6e})"
+                ),
+            });
+        }
         Structure::new(
             M,
             C,

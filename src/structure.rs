@@ -654,6 +654,29 @@ impl Structure {
 
 /// `L⁻¹ K L⁻ᵀ` (symmetrized), or None if L is singular.
 #[allow(non_snake_case)]
+/// The Schur complement of the last `extra` coordinates of the symmetric `mass`, one at a
+/// time: for each appended coordinate d (in order), `M_dd − m_dᵀ M_0⁻¹ m_d` with `M_0` the
+/// block of the coordinates before it and `m_d` its coupling with them. The matrix is positive
+/// definite iff `M_0` of the first coordinates is and every one of these is > 0; the index (from
+/// 0 among the appended) and value of the first that is not, or `None`. How a flap or a control
+/// surface whose inertial coupling makes the mass indefinite is named by its own field.
+pub fn first_indefinite_appended(mass: &DMatrix<f64>, extra: usize) -> Option<(usize, f64)> {
+    let n = mass.nrows();
+    for i in 0..extra {
+        let d = n - extra + i;
+        let m0 = mass.view((0, 0), (d, d)).into_owned();
+        let md = mass.view((0, d), (d, 1)).into_owned();
+        let schur = match m0.cholesky() {
+            Some(ch) => mass[(d, d)] - (md.transpose() * ch.solve(&md))[(0, 0)],
+            None => return None,
+        };
+        if !(schur.is_finite() && schur > 0.0) {
+            return Some((i, schur));
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -509,6 +509,20 @@ impl UniformWing {
         M[(n, n)] = flap.inertia * f.length;
         K[(n, n)] = flap.k_beta * f.length;
         C[(n, n)] = 2.0 * flap.zeta_beta * (K[(n, n)] * M[(n, n)]).sqrt();
+        if let Some((_, schur)) = crate::structure::first_indefinite_appended(&M, 1) {
+            return Err(SystemError::InvalidValue {
+                field: "wing.flap.static_moment".into(),
+                value: format!(
+                    "{:?} with wing.flap.inertia = {:?}",
+                    flap.static_moment, flap.inertia
+                ),
+                expected: format!(
+                    "a flap whose inertia about the hinge exceeds its inertial coupling with \
+                     the modes, M_bb - m_bT M^-1 m_b > 0, so that the mass matrix is positive \
+                     definite (here {schur:.6e})"
+                ),
+            });
+        }
         let mut names = self.names();
         names.push("flap".into());
         let structure = Structure::new(M, C, K, self.g, names.clone(), "wing")?;

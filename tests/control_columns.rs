@@ -564,9 +564,55 @@ fn bad_control_surfaces_are_refused_with_the_field() {
         &|v| v["modal"]["zeta"] = json!([0.01, 0.02]),
         &["`modal.zeta`", "given with `modal.controls`"],
     );
-    // A coupling that makes the mass matrix indefinite.
+    // A coupling that makes the mass matrix indefinite is the coupling's fault, not the
+    // modes' mass's.
     case(
         &|v| control(v)["coupling"] = json!([10.0, 10.0]),
-        &["modal.mass"],
+        &[
+            "`modal.controls[0].coupling` = [10.0, 10.0] with inertia 0.0003264",
+            "I_d - m_hdT M^-1 m_hd > 0",
+            "positive definite (here -",
+        ],
     );
+    let e = {
+        let mut v = good.clone();
+        control(&mut v)["coupling"] = json!([10.0, 10.0]);
+        load_err(&v)
+    };
+    assert!(!e.contains("modal.mass"), "{e}");
+}
+
+/// A flap whose inertial coupling makes the mass matrix indefinite is named by the flap's own
+/// fields (the section's and the wing's), not by the structure's mass: the flap's inertia about
+/// its hinge less its coupling with the other coordinates must stay > 0.
+#[test]
+fn a_flap_that_makes_the_mass_indefinite_is_named_by_its_fields() {
+    let err = |name: &str, edit: &dyn Fn(&mut Value)| {
+        let text = std::fs::read_to_string(common::repo_path(&format!("models/{name}.json")))
+            .unwrap();
+        let mut v: Value = serde_json::from_str(&text).unwrap();
+        edit(&mut v);
+        load_err(&v)
+    };
+    let e = err("conner_flap_ase", &|v| {
+        v["section"]["flap"]["static_moment"] = json!(0.05)
+    });
+    for want in [
+        "`section.flap.static_moment` = 0.05 with section.flap.inertia = 0.0003264",
+        "I_beta - m_betaT M^-1 m_beta > 0",
+    ] {
+        assert!(e.contains(want), "{want:?} not in: {e}");
+    }
+    assert!(!e.contains("section.mass"), "{e}");
+    let e = err("goland", &|v| {
+        v["wing"]["flap"] = json!({"y0": 1.8288, "y1": 4.8768, "hinge": 0.2,
+            "static_moment": 30.0, "inertia": 0.2, "k_beta": 8000.0});
+    });
+    for want in [
+        "`wing.flap.static_moment` = 30.0 with wing.flap.inertia = 0.2",
+        "positive definite (here -",
+    ] {
+        assert!(e.contains(want), "{want:?} not in: {e}");
+    }
+    assert!(!e.contains("wing.mass"), "{e}");
 }

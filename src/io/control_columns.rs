@@ -217,6 +217,18 @@ pub(crate) fn apply(
             }
         }
     }
+    if let Some((i, schur)) = crate::structure::first_indefinite_appended(&m, nc) {
+        let s = &raw[i];
+        return Err(check.invalid_text(
+            &format!("modal.controls[{i}].coupling"),
+            format!("{:?} with inertia {:?}", s.coupling.as_deref().unwrap_or(&[]), s.inertia),
+            &format!(
+                "a coupling smaller than the surface's inertia allows, I_d - m_hdT M^-1 m_hd > 0 \
+                 (M the mass of the modes and of the surfaces before it), so that the mass \
+                 matrix is positive definite (here {schur:.6e})"
+            ),
+        ));
+    }
     let mut names = structure.names().to_vec();
     names.extend(raw.iter().map(|s| s.name.clone()));
     let structure = Structure::new(m, c, k, structure.hysteretic_g(), names.clone(), "modal")
