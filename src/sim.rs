@@ -505,44 +505,114 @@ impl ode_solvers::System<f64, DVector<f64>> for Rhs<'_> {
             }
         }
         for bound in self.bounds {
-            dy[bound.state] = bound.limited_rate(y[bound.state], dy[bound.state]);
+            bound.limit(y, dy);
         }
     }
 }
 
 /// A state whose rate and value are bounded (an actuator's position with its rate and position
-/// limits): `ẋ_i = clamp(ẋ_i,d, ±max_rate)`, and `ẋ_i = 0` at `±max_value` when the demanded
-/// rate `ẋ_i,d` (the linear model's) points outward; after every step `x_i` is clamped to
-/// `±max_value`. See [`simulate_bounded`].
+/// limits). See [`simulate_bounded`].
+///
+/// - Without `rate_state` (a first-order actuator): `ẋ_i = clamp(ẋ_i,d, ±max_rate)`, and
+///   `ẋ_i = 0` at `±max_value` when the demanded rate `ẋ_i,d` (the linear model's) points
+///   outward; after every step `x_i` is clamped to `±max_value`.
+/// - With `rate_state = j`, the state that is `x_i`'s time derivative (a second-order
+///   actuator's `(δ, δ̇)`, `ẋ_i = x_j`): the rate limit holds `x_j` at `±max_rate` (`ẋ_j = 0`
+///   while the demanded `ẋ_j,d` points outward); the value limit is a hard stop: at
+///   `±max_value` with `x_j` pointing outward, `x_j` is set to 0 (clamped after every step),
+///   and `ẋ_i = ẋ_j = 0` while `ẋ_j,d` points outward. Both are released when the demanded
+///   acceleration points back inside.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoundedState {
     /// Index in the state vector.
     pub state: usize,
     pub max_value: Option<f64>,
     pub max_rate: Option<f64>,
-    /// The demanded value is `x_i + lead·ẋ_i,d` (for a first-order actuator of time constant
-    /// τ, `lead = τ`: its input, the position it is asked to reach).
+    /// The demanded value is `x_i + lead·ẋ_i,d + lead_rate·ẋ_j,d` (for a first-order actuator
+    /// of time constant τ, `lead = τ`, `lead_rate = 0`; for a second-order one of frequency ω
+    /// and damping ζ, `lead = 2ζ/ω`, `lead_rate = 1/ω²`: its input, the position it is asked to
+    /// reach).
     pub lead: f64,
+    /// The state that is this one's time derivative, if it is a state (second order).
+    pub rate_state: Option<usize>,
+    /// See `lead`.
+    pub lead_rate: f64,
 }
 
 impl BoundedState {
-    /// The rate with the limits applied, at the value `x` and the demanded rate `d`.
-    fn limited_rate(&self, x: f64, d: f64) -> f64 {
-        let d = match self.max_rate {
-            Some(r) => d.clamp(-r, r),
-            None => d,
-        };
-        match self.max_value {
-            Some(p) if x.abs() >= p && d * x > 0.0 => 0.0,
-            _ => d,
+    /// A first-order bound (no rate state).
+    pub fn first_order(
+        state: usize,
+        max_value: Option<f64>,
+        max_rate: Option<f64>,
+        lead: f64,
+    ) -> Self {
+        Self {
+            state,
+            max_value,
+            max_rate,
+            lead,
+            rate_state: None,
+            lead_rate: 0.0,
         }
     }
 
-    /// The value clamped to the bound.
-    fn project(&self, x: f64) -> f64 {
-        match self.max_value {
-            Some(p) => x.clamp(-p, p),
-            None => x,
+    /// Whether the hard stop holds the value `x` with the rate `v` and the demanded
+    /// acceleration `a` (a rate state), within `margin` of the stop.
+    fn stopped(&self, x: f64, v: f64, a: f64, margin: f64) -> bool {
+        self.max_value
+            .is_some_and(|p| x.abs() >= p * (1.0 - margin) && (v * x > 0.0 || (v == 0.0 && a * x > 0.0)))
+    }
+
+    /// Whether the rate state `v` is held at its limit with the demanded acceleration `a`.
+    fn rate_held(&self, v: f64, a: f64, margin: f64) -> bool {
+        self.max_rate
+            .is_some_and(|r| v.abs() >= r * (1.0 - margin) && a * v > 0.0)
+    }
+
+    /// The limits applied to the derivative `dy` at the state `y`.
+    fn limit(&self, y: &DVector<f64>, dy: &mut DVector<f64>) {
+        let i = self.state;
+        match self.rate_state {
+            None => {
+                let (x, mut d) = (y[i], dy[i]);
+                if let Some(r) = self.max_rate {
+                    d = d.clamp(-r, r);
+                }
+                if let Some(p) = self.max_value {
+                    if x.abs() >= p && d * x > 0.0 {
+                        d = 0.0;
+                    }
+                }
+                dy[i] = d;
+            }
+            Some(j) => {
+                if self.rate_held(y[j], dy[j], 0.0) {
+                    dy[j] = 0.0;
+                }
+                if self.stopped(y[i], y[j], dy[j], 0.0) {
+                    dy[i] = 0.0;
+                    dy[j] = 0.0;
+                }
+            }
+        }
+    }
+
+    /// The state clamped to the bounds (after a step).
+    fn project(&self, y: &mut DVector<f64>) {
+        let i = self.state;
+        if let Some(j) = self.rate_state {
+            if let Some(r) = self.max_rate {
+                y[j] = y[j].clamp(-r, r);
+            }
+            if let Some(p) = self.max_value {
+                if y[i].abs() >= p && y[j] * y[i] > 0.0 {
+                    y[j] = 0.0;
+                }
+            }
+        }
+        if let Some(p) = self.max_value {
+            y[i] = y[i].clamp(-p, p);
         }
     }
 }
@@ -610,7 +680,10 @@ pub fn simulate_bounded(
     interrupt: Option<&AtomicBool>,
     bounds: &[BoundedState],
 ) -> Result<(SimOutcome, Vec<BoundActivity>), SimError> {
-    if let Some(b) = bounds.iter().find(|b| b.state >= ss.states()) {
+    if let Some(b) = bounds
+        .iter()
+        .find(|b| b.state.max(b.rate_state.unwrap_or(0)) >= ss.states())
+    {
         return Err(SimError::InvalidSetting {
             field: "bounds".into(),
             value: b.state.to_string(),
@@ -718,25 +791,43 @@ fn run(
             y.gemv(1.0, d, u, 1.0);
         }
         for (bound, act) in bounds.iter().zip(activity.iter_mut()) {
+            let rate_of = |i: usize| {
+                let mut d = (ss.a().row(i) * x)[0];
+                if let Some(u) = &u {
+                    d += (b.row(i) * u)[0];
+                }
+                d
+            };
             let i = bound.state;
-            let mut demanded = (ss.a().row(i) * x)[0];
-            if let Some(u) = &u {
-                demanded += (b.row(i) * u)[0];
-            }
+            let demanded = rate_of(i);
             let v = x[i];
-            act.rate.push(
-                t,
-                bound.max_rate.is_some_and(|r| demanded.abs() > r),
-                demanded,
-            );
-            let wanted = v + bound.lead * demanded;
-            act.value.push(
-                t,
-                bound
-                    .max_value
-                    .is_some_and(|p| v.abs() >= p * (1.0 - AT_BOUND) && demanded * v > 0.0),
-                wanted,
-            );
+            match bound.rate_state {
+                None => {
+                    act.rate.push(
+                        t,
+                        bound.max_rate.is_some_and(|r| demanded.abs() > r),
+                        demanded,
+                    );
+                    act.value.push(
+                        t,
+                        bound.max_value.is_some_and(|p| {
+                            v.abs() >= p * (1.0 - AT_BOUND) && demanded * v > 0.0
+                        }),
+                        v + bound.lead * demanded,
+                    );
+                }
+                Some(j) => {
+                    // the rate is a state: its peak is the rate reached
+                    let accel = rate_of(j);
+                    act.rate
+                        .push(t, bound.rate_held(x[j], accel, AT_BOUND), x[j]);
+                    act.value.push(
+                        t,
+                        bound.stopped(v, x[j], accel, AT_BOUND),
+                        v + bound.lead * demanded + bound.lead_rate * accel,
+                    );
+                }
+            }
         }
         if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
             return Ok(Some(StopReason::NonFinite { t_s: t }));
@@ -901,10 +992,23 @@ fn bound_modes(
         .iter()
         .map(|bound| {
             let i = bound.state;
-            let mut d = (a.row(i) * x)[0];
-            if let Some(u) = &u {
-                d += (b.row(i) * u)[0];
+            let rate_of = |i: usize| {
+                let mut d = (a.row(i) * x)[0];
+                if let Some(u) = &u {
+                    d += (b.row(i) * u)[0];
+                }
+                d
+            };
+            if let Some(j) = bound.rate_state {
+                let accel = rate_of(j);
+                let rate = if bound.rate_held(x[j], accel, AT_BOUND) {
+                    x[j].signum() as i8
+                } else {
+                    0
+                };
+                return (rate, bound.stopped(x[i], x[j], accel, AT_BOUND));
             }
+            let d = rate_of(i);
             let rate = match bound.max_rate {
                 Some(r) if d > r => 1,
                 Some(r) if d < -r => -1,
@@ -937,7 +1041,7 @@ fn bounded_piece(
 ) -> Result<(), SimError> {
     let project = |y: &mut DVector<f64>| {
         for bound in bounds {
-            y[bound.state] = bound.project(y[bound.state]);
+            bound.project(y);
         }
     };
     let modes = |t: f64, y: &DVector<f64>| bound_modes((a, b), (forcing, bounds), piece, t, y);

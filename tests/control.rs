@@ -781,7 +781,6 @@ fn a_rate_and_position_limited_actuator_matches_its_closed_form() {
 
 #[test]
 fn bad_actuator_limits_are_refused_with_the_field() {
-    use fluttersim::job::{self, InputKind};
     for (limits, field) in [
         (r#"{"max_rate": 0}"#, "section.flap.actuator.max_rate"),
         (r#"{"max_rate": -2}"#, "section.flap.actuator.max_rate"),
@@ -807,28 +806,197 @@ fn bad_actuator_limits_are_refused_with_the_field() {
         }
         assert!(e.contains(field), "{limits}: {e}");
     }
-    // A second-order actuator with limits: refused by the time domain, naming the limits.
-    let m = limited_model(
-        serde_json::json!({"time_constant": null, "frequency": 300.0,
-        "damping": 0.7, "max_rate": 1.0}),
-    );
+}
+
+/// A second-order actuator (ω = 200 rad/s, ζ = 0.7) with limits far beyond its response: the
+/// limited run is the linear Dopri5 run bit for bit, open and closed loop, and neither limit is
+/// reported reached.
+#[test]
+fn second_order_limits_never_reached_give_the_linear_response() {
+    use fluttersim::job::{self, InputKind};
+    use fluttersim::sim::Integrator;
+    let second = serde_json::json!({"time_constant": null, "frequency": 200.0, "damping": 0.7});
+    let plain = limited_model(second.clone());
+    let mut far = second;
+    far["max_rate"] = serde_json::json!(1e3);
+    far["max_position"] = serde_json::json!(1.0);
+    let far = limited_model(far);
+    let fitted = job::fit_for(&plain, &InputKind::impulse_plunge()).unwrap();
+    let dir = std::env::temp_dir().join(format!("fluttersim-limits2o-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let s = |out: &str| {
+        command_settings(
+            "doublet:amplitude=1deg,duration=0.05",
+            0.5,
+            Integrator::Dopri5,
+            dir.join(out),
+        )
+    };
+    let k = suppression();
+    for closed in [false, true] {
+        let run = |m: &Model, out: &str| {
+            match closed {
+                false => job::run_with_progress(m, &fitted, &s(out), None, &mut |_, _| {}),
+                true => job::run_closed_loop(m, &fitted, &s(out), (&k, "k"), None, &mut |_, _| {}),
+            }
+            .unwrap()
+        };
+        let linear = run(&plain, "linear.mcap");
+        let limited = run(&far, "limited.mcap");
+        assert_eq!(limited.integrator, "dopri5 (actuator limits)");
+        assert_eq!(linear.history, limited.history, "closed loop: {closed}");
+        assert_eq!(limited.limits.len(), 2);
+        for l in &limited.limits {
+            assert!(!l.hit && l.first_s.is_none() && l.saturated_s == 0.0, "{l:?}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The linear second-order actuator `δ̈ = ω²(u − δ) − 2ζωδ̇` from `(x0, v0)` under a constant
+/// command `u`, after `t`: `(δ, δ̇)` in closed form (underdamped).
+fn second_order_free(w: f64, z: f64, u: f64, (x0, v0): (f64, f64), t: f64) -> (f64, f64) {
+    let (a, wd) = (z * w, w * (1.0 - z * z).sqrt());
+    let (c1, c2) = (x0 - u, (v0 + a * (x0 - u)) / wd);
+    let e = (-a * t).exp();
+    let (c, s) = ((wd * t).cos(), (wd * t).sin());
+    (u + e * (c1 * c + c2 * s), e * (v0 * c + (-a * c2 - wd * c1) * s))
+}
+
+/// The first root of `f` in `(lo, hi)` after a sign change on a grid of 1e-6 s, by bisection.
+fn first_root(f: &dyn Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+    let mut a = lo;
+    while a < hi && (f(a) > 0.0) == (f(lo) > 0.0) {
+        a += 1e-6;
+    }
+    let (mut l, mut h) = (a - 1e-6, a);
+    for _ in 0..100 {
+        let m = 0.5 * (l + h);
+        if (f(m) > 0.0) == (f(l) > 0.0) {
+            l = m;
+        } else {
+            h = m;
+        }
+    }
+    0.5 * (l + h)
+}
+
+/// A saturating second-order actuator (ω = 200 rad/s, ζ = 0.7, R = 0.5 rad/s, P = 0.01 rad)
+/// against its solution written out phase by phase, open loop (the actuator sees the command
+/// alone), under a pulse of 1° for 50 ms:
+/// 1. linear from rest until δ̇ = R (t₁);
+/// 2. the rate held, δ = δ₁ + R(t − t₁), until the stop δ = P (t₂: the release point
+///    δ = A − 2ζR/ω = 0.0140 lies beyond it);
+/// 3. stopped, δ = P, δ̇ = 0, until the pulse ends (T = 50 ms: the demanded acceleration ω²(0 −
+///    P) points inside);
+/// 4. linear from (P, 0) under u = 0 until δ̇ = −R (t₄);
+/// 5. the rate held, δ = δ₄ − R(t − t₄), until the demanded acceleration changes sign at
+///    δ = 2ζR/ω (t₅);
+/// 6. linear from (2ζR/ω, −R).
+///
+/// The logged position against it (measured 2.1e-11 rad; Dopri5 at atol 1e-10 with the switches
+/// located), and the report: each limit's first sample and samples active, the peak demanded
+/// position (the command, A) and the peak rate (R).
+#[test]
+fn a_second_order_actuator_stops_and_rate_limits_as_its_closed_form() {
+    use fluttersim::job::{self, InputKind};
+    use fluttersim::sim::Integrator;
+    const POSITION_ATOL: f64 = 2e-10;
+    let (a, w, z, r, p, tp) = (1f64.to_radians(), 200.0, 0.7, 0.5, 0.01, 0.05);
+    let m = limited_model(serde_json::json!({"time_constant": null, "frequency": w, "damping": z,
+                                 "max_rate": r, "max_position": p}));
     let fitted = job::fit_for(&m, &InputKind::impulse_plunge()).unwrap();
-    let out = std::env::temp_dir().join(format!("fluttersim-lim3-{}.mcap", std::process::id()));
-    let e = job::run_with_progress(
+    let dir = std::env::temp_dir().join(format!("fluttersim-limits2s-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report = job::run_with_progress(
         &m,
         &fitted,
         &command_settings(
-            "step:amplitude=1deg",
-            0.1,
-            fluttersim::sim::Integrator::Exact,
-            out,
+            "pulse:amplitude=1deg,duration=0.05",
+            0.2,
+            Integrator::Exact,
+            dir.join("l.mcap"),
         ),
         None,
         &mut |_, _| {},
     )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("max_rate") && e.contains("second-order"), "{e}");
+    .unwrap();
+    let free = |u: f64, x: (f64, f64), t: f64| second_order_free(w, z, u, x, t);
+    let t1 = first_root(&|t| free(a, (0.0, 0.0), t).1 - r, 0.0, tp);
+    let d1 = free(a, (0.0, 0.0), t1).0;
+    let t2 = t1 + (p - d1) / r;
+    assert!(p < a - 2.0 * z * r / w && t2 < tp, "the ramp reaches the stop: {t2}");
+    let t4 = tp + first_root(&|s| free(0.0, (p, 0.0), s).1 + r, 0.0, 0.1);
+    let d4 = free(0.0, (p, 0.0), t4 - tp).0;
+    let release = 2.0 * z * r / w;
+    let t5 = t4 + (d4 - release) / r;
+    let exact = |t: f64| {
+        if t <= t1 {
+            free(a, (0.0, 0.0), t).0
+        } else if t <= t2 {
+            d1 + r * (t - t1)
+        } else if t <= tp {
+            p
+        } else if t <= t4 {
+            free(0.0, (p, 0.0), t - tp).0
+        } else if t <= t5 {
+            d4 - r * (t - t4)
+        } else {
+            free(0.0, (release, -r), t - t5).0
+        }
+    };
+    println!("phases: t1 {t1}, t2 {t2}, T {tp}, t4 {t4}, t5 {t5}");
+    let col = report
+        .history_names
+        .iter()
+        .position(|n| n == "flap_position")
+        .unwrap()
+        + 1;
+    let worst = report
+        .history
+        .iter()
+        .map(|row| (row[col] - exact(row[0])).abs())
+        .fold(0.0, f64::max);
+    within(
+        "second-order limited position vs closed form (rad)",
+        worst,
+        POSITION_ATOL,
+    );
+    // The report counts the samples t_k = k dt inside each phase (none within 1e-6 s of a
+    // switch, so that the count is not a matter of round-off).
+    let dt = 1e-3;
+    let samples = |from: f64, to: f64| {
+        (0..=200)
+            .map(|k| k as f64 * dt)
+            .filter(|&t| t >= from && t < to)
+            .collect::<Vec<f64>>()
+    };
+    for t in [t1, t2, t4, t5] {
+        let off = (t / dt - (t / dt).round()).abs() * dt;
+        assert!(off > 1e-6, "a switch at {t} too close to a sample");
+    }
+    let (rate, pos) = (&report.limits[0], &report.limits[1]);
+    assert_eq!(
+        (rate.limit.as_str(), pos.limit.as_str()),
+        ("max_rate", "max_position")
+    );
+    let rate_samples = [samples(t1, t2), samples(t4, t5)].concat();
+    let pos_samples = samples(t2, tp);
+    assert_eq!(rate.first_s, rate_samples.first().copied(), "{rate:?}");
+    assert!(
+        (rate.saturated_s - rate_samples.len() as f64 * dt).abs() < 1e-12,
+        "{rate:?} against {} samples",
+        rate_samples.len()
+    );
+    assert_eq!(pos.first_s, pos_samples.first().copied(), "{pos:?}");
+    assert!(
+        (pos.saturated_s - pos_samples.len() as f64 * dt).abs() < 1e-12,
+        "{pos:?} against {} samples",
+        pos_samples.len()
+    );
+    assert!(rel(pos.peak_demanded, a) < 1e-9, "{pos:?}");
+    assert!(rel(rate.peak_demanded, r) < 1e-9, "{rate:?}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `simulate --command` end to end: a run's JSON (the command's report, no `limits` without

@@ -12,8 +12,13 @@
 //! integrates the whole by Dopri5 with the actuator state clamped. Limits are not part of any
 //! linear analysis (flutter sweeps, margins, exports), which say so.
 //!
-//! Second-order actuators with limits are refused for now (a rate limit on a second-order
-//! actuator needs a model of where it acts: on the command's rate or on the position's).
+//! A second-order actuator `δ̈ = ω²(u − δ) − 2ζωδ̇` has its position and rate as states
+//! (`Actuator::lti`: `(δ, δ̇)`), and the limits act on them: the rate limit holds δ̇ at
+//! `±max_rate` (δ̈ = 0) while the demanded acceleration points outward; the position limit is a
+//! hard stop: δ reaching `±max_position` moving outward stops there (δ̇ set to 0) and stays while
+//! the demanded acceleration `ω²(u − δ)` points outward, i.e. until the command returns inside
+//! ([`crate::sim::BoundedState`] with `rate_state`). Transfer-function actuators with limits
+//! are refused for now (their controllable canonical states are not the position and rate).
 
 use serde::Serialize;
 
@@ -32,31 +37,33 @@ pub fn bounded_states(
     for a in actuators {
         let states = a.lti().states();
         if !a.limits.is_none() {
-            let ActuatorDynamics::FirstOrder { time_constant } = a.dynamics else {
-                return Err(ControlError::Invalid {
-                    source_name: a.name.clone(),
-                    field: "max_rate / max_position".into(),
-                    found: match a.dynamics {
-                        ActuatorDynamics::Transfer { .. } => {
-                            "limits on a transfer-function actuator".into()
-                        }
-                        _ => "limits on a second-order actuator".into(),
-                    },
-                    expected: "a first-order actuator (time_constant) for rate and position \
-                               limits: second-order and transfer-function ones are not \
-                               supported yet"
-                        .into(),
-                });
-            };
-            out.push((
-                a.name.clone(),
-                BoundedState {
+            let (max_value, max_rate) = (a.limits.max_position, a.limits.max_rate);
+            let bound = match a.dynamics {
+                ActuatorDynamics::FirstOrder { time_constant } => {
+                    BoundedState::first_order(at, max_value, max_rate, time_constant)
+                }
+                // states (δ, δ̇): Actuator::lti's realization
+                ActuatorDynamics::SecondOrder { frequency, damping } => BoundedState {
                     state: at,
-                    max_value: a.limits.max_position,
-                    max_rate: a.limits.max_rate,
-                    lead: time_constant,
+                    max_value,
+                    max_rate,
+                    lead: 2.0 * damping / frequency,
+                    rate_state: Some(at + 1),
+                    lead_rate: 1.0 / (frequency * frequency),
                 },
-            ));
+                ActuatorDynamics::Transfer { .. } => {
+                    return Err(ControlError::Invalid {
+                        source_name: a.name.clone(),
+                        field: "max_rate / max_position".into(),
+                        found: "limits on a transfer-function actuator".into(),
+                        expected: "a first- or second-order actuator (time_constant, or \
+                                   frequency and damping) for rate and position limits: \
+                                   transfer-function ones are not supported yet"
+                            .into(),
+                    });
+                }
+            };
+            out.push((a.name.clone(), bound));
         }
         at += states;
     }
