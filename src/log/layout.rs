@@ -6,7 +6,9 @@
 //! One shipped layout serves every kind of log of a model (impulse, gust, sweep), so beside any
 //! one log some of its panels have no data (V-g beside an impulse, the gust beside a sweep). The
 //! layout written beside a log keeps only:
-//! - the series whose topic received a message (a Plot left with none is removed);
+//! - the series whose topic received a message (a Plot left with none is removed; a title
+//!   that lists its series, `Flap: actuator position, beta (rad, TE down)`, lists the kept
+//!   ones);
 //! - the 3D panels with at least one of their topics in the log;
 //! - for the V-g/V-f plots, one series per mode **of the log** (`/flutter/modes`' names, in
 //!   its order), whatever modes the shipped layout names: a template series
@@ -144,6 +146,20 @@ fn cut_panel(panel: &Value, topics: &BTreeSet<&str>, modes: &[String]) -> Option
             return None;
         }
         let mut p = panel.clone();
+        let kept: Vec<bool> = paths
+            .iter()
+            .map(|x| topics.contains(topic_of(x["value"].as_str().unwrap_or_default())))
+            .collect();
+        let plain = paths
+            .iter()
+            .all(|x| mode_series(x["value"].as_str().unwrap_or_default()).is_none());
+        if plain && kept.iter().any(|k| !k) {
+            for key in TITLE_KEYS {
+                if let Some(t) = p[key].as_str().and_then(|t| cut_title(t, &kept)) {
+                    p[key] = json!(t);
+                }
+            }
+        }
         p["paths"] = Value::Array(series);
         return Some(p);
     }
@@ -154,6 +170,30 @@ fn cut_panel(panel: &Value, topics: &BTreeSet<&str>, modes: &[String]) -> Option
             .then(|| panel.clone());
     }
     Some(panel.clone())
+}
+
+/// The keys under which the viewers read a panel's title.
+const TITLE_KEYS: [&str; 2] = ["foxglovePanelTitle", "lichtblickPanelTitle"];
+
+/// A Plot's title that lists its series, `What: first, second, third (units)` (one item per
+/// series, in order, without parentheses), with only the `kept` series' items; `None` for a
+/// title of another form (left as it is).
+fn cut_title(title: &str, kept: &[bool]) -> Option<String> {
+    let (what, rest) = title.split_once(": ")?;
+    let (items, units) = match rest.rfind(" (") {
+        Some(i) if rest.ends_with(')') => (&rest[..i], &rest[i..]),
+        _ => (rest, ""),
+    };
+    let items: Vec<&str> = items.split(", ").collect();
+    if items.len() != kept.len() || items.iter().any(|i| i.contains(['(', ')'])) {
+        return None;
+    }
+    let shown: Vec<&str> = items
+        .iter()
+        .zip(kept)
+        .filter_map(|(i, k)| k.then_some(*i))
+        .collect();
+    Some(format!("{what}: {}{units}", shown.join(", ")))
 }
 
 /// The series of a Plot that have data: the plain ones whose topic is in the log, and the mode
@@ -304,6 +344,27 @@ mod tests {
             ids(&l),
             strings(&["Plot!vf", "Plot!vg"]).into_iter().collect()
         );
+    }
+
+    /// Cut to a log without an actuator (no `/section/control`), the flap plot keeps beta
+    /// alone and its title says so; with one, the title is the template's.
+    #[test]
+    fn a_cut_plot_title_names_what_it_shows() {
+        let flap = FLAP.json().unwrap();
+        let title = |topics: &[&str]| {
+            let l = cut(&flap, "t", &strings(topics), &[]).unwrap().unwrap();
+            let p = &l["configById"]["Plot!flap"];
+            assert_eq!(p["foxglovePanelTitle"], p["lichtblickPanelTitle"]);
+            p["foxglovePanelTitle"].as_str().unwrap().to_string()
+        };
+        assert_eq!(
+            title(&["/section/state", "/section/control"]),
+            flap["configById"]["Plot!flap"]["foxglovePanelTitle"]
+        );
+        assert_eq!(title(&["/section/state"]), "Flap: beta (rad, TE down)");
+        // Titles of another form are left alone.
+        assert_eq!(cut_title("Loads: lift (N/m), moment (N m/m)", &[true, false]), None);
+        assert_eq!(cut_title("V-g: g against U", &[true, false]), None);
     }
 
     #[test]
