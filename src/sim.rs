@@ -560,8 +560,9 @@ impl BoundedState {
     /// Whether the hard stop holds the value `x` with the rate `v` and the demanded
     /// acceleration `a` (a rate state), within `margin` of the stop.
     fn stopped(&self, x: f64, v: f64, a: f64, margin: f64) -> bool {
-        self.max_value
-            .is_some_and(|p| x.abs() >= p * (1.0 - margin) && (v * x > 0.0 || (v == 0.0 && a * x > 0.0)))
+        self.max_value.is_some_and(|p| {
+            x.abs() >= p * (1.0 - margin) && (v * x > 0.0 || (v == 0.0 && a * x > 0.0))
+        })
     }
 
     /// Whether the rate state `v` is held at its limit with the demanded acceleration `a`.
@@ -810,9 +811,9 @@ fn run(
                     );
                     act.value.push(
                         t,
-                        bound.max_value.is_some_and(|p| {
-                            v.abs() >= p * (1.0 - AT_BOUND) && demanded * v > 0.0
-                        }),
+                        bound
+                            .max_value
+                            .is_some_and(|p| v.abs() >= p * (1.0 - AT_BOUND) && demanded * v > 0.0),
                         v + bound.lead * demanded,
                     );
                 }

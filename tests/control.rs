@@ -847,7 +847,10 @@ fn second_order_limits_never_reached_give_the_linear_response() {
         assert_eq!(linear.history, limited.history, "closed loop: {closed}");
         assert_eq!(limited.limits.len(), 2);
         for l in &limited.limits {
-            assert!(!l.hit && l.first_s.is_none() && l.saturated_s == 0.0, "{l:?}");
+            assert!(
+                !l.hit && l.first_s.is_none() && l.saturated_s == 0.0,
+                "{l:?}"
+            );
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -860,7 +863,10 @@ fn second_order_free(w: f64, z: f64, u: f64, (x0, v0): (f64, f64), t: f64) -> (f
     let (c1, c2) = (x0 - u, (v0 + a * (x0 - u)) / wd);
     let e = (-a * t).exp();
     let (c, s) = ((wd * t).cos(), (wd * t).sin());
-    (u + e * (c1 * c + c2 * s), e * (v0 * c + (-a * c2 - wd * c1) * s))
+    (
+        u + e * (c1 * c + c2 * s),
+        e * (v0 * c + (-a * c2 - wd * c1) * s),
+    )
 }
 
 /// The first root of `f` in `(lo, hi)` after a sign change on a grid of 1e-6 s, by bisection.
@@ -903,8 +909,10 @@ fn a_second_order_actuator_stops_and_rate_limits_as_its_closed_form() {
     use fluttersim::sim::Integrator;
     const POSITION_ATOL: f64 = 2e-10;
     let (a, w, z, r, p, tp) = (1f64.to_radians(), 200.0, 0.7, 0.5, 0.01, 0.05);
-    let m = limited_model(serde_json::json!({"time_constant": null, "frequency": w, "damping": z,
-                                 "max_rate": r, "max_position": p}));
+    let m = limited_model(
+        serde_json::json!({"time_constant": null, "frequency": w, "damping": z,
+                                 "max_rate": r, "max_position": p}),
+    );
     let fitted = job::fit_for(&m, &InputKind::impulse_plunge()).unwrap();
     let dir = std::env::temp_dir().join(format!("fluttersim-limits2s-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -925,7 +933,10 @@ fn a_second_order_actuator_stops_and_rate_limits_as_its_closed_form() {
     let t1 = first_root(&|t| free(a, (0.0, 0.0), t).1 - r, 0.0, tp);
     let d1 = free(a, (0.0, 0.0), t1).0;
     let t2 = t1 + (p - d1) / r;
-    assert!(p < a - 2.0 * z * r / w && t2 < tp, "the ramp reaches the stop: {t2}");
+    assert!(
+        p < a - 2.0 * z * r / w && t2 < tp,
+        "the ramp reaches the stop: {t2}"
+    );
     let t4 = tp + first_root(&|s| free(0.0, (p, 0.0), s).1 + r, 0.0, 0.1);
     let d4 = free(0.0, (p, 0.0), t4 - tp).0;
     let release = 2.0 * z * r / w;

@@ -588,8 +588,8 @@ fn bad_control_surfaces_are_refused_with_the_field() {
 #[test]
 fn a_flap_that_makes_the_mass_indefinite_is_named_by_its_fields() {
     let err = |name: &str, edit: &dyn Fn(&mut Value)| {
-        let text = std::fs::read_to_string(common::repo_path(&format!("models/{name}.json")))
-            .unwrap();
+        let text =
+            std::fs::read_to_string(common::repo_path(&format!("models/{name}.json"))).unwrap();
         let mut v: Value = serde_json::from_str(&text).unwrap();
         edit(&mut v);
         load_err(&v)

@@ -27,7 +27,13 @@ fn header(name: &str) -> Map<String, Value> {
 
 /// An actuator's dynamics, gain and limits (what it drives is named by the form: a section's
 /// `hinge_moment`, a table's `force:flap`).
-fn actuator(m: &Model) -> (f64, fluttersim::control::ActuatorDynamics, fluttersim::control::ActuatorLimits) {
+fn actuator(
+    m: &Model,
+) -> (
+    f64,
+    fluttersim::control::ActuatorDynamics,
+    fluttersim::control::ActuatorLimits,
+) {
     let a = &m.actuators()[0];
     (a.gain, a.dynamics, a.limits)
 }
@@ -64,13 +70,18 @@ fn answers(m: &Model, fit: &LinearModel, k: &Lti, speed: f64) -> Answers {
     let first = |closed: bool| {
         let sweep = closed_loop_sweep(&speeds, &|u| {
             let p = plant(u);
-            Ok(if closed { close_loop(&p, k, "k")?.a } else { p.a })
+            Ok(if closed {
+                close_loop(&p, k, "k")?.a
+            } else {
+                p.a
+            })
         })
         .unwrap();
         sweep.first_instability().map(|c| (c.speed, c.frequency))
     };
     let a = close_loop(&plant(speed), k, "k").unwrap().a;
-    let mut eigenvalues = fluttersim::linalg::eigenvalues_real(&a, || "closed loop".into()).unwrap();
+    let mut eigenvalues =
+        fluttersim::linalg::eigenvalues_real(&a, || "closed loop".into()).unwrap();
     eigenvalues.sort_by(|x, y| x.im.total_cmp(&y.im).then(x.re.total_cmp(&y.re)));
     Answers {
         open: first(false),
@@ -101,8 +112,16 @@ fn compare_flutter(what: &str, a: &Answers, b: &Answers, rtol: f64) {
         let (Some(x), Some(y)) = (x, y) else {
             panic!("{what}: {which} loop: {x:?} against {y:?}");
         };
-        within(&format!("{what}: {which}-loop flutter speed"), rel(x.0, y.0), rtol);
-        within(&format!("{what}: {which}-loop frequency"), rel(x.1, y.1), rtol);
+        within(
+            &format!("{what}: {which}-loop flutter speed"),
+            rel(x.0, y.0),
+            rtol,
+        );
+        within(
+            &format!("{what}: {which}-loop frequency"),
+            rel(x.1, y.1),
+            rtol,
+        );
     }
 }
 
@@ -115,7 +134,10 @@ fn a_control_column_table_exports_to_itself() {
     let source = model("conner_flap_table_ase");
     let k = source.system().aero().table_k().unwrap().to_vec();
     let v = model_as_modal(&source, &k, header("exported"), false).unwrap();
-    assert_eq!(v["modal"]["controls"][0]["actuator"], json!({"time_constant": 0.005}));
+    assert_eq!(
+        v["modal"]["controls"][0]["actuator"],
+        json!({"time_constant": 0.005})
+    );
     assert_eq!(v["rfa"]["lags"], json!(5));
     let exported = load(&v);
     assert_eq!(source.system().structure(), exported.system().structure());
@@ -131,7 +153,12 @@ fn a_control_column_table_exports_to_itself() {
         "exported table: open loop {:?}, closed loop {:?}",
         a.open, a.closed
     );
-    compare("table exported at its knots vs the table", &a, &b, SAME_RTOL);
+    compare(
+        "table exported at its knots vs the table",
+        &a,
+        &b,
+        SAME_RTOL,
+    );
 }
 
 /// A section with a flap and an actuator (models/conner_flap_ase.json) becomes a modal model
@@ -150,17 +177,34 @@ fn a_flap_section_exports_as_a_control_surface() {
     k.extend((2..=60).map(|i| 3.0 * (i as f64 / 60.0).powi(2)));
     let v = model_as_modal(&source, &k, header("exported"), false).unwrap();
     let c = &v["modal"]["controls"][0];
-    assert_eq!((c["name"].clone(), c["column"].clone(), c["hinge_row"].clone()), (json!("flap"), json!(2), json!(2)));
+    assert_eq!(
+        (
+            c["name"].clone(),
+            c["column"].clone(),
+            c["hinge_row"].clone()
+        ),
+        (json!("flap"), json!(2), json!(2))
+    );
     let exported = load(&v);
-    assert_eq!(source.system().structure().mass(), exported.system().structure().mass());
+    assert_eq!(
+        source.system().structure().mass(),
+        exported.system().structure().mass()
+    );
     assert_eq!(actuator(&source), actuator(&exported));
     let tabulated = source.with_system(
-        source.system().tabulated(&k, Interpolation::Spline).unwrap(),
+        source
+            .system()
+            .tabulated(&k, Interpolation::Spline)
+            .unwrap(),
     );
     let k_section = shipped_controller("conner_flap_suppression");
     let k_modal = shipped_controller("conner_flap_table_suppression");
     let fit_e = exported.case().unwrap().fit(false).unwrap();
-    let fit_t = tabulated.case_with(exported.rfa().clone()).unwrap().fit(false).unwrap();
+    let fit_t = tabulated
+        .case_with(exported.rfa().clone())
+        .unwrap()
+        .fit(false)
+        .unwrap();
     let fit_s = source.case().unwrap().fit(false).unwrap();
     let e = answers(&exported, &fit_e, &k_modal, 20.0);
     compare(
@@ -190,7 +234,9 @@ fn a_wing_flap_exports_as_a_control_surface() {
             "actuator": {"frequency": 150.0, "damping": 0.7, "max_rate": 2.0}
         });
     });
-    let k = [0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0];
+    let k = [
+        0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0,
+    ];
     let v = model_as_modal(&source, &k, header("exported"), false).unwrap();
     assert_eq!(
         v["modal"]["controls"][0]["actuator"],
@@ -199,14 +245,21 @@ fn a_wing_flap_exports_as_a_control_surface() {
     let exported = load(&v);
     assert_eq!(source.actuators(), exported.actuators());
     let tabulated = source.with_system(
-        source.system().tabulated(&k, Interpolation::Spline).unwrap(),
+        source
+            .system()
+            .tabulated(&k, Interpolation::Spline)
+            .unwrap(),
     );
     let kk = controller(
         r#"{"inputs": ["flap", "torsion1_dot"], "outputs": ["flap_command"],
             "gain": [[-0.5, 0.002]]}"#,
     );
     let fit_e = exported.case().unwrap().fit(false).unwrap();
-    let fit_t = tabulated.case_with(exported.rfa().clone()).unwrap().fit(false).unwrap();
+    let fit_t = tabulated
+        .case_with(exported.rfa().clone())
+        .unwrap()
+        .fit(false)
+        .unwrap();
     compare(
         "wing exported vs the wing tabulated at the same k",
         &answers(&exported, &fit_e, &kk, 120.0),
@@ -239,9 +292,15 @@ fn refusal(m: &Model, modal_coordinates: bool) -> String {
 #[test]
 fn what_cannot_be_exported_is_refused_naming_it() {
     let e = refusal(&model("conner_flap_ase"), true);
-    assert!(e.contains("`--modal-coordinates`") && e.contains("\"flap\""), "{e}");
+    assert!(
+        e.contains("`--modal-coordinates`") && e.contains("\"flap\""),
+        "{e}"
+    );
     let e = refusal(&model("conner_flap_freeplay"), false);
-    assert!(e.contains("`nonlinear`") && e.contains("1 structural nonlinearities"), "{e}");
+    assert!(
+        e.contains("`nonlinear`") && e.contains("1 structural nonlinearities"),
+        "{e}"
+    );
     // The flap mixed with the pitch (the coordinate keeps its name): a stiffness coupling.
     let m = model("conner_flap_ase");
     let mut phi = nalgebra::DMatrix::identity(3, 3);
@@ -249,7 +308,10 @@ fn what_cannot_be_exported_is_refused_naming_it() {
     let names = m.system().structure().names().to_vec();
     let mixed = m.with_system(m.system().transformed(&phi, names).unwrap());
     let e = refusal(&mixed, false);
-    assert!(e.contains("`stiffness [2, 1]`") && e.contains("\"flap\" with \"pitch\""), "{e}");
+    assert!(
+        e.contains("`stiffness [2, 1]`") && e.contains("\"flap\" with \"pitch\""),
+        "{e}"
+    );
     // Without surfaces, --modal-coordinates still works.
     model_as_modal(&model("conner_flap"), &[0.0, 0.5, 1.0], header("x"), true).unwrap();
 }

@@ -221,7 +221,11 @@ pub(crate) fn apply(
         let s = &raw[i];
         return Err(check.invalid_text(
             &format!("modal.controls[{i}].coupling"),
-            format!("{:?} with inertia {:?}", s.coupling.as_deref().unwrap_or(&[]), s.inertia),
+            format!(
+                "{:?} with inertia {:?}",
+                s.coupling.as_deref().unwrap_or(&[]),
+                s.inertia
+            ),
             &format!(
                 "a coupling smaller than the surface's inertia allows, I_d - m_hdT M^-1 m_hd > 0 \
                  (M the mass of the modes and of the surfaces before it), so that the mass \

@@ -363,7 +363,10 @@ mod tests {
         );
         assert_eq!(title(&["/section/state"]), "Flap: beta (rad, TE down)");
         // Titles of another form are left alone.
-        assert_eq!(cut_title("Loads: lift (N/m), moment (N m/m)", &[true, false]), None);
+        assert_eq!(
+            cut_title("Loads: lift (N/m), moment (N m/m)", &[true, false]),
+            None
+        );
         assert_eq!(cut_title("V-g: g against U", &[true, false]), None);
     }
 
