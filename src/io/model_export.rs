@@ -174,13 +174,14 @@ pub fn model_as_modal(
                 ));
             }
         }
-        let drives = system.io().input_index(&a.drives).map(|j| {
+        // Exact comparisons: the readers write these very numbers (1 in the input map of the
+        // hinge moment, the hinge stiffness as the actuator's gain).
+        #[allow(clippy::float_cmp)]
+        let faithful = system.io().input_index(&a.drives).is_some_and(|j| {
             let col = system.io().input_map().column(j).into_owned();
             (0..n).all(|r| (r == d) == (col[r] != 0.0)) && col[d] == 1.0
-        });
-        #[allow(clippy::float_cmp)]
-        let gain_is_stiffness = a.gain == kk[(d, d)];
-        if drives != Some(true) || !gain_is_stiffness {
+        }) && a.gain == kk[(d, d)];
+        if !faithful {
             return Err(refuse(
                 "actuator",
                 format!(
