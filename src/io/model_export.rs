@@ -7,7 +7,7 @@
 //! frequencies ([`modal_json`]); every other part either survives exactly or the export is
 //! refused with [`ModelError::NotExportable`] naming what would be lost. A control surface is
 //! a coordinate whose name is an actuator's (the reader of `modal.controls` builds the
-//! same coordinate: [`crate::io::control_columns`]): its row and column of the mass matrix
+//! same coordinate, `src/io/control_columns.rs`): its row and column of the mass matrix
 //! become `inertia` and `coupling`, its diagonal stiffness and damping `stiffness` and
 //! `damping`, its row of Q the `hinge_row` (left out when the row is zero: the air does not
 //! load that hinge), and its actuator is written as the source gave it.
