@@ -357,4 +357,29 @@ fn what_a_nonlinear_run_does_not_support_is_refused() {
     ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("no actuator"));
+    // A controller through an actuator with a rate limit: not supported with a nonlinear
+    // structure yet, so refused, naming the controller and the limited actuator.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("limited.json");
+    let text =
+        std::fs::read_to_string(common::repo_path("models/conner_flap_ase_freeplay.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["section"]["flap"]["actuator"]["max_rate"] = json!(1.0);
+    std::fs::write(&path, v.to_string()).unwrap();
+    let o = bin(&[
+        "--model",
+        path.to_str().unwrap(),
+        "--speed",
+        "15",
+        "--controller",
+        "models/controllers/conner_flap_suppression.json",
+    ]);
+    assert!(!o.status.success(), "a limited actuator must be refused");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("`controller`")
+            && err.contains("conner_flap_suppression.json")
+            && err.contains("has limits"),
+        "{err}"
+    );
 }
