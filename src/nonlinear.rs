@@ -630,6 +630,36 @@ pub struct NonlinearRun {
 }
 
 impl NonlinearRun {
+    /// A run of `method` at t = 0 from `x0`, and the state it integrates: `x0`, or with
+    /// `forcing` the augmented `[x0; z0]` of the input's generator (its first input recorded).
+    pub(crate) fn start(
+        x0: &DVector<f64>,
+        method: &'static str,
+        forcing: Option<&forcing::Forcing>,
+    ) -> (Self, DVector<f64>) {
+        let mut run = NonlinearRun {
+            t: vec![0.0],
+            states: vec![x0.clone()],
+            switches: vec![],
+            method,
+            stop: RunStop::Completed,
+            work: 0,
+            input: vec![],
+        };
+        let x = match forcing {
+            Some(f) => {
+                let n = x0.len();
+                let mut x = DVector::zeros(n + f.signal.order());
+                x.rows_mut(0, n).copy_from(x0);
+                x.rows_mut(n, f.signal.order()).copy_from(&f.signal.z0);
+                run.input.push(f.signal.h.dot(&f.signal.z0));
+                x
+            }
+            None => x0.clone(),
+        };
+        (run, x)
+    }
+
     /// The outputs `C x + Σ d φ(c x)` of every sample.
     pub fn outputs(&self, ss: &StateSpace, feedbacks: &[Feedback]) -> Vec<DVector<f64>> {
         self.outputs_forced(ss, feedbacks, None)

@@ -166,9 +166,7 @@ mod nonlinear {
         report: &nl::NonlinearReport,
         tmp: &std::path::Path,
     ) -> anyhow::Result<()> {
-        use fluttersim::plot;
         let units = model.system().units();
-        let system = model.system();
         let mut title = format!(
             "{} at U = {} {} ({}{}), nonlinear: {}",
             model.name(),
@@ -185,32 +183,15 @@ mod nonlinear {
         if let Some(f) = report.lco.frequency_hz {
             title += &format!(" at {f:.4} Hz");
         }
-        let mut panels = plot::time_panels(
-            system.io(),
-            system.structure().names(),
-            &report.history_names,
-            &plot::parse_plot_outputs(&args.plot_outputs),
-            "",
-            Some((job::GUST_COLUMN, units.speed())),
-        )?;
-        for p in &mut panels {
-            p.envelopes.clear();
-        }
-        Ok(plot::time_plot(
-            tmp,
+        // No growth envelope: the response of a nonlinear model has no one growth rate.
+        super::draw_history(
+            args,
+            model,
             &title,
-            &format!("t ({})", units.time()),
-            &panels,
-            &report.history,
-            plot::Critical {
-                name: "",
-                sigma: 0.0,
-            },
-            match args.plot_scale {
-                super::PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
-                super::PlotScaleArg::Log => plot::AmplitudeScale::Log,
-            },
-        )?)
+            (&report.history_names, &report.history),
+            None,
+            tmp,
+        )
     }
 }
 
@@ -795,25 +776,56 @@ fn draw_plot(
         report.predicted_growth_rate,
         units.rate()
     );
-    let system = model.system();
-    let panels = plot::time_panels(
-        system.io(),
-        system.structure().names(),
-        &report.history_names,
-        &plot::parse_plot_outputs(&args.plot_outputs),
-        &report.critical_mode.name,
-        Some((job::GUST_COLUMN, units.speed())),
-    )?;
-    Ok(plot::time_plot(
-        tmp,
+    draw_history(
+        args,
+        model,
         &title,
-        &format!("t ({})", units.time()),
-        &panels,
-        &report.history,
-        plot::Critical {
+        (&report.history_names, &report.history),
+        Some(plot::Critical {
             name: &report.critical_mode.name,
             sigma: report.predicted_growth_rate,
-        },
+        }),
+        tmp,
+    )
+}
+
+/// The time plot of a run's `(names, history)` under `title`, to `tmp`: with the growth
+/// envelope of `critical` where there is one (a linear run), without any otherwise.
+fn draw_history(
+    args: &Args,
+    model: &Model,
+    title: &str,
+    (names, history): (&[String], &[Vec<f64>]),
+    critical: Option<plot::Critical>,
+    tmp: &std::path::Path,
+) -> anyhow::Result<()> {
+    let system = model.system();
+    let units = system.units();
+    let enveloped = critical.is_some();
+    let critical = critical.unwrap_or(plot::Critical {
+        name: "",
+        sigma: 0.0,
+    });
+    let mut panels = plot::time_panels(
+        system.io(),
+        system.structure().names(),
+        names,
+        &plot::parse_plot_outputs(&args.plot_outputs),
+        critical.name,
+        Some((job::GUST_COLUMN, units.speed())),
+    )?;
+    if !enveloped {
+        for p in &mut panels {
+            p.envelopes.clear();
+        }
+    }
+    Ok(plot::time_plot(
+        tmp,
+        title,
+        &format!("t ({})", units.time()),
+        &panels,
+        history,
+        critical,
         match args.plot_scale {
             PlotScaleArg::Linear => plot::AmplitudeScale::Linear,
             PlotScaleArg::Log => plot::AmplitudeScale::Log,

@@ -61,25 +61,8 @@ pub(super) fn run(
     // From rest with only linear laws (a response driven by a gust alone): unit scale.
     let scale = if scale > 0.0 { scale } else { 1.0 };
     let atol = rtol * scale;
-    let mut run = NonlinearRun {
-        t: vec![0.0],
-        states: vec![x0.clone()],
-        switches: vec![],
-        method: "dopri5",
-        stop: RunStop::Completed,
-        work: 0,
-        input: vec![],
-    };
-    let mut x = match forcing {
-        Some(f) => {
-            let mut x = DVector::zeros(n + f.signal.order());
-            x.rows_mut(0, n).copy_from(x0);
-            x.rows_mut(n, f.signal.order()).copy_from(&f.signal.z0);
-            run.input.push(f.signal.h.dot(&f.signal.z0));
-            x
-        }
-        None => x0.clone(),
-    };
+    // The augmented state [x; z] with a forcing.
+    let (mut run, mut x) = NonlinearRun::start(x0, "dopri5", forcing);
     let snap = RESET_SNAP * dt;
     let piece = |x: &DVector<f64>, t0: f64, t1: f64, work: &mut u64| {
         let mut solver = ode_solvers::Dopri5::from_param(

@@ -188,26 +188,8 @@ pub(super) fn run(
         cache: HashMap::new(),
         work: 0,
     };
-    let mut run = NonlinearRun {
-        t: vec![0.0],
-        states: vec![x0.clone()],
-        switches: vec![],
-        method: "exact",
-        stop: RunStop::Completed,
-        work: 0,
-        input: vec![],
-    };
-    // The augmented state [x; z].
-    let mut x = match forcing {
-        Some(f) => {
-            let mut x = DVector::zeros(n + f.signal.order());
-            x.rows_mut(0, n).copy_from(x0);
-            x.rows_mut(n, f.signal.order()).copy_from(&f.signal.z0);
-            run.input.push(f.signal.h.dot(&f.signal.z0));
-            x
-        }
-        None => x0.clone(),
-    };
+    // The augmented state [x; z] with a forcing.
+    let (mut run, mut x) = NonlinearRun::start(x0, "exact", forcing);
     let mut r = regions.region(&x);
     let snap = RESET_SNAP * dt;
     for step in 1..=steps {
