@@ -31,12 +31,15 @@ use crate::error::LogError;
 use crate::scene;
 use crate::stability::{DivergencePoint, FlutterModeShape, FlutterPoint, ModeTable};
 use crate::statespace::StateSpace;
-use crate::system::{AeroelasticSystem, SignalKind, TopicLayout, Visual, WingVisual};
+use crate::system::{AeroelasticSystem, SignalKind, Visual, WingVisual};
 
 pub(crate) use crate::files::{persist, temporary_sibling};
 pub use crate::files::{write_atomically, VERSION};
 
 pub mod layout;
+pub mod topics;
+
+pub use topics::{Topic, TopicLayout};
 
 /// What a log records of the model it was made from (the model file's name, path and text),
 /// as plain data: the output layer does not know the file format.
@@ -516,6 +519,25 @@ pub fn write_sweep_mcap(
     let mut log = McapLog::create(path, &common_metadata(model, settings), &[])?;
     let modes = log.json_channel::<ModesMsg>("/flutter/modes")?;
     let crossings = log.json_channel::<CrossingsMsg>("/flutter/crossings")?;
+    // At log time 0, so that the log starts at airspeed 0 and a Plot against log time (elapsed
+    // from the first message) reads the airspeed itself.
+    log.write_json(
+        crossings,
+        0.0,
+        &CrossingsMsg {
+            crossings: crossing_messages(sweep),
+        },
+    )?;
+    write_modes(&mut log, modes, table)?;
+    let last = table.speeds.last().copied().unwrap_or(0.0);
+    if let (Visual::Wing(v), false) = (system.visual(), sweep.shapes.is_empty()) {
+        write_mode_shapes(&mut log, v, sweep.shapes, last)?;
+    }
+    log.finish()
+}
+
+/// The sweep's flutter and divergence points, by speed.
+fn crossing_messages<'a>(sweep: &SweepLog<'a>) -> Vec<CrossingMsg<'a>> {
     let mut all: Vec<CrossingMsg> = sweep
         .flutter
         .iter()
@@ -541,9 +563,11 @@ pub fn write_sweep_mcap(
         }))
         .collect();
     all.sort_by(|a, b| a.speed.total_cmp(&b.speed));
-    // At log time 0, so that the log starts at airspeed 0 and a Plot against log time (elapsed
-    // from the first message) reads the airspeed itself.
-    log.write_json(crossings, 0.0, &CrossingsMsg { crossings: all })?;
+    all
+}
+
+/// One `/flutter/modes` message per speed of `table`, at the speed as log time.
+fn write_modes(log: &mut McapLog, channel: u16, table: &ModeTable) -> Result<(), LogError> {
     for (i, &u) in table.speeds.iter().enumerate() {
         let ms = (0..table.names.len())
             .map(|j| {
@@ -561,7 +585,7 @@ pub fn write_sweep_mcap(
             })
             .collect();
         log.write_json(
-            modes,
+            channel,
             u,
             &ModesMsg {
                 speed: u,
@@ -569,32 +593,40 @@ pub fn write_sweep_mcap(
             },
         )?;
     }
-    let last = table.speeds.last().copied().unwrap_or(0.0);
-    if let (Visual::Wing(v), false) = (system.visual(), sweep.shapes.is_empty()) {
-        let channel = log.foxglove_channel::<SceneUpdate>("/flutter/mode_shape")?;
-        let span = v.stations.last().copied().unwrap_or(1.0);
-        let mut t = last;
-        for m in sweep.shapes {
-            let unit = scene::normalised_mode(v, &m.shape);
-            let frames = MODE_FRAMES_PER_PERIOD * MODE_PERIODS;
-            for f in 0..=frames {
-                let phase = std::f64::consts::TAU * f as f64 / MODE_FRAMES_PER_PERIOD as f64;
-                let q = scene::mode_at_phase(&unit, phase);
-                // The unit shape drawn at a tenth of the span, as simulate's view scale does.
-                let scale = scene::VIEW_FRACTION * span;
-                let mut update = scene::wing_scene(v, &q, scale, t, "flutter_mode");
-                if let Some(label) = update.entities[0].texts.first_mut() {
-                    label.text = format!(
-                        "{} flutter at U = {:.4}, {:.3} rad/s (shape normalised)",
-                        m.point.mode, m.point.speed, m.point.frequency
-                    );
-                }
-                log.write_foxglove(channel, t, &update)?;
-                t += 1.0 / MODE_FRAMES_PER_PERIOD as f64;
+    Ok(())
+}
+
+/// Each flutter mode of `shapes` animated on the wing `v` in `/flutter/mode_shape`, from log
+/// time `start` on.
+fn write_mode_shapes(
+    log: &mut McapLog,
+    v: &WingVisual,
+    shapes: &[FlutterModeShape],
+    start: f64,
+) -> Result<(), LogError> {
+    let channel = log.foxglove_channel::<SceneUpdate>("/flutter/mode_shape")?;
+    let span = v.stations.last().copied().unwrap_or(1.0);
+    let mut t = start;
+    for m in shapes {
+        let unit = scene::normalised_mode(v, &m.shape);
+        let frames = MODE_FRAMES_PER_PERIOD * MODE_PERIODS;
+        for f in 0..=frames {
+            let phase = std::f64::consts::TAU * f as f64 / MODE_FRAMES_PER_PERIOD as f64;
+            let q = scene::mode_at_phase(&unit, phase);
+            // The unit shape drawn at a tenth of the span, as simulate's view scale does.
+            let scale = scene::VIEW_FRACTION * span;
+            let mut update = scene::wing_scene(v, &q, scale, t, "flutter_mode");
+            if let Some(label) = update.entities[0].texts.first_mut() {
+                label.text = format!(
+                    "{} flutter at U = {:.4}, {:.3} rad/s (shape normalised)",
+                    m.point.mode, m.point.speed, m.point.frequency
+                );
             }
+            log.write_foxglove(channel, t, &update)?;
+            t += 1.0 / MODE_FRAMES_PER_PERIOD as f64;
         }
     }
-    log.finish()
+    Ok(())
 }
 
 /// What a simulation log carries besides the system's topics.
@@ -633,6 +665,38 @@ enum TopicKind {
         names: Vec<u8>,
         arrays: Vec<(Vec<u8>, Vec<usize>)>,
     },
+}
+
+impl TopicKind {
+    /// The message at time `t` over the outputs `y`, into `buf` (cleared first).
+    fn encode(&self, buf: &mut Vec<u8>, t: f64, y: &[f64]) {
+        buf.clear();
+        buf.extend_from_slice(b"{\"t\":");
+        push_number(buf, t);
+        match self {
+            TopicKind::Fields(fields) => {
+                for (key, i) in fields {
+                    buf.extend_from_slice(key);
+                    push_number(buf, y[*i]);
+                }
+            }
+            TopicKind::Arrays { names, arrays } => {
+                buf.extend_from_slice(names);
+                for (key, ix) in arrays {
+                    buf.extend_from_slice(key);
+                    buf.push(b'[');
+                    for (j, i) in ix.iter().enumerate() {
+                        if j > 0 {
+                            buf.push(b',');
+                        }
+                        push_number(buf, y[*i]);
+                    }
+                    buf.push(b']');
+                }
+            }
+        }
+        buf.push(b'}');
+    }
 }
 
 fn json_key(name: &str) -> Vec<u8> {
@@ -703,6 +767,120 @@ pub struct McapRecorder {
     pending: Option<OwnedSample>,
 }
 
+/// The channels of the system's topics ([`topics::topics`]) and their message templates.
+fn output_topics(
+    log: &mut McapLog,
+    system: &AeroelasticSystem,
+) -> Result<Vec<TopicWriter>, LogError> {
+    let mut writers = Vec::new();
+    for t in topics::topics(system) {
+        let channel = log.channel(&t.topic, &t.schema, &topic_schema(&t.schema, &t.layout))?;
+        let kind = match &t.layout {
+            TopicLayout::Fields(f) => {
+                TopicKind::Fields(f.iter().map(|(n, i)| (json_key(n), *i)).collect())
+            }
+            TopicLayout::Arrays { names, arrays } => {
+                let mut frag = b",\"names\":".to_vec();
+                frag.extend(serde_json::to_vec(names).unwrap_or_default());
+                TopicKind::Arrays {
+                    names: frag,
+                    arrays: arrays
+                        .iter()
+                        .map(|(k, ix)| (json_key(k), ix.clone()))
+                        .collect(),
+                }
+            }
+        };
+        writers.push(TopicWriter { channel, kind });
+    }
+    Ok(writers)
+}
+
+/// Outputs the system's maps do not name (a closed loop's actuator positions) go to one topic
+/// of their own, `/<prefix>/control`: its writer (if there are any) and its fields as
+/// `topic.field`.
+fn control_topic(
+    log: &mut McapLog,
+    system: &AeroelasticSystem,
+    ss: &StateSpace,
+) -> Result<(Option<TopicWriter>, Vec<String>), LogError> {
+    let fields: Vec<(String, usize)> = ss
+        .outputs()
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.kind == SignalKind::Other)
+        .map(|(i, s)| (s.name.clone(), i))
+        .collect();
+    if fields.is_empty() {
+        return Ok((None, Vec::new()));
+    }
+    let prefix = topics::prefix(system);
+    let layout = TopicLayout::Fields(fields.clone());
+    let schema = "fluttersim.Control";
+    let channel = log.channel(
+        &format!("/{prefix}/control"),
+        schema,
+        &topic_schema(schema, &layout),
+    )?;
+    let kind = TopicKind::Fields(fields.iter().map(|(n, i)| (json_key(n), *i)).collect());
+    let names = fields
+        .iter()
+        .map(|(n, _)| format!("/{prefix}/control.{n}"))
+        .collect();
+    Ok((Some(TopicWriter { channel, kind }), names))
+}
+
+/// The drawings of a simulation log: a section's `/tf` (and its flap's frame) with its plate
+/// written at t = 0 on `/scene`, or a wing's `/scene` drawn while the run streams.
+#[derive(Default)]
+struct Drawing {
+    tf: Option<u16>,
+    flap: Option<(f64, f64, f64)>,
+    wing: Option<WingScene>,
+}
+
+impl Drawing {
+    fn create(
+        log: &mut McapLog,
+        system: &AeroelasticSystem,
+        options: RecorderOptions,
+    ) -> Result<Self, LogError> {
+        let mut d = Self::default();
+        match system.visual() {
+            Visual::Section {
+                semichord,
+                a,
+                hinge,
+            } => {
+                d.tf = Some(log.foxglove_channel::<FrameTransform>("/tf")?);
+                d.flap = hinge.map(|c| (*semichord, *a, c));
+                let scene = log.foxglove_channel::<SceneUpdate>("/scene")?;
+                let plate = match hinge {
+                    Some(c) => scene::flapped_plate(*semichord, *a, *c),
+                    None => scene::section_plate(*semichord, *a),
+                };
+                log.write_foxglove(scene, 0.0, &plate)?;
+            }
+            Visual::Wing(v) => {
+                let n = v.deflection.ncols();
+                let o = system.io().output_map();
+                let from_outputs = o.nrows() >= n
+                    && o.ncols() == n
+                    && o.rows(0, n) == nalgebra::DMatrix::<f64>::identity(n, n);
+                d.wing = Some(WingScene {
+                    from_outputs,
+                    channel: log.foxglove_channel::<SceneUpdate>("/scene")?,
+                    visual: v.clone(),
+                    scale: options.view_scale.unwrap_or(1.0),
+                    next_t_s: 0.0,
+                });
+            }
+            _ => {}
+        }
+        Ok(d)
+    }
+}
+
 /// A copy of a [`crate::sim::Sample`] held until the run ends.
 struct OwnedSample {
     t_s: f64,
@@ -759,55 +937,13 @@ impl McapRecorder {
         options: RecorderOptions,
     ) -> Result<Self, LogError> {
         let mut log = McapLog::create(path, metadata, attachments)?;
-        let mut topics = Vec::new();
-        for t in system.io().topics() {
-            let channel = log.channel(&t.topic, &t.schema, &topic_schema(&t.schema, &t.layout))?;
-            let kind = match &t.layout {
-                TopicLayout::Fields(f) => {
-                    TopicKind::Fields(f.iter().map(|(n, i)| (json_key(n), *i)).collect())
-                }
-                TopicLayout::Arrays { names, arrays } => {
-                    let mut frag = b",\"names\":".to_vec();
-                    frag.extend(serde_json::to_vec(names).unwrap_or_default());
-                    TopicKind::Arrays {
-                        names: frag,
-                        arrays: arrays
-                            .iter()
-                            .map(|(k, ix)| (json_key(k), ix.clone()))
-                            .collect(),
-                    }
-                }
-            };
-            topics.push(TopicWriter { channel, kind });
-        }
-        // Outputs the system's maps do not name (a closed loop's actuator positions) go to one
-        // topic of their own, `/<prefix>/control`.
-        let mut control_fields = Vec::new();
-        let fields: Vec<(String, usize)> = ss
-            .outputs()
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.kind == SignalKind::Other)
-            .map(|(i, s)| (s.name.clone(), i))
-            .collect();
-        if !fields.is_empty() {
-            let layout = TopicLayout::Fields(fields.clone());
-            let schema = "fluttersim.Control";
-            let channel = log.channel(
-                &format!("/{}/control", system.prefix()),
-                schema,
-                &topic_schema(schema, &layout),
-            )?;
-            let kind = TopicKind::Fields(fields.iter().map(|(n, i)| (json_key(n), *i)).collect());
-            topics.push(TopicWriter { channel, kind });
-            control_fields = fields
-                .iter()
-                .map(|(n, _)| format!("/{}/control.{n}", system.prefix()))
-                .collect();
-        }
+        let mut writers = output_topics(&mut log, system)?;
+        let (control, control_fields) = control_topic(&mut log, system, ss)?;
+        writers.extend(control);
         let na = ss.aero_states() + ss.gust_states();
         let aero = if options.aero_states.unwrap_or(na <= AERO_STATES_LOGGED) {
-            let id = log.json_channel::<AeroMsg>(&format!("/{}/aero_states", system.prefix()))?;
+            let id =
+                log.json_channel::<AeroMsg>(&format!("/{}/aero_states", topics::prefix(system)))?;
             Some((id, 2 * ss.dof(), na))
         } else {
             None
@@ -817,48 +953,15 @@ impl McapRecorder {
         } else {
             None
         };
-        let mut tf = None;
-        let mut flap = None;
-        let mut wing = None;
-        match system.visual() {
-            Visual::Section {
-                semichord,
-                a,
-                hinge,
-            } => {
-                tf = Some(log.foxglove_channel::<FrameTransform>("/tf")?);
-                flap = hinge.map(|c| (*semichord, *a, c));
-                let scene = log.foxglove_channel::<SceneUpdate>("/scene")?;
-                let plate = match hinge {
-                    Some(c) => scene::flapped_plate(*semichord, *a, *c),
-                    None => scene::section_plate(*semichord, *a),
-                };
-                log.write_foxglove(scene, 0.0, &plate)?;
-            }
-            Visual::Wing(v) => {
-                let n = v.deflection.ncols();
-                let o = system.io().output_map();
-                let from_outputs = o.nrows() >= n
-                    && o.ncols() == n
-                    && o.rows(0, n) == nalgebra::DMatrix::<f64>::identity(n, n);
-                wing = Some(WingScene {
-                    from_outputs,
-                    channel: log.foxglove_channel::<SceneUpdate>("/scene")?,
-                    visual: v.clone(),
-                    scale: options.view_scale.unwrap_or(1.0),
-                    next_t_s: 0.0,
-                });
-            }
-            _ => {}
-        }
+        let drawing = Drawing::create(&mut log, system, options)?;
         Ok(Self {
             log,
-            topics,
+            topics: writers,
             aero,
             gust,
-            tf,
-            flap,
-            wing,
+            tf: drawing.tf,
+            flap: drawing.flap,
+            wing: drawing.wing,
             control_fields,
             buf: Vec::with_capacity(512),
             every: options.log_every.max(1),
@@ -959,32 +1062,7 @@ impl McapRecorder {
         }
         for k in 0..self.topics.len() {
             let mut buf = std::mem::take(&mut self.buf);
-            buf.clear();
-            buf.extend_from_slice(b"{\"t\":");
-            push_number(&mut buf, t);
-            match &self.topics[k].kind {
-                TopicKind::Fields(fields) => {
-                    for (key, i) in fields {
-                        buf.extend_from_slice(key);
-                        push_number(&mut buf, y[*i]);
-                    }
-                }
-                TopicKind::Arrays { names, arrays } => {
-                    buf.extend_from_slice(names);
-                    for (key, ix) in arrays {
-                        buf.extend_from_slice(key);
-                        buf.push(b'[');
-                        for (j, i) in ix.iter().enumerate() {
-                            if j > 0 {
-                                buf.push(b',');
-                            }
-                            push_number(&mut buf, y[*i]);
-                        }
-                        buf.push(b']');
-                    }
-                }
-            }
-            buf.push(b'}');
+            self.topics[k].kind.encode(&mut buf, t, y);
             let r = self.log.write_bytes(self.topics[k].channel, t, &buf);
             self.buf = buf;
             r?;
@@ -1009,6 +1087,12 @@ impl McapRecorder {
                 },
             )?;
         }
+        self.write_drawings(s)
+    }
+
+    /// A section's frames on `/tf`; a wing's `/scene`, at most once per [`SCENE_DT_S`].
+    fn write_drawings(&mut self, s: &crate::sim::Sample) -> Result<(), LogError> {
+        let (t, y) = (s.t_s, s.outputs);
         if let Some(id) = self.tf {
             let frame = scene::section_transform(t, y[0], y[1]);
             self.log.write_foxglove(id, t, &frame)?;

@@ -15,7 +15,7 @@ use crate::aero::Aero;
 use crate::control::{Actuator, ActuatorDynamics, ActuatorLimits};
 use crate::error::SystemError;
 use crate::structure::Structure;
-use crate::system::{AeroelasticSystem, IoMaps, OutputRows, Signal, Topic, TopicLayout, Visual};
+use crate::system::{AeroelasticSystem, IoMaps, Signal, Visual};
 use crate::units::UnitSystem;
 
 /// The section's plunge coordinate `h/b` (its generalized force the plunge force `P b`).
@@ -268,22 +268,16 @@ impl TypicalSection {
 
     /// The section's I/O maps: outputs `h = b q₀` (down) and `θ = q₁` (nose-up); inputs a
     /// plunge force P (down) and a pitch moment M (nose-up), `F = [P b, M]`; loads lift
-    /// `L = −F₀/b` (up) and moment `M_ea = F₁` (nose-up); topics `/section/state`
-    /// `{t, h, theta, h_dot, theta_dot}` and `/section/loads` `{t, lift, moment}`; the amplitude
-    /// bound on `max(|h|/b, |θ|)`.
+    /// `L = −F₀/b` (up) and moment `M_ea = F₁` (nose-up); the amplitude bound on
+    /// `max(|h|/b, |θ|)`.
     ///
     /// With a flap: a third output `beta` (trailing edge down), input `hinge_moment` (an applied
-    /// moment about the hinge) and load `hinge_moment` (the aerodynamic one), in the schemas
-    /// `fluttersim.FlapSectionState` and `fluttersim.FlapSectionLoads`.
+    /// moment about the hinge) and load `hinge_moment` (the aerodynamic one).
     pub fn io_maps(&self, units: UnitSystem) -> IoMaps {
         if self.flap.is_some() {
             return self.flap_io_maps(units);
         }
         let b = self.semichord;
-        let y = OutputRows::new(2);
-        let field = |pairs: &[(&str, usize)]| {
-            TopicLayout::Fields(pairs.iter().map(|(n, i)| ((*n).to_string(), *i)).collect())
-        };
         IoMaps::new(
             vec![
                 Signal::new("h", units.length()),
@@ -300,33 +294,12 @@ impl TypicalSection {
                 Signal::new("moment", units.moment_per_span()),
             ],
             DMatrix::from_row_slice(2, 2, &[-1.0 / b, 0.0, 0.0, 1.0]),
-            vec![
-                Topic {
-                    topic: "/section/state".into(),
-                    schema: "fluttersim.SectionState".into(),
-                    layout: field(&[
-                        ("h", y.displacement(PLUNGE)),
-                        ("theta", y.displacement(PITCH)),
-                        ("h_dot", y.rate(PLUNGE)),
-                        ("theta_dot", y.rate(PITCH)),
-                    ]),
-                },
-                Topic {
-                    topic: "/section/loads".into(),
-                    schema: "fluttersim.SectionLoads".into(),
-                    layout: field(&[("lift", y.load(PLUNGE)), ("moment", y.load(PITCH))]),
-                },
-            ],
             vec![(PLUNGE, 1.0 / b), (PITCH, 1.0)],
         )
     }
 
     fn flap_io_maps(&self, units: UnitSystem) -> IoMaps {
         let b = self.semichord;
-        let y = OutputRows::new(3);
-        let field = |pairs: &[(&str, usize)]| {
-            TopicLayout::Fields(pairs.iter().map(|(n, i)| ((*n).to_string(), *i)).collect())
-        };
         let diag = |d: [f64; 3]| DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d.to_vec()));
         IoMaps::new(
             vec![
@@ -347,29 +320,6 @@ impl TypicalSection {
                 Signal::new("hinge_moment", units.moment_per_span()),
             ],
             diag([-1.0 / b, 1.0, 1.0]),
-            vec![
-                Topic {
-                    topic: "/section/state".into(),
-                    schema: "fluttersim.FlapSectionState".into(),
-                    layout: field(&[
-                        ("h", y.displacement(PLUNGE)),
-                        ("theta", y.displacement(PITCH)),
-                        ("beta", y.displacement(FLAP)),
-                        ("h_dot", y.rate(PLUNGE)),
-                        ("theta_dot", y.rate(PITCH)),
-                        ("beta_dot", y.rate(FLAP)),
-                    ]),
-                },
-                Topic {
-                    topic: "/section/loads".into(),
-                    schema: "fluttersim.FlapSectionLoads".into(),
-                    layout: field(&[
-                        ("lift", y.load(PLUNGE)),
-                        ("moment", y.load(PITCH)),
-                        ("hinge_moment", y.load(FLAP)),
-                    ]),
-                },
-            ],
             vec![(PLUNGE, 1.0 / b), (PITCH, 1.0), (FLAP, 1.0)],
         )
     }
@@ -398,7 +348,6 @@ impl TypicalSection {
                 a: self.a,
                 hinge: self.flap.as_ref().map(|f| f.hinge),
             },
-            "section",
         )
     }
 }

@@ -14,7 +14,7 @@
 //!
 //! The state-space outputs are, in order: the displacement outputs `O q`, their rates `O q̇`
 //! (named `<name>_dot`), then the loads `L F_aero` (F_aero over all rows of Q, the apparent-mass
-//! force included). [`Topic`]s group them into MCAP messages.
+//! force included): all that the output layer reads to log them.
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -90,8 +90,8 @@ impl InputId {
 }
 
 /// Where a state space puts the outputs of maps with `displacements` displacement outputs, in
-/// the order of [`IoMaps::all_outputs`]: the displacements, their rates, the loads. What topic
-/// layouts index, so that no builder repeats the order.
+/// the order of [`IoMaps::all_outputs`]: the displacements, their rates, the loads. What the
+/// output layer indexes, so that nothing repeats the order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct OutputRows {
     displacements: usize,
@@ -124,29 +124,6 @@ pub fn rows_without_rates(outputs: &[Signal]) -> Vec<usize> {
         .collect()
 }
 
-/// How the outputs of a [`Topic`] are laid out in its JSON message.
-#[derive(Debug, Clone, PartialEq)]
-pub enum TopicLayout {
-    /// `{t, <field>: y[i], ...}`: one number field per output (a section's `h`, `theta`).
-    Fields(Vec<(String, usize)>),
-    /// `{t, names: [...], <key>: [y[i], ...], ...}`: arrays over named items (a modal model's
-    /// `q` and `q_dot`).
-    Arrays {
-        names: Vec<String>,
-        arrays: Vec<(String, Vec<usize>)>,
-    },
-}
-
-/// One MCAP topic of a simulation: which outputs it carries and how.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Topic {
-    /// E.g. `/section/state`.
-    pub topic: String,
-    /// E.g. `fluttersim.SectionState`.
-    pub schema: String,
-    pub layout: TopicLayout,
-}
-
 /// The named maps between the coordinates and the physical world.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IoMaps {
@@ -156,7 +133,6 @@ pub struct IoMaps {
     input_map: DMatrix<f64>,
     loads: Vec<Signal>,
     load_map: DMatrix<f64>,
-    topics: Vec<Topic>,
     /// Two outputs whose largest absolute value bounds a simulation (`|h|/b`, `|θ|`): (output
     /// index, weight).
     amplitude: Vec<(usize, f64)>,
@@ -173,7 +149,6 @@ impl IoMaps {
         input_map: DMatrix<f64>,
         loads: Vec<Signal>,
         load_map: DMatrix<f64>,
-        topics: Vec<Topic>,
         amplitude: Vec<(usize, f64)>,
     ) -> Self {
         Self {
@@ -183,7 +158,6 @@ impl IoMaps {
             input_map,
             loads,
             load_map,
-            topics,
             amplitude,
         }
         .with_kinds()
@@ -221,15 +195,8 @@ impl IoMaps {
 
     /// The default maps of a model in modal coordinates: outputs the coordinates themselves,
     /// inputs a generalized force on each, loads the generalized aerodynamic forces (and any
-    /// extra load rows, named by `extra`), topics `/<prefix>/state {t, names, q, q_dot}` and
-    /// `/<prefix>/forces {t, names, f}`.
-    pub fn modal(
-        names: &[String],
-        rows: usize,
-        extra: &[Signal],
-        prefix: &str,
-        units: UnitSystem,
-    ) -> Self {
+    /// extra load rows, named by `extra`).
+    pub fn modal(names: &[String], rows: usize, extra: &[Signal], units: UnitSystem) -> Self {
         let n = names.len();
         let outputs = names.iter().map(|m| Signal::new(m.clone(), "")).collect();
         let inputs = names
@@ -241,28 +208,6 @@ impl IoMaps {
             .map(|m| Signal::new(format!("F_{m}"), units.force()))
             .collect();
         loads.extend(extra.iter().cloned());
-        let y = OutputRows::new(n);
-        let topics = vec![
-            Topic {
-                topic: format!("/{prefix}/state"),
-                schema: "fluttersim.ModalState".into(),
-                layout: TopicLayout::Arrays {
-                    names: names.to_vec(),
-                    arrays: vec![
-                        ("q".into(), (0..n).map(|i| y.displacement(i)).collect()),
-                        ("q_dot".into(), (0..n).map(|i| y.rate(i)).collect()),
-                    ],
-                },
-            },
-            Topic {
-                topic: format!("/{prefix}/forces"),
-                schema: "fluttersim.ModalForces".into(),
-                layout: TopicLayout::Arrays {
-                    names: loads.iter().map(|s: &Signal| s.name.clone()).collect(),
-                    arrays: vec![("f".into(), (0..rows.max(n)).map(|j| y.load(j)).collect())],
-                },
-            },
-        ];
         Self::new(
             outputs,
             DMatrix::identity(n, n),
@@ -270,7 +215,6 @@ impl IoMaps {
             DMatrix::identity(n, n),
             loads,
             DMatrix::identity(rows.max(n), rows.max(n)),
-            topics,
             Vec::new(),
         )
     }
@@ -295,9 +239,6 @@ impl IoMaps {
     /// `L` (loads × rows of Q).
     pub fn load_map(&self) -> &DMatrix<f64> {
         &self.load_map
-    }
-    pub fn topics(&self) -> &[Topic] {
-        &self.topics
     }
     /// Outputs bounding a simulation's amplitude, with weights (empty: every displacement
     /// output, weight 1).
@@ -428,15 +369,14 @@ pub struct AeroelasticSystem {
     io: IoMaps,
     units: UnitSystem,
     visual: Visual,
-    prefix: String,
     wind_off: Vec<WindOffMode>,
     hysteretic_modal: DMatrix<f64>,
 }
 
 impl AeroelasticSystem {
     /// Checks that the parts fit together: Q is rows × n with rows ≥ n, O is outputs × n, B_f is
-    /// n × inputs, L is loads × rows; names match the maps; ρ > 0, b > 0; topics refer to
-    /// outputs that exist. `prefix` names the MCAP topics (`section`, `modal`, `wing`).
+    /// n × inputs, L is loads × rows; names match the maps; ρ > 0, b > 0; the amplitude bound
+    /// refers to outputs that exist.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         name: impl Into<String>,
@@ -447,7 +387,6 @@ impl AeroelasticSystem {
         io: IoMaps,
         units: UnitSystem,
         visual: Visual,
-        prefix: impl Into<String>,
     ) -> Result<Self, SystemError> {
         check_parts(&structure, &aero, density, semichord)?;
         check_maps(&io, structure.dof(), aero.rows())?;
@@ -462,7 +401,6 @@ impl AeroelasticSystem {
             io,
             units,
             visual,
-            prefix: prefix.into(),
             wind_off,
             hysteretic_modal,
         })
@@ -493,10 +431,6 @@ impl AeroelasticSystem {
     }
     pub fn visual(&self) -> &Visual {
         &self.visual
-    }
-    /// MCAP topic prefix (`section`, `modal`, `wing`).
-    pub fn prefix(&self) -> &str {
-        &self.prefix
     }
     /// Number of generalized coordinates n.
     pub fn dof(&self) -> usize {
@@ -544,7 +478,7 @@ impl AeroelasticSystem {
 
     /// A system in modal coordinates with the default modal I/O maps ([`IoMaps::modal`]):
     /// outputs the coordinates, inputs a force on each, loads the generalized aerodynamic forces
-    /// and any extra load rows (named by `extra`), topics under `/modal/`.
+    /// and any extra load rows (named by `extra`).
     pub fn modal(
         name: impl Into<String>,
         structure: Structure,
@@ -565,7 +499,7 @@ impl AeroelasticSystem {
                 ),
             });
         }
-        let io = IoMaps::modal(structure.names(), rows, extra, "modal", units);
+        let io = IoMaps::modal(structure.names(), rows, extra, units);
         Self::new(
             name,
             structure,
@@ -575,7 +509,6 @@ impl AeroelasticSystem {
             io,
             units,
             Visual::None,
-            "modal",
         )
     }
 
@@ -624,7 +557,6 @@ impl AeroelasticSystem {
             io,
             self.units,
             self.visual.clone(),
-            self.prefix.clone(),
         )
     }
 
@@ -861,8 +793,8 @@ fn check_parts(
     Ok(())
 }
 
-/// O is outputs × n, B_f is n × inputs, L is loads × rows, all finite; topics and the
-/// amplitude bound refer to outputs that exist.
+/// O is outputs × n, B_f is n × inputs, L is loads × rows, all finite; the amplitude bound
+/// refers to outputs that exist.
 fn check_maps(io: &IoMaps, n: usize, rows: usize) -> Result<(), SystemError> {
     let shape = |field: &str, found: (usize, usize), expected: String| SystemError::Shape {
         field: field.into(),
@@ -887,22 +819,6 @@ fn check_maps(io: &IoMaps, n: usize, rows: usize) -> Result<(), SystemError> {
                 field: "io".into(),
                 value: "a non-finite map entry".into(),
                 expected: "finite maps".into(),
-            });
-        }
-    }
-    let total = OutputRows::new(no).load(nl);
-    for t in &io.topics {
-        let used: Vec<usize> = match &t.layout {
-            TopicLayout::Fields(f) => f.iter().map(|x| x.1).collect(),
-            TopicLayout::Arrays { arrays, .. } => {
-                arrays.iter().flat_map(|a| a.1.iter().copied()).collect()
-            }
-        };
-        if let Some(i) = used.iter().find(|&&i| i >= total) {
-            return Err(SystemError::InvalidValue {
-                field: format!("topic {}", t.topic),
-                value: format!("output {i}"),
-                expected: format!("an output index < {total}"),
             });
         }
     }
@@ -939,7 +855,6 @@ mod tests {
             DMatrix::from_row_slice(2, 3, &[2.0, 0.0, 1.0, 0.0, 1.0, -0.5]),
             vec![Signal::new("lift", "N"), Signal::new("moment", "N m")],
             DMatrix::identity(2, 2),
-            Vec::new(),
             Vec::new(),
         )
     }
@@ -1014,7 +929,7 @@ mod tests {
     #[test]
     fn a_modal_models_inputs_are_the_force_on_each_mode() {
         let names = vec!["bend".to_string(), "twist".to_string()];
-        let io = IoMaps::modal(&names, 2, &[], "modal", UnitSystem::Si);
+        let io = IoMaps::modal(&names, 2, &[], UnitSystem::Si);
         for (c, name) in names.iter().enumerate() {
             let id = io.force_input(c).unwrap();
             assert_eq!(io.input_signal(id).unwrap().name, format!("force:{name}"));

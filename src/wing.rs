@@ -48,10 +48,7 @@ use crate::aero::Aero;
 use crate::control::{Actuator, ActuatorDynamics, ActuatorLimits};
 use crate::error::SystemError;
 use crate::structure::Structure;
-use crate::system::{
-    AeroelasticSystem, IoMaps, OutputRows, Signal, Topic, TopicLayout, Visual, WingFlapVisual,
-    WingVisual,
-};
+use crate::system::{AeroelasticSystem, IoMaps, Signal, Visual, WingFlapVisual, WingVisual};
 use crate::units::UnitSystem;
 
 /// Most assumed modes of each kind (quadrature and the root finder are set up for this many).
@@ -439,7 +436,6 @@ impl UniformWing {
             io,
             units,
             Visual::Wing(self.visual(&s, n, None)),
-            "wing",
         )
     }
 
@@ -456,8 +452,7 @@ impl UniformWing {
     /// integrals over the flap, `l_f` its span). The aerodynamics are [`Self::flap_aero`]'s; the
     /// flap adds the output `flap` (β, trailing edge down), the input `force:flap` (an applied
     /// hinge moment) and the load `F_flap` (the aerodynamic hinge moment); the 3D view draws the
-    /// flap rotating about its hinge, and the topic `/wing/flap` logs β, its rate and the
-    /// hinge moment.
+    /// flap rotating about its hinge.
     #[allow(non_snake_case)]
     pub fn system_with_flap(
         &self,
@@ -486,7 +481,6 @@ impl UniformWing {
             io,
             units,
             Visual::Wing(self.visual(&s, n + 1, Some(flap))),
-            "wing",
         )
     }
 
@@ -676,7 +670,6 @@ impl UniformWing {
         loads.push(Signal::new("lift", units.force()));
         loads.push(Signal::new("aero_root_bending", units.moment()));
         loads.push(Signal::new("aero_torque", units.moment()));
-        let topics = self.topics(names, &loads, OutputRows::new(outputs.len()));
         IoMaps::new(
             outputs,
             O,
@@ -684,7 +677,6 @@ impl UniformWing {
             B,
             loads,
             DMatrix::identity(rows, rows),
-            topics,
             vec![(n, 1.0 / self.semichord()), (n + 1, 1.0)],
         )
     }
@@ -754,76 +746,6 @@ impl UniformWing {
         inputs.push(Signal::new("tip_force", units.force()));
         inputs.push(Signal::new("tip_torque", units.moment()));
         (B, inputs)
-    }
-
-    /// The MCAP topics over the rows `y` of the outputs of [`Self::outputs`] and the `loads`.
-    fn topics(&self, names: &[String], loads: &[Signal], y: OutputRows) -> Vec<Topic> {
-        let (nb, nt) = (self.bending_modes, self.torsion_modes);
-        let n = names.len();
-        let (tip_deflection, tip_twist, root_bending, root_torque) = (n, n + 1, n + 2, n + 3);
-        let (lift, aero_root_bending, aero_torque) = (n, n + 1, n + 2);
-        let mut topics = vec![
-            Topic {
-                topic: "/wing/state".into(),
-                schema: "fluttersim.ModalState".into(),
-                layout: TopicLayout::Arrays {
-                    names: names.to_vec(),
-                    arrays: vec![
-                        ("q".into(), (0..n).map(|i| y.displacement(i)).collect()),
-                        ("q_dot".into(), (0..n).map(|i| y.rate(i)).collect()),
-                    ],
-                },
-            },
-            Topic {
-                topic: "/wing/tip".into(),
-                schema: "fluttersim.WingTip".into(),
-                layout: TopicLayout::Fields(vec![
-                    ("deflection".into(), y.displacement(tip_deflection)),
-                    ("twist".into(), y.displacement(tip_twist)),
-                    ("deflection_rate".into(), y.rate(tip_deflection)),
-                    ("twist_rate".into(), y.rate(tip_twist)),
-                ]),
-            },
-            Topic {
-                topic: "/wing/root".into(),
-                schema: "fluttersim.WingRoot".into(),
-                layout: TopicLayout::Fields(vec![
-                    ("bending_moment".into(), y.displacement(root_bending)),
-                    ("torque".into(), y.displacement(root_torque)),
-                ]),
-            },
-            Topic {
-                topic: "/wing/loads".into(),
-                schema: "fluttersim.WingLoads".into(),
-                layout: TopicLayout::Fields(vec![
-                    ("lift".into(), y.load(lift)),
-                    ("aero_root_bending".into(), y.load(aero_root_bending)),
-                    ("aero_torque".into(), y.load(aero_torque)),
-                ]),
-            },
-            Topic {
-                topic: "/wing/forces".into(),
-                schema: "fluttersim.ModalForces".into(),
-                layout: TopicLayout::Arrays {
-                    names: loads[..n].iter().map(|s| s.name.clone()).collect(),
-                    arrays: vec![("f".into(), (0..n).map(|j| y.load(j)).collect())],
-                },
-            },
-        ];
-        if n > nb + nt {
-            // The flap, the last coordinate: β, its rate and the aerodynamic hinge moment.
-            let f = n - 1;
-            topics.push(Topic {
-                topic: "/wing/flap".into(),
-                schema: "fluttersim.WingFlap".into(),
-                layout: TopicLayout::Fields(vec![
-                    ("beta".into(), y.displacement(f)),
-                    ("beta_dot".into(), y.rate(f)),
-                    ("hinge_moment".into(), y.load(f)),
-                ]),
-            });
-        }
-        topics
     }
 
     /// The 3D view over `n` coordinates: stations evenly along the span, and with a flap (the

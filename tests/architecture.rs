@@ -1,6 +1,8 @@
 //! The crate's layering (docs/architecture.md), checked on its source: the graph of which
 //! top-level module uses which (`crate::x` paths outside comments and `#[cfg(test)]` modules)
-//! has no cycle, and no module below the file layer (`io`) or the job uses them.
+//! has no cycle, no module below the file layer (`io`) or the job uses them, and the physics
+//! modules know nothing of the output layer (no use of `log`, `scene` or `plot`, no mention of
+//! topics, MCAP or Foxglove in their code).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -34,15 +36,19 @@ fn root_module(name: &str) -> &str {
     }
 }
 
-/// The `crate::x` modules a file's code uses (comments and test modules left out).
-fn uses(text: &str) -> BTreeSet<String> {
+/// A file's code: its lines without comments, its test module left out.
+fn code_lines(text: &str) -> impl Iterator<Item = &str> {
     let code = match text.find("#[cfg(test)]") {
         Some(i) => &text[..i],
         None => text,
     };
+    code.lines().map(|l| l.split("//").next().unwrap_or(""))
+}
+
+/// The `crate::x` modules a file's code uses (comments and test modules left out).
+fn uses(text: &str) -> BTreeSet<String> {
     let mut out = BTreeSet::new();
-    for line in code.lines() {
-        let line = line.split("//").next().unwrap_or("");
+    for line in code_lines(text) {
         let mut rest = line;
         while let Some(i) = rest.find("crate::") {
             rest = &rest[i + "crate::".len()..];
@@ -58,9 +64,10 @@ fn uses(text: &str) -> BTreeSet<String> {
     out
 }
 
-fn graph() -> BTreeMap<String, BTreeSet<String>> {
+/// Every source file under `src/` with its top-level module (the binaries left out).
+fn sources() -> Vec<(String, String)> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut out = Vec::new();
     let mut stack = vec![src.clone()];
     while let Some(dir) = stack.pop() {
         for e in std::fs::read_dir(&dir).unwrap() {
@@ -71,13 +78,45 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
                 let Some(m) = module_of(p.strip_prefix(&src).unwrap()) else {
                     continue;
                 };
-                let used = uses(&std::fs::read_to_string(&p).unwrap());
-                let entry = g.entry(m.clone()).or_default();
-                entry.extend(used.into_iter().filter(|u| *u != m));
+                out.push((m, std::fs::read_to_string(&p).unwrap()));
             }
         }
     }
+    out
+}
+
+fn graph() -> BTreeMap<String, BTreeSet<String>> {
+    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (m, text) in sources() {
+        let used = uses(&text);
+        let entry = g.entry(m.clone()).or_default();
+        entry.extend(used.into_iter().filter(|u| *u != m));
+    }
     g
+}
+
+/// The modules that build and describe the physics: the system, its builders and parts.
+const PHYSICS: [&str; 5] = ["system", "section", "wing", "structure", "aero"];
+
+/// The output layer, which the physics must not know.
+const OUTPUT_LAYER: [&str; 3] = ["log", "scene", "plot"];
+
+/// Words of the output layer that physics code (comments aside) must not contain: how a
+/// system's outputs are grouped into messages is the output layer's (`log::topics`).
+const OUTPUT_WORDS: [&str; 4] = ["topic", "mcap", "foxglove", "schema"];
+
+/// The output-layer words in a file's code (comments and test modules left out).
+fn output_words(text: &str) -> BTreeSet<&'static str> {
+    code_lines(text)
+        .flat_map(|line| {
+            let line = line.to_lowercase();
+            OUTPUT_WORDS
+                .iter()
+                .filter(move |w| line.contains(**w))
+                .copied()
+                .collect::<Vec<_>>()
+        })
+        .collect()
 }
 
 /// A cycle through `start`, if any (depth-first search).
@@ -131,6 +170,29 @@ fn nothing_below_the_file_layer_uses_it() {
     );
 }
 
+#[test]
+fn the_physics_knows_nothing_of_the_output_layer() {
+    let g = graph();
+    for m in PHYSICS {
+        let used = g.get(m).unwrap_or_else(|| panic!("module {m} was found"));
+        let output: Vec<&&str> = OUTPUT_LAYER.iter().filter(|o| used.contains(**o)).collect();
+        assert!(output.is_empty(), "{m} uses the output layer: {output:?}");
+    }
+    let mut mentions = Vec::new();
+    for (m, text) in sources() {
+        if PHYSICS.contains(&m.as_str()) {
+            let words = output_words(&text);
+            if !words.is_empty() {
+                mentions.push((m, words));
+            }
+        }
+    }
+    assert!(
+        mentions.is_empty(),
+        "physics code that mentions the output layer: {mentions:?}"
+    );
+}
+
 /// The checker finds what it looks for: a made-up cycle and a use inside a comment.
 #[test]
 fn the_checker_sees_a_cycle_and_ignores_comments() {
@@ -151,4 +213,9 @@ fn the_checker_sees_a_cycle_and_ignores_comments() {
     );
     g.insert("b".to_string(), BTreeSet::new());
     assert_eq!(cycle_from(&g, "a"), None);
+    // Output-layer words in code are found, in comments and tests not.
+    assert_eq!(
+        output_words("let t = Topic { schema };\n// an MCAP log\n#[cfg(test)]\nfn mcap() {}"),
+        BTreeSet::from(["schema", "topic"])
+    );
 }

@@ -199,3 +199,75 @@ fn every_log_of_every_binary_decodes() {
     assert!(decode_all(&d.join("fft.mcap")).contains_key("/tf"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Each field of a shipped model's topics ([`fluttersim::log::topics::topics`], derived from
+/// the I/O maps by their kinds and the rows of `OutputRows`) is the state-space output of the
+/// same name, found independently by name among the state space's outputs: a section's and a
+/// modal model's fields are their signals' names, a wing's named fields the wing builder's
+/// outputs (`/wing/tip`'s `deflection_rate` is `tip_deflection_dot`), and every row exists.
+#[test]
+fn topic_fields_are_the_outputs_of_their_name() {
+    use fluttersim::log::topics::{topics, TopicLayout};
+    let wing_names = [
+        ("deflection", "tip_deflection"),
+        ("twist", "tip_twist"),
+        ("deflection_rate", "tip_deflection_dot"),
+        ("twist_rate", "tip_twist_dot"),
+        ("bending_moment", "root_bending_moment"),
+        ("torque", "root_torque"),
+        ("beta", "flap"),
+        ("beta_dot", "flap_dot"),
+        ("hinge_moment", "F_flap"),
+    ];
+    let mut checked = 0;
+    for name in [
+        "wind_tunnel_wing",
+        "hodges_pierce",
+        "conner_flap",
+        "goland",
+        "goland_flap_ase",
+        "wind_tunnel_wing_modal",
+    ] {
+        let model = common::model(name);
+        let system = model.system();
+        let all = system.io().all_outputs(system.units());
+        let row_of = |topic: &str, field: &str| {
+            let wanted = wing_names
+                .iter()
+                .find(|(f, _)| *f == field && topic.starts_with("/wing/"))
+                .map_or(field, |(_, o)| *o);
+            all.iter().position(|s| s.name == wanted)
+        };
+        let ts = topics(system);
+        assert!(ts.len() >= 2, "{name}: {ts:?}");
+        for t in &ts {
+            match &t.layout {
+                TopicLayout::Fields(fields) => {
+                    for (field, row) in fields {
+                        assert_eq!(
+                            row_of(&t.topic, field),
+                            Some(*row),
+                            "{name} {} {field}",
+                            t.topic
+                        );
+                        checked += 1;
+                    }
+                }
+                TopicLayout::Arrays { names, arrays } => {
+                    for (key, rows) in arrays {
+                        assert_eq!(rows.len(), names.len(), "{name} {} {key}", t.topic);
+                        for (item, row) in names.iter().zip(rows) {
+                            let wanted = match key.as_str() {
+                                "q_dot" => format!("{item}_dot"),
+                                _ => item.clone(),
+                            };
+                            assert_eq!(all[*row].name, wanted, "{name} {} {key}", t.topic);
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 40, "fields checked: {checked}");
+}

@@ -821,6 +821,9 @@ fn shipped_modal_example_is_the_default_wing() {
         rel(s_t.speed, p_s.speed),
         FIT_RTOL,
     );
-    assert_eq!(table.system().io().topics()[0].topic, "/modal/state");
+    assert_eq!(
+        fluttersim::log::topics::topics(table.system())[0].topic,
+        "/modal/state"
+    );
     assert!(table.system().has_gust());
 }
