@@ -282,60 +282,119 @@ fn deflection_color(w: f64, reference: f64) -> Color {
 pub fn wing_scene(v: &WingVisual, q: &[f64], scale: f64, t_s: f64, id: &str) -> SceneUpdate {
     let (w, th) = wing_deformation(v, q);
     let beta = flap_rotation(v, q);
-    let span = v.stations.last().copied().unwrap_or(1.0);
-    let le = v.elastic_axis; // the leading edge is this far ahead of the elastic axis
-    let te = le - v.chord;
-    let point = |xi: f64, y: f64, w: f64, th: f64| {
-        let (s, c) = (scale * th).sin_cos();
+    let d = Deformed {
+        v,
+        w: &w,
+        th: &th,
+        scale,
+    };
+    let (mut tri, axis) = d.surface();
+    let flap_tri = d.flap(&mut tri, beta);
+    d.surface_indices(&mut tri);
+    let (outline, label) = d.outline_and_label();
+    let mut e = entity(id, WORLD, t_s);
+    e.triangles.push(tri);
+    if !flap_tri.points.is_empty() {
+        e.triangles.push(flap_tri);
+    }
+    e.lines.push(axis);
+    e.lines.push(outline);
+    e.texts.push(label);
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![e],
+    }
+}
+
+/// A wing drawn deformed by the deflection `w` and twist `th` at its stations, exaggerated by
+/// `scale`: the parts of [`wing_scene`].
+struct Deformed<'a> {
+    v: &'a WingVisual,
+    w: &'a [f64],
+    th: &'a [f64],
+    scale: f64,
+}
+
+impl Deformed<'_> {
+    fn span(&self) -> f64 {
+        self.v.stations.last().copied().unwrap_or(1.0)
+    }
+    /// The leading edge, this far ahead of the elastic axis.
+    fn le(&self) -> f64 {
+        self.v.elastic_axis
+    }
+    fn te(&self) -> f64 {
+        self.le() - self.v.chord
+    }
+
+    /// The point `xi` ahead of the elastic axis at span `y`, deflected by `w` and twisted by
+    /// `th` (both exaggerated by the scale).
+    fn point(&self, xi: f64, y: f64, w: f64, th: f64) -> Point3 {
+        let (s, c) = (self.scale * th).sin_cos();
         Point3 {
             x: xi * c,
             y,
-            z: -scale * w + xi * s,
+            z: -self.scale * w + xi * s,
         }
-    };
-    let mut tri = TriangleListPrimitive {
-        pose: Some(identity_pose()),
-        ..TriangleListPrimitive::default()
-    };
-    let mut axis = LinePrimitive {
-        r#type: line_primitive::Type::LineStrip as i32,
-        pose: Some(identity_pose()),
-        thickness: 3.0,
-        scale_invariant: true,
-        color: Some(color(0.1, 0.1, 0.1, 1.0)),
-        ..LinePrimitive::default()
-    };
-    for (j, &y) in v.stations.iter().enumerate() {
-        let c = deflection_color(scale * w[j], VIEW_FRACTION * span);
-        tri.points.push(point(le, y, w[j], th[j]));
-        tri.points.push(point(te, y, w[j], th[j]));
-        tri.colors.push(c);
-        tri.colors.push(c);
-        axis.points.push(point(0.0, y, w[j], th[j]));
     }
-    let ns = v.stations.len();
-    // A strip lies on the flap when both its stations do (the view has stations at its ends).
-    let in_flap = |j: usize| {
+
+    /// Whether station `j` lies on the flap (the view has stations at its ends).
+    fn in_flap(&self, j: usize) -> bool {
+        let v = self.v;
         v.flap.is_some_and(|f| {
-            let tol = 1e-9 * span;
+            let tol = 1e-9 * self.span();
             v.stations[j] >= f.y0 - tol && v.stations[j] <= f.y1 + tol
         })
-    };
-    let on_flap = |j: usize| in_flap(j) && in_flap(j + 1);
-    let mut flap_tri = TriangleListPrimitive {
-        pose: Some(identity_pose()),
-        ..TriangleListPrimitive::default()
-    };
-    if let Some(f) = v.flap {
-        let xh = le - f.hinge; // the hinge, ahead of the elastic axis
+    }
+
+    /// The planform's points (leading and trailing edge of each station) coloured by
+    /// deflection, and the elastic axis.
+    fn surface(&self) -> (TriangleListPrimitive, LinePrimitive) {
+        let (w, th) = (self.w, self.th);
+        let (le, te) = (self.le(), self.te());
+        let mut tri = TriangleListPrimitive {
+            pose: Some(identity_pose()),
+            ..TriangleListPrimitive::default()
+        };
+        let mut axis = LinePrimitive {
+            r#type: line_primitive::Type::LineStrip as i32,
+            pose: Some(identity_pose()),
+            thickness: 3.0,
+            scale_invariant: true,
+            color: Some(color(0.1, 0.1, 0.1, 1.0)),
+            ..LinePrimitive::default()
+        };
+        for (j, &y) in self.v.stations.iter().enumerate() {
+            let c = deflection_color(self.scale * w[j], VIEW_FRACTION * self.span());
+            tri.points.push(self.point(le, y, w[j], th[j]));
+            tri.points.push(self.point(te, y, w[j], th[j]));
+            tri.colors.push(c);
+            tri.colors.push(c);
+            axis.points.push(self.point(0.0, y, w[j], th[j]));
+        }
+        (tri, axis)
+    }
+
+    /// With a flap, the hinge point of every station added to the planform `tri`, and the
+    /// flap's own triangles (orange) rotated by `beta` about the hinge; else an empty list.
+    fn flap(&self, tri: &mut TriangleListPrimitive, beta: f64) -> TriangleListPrimitive {
+        let (w, th) = (self.w, self.th);
+        let mut flap_tri = TriangleListPrimitive {
+            pose: Some(identity_pose()),
+            ..TriangleListPrimitive::default()
+        };
+        let Some(f) = self.v.flap else {
+            return flap_tri;
+        };
+        let xh = self.le() - f.hinge; // the hinge, ahead of the elastic axis
         let orange = color(0.95, 0.55, 0.1, 1.0);
-        for (j, &y) in v.stations.iter().enumerate() {
-            let h = point(xh, y, w[j], th[j]);
+        for (j, &y) in self.v.stations.iter().enumerate() {
+            let h = self.point(xh, y, w[j], th[j]);
             tri.points.push(h);
             tri.colors.push(tri.colors[2 * j]);
-            if in_flap(j) {
-                let (s, c) = (scale * (th[j] + beta)).sin_cos();
-                let arm = te - xh; // negative: the trailing edge is aft of the hinge
+            if self.in_flap(j) {
+                let (s, c) = (self.scale * (th[j] + beta)).sin_cos();
+                let arm = self.te() - xh; // negative: the trailing edge is aft of the hinge
                 flap_tri.points.push(h);
                 flap_tri.points.push(Point3 {
                     x: h.x + arm * c,
@@ -356,63 +415,65 @@ pub fn wing_scene(v: &WingVisual, q: &[f64], scale: f64, t_s: f64, id: &str) -> 
             );
             flap_tri.indices.extend_from_slice(&[a, b, c, b, d, c]);
         }
+        flap_tri
     }
-    let hinge = |j: usize| (2 * ns + j) as u32;
-    for j in 0..ns.saturating_sub(1) {
-        let (a, b, c, d) = (
-            2 * j as u32,
-            2 * j as u32 + 1,
-            2 * j as u32 + 2,
-            2 * j as u32 + 3,
-        );
-        if on_flap(j) {
-            // Ahead of the hinge only: the flap is drawn aft of it.
-            tri.indices
-                .extend_from_slice(&[a, hinge(j), c, hinge(j), hinge(j + 1), c]);
-        } else {
-            tri.indices.extend_from_slice(&[a, b, c, b, d, c]);
+
+    /// The planform's triangles: two per strip between stations, ahead of the hinge only on
+    /// the flap's strips.
+    fn surface_indices(&self, tri: &mut TriangleListPrimitive) {
+        let ns = self.v.stations.len();
+        let on_flap = |j: usize| self.in_flap(j) && self.in_flap(j + 1);
+        let hinge = |j: usize| (2 * ns + j) as u32;
+        for j in 0..ns.saturating_sub(1) {
+            let (a, b, c, d) = (
+                2 * j as u32,
+                2 * j as u32 + 1,
+                2 * j as u32 + 2,
+                2 * j as u32 + 3,
+            );
+            if on_flap(j) {
+                // Ahead of the hinge only: the flap is drawn aft of it.
+                tri.indices
+                    .extend_from_slice(&[a, hinge(j), c, hinge(j), hinge(j + 1), c]);
+            } else {
+                tri.indices.extend_from_slice(&[a, b, c, b, d, c]);
+            }
         }
     }
-    let outline = LinePrimitive {
-        r#type: line_primitive::Type::LineLoop as i32,
-        pose: Some(identity_pose()),
-        thickness: 1.0,
-        scale_invariant: true,
-        points: vec![
-            point(le, 0.0, 0.0, 0.0),
-            point(le, span, 0.0, 0.0),
-            point(te, span, 0.0, 0.0),
-            point(te, 0.0, 0.0, 0.0),
-        ],
-        color: Some(color(0.6, 0.6, 0.6, 1.0)),
-        ..LinePrimitive::default()
-    };
-    let label = TextPrimitive {
-        pose: Some(Pose {
-            position: Some(Vector3 {
-                x: le,
-                y: 1.05 * span,
-                z: 0.0,
+
+    /// The undeformed planform (grey) and the label with the view scale.
+    fn outline_and_label(&self) -> (LinePrimitive, TextPrimitive) {
+        let (le, te, span) = (self.le(), self.te(), self.span());
+        let outline = LinePrimitive {
+            r#type: line_primitive::Type::LineLoop as i32,
+            pose: Some(identity_pose()),
+            thickness: 1.0,
+            scale_invariant: true,
+            points: vec![
+                self.point(le, 0.0, 0.0, 0.0),
+                self.point(le, span, 0.0, 0.0),
+                self.point(te, span, 0.0, 0.0),
+                self.point(te, 0.0, 0.0, 0.0),
+            ],
+            color: Some(color(0.6, 0.6, 0.6, 1.0)),
+            ..LinePrimitive::default()
+        };
+        let label = TextPrimitive {
+            pose: Some(Pose {
+                position: Some(Vector3 {
+                    x: le,
+                    y: 1.05 * span,
+                    z: 0.0,
+                }),
+                ..identity_pose()
             }),
-            ..identity_pose()
-        }),
-        billboard: true,
-        font_size: 14.0,
-        scale_invariant: true,
-        color: Some(color(1.0, 1.0, 1.0, 1.0)),
-        text: format!("deformation x{scale}"),
-    };
-    let mut e = entity(id, WORLD, t_s);
-    e.triangles.push(tri);
-    if !flap_tri.points.is_empty() {
-        e.triangles.push(flap_tri);
-    }
-    e.lines.push(axis);
-    e.lines.push(outline);
-    e.texts.push(label);
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: vec![e],
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: Some(color(1.0, 1.0, 1.0, 1.0)),
+            text: format!("deformation x{}", self.scale),
+        };
+        (outline, label)
     }
 }
 

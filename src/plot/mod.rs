@@ -374,8 +374,7 @@ pub fn vg_plot(
         .chain(crossings.1.iter().map(|c| c.mode.as_str()))
         .collect();
     let selection = vf_modes(table, &crossing_modes, options.all_modes);
-    let n = table.names.len();
-    let styles: Vec<LineStyle> = (0..n)
+    let styles: Vec<LineStyle> = (0..table.names.len())
         .map(|j| {
             let s = line_style(j);
             if crossing_modes.contains(&table.names[j].as_str()) {
@@ -385,141 +384,196 @@ pub fn vg_plot(
             }
         })
         .collect();
+    let vg = Vg {
+        path,
+        model,
+        method,
+        table,
+        flutter,
+        divergence,
+        options,
+        crossings,
+        selection,
+        styles,
+    };
     svg_file(path, VG_SIZE, None, |root| {
         let (plots, legend) = root.split_horizontally(VG_SIZE.0 - VG_LEGEND_PX);
         let (top, bottom) = plots.split_vertically(VG_SIZE.1 / 2);
-        let (u0, u1) = range_of(table.speeds.iter().copied());
-        let series = |f: &dyn Fn(usize, usize) -> f64, j: usize| -> Vec<(f64, f64)> {
-            (0..table.speeds.len())
-                .map(|i| (table.speeds[i], f(i, j)))
-                .filter(|p| p.1.is_finite())
-                .collect()
-        };
-        let nastran = options.damping == DampingAxis::NastranG;
-        let damping = |i: usize, j: usize| {
-            if nastran {
-                table.g_nastran(i, j)
+        vg.panel(&top, true)?;
+        vg.panel(&bottom, false)?;
+        draw_legend(&legend, &vg.legend(), path)
+    })
+}
+
+/// What [`vg_plot`] draws, shared by its two panels and its legend.
+struct Vg<'a> {
+    path: &'a Path,
+    model: &'a str,
+    method: &'a str,
+    table: &'a ModeTable,
+    flutter: &'a [FlutterPoint],
+    divergence: &'a [DivergencePoint],
+    options: &'a VgOptions,
+    /// The damping limit (g) and its crossings (none without one).
+    crossings: (f64, Vec<crate::stability::LimitCrossing>),
+    selection: VfSelection,
+    styles: Vec<LineStyle>,
+}
+
+impl Vg<'_> {
+    fn nastran(&self) -> bool {
+        self.options.damping == DampingAxis::NastranG
+    }
+
+    /// The panel's value of mode `j` at speed `i`: its damping (ζ or g) or its frequency (Hz).
+    fn value(&self, is_damping: bool, i: usize, j: usize) -> f64 {
+        let table = self.table;
+        match (is_damping, self.nastran()) {
+            (true, true) => table.g_nastran(i, j),
+            (true, false) => table.damping(i, j),
+            (false, _) => hz(table.frequency(i, j)),
+        }
+    }
+
+    /// Mode `j`'s finite points (speed, value) on the panel.
+    fn series(&self, is_damping: bool, j: usize) -> Vec<(f64, f64)> {
+        let table = self.table;
+        (0..table.speeds.len())
+            .map(|i| (table.speeds[i], self.value(is_damping, i, j)))
+            .filter(|p| p.1.is_finite())
+            .collect()
+    }
+
+    /// The panel's title.
+    fn title(&self, is_damping: bool) -> String {
+        let (model, method) = (self.model, self.method);
+        if is_damping {
+            let which = if self.nastran() {
+                "Nastran g"
             } else {
-                table.damping(i, j)
-            }
-        };
-        let damping_label = if nastran {
-            "Nastran g = 2 Re p / Im p (< 0 stable)"
+                "damping ratio zeta"
+            };
+            format!("{model}: V-g, {which} ({method})")
         } else {
-            "damping ratio zeta (> 0 stable)"
+            match self.selection.band_hz {
+                Some(b) => format!("{model}: V-f ({method}), the modes below {b:.1} Hz"),
+                None => format!("{model}: V-f ({method})"),
+            }
+        }
+    }
+
+    /// The panel's value axis over `modes`: the damping's range with zero and the damping
+    /// limit `limit_y` (if any), or the frequency's from zero, as a V-f diagram is read.
+    fn y_range(&self, is_damping: bool, modes: &[usize], limit_y: f64) -> (f64, f64) {
+        let ys = modes
+            .iter()
+            .flat_map(|&j| self.series(is_damping, j).into_iter().map(|p| p.1));
+        if is_damping {
+            let extra = if self.options.g_limit.is_some() {
+                limit_y
+            } else {
+                0.0
+            };
+            range_of(ys.chain([0.0, extra]))
+        } else {
+            let top = ys.fold(0.0, f64::max);
+            (0.0, if top > 0.0 { 1.05 * top } else { 1.0 })
+        }
+    }
+
+    /// The V-g panel (`is_damping`: every mode, the zero line, the damping limit) or the V-f
+    /// panel (the selected modes, from zero frequency).
+    fn panel(&self, area: &Area, is_damping: bool) -> Result<(), LogError> {
+        let (path, options) = (self.path, self.options);
+        let nastran = self.nastran();
+        let label = match (is_damping, nastran) {
+            (true, true) => "Nastran g = 2 Re p / Im p (< 0 stable)",
+            (true, false) => "damping ratio zeta (> 0 stable)",
+            (false, _) => "frequency (Hz)",
         };
-        let frequency = |i: usize, j: usize| hz(table.frequency(i, j));
-        let all: Vec<usize> = (0..n).collect();
-        for (area, f, label, is_damping, modes) in [
-            (
-                &top,
-                &damping as &dyn Fn(usize, usize) -> f64,
-                damping_label,
-                true,
-                &all,
-            ),
-            (
-                &bottom,
-                &frequency as &dyn Fn(usize, usize) -> f64,
-                "frequency (Hz)",
-                false,
-                &selection.shown,
-            ),
-        ] {
-            let limit_y = crossings.0;
-            let limit_y = if nastran { limit_y } else { -0.5 * limit_y };
-            let ys = modes
-                .iter()
-                .flat_map(|&j| series(f, j).into_iter().map(|p| p.1));
-            let (y0, y1) = if is_damping {
-                let extra = if options.g_limit.is_some() {
-                    limit_y
-                } else {
-                    0.0
-                };
-                range_of(ys.chain([0.0, extra]))
+        let all: Vec<usize> = (0..self.table.names.len()).collect();
+        let modes = if is_damping {
+            &all
+        } else {
+            &self.selection.shown
+        };
+        let (u0, u1) = range_of(self.table.speeds.iter().copied());
+        let limit_y = self.crossings.0;
+        let limit_y = if nastran { limit_y } else { -0.5 * limit_y };
+        let (y0, y1) = self.y_range(is_damping, modes, limit_y);
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title(is_damping), ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(70)
+            .build_cartesian_2d(u0..u1, y0..y1)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .label_style(("sans-serif", AXIS_FONT))
+            .axis_desc_style(("sans-serif", AXIS_FONT))
+            .x_desc(if options.speed_label.is_empty() {
+                "speed"
             } else {
-                // From zero, as a V-f diagram is read.
-                let top = ys.fold(0.0, f64::max);
-                (0.0, if top > 0.0 { 1.05 * top } else { 1.0 })
-            };
-            let title = if is_damping {
-                let which = if nastran {
-                    "Nastran g"
-                } else {
-                    "damping ratio zeta"
-                };
-                format!("{model}: V-g, {which} ({method})")
-            } else {
-                match selection.band_hz {
-                    Some(b) => format!("{model}: V-f ({method}), the modes below {b:.1} Hz"),
-                    None => format!("{model}: V-f ({method})"),
-                }
-            };
-            let mut chart = ChartBuilder::on(area)
-                .caption(title, ("sans-serif", 20))
-                .margin(12)
-                .x_label_area_size(48)
-                .y_label_area_size(70)
-                .build_cartesian_2d(u0..u1, y0..y1)
-                .map_err(|e| plot_err(path, e))?;
+                options.speed_label.as_str()
+            })
+            .y_desc(label)
+            // no "-0.0": a tick that rounds to zero is printed as 0
+            .y_label_formatter(&|v| tick(*v, y1 - y0))
+            .x_label_formatter(&|v| tick(*v, u1 - u0))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        if let Some(vd) = options.dive_speed {
+            draw_dive_speeds(&mut chart, path, vd, (u0, u1), (y0, y1))?;
+        }
+        if is_damping && options.g_limit.is_some() {
+            draw_g_limit(&mut chart, path, limit_y, &self.crossings, (u0, u1))?;
+        }
+        if is_damping {
             chart
-                .configure_mesh()
-                .label_style(("sans-serif", AXIS_FONT))
-                .axis_desc_style(("sans-serif", AXIS_FONT))
-                .x_desc(if options.speed_label.is_empty() {
-                    "speed"
-                } else {
-                    options.speed_label.as_str()
-                })
-                .y_desc(label)
-                // no "-0.0": a tick that rounds to zero is printed as 0
-                .y_label_formatter(&|v| tick(*v, y1 - y0))
-                .x_label_formatter(&|v| tick(*v, u1 - u0))
-                .draw()
+                .draw_series(LineSeries::new(
+                    [(u0, 0.0), (u1, 0.0)],
+                    BLACK.stroke_width(1),
+                ))
                 .map_err(|e| plot_err(path, e))?;
-            if let Some(vd) = options.dive_speed {
-                draw_dive_speeds(&mut chart, path, vd, (u0, u1), (y0, y1))?;
-            }
-            if is_damping && options.g_limit.is_some() {
-                draw_g_limit(&mut chart, path, limit_y, &crossings, (u0, u1))?;
-            }
-            if is_damping {
-                chart
-                    .draw_series(LineSeries::new(
-                        [(u0, 0.0), (u1, 0.0)],
-                        BLACK.stroke_width(1),
-                    ))
-                    .map_err(|e| plot_err(path, e))?;
-            }
-            // The crossing modes last, on top.
-            let mut order: Vec<usize> = modes.clone();
-            order.sort_by_key(|&j| styles[j].width);
-            for &j in &order {
-                draw_line(&mut chart, vec![series(f, j)], styles[j], path)?;
-            }
-            draw_flutter_and_divergence(
+        }
+        // The crossing modes last, on top.
+        let mut order: Vec<usize> = modes.clone();
+        order.sort_by_key(|&j| self.styles[j].width);
+        for &j in &order {
+            draw_line(
                 &mut chart,
+                vec![self.series(is_damping, j)],
+                self.styles[j],
                 path,
-                flutter,
-                divergence,
-                is_damping,
-                (u0, u1),
             )?;
         }
+        draw_flutter_and_divergence(
+            &mut chart,
+            path,
+            self.flutter,
+            self.divergence,
+            is_damping,
+            (u0, u1),
+        )
+    }
+
+    /// One entry per mode (flutter modes marked), and a note of the modes V-f leaves out.
+    fn legend(&self) -> Vec<LegendEntry> {
+        let n = self.table.names.len();
         let mut entries: Vec<LegendEntry> = (0..n)
             .map(|j| {
-                let name = &table.names[j];
-                let label = if flutter.iter().any(|p| &p.mode == name) {
+                let name = &self.table.names[j];
+                let label = if self.flutter.iter().any(|p| &p.mode == name) {
                     format!("{name} (flutter)")
                 } else {
                     name.clone()
                 };
-                LegendEntry::line(label, styles[j])
+                LegendEntry::line(label, self.styles[j])
             })
             .collect();
-        if let Some(b) = selection.band_hz {
-            let hidden = n - selection.shown.len();
+        if let Some(b) = self.selection.band_hz {
+            let hidden = n - self.selection.shown.len();
             entries.push(LegendEntry::text(""));
             entries.push(LegendEntry::text(format!(
                 "V-f: {hidden} mode{} above",
@@ -528,8 +582,8 @@ pub fn vg_plot(
             entries.push(LegendEntry::text(format!("{b:.1} Hz not drawn")));
             entries.push(LegendEntry::text("(--plot-all-modes)"));
         }
-        draw_legend(&legend, &entries, path)
-    })
+        entries
+    }
 }
 
 /// Dashed vertical lines at V_D and 1.15 V_D (CS-25.629), labelled, where they fall within the
@@ -902,136 +956,20 @@ pub fn frf_plot(
             (Some(a), Some(b)) if b > a => (*a, *b),
             _ => (0.1, 1.0),
         };
+        let frf = Frf {
+            path,
+            shown,
+            f_hz,
+            f: (f0, f1),
+            exact,
+            rfa,
+            styles: (exact_style, rfa_style),
+            phases,
+        };
         for (p, (name, r, c)) in pairs.iter().enumerate() {
-            let (r, c) = (*r, *c);
-            let mag = |g: &[nalgebra::DMatrix<num_complex::Complex64>]| -> Vec<(f64, f64)> {
-                shown
-                    .iter()
-                    .zip(&f_hz)
-                    .map(|(&i, f)| (*f, g[i][(r, c)].norm().max(f64::MIN_POSITIVE)))
-                    .collect()
-            };
-            // Unwrapped: a phase passing −180° continues instead of jumping to +180°.
-            let unwrapped = |g: &[nalgebra::DMatrix<num_complex::Complex64>]| -> Vec<f64> {
-                let all = crate::frf::unwrapped_phase_deg(g.iter().map(|m| m[(r, c)]));
-                shown.iter().map(|&i| all[i]).collect()
-            };
             let unit = units.get(p).filter(|u| !u.is_empty());
-            let (me, mr) = (mag(exact), mag(rfa));
-            let hi = me
-                .iter()
-                .chain(&mr)
-                .map(|p| p.1)
-                .fold(0.0, f64::max)
-                .max(f64::MIN_POSITIVE);
-            // A zero of the FRF (e.g. θ/F at ω = 0 with the elastic axis at the quarter chord)
-            // would stretch a log axis over hundreds of decades: show six below the maximum.
-            let lo = me
-                .iter()
-                .chain(&mr)
-                .map(|p| p.1)
-                .fold(f64::INFINITY, f64::min)
-                .max(hi * 1e-6);
-            let mut chart = ChartBuilder::on(&panels[2 * p])
-                .caption(
-                    fit_label(
-                        &match unit {
-                            Some(u) => format!("|{name}| ({u})"),
-                            None => format!("|{name}|"),
-                        },
-                        62,
-                    ),
-                    ("sans-serif", 14),
-                )
-                .margin(6)
-                .x_label_area_size(44)
-                .y_label_area_size(70)
-                .build_cartesian_2d((f0..f1).log_scale(), (lo * 0.8..hi * 1.25).log_scale())
-                .map_err(|e| plot_err(path, e))?;
-            chart
-                .configure_mesh()
-                .label_style(("sans-serif", AXIS_FONT))
-                .axis_desc_style(("sans-serif", AXIS_FONT))
-                .x_desc("frequency (Hz)")
-                .y_desc("magnitude")
-                .y_labels(6)
-                .y_label_formatter(&|v| format!("{v:.1e}"))
-                .x_label_formatter(&|v| log_tick(*v))
-                .draw()
-                .map_err(|e| plot_err(path, e))?;
-            draw_line(&mut chart, vec![me], exact_style, path)?;
-            draw_line(&mut chart, vec![mr], rfa_style, path)?;
-            let (pe, mut pr) = (unwrapped(exact), unwrapped(rfa));
-            let largest = (0..shown.len())
-                .max_by(|&a, &b| {
-                    exact[shown[a]][(r, c)]
-                        .norm()
-                        .total_cmp(&exact[shown[b]][(r, c)].norm())
-                })
-                .unwrap_or(0);
-            let segments = |values: &[f64]| -> Vec<Vec<(f64, f64)>> {
-                match phases {
-                    PhaseDisplay::Unwrapped => {
-                        vec![f_hz.iter().copied().zip(values.iter().copied()).collect()]
-                    }
-                    PhaseDisplay::Wrapped => {
-                        // A new segment at each wrap: no vertical line across the panel.
-                        let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-                        let mut last: Option<f64> = None;
-                        for (f, v) in f_hz.iter().zip(values) {
-                            let w = wrap_phase_deg(*v);
-                            if last.is_some_and(|l| (w - l).abs() > 180.0) {
-                                out.push(Vec::new());
-                            }
-                            if let Some(s) = out.last_mut() {
-                                s.push((*f, w));
-                            }
-                            last = Some(w);
-                        }
-                        out
-                    }
-                }
-            };
-            crate::frf::align_phase_deg(&pe, &mut pr, largest);
-            let (se, sr) = (segments(&pe), segments(&pr));
-            let (p0, p1) = match phases {
-                PhaseDisplay::Wrapped => (-190.0, 190.0),
-                PhaseDisplay::Unwrapped => range_of(pe.iter().chain(&pr).copied()),
-            };
-            let mut chart = ChartBuilder::on(&panels[2 * p + 1])
-                .caption(
-                    fit_label(
-                        &format!(
-                            "phase of {name} (deg, {})",
-                            match phases {
-                                PhaseDisplay::Wrapped => "wrapped",
-                                PhaseDisplay::Unwrapped => "unwrapped",
-                            }
-                        ),
-                        62,
-                    ),
-                    ("sans-serif", 14),
-                )
-                .margin(6)
-                .x_label_area_size(44)
-                .y_label_area_size(60)
-                .build_cartesian_2d((f0..f1).log_scale(), p0..p1)
-                .map_err(|e| plot_err(path, e))?;
-            let mut mesh = chart.configure_mesh();
-            mesh.x_desc("frequency (Hz)")
-                .y_desc("phase (deg)")
-                .label_style(("sans-serif", AXIS_FONT))
-                .axis_desc_style(("sans-serif", AXIS_FONT))
-                .x_label_formatter(&|v| log_tick(*v));
-            let wrapped_ticks = |v: &f64| format!("{v:.0}");
-            let unwrapped_ticks = |v: &f64| tick(*v, p1 - p0);
-            match phases {
-                PhaseDisplay::Wrapped => mesh.y_labels(9).y_label_formatter(&wrapped_ticks),
-                PhaseDisplay::Unwrapped => mesh.y_label_formatter(&unwrapped_ticks),
-            };
-            mesh.draw().map_err(|e| plot_err(path, e))?;
-            draw_line(&mut chart, se, exact_style, path)?;
-            draw_line(&mut chart, sr, rfa_style, path)?;
+            frf.magnitude_panel(&panels[2 * p], name, unit, (*r, *c))?;
+            frf.phase_panel(&panels[2 * p + 1], name, (*r, *c))?;
         }
         draw_legend(
             &legend,
@@ -1047,6 +985,180 @@ pub fn frf_plot(
             path,
         )
     })
+}
+
+type Responses = [nalgebra::DMatrix<num_complex::Complex64>];
+
+/// What [`frf_plot`]'s panels share: the frequencies shown (positive and finite) in Hz and
+/// their range, the exact and RFA responses, their styles.
+struct Frf<'a> {
+    path: &'a Path,
+    /// Indices of the frequencies shown, and those frequencies in Hz.
+    shown: Vec<usize>,
+    f_hz: Vec<f64>,
+    f: (f64, f64),
+    exact: &'a Responses,
+    rfa: &'a Responses,
+    styles: (LineStyle, LineStyle),
+    phases: PhaseDisplay,
+}
+
+impl Frf<'_> {
+    /// `|g[(r, c)]|` at the frequencies shown (at least the smallest positive number).
+    fn magnitude(&self, g: &Responses, (r, c): (usize, usize)) -> Vec<(f64, f64)> {
+        self.shown
+            .iter()
+            .zip(&self.f_hz)
+            .map(|(&i, f)| (*f, g[i][(r, c)].norm().max(f64::MIN_POSITIVE)))
+            .collect()
+    }
+
+    /// The phase of `g[(r, c)]` (deg) at the frequencies shown, unwrapped: a phase passing
+    /// −180° continues instead of jumping to +180°.
+    fn unwrapped(&self, g: &Responses, (r, c): (usize, usize)) -> Vec<f64> {
+        let all = crate::frf::unwrapped_phase_deg(g.iter().map(|m| m[(r, c)]));
+        self.shown.iter().map(|&i| all[i]).collect()
+    }
+
+    /// The magnitude of the pair `rc` on a log-log panel, exact and RFA.
+    fn magnitude_panel(
+        &self,
+        area: &Area,
+        name: &str,
+        unit: Option<&String>,
+        rc: (usize, usize),
+    ) -> Result<(), LogError> {
+        let path = self.path;
+        let (f0, f1) = self.f;
+        let (me, mr) = (self.magnitude(self.exact, rc), self.magnitude(self.rfa, rc));
+        let hi = me
+            .iter()
+            .chain(&mr)
+            .map(|p| p.1)
+            .fold(0.0, f64::max)
+            .max(f64::MIN_POSITIVE);
+        // A zero of the FRF (e.g. θ/F at ω = 0 with the elastic axis at the quarter chord)
+        // would stretch a log axis over hundreds of decades: show six below the maximum.
+        let lo = me
+            .iter()
+            .chain(&mr)
+            .map(|p| p.1)
+            .fold(f64::INFINITY, f64::min)
+            .max(hi * 1e-6);
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                fit_label(
+                    &match unit {
+                        Some(u) => format!("|{name}| ({u})"),
+                        None => format!("|{name}|"),
+                    },
+                    62,
+                ),
+                ("sans-serif", 14),
+            )
+            .margin(6)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d((f0..f1).log_scale(), (lo * 0.8..hi * 1.25).log_scale())
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .label_style(("sans-serif", AXIS_FONT))
+            .axis_desc_style(("sans-serif", AXIS_FONT))
+            .x_desc("frequency (Hz)")
+            .y_desc("magnitude")
+            .y_labels(6)
+            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .x_label_formatter(&|v| log_tick(*v))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        draw_line(&mut chart, vec![me], self.styles.0, path)?;
+        draw_line(&mut chart, vec![mr], self.styles.1, path)
+    }
+
+    /// The phase's curve: one segment unwrapped, or within ±180° with a new segment at each
+    /// wrap (no vertical line across the panel).
+    fn segments(&self, values: &[f64]) -> Vec<Vec<(f64, f64)>> {
+        let f_hz = &self.f_hz;
+        match self.phases {
+            PhaseDisplay::Unwrapped => {
+                vec![f_hz.iter().copied().zip(values.iter().copied()).collect()]
+            }
+            PhaseDisplay::Wrapped => {
+                let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                let mut last: Option<f64> = None;
+                for (f, v) in f_hz.iter().zip(values) {
+                    let w = wrap_phase_deg(*v);
+                    if last.is_some_and(|l| (w - l).abs() > 180.0) {
+                        out.push(Vec::new());
+                    }
+                    if let Some(s) = out.last_mut() {
+                        s.push((*f, w));
+                    }
+                    last = Some(w);
+                }
+                out
+            }
+        }
+    }
+
+    /// The phase of the pair `rc`, the RFA's aligned with the exact one's at the exact
+    /// response's largest magnitude.
+    fn phase_panel(&self, area: &Area, name: &str, rc: (usize, usize)) -> Result<(), LogError> {
+        let path = self.path;
+        let (f0, f1) = self.f;
+        let (r, c) = rc;
+        let (pe, mut pr) = (self.unwrapped(self.exact, rc), self.unwrapped(self.rfa, rc));
+        let exact = self.exact;
+        let shown = &self.shown;
+        let largest = (0..shown.len())
+            .max_by(|&a, &b| {
+                exact[shown[a]][(r, c)]
+                    .norm()
+                    .total_cmp(&exact[shown[b]][(r, c)].norm())
+            })
+            .unwrap_or(0);
+        crate::frf::align_phase_deg(&pe, &mut pr, largest);
+        let (se, sr) = (self.segments(&pe), self.segments(&pr));
+        let (p0, p1) = match self.phases {
+            PhaseDisplay::Wrapped => (-190.0, 190.0),
+            PhaseDisplay::Unwrapped => range_of(pe.iter().chain(&pr).copied()),
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                fit_label(
+                    &format!(
+                        "phase of {name} (deg, {})",
+                        match self.phases {
+                            PhaseDisplay::Wrapped => "wrapped",
+                            PhaseDisplay::Unwrapped => "unwrapped",
+                        }
+                    ),
+                    62,
+                ),
+                ("sans-serif", 14),
+            )
+            .margin(6)
+            .x_label_area_size(44)
+            .y_label_area_size(60)
+            .build_cartesian_2d((f0..f1).log_scale(), p0..p1)
+            .map_err(|e| plot_err(path, e))?;
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc("frequency (Hz)")
+            .y_desc("phase (deg)")
+            .label_style(("sans-serif", AXIS_FONT))
+            .axis_desc_style(("sans-serif", AXIS_FONT))
+            .x_label_formatter(&|v| log_tick(*v));
+        let wrapped_ticks = |v: &f64| format!("{v:.0}");
+        let unwrapped_ticks = |v: &f64| tick(*v, p1 - p0);
+        match self.phases {
+            PhaseDisplay::Wrapped => mesh.y_labels(9).y_label_formatter(&wrapped_ticks),
+            PhaseDisplay::Unwrapped => mesh.y_label_formatter(&unwrapped_ticks),
+        };
+        mesh.draw().map_err(|e| plot_err(path, e))?;
+        draw_line(&mut chart, se, self.styles.0, path)?;
+        draw_line(&mut chart, sr, self.styles.1, path)
+    }
 }
 
 /// One panel of [`curves_plot`]: named `(x, y)` curves and labelled markers.
