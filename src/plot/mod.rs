@@ -340,7 +340,8 @@ pub struct VgOptions {
     pub all_modes: bool,
 }
 
-/// A chart of [`vg_plot`]: speed against damping or frequency.
+/// A chart of [`vg_plot`] (speed against damping or frequency) or [`time_plot`] (time against a
+/// value): two linear axes.
 type SpeedChart<'a, 'b> = ChartContext<
     'a,
     SVGBackend<'b>,
@@ -760,150 +761,210 @@ pub fn time_plot(
     critical: Critical,
     scale: AmplitudeScale,
 ) -> Result<(), LogError> {
-    let sigma = critical.sigma;
     let height = TITLE_PX + TIME_PANEL_PX * panels.len().max(1) as u32;
     svg_file(path, (TIME_WIDTH_PX, height), Some(title), |root| {
         let areas = root.split_evenly((panels.len().max(1), 1));
-        let (t0, t1) = range_of(history.iter().map(|r| r[0]));
+        let plot = TimePlot {
+            path,
+            time_label,
+            history,
+            critical,
+            scale,
+            t: range_of(history.iter().map(|r| r[0])),
+        };
         let mut marks = Vec::new();
         for (panel, area) in panels.iter().zip(areas.iter()) {
-            let (plot_area, legend) = area.split_horizontally(TIME_WIDTH_PX - TIME_LEGEND_PX);
-            let log = scale == AmplitudeScale::Log && panel.response;
-            let amp = |col: usize| {
-                history
-                    .iter()
-                    .map(|r| r[col].abs() * (-sigma * r[0]).exp())
-                    .filter(|v| v.is_finite())
-                    .fold(0.0, f64::max)
-            };
-            let largest = panel
-                .series
-                .iter()
-                .flat_map(|s| history.iter().map(move |r| r[s.1].abs()))
-                .filter(|v| v.is_finite())
-                .fold(0.0, f64::max);
-            let enveloped: Vec<usize> = panel
-                .envelopes
-                .iter()
-                .copied()
-                .filter(|&k| k < panel.series.len() && panel.response)
-                .collect();
-            // A log panel reaches LOG_DECADES below the response's largest value, and no
-            // further than LOG_BELOW_ENVELOPE below the lowest point of its envelope (the zero
-            // crossings dip to the floor).
-            let lowest_envelope = enveloped
-                .iter()
-                .map(|&k| {
-                    let a = amp(panel.series[k].1);
-                    a * (sigma * t0.max(0.0)).exp().min((sigma * t1).exp())
-                })
-                .filter(|v| *v > 0.0 && v.is_finite())
-                .fold(f64::INFINITY, f64::min);
-            let floor = (largest * 10f64.powf(-LOG_DECADES))
-                .max(lowest_envelope * 10f64.powf(-LOG_BELOW_ENVELOPE))
-                .min(largest);
-            // The value drawn: y, or log10 |y| clipped LOG_DECADES below the largest.
-            let shown = |v: f64| {
-                if log {
-                    v.abs().max(floor).max(f64::MIN_POSITIVE).log10()
-                } else {
-                    v
-                }
-            };
-            let envs: Vec<(usize, Vec<(f64, f64)>)> = enveloped
-                .iter()
-                .map(|&k| {
-                    let a = amp(panel.series[k].1);
-                    (
-                        k,
-                        history
-                            .iter()
-                            .map(|r| (r[0], a * (sigma * r[0]).exp()))
-                            .collect(),
-                    )
-                })
-                .collect();
-            let (y0, y1) = range_of(
-                panel
-                    .series
-                    .iter()
-                    .flat_map(|s| history.iter().map(move |r| shown(r[s.1])))
-                    .chain(envs.iter().flat_map(|e| &e.1).flat_map(|e| {
-                        if log {
-                            vec![shown(e.1)]
-                        } else {
-                            vec![e.1, -e.1]
-                        }
-                    })),
-            );
-            let label = if log {
-                format!("log10 |{}|", panel.label)
-            } else {
-                panel.label.clone()
-            };
-            let mut chart = ChartBuilder::on(&plot_area)
-                .margin(8)
-                .x_label_area_size(46)
-                .y_label_area_size(80)
-                .build_cartesian_2d(t0..t1, y0..y1)
-                .map_err(|e| plot_err(path, e))?;
-            chart
-                .configure_mesh()
-                .label_style(("sans-serif", AXIS_FONT))
-                .axis_desc_style(("sans-serif", AXIS_FONT))
-                .x_desc(time_label)
-                .y_desc(fit_label(&label, 30))
-                .y_label_formatter(&|v| tick(*v, y1 - y0))
-                .x_label_formatter(&|v| tick(*v, t1 - t0))
-                .draw()
-                .map_err(|e| plot_err(path, e))?;
-            let mut entries = Vec::new();
-            for (k, (name, col)) in panel.series.iter().enumerate() {
-                let style = LineStyle {
-                    width: 1,
-                    ..line_style(k)
-                };
-                draw_line(
-                    &mut chart,
-                    vec![history.iter().map(|r| (r[0], shown(r[*col]))).collect()],
-                    style,
-                    path,
-                )?;
-                entries.push(LegendEntry::line(
-                    name.clone(),
-                    LineStyle { width: 2, ..style },
-                ));
-            }
-            let envelope_style = LineStyle {
-                colour: ENVELOPE,
-                dash: Dash::Dashed { on: 6, off: 3 },
-                width: 1,
-            };
-            let signs: &[f64] = if log { &[1.0] } else { &[1.0, -1.0] };
-            for (_, env) in &envs {
-                for sign in signs {
-                    draw_line(
-                        &mut chart,
-                        vec![env.iter().map(|e| (e.0, shown(sign * e.1))).collect()],
-                        envelope_style,
-                        path,
-                    )?;
-                }
-            }
-            if !envs.is_empty() {
-                entries.push(LegendEntry::line(
-                    format!("envelope {}A e^(σt)", if log { "" } else { "±" }),
-                    envelope_style,
-                ));
-                entries.push(LegendEntry::text(format!(
-                    "of {}, σ = {sigma:.4}",
-                    critical.name
-                )));
-            }
-            marks.extend(draw_legend(&legend, &entries, path)?);
+            marks.extend(plot.panel(panel, area)?);
         }
         Ok(marks)
     })
+}
+
+/// What [`time_plot`]'s panels share.
+struct TimePlot<'a> {
+    path: &'a Path,
+    time_label: &'a str,
+    history: &'a [Vec<f64>],
+    critical: Critical<'a>,
+    scale: AmplitudeScale,
+    /// The time range.
+    t: (f64, f64),
+}
+
+/// How one panel of [`time_plot`] draws its values: linear or log, and the envelopes of the
+/// series it asks for (series index, `(t, A e^{σt})`).
+struct TimeScale {
+    log: bool,
+    /// The lowest |y| a log panel shows.
+    floor: f64,
+    envs: Vec<(usize, Vec<(f64, f64)>)>,
+}
+
+impl TimeScale {
+    /// The value drawn: y, or log10 |y| clipped at the floor.
+    fn shown(&self, v: f64) -> f64 {
+        if self.log {
+            v.abs().max(self.floor).max(f64::MIN_POSITIVE).log10()
+        } else {
+            v
+        }
+    }
+}
+
+impl TimePlot<'_> {
+    /// The panel's scale and envelopes (A = max_t |y(t)| e^{−σt}).
+    fn scale_of(&self, panel: &Panel) -> TimeScale {
+        let (history, sigma) = (self.history, self.critical.sigma);
+        let (t0, t1) = self.t;
+        let log = self.scale == AmplitudeScale::Log && panel.response;
+        let amp = |col: usize| {
+            history
+                .iter()
+                .map(|r| r[col].abs() * (-sigma * r[0]).exp())
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max)
+        };
+        let largest = panel
+            .series
+            .iter()
+            .flat_map(|s| history.iter().map(move |r| r[s.1].abs()))
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        let enveloped: Vec<usize> = panel
+            .envelopes
+            .iter()
+            .copied()
+            .filter(|&k| k < panel.series.len() && panel.response)
+            .collect();
+        // A log panel reaches LOG_DECADES below the response's largest value, and no
+        // further than LOG_BELOW_ENVELOPE below the lowest point of its envelope (the zero
+        // crossings dip to the floor).
+        let lowest_envelope = enveloped
+            .iter()
+            .map(|&k| {
+                let a = amp(panel.series[k].1);
+                a * (sigma * t0.max(0.0)).exp().min((sigma * t1).exp())
+            })
+            .filter(|v| *v > 0.0 && v.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let floor = (largest * 10f64.powf(-LOG_DECADES))
+            .max(lowest_envelope * 10f64.powf(-LOG_BELOW_ENVELOPE))
+            .min(largest);
+        let envs = enveloped
+            .iter()
+            .map(|&k| {
+                let a = amp(panel.series[k].1);
+                (
+                    k,
+                    history
+                        .iter()
+                        .map(|r| (r[0], a * (sigma * r[0]).exp()))
+                        .collect(),
+                )
+            })
+            .collect();
+        TimeScale { log, floor, envs }
+    }
+
+    /// One panel: its series, the envelopes it asks for, its legend.
+    fn panel(&self, panel: &Panel, area: &Area) -> Result<Vec<Mark>, LogError> {
+        let (path, history) = (self.path, self.history);
+        let (t0, t1) = self.t;
+        let (plot_area, legend) = area.split_horizontally(TIME_WIDTH_PX - TIME_LEGEND_PX);
+        let sc = self.scale_of(panel);
+        let log = sc.log;
+        let shown = |v: f64| sc.shown(v);
+        let (y0, y1) = range_of(
+            panel
+                .series
+                .iter()
+                .flat_map(|s| history.iter().map(move |r| shown(r[s.1])))
+                .chain(sc.envs.iter().flat_map(|e| &e.1).flat_map(|e| {
+                    if log {
+                        vec![shown(e.1)]
+                    } else {
+                        vec![e.1, -e.1]
+                    }
+                })),
+        );
+        let label = if log {
+            format!("log10 |{}|", panel.label)
+        } else {
+            panel.label.clone()
+        };
+        let mut chart = ChartBuilder::on(&plot_area)
+            .margin(8)
+            .x_label_area_size(46)
+            .y_label_area_size(80)
+            .build_cartesian_2d(t0..t1, y0..y1)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .label_style(("sans-serif", AXIS_FONT))
+            .axis_desc_style(("sans-serif", AXIS_FONT))
+            .x_desc(self.time_label)
+            .y_desc(fit_label(&label, 30))
+            .y_label_formatter(&|v| tick(*v, y1 - y0))
+            .x_label_formatter(&|v| tick(*v, t1 - t0))
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        let entries = self.draw_series(&mut chart, panel, &sc)?;
+        draw_legend(&legend, &entries, path)
+    }
+
+    /// The panel's series and envelopes drawn; their legend entries.
+    fn draw_series(
+        &self,
+        chart: &mut SpeedChart,
+        panel: &Panel,
+        sc: &TimeScale,
+    ) -> Result<Vec<LegendEntry>, LogError> {
+        let (path, history) = (self.path, self.history);
+        let mut entries = Vec::new();
+        for (k, (name, col)) in panel.series.iter().enumerate() {
+            let style = LineStyle {
+                width: 1,
+                ..line_style(k)
+            };
+            draw_line(
+                chart,
+                vec![history.iter().map(|r| (r[0], sc.shown(r[*col]))).collect()],
+                style,
+                path,
+            )?;
+            entries.push(LegendEntry::line(
+                name.clone(),
+                LineStyle { width: 2, ..style },
+            ));
+        }
+        let envelope_style = LineStyle {
+            colour: ENVELOPE,
+            dash: Dash::Dashed { on: 6, off: 3 },
+            width: 1,
+        };
+        let signs: &[f64] = if sc.log { &[1.0] } else { &[1.0, -1.0] };
+        for (_, env) in &sc.envs {
+            for sign in signs {
+                draw_line(
+                    chart,
+                    vec![env.iter().map(|e| (e.0, sc.shown(sign * e.1))).collect()],
+                    envelope_style,
+                    path,
+                )?;
+            }
+        }
+        if !sc.envs.is_empty() {
+            entries.push(LegendEntry::line(
+                format!("envelope {}A e^(σt)", if sc.log { "" } else { "±" }),
+                envelope_style,
+            ));
+            entries.push(LegendEntry::text(format!(
+                "of {}, σ = {:.4}",
+                self.critical.name, self.critical.sigma
+            )));
+        }
+        Ok(entries)
+    }
 }
 
 /// Width of an FRF plot's canvas and of its legend column (px); height of a row.
@@ -1187,123 +1248,170 @@ pub fn curves_plot(
     log_y: bool,
 ) -> Result<(), LogError> {
     let height = TITLE_PX + CURVES_PANEL_PX * panels.len().max(1) as u32;
-    let shown = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
     svg_file(path, (CURVES_WIDTH_PX, height), Some(title), |root| {
         let areas = root.split_evenly((panels.len().max(1), 1));
-        let all_x = panels
-            .iter()
-            .flat_map(|p| p.curves.iter().flat_map(|c| c.1.iter().map(|q| q.0)))
-            .filter(|x| shown(*x, log_x));
-        let (x0, x1) = if log_x {
-            let (lo, hi) = all_x.fold((f64::INFINITY, 0.0f64), |a, x| (a.0.min(x), a.1.max(x)));
-            if lo.is_finite() && hi > lo {
-                (lo, hi)
-            } else {
-                (1.0, 10.0)
-            }
-        } else {
-            range_of(all_x)
+        let curves = Curves {
+            path,
+            x_label,
+            x: curves_x_range(panels, log_x),
+            log: (log_x, log_y),
         };
         let mut marks = Vec::new();
         for (panel, area) in panels.iter().zip(areas.iter()) {
-            let (plot_area, legend) = area.split_horizontally(CURVES_WIDTH_PX - CURVES_LEGEND_PX);
-            let ys = panel
-                .curves
-                .iter()
-                .flat_map(|c| c.1.iter().map(|q| q.1))
-                .chain(panel.markers.iter().map(|m| m.1))
-                .filter(|y| shown(*y, log_y));
-            let mut chart = ChartBuilder::on(&plot_area);
-            chart.margin(8).x_label_area_size(46).y_label_area_size(80);
-            macro_rules! draw {
-                ($chart:expr, $xf:expr, $yf:expr) => {{
-                    let mut chart = $chart.map_err(|e| plot_err(path, e))?;
-                    chart
-                        .configure_mesh()
-                        .label_style(("sans-serif", AXIS_FONT))
-                        .axis_desc_style(("sans-serif", AXIS_FONT))
-                        .x_desc(x_label)
-                        .y_desc(fit_label(&panel.y_label, 34))
-                        .x_label_formatter(&$xf)
-                        .y_label_formatter(&$yf)
-                        .draw()
-                        .map_err(|e| plot_err(path, e))?;
-                    for (k, (_, pts)) in panel.curves.iter().enumerate() {
-                        let kept: Vec<(f64, f64)> = pts
-                            .iter()
-                            .copied()
-                            .filter(|q| shown(q.0, log_x) && shown(q.1, log_y))
-                            .collect();
-                        draw_line(&mut chart, vec![kept], line_style(k), path)?;
-                    }
-                    for (x, y, label) in &panel.markers {
-                        if shown(*x, log_x) && shown(*y, log_y) {
-                            let at = if log_x {
-                                (x / x0).ln() / (x1 / x0).ln()
-                            } else {
-                                (x - x0) / (x1 - x0)
-                            };
-                            chart
-                                .draw_series(std::iter::once(
-                                    EmptyElement::at((*x, *y))
-                                        + Circle::new((0, 0), 4, BLACK.filled())
-                                        + Text::new(
-                                            padded(label, at),
-                                            (0, -6),
-                                            TextStyle::from(("sans-serif", 13).into_font())
-                                                .pos(beside(at, VPos::Bottom)),
-                                        ),
-                                ))
-                                .map_err(|e| plot_err(path, e))?;
-                        }
-                    }
-                }};
-            }
-            let lin_tick = |v: &f64| tick(*v, x1 - x0);
-            let log_ticks = |v: &f64| log_tick(*v);
-            if log_y {
-                let (lo, hi) = ys.fold((f64::INFINITY, 0.0f64), |a, y| (a.0.min(y), a.1.max(y)));
-                let (lo, hi) = if lo.is_finite() && hi > lo {
-                    (lo / 1.5, hi * 1.5)
-                } else {
-                    (1e-3, 1.0)
-                };
-                if log_x {
-                    draw!(
-                        chart.build_cartesian_2d((x0..x1).log_scale(), (lo..hi).log_scale()),
-                        log_ticks,
-                        log_ticks
-                    );
-                } else {
-                    draw!(
-                        chart.build_cartesian_2d(x0..x1, (lo..hi).log_scale()),
-                        lin_tick,
-                        log_ticks
-                    );
-                }
-            } else {
-                let (lo, hi) = range_of(ys.chain([0.0]));
-                let y_tick = |v: &f64| tick(*v, hi - lo);
-                if log_x {
-                    draw!(
-                        chart.build_cartesian_2d((x0..x1).log_scale(), lo..hi),
-                        log_ticks,
-                        y_tick
-                    );
-                } else {
-                    draw!(chart.build_cartesian_2d(x0..x1, lo..hi), lin_tick, y_tick);
-                }
-            }
-            let entries: Vec<LegendEntry> = panel
-                .curves
-                .iter()
-                .enumerate()
-                .map(|(k, (name, _))| LegendEntry::line(name.clone(), line_style(k)))
-                .collect();
-            marks.extend(draw_legend(&legend, &entries, path)?);
+            marks.extend(curves.panel(panel, area)?);
         }
         Ok(marks)
     })
+}
+
+/// Whether a log axis (or any axis) can show `v`: finite, and > 0 on a log axis.
+fn curve_shown(v: f64, log: bool) -> bool {
+    v.is_finite() && (!log || v > 0.0)
+}
+
+/// The x range of [`curves_plot`]'s panels.
+fn curves_x_range(panels: &[CurvePanel], log_x: bool) -> (f64, f64) {
+    let all_x = panels
+        .iter()
+        .flat_map(|p| p.curves.iter().flat_map(|c| c.1.iter().map(|q| q.0)))
+        .filter(|x| curve_shown(*x, log_x));
+    if log_x {
+        let (lo, hi) = all_x.fold((f64::INFINITY, 0.0f64), |a, x| (a.0.min(x), a.1.max(x)));
+        if lo.is_finite() && hi > lo {
+            (lo, hi)
+        } else {
+            (1.0, 10.0)
+        }
+    } else {
+        range_of(all_x)
+    }
+}
+
+/// What [`curves_plot`]'s panels share.
+struct Curves<'a> {
+    path: &'a Path,
+    x_label: &'a str,
+    x: (f64, f64),
+    /// Logarithmic x, y.
+    log: (bool, bool),
+}
+
+impl Curves<'_> {
+    /// One panel on the axes its scales ask for, and its legend.
+    fn panel(&self, panel: &CurvePanel, area: &Area) -> Result<Vec<Mark>, LogError> {
+        let (path, x_label) = (self.path, self.x_label);
+        let ((x0, x1), (log_x, log_y)) = (self.x, self.log);
+        let (plot_area, legend) = area.split_horizontally(CURVES_WIDTH_PX - CURVES_LEGEND_PX);
+        let ys = panel
+            .curves
+            .iter()
+            .flat_map(|c| c.1.iter().map(|q| q.1))
+            .chain(panel.markers.iter().map(|m| m.1))
+            .filter(|y| curve_shown(*y, log_y));
+        let mut chart = ChartBuilder::on(&plot_area);
+        chart.margin(8).x_label_area_size(46).y_label_area_size(80);
+        macro_rules! draw {
+            ($chart:expr, $xf:expr, $yf:expr) => {{
+                let mut chart = $chart.map_err(|e| plot_err(path, e))?;
+                chart
+                    .configure_mesh()
+                    .label_style(("sans-serif", AXIS_FONT))
+                    .axis_desc_style(("sans-serif", AXIS_FONT))
+                    .x_desc(x_label)
+                    .y_desc(fit_label(&panel.y_label, 34))
+                    .x_label_formatter(&$xf)
+                    .y_label_formatter(&$yf)
+                    .draw()
+                    .map_err(|e| plot_err(path, e))?;
+                self.draw_curves(&mut chart, panel)?;
+            }};
+        }
+        let lin_tick = |v: &f64| tick(*v, x1 - x0);
+        let log_ticks = |v: &f64| log_tick(*v);
+        if log_y {
+            let (lo, hi) = ys.fold((f64::INFINITY, 0.0f64), |a, y| (a.0.min(y), a.1.max(y)));
+            let (lo, hi) = if lo.is_finite() && hi > lo {
+                (lo / 1.5, hi * 1.5)
+            } else {
+                (1e-3, 1.0)
+            };
+            if log_x {
+                draw!(
+                    chart.build_cartesian_2d((x0..x1).log_scale(), (lo..hi).log_scale()),
+                    log_ticks,
+                    log_ticks
+                );
+            } else {
+                draw!(
+                    chart.build_cartesian_2d(x0..x1, (lo..hi).log_scale()),
+                    lin_tick,
+                    log_ticks
+                );
+            }
+        } else {
+            let (lo, hi) = range_of(ys.chain([0.0]));
+            let y_tick = |v: &f64| tick(*v, hi - lo);
+            if log_x {
+                draw!(
+                    chart.build_cartesian_2d((x0..x1).log_scale(), lo..hi),
+                    log_ticks,
+                    y_tick
+                );
+            } else {
+                draw!(chart.build_cartesian_2d(x0..x1, lo..hi), lin_tick, y_tick);
+            }
+        }
+        let entries: Vec<LegendEntry> = panel
+            .curves
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| LegendEntry::line(name.clone(), line_style(k)))
+            .collect();
+        draw_legend(&legend, &entries, path)
+    }
+
+    /// The panel's curves (the points its axes can show) and its markers, labelled.
+    fn draw_curves<CT>(
+        &self,
+        chart: &mut ChartContext<SVGBackend, CT>,
+        panel: &CurvePanel,
+    ) -> Result<(), LogError>
+    where
+        CT: CoordTranslate<From = (f64, f64)>,
+    {
+        let path = self.path;
+        let ((x0, x1), (log_x, log_y)) = (self.x, self.log);
+        for (k, (_, pts)) in panel.curves.iter().enumerate() {
+            let kept: Vec<(f64, f64)> = pts
+                .iter()
+                .copied()
+                .filter(|q| curve_shown(q.0, log_x) && curve_shown(q.1, log_y))
+                .collect();
+            draw_line(chart, vec![kept], line_style(k), path)?;
+        }
+        for (x, y, label) in &panel.markers {
+            if curve_shown(*x, log_x) && curve_shown(*y, log_y) {
+                let at = if log_x {
+                    (x / x0).ln() / (x1 / x0).ln()
+                } else {
+                    (x - x0) / (x1 - x0)
+                };
+                chart
+                    .draw_series(std::iter::once(
+                        EmptyElement::at((*x, *y))
+                            + Circle::new((0, 0), 4, BLACK.filled())
+                            + Text::new(
+                                padded(label, at),
+                                (0, -6),
+                                TextStyle::from(("sans-serif", 13).into_font())
+                                    .pos(beside(at, VPos::Bottom)),
+                            ),
+                    ))
+                    .map_err(|e| plot_err(path, e))?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// One series of a bifurcation diagram (`lco --plot`): `(speed, amplitude, frequency)` points,

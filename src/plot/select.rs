@@ -137,54 +137,17 @@ pub fn time_panels(
     critical: &str,
     gust: Option<(&str, &str)>,
 ) -> Result<Vec<Panel>, LogError> {
-    let column = |name: &str| history_names.iter().position(|n| n == name).map(|i| 1 + i);
-    let label = |name: &str, unit: &str| {
-        if unit.is_empty() {
-            name.to_string()
-        } else {
-            format!("{name} ({unit})")
-        }
-    };
-    let is_modal = |name: &str| {
-        modes
-            .iter()
-            .any(|m| name == m || name.strip_prefix("F_") == Some(m.as_str()))
-    };
-    let single = |name: &str, unit: &str| -> Option<Panel> {
-        column(name).map(|c| Panel {
-            label: label(name, unit),
-            series: vec![(name.to_string(), c)],
-            response: true,
-            envelopes: vec![0],
-        })
-    };
-    let physical = |list: &[crate::system::Signal]| -> Vec<Panel> {
-        list.iter()
-            .filter(|s| !s.unit.is_empty() && !is_modal(&s.name))
-            .filter_map(|s| single(&s.name, &s.unit))
-            .collect()
-    };
-    let modal = || -> Option<Panel> {
-        let series: Vec<(String, usize)> = modes
-            .iter()
-            .filter_map(|m| column(m).map(|c| (m.clone(), c)))
-            .collect();
-        (!series.is_empty()).then(|| Panel {
-            label: "modal amplitudes q".into(),
-            envelopes: series
-                .iter()
-                .position(|s| s.0 == critical)
-                .into_iter()
-                .collect(),
-            series,
-            response: true,
-        })
+    let ch = Channels {
+        io,
+        modes,
+        history_names,
+        critical,
     };
     let mut panels: Vec<Panel> = Vec::new();
     if let Some((name, unit)) = gust {
-        if let Some(c) = column(name) {
+        if let Some(c) = ch.column(name) {
             panels.push(Panel {
-                label: label(name, unit),
+                label: axis_label(name, unit),
                 series: vec![(name.to_string(), c)],
                 response: false,
                 envelopes: Vec::new(),
@@ -193,42 +156,9 @@ pub fn time_panels(
     }
     for channel in which {
         let add: Vec<Panel> = match channel {
-            PlotChannel::Physical => {
-                let outputs = physical(io.outputs());
-                let loads = physical(io.loads());
-                if outputs.is_empty() {
-                    modal().into_iter().collect()
-                } else if outputs.len() + loads.len() <= MAX_PHYSICAL_PANELS {
-                    outputs.into_iter().chain(loads).collect()
-                } else {
-                    outputs
-                }
-            }
-            PlotChannel::Modal => modal().into_iter().collect(),
-            PlotChannel::Named(name) => {
-                let unit = io
-                    .outputs()
-                    .iter()
-                    .chain(io.loads())
-                    .find(|s| &s.name == name)
-                    .map(|s| s.unit.as_str());
-                match unit.and_then(|u| single(name, u)) {
-                    Some(p) => vec![p],
-                    None => {
-                        let available: Vec<&str> = io
-                            .outputs()
-                            .iter()
-                            .chain(io.loads())
-                            .map(|s| s.name.as_str())
-                            .filter(|n| column(n).is_some())
-                            .collect();
-                        return Err(LogError::UnknownPlotChannel {
-                            name: name.clone(),
-                            available: available.join(", "),
-                        });
-                    }
-                }
-            }
+            PlotChannel::Physical => ch.physical_panels(),
+            PlotChannel::Modal => ch.modal().into_iter().collect(),
+            PlotChannel::Named(name) => vec![ch.named(name)?],
         };
         for p in add {
             if !panels.contains(&p) {
@@ -237,6 +167,114 @@ pub fn time_panels(
         }
     }
     Ok(panels)
+}
+
+/// `name (unit)`, or `name` without a unit.
+fn axis_label(name: &str, unit: &str) -> String {
+    if unit.is_empty() {
+        name.to_string()
+    } else {
+        format!("{name} ({unit})")
+    }
+}
+
+/// What [`time_panels`] chooses from.
+struct Channels<'a> {
+    io: &'a IoMaps,
+    modes: &'a [String],
+    history_names: &'a [String],
+    critical: &'a str,
+}
+
+impl Channels<'_> {
+    /// The history's column of the channel `name`.
+    fn column(&self, name: &str) -> Option<usize> {
+        self.history_names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| 1 + i)
+    }
+
+    /// Whether `name` is a mode's amplitude or generalized force.
+    fn is_modal(&self, name: &str) -> bool {
+        self.modes
+            .iter()
+            .any(|m| name == m || name.strip_prefix("F_") == Some(m.as_str()))
+    }
+
+    /// A panel of the one channel `name`, with the envelope.
+    fn single(&self, name: &str, unit: &str) -> Option<Panel> {
+        self.column(name).map(|c| Panel {
+            label: axis_label(name, unit),
+            series: vec![(name.to_string(), c)],
+            response: true,
+            envelopes: vec![0],
+        })
+    }
+
+    /// A panel per physical (with a unit, not modal) signal of `list`.
+    fn physical(&self, list: &[crate::system::Signal]) -> Vec<Panel> {
+        list.iter()
+            .filter(|s| !s.unit.is_empty() && !self.is_modal(&s.name))
+            .filter_map(|s| self.single(&s.name, &s.unit))
+            .collect()
+    }
+
+    /// The physical outputs, and the loads too if they fit; the modal amplitudes without any.
+    fn physical_panels(&self) -> Vec<Panel> {
+        let outputs = self.physical(self.io.outputs());
+        let loads = self.physical(self.io.loads());
+        if outputs.is_empty() {
+            self.modal().into_iter().collect()
+        } else if outputs.len() + loads.len() <= MAX_PHYSICAL_PANELS {
+            outputs.into_iter().chain(loads).collect()
+        } else {
+            outputs
+        }
+    }
+
+    /// The modal amplitudes on one panel, the critical mode's with the envelope.
+    fn modal(&self) -> Option<Panel> {
+        let series: Vec<(String, usize)> = self
+            .modes
+            .iter()
+            .filter_map(|m| self.column(m).map(|c| (m.clone(), c)))
+            .collect();
+        (!series.is_empty()).then(|| Panel {
+            label: "modal amplitudes q".into(),
+            envelopes: series
+                .iter()
+                .position(|s| s.0 == self.critical)
+                .into_iter()
+                .collect(),
+            series,
+            response: true,
+        })
+    }
+
+    /// The output or load `name`, or the error listing those the history has.
+    fn named(&self, name: &str) -> Result<Panel, LogError> {
+        let io = self.io;
+        let unit = io
+            .outputs()
+            .iter()
+            .chain(io.loads())
+            .find(|s| s.name == name)
+            .map(|s| s.unit.as_str());
+        unit.and_then(|u| self.single(name, u)).ok_or_else(|| {
+            let available: Vec<&str> = io
+                .outputs()
+                .iter()
+                .chain(io.loads())
+                .map(|s| s.name.as_str())
+                .filter(|n| self.column(n).is_some())
+                .collect();
+            LogError::UnknownPlotChannel {
+                name: name.to_string(),
+                available: available.join(", "),
+            }
+        })
+    }
 }
 
 #[cfg(test)]
