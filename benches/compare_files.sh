@@ -7,12 +7,14 @@
 #
 # Each build runs the same commands in the same directory (WORK_DIR/run, so that any path a file
 # records is the same), whose files are then moved to WORK_DIR/old or WORK_DIR/new and compared
-# with `cmp`. Exit status 1 if any file differs or exists for one build only.
+# with `cmp`. Exit status 1 if any file differs or exists for one build only. With REUSE_OLD=1
+# an existing WORK_DIR/old is kept (only the new build runs).
 set -uo pipefail
 old="$(realpath "$1")"; new="$(realpath "$2")"; work="${3:-$(mktemp -d)}"
 cd "$(dirname "$0")/.."
 mkdir -p "$work"; work="$(realpath "$work")"
-rm -rf "$work/old" "$work/new" "$work/run"
+if [ "${REUSE_OLD:-0}" = 1 ] && [ -d "$work/old" ]; then sides="new"; else sides="old new"; rm -rf "$work/old"; fi
+rm -rf "$work/new" "$work/run"
 
 mid() { python3 -c "import json,sys; s=json.load(open(sys.argv[1])).get('speeds'); print(round(0.5*(s['start']+s['stop']),6) if s else '')" "$1"; }
 
@@ -44,7 +46,7 @@ commands() {
   done
 }
 
-for side in old new; do
+for side in $sides; do
   bin="$old"; [ "$side" = new ] && bin="$new"
   mkdir -p "$work/run"
   commands | while read -r cmd args; do
