@@ -51,15 +51,19 @@ pub enum FlutterError {
         expected: String,
     },
     /// An altitude of matched points outside the standard atmosphere's table.
-    #[error("--altitudes: {altitude}: expected 0 to 20 km in the model's length unit ({unit})")]
+    #[error(
+        "altitude {altitude}: expected 0 to 20 km in the model's length unit ({unit}) \
+         (the standard atmosphere's table)"
+    )]
     Altitude { altitude: f64, unit: String },
     /// The Mach number of matched points gives no true airspeed at an altitude.
-    #[error("--mach: {error}")]
+    #[error("the matched points' Mach number: {error}")]
     Mach { error: FlightError },
-    /// Bisecting the matched flutter altitude met an altitude whose sweep says nothing.
+    /// Bisecting the matched flutter altitude met an altitude whose sweep says nothing: the
+    /// speed grid ends below M·a(h) and no flutter point is found on it.
     #[error(
         "refining the matched flutter point: at h = {altitude} the sweep neither flutters below \
-         M·a(h) nor reaches it; give --speeds up to a higher speed"
+         M·a(h) nor reaches it (the speed grid ends too low)"
     )]
     MatchedBracket { altitude: f64 },
     /// The matched flutter altitude's sweep repeated without its flutter point.

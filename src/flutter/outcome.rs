@@ -42,8 +42,22 @@ pub enum Detail {
         /// Each point's branch name in k (the determinant follows its branches in k; the
         /// points are named as followed in speed).
         k_branches: Vec<String>,
+        /// The flutter points a range given by the caller leaves out ([`outside_k_range`]):
+        /// the caller words the warning.
+        excluded: Vec<ExcludedPoint>,
     },
     StateSpace(Box<StateSpaceDetail>),
+}
+
+/// A flutter point the determinant finds over a wider reduced-frequency range (`searched`, the
+/// default range joined with the one asked for) but not inside the one asked for (`k_range`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExcludedPoint {
+    /// The range asked for, (k_min, k_max).
+    pub k_range: (f64, f64),
+    /// The range the point was found over, (k_min, k_max).
+    pub searched: (f64, f64),
+    pub point: FlutterPoint,
 }
 
 /// The state space's fit, sweep and checks.
@@ -99,7 +113,7 @@ pub fn determinant_outcome(
     divergence: Vec<DivergencePoint>,
 ) -> Result<MethodOutcome, FlutterError> {
     let all = determinant_flutter(system, settings).during("flutter determinant")?;
-    let warnings = if k_range_given {
+    let excluded = if k_range_given {
         outside_k_range(system, settings, &all).during("flutter determinant")?
     } else {
         Vec::new()
@@ -132,22 +146,23 @@ pub fn determinant_outcome(
         divergence,
         table: None,
         notes,
-        warnings,
+        warnings: Vec::new(),
         detail: Detail::Determinant {
             settings: *settings,
             k_branches,
+            excluded,
         },
     })
 }
 
 /// Flutter points the determinant finds over the default reduced-frequency range joined with
-/// `settings`' but not inside `settings`' (and not among `found`): a warning for each (the
-/// range excludes them). Nothing when `settings` covers the default range.
+/// `settings`' but not inside `settings`' (and not among `found`): the range excludes them.
+/// Nothing when `settings` covers the default range.
 pub fn outside_k_range(
     system: &AeroelasticSystem,
     settings: &DeterminantSettings,
     found: &[FlutterPoint],
-) -> Result<Vec<String>, FlutterError> {
+) -> Result<Vec<ExcludedPoint>, FlutterError> {
     let default = DeterminantSettings::default();
     if settings.k_min <= default.k_min && settings.k_max >= default.k_max {
         return Ok(Vec::new());
@@ -165,18 +180,10 @@ pub fn outside_k_range(
                 .iter()
                 .any(|q| (q.speed - p.speed).abs() <= SAME_POINT_RTOL * p.speed)
         })
-        .map(|p| {
-            format!(
-                "--k-range {}:{} excludes a flutter point: U = {:.6} at k = {:.6} (mode {}), \
-                 found over {}:{}",
-                settings.k_min,
-                settings.k_max,
-                p.speed,
-                p.reduced_frequency,
-                p.mode,
-                wide.k_min,
-                wide.k_max
-            )
+        .map(|point| ExcludedPoint {
+            k_range: (settings.k_min, settings.k_max),
+            searched: (wide.k_min, wide.k_max),
+            point,
         })
         .collect())
 }
@@ -294,10 +301,22 @@ mod tests {
             ..DeterminantSettings::default()
         };
         let o = determinant_outcome(system, &narrow, true, (0.05, 3.0), Vec::new()).unwrap();
-        assert!(o.flutter.is_empty());
-        assert_eq!(o.warnings.len(), 1);
-        assert!(o.warnings[0].starts_with("--k-range 1:10 excludes a flutter point: U = 2.18"));
+        assert!(o.flutter.is_empty() && o.warnings.is_empty());
+        let Detail::Determinant { excluded, .. } = &o.detail else {
+            panic!("not the determinant's detail: {:?}", o.detail);
+        };
+        assert_eq!(excluded.len(), 1);
+        let e = &excluded[0];
         let all = DeterminantSettings::default();
+        // Copied from the settings: the same bits.
+        let bits = |r: (f64, f64)| (r.0.to_bits(), r.1.to_bits());
+        assert_eq!(bits(e.k_range), bits((1.0, 10.0)));
+        assert_eq!(bits(e.searched), bits((all.k_min, all.k_max)));
+        // The point the default range finds (one flutter point, U ≈ 2.18 bω_θ).
+        let found = determinant_flutter(system, &all).unwrap();
+        assert_eq!(found.len(), 1);
+        assert!((e.point.speed - found[0].speed).abs() <= SAME_POINT_RTOL * found[0].speed);
+        assert!(e.point.reduced_frequency < 1.0, "{e:?}");
         assert!(outside_k_range(system, &all, &[]).unwrap().is_empty());
     }
 }

@@ -13,7 +13,8 @@ use serde_json::json;
 use fluttersim::flight::{Air, SpeedKind};
 use fluttersim::flutter::margin::dive_margin;
 use fluttersim::flutter::outcome::{
-    determinant_outcome, pk_outcome, statespace_outcome, static_divergence, Detail, MethodOutcome,
+    determinant_outcome, pk_outcome, statespace_outcome, static_divergence, Detail, ExcludedPoint,
+    MethodOutcome,
 };
 use fluttersim::io::f06::{
     flutter_eigenvectors as f06_eigenvectors, flutter_summary, F06Condition,
@@ -257,16 +258,21 @@ impl Outcome {
     /// The report's view of a method's outcome: its own results as JSON (`extra`), the fit's
     /// summary line and the closed loop's lines (as notes); `controller`: the controller's name.
     fn of(m: MethodOutcome, controller: Option<String>) -> Outcome {
+        let mut warnings = m.warnings;
         let (extra, rfa_line, mut notes) = match &m.detail {
             Detail::Pk => (json!({}), None, Vec::new()),
             Detail::Determinant {
                 settings,
                 k_branches,
-            } => (
-                json!({"k_range": [settings.k_min, settings.k_max], "k_branches": k_branches}),
-                None,
-                Vec::new(),
-            ),
+                excluded,
+            } => {
+                warnings.extend(excluded.iter().map(k_range_warning));
+                (
+                    json!({"k_range": [settings.k_min, settings.k_max], "k_branches": k_branches}),
+                    None,
+                    Vec::new(),
+                )
+            }
             Detail::StateSpace(d) => statespace_extra(d, controller.as_deref()),
         };
         notes.extend(m.notes);
@@ -277,10 +283,25 @@ impl Outcome {
             extra,
             notes,
             rfa_line,
-            warnings: m.warnings,
+            warnings,
             eigenvectors: m.eigenvectors,
         }
     }
+}
+
+/// The warning for a flutter point `--k-range` leaves out.
+fn k_range_warning(e: &ExcludedPoint) -> String {
+    format!(
+        "--k-range {}:{} excludes a flutter point: U = {:.6} at k = {:.6} (mode {}), \
+         found over {}:{}",
+        e.k_range.0,
+        e.k_range.1,
+        e.point.speed,
+        e.point.reduced_frequency,
+        e.point.mode,
+        e.searched.0,
+        e.searched.1
+    )
 }
 
 /// The state space's results as JSON, its fit's summary line and the closed loop's lines.

@@ -9,6 +9,7 @@ use serde_json::json;
 use fluttersim::flutter::matched::{
     matched_table, AltitudePoint as Point, MatchedPoints, MatchedSweep,
 };
+use fluttersim::flutter::FlutterError;
 use fluttersim::io::f06::F06Condition;
 use fluttersim::stability::FlutterPoint;
 use fluttersim::{Model, SpeedRange};
@@ -72,8 +73,9 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
     let points: Vec<Point> = altitudes
         .iter()
         .map(|&h| m.points.at(h))
-        .collect::<Result<_, _>>()?;
-    let crossing = m.points.matched_flutter(&points)?;
+        .collect::<Result<_, _>>()
+        .map_err(cli_error)?;
+    let crossing = m.points.matched_flutter(&points).map_err(cli_error)?;
     let warnings = warnings(&m, &points);
     for w in &warnings {
         eprintln!("warning: {w}");
@@ -95,6 +97,22 @@ pub(crate) fn run(args: &Args, model: &Model) -> anyhow::Result<()> {
     fluttersim::cli::emit(&text)?;
     written?;
     Ok(())
+}
+
+/// The library's error in the words of the options: the altitude is `--altitudes`'s, the Mach
+/// number `--mach`'s, and a speed grid that ends too low is `--speeds`'.
+fn cli_error(e: FlutterError) -> anyhow::Error {
+    match e {
+        FlutterError::Altitude { altitude, unit } => anyhow!(
+            "--altitudes: {altitude}: expected 0 to 20 km in the model's length unit ({unit})"
+        ),
+        FlutterError::Mach { error } => anyhow!("--mach: {error}"),
+        FlutterError::MatchedBracket { altitude } => anyhow!(
+            "refining the matched flutter point: at h = {altitude} the sweep neither flutters \
+             below M·a(h) nor reaches it; give --speeds up to a higher speed"
+        ),
+        other => other.into(),
+    }
 }
 
 /// The fit's own warnings and its check against p-k (at the model's density) first, then each
