@@ -34,7 +34,7 @@ use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::error::{LinalgError, StateSpaceError};
-use crate::rfa::Realization;
+use crate::rfa::{LagForm, Realization};
 use crate::system::{AeroelasticSystem, Signal};
 
 /// The generalized displacements `q` of a state `[q̇, q, x_a, …]` of an `n`-coordinate model
@@ -95,10 +95,8 @@ impl StateSpace {
         check_shapes(system, motion, gust)?;
         let s = system.structure();
         let n = s.dof();
-        let rows = system.aero().rows();
         let b = system.semichord();
-        let rho = system.density();
-        let qd = 0.5 * rho * speed * speed;
+        let qd = 0.5 * system.density() * speed * speed;
         let C = structural_damping(system, hysteretic)?;
         let top = |m: &DMatrix<f64>| m.rows(0, n).into_owned();
         let (A0, A1, A2) = (motion.a0(), motion.a1(), motion.a2());
@@ -110,62 +108,15 @@ impl StateSpace {
             None => (None, None),
         };
         let ng = glag.as_ref().map_or(0, |g| g.states());
-        let nm = 2 * n + na;
-        let ns = nm + ng;
-        let Bf = system.io().input_map();
-        let nf = Bf.ncols();
-        let ni = nf + usize::from(gust.is_some());
-
-        // Aerodynamic force on all rows, without the A2 q̈ term, over [state | input]:
-        // F = ½ρUbA1 q̇ + ½ρU²A0 q + ½ρU² D x_a + F_G.
-        let mut Fx = DMatrix::<f64>::zeros(rows, ns);
-        let mut Fu = DMatrix::<f64>::zeros(rows, ni);
-        Fx.view_mut((0, 0), (rows, n))
-            .copy_from(&(A1 * (0.5 * rho * speed * b)));
-        Fx.view_mut((0, n), (rows, n)).copy_from(&(A0 * qd));
-        Fx.view_mut((0, 2 * n), (rows, na))
-            .copy_from(&(&lag.d * qd));
-        if let (Some(g), Some(a0)) = (&glag, &ga0) {
-            // ½ρU (A_G0 + D_G E_G) w and ½ρU² D_G R_G z.
-            let direct = a0 + &g.d * &g.e;
-            Fu.view_mut((0, ni - 1), (rows, 1))
-                .copy_from(&(direct * (0.5 * rho * speed)));
-            let dr = &g.d * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(g.r.clone()));
-            Fx.view_mut((0, nm), (rows, ng)).copy_from(&(dr * qd));
-        }
-
-        // M̄ q̈ = B_f u − C q̇ − K q + F (top n rows).
-        let mut A = DMatrix::<f64>::zeros(ns, ns);
-        let mut B = DMatrix::<f64>::zeros(ns, ni);
-        let mut rhs = top(&Fx);
-        {
-            let mut v = rhs.view_mut((0, 0), (n, n));
-            v -= &C;
-        }
-        {
-            let mut v = rhs.view_mut((0, n), (n, n));
-            v -= s.stiffness();
-        }
-        A.view_mut((0, 0), (n, ns)).copy_from(&(&Minv * &rhs));
-        let mut rhs_u = top(&Fu);
-        {
-            let mut v = rhs_u.view_mut((0, 0), (n, nf));
-            v += Bf;
-        }
-        B.view_mut((0, 0), (n, ni)).copy_from(&(&Minv * &rhs_u));
-        for i in 0..n {
-            A[(n + i, i)] = 1.0;
-        }
-        A.view_mut((2 * n, 0), (na, n)).copy_from(&lag.e);
-        for (i, &r) in lag.r.iter().enumerate() {
-            A[(2 * n + i, 2 * n + i)] = speed / b * r;
-        }
-        if let Some(g) = &glag {
-            for (i, &r) in g.r.iter().enumerate() {
-                A[(nm + i, nm + i)] = speed / b * r;
-                B[(nm + i, ni - 1)] = g.e[(i, 0)] / b;
-            }
-        }
+        let gust_lag = glag.as_ref().zip(ga0.as_ref());
+        let (Fx, Fu) = aero_force(system, (A0, A1, &lag), gust_lag, speed);
+        let (A, B) = state_equations(
+            system,
+            (&Minv, &C),
+            (&Fx, &Fu),
+            (&lag, glag.as_ref()),
+            speed,
+        );
 
         let (Cy, D) = output_maps(system, A2, &A, &B, &Fx, &Fu);
 
@@ -281,6 +232,10 @@ impl StateSpace {
     }
     pub fn input_names(&self) -> &[String] {
         &self.input_names
+    }
+    /// The column of the gust velocity ([`GUST_INPUT`]), when assembled with a gust column.
+    pub fn gust_input(&self) -> Option<usize> {
+        self.input_names.iter().position(|n| n == GUST_INPUT)
     }
     /// The output signals, in the order of the rows of C.
     pub fn outputs(&self) -> &[Signal] {
@@ -581,6 +536,98 @@ fn output_maps(
     (c, d)
 }
 
+/// The aerodynamic force on all rows of Q, without the `A2 q̈` term, over `[state | input]`:
+/// `F = ½ρUbA1 q̇ + ½ρU²A0 q + ½ρU² D x_a + F_G`, with the gust column's
+/// `F_G = ½ρU (A_G0 + D_G E_G) w + ½ρU² D_G R_G z` when `gust` = (its lag form, `A_G0`).
+#[allow(non_snake_case)]
+fn aero_force(
+    system: &AeroelasticSystem,
+    (A0, A1, lag): (&DMatrix<f64>, &DMatrix<f64>, &LagForm),
+    gust: Option<(&LagForm, &DMatrix<f64>)>,
+    speed: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = system.structure().dof();
+    let rows = system.aero().rows();
+    let b = system.semichord();
+    let rho = system.density();
+    let qd = 0.5 * rho * speed * speed;
+    let na = lag.states();
+    let ng = gust.map_or(0, |(g, _)| g.states());
+    let nm = 2 * n + na;
+    let ns = nm + ng;
+    let ni = system.io().input_map().ncols() + usize::from(gust.is_some());
+    let mut Fx = DMatrix::<f64>::zeros(rows, ns);
+    let mut Fu = DMatrix::<f64>::zeros(rows, ni);
+    Fx.view_mut((0, 0), (rows, n))
+        .copy_from(&(A1 * (0.5 * rho * speed * b)));
+    Fx.view_mut((0, n), (rows, n)).copy_from(&(A0 * qd));
+    Fx.view_mut((0, 2 * n), (rows, na))
+        .copy_from(&(&lag.d * qd));
+    if let Some((g, a0)) = gust {
+        // ½ρU (A_G0 + D_G E_G) w and ½ρU² D_G R_G z.
+        let direct = a0 + &g.d * &g.e;
+        Fu.view_mut((0, ni - 1), (rows, 1))
+            .copy_from(&(direct * (0.5 * rho * speed)));
+        let dr = &g.d * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(g.r.clone()));
+        Fx.view_mut((0, nm), (rows, ng)).copy_from(&(dr * qd));
+    }
+    (Fx, Fu)
+}
+
+/// `A` and `B` of the state equations: `M̄ q̈ = B_f u − C q̇ − K q + F` (the top n rows of the
+/// force `F` = (`Fx`, `Fu`)), `d/dt q = q̇`, and the lag states `ẋ_a = (U/b) R x_a + E q̇` (and
+/// the gust's `ż = (U/b) R_G z + E_G w / b`).
+#[allow(non_snake_case)]
+fn state_equations(
+    system: &AeroelasticSystem,
+    (Minv, C): (&DMatrix<f64>, &DMatrix<f64>),
+    (Fx, Fu): (&DMatrix<f64>, &DMatrix<f64>),
+    (lag, glag): (&LagForm, Option<&LagForm>),
+    speed: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let s = system.structure();
+    let n = s.dof();
+    let b = system.semichord();
+    let (ns, ni) = (Fx.ncols(), Fu.ncols());
+    let nm = 2 * n + lag.states();
+    let na = lag.states();
+    let Bf = system.io().input_map();
+    let nf = Bf.ncols();
+    let top = |m: &DMatrix<f64>| m.rows(0, n).into_owned();
+    let mut A = DMatrix::<f64>::zeros(ns, ns);
+    let mut B = DMatrix::<f64>::zeros(ns, ni);
+    let mut rhs = top(Fx);
+    {
+        let mut v = rhs.view_mut((0, 0), (n, n));
+        v -= C;
+    }
+    {
+        let mut v = rhs.view_mut((0, n), (n, n));
+        v -= s.stiffness();
+    }
+    A.view_mut((0, 0), (n, ns)).copy_from(&(Minv * &rhs));
+    let mut rhs_u = top(Fu);
+    {
+        let mut v = rhs_u.view_mut((0, 0), (n, nf));
+        v += Bf;
+    }
+    B.view_mut((0, 0), (n, ni)).copy_from(&(Minv * &rhs_u));
+    for i in 0..n {
+        A[(n + i, i)] = 1.0;
+    }
+    A.view_mut((2 * n, 0), (na, n)).copy_from(&lag.e);
+    for (i, &r) in lag.r.iter().enumerate() {
+        A[(2 * n + i, 2 * n + i)] = speed / b * r;
+    }
+    if let Some(g) = glag {
+        for (i, &r) in g.r.iter().enumerate() {
+            A[(nm + i, nm + i)] = speed / b * r;
+            B[(nm + i, ni - 1)] = g.e[(i, 0)] / b;
+        }
+    }
+    (A, B)
+}
+
 /// The names of the states (q̇, q, `aero` lag states, `gust` gust states) and of the inputs
 /// (the model's, then the gust velocity when there is a gust column).
 fn names(
@@ -601,10 +648,14 @@ fn names(
         .map(|s| s.name.clone())
         .collect();
     if gust_column {
-        inputs.push("gust_velocity".into());
+        inputs.push(GUST_INPUT.into());
     }
     (states, inputs)
 }
+
+/// The name of the gust velocity's input, after the model's when the state space has a gust
+/// column ([`StateSpace::gust_input`]).
+pub const GUST_INPUT: &str = "gust_velocity";
 
 /// Matrices above this size take their null vector by inverse iteration, not by an SVD.
 pub const NULL_VECTOR_SVD_MAX: usize = 12;

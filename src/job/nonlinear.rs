@@ -21,7 +21,8 @@ use crate::nonlinear::lco::{measure, LcoMeasurement, LcoSettings, LcoStatus};
 use crate::nonlinear::{integrate_forced, Feedback, Method, NonlinearRun, RunSettings, RunStop};
 use crate::sim::waveform::Waveform;
 use crate::sim::{Gust, Recorder, Sample};
-use crate::statespace::StateSpace;
+use crate::statespace::{StateSpace, GUST_INPUT};
+use crate::system::{InputId, IoMaps, SignalKind};
 use crate::turbulence::Spectrum;
 
 /// Settings of a nonlinear run at one speed.
@@ -105,7 +106,7 @@ pub fn initial_state(
     impulse: Option<&(String, f64)>,
 ) -> Result<DVector<f64>, JobError> {
     let n = ss.dof();
-    let displacements = model.system().io().outputs().len();
+    let displacements = displacement_rows(ss);
     let mut x = DVector::zeros(ss.states());
     for (name, value) in initial {
         if !value.is_finite() {
@@ -115,9 +116,9 @@ pub fn initial_state(
                 expected: "a finite displacement".into(),
             });
         }
-        let row: DVector<f64> = if let Some(r) = ss.outputs()[..displacements]
+        let row: DVector<f64> = if let Some(&r) = displacements
             .iter()
-            .position(|s| s.name == *name)
+            .find(|&&r| ss.outputs()[r].name == *name)
         {
             ss.c().row(r).transpose()
         } else if let Some(f) = fbs.iter().find(|f| f.nonlinearity.coordinate == *name) {
@@ -128,9 +129,9 @@ pub fn initial_state(
                 value: name.clone(),
                 expected: format!(
                     "a displacement output ({}) or a nonlinear coordinate ({})",
-                    ss.outputs()[..displacements]
+                    displacements
                         .iter()
-                        .map(|s| s.name.as_str())
+                        .map(|&r| ss.outputs()[r].name.as_str())
                         .collect::<Vec<_>>()
                         .join(", "),
                     fbs.iter()
@@ -151,15 +152,11 @@ pub fn initial_state(
         v.axpy((value - current) / norm2, &q, 1.0);
     }
     if let Some((input, magnitude)) = impulse {
-        let j = ss
-            .input_names()
-            .iter()
-            .position(|s| s == input)
-            .ok_or_else(|| JobError::InvalidSetting {
-                field: "input".into(),
-                value: input.clone(),
-                expected: format!("an input of the model ({})", ss.input_names().join(", ")),
-            })?;
+        let j = input_column(model, ss, input).ok_or_else(|| JobError::InvalidSetting {
+            field: "input".into(),
+            value: input.clone(),
+            expected: format!("an input of the model ({})", ss.input_names().join(", ")),
+        })?;
         if !magnitude.is_finite() {
             return Err(JobError::InvalidSetting {
                 field: "impulse".into(),
@@ -172,12 +169,33 @@ pub fn initial_state(
     Ok(x)
 }
 
-/// The displacement output the periods are cut on: the one that reads the first nonlinear
-/// coordinate (proportional state rows), else the first.
-fn reference_output(ss: &StateSpace, displacements: usize, fbs: &[Feedback]) -> usize {
+/// The rows of `ss`'s displacement outputs ([`SignalKind::Displacement`]), in order: the
+/// plant's, which a closed or commanded loop keeps ahead of its own outputs.
+fn displacement_rows(ss: &StateSpace) -> Vec<usize> {
+    ss.outputs()
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.kind == SignalKind::Displacement)
+        .map(|(r, _)| r)
+        .collect()
+}
+
+/// The column of `ss` of the input `name`: a model input ([`IoMaps::input`], whose columns
+/// come first) or the gust velocity ([`StateSpace::gust_input`]).
+fn input_column(model: &Model, ss: &StateSpace, name: &str) -> Option<usize> {
+    match model.system().io().input(name) {
+        Ok(id) => Some(id.index()),
+        Err(_) if name == GUST_INPUT => ss.gust_input(),
+        Err(_) => None,
+    }
+}
+
+/// Which of the displacement outputs `rows` the periods are cut on (its index in `rows`): the
+/// one that reads the first nonlinear coordinate (proportional state rows), else the first.
+fn reference_output(ss: &StateSpace, rows: &[usize], fbs: &[Feedback]) -> usize {
     let Some(f) = fbs.first() else { return 0 };
-    (0..displacements)
-        .find(|&r| reads_coordinate(ss, r, f))
+    rows.iter()
+        .position(|&r| reads_coordinate(ss, r, f))
         .unwrap_or(0)
 }
 
@@ -298,7 +316,7 @@ fn close_nonlinear_loop(
     check_actuators(&actuators, refuse)?;
     let closed = crate::control::closed_state_space(ss, &actuators, controller, name)
         .map_err(|e| refuse(e.to_string()))?;
-    let out = loop_feedbacks(&actuators, ss, fbs, &closed)?;
+    let out = loop_feedbacks(model.system().io(), &actuators, fbs, &closed)?;
     Ok((closed, out))
 }
 
@@ -345,7 +363,7 @@ fn command_nonlinear_loop(
     check_actuators(&actuators, refuse)?;
     let commanded = crate::control::commanded_state_space(ss, &actuators, controller, actuator)
         .map_err(|e| refuse(e.to_string()))?;
-    let out = loop_feedbacks(&actuators, ss, fbs, &commanded.ss)?;
+    let out = loop_feedbacks(model.system().io(), &actuators, fbs, &commanded.ss)?;
     let forcing = Forcing {
         column: commanded.column,
         feedthrough: commanded.feedthrough,
@@ -355,11 +373,12 @@ fn command_nonlinear_loop(
     Ok((commanded.ss, out, forcing))
 }
 
-/// The feedbacks `fbs` of the open loop `ss` carried onto `closed` (a loop around it through
-/// `actuators`), each anchored to the position of an actuator that anchors its spring.
+/// The feedbacks `fbs` of the open loop (of the system whose maps are `io`) carried onto
+/// `closed` (a loop around it through `actuators`), each anchored to the position of an
+/// actuator that anchors its spring.
 fn loop_feedbacks(
+    io: &IoMaps,
     actuators: &[crate::control::Actuator],
-    ss: &StateSpace,
     fbs: &[Feedback],
     closed: &StateSpace,
 ) -> Result<Vec<Feedback>, JobError> {
@@ -368,7 +387,7 @@ fn loop_feedbacks(
         let mut g = f.carried(closed).map_err(|e| nonlinear_error(i, e))?;
         let scale = f.inputs.amax();
         for a in actuators {
-            let Some(j) = ss.input_names().iter().position(|n| *n == a.drives) else {
+            let Ok(j) = io.input(&a.drives).map(InputId::index) else {
                 continue;
             };
             let alone = f
@@ -424,16 +443,9 @@ pub fn run_driven(
     let open_fbs = feedbacks(model, &open)?;
     let realized = realize_turbulence(settings, &drive)?;
     let gust = drive.gust.or(realized.as_ref());
-    let driven = drive.gust.is_some() || drive.turbulence.is_some() || drive.command.is_some();
-    let released = settings.initial.is_empty() && settings.impulse.is_none();
-    let initial = if released && !driven {
-        default_release(model)
-    } else {
-        settings.initial.clone()
-    };
     let x_open = match x0 {
         Some(x) => x.clone(),
-        None => initial_state(model, &open, &open_fbs, &initial, settings.impulse.as_ref())?,
+        None => start_state(model, settings, &drive, &open, &open_fbs)?,
     };
     let (ss, fbs, command) = driven_loop(model, settings, &drive, &open, &open_fbs)?;
     let x0 = loop_state(&x_open, &open, &ss)?;
@@ -445,9 +457,9 @@ pub fn run_driven(
     rs.method = settings.method;
     let run = integrate_forced(&ss, &fbs, forcing.as_ref(), &x0, &rs).map_err(run_error)?;
     let outputs = run.outputs_forced(&ss, &fbs, forcing.as_ref());
-    let displacements = model.system().io().outputs().len();
-    let reference = reference_output(&open, displacements, &open_fbs);
-    let lco = measure_outputs(&ss, &run, &outputs, (displacements, reference), settings);
+    let displacements = displacement_rows(&ss);
+    let reference = reference_output(&open, &displacement_rows(&open), &open_fbs);
+    let lco = measure_outputs(&ss, &run, &outputs, (&displacements, reference), settings);
     let (re, im) = linear_critical(&ss)?;
     // A cycle is autonomous once the gust has passed: Floquet only then.
     let quiet_from = forcing.as_ref().map_or(0.0, |f| f.signal.quiet_from);
@@ -474,11 +486,7 @@ pub fn run_driven(
         switches: run.switches.len(),
         samples: run.t.len(),
         t_end_s: run.t.last().copied().unwrap_or(0.0),
-        stop_reason: match run.stop {
-            RunStop::Completed => "completed",
-            RunStop::Diverged { .. } => "diverged",
-        }
-        .into(),
+        stop_reason: stop_reason(&run.stop).into(),
         work: run.work,
         out: out.map(Path::to_path_buf),
         messages,
@@ -492,6 +500,33 @@ pub fn run_driven(
         history,
         history_names,
     })
+}
+
+/// The state a run starts from over the open loop `open`: `settings`' initial displacements
+/// and impulse, or (neither given, nothing driving) the model's default release.
+fn start_state(
+    model: &Model,
+    settings: &NonlinearSettings,
+    drive: &Drive,
+    open: &StateSpace,
+    open_fbs: &[Feedback],
+) -> Result<DVector<f64>, JobError> {
+    let driven = drive.gust.is_some() || drive.turbulence.is_some() || drive.command.is_some();
+    let released = settings.initial.is_empty() && settings.impulse.is_none();
+    let initial = if released && !driven {
+        default_release(model)
+    } else {
+        settings.initial.clone()
+    };
+    initial_state(model, open, open_fbs, &initial, settings.impulse.as_ref())
+}
+
+/// How a run stopped, as reports say it.
+fn stop_reason(stop: &RunStop) -> &'static str {
+    match stop {
+        RunStop::Completed => "completed",
+        RunStop::Diverged { .. } => "diverged",
+    }
 }
 
 /// `coordinate: kind` of each nonlinearity, for reports.
@@ -598,21 +633,22 @@ fn loop_state(
     Ok(x0)
 }
 
-/// The limit-cycle measurement of a run's displacement outputs (`displacements` of them, the
-/// periods cut on `reference`), its initial size the largest |y| of the first tenth.
+/// The limit-cycle measurement of a run's displacement outputs (the rows `displacements`, the
+/// periods cut on the `reference`-th), its initial size the largest |y| of the first tenth.
 fn measure_outputs(
     ss: &StateSpace,
     run: &NonlinearRun,
     outputs: &[DVector<f64>],
-    (displacements, reference): (usize, usize),
+    (displacements, reference): (&[usize], usize),
     settings: &NonlinearSettings,
 ) -> LcoMeasurement {
-    let names: Vec<String> = ss.outputs()[..displacements]
+    let names: Vec<String> = displacements
         .iter()
-        .map(|s| s.name.clone())
+        .map(|&r| ss.outputs()[r].name.clone())
         .collect();
-    let series: Vec<Vec<f64>> = (0..displacements)
-        .map(|r| outputs.iter().map(|y| y[r]).collect())
+    let series: Vec<Vec<f64>> = displacements
+        .iter()
+        .map(|&r| outputs.iter().map(|y| y[r]).collect())
         .collect();
     let initial_size = series[reference]
         .iter()
@@ -690,24 +726,20 @@ fn drive_name(drive: &Drive, impulse: Option<&(String, f64)>) -> String {
     }
 }
 
-/// The gust input of `ss` (its `gust_velocity` column) driven by `gust`.
+/// The gust input of `ss` (its [`GUST_INPUT`] column) driven by `gust`.
 fn gust_forcing(ss: &StateSpace, gust: &Gust) -> Result<Forcing, JobError> {
-    let j = ss
-        .input_names()
-        .iter()
-        .position(|n| n == "gust_velocity")
-        .ok_or_else(|| JobError::InvalidSetting {
-            field: "input".into(),
-            value: InputKind::Gust(gust.clone()).name(),
-            expected: "a linear model fitted with its gust column (job::fit_for with a gust \
-                       input; a modal model needs aero.gust)"
-                .into(),
-        })?;
+    let j = ss.gust_input().ok_or_else(|| JobError::InvalidSetting {
+        field: "input".into(),
+        value: InputKind::Gust(gust.clone()).name(),
+        expected: "a linear model fitted with its gust column (job::fit_for with a gust \
+                   input; a modal model needs aero.gust)"
+            .into(),
+    })?;
     Ok(Forcing {
         column: ss.b().column(j).into_owned(),
         feedthrough: ss.d().column(j).into_owned(),
         signal: Generator::of_gust(gust).map_err(run_error)?,
-        name: "gust_velocity".into(),
+        name: GUST_INPUT.into(),
     })
 }
 
@@ -1233,14 +1265,14 @@ fn harmonic_points(
         });
     };
     let scale = first.law.scale().unwrap_or(1.0);
-    let displacements = model.system().io().outputs().len();
     let mut out = Vec::new();
     for &u in speeds {
         let (ss, fbs) = linear_part(model, fitted, u, controller)?;
+        let displacements = displacement_rows(&ss);
         let cycles = if fbs.len() == 1 {
-            one_law_cycles(&ss, &fbs[0], scale, displacements)?
+            one_law_cycles(&ss, &fbs[0], scale, &displacements)?
         } else {
-            several_law_cycles(&ss, &fbs, scale, displacements)?
+            several_law_cycles(&ss, &fbs, scale, &displacements)?
         };
         for c in cycles {
             let period = 2.0 * std::f64::consts::PI / c.start_omega;
@@ -1289,7 +1321,7 @@ fn one_law_cycles(
     ss: &StateSpace,
     f: &Feedback,
     scale: f64,
-    displacements: usize,
+    displacements: &[usize],
 ) -> Result<Vec<BalancedCycle>, JobError> {
     let (lo, hi, points) = BALANCE_RANGE;
     let sols: Vec<HarmonicSolution> =
@@ -1301,9 +1333,9 @@ fn one_law_cycles(
                 .map_or((h.amplitude, h.omega), |m| (m.amplitude, m.omega));
             let ratio = amp / h.amplitude;
             BalancedCycle {
-                amplitude: h.outputs[..displacements]
+                amplitude: displacements
                     .iter()
-                    .map(|(n, a)| (n.clone(), a * ratio))
+                    .map(|&r| (h.outputs[r].0.clone(), h.outputs[r].1 * ratio))
                     .collect(),
                 omega,
                 start_omega: h.omega,
@@ -1321,7 +1353,7 @@ fn several_law_cycles(
     ss: &StateSpace,
     fbs: &[Feedback],
     scale: f64,
-    displacements: usize,
+    displacements: &[usize],
 ) -> Result<Vec<BalancedCycle>, JobError> {
     let (lo, hi, points) = BALANCE_RANGE;
     let sols =
@@ -1336,10 +1368,10 @@ fn several_law_cycles(
                     (m.amplitudes.clone(), m.omega)
                 });
             let ratio = |i: usize| amps[i] / s.amplitudes[i];
-            let amplitude = s.outputs[..displacements]
+            let amplitude = displacements
                 .iter()
-                .enumerate()
-                .map(|(r, (n, a))| {
+                .map(|&r| {
+                    let (n, a) = &s.outputs[r];
                     let i = (0..fbs.len())
                         .find(|&i| reads_coordinate(ss, r, &fbs[i]))
                         .unwrap_or(0);
