@@ -170,6 +170,30 @@ fn write_outputs(
 }
 
 fn run_turbulence(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
+    let report = turbulence_report(args, model)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut outputs = fluttersim::cli::Outputs::new();
+    let staged = match &args.plot {
+        Some(path) => outputs
+            .stage(path)
+            .map_err(anyhow::Error::from)
+            .and_then(|tmp| {
+                psd_plot(&tmp, model, &report)
+                    .with_context(|| format!("drawing {}", path.display()))
+            }),
+        None => Ok(()),
+    };
+    let csv = turbulence_csv(&report)?;
+    let t = turbulence_text(args, model, air, &report, staged.is_ok())?;
+    let json = serde_json::to_string_pretty(&report)? + "\n";
+    write_outputs(args, outputs, staged, csv, t, json)
+}
+
+/// The turbulence response of `--spectrum` (`--sigma`, `--scale-length`) at `--speed`, open
+/// loop or closed by `--controller`.
+fn turbulence_report(args: &Args, model: &Model) -> anyhow::Result<TurbulenceReport> {
     let sigma = args.sigma.unwrap_or(1.0);
     let scale_length = args.scale_length.unwrap_or(DEFAULT_SCALE_LENGTH_M);
     let spectrum = match args.spectrum.unwrap_or(Kind::VonKarman) {
@@ -182,7 +206,7 @@ fn run_turbulence(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
             scale_length,
         },
     };
-    let report = match &args.controller {
+    Ok(match &args.controller {
         None => analyse(&model.case()?, args.speed, spectrum),
         Some(path) => {
             let controller = fluttersim::io::controller_file::read_controller(path)?;
@@ -203,25 +227,26 @@ fn run_turbulence(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
             analyse_closed_loop(&model.case()?, args.speed, spectrum, closed)
         }
     }
-    .context("turbulence response")?;
-    for w in &report.warnings {
-        eprintln!("warning: {w}");
-    }
-    let mut outputs = fluttersim::cli::Outputs::new();
-    let staged = match &args.plot {
-        Some(path) => outputs
-            .stage(path)
-            .map_err(anyhow::Error::from)
-            .and_then(|tmp| {
-                psd_plot(&tmp, model, &report)
-                    .with_context(|| format!("drawing {}", path.display()))
-            }),
-        None => Ok(()),
-    };
+    .context("turbulence response")?)
+}
+
+/// `--csv`: a row per output, its Abar exact and by the state space, and N0.
+fn turbulence_csv(report: &TurbulenceReport) -> anyhow::Result<String> {
     let mut csv = String::from("output,unit,abar,abar_statespace,n0_hz\n");
     for (e, ss) in report.outputs.iter().zip(&report.statespace) {
         writeln!(csv, "{},{},{},{},{}", e.name, e.unit, e.abar, ss.abar, e.n0)?;
     }
+    Ok(csv)
+}
+
+/// The text report; `plotted`: the plot was drawn.
+fn turbulence_text(
+    args: &Args,
+    model: &Model,
+    air: &str,
+    report: &TurbulenceReport,
+    plotted: bool,
+) -> anyhow::Result<String> {
     let mut t = String::new();
     writeln!(
         t,
@@ -276,11 +301,10 @@ fn run_turbulence(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
             e.n0
         )?;
     }
-    if let (Some(p), true) = (&args.plot, staged.is_ok()) {
+    if let (Some(p), true) = (&args.plot, plotted) {
         writeln!(t, "\nplot       {}", p.display())?;
     }
-    let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_outputs(args, outputs, staged, csv, t, json)
+    Ok(t)
 }
 
 /// The PSD of every output, log–log, one panel per output.
@@ -342,6 +366,31 @@ fn parse_gradients(text: &str) -> anyhow::Result<Vec<f64>> {
 }
 
 fn run_tuned(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
+    let settings = tuned_settings(args, model)?;
+    let report = tuned_family(&model.case()?, &settings).context("tuned gust family")?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut outputs = fluttersim::cli::Outputs::new();
+    let staged = (|| -> anyhow::Result<()> {
+        if let Some(dir) = &args.log_dir {
+            log_family(dir, model, &settings, &report, &mut outputs)?;
+        }
+        if let Some(path) = &args.plot {
+            let tmp = outputs.stage(path)?;
+            tuned_plot(&tmp, model, &report)
+                .with_context(|| format!("drawing {}", path.display()))?;
+        }
+        Ok(())
+    })();
+    let csv = tuned_csv(&report)?;
+    let t = tuned_text(args, model, air, (&settings, &report), staged.is_ok())?;
+    let json = serde_json::to_string_pretty(&report)? + "\n";
+    write_outputs(args, outputs, staged, csv, t, json)
+}
+
+/// The CS-25.341(a) family's settings from the options.
+fn tuned_settings(args: &Args, model: &Model) -> anyhow::Result<TunedSettings> {
     let system = model.system();
     let mut settings = TunedSettings::cs25(
         system.units(),
@@ -359,23 +408,11 @@ fn run_tuned(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
         Some(IntegratorArg::Dopri5) => Integrator::Dopri5,
         _ => Integrator::Exact,
     };
-    let report = tuned_family(&model.case()?, &settings).context("tuned gust family")?;
-    for w in &report.warnings {
-        eprintln!("warning: {w}");
-    }
-    let mut outputs = fluttersim::cli::Outputs::new();
-    let staged = (|| -> anyhow::Result<()> {
-        if let Some(dir) = &args.log_dir {
-            log_family(dir, model, &settings, &report, &mut outputs)?;
-        }
-        if let Some(path) = &args.plot {
-            let tmp = outputs.stage(path)?;
-            tuned_plot(&tmp, model, &report)
-                .with_context(|| format!("drawing {}", path.display()))?;
-        }
-        Ok(())
-    })();
-    let units = system.units();
+    Ok(settings)
+}
+
+/// `--csv`: a row per gust gradient H, its design velocity and every output's peak.
+fn tuned_csv(report: &TunedReport) -> anyhow::Result<String> {
     let names: Vec<&str> = report.outputs.iter().map(|(n, _)| n.as_str()).collect();
     let mut csv = format!("H,u_ds,{}\n", names.join(","));
     for c in &report.cases {
@@ -385,6 +422,18 @@ fn run_tuned(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
         }
         csv.push('\n');
     }
+    Ok(csv)
+}
+
+/// The text report; `staged`: the plot and logs were written.
+fn tuned_text(
+    args: &Args,
+    model: &Model,
+    air: &str,
+    (settings, report): (&TunedSettings, &TunedReport),
+    staged: bool,
+) -> anyhow::Result<String> {
+    let units = model.system().units();
     let mut t = String::new();
     writeln!(
         t,
@@ -434,10 +483,10 @@ fn run_tuned(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
             c.u_ds
         )?;
     }
-    if let (Some(p), true) = (&args.plot, staged.is_ok()) {
+    if let (Some(p), true) = (&args.plot, staged) {
         writeln!(t, "\nplot       {}", p.display())?;
     }
-    if let (Some(d), true) = (&args.log_dir, staged.is_ok()) {
+    if let (Some(d), true) = (&args.log_dir, staged) {
         writeln!(
             t,
             "logs       {} ({} runs)",
@@ -445,8 +494,7 @@ fn run_tuned(args: &Args, model: &Model, air: &str) -> anyhow::Result<()> {
             report.cases.len()
         )?;
     }
-    let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_outputs(args, outputs, staged, csv, t, json)
+    Ok(t)
 }
 
 /// The peak of every output against H, one panel per output, the critical gust marked.

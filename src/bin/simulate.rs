@@ -28,83 +28,23 @@ mod nonlinear {
     const DURATION_FACTOR: f64 = 10.0;
 
     pub(super) fn run(args: &super::Args, model: &Model, speed: f64) -> anyhow::Result<()> {
-        if (args.max_amplitude - job::DEFAULT_MAX_AMPLITUDE).abs() > 0.0 {
-            return Err(anyhow!(
-                "--max-amplitude (a nonlinear run stops at 1e4 times its law's scale) is not \
-                 supported on a nonlinear model (--linear runs the linear model)"
-            ));
-        }
+        check_options(args)?;
+        let initial = initial_values(args)?;
         let driven = args.input.is_some() || args.command.is_some();
-        for (given, option) in [
-            (args.gust_length.is_some(), "--gust-length"),
-            (args.gust_velocity.is_some(), "--gust-velocity"),
-            (args.gust_file.is_some(), "--gust-file"),
-            (args.sigma.is_some(), "--sigma"),
-            (args.scale_length.is_some(), "--scale-length"),
-            (args.seed.is_some(), "--seed"),
-        ] {
-            if given && !driven {
-                return Err(anyhow!(
-                    "{option} applies to an --input (gust-1cos, gust-file, turbulence-*): \
-                     without one a nonlinear run is a release"
-                ));
-            }
-        }
-        let initial = args
-            .initial
-            .iter()
-            .map(|t| {
-                let (name, value) = t.split_once('=').ok_or_else(|| {
-                    anyhow!("--initial {t}: expected NAME=VALUE, e.g. theta=0.05")
-                })?;
-                let v: f64 = value
-                    .trim()
-                    .parse()
-                    .map_err(|_| anyhow!("--initial {t}: expected a number after `=`"))?;
-                Ok((name.trim().to_string(), v))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
         let kind = if driven {
             Some(super::input_kind(args, model, speed)?)
         } else {
             None
         };
-        let impulse = match &kind {
-            Some(k @ InputKind::Impulse { .. }) => {
-                let io = model.system().io();
-                let input = job::check_input(model.system(), k)?.and_then(|i| io.input_signal(i));
-                input.map(|s| (s.name.clone(), args.impulse))
-            }
-            Some(k) => {
-                job::check_input(model.system(), k)?;
-                None
-            }
-            None => None,
-        };
+        let impulse = impulse_of(args, model, kind.as_ref())?;
         if args.plot.is_some() {
             super::check_plot_outputs(args, model)?;
         }
         let controller = super::load_controller(args, model)?;
         let fitted = job::fit_for(model, kind.as_ref().unwrap_or(&InputKind::impulse_plunge()))
             .context("the linear model")?;
-        let (duration_s, dt_s) = match (args.duration, args.dt) {
-            (Some(d), Some(t)) => (d, t),
-            (d, t) => {
-                let modes = job::modes_at(model.system(), &fitted.fit.realization, speed)?;
-                let (dd, dt) = job::default_timing(&modes);
-                (d.unwrap_or(DURATION_FACTOR * dd), t.unwrap_or(dt))
-            }
-        };
-        let label = match &kind {
-            Some(InputKind::Impulse { .. }) => "impulse".into(),
-            Some(k) => k.name(),
-            None => "release".into(),
-        };
-        let label = if controller.is_some() {
-            format!("{label}-closed")
-        } else {
-            label
-        };
+        let (duration_s, dt_s) = timing(args, model, &fitted, speed)?;
+        let label = run_label(kind.as_ref(), controller.is_some());
         let out = fluttersim::cli::output_path(
             args.out.as_deref(),
             job::default_log_path(model, speed, &format!("nonlinear-{label}")),
@@ -126,23 +66,7 @@ mod nonlinear {
             },
             lco: Default::default(),
         };
-        let drive = nl::Drive {
-            gust: match &kind {
-                Some(InputKind::Gust(g)) => Some(g),
-                _ => None,
-            },
-            turbulence: match &kind {
-                Some(InputKind::Turbulence { spectrum, seed }) => Some((spectrum, *seed)),
-                _ => None,
-            },
-            command: match &kind {
-                Some(InputKind::Command { actuator, waveform }) => {
-                    Some((actuator.as_str(), waveform))
-                }
-                _ => None,
-            },
-            controller: controller.as_ref().map(|(k, n)| (k, n.as_str())),
-        };
+        let drive = drive_of(kind.as_ref(), controller.as_ref());
         let mut report = nl::run_driven(model, &fitted, &settings, drive, None, Some(&tmp))?;
         if let (Some(path), Some(tmp)) = (&args.plot, &plot_tmp) {
             draw_plot(args, model, &report, tmp).with_context(|| {
@@ -168,6 +92,129 @@ mod nonlinear {
             fluttersim::cli::emit(&nl::report_text(&report))?;
         }
         Ok(())
+    }
+
+    /// The options a nonlinear run refuses: `--max-amplitude`, and the gust and turbulence
+    /// options without an `--input` or `--command`.
+    fn check_options(args: &super::Args) -> anyhow::Result<()> {
+        if (args.max_amplitude - job::DEFAULT_MAX_AMPLITUDE).abs() > 0.0 {
+            return Err(anyhow!(
+                "--max-amplitude (a nonlinear run stops at 1e4 times its law's scale) is not \
+                 supported on a nonlinear model (--linear runs the linear model)"
+            ));
+        }
+        let driven = args.input.is_some() || args.command.is_some();
+        for (given, option) in [
+            (args.gust_length.is_some(), "--gust-length"),
+            (args.gust_velocity.is_some(), "--gust-velocity"),
+            (args.gust_file.is_some(), "--gust-file"),
+            (args.sigma.is_some(), "--sigma"),
+            (args.scale_length.is_some(), "--scale-length"),
+            (args.seed.is_some(), "--seed"),
+        ] {
+            if given && !driven {
+                return Err(anyhow!(
+                    "{option} applies to an --input (gust-1cos, gust-file, turbulence-*): \
+                     without one a nonlinear run is a release"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `--initial NAME=VALUE`, each as (name, value).
+    fn initial_values(args: &super::Args) -> anyhow::Result<Vec<(String, f64)>> {
+        args.initial
+            .iter()
+            .map(|t| {
+                let (name, value) = t.split_once('=').ok_or_else(|| {
+                    anyhow!("--initial {t}: expected NAME=VALUE, e.g. theta=0.05")
+                })?;
+                let v: f64 = value
+                    .trim()
+                    .parse()
+                    .map_err(|_| anyhow!("--initial {t}: expected a number after `=`"))?;
+                Ok((name.trim().to_string(), v))
+            })
+            .collect()
+    }
+
+    /// The impulse of an `--input impulse-*` as (the input's name, `--impulse`); the input of
+    /// any other kind checked against the model.
+    fn impulse_of(
+        args: &super::Args,
+        model: &Model,
+        kind: Option<&InputKind>,
+    ) -> anyhow::Result<Option<(String, f64)>> {
+        Ok(match kind {
+            Some(k @ InputKind::Impulse { .. }) => {
+                let io = model.system().io();
+                let input = job::check_input(model.system(), k)?.and_then(|i| io.input_signal(i));
+                input.map(|s| (s.name.clone(), args.impulse))
+            }
+            Some(k) => {
+                job::check_input(model.system(), k)?;
+                None
+            }
+            None => None,
+        })
+    }
+
+    /// `--duration` and `--dt`, each defaulting to the linear model's
+    /// ([`job::default_timing`]), the duration [`DURATION_FACTOR`] times longer.
+    fn timing(
+        args: &super::Args,
+        model: &Model,
+        fitted: &fluttersim::case::LinearModel,
+        speed: f64,
+    ) -> anyhow::Result<(f64, f64)> {
+        Ok(match (args.duration, args.dt) {
+            (Some(d), Some(t)) => (d, t),
+            (d, t) => {
+                let modes = job::modes_at(model.system(), &fitted.fit.realization, speed)?;
+                let (dd, dt) = job::default_timing(&modes);
+                (d.unwrap_or(DURATION_FACTOR * dd), t.unwrap_or(dt))
+            }
+        })
+    }
+
+    /// The run's name in the default log path: the input's, `impulse` or `release`, with
+    /// `-closed` under a controller.
+    fn run_label(kind: Option<&InputKind>, closed: bool) -> String {
+        let label = match kind {
+            Some(InputKind::Impulse { .. }) => "impulse".into(),
+            Some(k) => k.name(),
+            None => "release".into(),
+        };
+        if closed {
+            format!("{label}-closed")
+        } else {
+            label
+        }
+    }
+
+    /// What drives the nonlinear run: the input `kind` and the controller.
+    fn drive_of<'a>(
+        kind: Option<&'a InputKind>,
+        controller: Option<&'a (fluttersim::control::Lti, String)>,
+    ) -> nl::Drive<'a> {
+        nl::Drive {
+            gust: match kind {
+                Some(InputKind::Gust(g)) => Some(g),
+                _ => None,
+            },
+            turbulence: match kind {
+                Some(InputKind::Turbulence { spectrum, seed }) => Some((spectrum, *seed)),
+                _ => None,
+            },
+            command: match kind {
+                Some(InputKind::Command { actuator, waveform }) => {
+                    Some((actuator.as_str(), waveform))
+                }
+                _ => None,
+            },
+            controller: controller.map(|(k, n)| (k, n.as_str())),
+        }
     }
 
     /// `--plot` of a nonlinear run: the time plot the linear path draws (the same panels,
@@ -374,14 +421,39 @@ fn input_kind(args: &Args, model: &Model, speed: f64) -> anyhow::Result<InputKin
         return command_kind(args, model, text);
     }
     let system = model.system();
-    let b = model.semichord();
     let default_input = if model.section().is_some() {
         "impulse-plunge".to_string()
     } else {
         format!("impulse:{}", system.structure().names()[0])
     };
     let input_text = args.input.clone().unwrap_or(default_input);
-    // Options that do not apply to the chosen input are errors, not silently ignored.
+    check_input_options(args, &input_text)?;
+    match input_text.as_str() {
+        "impulse-plunge" | "impulse-pitch" if model.section().is_none() => Err(anyhow!(
+            "--input {input_text}: expected impulse:NAME for a model that is not a section \
+             (its inputs: {})",
+            system
+                .io()
+                .inputs()
+                .iter()
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+        "impulse-plunge" => Ok(InputKind::impulse_plunge()),
+        "impulse-pitch" => Ok(InputKind::impulse_pitch()),
+        "gust-1cos" => one_minus_cosine(args, model.semichord(), speed),
+        "turbulence-vk" | "turbulence-dryden" => turbulence(args, &input_text),
+        "gust-file" => gust_file(args),
+        other => match other.strip_prefix("impulse:") {
+            Some(name) => Ok(InputKind::impulse_on(system, name)?),
+            None => Err(anyhow!("--input {other}: expected one of {INPUTS}")),
+        },
+    }
+}
+
+/// Options that do not apply to the input `input_text` are errors, not silently ignored.
+fn check_input_options(args: &Args, input_text: &str) -> anyhow::Result<()> {
     for (given, option, needs) in [
         (args.gust_length.is_some(), "--gust-length", "gust-1cos"),
         (args.gust_velocity.is_some(), "--gust-velocity", "gust-1cos"),
@@ -404,67 +476,64 @@ fn input_kind(args: &Args, model: &Model, speed: f64) -> anyhow::Result<InputKin
             ));
         }
     }
-    let input =
-        match input_text.as_str() {
-            "impulse-plunge" | "impulse-pitch" if model.section().is_none() => {
+    Ok(())
+}
+
+/// `--input gust-1cos`: `--gust-length` (default 10 semichords `b`) and `--gust-velocity`
+/// (default 1 % of `speed`).
+fn one_minus_cosine(args: &Args, b: f64, speed: f64) -> anyhow::Result<InputKind> {
+    Ok(InputKind::Gust(Gust::OneMinusCosine {
+        gradient_m: positive("gust-length", args.gust_length.unwrap_or(10.0 * b), "m")?,
+        velocity_m_s: match args.gust_velocity {
+            Some(w) if w.is_finite() => w,
+            Some(w) => {
                 return Err(anyhow!(
-                "--input {input_text}: expected impulse:NAME for a model that is not a section \
-                 (its inputs: {})",
-                system.io().inputs().iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
-            ))
+                    "--gust-velocity {w}: expected a finite velocity (m/s)"
+                ))
             }
-            "impulse-plunge" => InputKind::impulse_plunge(),
-            "impulse-pitch" => InputKind::impulse_pitch(),
-            "gust-1cos" => InputKind::Gust(Gust::OneMinusCosine {
-                gradient_m: positive("gust-length", args.gust_length.unwrap_or(10.0 * b), "m")?,
-                velocity_m_s: match args.gust_velocity {
-                    Some(w) if w.is_finite() => w,
-                    Some(w) => {
-                        return Err(anyhow!(
-                            "--gust-velocity {w}: expected a finite velocity (m/s)"
-                        ))
-                    }
-                    None => 0.01 * speed,
-                },
-                speed,
-            }),
-            "turbulence-vk" | "turbulence-dryden" => {
-                let sigma = positive("sigma", args.sigma.unwrap_or(1.0), "model units")?;
-                let scale_length = positive(
-                    "scale-length",
-                    args.scale_length.unwrap_or(DEFAULT_SCALE_LENGTH_M),
-                    "model length units",
-                )?;
-                InputKind::Turbulence {
-                    spectrum: if input_text == "turbulence-vk" {
-                        Spectrum::VonKarman {
-                            sigma,
-                            scale_length,
-                        }
-                    } else {
-                        Spectrum::Dryden {
-                            sigma,
-                            scale_length,
-                        }
-                    },
-                    seed: args.seed.unwrap_or(1),
-                }
+            None => 0.01 * speed,
+        },
+        speed,
+    }))
+}
+
+/// `--input turbulence-vk` or `turbulence-dryden` (`input_text`): `--sigma`, `--scale-length`,
+/// `--seed`.
+fn turbulence(args: &Args, input_text: &str) -> anyhow::Result<InputKind> {
+    let sigma = positive("sigma", args.sigma.unwrap_or(1.0), "model units")?;
+    let scale_length = positive(
+        "scale-length",
+        args.scale_length.unwrap_or(DEFAULT_SCALE_LENGTH_M),
+        "model length units",
+    )?;
+    Ok(InputKind::Turbulence {
+        spectrum: if input_text == "turbulence-vk" {
+            Spectrum::VonKarman {
+                sigma,
+                scale_length,
             }
-            "gust-file" => {
-                let path = args
-                    .gust_file
-                    .as_ref()
-                    .ok_or_else(|| anyhow!("--input gust-file needs --gust-file FILE.csv"))?;
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("{}: cannot read the gust file", path.display()))?;
-                InputKind::Gust(Gust::from_csv(&text, &path.display().to_string())?)
+        } else {
+            Spectrum::Dryden {
+                sigma,
+                scale_length,
             }
-            other => match other.strip_prefix("impulse:") {
-                Some(name) => InputKind::impulse_on(system, name)?,
-                None => return Err(anyhow!("--input {other}: expected one of {INPUTS}")),
-            },
-        };
-    Ok(input)
+        },
+        seed: args.seed.unwrap_or(1),
+    })
+}
+
+/// `--input gust-file`: the gust of `--gust-file FILE.csv`.
+fn gust_file(args: &Args) -> anyhow::Result<InputKind> {
+    let path = args
+        .gust_file
+        .as_ref()
+        .ok_or_else(|| anyhow!("--input gust-file needs --gust-file FILE.csv"))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the gust file", path.display()))?;
+    Ok(InputKind::Gust(Gust::from_csv(
+        &text,
+        &path.display().to_string(),
+    )?))
 }
 
 /// `--command ACTUATOR=SHAPE`: the actuator must be the model's, and no --input option goes
@@ -559,54 +628,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         check_plot_outputs(&args, &model)?;
     }
     let controller = load_controller(&args, &model)?;
-    let bar = progress_bar((settings.duration_s / settings.dt_s).round() + 1.0);
-    let mut on_progress = |done: u64, _: u64| {
-        if let Some(b) = &bar {
-            b.set_position(done);
-        }
-    };
-    let report = match &controller {
-        Some((k, name)) => job::run_closed_loop(
-            &model,
-            &fitted,
-            &settings,
-            (k, name),
-            Some(&INTERRUPTED),
-            &mut on_progress,
-        ),
-        None => job::run_with_progress(
-            &model,
-            &fitted,
-            &settings,
-            Some(&INTERRUPTED),
-            &mut on_progress,
-        ),
-    };
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    let mut report = report?;
+    let mut report = run_job(&model, &fitted, &settings, controller.as_ref())?;
     report.out = out.clone();
-    let written = match (&args.plot, &plot_tmp) {
-        (Some(path), Some(tmp)) => draw_plot(&args, &model, &report, tmp).with_context(|| {
-            format!(
-                "drawing {} (neither it nor the log {} was written)",
-                path.display(),
-                out.display()
-            )
-        }),
-        _ => Ok(()),
-    };
-    let written = written.and_then(|()| {
-        report.layout = fluttersim::cli::stage_layout(
-            &mut outputs,
-            &out,
-            fluttersim::log::layout::Template::of(model.system().visual()),
-            &report.topics,
-            &[],
-        )?;
-        Ok(outputs.commit().map(|_| ())?)
-    });
+    let written = write_files(&args, &model, &mut report, plot_tmp.as_deref(), outputs);
     for w in report
         .rfa_warnings
         .iter()
@@ -632,6 +656,75 @@ fn run(args: Args) -> anyhow::Result<()> {
     )?;
     fluttersim::cli::emit(&text)?;
     written
+}
+
+/// The linear job (closed around `controller` when given) with a progress bar, stopped by
+/// Ctrl-C ([`INTERRUPTED`]).
+fn run_job(
+    model: &Model,
+    fitted: &fluttersim::case::LinearModel,
+    settings: &JobSettings,
+    controller: Option<&(fluttersim::control::Lti, String)>,
+) -> anyhow::Result<job::JobReport> {
+    let bar = progress_bar((settings.duration_s / settings.dt_s).round() + 1.0);
+    let mut on_progress = |done: u64, _: u64| {
+        if let Some(b) = &bar {
+            b.set_position(done);
+        }
+    };
+    let report = match controller {
+        Some((k, name)) => job::run_closed_loop(
+            model,
+            fitted,
+            settings,
+            (k, name),
+            Some(&INTERRUPTED),
+            &mut on_progress,
+        ),
+        None => job::run_with_progress(
+            model,
+            fitted,
+            settings,
+            Some(&INTERRUPTED),
+            &mut on_progress,
+        ),
+    };
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    Ok(report?)
+}
+
+/// The plot (drawn to `plot_tmp`) and the Foxglove layout staged, then every staged file
+/// renamed into place: a plot that cannot be drawn leaves none behind.
+fn write_files(
+    args: &Args,
+    model: &Model,
+    report: &mut job::JobReport,
+    plot_tmp: Option<&std::path::Path>,
+    mut outputs: fluttersim::cli::Outputs,
+) -> anyhow::Result<()> {
+    let out = report.out.clone();
+    let written = match (&args.plot, plot_tmp) {
+        (Some(path), Some(tmp)) => draw_plot(args, model, report, tmp).with_context(|| {
+            format!(
+                "drawing {} (neither it nor the log {} was written)",
+                path.display(),
+                out.display()
+            )
+        }),
+        _ => Ok(()),
+    };
+    written.and_then(|()| {
+        report.layout = fluttersim::cli::stage_layout(
+            &mut outputs,
+            &out,
+            fluttersim::log::layout::Template::of(model.system().visual()),
+            &report.topics,
+            &[],
+        )?;
+        Ok(outputs.commit().map(|_| ())?)
+    })
 }
 
 /// The job's settings from the options; an unset duration or step comes from the modes at
@@ -853,10 +946,35 @@ fn text_report(
     report: &job::JobReport,
     written: bool,
 ) -> anyhow::Result<String> {
+    let mut t = String::new();
+    run_lines(&mut t, model, air, settings, report)?;
+    growth_lines(&mut t, report)?;
+    if let Some(tb) = &report.turbulence {
+        t.push_str(&turbulence_lines(tb, settings.speed * report.t_end_s)?);
+    }
+    if let Some(c) = &report.command {
+        t.push_str(&command_lines(c)?);
+    }
+    limit_lines(&mut t, &report.limits)?;
+    stop_lines(&mut t, report)?;
+    if written {
+        file_lines(&mut t, args, settings, report)?;
+    } else {
+        writeln!(t, "log        not written: an output failed (below)")?;
+    }
+    Ok(t)
+}
+
+/// What ran: the model, speed, air, input and integrator; the modes, the fit and its check.
+fn run_lines(
+    t: &mut String,
+    model: &Model,
+    air: Option<&str>,
+    settings: &JobSettings,
+    report: &job::JobReport,
+) -> std::fmt::Result {
     let system = model.system();
     let speed = settings.speed;
-    let c = &report.critical_mode;
-    let mut t = String::new();
     writeln!(
         t,
         "model      {} ({})",
@@ -885,7 +1003,12 @@ fn text_report(
         )?;
     }
     writeln!(t, "rfa        {}", report.rfa)?;
-    writeln!(t, "check      {}", report.trust.summary())?;
+    writeln!(t, "check      {}", report.trust.summary())
+}
+
+/// The critical mode's verdict and its growth rate, predicted and measured (or why not).
+fn growth_lines(t: &mut String, report: &job::JobReport) -> std::fmt::Result {
+    let c = &report.critical_mode;
     let verdict = if report.stable { "decays" } else { "GROWS" };
     let measured = report.measured_growth_rate.map_or_else(
         || {
@@ -911,14 +1034,15 @@ fn text_report(
         t,
         "growth     predicted {:.6} 1/s, measured {measured}",
         report.predicted_growth_rate
-    )?;
-    if let Some(tb) = &report.turbulence {
-        t.push_str(&turbulence_lines(tb, speed * report.t_end_s)?);
-    }
-    if let Some(c) = &report.command {
-        t.push_str(&command_lines(c)?);
-    }
-    for l in &report.limits {
+    )
+}
+
+/// Each actuator limit: when it was first reached and for how long, or never.
+fn limit_lines(
+    t: &mut String,
+    limits: &[fluttersim::control::limits::LimitReport],
+) -> std::fmt::Result {
+    for l in limits {
         let unit = if l.limit == "max_rate" {
             "rad/s"
         } else {
@@ -943,6 +1067,11 @@ fn text_report(
             )?,
         }
     }
+    Ok(())
+}
+
+/// Why and when the run stopped.
+fn stop_lines(t: &mut String, report: &job::JobReport) -> std::fmt::Result {
     match report.stop_time_s {
         None => writeln!(
             t,
@@ -955,37 +1084,42 @@ fn text_report(
             report.stop_reason, report.samples
         )?,
     }
-    writeln!(t, "           ({})", report.stop_note)?;
-    if written {
+    writeln!(t, "           ({})", report.stop_note)
+}
+
+/// The files written: the log (and its decimation), the layout, the plot.
+fn file_lines(
+    t: &mut String,
+    args: &Args,
+    settings: &JobSettings,
+    report: &job::JobReport,
+) -> std::fmt::Result {
+    writeln!(
+        t,
+        "log        {} ({} messages{})",
+        report.out.display(),
+        report.messages,
+        if report.log_every > 1 {
+            format!(
+                "; every {}th sample: {:.0} Hz",
+                report.log_every,
+                1.0 / (report.log_every as f64 * settings.dt_s)
+            )
+        } else {
+            String::new()
+        }
+    )?;
+    if let Some(p) = &report.layout {
         writeln!(
             t,
-            "log        {} ({} messages{})",
-            report.out.display(),
-            report.messages,
-            if report.log_every > 1 {
-                format!(
-                    "; every {}th sample: {:.0} Hz",
-                    report.log_every,
-                    1.0 / (report.log_every as f64 * settings.dt_s)
-                )
-            } else {
-                String::new()
-            }
+            "layout     {} (Foxglove: Layouts > Import from file)",
+            p.display()
         )?;
-        if let Some(p) = &report.layout {
-            writeln!(
-                t,
-                "layout     {} (Foxglove: Layouts > Import from file)",
-                p.display()
-            )?;
-        }
-        if let Some(p) = &args.plot {
-            writeln!(t, "plot       {}", p.display())?;
-        }
-    } else {
-        writeln!(t, "log        not written: an output failed (below)")?;
     }
-    Ok(t)
+    if let Some(p) = &args.plot {
+        writeln!(t, "plot       {}", p.display())?;
+    }
+    Ok(())
 }
 
 /// The command lines: the signal, and for a step every output's settled value `G(0)·A` beside
