@@ -166,27 +166,10 @@ impl Lti {
     /// may be omitted for zero), and optionally `"filters"`: first-order low-passes on some of
     /// its inputs, put in series before it ([`filters::with_input_filters`]).
     pub fn from_json(text: &str, source_name: &str) -> Result<Self, ControlError> {
-        #[derive(Deserialize)]
-        #[serde(deny_unknown_fields)]
-        struct Raw {
-            inputs: Vec<String>,
-            outputs: Vec<String>,
-            gain: Option<Vec<Vec<f64>>>,
-            a: Option<Vec<Vec<f64>>>,
-            b: Option<Vec<Vec<f64>>>,
-            c: Option<Vec<Vec<f64>>>,
-            d: Option<Vec<Vec<f64>>>,
-            filters: Option<std::collections::BTreeMap<String, filters::RawFilter>>,
-            #[allow(dead_code)]
-            description: Option<String>,
-        }
-        let invalid = |field: &str, found: String, expected: &str| ControlError::Invalid {
-            source_name: source_name.into(),
-            field: field.into(),
-            found,
-            expected: expected.into(),
+        let invalid = |field: &str, found: String, expected: &str| {
+            invalid_field(source_name, field, found, expected)
         };
-        let raw: Raw = serde_json::from_str(text).map_err(|e| {
+        let raw: RawController = serde_json::from_str(text).map_err(|e| {
             invalid(
                 "(file)",
                 e.to_string(),
@@ -201,11 +184,54 @@ impl Lti {
                 "at least one signal name",
             ));
         }
+        let mats = raw.matrices(source_name)?;
+        let sensor_filters = match &raw.filters {
+            Some(f) => filters::parse_filters(f, &raw.inputs, source_name)?,
+            None => vec![],
+        };
+        let controller = Self::new(source_name, mats, raw.inputs, raw.outputs)?;
+        Ok(filters::with_input_filters(&controller, &sensor_filters))
+    }
+}
+
+/// A controller file as written ([`Lti::from_json`]).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    inputs: Vec<String>,
+    outputs: Vec<String>,
+    gain: Option<Vec<Vec<f64>>>,
+    a: Option<Vec<Vec<f64>>>,
+    b: Option<Vec<Vec<f64>>>,
+    c: Option<Vec<Vec<f64>>>,
+    d: Option<Vec<Vec<f64>>>,
+    filters: Option<std::collections::BTreeMap<String, filters::RawFilter>>,
+    #[allow(dead_code)]
+    description: Option<String>,
+}
+
+/// The [`ControlError::Invalid`] of the file `source_name`.
+fn invalid_field(source_name: &str, field: &str, found: String, expected: &str) -> ControlError {
+    ControlError::Invalid {
+        source_name: source_name.into(),
+        field: field.into(),
+        found,
+        expected: expected.into(),
+    }
+}
+
+impl RawController {
+    /// `(A, B, C, D)`: of a static gain (no states, D the gain) or of a state space (D zero
+    /// unless given); every row of a matrix as long as its first (or as `m` inputs, `n`
+    /// states where those fix it).
+    fn matrices(&self, source_name: &str) -> Result<Matrices, ControlError> {
+        let (m, p) = (self.inputs.len(), self.outputs.len());
         let matrix = |field: &str, rows: &[Vec<f64>], ncols: Option<usize>| {
             let nr = rows.len();
             let nc = ncols.unwrap_or_else(|| rows.first().map_or(0, Vec::len));
             if let Some(r) = rows.iter().position(|r| r.len() != nc) {
-                return Err(invalid(
+                return Err(invalid_field(
+                    source_name,
                     field,
                     format!("row {r} of length {}", rows[r].len()),
                     &format!("rows of {nc} numbers"),
@@ -213,7 +239,7 @@ impl Lti {
             }
             Ok(DMatrix::from_fn(nr, nc, |i, j| rows[i][j]))
         };
-        let mats = match (&raw.gain, &raw.a, &raw.b, &raw.c) {
+        Ok(match (&self.gain, &self.a, &self.b, &self.c) {
             (Some(g), None, None, None) => {
                 let d = matrix("gain", g, Some(m))?;
                 (
@@ -226,29 +252,27 @@ impl Lti {
             (None, Some(a), Some(b), Some(c)) => {
                 let a = matrix("a", a, None)?;
                 let n = a.nrows();
-                let d = match &raw.d {
+                let d = match &self.d {
                     Some(d) => matrix("d", d, Some(m))?,
                     None => DMatrix::zeros(p, m),
                 };
                 (a, matrix("b", b, Some(m))?, matrix("c", c, Some(n))?, d)
             }
             _ => {
-                return Err(invalid(
+                return Err(invalid_field(
+                    source_name,
                     "gain",
                     "neither a gain alone nor a, b and c".into(),
                     "either \"gain\" (a static controller) or \"a\", \"b\", \"c\" and \
                      optionally \"d\" (a state space)",
                 ))
             }
-        };
-        let sensor_filters = match &raw.filters {
-            Some(f) => filters::parse_filters(f, &raw.inputs, source_name)?,
-            None => vec![],
-        };
-        let controller = Self::new(source_name, mats, raw.inputs, raw.outputs)?;
-        Ok(filters::with_input_filters(&controller, &sensor_filters))
+        })
     }
 }
+
+/// `(A, B, C, D)` of a controller.
+type Matrices = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
 
 /// The dynamics of an actuator from command to position.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -747,14 +747,7 @@ fn run_job(
 ) -> Result<JobReport, JobError> {
     let system = model.system();
     check_job(settings)?;
-    let mut sim_settings = SimSettings {
-        duration_s: settings.duration_s,
-        dt_s: settings.dt_s,
-        integrator: settings.integrator,
-        max_amplitude: settings.max_amplitude,
-        min_record_s: 0.0,
-        amplitude_weights: amplitude_weights(system),
-    };
+    let mut sim_settings = sim_settings(system, settings);
     let n_samples = sim_settings.validate()? + 1;
     // Before the fit: a wrong input is refused at once.
     check_input(system, &settings.input)?;
@@ -799,18 +792,7 @@ fn run_job(
     let summary = log.finish()?;
     let job = (system, settings, &sim_settings);
     let growth = growth_of(job, &linear.ss, &observer, &prediction, outcome.t_end_s);
-    let turbulence = match &settings.input {
-        InputKind::Turbulence { spectrum, seed } => Some(turbulence_stats(
-            system,
-            &linear.ss,
-            settings.speed,
-            spectrum,
-            *seed,
-            &observer.moments,
-            outcome.t_end_s,
-        )?),
-        _ => None,
-    };
+    let turbulence = turbulence_of(job, &linear.ss, &observer.moments, outcome.t_end_s)?;
     let record = RunRecord {
         prediction,
         unit,
@@ -826,6 +808,40 @@ fn run_job(
         last: observer.last,
     };
     Ok(job_report(model, settings, &linear, &sim_settings, record))
+}
+
+/// The integration settings of `settings`: the amplitude bound weighs the system's outputs;
+/// the time recorded before it may stop a run is set once the growth is predicted.
+fn sim_settings(system: &AeroelasticSystem, settings: &JobSettings) -> SimSettings {
+    SimSettings {
+        duration_s: settings.duration_s,
+        dt_s: settings.dt_s,
+        integrator: settings.integrator,
+        max_amplitude: settings.max_amplitude,
+        min_record_s: 0.0,
+        amplitude_weights: amplitude_weights(system),
+    }
+}
+
+/// The statistics of a turbulence run (`None` for any other input) over its `duration` s.
+fn turbulence_of(
+    (system, settings, _): (&AeroelasticSystem, &JobSettings, &SimSettings),
+    ss: &StateSpace,
+    moments: &Moments,
+    duration: f64,
+) -> Result<Option<TurbulenceStats>, JobError> {
+    Ok(match &settings.input {
+        InputKind::Turbulence { spectrum, seed } => Some(turbulence_stats(
+            system,
+            ss,
+            settings.speed,
+            spectrum,
+            *seed,
+            moments,
+            duration,
+        )?),
+        _ => None,
+    })
 }
 
 /// Closes the loop around `linear` (a controller) or builds the commanded plant (a command

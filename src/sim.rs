@@ -967,7 +967,6 @@ fn stepper<'a>(
     dt: f64,
     bounds: &'a [BoundedState],
 ) -> Box<StepFn<'a>> {
-    let ns = ss.states();
     match integrator {
         Integrator::Exact if matches!(forcing.gust, Some(Gust::OneMinusCosine { .. })) => {
             let Some(Gust::OneMinusCosine {
@@ -984,42 +983,7 @@ fn stepper<'a>(
                 Ok(())
             })
         }
-        Integrator::Exact => {
-            #[allow(non_snake_case)]
-            let (Phi, G0, G1) = discretize(ss.a(), b, dt);
-            let mut next = DVector::<f64>::zeros(ns);
-            Box::new(move |k, x| {
-                let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
-                if !forcing.active() {
-                    next.gemv(1.0, &Phi, x, 0.0);
-                    std::mem::swap(x, &mut next);
-                    return Ok(());
-                }
-                let pieces = forcing.pieces(t0, t1);
-                if let [piece] = pieces[..] {
-                    let u0 = forcing.u(piece.0, piece);
-                    let u1 = forcing.u(piece.1, piece);
-                    next.gemv(1.0, &Phi, x, 0.0);
-                    next.gemv(1.0, &G0, &u0, 1.0);
-                    next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
-                    std::mem::swap(x, &mut next);
-                    return Ok(());
-                }
-                // kinks or jumps inside the step (gust table rows between samples, a
-                // command's jump): the hold over each piece, with its own (rarely needed)
-                // discretization
-                for piece in pieces {
-                    let (phi, g0, g1) = discretize(ss.a(), b, piece.1 - piece.0);
-                    let u0 = forcing.u(piece.0, piece);
-                    let u1 = forcing.u(piece.1, piece);
-                    next.gemv(1.0, &phi, x, 0.0);
-                    next.gemv(1.0, &g0, &u0, 1.0);
-                    next.gemv(1.0, &g1, &(&u1 - &u0), 1.0);
-                    std::mem::swap(x, &mut next);
-                }
-                Ok(())
-            })
-        }
+        Integrator::Exact => exact_stepper(ss, b, forcing, dt),
         Integrator::Dopri5 => Box::new(move |k, x| {
             let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
             // restarted at every kink of the inputs inside the step, so that each piece is
@@ -1039,6 +1003,52 @@ fn stepper<'a>(
             Ok(())
         }),
     }
+}
+
+/// The exact step of [`stepper`] for any forcing but a 1-cos gust: the matrix exponential
+/// with a first-order hold of the input over the step, or over each piece of it between the
+/// input's kinks and jumps.
+fn exact_stepper<'a>(
+    ss: &'a StateSpace,
+    b: &'a DMatrix<f64>,
+    forcing: &'a Forcing<'a>,
+    dt: f64,
+) -> Box<StepFn<'a>> {
+    let ns = ss.states();
+    #[allow(non_snake_case)]
+    let (Phi, G0, G1) = discretize(ss.a(), b, dt);
+    let mut next = DVector::<f64>::zeros(ns);
+    Box::new(move |k, x| {
+        let (t0, t1) = ((k - 1) as f64 * dt, k as f64 * dt);
+        if !forcing.active() {
+            next.gemv(1.0, &Phi, x, 0.0);
+            std::mem::swap(x, &mut next);
+            return Ok(());
+        }
+        let pieces = forcing.pieces(t0, t1);
+        if let [piece] = pieces[..] {
+            let u0 = forcing.u(piece.0, piece);
+            let u1 = forcing.u(piece.1, piece);
+            next.gemv(1.0, &Phi, x, 0.0);
+            next.gemv(1.0, &G0, &u0, 1.0);
+            next.gemv(1.0, &G1, &(&u1 - &u0), 1.0);
+            std::mem::swap(x, &mut next);
+            return Ok(());
+        }
+        // kinks or jumps inside the step (gust table rows between samples, a
+        // command's jump): the hold over each piece, with its own (rarely needed)
+        // discretization
+        for piece in pieces {
+            let (phi, g0, g1) = discretize(ss.a(), b, piece.1 - piece.0);
+            let u0 = forcing.u(piece.0, piece);
+            let u1 = forcing.u(piece.1, piece);
+            next.gemv(1.0, &phi, x, 0.0);
+            next.gemv(1.0, &g0, &u0, 1.0);
+            next.gemv(1.0, &g1, &(&u1 - &u0), 1.0);
+            std::mem::swap(x, &mut next);
+        }
+        Ok(())
+    })
 }
 
 /// Which limit of each bound is active at `t` on `piece`: `(rate, value)` with the rate's

@@ -199,6 +199,140 @@ fn asymmetry(m: &DMatrix<f64>) -> f64 {
     }
 }
 
+/// A field's name in messages: `name` under the prefix `field` (`modal.mass`), or alone.
+type FieldName<'a> = &'a dyn Fn(&str) -> String;
+
+/// The mass, damping and stiffness (in that order) square, of one size, at least 1×1, finite.
+fn check_matrices(
+    [mass, damping, stiffness]: [&DMatrix<f64>; 3],
+    f: FieldName,
+) -> Result<(), SystemError> {
+    let n = mass.nrows();
+    if n == 0 {
+        return Err(SystemError::Shape {
+            field: f("mass"),
+            found: "0x0".into(),
+            expected: "at least one coordinate".into(),
+        });
+    }
+    for (name, m) in [
+        ("mass", mass),
+        ("damping", damping),
+        ("stiffness", stiffness),
+    ] {
+        if m.shape() != (n, n) {
+            return Err(SystemError::Shape {
+                field: f(name),
+                found: format!("{}x{}", m.nrows(), m.ncols()),
+                expected: format!("{n}x{n}, as the mass matrix"),
+            });
+        }
+        if !is_finite(m) {
+            return Err(SystemError::InvalidValue {
+                field: f(name),
+                value: "a non-finite entry (or entries whose products overflow)".into(),
+                expected: "finite numbers in consistent units".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// One non-empty name per coordinate (`n`), each once.
+fn check_names(names: &[String], n: usize, f: FieldName) -> Result<(), SystemError> {
+    if names.len() != n {
+        return Err(SystemError::Shape {
+            field: f("names"),
+            found: format!("{} names", names.len()),
+            expected: format!("one name per coordinate ({n})"),
+        });
+    }
+    for (i, name) in names.iter().enumerate() {
+        if name.trim().is_empty() {
+            return Err(SystemError::InvalidValue {
+                field: f(&format!("names[{i}]")),
+                value: format!("{name:?}"),
+                expected: "a non-empty name".into(),
+            });
+        }
+        if let Some(j) = names[..i].iter().position(|x| x == name) {
+            return Err(SystemError::InvalidValue {
+                field: f(&format!("names[{i}]")),
+                value: format!("{name:?}"),
+                expected: format!("distinct names (it repeats names[{j}])"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The mass and stiffness symmetric to [`SYMMETRY_RTOL`].
+fn check_symmetric([mass, stiffness]: [&DMatrix<f64>; 2], f: FieldName) -> Result<(), SystemError> {
+    for (name, m) in [("mass", mass), ("stiffness", stiffness)] {
+        let a = asymmetry(m);
+        if a > SYMMETRY_RTOL {
+            return Err(SystemError::InvalidValue {
+                field: f(name),
+                value: format!("a matrix with relative asymmetry {a:.3e}"),
+                expected: format!("a symmetric matrix (to {SYMMETRY_RTOL:e})"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// L⁻¹ of the Cholesky factor of the (symmetrized) mass `M` = L Lᵀ: an error when `M` is not
+/// positive definite.
+#[allow(non_snake_case)]
+fn mass_factor_inverse(M: &DMatrix<f64>, f: FieldName) -> Result<DMatrix<f64>, SystemError> {
+    let L = M
+        .clone()
+        .cholesky()
+        .ok_or_else(|| SystemError::MassNotPositiveDefinite {
+            detail: format!(
+                "`{}` has a pivot <= 0 in its Cholesky factorization",
+                f("mass")
+            ),
+        })?
+        .l();
+    let Linv = L
+        .try_inverse()
+        .ok_or_else(|| SystemError::MassNotPositiveDefinite {
+            detail: format!("`{}` is singular to working precision", f("mass")),
+        })?;
+    Ok(Linv)
+}
+
+/// The (symmetrized) stiffness `K` positive semidefinite in mass-normalised coordinates
+/// (`Linv` = L⁻¹ of the mass's Cholesky factor): eigenvalues of L⁻¹KL⁻ᵀ ≥ −tol·max.
+#[allow(non_snake_case)]
+fn check_semidefinite(
+    Linv: &DMatrix<f64>,
+    K: &DMatrix<f64>,
+    f: FieldName,
+) -> Result<(), SystemError> {
+    let Ks = Linv * K * Linv.transpose();
+    let Ks = (&Ks + Ks.transpose()) * 0.5;
+    let eig = crate::linalg::symmetric_eigen(Ks, || "the stiffness check".into())?.eigenvalues;
+    let top = eig.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    if let Some(i) = eig
+        .iter()
+        .position(|&v| v < -RIGID_BODY_RTOL * top.max(f64::MIN_POSITIVE))
+    {
+        return Err(SystemError::InvalidValue {
+            field: f("stiffness"),
+            value: format!(
+                "a matrix with the negative eigenvalue {:.6e} (mass-normalised)",
+                eig[i]
+            ),
+            expected:
+                "a positive semidefinite stiffness (zero for rigid-body modes, never negative)"
+                    .into(),
+        });
+    }
+    Ok(())
+}
+
 impl Structure {
     /// Validates and builds a structure. `field` prefixes the field names in messages (e.g.
     /// `modal` gives `modal.mass`).
@@ -211,7 +345,6 @@ impl Structure {
         names: Vec<String>,
         field: &str,
     ) -> Result<Self, SystemError> {
-        let n = mass.nrows();
         let f = |name: &str| {
             if field.is_empty() {
                 name.to_string()
@@ -219,56 +352,8 @@ impl Structure {
                 format!("{field}.{name}")
             }
         };
-        if n == 0 {
-            return Err(SystemError::Shape {
-                field: f("mass"),
-                found: "0x0".into(),
-                expected: "at least one coordinate".into(),
-            });
-        }
-        for (name, m) in [
-            ("mass", &mass),
-            ("damping", &damping),
-            ("stiffness", &stiffness),
-        ] {
-            if m.shape() != (n, n) {
-                return Err(SystemError::Shape {
-                    field: f(name),
-                    found: format!("{}x{}", m.nrows(), m.ncols()),
-                    expected: format!("{n}x{n}, as the mass matrix"),
-                });
-            }
-            if !is_finite(m) {
-                return Err(SystemError::InvalidValue {
-                    field: f(name),
-                    value: "a non-finite entry (or entries whose products overflow)".into(),
-                    expected: "finite numbers in consistent units".into(),
-                });
-            }
-        }
-        if names.len() != n {
-            return Err(SystemError::Shape {
-                field: f("names"),
-                found: format!("{} names", names.len()),
-                expected: format!("one name per coordinate ({n})"),
-            });
-        }
-        for (i, name) in names.iter().enumerate() {
-            if name.trim().is_empty() {
-                return Err(SystemError::InvalidValue {
-                    field: f(&format!("names[{i}]")),
-                    value: format!("{name:?}"),
-                    expected: "a non-empty name".into(),
-                });
-            }
-            if let Some(j) = names[..i].iter().position(|x| x == name) {
-                return Err(SystemError::InvalidValue {
-                    field: f(&format!("names[{i}]")),
-                    value: format!("{name:?}"),
-                    expected: format!("distinct names (it repeats names[{j}])"),
-                });
-            }
-        }
+        check_matrices([&mass, &damping, &stiffness], &f)?;
+        check_names(&names, mass.nrows(), &f)?;
         if !(hysteretic_g.is_finite() && hysteretic_g >= 0.0) {
             return Err(SystemError::InvalidValue {
                 field: f("g"),
@@ -276,53 +361,11 @@ impl Structure {
                 expected: "a finite hysteretic damping >= 0".into(),
             });
         }
-        for (name, m) in [("mass", &mass), ("stiffness", &stiffness)] {
-            let a = asymmetry(m);
-            if a > SYMMETRY_RTOL {
-                return Err(SystemError::InvalidValue {
-                    field: f(name),
-                    value: format!("a matrix with relative asymmetry {a:.3e}"),
-                    expected: format!("a symmetric matrix (to {SYMMETRY_RTOL:e})"),
-                });
-            }
-        }
+        check_symmetric([&mass, &stiffness], &f)?;
         let M = (&mass + mass.transpose()) * 0.5;
         let K = (&stiffness + stiffness.transpose()) * 0.5;
-        let L = M
-            .clone()
-            .cholesky()
-            .ok_or_else(|| SystemError::MassNotPositiveDefinite {
-                detail: format!(
-                    "`{}` has a pivot <= 0 in its Cholesky factorization",
-                    f("mass")
-                ),
-            })?
-            .l();
-        // K positive semidefinite: eigenvalues of L⁻¹KL⁻ᵀ >= −tol·max.
-        let Linv = L
-            .try_inverse()
-            .ok_or_else(|| SystemError::MassNotPositiveDefinite {
-                detail: format!("`{}` is singular to working precision", f("mass")),
-            })?;
-        let Ks = &Linv * &K * Linv.transpose();
-        let Ks = (&Ks + Ks.transpose()) * 0.5;
-        let eig = crate::linalg::symmetric_eigen(Ks, || "the stiffness check".into())?.eigenvalues;
-        let top = eig.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        if let Some(i) = eig
-            .iter()
-            .position(|&v| v < -RIGID_BODY_RTOL * top.max(f64::MIN_POSITIVE))
-        {
-            return Err(SystemError::InvalidValue {
-                field: f("stiffness"),
-                value: format!(
-                    "a matrix with the negative eigenvalue {:.6e} (mass-normalised)",
-                    eig[i]
-                ),
-                expected:
-                    "a positive semidefinite stiffness (zero for rigid-body modes, never negative)"
-                        .into(),
-            });
-        }
+        let Linv = mass_factor_inverse(&M, &f)?;
+        check_semidefinite(&Linv, &K, &f)?;
         Ok(Self {
             mass: M,
             damping,

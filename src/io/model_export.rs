@@ -88,9 +88,23 @@ pub fn model_as_modal(
     if let Some(rfa) = rfa_json(model, modal_coordinates, &refuse)? {
         v["rfa"] = rfa;
     }
-    if surfaces.is_empty() {
-        return Ok(v);
+    if !surfaces.is_empty() {
+        modal_controls(&mut v, (&system, k), &surfaces, &names, &refuse)?;
     }
+    Ok(v)
+}
+
+/// The control surfaces `surfaces` (coordinate, actuator) of `system` as `modal.controls`
+/// of the exported file `v` (tabulated at `k`): each surface after the modes and faithful to
+/// its actuator; a hinge row of the table kept only where the hinge is loaded; `modal`'s
+/// mass, stiffness and damping the modes' blocks.
+fn modal_controls(
+    v: &mut Value,
+    (system, k): (&AeroelasticSystem, &[f64]),
+    surfaces: &[(usize, Actuator)],
+    names: &[String],
+    refuse: &dyn Fn(&str, String) -> ModelError,
+) -> Result<(), ModelError> {
     let nm = system.dof() - surfaces.len();
     if let Some((_, (_, a))) = surfaces.iter().enumerate().find(|(i, (d, _))| *d != nm + i) {
         return Err(refuse(
@@ -107,12 +121,12 @@ pub fn model_as_modal(
         k.iter().map(|&k| system.aero().gust_column(k)).collect();
     let mut controls = Vec::new();
     let mut drop_rows = Vec::new();
-    for (d, a) in &surfaces {
+    for (d, a) in surfaces {
         let d = *d;
-        surface_faithful(&system, d, a, &names, &refuse)?;
+        surface_faithful(system, d, a, names, refuse)?;
         let hinge_loaded = q.iter().any(|q| q.row(d).iter().any(|z| z.norm() != 0.0))
             || gust.iter().flatten().any(|g| g[(d, 0)].norm() != 0.0);
-        let mut entry = control_json(&system, d, nm, a);
+        let mut entry = control_json(system, d, nm, a);
         if hinge_loaded {
             entry["hinge_row"] = json!(d - drop_rows.len());
         } else {
@@ -120,7 +134,7 @@ pub fn model_as_modal(
         }
         controls.push(entry);
     }
-    drop_table_rows(&mut v, &drop_rows);
+    drop_table_rows(v, &drop_rows);
     let st = system.structure();
     let block = |x: &DMatrix<f64>| {
         let b = x.view((0, 0), (nm, nm)).into_owned();
@@ -134,7 +148,7 @@ pub fn model_as_modal(
         modal["damping"] = block(st.damping());
     }
     modal["controls"] = Value::from(controls);
-    Ok(v)
+    Ok(())
 }
 
 /// The model's `speeds` (and `dive`), if it gives them.
