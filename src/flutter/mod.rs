@@ -12,8 +12,8 @@
 //!
 //! Nothing here knows the model file, prints or writes files: the functions take an
 //! [`AeroelasticSystem`](crate::AeroelasticSystem), a fitted [`crate::case::LinearModel`] and
-//! settings, and return structs; a failure is a [`FlutterError`] whose message chain is the
-//! command's.
+//! settings, and return structs; a failure is a [`FlutterError`] in the library's words (an
+//! altitude, a Mach number, a speed grid), which the binary words with its options.
 
 pub mod closed_loop;
 pub mod combinations;
