@@ -206,7 +206,7 @@ fn turbulence_report(args: &Args, model: &Model) -> anyhow::Result<TurbulenceRep
             scale_length,
         },
     };
-    Ok(match &args.controller {
+    match &args.controller {
         None => analyse(&model.case()?, args.speed, spectrum),
         Some(path) => {
             let controller = fluttersim::io::controller_file::read_controller(path)?;
@@ -227,7 +227,7 @@ fn turbulence_report(args: &Args, model: &Model) -> anyhow::Result<TurbulenceRep
             analyse_closed_loop(&model.case()?, args.speed, spectrum, closed)
         }
     }
-    .context("turbulence response")?)
+    .context("turbulence response")
 }
 
 /// `--csv`: a row per output, its Abar exact and by the state space, and N0.
