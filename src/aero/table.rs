@@ -71,6 +71,87 @@ pub struct Tabulated {
     added_zero: bool,
 }
 
+/// [`Tabulated::new`]'s checks of the knots: one matrix per k, at least two, each k finite,
+/// ≥ 0 and above the one before.
+fn check_knots(k: &[f64], values: &[DMatrix<Complex64>], field: &str) -> Result<(), SystemError> {
+    if k.len() != values.len() {
+        return Err(SystemError::Shape {
+            field: format!("{field}.k"),
+            found: format!(
+                "{} reduced frequencies for {} matrices",
+                k.len(),
+                values.len()
+            ),
+            expected: "one matrix per reduced frequency".into(),
+        });
+    }
+    if k.len() < 2 {
+        return Err(SystemError::Shape {
+            field: format!("{field}.k"),
+            found: format!("{} reduced frequencies", k.len()),
+            expected: "at least two".into(),
+        });
+    }
+    for (i, &ki) in k.iter().enumerate() {
+        if !(ki.is_finite() && ki >= 0.0) {
+            return Err(SystemError::InvalidValue {
+                field: format!("{field}.k[{i}]"),
+                value: format!("{ki:?}"),
+                expected: "a finite reduced frequency >= 0".into(),
+            });
+        }
+        if i > 0 && ki - k[i - 1] <= K_DISTINCT_ATOL {
+            return Err(SystemError::InvalidValue {
+                field: format!("{field}.k[{i}]"),
+                value: format!("{ki:?}"),
+                expected: format!(
+                    "reduced frequencies in strictly increasing order (the one before is {})",
+                    k[i - 1]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// [`Tabulated::new`]'s checks of the matrices (at least one of them, as `check_knots`
+/// ensures): at least one element, one shape, finite numbers.
+fn check_values(k: &[f64], values: &[DMatrix<Complex64>], field: &str) -> Result<(), SystemError> {
+    let shape = values[0].shape();
+    if shape.0 == 0 || shape.1 == 0 {
+        return Err(SystemError::Shape {
+            field: field.into(),
+            found: format!("{}x{} matrices", shape.0, shape.1),
+            expected: "at least one element".into(),
+        });
+    }
+    for (i, v) in values.iter().enumerate() {
+        if v.shape() != shape {
+            return Err(SystemError::Shape {
+                field: format!("{field}[{i}]"),
+                found: format!("{}x{}", v.nrows(), v.ncols()),
+                expected: format!("{}x{}, as the first matrix", shape.0, shape.1),
+            });
+        }
+        if let Some(j) = v
+            .iter()
+            .position(|z| !(z.re.is_finite() && z.im.is_finite()))
+        {
+            return Err(SystemError::InvalidValue {
+                field: format!(
+                    "{field}[{i}] (k = {}), element ({}, {})",
+                    k[i],
+                    j % shape.0,
+                    j / shape.0
+                ),
+                value: format!("{}", v[j]),
+                expected: "finite numbers".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl Tabulated {
     /// Validates (k finite, ≥ 0, strictly increasing; one finite matrix of one shape per k; at
     /// least two knots) and builds the interpolant. `field` names the table in messages.
@@ -80,75 +161,8 @@ impl Tabulated {
         interpolation: Interpolation,
         field: &str,
     ) -> Result<Self, SystemError> {
-        if k.len() != values.len() {
-            return Err(SystemError::Shape {
-                field: format!("{field}.k"),
-                found: format!(
-                    "{} reduced frequencies for {} matrices",
-                    k.len(),
-                    values.len()
-                ),
-                expected: "one matrix per reduced frequency".into(),
-            });
-        }
-        if k.len() < 2 {
-            return Err(SystemError::Shape {
-                field: format!("{field}.k"),
-                found: format!("{} reduced frequencies", k.len()),
-                expected: "at least two".into(),
-            });
-        }
-        for (i, &ki) in k.iter().enumerate() {
-            if !(ki.is_finite() && ki >= 0.0) {
-                return Err(SystemError::InvalidValue {
-                    field: format!("{field}.k[{i}]"),
-                    value: format!("{ki:?}"),
-                    expected: "a finite reduced frequency >= 0".into(),
-                });
-            }
-            if i > 0 && ki - k[i - 1] <= K_DISTINCT_ATOL {
-                return Err(SystemError::InvalidValue {
-                    field: format!("{field}.k[{i}]"),
-                    value: format!("{ki:?}"),
-                    expected: format!(
-                        "reduced frequencies in strictly increasing order (the one before is {})",
-                        k[i - 1]
-                    ),
-                });
-            }
-        }
-        let shape = values[0].shape();
-        if shape.0 == 0 || shape.1 == 0 {
-            return Err(SystemError::Shape {
-                field: field.into(),
-                found: format!("{}x{} matrices", shape.0, shape.1),
-                expected: "at least one element".into(),
-            });
-        }
-        for (i, v) in values.iter().enumerate() {
-            if v.shape() != shape {
-                return Err(SystemError::Shape {
-                    field: format!("{field}[{i}]"),
-                    found: format!("{}x{}", v.nrows(), v.ncols()),
-                    expected: format!("{}x{}, as the first matrix", shape.0, shape.1),
-                });
-            }
-            if let Some(j) = v
-                .iter()
-                .position(|z| !(z.re.is_finite() && z.im.is_finite()))
-            {
-                return Err(SystemError::InvalidValue {
-                    field: format!(
-                        "{field}[{i}] (k = {}), element ({}, {})",
-                        k[i],
-                        j % shape.0,
-                        j / shape.0
-                    ),
-                    value: format!("{}", v[j]),
-                    expected: "finite numbers".into(),
-                });
-            }
-        }
+        check_knots(&k, &values, field)?;
+        check_values(&k, &values, field)?;
         let (mut k, mut values) = (k, values);
         let added_zero = k[0] > 0.0;
         if added_zero {
