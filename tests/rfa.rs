@@ -6,9 +6,8 @@ mod common;
 use std::f64::consts::PI;
 
 use common::{model, within};
-use fluttersim::rfa::{
-    default_lags, fit, fit_minimum_state, FitSettings, Lags, RationalApprox, Samples,
-};
+use fluttersim::aero::RationalApprox;
+use fluttersim::rfa::{default_lags, fit, fit_minimum_state, FitSettings, Lags, Samples};
 use fluttersim::FitError;
 use nalgebra::DMatrix;
 use num_complex::Complex64;

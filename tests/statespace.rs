@@ -289,7 +289,8 @@ fn lag_roots_are_real_and_near_the_lags() {
 
 #[test]
 fn assembly_rejects_bad_input() {
-    use fluttersim::rfa::{RationalApprox, Realization};
+    use fluttersim::aero::RationalApprox;
+    use fluttersim::rfa::Realization;
     use fluttersim::statespace::Hysteretic;
     let m = model("hodges_pierce");
     let fit = m.fit_rfa().unwrap();

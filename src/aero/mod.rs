@@ -16,6 +16,7 @@
 //! gust w: `F = ½ρU² Q_G(k) (w/U)`.
 
 pub mod flap;
+pub mod rational;
 pub mod strip;
 pub mod table;
 pub mod theodorsen;
@@ -23,7 +24,7 @@ pub mod theodorsen;
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use crate::rfa::RationalApprox;
+pub use rational::{validate_lags, RationalApprox};
 use strip::StripAero;
 use table::AeroTable;
 use theodorsen::SectionAero;

@@ -27,12 +27,13 @@
 
 use nalgebra::DMatrix;
 
+use crate::aero::validate_lags;
 use crate::error::FitError;
 use crate::system::AeroelasticSystem;
 
 use crate::rfa::{
-    default_lags, fit, fit_minimum_state, validate_lags, Fit, FitSettings, Lags, Realization,
-    Samples, K_DISTINCT_ATOL,
+    default_lags, fit, fit_minimum_state, Fit, FitSettings, Lags, Realization, Samples,
+    K_DISTINCT_ATOL,
 };
 
 /// Most samples a fit may ask for (each is a QP row pair; 1e5 keeps a fit under a second).

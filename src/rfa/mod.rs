@@ -21,13 +21,11 @@ use nalgebra::DMatrix;
 use num_complex::Complex64;
 use serde::Serialize;
 
+use crate::aero::{validate_lags, RationalApprox};
 use crate::error::FitError;
 
 pub use minstate::{fit_minimum_state, MinimumState, Termination};
-pub use roger::{fit, RationalApprox, CONDITION_WARNING};
-
-/// Two lags closer than this (relative) are "duplicates": their columns are nearly parallel.
-const LAG_DISTINCT_RTOL: f64 = 1e-6;
+pub use roger::{fit, CONDITION_WARNING};
 
 /// Two sample k closer than this (absolute) are duplicates.
 pub(crate) const K_DISTINCT_ATOL: f64 = 1e-12;
@@ -306,31 +304,6 @@ pub fn default_lags(n_lags: usize, k_max: f64) -> Vec<f64> {
     (1..=n_lags)
         .map(|n| 1.7 * k_max * (n * n) as f64 / d)
         .collect()
-}
-
-/// Checks that every lag is finite and positive and that no two are equal.
-pub fn validate_lags(gammas: &[f64]) -> Result<(), FitError> {
-    for (j, &g) in gammas.iter().enumerate() {
-        if !(g.is_finite() && g > 0.0) {
-            return Err(FitError::InvalidSetting {
-                field: format!("gammas[{j}]"),
-                value: format!("{g:?}"),
-                expected: "a finite lag > 0 (a lag <= 0 is an unstable or static pole)".into(),
-            });
-        }
-    }
-    for i in 0..gammas.len() {
-        for j in 0..i {
-            if (gammas[i] - gammas[j]).abs() <= LAG_DISTINCT_RTOL * gammas[i].max(gammas[j]) {
-                return Err(FitError::InvalidSetting {
-                    field: format!("gammas[{i}]"),
-                    value: gammas[i].to_string(),
-                    expected: format!("distinct lags (it repeats gammas[{j}] = {})", gammas[j]),
-                });
-            }
-        }
-    }
-    Ok(())
 }
 
 /// A matrix as nested rows (for JSON).

@@ -33,8 +33,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::DMatrix;
 use num_complex::Complex64;
-use serde::Serialize;
 
+use crate::aero::RationalApprox;
 use crate::error::FitError;
 
 use super::{
@@ -56,16 +56,6 @@ pub const CONDITION_WARNING: f64 = 1e5;
 /// interior-point iterations.
 const SOLVER_TOL: f64 = 1e-12;
 
-/// A fitted Roger approximation.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RationalApprox {
-    /// Lags γ_j (in reduced frequency).
-    pub gammas: Vec<f64>,
-    /// `[A0, A1, A2, A3, ..., A_{2+n_l}]`, each `rows × cols`.
-    #[serde(serialize_with = "serialize_matrices")]
-    pub coefficients: Vec<DMatrix<f64>>,
-}
-
 /// One matrix as nested rows.
 pub(super) fn serialize_matrix<S: serde::Serializer>(
     m: &DMatrix<f64>,
@@ -83,44 +73,9 @@ pub(super) fn serialize_matrices<S: serde::Serializer>(
     serde::Serialize::serialize(&nested, s)
 }
 
+/// Roger's realization of an approximation (the type lives with the aerodynamics it
+/// describes, `aero`; the state-space form is the fitter's).
 impl RationalApprox {
-    /// Validates: lags positive and distinct, `n_l + 3` coefficient matrices of one shape, all
-    /// finite.
-    pub fn new(gammas: Vec<f64>, coefficients: Vec<DMatrix<f64>>) -> Result<Self, FitError> {
-        validate_lags(&gammas)?;
-        let bad = |value: String, expected: String| FitError::InvalidSetting {
-            field: "coefficients".into(),
-            value,
-            expected,
-        };
-        if coefficients.len() != gammas.len() + 3 {
-            return Err(bad(
-                format!("{} matrices", coefficients.len()),
-                format!("A0, A1, A2 and one per lag ({})", gammas.len() + 3),
-            ));
-        }
-        let shape = coefficients[0].shape();
-        if shape.0 == 0 || shape.1 == 0 || coefficients.iter().any(|c| c.shape() != shape) {
-            return Err(bad(
-                "matrices of different shapes".into(),
-                "one shape".into(),
-            ));
-        }
-        if coefficients
-            .iter()
-            .any(|c| c.iter().any(|v| !v.is_finite()))
-        {
-            return Err(bad(
-                "a non-finite coefficient".into(),
-                "finite coefficients".into(),
-            ));
-        }
-        Ok(Self {
-            gammas,
-            coefficients,
-        })
-    }
-
     /// The lag part as `D (sI − R)⁻¹ E s`: `D = [A3 … A_{2+n_l}]`, `R = diag(−γ_j I_cols)`,
     /// `E = [I; …; I]`, one block of `cols` states per lag.
     pub fn lag_form(&self) -> LagForm {
@@ -138,33 +93,6 @@ impl RationalApprox {
             }
         }
         LagForm { d, r, e }
-    }
-
-    /// Number of lags n_l.
-    pub fn n_lags(&self) -> usize {
-        self.gammas.len()
-    }
-
-    /// `A0`, `A1`, `A2`.
-    pub fn a(&self, c: usize) -> &DMatrix<f64> {
-        &self.coefficients[c]
-    }
-
-    /// Evaluates the approximation at `s` (complex Laplace variable in reduced form).
-    pub fn eval_s(&self, s: Complex64) -> DMatrix<Complex64> {
-        let mut out = self.coefficients[0].map(|x| Complex64::new(x, 0.0));
-        let basis = std::iter::once(s)
-            .chain(std::iter::once(s * s))
-            .chain(self.gammas.iter().map(|&g| s / (s + g)));
-        for (c, phi) in basis.enumerate() {
-            out += self.coefficients[c + 1].map(|x| Complex64::new(x, 0.0)) * phi;
-        }
-        out
-    }
-
-    /// Evaluates at `s = ik`.
-    pub fn eval(&self, k: f64) -> DMatrix<Complex64> {
-        self.eval_s(Complex64::new(0.0, k))
     }
 }
 
@@ -227,9 +155,33 @@ struct ElementFit {
 }
 
 impl Problem<'_> {
-    /// The QP of element (r, c) with the given lags.
+    /// The QP of element (r, c) with the given lags: the objective ([`Self::objective_of`]),
+    /// the constraints ([`Self::constraints_of`]), solved by Clarabel.
     #[allow(non_snake_case)]
     fn solve_element(&self, gammas: &[f64], r: usize, c: usize) -> Result<ElementFit, FitError> {
+        let (P, q) = self.objective_of(gammas, r, c);
+        let (A, b, cones) = self.constraints_of(gammas, r, c);
+        let settings = DefaultSettings {
+            verbose: false,
+            tol_gap_abs: SOLVER_TOL,
+            tol_gap_rel: SOLVER_TOL,
+            tol_feas: SOLVER_TOL,
+            ..DefaultSettings::default()
+        };
+        let mut solver = DefaultSolver::new(&P, &q, &A, &b, &cones, settings)
+            .map_err(|e| FitError::SolverSetup { source: e })?;
+        solver.solve();
+        Ok(ElementFit {
+            x: solver.solution.x.clone(),
+            status: solver.solution.status,
+            iterations: solver.solution.iterations,
+        })
+    }
+
+    /// The least-squares objective of element (r, c) as the QP's `P = 2DᵀD` (upper triangle)
+    /// and `q = −2Dᵀy`, D the weighted design matrix of the basis at the samples.
+    #[allow(non_snake_case)]
+    fn objective_of(&self, gammas: &[f64], r: usize, c: usize) -> (CscMatrix<f64>, Vec<f64>) {
         let nc = gammas.len() + 3;
         let s = self.samples;
         // Design matrix rows and data, real then imaginary per sample (the imaginary row of
@@ -267,8 +219,20 @@ impl Problem<'_> {
                     .sum::<f64>()
             })
             .collect();
+        (P, q)
+    }
 
-        // Equalities (zero cone) then bounds (nonnegative cone): A x + s = b.
+    /// The constraints of element (r, c): equalities (zero cone: exact at k = 0 and at the
+    /// chosen k, fixed A1 or A2) then bounds (nonnegative cone), as `A x + s = b`.
+    #[allow(non_snake_case)]
+    fn constraints_of(
+        &self,
+        gammas: &[f64],
+        r: usize,
+        c: usize,
+    ) -> (CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>) {
+        let nc = gammas.len() + 3;
+        let s = self.samples;
         let mut a_rows: Vec<Vec<f64>> = Vec::new();
         let mut b: Vec<f64> = Vec::new();
         let unit = |i: usize| {
@@ -329,21 +293,7 @@ impl Problem<'_> {
         if n_ineq > 0 {
             cones.push(SupportedConeT::NonnegativeConeT(n_ineq));
         }
-        let settings = DefaultSettings {
-            verbose: false,
-            tol_gap_abs: SOLVER_TOL,
-            tol_gap_rel: SOLVER_TOL,
-            tol_feas: SOLVER_TOL,
-            ..DefaultSettings::default()
-        };
-        let mut solver = DefaultSolver::new(&P, &q, &A, &b, &cones, settings)
-            .map_err(|e| FitError::SolverSetup { source: e })?;
-        solver.solve();
-        Ok(ElementFit {
-            x: solver.solution.x.clone(),
-            status: solver.solution.status,
-            iterations: solver.solution.iterations,
-        })
+        (A, b, cones)
     }
 
     /// Fits every element with the given lags; `Err` if an element does not solve.
