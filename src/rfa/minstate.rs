@@ -846,40 +846,42 @@ impl Projected {
         &self.cf[n * self.nl..(n + 1) * self.nl]
     }
 
-    /// `out = G x`.
-    fn gram_times(&self, x: &[f64], out: &mut [f64]) {
+    /// Every element's lag coefficients `X = [x_n]` (n_l × elements, column n = (i, j)
+    /// row-major, `x_ij = D_i ∘ E_j` of D row-major `dr` and E's columns `ec`) and `G X`, one
+    /// matrix product.
+    fn lag_products(&self, dr: &[f64], ec: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
         let nl = self.nl;
-        for (l, o) in out.iter_mut().enumerate() {
-            let row = &self.gf[l * nl..(l + 1) * nl];
-            *o = row.iter().zip(x).map(|(g, x)| g * x).sum();
+        let mut x = DMatrix::zeros(nl, self.rows * self.cols);
+        for (n, xn) in x.as_mut_slice().chunks_exact_mut(nl).enumerate() {
+            let (i, j) = (n / self.cols, n % self.cols);
+            let (di, ej) = (&dr[i * nl..(i + 1) * nl], &ec[j * nl..(j + 1) * nl]);
+            for ((x, d), e) in xn.iter_mut().zip(di).zip(ej) {
+                *x = d * e;
+            }
         }
+        let gx = &self.gram * &x;
+        (x, gx)
     }
 
     /// `Σ s⁻² (‖q⊥‖² − 2 xᵀc + xᵀG x)` over the elements, x = D_i ∘ E_j.
     fn objective(&self, d: &DMatrix<f64>, e: &DMatrix<f64>) -> f64 {
         let nl = self.nl;
-        let (dr, ec) = (rows_of(d), e.as_slice());
-        let (mut x, mut gx) = (vec![0.0; nl], vec![0.0; nl]);
-        let mut sum = 0.0;
-        for i in 0..self.rows {
-            let di = &dr[i * nl..(i + 1) * nl];
-            for j in 0..self.cols {
-                let n = self.at(i, j);
-                let ej = &ec[j * nl..(j + 1) * nl];
-                for l in 0..nl {
-                    x[l] = di[l] * ej[l];
-                }
-                self.gram_times(&x, &mut gx);
+        let (x, gx) = self.lag_products(&rows_of(d), e.as_slice());
+        x.as_slice()
+            .chunks_exact(nl)
+            .zip(gx.as_slice().chunks_exact(nl))
+            .zip(self.cf.chunks_exact(nl))
+            .enumerate()
+            .map(|(n, ((x, gx), c))| {
                 let r2: f64 = self.qn2[n]
                     + x.iter()
-                        .zip(&gx)
-                        .zip(self.c_of(n))
+                        .zip(gx)
+                        .zip(c)
                         .map(|((x, gx), c)| x * (gx - 2.0 * c))
                         .sum::<f64>();
-                sum += self.inv_s2[n] * r2.max(0.0);
-            }
-        }
-        sum
+                self.inv_s2[n] * r2.max(0.0)
+            })
+            .sum()
     }
 
     fn rms(&self, objective: f64) -> f64 {
@@ -1031,24 +1033,20 @@ impl Projected {
     /// (G x_ij − c_ij)_l`), E being E(D) (so that it is also the gradient of f).
     fn gradient_d(&self, d: &DMatrix<f64>, e: &DMatrix<f64>) -> Vec<f64> {
         let nl = self.nl;
-        let (dr, ec) = (rows_of(d), e.as_slice());
-        let (mut x, mut gx) = (vec![0.0; nl], vec![0.0; nl]);
+        let ec = e.as_slice();
+        let (_, gx) = self.lag_products(&rows_of(d), ec);
         let mut g = vec![0.0; self.rows * nl];
-        for i in 0..self.rows {
-            let di = &dr[i * nl..(i + 1) * nl];
-            let gi = &mut g[i * nl..(i + 1) * nl];
-            for j in 0..self.cols {
-                let n = self.at(i, j);
-                let s2 = self.inv_s2[n];
-                let ej = &ec[j * nl..(j + 1) * nl];
-                for l in 0..nl {
-                    x[l] = di[l] * ej[l];
-                }
-                self.gram_times(&x, &mut gx);
-                let c = self.c_of(n);
-                for l in 0..nl {
-                    gi[l] += s2 * ej[l] * (gx[l] - c[l]);
-                }
+        for (n, (gx, c)) in gx
+            .as_slice()
+            .chunks_exact(nl)
+            .zip(self.cf.chunks_exact(nl))
+            .enumerate()
+        {
+            let (i, j) = (n / self.cols, n % self.cols);
+            let s2 = self.inv_s2[n];
+            let ej = &ec[j * nl..(j + 1) * nl];
+            for (((gi, e), gx), c) in g[i * nl..(i + 1) * nl].iter_mut().zip(ej).zip(gx).zip(c) {
+                *gi += s2 * e * (gx - c);
             }
         }
         g
@@ -1489,35 +1487,10 @@ mod tests {
         );
     }
 
-    /// Data that is exactly of minimum-state form is recovered.
-    #[test]
-    fn exact_minimum_state_data_is_recovered() {
-        let (truth, samples) = exact_data();
-        let settings = FitSettings {
-            lags: Lags::Given(truth.gammas.clone()),
-            k_max: 2.0,
-            ..FitSettings::default()
-        };
-        let f = fit_minimum_state(&samples, &settings).unwrap();
-        println!(
-            "{} iterations, error {:.2e}",
-            f.report.iterations, f.report.max_rel_error
-        );
-        assert!(f.report.max_rel_error < 1e-8, "{:?}", f.report);
-    }
-
-    /// Variable projection (the fit's path) and the joint Levenberg–Marquardt it replaced
-    /// (kept here as the slow reference) converge to the same D and E for fixed roots, on data
-    /// that minimum state with those roots cannot represent (6 × 5 elements: four roots'
-    /// minimum-state terms plus a full-rank lag term at a fifth root and one at k_max). The
-    /// gauge-free quantities are compared: the objective and each root's rank-one lag matrix
-    /// `D_:l E_l:`. Measured (2026-12-25): objectives 4.3e-12 apart (variable projection's the
-    /// lower, in 65 iterations against LM's 192), lag matrices 2.7e-6 of the largest apart (both
-    /// stop at a relative decrease of 1e-12 in a flat valley); held to about 10× that.
-    #[test]
-    fn variable_projection_finds_the_minimum_of_joint_levenberg_marquardt() {
-        const OBJECTIVE_RTOL: f64 = 5e-11;
-        const LAG_MATRIX_RTOL: f64 = 3e-5;
+    /// Data that minimum state with four roots cannot represent (6 × 5 elements: four roots'
+    /// minimum-state terms plus a full-rank lag term at a fifth root and one at k_max), its
+    /// settings and the four roots.
+    fn inexact_data() -> (Samples, FitSettings, Vec<f64>) {
         let (rows, cols) = (6, 5);
         let f = |a: f64, b: f64| (1.7 * a + 0.9 * b + 0.3).sin() + 0.2 * (a - b).cos();
         let gammas = [0.08, 0.3, 0.9, 1.8];
@@ -1555,6 +1528,83 @@ mod tests {
             k_max: 2.0,
             ..FitSettings::default()
         };
+        (samples, settings, gammas.to_vec())
+    }
+
+    /// The projected problem of `samples` with the roots `gammas`, as [`fit_roots`] makes it.
+    fn projected(samples: &Samples, settings: &FitSettings, gammas: &[f64]) -> Projected {
+        let (w, zero) = checked_weights(samples, settings, gammas.len()).unwrap();
+        let basis = PolynomialBasis::new(samples.k(), settings, &w);
+        let q0 = zero.map(|z| samples.values()[z].map(|v| v.re));
+        Projected::new(samples, settings, gammas, &basis, q0.as_ref(), &w).0
+    }
+
+    /// A D away from the optimum of [`inexact_data`] (6 rows, 4 roots).
+    fn away_d() -> DMatrix<f64> {
+        DMatrix::from_fn(6, 4, |i, l| 0.6 + (0.9 * i as f64 - 1.3 * l as f64).sin())
+    }
+
+    /// The variable-projection gradient is the reduced objective's: `f(D) = F(D, E(D))`, E
+    /// eliminated exactly, differenced centrally in each of D's 24 entries (step 1e-6 of the
+    /// entry's size), against `2 ∇(F/2)` of [`Projected::gradient_d`] (one matrix product
+    /// with G for all elements). Measured (2026-12-25): largest difference 1.6e-8 of the
+    /// largest gradient entry (the differences' round-off); held to about 10× that.
+    #[test]
+    fn the_reduced_gradient_matches_finite_differences() {
+        const GRADIENT_RTOL: f64 = 2e-7;
+        let (samples, settings, gammas) = inexact_data();
+        let problem = projected(&samples, &settings, &gammas);
+        let d = away_d();
+        let f = |d: &DMatrix<f64>| problem.objective(d, &problem.eliminate(d).0);
+        let (e, _) = problem.eliminate(&d);
+        let g = problem.gradient_d(&d, &e);
+        let top = g.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let mut worst = 0.0_f64;
+        for i in 0..d.nrows() {
+            for l in 0..d.ncols() {
+                let h = 1e-6 * d[(i, l)].abs().max(1e-3);
+                let (mut up, mut down) = (d.clone(), d.clone());
+                up[(i, l)] += h;
+                down[(i, l)] -= h;
+                let fd = (f(&up) - f(&down)) / (2.0 * h);
+                worst = worst.max((fd - 2.0 * g[i * d.ncols() + l]).abs() / (2.0 * top));
+            }
+        }
+        println!("gradient: largest difference {worst:.1e} of the largest entry");
+        assert!(top > 0.0);
+        assert!(worst < GRADIENT_RTOL, "{worst:e}");
+    }
+
+    /// Data that is exactly of minimum-state form is recovered.
+    #[test]
+    fn exact_minimum_state_data_is_recovered() {
+        let (truth, samples) = exact_data();
+        let settings = FitSettings {
+            lags: Lags::Given(truth.gammas.clone()),
+            k_max: 2.0,
+            ..FitSettings::default()
+        };
+        let f = fit_minimum_state(&samples, &settings).unwrap();
+        println!(
+            "{} iterations, error {:.2e}",
+            f.report.iterations, f.report.max_rel_error
+        );
+        assert!(f.report.max_rel_error < 1e-8, "{:?}", f.report);
+    }
+
+    /// Variable projection (the fit's path) and the joint Levenberg–Marquardt it replaced
+    /// (kept here as the slow reference) converge to the same D and E for fixed roots, on data
+    /// that minimum state with those roots cannot represent (6 × 5 elements: four roots'
+    /// minimum-state terms plus a full-rank lag term at a fifth root and one at k_max). The
+    /// gauge-free quantities are compared: the objective and each root's rank-one lag matrix
+    /// `D_:l E_l:`. Measured (2026-12-25): objectives 4.3e-12 apart (variable projection's the
+    /// lower, in 65 iterations against LM's 192), lag matrices 2.7e-6 of the largest apart (both
+    /// stop at a relative decrease of 1e-12 in a flat valley); held to about 10× that.
+    #[test]
+    fn variable_projection_finds_the_minimum_of_joint_levenberg_marquardt() {
+        const OBJECTIVE_RTOL: f64 = 5e-11;
+        const LAG_MATRIX_RTOL: f64 = 3e-5;
+        let (samples, settings, gammas) = inexact_data();
         let fit = |refine: Refine| {
             fit_roots(&samples, &settings, gammas.to_vec(), 100_000, refine, None).unwrap()
         };
