@@ -8,7 +8,8 @@
 //! two thirds of the factorization itself (perf of the 1000-speed sweep, 2026-12-25). The plain
 //! column-oriented loops below do the n² multiply-adds of a solve and nothing else.
 //!
-//! `P A = L U` with `L` unit lower triangular and `U` upper triangular stored in one array;
+//! `P A = L U` with `L` unit lower triangular and `U` upper triangular stored in one array
+//! (real and imaginary parts apart: the substitutions then vectorize, 2026-12-25, issue 29);
 //! `(P b)[i] = b[perm[i]]`.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -20,10 +21,23 @@ use num_complex::Complex64;
 #[derive(Debug, Clone)]
 pub struct ComplexLu {
     n: usize,
-    /// L below the diagonal (unit diagonal implied) and U on and above it, column-major.
-    lu: Vec<Complex64>,
+    /// L below the diagonal (unit diagonal implied) and U on and above it, column-major: the
+    /// real parts here, the imaginary parts in `im` (split, so that the substitutions' complex
+    /// multiply-adds run as plain f64 loops the compiler vectorizes).
+    re: Vec<f64>,
+    im: Vec<f64>,
     /// Row `i` of `P A` is row `perm[i]` of `A`.
     perm: Vec<usize>,
+}
+
+/// `y -= l · s` on split real and imaginary parts, each entry exactly as `num_complex`'s
+/// `y - l * s` (the same products and sums, in the same order: bit for bit).
+#[inline]
+fn axpy_neg(yr: &mut [f64], yi: &mut [f64], lr: &[f64], li: &[f64], s: Complex64) {
+    for (((yr, yi), lr), li) in yr.iter_mut().zip(yi.iter_mut()).zip(lr).zip(li) {
+        *yr -= lr * s.re - li * s.im;
+        *yi -= lr * s.im + li * s.re;
+    }
 }
 
 impl ComplexLu {
@@ -48,11 +62,13 @@ impl ComplexLu {
             MemStack::new(&mut buffer),
             Default::default(),
         );
-        let mut lu = Vec::with_capacity(n * n);
+        let mut re = Vec::with_capacity(n * n);
+        let mut im = Vec::with_capacity(n * n);
         for j in 0..n {
-            lu.extend((0..n).map(|i| a[(i, j)]));
+            re.extend((0..n).map(|i| a[(i, j)].re));
+            im.extend((0..n).map(|i| a[(i, j)].im));
         }
-        Self { n, lu, perm }
+        Self { n, re, im, perm }
     }
 
     /// The order n.
@@ -60,8 +76,16 @@ impl ComplexLu {
         self.n
     }
 
-    fn col(&self, j: usize) -> &[Complex64] {
-        &self.lu[j * self.n..(j + 1) * self.n]
+    /// Entry (i, j) of the stored factors.
+    fn at(&self, i: usize, j: usize) -> Complex64 {
+        let k = j * self.n + i;
+        Complex64::new(self.re[k], self.im[k])
+    }
+
+    /// Rows `rows` of column `j` of the stored factors, real and imaginary parts.
+    fn col(&self, j: usize, rows: std::ops::Range<usize>) -> (&[f64], &[f64]) {
+        let (a, b) = (j * self.n + rows.start, j * self.n + rows.end);
+        (&self.re[a..b], &self.im[a..b])
     }
 
     /// Solves `A x = b` (`b.len() == n`), returning x.
@@ -72,25 +96,26 @@ impl ComplexLu {
             n,
             "ComplexLu::solve: right-hand side of the wrong length"
         );
-        let mut y: Vec<Complex64> = self.perm.iter().map(|&p| b[p]).collect();
+        let mut yr: Vec<f64> = self.perm.iter().map(|&p| b[p].re).collect();
+        let mut yi: Vec<f64> = self.perm.iter().map(|&p| b[p].im).collect();
         // L y = P b, column by column.
         for j in 0..n {
-            let yj = y[j];
-            let col = &self.col(j)[j + 1..];
-            for (yi, l) in y[j + 1..].iter_mut().zip(col) {
-                *yi -= l * yj;
-            }
+            let yj = Complex64::new(yr[j], yi[j]);
+            let (lr, li) = self.col(j, j + 1..n);
+            axpy_neg(&mut yr[j + 1..], &mut yi[j + 1..], lr, li, yj);
         }
         // U x = y, column by column from the last.
         for j in (0..n).rev() {
-            let col = self.col(j);
-            let xj = y[j] / col[j];
-            y[j] = xj;
-            for (yi, u) in y[..j].iter_mut().zip(&col[..j]) {
-                *yi -= u * xj;
-            }
+            let xj = Complex64::new(yr[j], yi[j]) / self.at(j, j);
+            yr[j] = xj.re;
+            yi[j] = xj.im;
+            let (ur, ui) = self.col(j, 0..j);
+            axpy_neg(&mut yr[..j], &mut yi[..j], ur, ui, xj);
         }
-        y
+        yr.into_iter()
+            .zip(yi)
+            .map(|(r, i)| Complex64::new(r, i))
+            .collect()
     }
 
     /// Solves `Aᴴ z = v` (`v.len() == n`), returning z: `Uᴴ w = v`, `Lᴴ u = w`, `z = Pᵀ u`.
@@ -104,22 +129,12 @@ impl ComplexLu {
         let mut w = v.to_vec();
         // Uᴴ w = v: row j of Uᴴ is column j of U, conjugated.
         for j in 0..n {
-            let col = self.col(j);
-            let s: Complex64 = col[..j]
-                .iter()
-                .zip(&w[..j])
-                .map(|(u, wi)| u.conj() * wi)
-                .sum();
-            w[j] = (w[j] - s) / col[j].conj();
+            let s: Complex64 = (0..j).map(|i| self.at(i, j).conj() * w[i]).sum();
+            w[j] = (w[j] - s) / self.at(j, j).conj();
         }
         // Lᴴ u = w, from the last row.
         for j in (0..n).rev() {
-            let col = &self.col(j)[j + 1..];
-            let s: Complex64 = col
-                .iter()
-                .zip(&w[j + 1..])
-                .map(|(l, ui)| l.conj() * ui)
-                .sum();
+            let s: Complex64 = (j + 1..n).map(|i| self.at(i, j).conj() * w[i]).sum();
             w[j] -= s;
         }
         let mut z = vec![Complex64::new(0.0, 0.0); n];

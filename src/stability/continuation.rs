@@ -9,8 +9,8 @@
 //!
 //! the aerodynamic states eliminated ([`StateSpace::t_matrix`]). From a prediction σ (the
 //! previous speed's λ extrapolated) the residual inverse iteration (Neumaier 1985) converges to
-//! the root nearest σ with one LU of T(σ) (n×n) and O(n²) per iteration: with `v` the previous
-//! shape,
+//! the root nearest σ with one LU of T(σ) (n×n) and O(n²) per iteration: with `v` the shape
+//! where T(σ) was factored (a fixed normalization vector),
 //!
 //! ```text
 //! λ_{k+1}: vᴴ T(σ)⁻¹ T(λ) x_k = 0   (scalar Newton in λ),
@@ -205,13 +205,45 @@ fn norm(x: &[Complex64]) -> f64 {
 }
 
 /// A factorization of T(σ), kept by a sweep from one speed to the next
-/// ([`continue_roots_keeping`]).
+/// ([`continue_roots_keeping`]), with the normalization vector `v` of the iterations that use
+/// it and `z = T(σ)⁻ᴴ v`: Neumaier's `v` is any fixed vector not orthogonal to the
+/// eigenvector, so a kept factorization keeps its `v` (the shape where it was factored) and
+/// its `z`, and a root continued on it costs no adjoint solve.
 #[derive(Debug, Clone)]
 pub struct Factor {
     lu: ComplexLu,
     /// The shift σ it was factored at.
     sigma: Complex64,
+    v: Vec<Complex64>,
+    z: Vec<Complex64>,
 }
+
+impl Factor {
+    /// T(σ)'s factorization with the normalization `v`; None for a `v` of the wrong length or
+    /// a singular T(σ) (σ on a root: z not finite).
+    fn new(t: Mat<Complex64>, sigma: Complex64, v: &[Complex64]) -> Option<Self> {
+        let lu = ComplexLu::new(t);
+        if v.len() != lu.n() {
+            return None;
+        }
+        let z = lu.solve_adjoint(v);
+        if z.iter().any(|&c| !finite(c)) {
+            return None; // T(σ) singular: σ sits on a root
+        }
+        Some(Self {
+            lu,
+            sigma,
+            v: v.to_vec(),
+            z,
+        })
+    }
+}
+
+/// A kept factorization's `v` must correlate with the start shape `x0` at least this well
+/// (`|vᴴx0| ≥ KEPT_NORMALIZATION |v| |x0|`, the square root of a MAC of 0.25) for the
+/// normalization `vᴴx = 1` to be well scaled; else the root starts afresh. The sweep refuses
+/// a step whose shapes correlate below a MAC of 0.8 anyway.
+const KEPT_NORMALIZATION: f64 = 0.5;
 
 /// Iterations a root may take on a kept factorization before it is solved again with a fresh
 /// one at its prediction (which then takes two): beyond four, the fresh start is cheaper (one
@@ -274,7 +306,7 @@ pub fn continue_roots_keeping(
             let (sigma, x0) = starts[i];
             let near = (f.sigma - sigma).norm() <= KEPT_REACH * sigma.norm().max(floor);
             (finite(sigma) && near)
-                .then(|| Root::start(parts, f, sigma, x0))
+                .then(|| Root::start(parts, f, sigma, x0, false))
                 .flatten()
         })
         .collect();
@@ -315,11 +347,7 @@ pub fn continue_roots_keeping(
         if !finite(sigma) {
             continue;
         }
-        let factor = Factor {
-            lu: ComplexLu::new(t),
-            sigma,
-        };
-        roots[i] = Root::start(parts, factor, sigma, x0);
+        roots[i] = Factor::new(t, sigma, x0).and_then(|f| Root::start(parts, f, sigma, x0, true));
     }
     for (i, (c, f)) in run(parts, &mut roots, MAX_ITERATIONS)
         .into_iter()
@@ -376,12 +404,10 @@ fn run(
     out
 }
 
-/// One root's residual inverse iteration.
+/// One root's residual inverse iteration (its `v` and `z` are its factor's).
 #[derive(Clone)]
 struct Root {
     factor: Factor,
-    v: Vec<Complex64>,
-    z: Vec<Complex64>,
     x: Vec<Complex64>,
     lambda: Complex64,
     shape_change: f64,
@@ -389,27 +415,35 @@ struct Root {
 
 impl Root {
     /// The iteration from λ = `sigma` and the shape `x0` with `factor` (T(σ)'s LU, or one
-    /// kept from an earlier speed): z = F⁻ᴴ v, x = v/|v|². None for a start of the wrong length,
-    /// a σ not finite or a singular factor.
-    fn start(parts: &TParts, factor: Factor, sigma: Complex64, x0: &[Complex64]) -> Option<Self> {
+    /// kept from an earlier speed, with its v and z = F⁻ᴴ v): x = x0/(vᴴx0), which is x0/|x0|²
+    /// for a `fresh` factor (v = x0). None for a start of the wrong length, a σ not finite, or
+    /// a kept v that hardly correlates with x0 ([`KEPT_NORMALIZATION`]).
+    fn start(
+        parts: &TParts,
+        factor: Factor,
+        sigma: Complex64,
+        x0: &[Complex64],
+        fresh: bool,
+    ) -> Option<Self> {
         let n = parts.n();
-        if x0.len() != n || factor.lu.n() != n || !finite(sigma) {
+        if x0.len() != n || factor.lu.n() != n || factor.v.len() != n || !finite(sigma) {
             return None;
         }
-        let v = x0.to_vec();
-        let vn = norm(&v).powi(2);
-        if vn <= 0.0 {
-            return None;
-        }
-        let z = factor.lu.solve_adjoint(&v);
-        if z.iter().any(|&c| !finite(c)) {
-            return None; // T(σ) singular: σ sits on a root
-        }
-        let x = v.iter().map(|c| c / vn).collect(); // vᴴx = 1
+        let x = if fresh {
+            let vn = norm(x0).powi(2);
+            if vn <= 0.0 {
+                return None;
+            }
+            x0.iter().map(|c| c / vn).collect() // vᴴx = 1
+        } else {
+            let s: Complex64 = factor.v.iter().zip(x0).map(|(a, b)| a.conj() * b).sum();
+            if !finite(s) || s.norm() < KEPT_NORMALIZATION * norm(&factor.v) * norm(x0) {
+                return None;
+            }
+            x0.iter().map(|c| c / s).collect() // vᴴx = 1
+        };
         Some(Self {
             factor,
-            v,
-            z,
             x,
             lambda: sigma,
             shape_change: f64::INFINITY,
@@ -427,18 +461,19 @@ impl Root {
         cap: usize,
     ) -> Option<Option<Continued>> {
         let n = parts.n();
-        // The fixed vectors [x, R₀x, R₁x, W_p x…], block after block.
-        let (yr, yi) = (y.col(2 * k), y.col(2 * k + 1));
-        let vecs: Vec<Complex64> = self
-            .x
-            .iter()
-            .copied()
-            .chain((0..y.nrows()).map(|r| Complex64::new(yr[r], yi[r])))
-            .collect();
-        let zh: Vec<Complex64> = vecs
-            .chunks_exact(n)
-            .map(|b| b.iter().zip(&self.z).map(|(a, c)| a * c.conj()).sum())
-            .collect();
+        // The fixed vectors [x, R₀x, R₁x, W_p x…]: x, then the blocks of y's columns.
+        let (yr, yi) = (y.col_as_slice(2 * k), y.col_as_slice(2 * k + 1));
+        let z = &self.factor.z;
+        let zh: Vec<Complex64> =
+            std::iter::once(self.x.iter().zip(z).map(|(a, c)| a * c.conj()).sum())
+                .chain(yr.chunks_exact(n).zip(yi.chunks_exact(n)).map(|(br, bi)| {
+                    br.iter()
+                        .zip(bi)
+                        .zip(z)
+                        .map(|((&r, &i), c)| Complex64::new(r, i) * c.conj())
+                        .sum()
+                }))
+                .collect();
         let previous = self.lambda;
         // Scalar Newton on g(λ) = zᴴ T(λ) x.
         for _ in 0..NEWTON_STEPS {
@@ -458,9 +493,12 @@ impl Root {
         // span four decades of frequency bottoms out above the strict bound).
         let (w, _) = parts.weights(lambda);
         let mut residual = vec![Complex64::new(0.0, 0.0); n];
-        for (b, wb) in vecs.chunks_exact(n).zip(&w) {
-            for (a, v) in residual.iter_mut().zip(b) {
-                *a += wb * v;
+        for (a, v) in residual.iter_mut().zip(&self.x) {
+            *a += w[0] * v;
+        }
+        for ((br, bi), wb) in yr.chunks_exact(n).zip(yi.chunks_exact(n)).zip(&w[1..]) {
+            for ((a, &r), &i) in residual.iter_mut().zip(br).zip(bi) {
+                *a += wb * Complex64::new(r, i);
             }
         }
         let settled = it > 1 && (lambda - previous).norm() <= LAMBDA_RTOL * lambda.norm();
@@ -484,7 +522,13 @@ impl Root {
         for (a, b) in self.x.iter_mut().zip(&u) {
             *a -= b;
         }
-        let s: Complex64 = self.v.iter().zip(&self.x).map(|(a, b)| a.conj() * b).sum();
+        let s: Complex64 = self
+            .factor
+            .v
+            .iter()
+            .zip(&self.x)
+            .map(|(a, b)| a.conj() * b)
+            .sum();
         if s.norm() == 0.0 || !s.re.is_finite() {
             return Some(None);
         }

@@ -144,12 +144,65 @@ pub struct EigenSweep {
     pub refinements: usize,
     /// Speeds where tracking stayed ambiguous (halvings or budget exhausted).
     pub ambiguous: Vec<f64>,
-    /// What the user should know: crossings whose residual failed, inert modes.
+    /// What the user should know: crossings whose residual failed, inert modes, and
+    /// [`EigenSweep::status`] unless it is `Converged`.
     pub warnings: Vec<String>,
+    /// How the sweep's iterations ended.
+    pub status: SweepStatus,
     /// Steps of a large model whose continuation failed and that were solved in full.
     pub continuation_fallbacks: usize,
     /// What the sweep's eigenproblems cost: a performance tripwire.
     pub statistics: SweepStatistics,
+}
+
+/// How a sweep's iterations ended (in the manner of argmin's `TerminationStatus`): a numerical
+/// outcome, not an error. The continuation's own non-convergence is no status: a root that does
+/// not converge is solved in full ([`EigenSweep::continuation_fallbacks`]). Its `Display` is the
+/// warning the sweep lists in [`EigenSweep::warnings`] (nothing is listed for `Converged`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
+pub enum SweepStatus {
+    /// Every iteration converged.
+    #[default]
+    Converged,
+    /// Hysteretic frequency matches (gK/ω at the mode's own ω, iterated) that stopped at
+    /// their cap unconverged: their roots are the last iterate, their damping approximate.
+    HystereticUnconverged {
+        /// Matches that stopped unconverged.
+        matches: usize,
+        /// The steps each was allowed.
+        cap: usize,
+        /// The highest speed of one (model units).
+        highest_speed: f64,
+    },
+}
+
+impl SweepStatus {
+    /// The warning to list, None when everything converged.
+    pub fn warning(&self) -> Option<String> {
+        match self {
+            SweepStatus::Converged => None,
+            other => Some(other.to_string()),
+        }
+    }
+}
+
+impl std::fmt::Display for SweepStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweepStatus::Converged => write!(f, "every iteration of the sweep converged"),
+            SweepStatus::HystereticUnconverged {
+                matches,
+                cap,
+                highest_speed,
+            } => write!(
+                f,
+                "{matches} hysteretic frequency match(es) did not converge within {cap} steps \
+                 (the highest at U = {highest_speed}); their roots are the last iterate, and \
+                 their damping is approximate"
+            ),
+        }
+    }
 }
 
 /// Counts of a sweep's eigenproblems.
@@ -210,16 +263,18 @@ fn as_stability(e: crate::error::StateSpaceError, speed: f64) -> StabilityError 
     }
 }
 
-/// Threads a continued step's roots are shared among (each thread continues its roots together,
-/// [`super::continuation::continue_roots`]); fixed, so that the results do not depend on the
-/// machine.
+/// Parts a continued step's roots are shared among (each part's roots continued together,
+/// [`super::continuation::continue_roots`], the parts on rayon's pool); fixed, so that the
+/// results do not depend on the machine's thread count.
 pub const CONTINUATION_THREADS: usize = 2;
 /// Fewer roots than this are continued on the calling thread alone.
 const PARALLEL_ROOTS: usize = 8;
 
 /// Every root of `starts` continued on `parts` with the factorizations `factors` kept from the
 /// last speed ([`super::continuation::continue_roots_keeping`]; replaced by the ones to keep),
-/// in [`CONTINUATION_THREADS`] contiguous chunks.
+/// in [`CONTINUATION_THREADS`] contiguous chunks, run on rayon's pool (its threads are kept
+/// from step to step: a thread spawned per step cost page faults and unmaps, about 8 % of the
+/// 1000-speed sweep's CPU time, perf 2026-12-25).
 fn continue_in_parallel(
     parts: &super::continuation::TParts,
     starts: &[(Complex64, &[Complex64])],
@@ -230,21 +285,14 @@ fn continue_in_parallel(
     if starts.len() < PARALLEL_ROOTS {
         return continue_roots_keeping(parts, starts, factors, floor);
     }
+    use rayon::prelude::*;
     let chunk = starts.len().div_ceil(CONTINUATION_THREADS);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = starts
-            .chunks(chunk)
-            .zip(factors.chunks_mut(chunk))
-            .map(|(c, f)| scope.spawn(move || continue_roots_keeping(parts, c, f, floor)))
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| match h.join() {
-                Ok(v) => v,
-                Err(panic) => std::panic::resume_unwind(panic),
-            })
-            .collect()
-    })
+    let parts_out: Vec<Vec<Option<super::continuation::Continued>>> = starts
+        .par_chunks(chunk)
+        .zip(factors.par_chunks_mut(chunk))
+        .map(|(c, f)| continue_roots_keeping(parts, c, f, floor))
+        .collect();
+    parts_out.into_iter().flatten().collect()
 }
 
 /// dλ/dU from the step `from → lambda` over `du`; a step too small to carry a slope (below
@@ -255,6 +303,77 @@ fn slope(lambda: Complex64, from: &ModeState, du: f64, speed: f64) -> Complex64 
     } else {
         from.slope
     }
+}
+
+/// The candidate each mode of `from` takes at the step of `du` (one per mode, distinct): the
+/// least total cost `(1 − MAC) + |λ − λ_pred|/max(|λ_prev|, floor)` (Hungarian method), and
+/// whether any mode's cost exceeds [`AMBIGUITY_RATIO`] of its second-best candidate's.
+fn assign_roots(from: &State, cands: &[Candidate], du: f64, floor: f64) -> (Vec<usize>, bool) {
+    let nm = from.modes.len();
+    let predicted: Vec<Complex64> = from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
+    let macs = mac_matrix(
+        from.modes.iter().map(|m| m.shape.as_slice()),
+        cands.iter().map(|c| c.shape.as_slice()),
+    );
+    let cost = DMatrix::from_fn(nm, cands.len(), |i, j| {
+        let m = &from.modes[i];
+        (1.0 - macs[(i, j)]) + (cands[j].lambda - predicted[i]).norm() / m.lambda.norm().max(floor)
+    });
+    let pick = assignment(&cost);
+    let mut ambiguous = false;
+    for (i, &j) in pick.iter().enumerate() {
+        let second = (0..cands.len())
+            .filter(|&c| c != j)
+            .map(|c| cost[(i, c)])
+            .fold(f64::INFINITY, f64::min);
+        if second.is_finite() && cost[(i, j)] > AMBIGUITY_RATIO * second {
+            ambiguous = true;
+        }
+    }
+    (pick, ambiguous)
+}
+
+/// A complex pair that reaches the real axis splits into two real roots, both equally good
+/// continuations (an exceptional point, not an ambiguity to refine): the mode follows the more
+/// unstable one, so that its damping shows a static instability. Updates `modes`, `pick` and
+/// `taken` (roots `|Im λ| <= static_fraction` are real); whether any mode split. `(du, speed)`:
+/// the step, for the slopes.
+fn follow_splits(
+    from: &State,
+    cands: &[Candidate],
+    modes: &mut [ModeState],
+    pick: &mut [usize],
+    taken: &mut [bool],
+    static_fraction: f64,
+    (du, speed): (f64, f64),
+) -> bool {
+    let is_static = |z: Complex64| z.im.abs() <= static_fraction;
+    let mut split = false;
+    for (i, mode) in modes.iter_mut().enumerate() {
+        let prev = from.modes[i].lambda;
+        if !is_static(mode.lambda) || is_static(prev) {
+            continue;
+        }
+        split = true;
+        let reach = 2.0 * prev.im.abs() + (mode.lambda - prev).norm();
+        let partner = (0..cands.len())
+            .filter(|&c| {
+                !taken[c]
+                    && is_static(cands[c].lambda)
+                    && cands[c].lambda.re > mode.lambda.re
+                    && (cands[c].lambda - mode.lambda).norm() <= reach
+            })
+            .max_by(|&a, &b| cands[a].lambda.re.total_cmp(&cands[b].lambda.re));
+        if let Some(c) = partner {
+            taken[pick[i]] = false;
+            taken[c] = true;
+            pick[i] = c;
+            mode.lambda = cands[c].lambda;
+            mode.shape = cands[c].shape.clone();
+            mode.slope = slope(mode.lambda, &from.modes[i], du, speed);
+        }
+    }
+    split
 }
 
 struct Tracker<'a> {
@@ -541,7 +660,8 @@ impl<'a> Tracker<'a> {
         }))
     }
 
-    /// The full eigenproblem at `speed`, its roots assigned to the modes of `from`.
+    /// The full eigenproblem at `speed`, its roots assigned to the modes of `from`
+    /// ([`assign_roots`], then [`follow_splits`]); the roots left are the lag roots.
     fn step_full(
         &self,
         from: &State,
@@ -549,7 +669,6 @@ impl<'a> Tracker<'a> {
         h: Hysteretic,
     ) -> Result<(State, bool), StabilityError> {
         let du = speed - from.speed;
-        let floor = 1e-3 * self.omega_ref;
         // The roots are assigned afresh: no factorization kept for a mode carries over.
         self.factors.borrow_mut().clear();
         let cands = self.candidates(speed, h)?;
@@ -564,68 +683,31 @@ impl<'a> Tracker<'a> {
                 ),
             });
         }
-        let predicted: Vec<Complex64> =
-            from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
-        let macs = mac_matrix(
-            from.modes.iter().map(|m| m.shape.as_slice()),
-            cands.iter().map(|c| c.shape.as_slice()),
-        );
-        let cost = DMatrix::from_fn(nm, cands.len(), |i, j| {
-            let m = &from.modes[i];
-            (1.0 - macs[(i, j)])
-                + (cands[j].lambda - predicted[i]).norm() / m.lambda.norm().max(floor)
-        });
-        let mut pick = assignment(&cost);
-        let mut ambiguous = false;
-        for (i, &j) in pick.iter().enumerate() {
-            let second = (0..cands.len())
-                .filter(|&c| c != j)
-                .map(|c| cost[(i, c)])
-                .fold(f64::INFINITY, f64::min);
-            if second.is_finite() && cost[(i, j)] > AMBIGUITY_RATIO * second {
-                ambiguous = true;
-            }
-        }
+        let floor = 1e-3 * self.omega_ref;
+        let (mut pick, ambiguous) = assign_roots(from, &cands, du, floor);
         let mut taken = vec![false; cands.len()];
-        let mut modes: Vec<ModeState> = Vec::with_capacity(nm);
-        for (i, &j) in pick.iter().enumerate() {
+        for &j in &pick {
             taken[j] = true;
-            let c = &cands[j];
-            modes.push(ModeState {
-                lambda: c.lambda,
-                shape: c.shape.clone(),
-                slope: slope(c.lambda, &from.modes[i], du, speed),
-            });
         }
-        // A complex pair that reaches the real axis splits into two real roots, both equally
-        // good continuations (an exceptional point, not an ambiguity to refine): the mode
-        // follows the more unstable one, so that its damping shows a static instability.
-        let is_static = |z: Complex64| z.im.abs() <= STATIC_FRACTION * self.omega_ref;
-        let mut split = false;
-        for (i, mode) in modes.iter_mut().enumerate() {
-            let prev = from.modes[i].lambda;
-            if !is_static(mode.lambda) || is_static(prev) {
-                continue;
-            }
-            split = true;
-            let reach = 2.0 * prev.im.abs() + (mode.lambda - prev).norm();
-            let partner = (0..cands.len())
-                .filter(|&c| {
-                    !taken[c]
-                        && is_static(cands[c].lambda)
-                        && cands[c].lambda.re > mode.lambda.re
-                        && (cands[c].lambda - mode.lambda).norm() <= reach
-                })
-                .max_by(|&a, &b| cands[a].lambda.re.total_cmp(&cands[b].lambda.re));
-            if let Some(c) = partner {
-                taken[pick[i]] = false;
-                taken[c] = true;
-                pick[i] = c;
-                mode.lambda = cands[c].lambda;
-                mode.shape = cands[c].shape.clone();
-                mode.slope = slope(mode.lambda, &from.modes[i], du, speed);
-            }
-        }
+        let mut modes: Vec<ModeState> = pick
+            .iter()
+            .zip(&from.modes)
+            .map(|(&j, m)| ModeState {
+                lambda: cands[j].lambda,
+                shape: cands[j].shape.clone(),
+                slope: slope(cands[j].lambda, m, du, speed),
+            })
+            .collect();
+        let static_fraction = STATIC_FRACTION * self.omega_ref;
+        let split = follow_splits(
+            from,
+            &cands,
+            &mut modes,
+            &mut pick,
+            &mut taken,
+            static_fraction,
+            (du, speed),
+        );
         let lag_roots: Vec<Complex64> = (0..cands.len())
             .filter(|&c| !taken[c])
             .map(|c| cands[c].lambda)
@@ -712,18 +794,18 @@ impl<'a> Tracker<'a> {
         Ok(lambda)
     }
 
-    /// What the user should know of hysteretic matches that stopped at their cap: their roots
-    /// are the last iterate, the damping there approximate.
-    fn unconverged_warning(&self) -> Option<String> {
-        let (count, top) = self.unconverged.get();
-        (count > 0).then(|| {
-            format!(
-                "{count} hysteretic frequency match(es) did not converge within {} steps (the \
-                 highest at U = {top}); their roots are the last iterate, and their \
-                 damping is approximate",
-                self.hysteretic_cap
-            )
-        })
+    /// How the hysteretic matches so far ended ([`SweepStatus`]).
+    fn status(&self) -> SweepStatus {
+        let (matches, highest_speed) = self.unconverged.get();
+        if matches == 0 {
+            SweepStatus::Converged
+        } else {
+            SweepStatus::HystereticUnconverged {
+                matches,
+                cap: self.hysteretic_cap,
+                highest_speed,
+            }
+        }
     }
 }
 
@@ -822,40 +904,9 @@ fn sweep_within(
         2 * system.dof() + realization.aero_states(),
         system.dof(),
     );
-    tracker.continued = large;
-    let mut state = first_state(&mut tracker, speeds[0])?;
-    let mut track = Track::default();
-    for (i, &u) in speeds.iter().enumerate() {
-        // Large models: continue, checked against A's eigenvalues every CHECK_EVERY speeds,
-        // with a full solve at the first (where a root at zero, a free wing's rigid body, may
-        // need the full solve's assignment by shape) and at the last.
-        tracker.continued = large && i != 0 && i + 1 != speeds.len();
-        tracker.check = i % CHECK_EVERY == 0;
-        track.advance(&mut tracker, &mut state, u, true)?;
-        progress(i + 1, speeds.len());
-    }
-    tracker.check = false;
-
-    // A sign change that does not refine to a crossing is a jump between roots: the step was
-    // too coarse for the tracking. Track again from the step's start in JUMP_SUBSTEPS equal
-    // steps, then on through the rest of the sweep (at most MAX_JUMP_RETRACKS times).
-    let mut retracks = 0;
-    let Crossings {
-        flutter,
-        mut warnings,
-        ..
-    } = loop {
-        tracker.continued = large;
-        let found = crossings(&tracker, &track.states, &names, &inert)?;
-        let Some(&i) = found.jumps.first() else {
-            break found;
-        };
-        if retracks == MAX_JUMP_RETRACKS {
-            break found;
-        }
-        retracks += 1;
-        track.retrack(&mut tracker, large, i, speeds)?;
-    };
+    let mut track = march(&mut tracker, large, speeds, progress)?;
+    let (flutter, mut warnings) =
+        crossings_retracked(&mut tracker, &mut track, large, (&names, &inert), speeds)?;
     tracker.continued = large;
     for (name, _) in names.iter().zip(&inert).filter(|(_, &inert)| inert) {
         warnings.push(format!(
@@ -871,7 +922,8 @@ fn sweep_within(
             .into_iter()
             .filter(|d| d.speed >= lo && d.speed <= hi)
             .collect();
-
+    let status = tracker.status();
+    warnings.extend(status.warning());
     let Track { states, requested } = track;
     let modes = names
         .iter()
@@ -888,7 +940,6 @@ fn sweep_within(
             inert: inert[m],
         })
         .collect();
-    warnings.extend(tracker.unconverged_warning());
     Ok(EigenSweep {
         speeds: states.iter().map(|s| s.speed).collect(),
         requested,
@@ -899,9 +950,59 @@ fn sweep_within(
         refinements: tracker.refinements,
         ambiguous: tracker.ambiguous,
         warnings,
+        status,
         continuation_fallbacks: tracker.fallbacks.get(),
         statistics: tracker.statistics.get(),
     })
+}
+
+/// Tracks every requested speed of `speeds` from the first state. Large models (`large`):
+/// continued, checked against A's eigenvalues every [`CHECK_EVERY`] speeds, with a full solve
+/// at the first (where a root at zero, a free wing's rigid body, may need the full solve's
+/// assignment by shape) and at the last.
+fn march(
+    tracker: &mut Tracker,
+    large: bool,
+    speeds: &[f64],
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Track, StabilityError> {
+    tracker.continued = large;
+    let mut state = first_state(tracker, speeds[0])?;
+    let mut track = Track::default();
+    for (i, &u) in speeds.iter().enumerate() {
+        tracker.continued = large && i != 0 && i + 1 != speeds.len();
+        tracker.check = i % CHECK_EVERY == 0;
+        track.advance(tracker, &mut state, u, true)?;
+        progress(i + 1, speeds.len());
+    }
+    tracker.check = false;
+    Ok(track)
+}
+
+/// The crossings of `track` (modes `names`, those `inert` left out) and their warnings. A sign
+/// change that does not refine to a crossing is a jump between roots: the step was too coarse
+/// for the tracking. It is tracked again from the step's start in [`JUMP_SUBSTEPS`] equal
+/// steps, then on through the rest of `speeds` (at most [`MAX_JUMP_RETRACKS`] times).
+fn crossings_retracked(
+    tracker: &mut Tracker,
+    track: &mut Track,
+    large: bool,
+    (names, inert): (&[String], &[bool]),
+    speeds: &[f64],
+) -> Result<(Vec<FlutterPoint>, Vec<String>), StabilityError> {
+    let mut retracks = 0;
+    loop {
+        tracker.continued = large;
+        let found = crossings(tracker, &track.states, names, inert)?;
+        let Some(&i) = found.jumps.first() else {
+            return Ok((found.flutter, found.warnings));
+        };
+        if retracks == MAX_JUMP_RETRACKS {
+            return Ok((found.flutter, found.warnings));
+        }
+        retracks += 1;
+        track.retrack(tracker, large, i, speeds)?;
+    }
 }
 
 /// Whether a sweep of a model with `states` states and `dof` modes continues its eigenpairs
@@ -1257,7 +1358,7 @@ mod tests {
         );
         assert!(most <= max_steps, "{}: {most} steps", model.name());
         assert!(worst <= rtol, "{}: {worst:.2e}", model.name());
-        assert_eq!(tracker.unconverged_warning(), None, "{}", model.name());
+        assert_eq!(tracker.status(), SweepStatus::Converged, "{}", model.name());
     }
 
     /// A hysteretic match that reaches its cap unconverged is counted, and the sweep says so
@@ -1279,9 +1380,26 @@ mod tests {
         let (count, top) = tracker.unconverged.get();
         assert_eq!(count, state.modes.len());
         assert_eq!(top.to_bits(), (1.01 * u).to_bits(), "{top}"); // the very speed matched
-        let w = tracker.unconverged_warning().unwrap();
-        assert!(w.starts_with(&format!("{count} hysteretic")), "{w}");
-        assert!(w.contains("within 1 steps"), "{w}");
+        let status = tracker.status();
+        assert_eq!(
+            status,
+            SweepStatus::HystereticUnconverged {
+                matches: count,
+                cap: 1,
+                highest_speed: top
+            }
+        );
+        // The warning is the status's text, byte for byte the one the sweep listed as a string
+        // before it had a status (the binaries' output is unchanged).
+        let w = status.warning().unwrap();
+        assert_eq!(
+            w,
+            format!(
+                "{count} hysteretic frequency match(es) did not converge within 1 steps (the \
+                 highest at U = {top}); their roots are the last iterate, and their damping is \
+                 approximate"
+            )
+        );
     }
 
     /// The solver rule: Roger's 50-mode wing (300 states) continues; a minimum-state model of 60
