@@ -49,12 +49,14 @@ fn main() -> anyhow::Result<()> {
             &mut |_, _| {},
         )?;
         println!(
-            "{solver:?}: {} speeds in {:.3} s ({:.3} s CPU), {:?}, fallbacks {}, flutter {:?}",
+            "{solver:?}: {} speeds in {:.3} s ({:.3} s CPU), {:?}, fallbacks {}, status: {}, \
+             flutter {:?}",
             speeds.len(),
             t.elapsed().as_secs_f64(),
             cpu_s() - c,
             s.statistics,
             s.continuation_fallbacks,
+            s.status,
             s.flutter
                 .iter()
                 .map(|p| (p.speed, p.frequency))

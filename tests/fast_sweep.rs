@@ -7,7 +7,9 @@
 mod common;
 
 use common::{model, repo_path, within};
-use fluttersim::stability::sweep::{statespace_sweep_with, EigenSweep, Solver, CHECK_EVERY};
+use fluttersim::stability::sweep::{
+    statespace_sweep_with, EigenSweep, Solver, SweepStatus, CHECK_EVERY,
+};
 use fluttersim::statespace::{Hysteretic, SpeedExpansion, StateSpace};
 use fluttersim::Model;
 
@@ -97,6 +99,8 @@ fn fast_equals_full(
         b.statistics.continued_roots, 0,
         "the full sweep continues nothing"
     );
+    assert_eq!(a.divergence, b.divergence, "{}: divergence", m.name());
+    assert_eq!(a.status, b.status, "{}: status", m.name());
     a
 }
 
@@ -148,6 +152,29 @@ fn goland_50_modes_fine_steps_keep_their_factorizations() {
         "{s:?}: every root continued"
     );
     assert!(s.factorizations * 4 <= s.continued_roots, "{s:?}");
+}
+
+/// The whole 1000-speed command's sweep (0.2 to 200 m/s, 0.2 m/s apart) of the 50-mode wing,
+/// continued with kept factorizations (each with its normalization vector and z = T(σ)⁻ᴴv, so
+/// a kept root costs no adjoint solve), against a full eigensolve at every speed: the roots to
+/// 1e-6 (measured 1.26e-7, at the low speeds where the smallest roots are ε‖A‖ from the full
+/// solve's), the flutter speed and frequency to 1e-6 as the issue asks (measured 1.8e-9 and
+/// 2.6e-9), the same divergence points (from det(K − qA₀) = 0, none below 200 m/s); no fallback,
+/// every iteration converged, and T factored for at most a tenth of the continued roots
+/// (measured 2 377 of 51 400: a performance tripwire).
+#[test]
+fn goland_50_modes_whole_command_sweep_equals_full() {
+    const ROOTS_RTOL: f64 = 1e-6;
+    const CROSSING_RTOL: f64 = 1e-6;
+    let m = Model::from_path(repo_path("models/goland_50modes.json")).unwrap();
+    let speeds: Vec<f64> = (1..=1000).map(|i| 0.2 * f64::from(i)).collect();
+    let a = fast_equals_full(&m, &speeds, Solver::Auto, ROOTS_RTOL, CROSSING_RTOL);
+    assert_eq!(a.continuation_fallbacks, 0);
+    assert_eq!(a.status, SweepStatus::Converged);
+    assert_eq!(a.flutter.len(), 1, "{:?}", a.flutter);
+    let s = a.statistics;
+    assert!(s.continued_roots >= 50 * (speeds.len() - 3), "{s:?}");
+    assert!(s.factorizations * 10 <= s.continued_roots, "{s:?}");
 }
 
 /// The same on a 2-DOF section (Hodges & Pierce's, 1000 speeds 3 mm/s apart through its
