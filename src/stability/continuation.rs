@@ -404,6 +404,36 @@ fn run(
     out
 }
 
+/// `zᴴ[x, R₀x, R₁x, W_p x…]`: `x`, then the n-blocks of the products `yr + i yi`.
+fn projections(z: &[Complex64], x: &[Complex64], yr: &[f64], yi: &[f64]) -> Vec<Complex64> {
+    let n = x.len();
+    std::iter::once(x.iter().zip(z).map(|(a, c)| a * c.conj()).sum())
+        .chain(yr.chunks_exact(n).zip(yi.chunks_exact(n)).map(|(br, bi)| {
+            br.iter()
+                .zip(bi)
+                .zip(z)
+                .map(|((&r, &i), c)| Complex64::new(r, i) * c.conj())
+                .sum()
+        }))
+        .collect()
+}
+
+/// `Σ_b w_b v_b` of the vectors `[x, R₀x, R₁x, W_p x…]` (as [`projections`]): T(λ)x for the
+/// weights of λ.
+fn combination(w: &[Complex64], x: &[Complex64], yr: &[f64], yi: &[f64]) -> Vec<Complex64> {
+    let n = x.len();
+    let mut out = vec![Complex64::new(0.0, 0.0); n];
+    for (a, v) in out.iter_mut().zip(x) {
+        *a += w[0] * v;
+    }
+    for ((br, bi), wb) in yr.chunks_exact(n).zip(yi.chunks_exact(n)).zip(&w[1..]) {
+        for ((a, &r), &i) in out.iter_mut().zip(br).zip(bi) {
+            *a += wb * Complex64::new(r, i);
+        }
+    }
+    out
+}
+
 /// One root's residual inverse iteration (its `v` and `z` are its factor's).
 #[derive(Clone)]
 struct Root {
@@ -463,17 +493,7 @@ impl Root {
         let n = parts.n();
         // The fixed vectors [x, R₀x, R₁x, W_p x…]: x, then the blocks of y's columns.
         let (yr, yi) = (y.col_as_slice(2 * k), y.col_as_slice(2 * k + 1));
-        let z = &self.factor.z;
-        let zh: Vec<Complex64> =
-            std::iter::once(self.x.iter().zip(z).map(|(a, c)| a * c.conj()).sum())
-                .chain(yr.chunks_exact(n).zip(yi.chunks_exact(n)).map(|(br, bi)| {
-                    br.iter()
-                        .zip(bi)
-                        .zip(z)
-                        .map(|((&r, &i), c)| Complex64::new(r, i) * c.conj())
-                        .sum()
-                }))
-                .collect();
+        let zh = projections(&self.factor.z, &self.x, yr, yi);
         let previous = self.lambda;
         // Scalar Newton on g(λ) = zᴴ T(λ) x.
         for _ in 0..NEWTON_STEPS {
@@ -492,15 +512,7 @@ impl Root {
         // λ has settled and the shape no longer changes (the residual of a model whose modes
         // span four decades of frequency bottoms out above the strict bound).
         let (w, _) = parts.weights(lambda);
-        let mut residual = vec![Complex64::new(0.0, 0.0); n];
-        for (a, v) in residual.iter_mut().zip(&self.x) {
-            *a += w[0] * v;
-        }
-        for ((br, bi), wb) in yr.chunks_exact(n).zip(yi.chunks_exact(n)).zip(&w[1..]) {
-            for ((a, &r), &i) in residual.iter_mut().zip(br).zip(bi) {
-                *a += wb * Complex64::new(r, i);
-            }
-        }
+        let residual = combination(&w, &self.x, yr, yi);
         let settled = it > 1 && (lambda - previous).norm() <= LAMBDA_RTOL * lambda.norm();
         let xn = norm(&self.x);
         if norm(&residual) <= RESIDUAL_RTOL * parts.size(lambda) * xn

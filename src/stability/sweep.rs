@@ -84,8 +84,9 @@ pub const MAX_JUMP_RETRACKS: usize = 4;
 /// lag roots and find an unstable untracked one (`Tracker::checked`); a check that fails is a
 /// full solve (values and vectors), which re-assigns every root. Each continued step is checked
 /// on its own too (shape, reach, distinct roots) and falls back to a full solve when that
-/// fails. Since the continued roots keep their factorizations, the 300-state eigenvalue solves
-/// are about 40 % of a 1000-speed sweep of the 50-mode wing (docs/performance.md).
+/// fails. On a 1000-speed sweep of the 50-mode wing the 300-state eigenvalue computations (9
+/// checks, 3 full solves) are about 13 % of the sweep's CPU time, the continued roots about half
+/// (perf, 2026-12-25, docs/performance.md).
 pub const CHECK_EVERY: usize = 100;
 /// A check speed's continued root is confirmed by an eigenvalue of A within this fraction of its
 /// size (`Tracker::checked`) plus [`CHECK_ULPS`] ε‖A‖: the full solve is accurate to about
