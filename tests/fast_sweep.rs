@@ -158,8 +158,8 @@ fn goland_50_modes_fine_steps_keep_their_factorizations() {
 /// continued with kept factorizations (each with its normalization vector and z = T(σ)⁻ᴴv, so
 /// a kept root costs no adjoint solve), against a full eigensolve at every speed: the roots to
 /// 1e-6 (measured 1.26e-7, at the low speeds where the smallest roots are ε‖A‖ from the full
-/// solve's), the flutter speed and frequency to 1e-6 as the issue asks (measured 1.8e-9 and
-/// 2.6e-9), the same divergence points (from det(K − qA₀) = 0, none below 200 m/s); no fallback,
+/// solve's), the flutter speed and frequency to 1e-6 as the issue asks (measured 5.3e-9 and
+/// 2.2e-9), the same divergence points (from det(K − qA₀) = 0, none below 200 m/s); no fallback,
 /// every iteration converged, and T factored for at most a tenth of the continued roots
 /// (measured 2 377 of 51 400: a performance tripwire).
 #[test]
