@@ -169,6 +169,38 @@ enum TLu {
     Small(nalgebra::LU<Complex64, nalgebra::Dyn, nalgebra::Dyn>),
 }
 
+impl TLu {
+    /// The LU of T(s) = s²M + sC + K, built entry by entry straight into the factorization's
+    /// matrix.
+    #[allow(non_snake_case)]
+    fn new(
+        M: &DMatrix<Complex64>,
+        C: &DMatrix<Complex64>,
+        K: &DMatrix<Complex64>,
+        s: Complex64,
+    ) -> Self {
+        let n = K.nrows();
+        let s2 = s * s;
+        let t = |i: usize, j: usize| M[(i, j)] * s2 + C[(i, j)] * s + K[(i, j)];
+        if n > FAER_LU_ABOVE {
+            Self::Faer(ComplexLu::new(faer::Mat::<Complex64>::from_fn(n, n, t)))
+        } else {
+            Self::Small(DMatrix::from_fn(n, n, t).lu())
+        }
+    }
+
+    /// T(s)⁻¹ r, `None` where it is not finite (or the small LU is singular).
+    fn solve(&self, r: &DVector<Complex64>) -> Option<DVector<Complex64>> {
+        let x = match self {
+            Self::Faer(lu) => DVector::from_vec(lu.solve(r.as_slice())),
+            Self::Small(lu) => lu.solve(r)?,
+        };
+        x.iter()
+            .all(|z| z.re.is_finite() && z.im.is_finite())
+            .then_some(x)
+    }
+}
+
 /// Coordinates above which [`TLu`] is faer's.
 const FAER_LU_ABOVE: usize = 8;
 
@@ -327,25 +359,8 @@ impl<'a> PkProblem<'a> {
         let M = &self.M;
         let norms = (M.norm(), Ceff.norm(), Keff.norm());
         let scale = |l: Complex64| l.norm_sqr() * norms.0 + l.norm() * norms.1 + norms.2;
-        // T(s) = s²M + sC + K entry by entry, straight into the factorization's matrix.
-        let factor = |s: Complex64| {
-            let s2 = s * s;
-            let t = |i: usize, j: usize| M[(i, j)] * s2 + Ceff[(i, j)] * s + Keff[(i, j)];
-            if n > FAER_LU_ABOVE {
-                TLu::Faer(ComplexLu::new(faer::Mat::<Complex64>::from_fn(n, n, t)))
-            } else {
-                TLu::Small(DMatrix::from_fn(n, n, t).lu())
-            }
-        };
-        let solve = |lu: &TLu, r: &DVector<Complex64>| {
-            let x = match lu {
-                TLu::Faer(lu) => DVector::from_vec(lu.solve(r.as_slice())),
-                TLu::Small(lu) => lu.solve(r)?,
-            };
-            x.iter()
-                .all(|z| z.re.is_finite() && z.im.is_finite())
-                .then_some(x)
-        };
+        let factor = |s: Complex64| TLu::new(M, &Ceff, &Keff, s);
+        let solve = |lu: &TLu, r: &DVector<Complex64>| lu.solve(r);
         let mut sigma = near;
         let mut lu = factor(sigma);
         let mut a = DVector::from_fn(n, |i, _| Complex64::new(1.0, 0.1 * (i as f64 + 1.0)));
@@ -471,6 +486,36 @@ impl<'a> PkProblem<'a> {
         })
     }
 
+    /// [`Self::solve`]'s frequency matching of the complex or Nastran form with the full
+    /// 2n×2n eigenproblem at every k, whatever the size of the model: the reference that the
+    /// fast path of large models (n×n inverse iteration, above `FAST_ROOT_MIN_DOF` = 12
+    /// coordinates) is checked against (tests/pk_fast_path.rs). The first-order form iterates σ̄
+    /// around this and is not offered here.
+    pub fn solve_full(
+        &self,
+        speed: f64,
+        guess: Complex64,
+        mode: &str,
+    ) -> Result<PkRoot, StabilityError> {
+        if self.form == PkForm::FirstOrder {
+            return Err(StabilityError::InvalidSetting {
+                field: "form".into(),
+                value: self.form.name().into(),
+                expected: "the complex or Nastran form (the first-order form iterates σ̄ around \
+                           frequency matching)"
+                    .into(),
+            });
+        }
+        self.solve_with(
+            speed,
+            guess,
+            mode,
+            &|eigs: &[Complex64], near: Complex64| nearest(eigs, near).unwrap_or(0),
+            PK_MAX_ITERATIONS,
+            false,
+        )
+    }
+
     /// The eigenvalue of eq. (1) (of this form, at the current σ̄) at (U, k) nearest `near`, for
     /// the joint first-order solve, whose `near` is the last iterate: by inverse iteration when
     /// it converges (Rayleigh shifts above [`FAST_ROOT_MIN_DOF`] coordinates as in p-k, a fixed
@@ -579,96 +624,34 @@ impl<'a> PkProblem<'a> {
                 PK_KTOL.max(PK_EPS_FACTOR * f64::EPSILON * self.omega_ref / p.norm().max(1e-300));
             (kt - k).abs() <= tol * k.max(PK_KFLOOR) + k_floor
         };
-        // g(k) = Im p(k)·b/U − k = 0. A bracket [k with g > 0, k with g < 0], once found, is
-        // refined by the Illinois secant. Before that, a secant step from the last two iterates
-        // where it reduces |g|, else the classical fixed-point step k ← Im p·b/U: that one
-        // converges (to k = 0 for a root that has become real, g < 0 for every k > 0), the
-        // secant makes it fast and never wanders along a flat, noisy g.
+        // g(k) = Im p(k)·b/U − k = 0 ([`Matching`]).
         let mut k = guess.im.max(0.0) * b / speed;
         let (mut p, mut kt) = eval(k, guess)?;
-        // (k, g) with g > 0 and with g < 0.
-        let mut pos: Option<(f64, f64)> = None;
-        let mut neg: Option<(f64, f64)> = None;
-        let mut prev: Option<(f64, f64)> = None;
-        let mut side = 0i8;
-        let mut descending = 0;
+        let mut m = Matching::default();
         for _ in 0..max_iterations {
             if converged(k, kt, p) {
                 return Ok(PkRoot { p, k: kt });
             }
             let g = kt - k;
-            if g > 0.0 {
-                if side == 1 {
-                    if let Some(n) = neg.as_mut() {
-                        n.1 *= 0.5;
-                    }
-                }
-                pos = Some((k, g));
-                side = 1;
-            } else {
-                if side == -1 {
-                    if let Some(q) = pos.as_mut() {
-                        q.1 *= 0.5;
-                    }
-                }
-                neg = Some((k, g));
-                side = -1;
-            }
+            m.record(k, g);
             // g < 0 again and again without a bracket: the root may have become real; k = 0
             // either is the solution (Im p = 0 there) or closes a bracket.
-            descending = if pos.is_none() && g < 0.0 {
-                descending + 1
-            } else {
-                0
-            };
-            if descending == 3 {
+            if m.descending == 3 {
                 let (p0, kt0) = eval(0.0, p)?;
                 if converged(0.0, kt0, p0) {
                     return Ok(PkRoot { p: p0, k: kt0 });
                 }
-                pos = Some((0.0, kt0));
+                m.pos = Some((0.0, kt0));
             }
             // A bracket narrower than the attainable accuracy: g jumps there (two roots trade
             // places as the nearest; at k → 0 the matched root is static to round-off).
-            if let (Some((a, _)), Some((c, _))) = (pos, neg) {
+            if let (Some((a, _)), Some((c, _))) = (m.pos, m.neg) {
                 if (a - c).abs() <= PK_KTOL * a.max(c) + k_floor {
                     return Ok(PkRoot { p, k: kt.max(0.0) });
                 }
             }
-            let (next, p2, kt2) = match (pos, neg) {
-                (Some((a, ga)), Some((c, gc))) => {
-                    let x = a - ga * (c - a) / (gc - ga);
-                    let x = if x.is_finite() && x > a.min(c) && x < a.max(c) {
-                        x
-                    } else {
-                        0.5 * (a + c)
-                    };
-                    let (p2, kt2) = eval(x, p)?;
-                    (x, p2, kt2)
-                }
-                _ => {
-                    let secant = prev.and_then(|(k0, g0)| {
-                        let x = k - g * (k - k0) / (g - g0);
-                        (x.is_finite() && x >= 0.0).then_some(x)
-                    });
-                    let tried = match secant {
-                        Some(x) => {
-                            let (p2, kt2) = eval(x, p)?;
-                            ((kt2 - x).abs() < g.abs()).then_some((x, p2, kt2))
-                        }
-                        None => None,
-                    };
-                    match tried {
-                        Some(t) => t,
-                        None => {
-                            let x = kt.max(0.0);
-                            let (p2, kt2) = eval(x, p)?;
-                            (x, p2, kt2)
-                        }
-                    }
-                }
-            };
-            prev = Some((k, g));
+            let (next, p2, kt2) = m.step(k, g, kt, p, &eval)?;
+            m.prev = Some((k, g));
             (k, kt, p) = (next, kt2, p2);
         }
         let k1 = k;
@@ -680,76 +663,231 @@ impl<'a> PkProblem<'a> {
         })
     }
 
-    /// The roots of every wind-off mode at the first speed of a sweep: each mode takes the root
-    /// whose shape matches its wind-off shape (MAC, optimal assignment over the roots with
-    /// `Im p >= 0`), then matches frequency from there.
-    fn first_row(&self, speed: f64) -> Result<Vec<PkRoot>, StabilityError> {
-        let modes = self.system.wind_off_modes();
-        let b = self.system.semichord();
-        // Candidates at each mode's wind-off reduced frequency.
-        let mut guesses = Vec::with_capacity(modes.len());
-        for (j, m) in modes.iter().enumerate() {
-            let k = m.frequency * b / speed;
-            let eigs = self.eigenvalues(speed, k)?;
-            let cands: Vec<Complex64> = eigs
-                .into_iter()
-                .filter(|p| p.im >= -1e-12 * self.omega_ref)
-                .collect();
-            let phi: Vec<Complex64> = m.shape.iter().map(|&v| Complex64::new(v, 0.0)).collect();
-            let cost: Vec<f64> = cands
-                .iter()
-                .map(|&p| {
-                    let s = self.shape(speed, k, p);
-                    (1.0 - mac(&phi, &s))
-                        + (p - Complex64::new(0.0, m.frequency)).norm() / self.omega_ref
-                })
-                .collect();
-            guesses.push((j, cands, cost));
-        }
-        // Each mode takes its cheapest root; modes that share a candidate set (the same k, as
-        // rigid-body modes all at k = 0) take distinct roots by an optimal assignment.
-        let mut pick: Vec<usize> = guesses
-            .iter()
-            .map(|(_, _, cost)| {
-                (0..cost.len())
-                    .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
-                    .unwrap_or(0)
-            })
+    /// The candidates of wind-off mode `m` at the first speed of a sweep (the roots with
+    /// `Im p >= 0` at its wind-off reduced frequency `k`) and the cost of each:
+    /// `(1 − MAC) + |p − iω|/ω_ref` against its wind-off shape and frequency. With `every`
+    /// false only the costs that can be the smallest are computed, the others left at
+    /// infinity: `1 − MAC >= 0`, so a candidate whose distance alone is above the smallest cost
+    /// found (plus [`FIRST_ROW_MAC_ROUNDING`]) cannot be picked, and its shape (an n×n null
+    /// vector) is not computed. `every` is for a mode that shares its k with another (rigid-body
+    /// modes), whose costs enter an assignment.
+    fn first_row_candidates(
+        &self,
+        speed: f64,
+        k: f64,
+        m: &crate::structure::WindOffMode,
+        every: bool,
+    ) -> Result<(Vec<Complex64>, Vec<f64>), StabilityError> {
+        let eigs = self.eigenvalues(speed, k)?;
+        let cands: Vec<Complex64> = eigs
+            .into_iter()
+            .filter(|p| p.im >= -1e-12 * self.omega_ref)
             .collect();
-        let ks: Vec<f64> = modes.iter().map(|m| m.frequency * b / speed).collect();
-        let mut done = vec![false; modes.len()];
-        for j in 0..modes.len() {
-            if done[j] {
-                continue;
+        let phi: Vec<Complex64> = m.shape.iter().map(|&v| Complex64::new(v, 0.0)).collect();
+        // The matrices at (U, k) once for all the candidates' shapes ([`Self::shape`]'s).
+        let (keff, ceff) = self.matrices(speed, k);
+        let mass = &self.M;
+        let distance =
+            |p: Complex64| (p - Complex64::new(0.0, m.frequency)).norm() / self.omega_ref;
+        let cost = |p: Complex64| {
+            let s = null_vector(mass * (p * p) + &ceff * p + &keff);
+            (1.0 - mac(&phi, &s)) + distance(p)
+        };
+        if every {
+            let costs = cands.iter().map(|&p| cost(p)).collect();
+            return Ok((cands, costs));
+        }
+        let mut order: Vec<usize> = (0..cands.len()).collect();
+        order.sort_by(|&a, &b| distance(cands[a]).total_cmp(&distance(cands[b])));
+        let mut costs = vec![f64::INFINITY; cands.len()];
+        let mut best = f64::INFINITY;
+        for i in order {
+            if distance(cands[i]) > best + FIRST_ROW_MAC_ROUNDING {
+                break;
             }
-            // The same k, bit for bit (rigid-body modes all have k = 0).
-            let group: Vec<usize> = (j..modes.len())
-                .filter(|&i| ks[i].to_bits() == ks[j].to_bits())
-                .collect();
-            for &i in &group {
-                done[i] = true;
-            }
-            let ncand = guesses[j].1.len();
-            if group.len() > 1 && group.len() <= ncand {
-                let cost = DMatrix::from_fn(group.len(), ncand, |r, c| guesses[group[r]].2[c]);
-                for (r, c) in assignment(&cost).into_iter().enumerate() {
-                    pick[group[r]] = c;
+            costs[i] = cost(cands[i]);
+            best = best.min(costs[i]);
+        }
+        Ok((cands, costs))
+    }
+}
+
+/// The iterates of [`PkProblem::solve_with`]'s frequency matching, g(k) = Im p(k)·b/U − k = 0.
+/// A bracket [k with g > 0, k with g < 0], once found, is refined by the Illinois secant.
+/// Before that, a secant step from the last two iterates where it reduces |g|, else the
+/// classical fixed-point step k ← Im p·b/U: that one converges (to k = 0 for a root that has
+/// become real, g < 0 for every k > 0), the secant makes it fast and never wanders along a
+/// flat, noisy g.
+#[derive(Default)]
+struct Matching {
+    /// (k, g) with g > 0 and with g < 0.
+    pos: Option<(f64, f64)>,
+    neg: Option<(f64, f64)>,
+    /// The iterate before.
+    prev: Option<(f64, f64)>,
+    /// The sign of the last g.
+    side: i8,
+    /// Iterates in a row with g < 0 and no bracket.
+    descending: usize,
+}
+
+/// The root and matched k at a trial k from a nearby root (`solve_with`'s `eval`).
+type MatchEval<'e> = dyn Fn(f64, Complex64) -> Result<(Complex64, f64), StabilityError> + 'e;
+
+impl Matching {
+    /// Takes g = g(k) into the bracket (halving the other end's g when the same side comes
+    /// twice: Illinois) and the count of descents.
+    fn record(&mut self, k: f64, g: f64) {
+        if g > 0.0 {
+            if self.side == 1 {
+                if let Some(n) = self.neg.as_mut() {
+                    n.1 *= 0.5;
                 }
             }
+            self.pos = Some((k, g));
+            self.side = 1;
+        } else {
+            if self.side == -1 {
+                if let Some(q) = self.pos.as_mut() {
+                    q.1 *= 0.5;
+                }
+            }
+            self.neg = Some((k, g));
+            self.side = -1;
         }
-        modes
-            .iter()
-            .enumerate()
-            .map(|(j, m)| {
-                let guess = guesses[j]
-                    .1
-                    .get(pick[j])
-                    .copied()
-                    .unwrap_or(Complex64::new(0.0, m.frequency));
-                self.solve(speed, guess, &m.name)
-            })
-            .collect()
+        self.descending = if self.pos.is_none() && g < 0.0 {
+            self.descending + 1
+        } else {
+            0
+        };
     }
+
+    /// The next iterate (k, p, matched k) from k with g and its matched `kt` and root `p`.
+    fn step(
+        &self,
+        k: f64,
+        g: f64,
+        kt: f64,
+        p: Complex64,
+        eval: &MatchEval,
+    ) -> Result<(f64, Complex64, f64), StabilityError> {
+        if let (Some((a, ga)), Some((c, gc))) = (self.pos, self.neg) {
+            let x = a - ga * (c - a) / (gc - ga);
+            let x = if x.is_finite() && x > a.min(c) && x < a.max(c) {
+                x
+            } else {
+                0.5 * (a + c)
+            };
+            let (p2, kt2) = eval(x, p)?;
+            return Ok((x, p2, kt2));
+        }
+        let secant = self.prev.and_then(|(k0, g0)| {
+            let x = k - g * (k - k0) / (g - g0);
+            (x.is_finite() && x >= 0.0).then_some(x)
+        });
+        if let Some(x) = secant {
+            let (p2, kt2) = eval(x, p)?;
+            if (kt2 - x).abs() < g.abs() {
+                return Ok((x, p2, kt2));
+            }
+        }
+        let x = kt.max(0.0);
+        let (p2, kt2) = eval(x, p)?;
+        Ok((x, p2, kt2))
+    }
+}
+
+/// How far below 0 rounding can put `1 − MAC` (MAC ≤ 1 by Cauchy–Schwarz; its rounding is
+/// some n·ε, 1e-14 for 50 coordinates): the margin of [`PkProblem::first_row_candidates`]'s
+/// bound, 100 times that.
+const FIRST_ROW_MAC_ROUNDING: f64 = 1e-12;
+
+/// The roots of every wind-off mode at the first speed of a sweep: each mode takes the root
+/// whose shape matches its wind-off shape (MAC, optimal assignment over the roots with
+/// `Im p >= 0`), then matches frequency from there. Above [`PARALLEL_ROWS_ABOVE`] modes the
+/// candidates are found on two threads (contiguous halves, each mode alone with its own
+/// problem: the same candidates as on one thread).
+fn first_row(problems: &mut [PkProblem; 2], speed: f64) -> Result<Vec<PkRoot>, StabilityError> {
+    let system = problems[0].system;
+    let modes = system.wind_off_modes();
+    let b = system.semichord();
+    let ks: Vec<f64> = modes.iter().map(|m| m.frequency * b / speed).collect();
+    // A mode that shares its k with another, bit for bit (rigid-body modes all have k = 0).
+    let shared: Vec<bool> = (0..modes.len())
+        .map(|j| (0..modes.len()).any(|i| i != j && ks[i].to_bits() == ks[j].to_bits()))
+        .collect();
+    type Candidates = Vec<(Vec<Complex64>, Vec<f64>)>;
+    let find = |p: &PkProblem, from: usize, to: usize| -> Result<Candidates, StabilityError> {
+        (from..to)
+            .map(|j| p.first_row_candidates(speed, ks[j], &modes[j], shared[j]))
+            .collect()
+    };
+    let guesses: Candidates = if modes.len() <= PARALLEL_ROWS_ABOVE {
+        find(&problems[0], 0, modes.len())?
+    } else {
+        let half = modes.len().div_ceil(2);
+        let [p0, p1] = &mut *problems;
+        let find = &find;
+        let (a, c) = std::thread::scope(|scope| {
+            let h = scope.spawn(move || find(p1, half, modes.len()));
+            let a = find(p0, 0, half);
+            let c = match h.join() {
+                Ok(c) => c,
+                Err(panic) => std::panic::resume_unwind(panic),
+            };
+            (a, c)
+        });
+        let mut all = a?;
+        all.extend(c?);
+        all
+    };
+    let pick = first_row_picks(&guesses, &ks);
+    let starts: Vec<Complex64> = modes
+        .iter()
+        .enumerate()
+        .map(|(j, m)| {
+            guesses[j]
+                .0
+                .get(pick[j])
+                .copied()
+                .unwrap_or(Complex64::new(0.0, m.frequency))
+        })
+        .collect();
+    solve_row(problems, modes, speed, &starts)
+}
+
+/// Each mode's candidate of [`first_row`]: its cheapest; modes that share a candidate set (the
+/// same k, as rigid-body modes all at k = 0) take distinct ones by an optimal assignment.
+fn first_row_picks(guesses: &[(Vec<Complex64>, Vec<f64>)], ks: &[f64]) -> Vec<usize> {
+    let mut pick: Vec<usize> = guesses
+        .iter()
+        .map(|(_, cost)| {
+            (0..cost.len())
+                .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut done = vec![false; ks.len()];
+    for j in 0..ks.len() {
+        if done[j] {
+            continue;
+        }
+        // The same k, bit for bit (rigid-body modes all have k = 0).
+        let group: Vec<usize> = (j..ks.len())
+            .filter(|&i| ks[i].to_bits() == ks[j].to_bits())
+            .collect();
+        for &i in &group {
+            done[i] = true;
+        }
+        let ncand = guesses[j].0.len();
+        if group.len() > 1 && group.len() <= ncand {
+            let cost = DMatrix::from_fn(group.len(), ncand, |r, c| guesses[group[r]].1[c]);
+            for (r, c) in assignment(&cost).into_iter().enumerate() {
+                pick[group[r]] = c;
+            }
+        }
+    }
+    pick
 }
 
 /// Checks a sweep: non-empty, finite, > 0, strictly increasing.
@@ -992,66 +1130,11 @@ pub fn pk_sweep_with(
     // From wind-off, whatever the first requested speed: the ladder's rows are not recorded.
     let ladder = wind_off_ladder(system, speeds[0]);
     let all: Vec<f64> = ladder.iter().chain(speeds).copied().collect();
-    let speeds = &all[..];
-    let mut roots: Vec<Vec<PkRoot>> = Vec::with_capacity(speeds.len());
-    for (i, &u) in speeds.iter().enumerate() {
-        let mut row = if i == 0 {
-            problems[0].first_row(u)?
-        } else {
-            let guesses: Vec<Complex64> = (0..modes.len())
-                .map(|j| match i {
-                    1 => roots[0][j].p,
-                    _ => {
-                        // Linear extrapolation in speed keeps branches apart where they approach.
-                        let (a, b) = (roots[i - 2][j].p, roots[i - 1][j].p);
-                        let t = (u - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2]);
-                        b + (b - a) * t
-                    }
-                })
-                .collect();
-            solve_row(&mut problems, modes, u, &guesses)?
-        };
-        // Two modes matched to one root: the step was too coarse for the continuation. March
-        // from the previous speed in finer sub-steps (not recorded) to keep the branches apart.
-        if i == 0 && merged(&row, omega_max) {
-            return Err(StabilityError::PkBranchesMerged { speed: u, step: u });
-        }
-        if i > 0 && merged(&row, omega_max) {
-            let (u0, from) = (speeds[i - 1], &roots[i - 1]);
-            row = march(&mut problems, modes, (u0, u), from, omega_max)?;
-        }
-        roots.push(row);
-    }
+    let mut roots = sweep_rows(&mut problems, &all)?;
     let roots = roots.split_off(ladder.len());
-    let speeds = &speeds[ladder.len()..];
-    let mut flutter = Vec::new();
-    let mut warnings = Vec::new();
-    for j in 0..modes.len() {
-        if inert[j] {
-            continue;
-        }
-        for i in 1..speeds.len() {
-            let (r0, r1) = (roots[i - 1][j], roots[i][j]);
-            if (r0.p.re > 0.0) == (r1.p.re > 0.0)
-                || r0.damping().abs().max(r1.damping().abs()) <= ZETA_NOISE
-            {
-                continue;
-            }
-            let (u0, u1) = (speeds[i - 1], speeds[i]);
-            let root = |u: f64| -> Result<(Complex64, f64), StabilityError> {
-                let t = (u - u0) / (u1 - u0);
-                let r = problems[0].solve(u, r0.p + (r1.p - r0.p) * t, &names[j])?;
-                // A matched root has Im p >= 0; one below zero has gone real (static).
-                Ok((Complex64::new(r.p.re, r.p.im.max(0.0)), r.k))
-            };
-            let ends = ((u0, r0.p.re), (u1, r1.p.re));
-            match refine_crossing("p-k", &names[j], ends.0, ends.1, omega_max, root)?.1 {
-                Refined::Flutter(point) => flutter.push(point),
-                Refined::Static => {} // divergence, reported by the static analysis
-                Refined::Jump(warning) => warnings.push(warning),
-            }
-        }
-    }
+    let speeds = &all[ladder.len()..];
+    let (mut flutter, mut warnings) =
+        sweep_crossings(&problems[0], speeds, &roots, &names, &inert)?;
     for (j, _) in inert.iter().enumerate().filter(|x| *x.1) {
         warnings.push(format!(
             "mode `{}` has no aerodynamic coupling: its damping is the structural one and no \
@@ -1072,6 +1155,88 @@ pub fn pk_sweep_with(
         k_max_used,
         warnings,
     })
+}
+
+/// Every mode's root at each of `speeds`, each continued from the speeds before (linear
+/// extrapolation in speed), marching in finer sub-steps where two modes meet on one root.
+fn sweep_rows(
+    problems: &mut [PkProblem; 2],
+    speeds: &[f64],
+) -> Result<Vec<Vec<PkRoot>>, StabilityError> {
+    let system = problems[0].system;
+    let modes = system.wind_off_modes();
+    let omega_max = system.omega_max();
+    let mut roots: Vec<Vec<PkRoot>> = Vec::with_capacity(speeds.len());
+    for (i, &u) in speeds.iter().enumerate() {
+        let mut row = if i == 0 {
+            first_row(problems, u)?
+        } else {
+            let guesses: Vec<Complex64> = (0..modes.len())
+                .map(|j| match i {
+                    1 => roots[0][j].p,
+                    _ => {
+                        // Linear extrapolation in speed keeps branches apart where they approach.
+                        let (a, b) = (roots[i - 2][j].p, roots[i - 1][j].p);
+                        let t = (u - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2]);
+                        b + (b - a) * t
+                    }
+                })
+                .collect();
+            solve_row(problems, modes, u, &guesses)?
+        };
+        // Two modes matched to one root: the step was too coarse for the continuation. March
+        // from the previous speed in finer sub-steps (not recorded) to keep the branches apart.
+        if i == 0 && merged(&row, omega_max) {
+            return Err(StabilityError::PkBranchesMerged { speed: u, step: u });
+        }
+        if i > 0 && merged(&row, omega_max) {
+            let (u0, from) = (speeds[i - 1], &roots[i - 1]);
+            row = march(problems, modes, (u0, u), from, omega_max)?;
+        }
+        roots.push(row);
+    }
+    Ok(roots)
+}
+
+/// The zero-damping crossings of the sweep's `roots` (modes not `inert`), each refined, and
+/// the warnings of those that jump.
+fn sweep_crossings(
+    problem: &PkProblem,
+    speeds: &[f64],
+    roots: &[Vec<PkRoot>],
+    names: &[String],
+    inert: &[bool],
+) -> Result<(Vec<FlutterPoint>, Vec<String>), StabilityError> {
+    let omega_max = problem.system.omega_max();
+    let mut flutter = Vec::new();
+    let mut warnings = Vec::new();
+    for j in 0..names.len() {
+        if inert[j] {
+            continue;
+        }
+        for i in 1..speeds.len() {
+            let (r0, r1) = (roots[i - 1][j], roots[i][j]);
+            if (r0.p.re > 0.0) == (r1.p.re > 0.0)
+                || r0.damping().abs().max(r1.damping().abs()) <= ZETA_NOISE
+            {
+                continue;
+            }
+            let (u0, u1) = (speeds[i - 1], speeds[i]);
+            let root = |u: f64| -> Result<(Complex64, f64), StabilityError> {
+                let t = (u - u0) / (u1 - u0);
+                let r = problem.solve(u, r0.p + (r1.p - r0.p) * t, &names[j])?;
+                // A matched root has Im p >= 0; one below zero has gone real (static).
+                Ok((Complex64::new(r.p.re, r.p.im.max(0.0)), r.k))
+            };
+            let ends = ((u0, r0.p.re), (u1, r1.p.re));
+            match refine_crossing("p-k", &names[j], ends.0, ends.1, omega_max, root)?.1 {
+                Refined::Flutter(point) => flutter.push(point),
+                Refined::Static => {} // divergence, reported by the static analysis
+                Refined::Jump(warning) => warnings.push(warning),
+            }
+        }
+    }
+    Ok((flutter, warnings))
 }
 
 /// Speeds from near wind-off up to (not including) `first`, at which a sweep that starts at
@@ -1215,16 +1380,7 @@ pub(crate) fn inert_mode_names(system: &AeroelasticSystem) -> Vec<String> {
 mod tests {
     use super::*;
 
-    /// The default wind-tunnel section (its model file's numbers).
-    fn section() -> crate::Model {
-        crate::Model::from_json_str(
-            r#"{"name": "s", "section": {"semichord": 0.127, "a": -0.5, "mass": 3.3843,
-            "static_moment": 0.0859, "inertia": 0.0135, "k_h": 2818.8, "k_theta": 37.3},
-            "air": {"density": 1.225}, "aero": {"theodorsen": "exact"}}"#,
-            "s.json",
-        )
-        .unwrap()
-    }
+    use crate::case::fixtures::section;
 
     /// Nastran's form crosses where the complex form does (at p = iω the two equations are
     /// one), and off the boundary it is a different answer: on the default section at 15 m/s
