@@ -70,28 +70,6 @@ pub fn statespace_against_pk(
         .map(|b| PkProblem::new(b).map(|p| (b, p)))
         .transpose()?;
     let mut out = Vec::new();
-    let compare = |problem: &PkProblem,
-                   speed: f64,
-                   mode: &str,
-                   kind: &str,
-                   l: Complex64|
-     -> Result<PkComparison, StabilityError> {
-        let r = problem.solve(speed, Complex64::new(l.re, l.im.abs()), mode)?;
-        let (zs, zp) = (damping_ratio(l), r.damping());
-        let (ws, wp) = (l.im.abs(), r.frequency());
-        let agrees = (zs - zp).abs() <= ZETA_TOL
-            && (ws - wp).abs() <= FREQUENCY_RTOL * ws.max(f64::MIN_POSITIVE);
-        Ok(PkComparison {
-            speed,
-            mode: mode.into(),
-            kind: kind.into(),
-            statespace_damping: zs,
-            statespace_frequency: ws,
-            pk_damping: zp,
-            pk_frequency: wp,
-            agrees,
-        })
-    };
     for f in &sweep.flutter {
         out.push(compare(
             &problem,
@@ -113,39 +91,80 @@ pub fn statespace_against_pk(
                         .total_cmp(&(sweep.speeds[b] - target).abs())
                 })
                 .unwrap_or(0);
-            let u = sweep.speeds[i];
-            // Without g: the oscillatory state-space roots of the same fit, the one nearest each
-            // mode.
-            let roots = if let Some((bare, _)) = &bare {
-                let ss = super::sweep::assemble(bare, realization, u, Hysteretic::Omit)?;
-                eigenvalues_real(ss.a(), || format!("the state space at U = {u}, g = 0"))?
-            } else {
-                Vec::new()
-            };
-            for m in &sweep.modes {
-                let p = m.points[i];
-                if m.inert || p.frequency() <= 0.0 {
-                    continue;
-                }
-                let (l, kind, problem) = if let Some((_, bare_problem)) = &bare {
-                    let at = Complex64::new(p.eigenvalue.re, p.frequency());
-                    let Some(&l) = roots
-                        .iter()
-                        .filter(|l| l.im > 0.0)
-                        .min_by(|a, b| (**a - at).norm().total_cmp(&(**b - at).norm()))
-                    else {
-                        continue;
-                    };
-                    (l, "sweep, g = 0", bare_problem)
-                } else {
-                    (p.eigenvalue, "sweep", &problem)
-                };
-                if damping_ratio(l).abs() >= LIGHT_DAMPING {
-                    continue;
-                }
-                out.push(compare(problem, u, &m.name, kind, l)?);
-            }
+            let bare = bare.as_ref().map(|(b, p)| (*b, p));
+            out.extend(sweep_comparisons(&problem, bare, realization, sweep, i)?);
         }
+    }
+    Ok(out)
+}
+
+/// p-k solved for `mode` at `speed` from the state-space root `l`, compared with it.
+fn compare(
+    problem: &PkProblem,
+    speed: f64,
+    mode: &str,
+    kind: &str,
+    l: Complex64,
+) -> Result<PkComparison, StabilityError> {
+    let r = problem.solve(speed, Complex64::new(l.re, l.im.abs()), mode)?;
+    let (zs, zp) = (damping_ratio(l), r.damping());
+    let (ws, wp) = (l.im.abs(), r.frequency());
+    let agrees = (zs - zp).abs() <= ZETA_TOL
+        && (ws - wp).abs() <= FREQUENCY_RTOL * ws.max(f64::MIN_POSITIVE);
+    Ok(PkComparison {
+        speed,
+        mode: mode.into(),
+        kind: kind.into(),
+        statespace_damping: zs,
+        statespace_frequency: ws,
+        pk_damping: zp,
+        pk_frequency: wp,
+        agrees,
+    })
+}
+
+/// The comparisons of the lightly damped modes at the sweep's speed `i`: with `bare` (the
+/// system without hysteretic damping and its p-k problem) the state-space roots of the same
+/// fit without g, the one nearest each mode; else the sweep's own roots.
+fn sweep_comparisons(
+    problem: &PkProblem,
+    bare: Option<(&AeroelasticSystem, &PkProblem)>,
+    realization: &Realization,
+    sweep: &EigenSweep,
+    i: usize,
+) -> Result<Vec<PkComparison>, StabilityError> {
+    let u = sweep.speeds[i];
+    // Without g: the oscillatory state-space roots of the same fit, the one nearest each
+    // mode.
+    let roots = if let Some((bare, _)) = bare {
+        let ss = super::sweep::assemble(bare, realization, u, Hysteretic::Omit)?;
+        eigenvalues_real(ss.a(), || format!("the state space at U = {u}, g = 0"))?
+    } else {
+        Vec::new()
+    };
+    let mut out = Vec::new();
+    for m in &sweep.modes {
+        let p = m.points[i];
+        if m.inert || p.frequency() <= 0.0 {
+            continue;
+        }
+        let (l, kind, problem) = if let Some((_, bare_problem)) = bare {
+            let at = Complex64::new(p.eigenvalue.re, p.frequency());
+            let Some(&l) = roots
+                .iter()
+                .filter(|l| l.im > 0.0)
+                .min_by(|a, b| (**a - at).norm().total_cmp(&(**b - at).norm()))
+            else {
+                continue;
+            };
+            (l, "sweep, g = 0", bare_problem)
+        } else {
+            (p.eigenvalue, "sweep", problem)
+        };
+        if damping_ratio(l).abs() >= LIGHT_DAMPING {
+            continue;
+        }
+        out.push(compare(problem, u, &m.name, kind, l)?);
     }
     Ok(out)
 }
