@@ -449,72 +449,13 @@ fn failed(step: String, e: FitError) -> Attempt {
 /// The record, choosing the attempt used: the first that agrees, else the one with the
 /// smallest error (among those that produced a fit), the file's when refinement is off.
 fn judge(attempts: Vec<Attempt>, refine: bool, damping_unchecked: Vec<String>) -> Trust {
-    let made = |a: &Attempt| a.failed.is_none();
-    // Each difference in units of its tolerance; a root not followed counts as infinite.
-    let error = |a: &Attempt| {
-        let damping = match (&a.worst_damping, a.damping_unfollowed.is_empty()) {
-            (_, false) => f64::INFINITY,
-            (Some(w), true) => w.2 / DAMPING_ATOL,
-            (None, true) => 0.0,
-        };
-        (a.speed_error / SPEED_RTOL)
-            .max(a.frequency_error / FREQUENCY_RTOL)
-            .max(damping)
-    };
-    // Failing agreement: the flutter points first (the smallest damping error among attempts
-    // whose crossings agree), else the smallest error in all.
-    let crossings_agree =
-        |a: &Attempt| made(a) && a.speed_error <= SPEED_RTOL && a.frequency_error <= FREQUENCY_RTOL;
-    let chosen = if refine {
-        let first_agreeing = attempts.iter().position(|a| made(a) && a.agrees);
-        first_agreeing
-            .or_else(|| {
-                (0..attempts.len())
-                    .filter(|&i| crossings_agree(&attempts[i]))
-                    .min_by(|&i, &j| error(&attempts[i]).total_cmp(&error(&attempts[j])))
-            })
-            .or_else(|| {
-                (0..attempts.len())
-                    .filter(|&i| made(&attempts[i]))
-                    .min_by(|&i, &j| error(&attempts[i]).total_cmp(&error(&attempts[j])))
-            })
-            .unwrap_or(0)
-    } else {
-        0
-    };
+    let chosen = if refine { choose(&attempts) } else { 0 };
     let a = &attempts[chosen];
     let mut warnings = Vec::new();
     let status = if a.agrees {
         AGREES.to_string()
     } else {
-        warnings.push(format!(
-            "the state space does NOT reproduce p-k: flutter speed {:.3} % and frequency {:.3} % \
-             off (tolerances {:.1} %, {:.1} %){}{}{}; its flutter speeds and responses are not to \
-             be trusted to better than that (use --method pk for flutter, or set rfa.lags / \
-             rfa.k_max / rfa.exact_at)",
-            100.0 * a.speed_error,
-            100.0 * a.frequency_error,
-            100.0 * SPEED_RTOL,
-            100.0 * FREQUENCY_RTOL,
-            a.worst_damping
-                .as_ref()
-                .map(|(m, u, d)| format!(
-                    ", damping of `{m}` at U = {u:.4} off by {d:.4} (tolerance {DAMPING_ATOL})"
-                ))
-                .unwrap_or_default(),
-            match a.damping_unfollowed.as_slice() {
-                [] => String::new(),
-                [one, rest @ ..] => format!(
-                    ", {} lightly damped p-k root(s) with no state-space root near (first: {one})",
-                    rest.len() + 1
-                ),
-            },
-            if refine {
-                format!(" after {} refinement(s)", attempts.len() - 1)
-            } else {
-                " (rfa.refine = false)".to_string()
-            }
-        ));
+        warnings.push(disagreement(a, attempts.len(), refine));
         "disagrees".to_string()
     };
     if let [one, rest @ ..] = damping_unchecked.as_slice() {
@@ -534,6 +475,71 @@ fn judge(attempts: Vec<Attempt>, refine: bool, damping_unchecked: Vec<String>) -
     }
 }
 
+/// The attempt [`judge`] uses when refining: the first that agrees, else (the flutter points
+/// first) the smallest damping error among attempts whose crossings agree, else the smallest
+/// error in all, among those that produced a fit.
+fn choose(attempts: &[Attempt]) -> usize {
+    let made = |a: &Attempt| a.failed.is_none();
+    // Each difference in units of its tolerance; a root not followed counts as infinite.
+    let error = |a: &Attempt| {
+        let damping = match (&a.worst_damping, a.damping_unfollowed.is_empty()) {
+            (_, false) => f64::INFINITY,
+            (Some(w), true) => w.2 / DAMPING_ATOL,
+            (None, true) => 0.0,
+        };
+        (a.speed_error / SPEED_RTOL)
+            .max(a.frequency_error / FREQUENCY_RTOL)
+            .max(damping)
+    };
+    let crossings_agree =
+        |a: &Attempt| made(a) && a.speed_error <= SPEED_RTOL && a.frequency_error <= FREQUENCY_RTOL;
+    let first_agreeing = attempts.iter().position(|a| made(a) && a.agrees);
+    first_agreeing
+        .or_else(|| {
+            (0..attempts.len())
+                .filter(|&i| crossings_agree(&attempts[i]))
+                .min_by(|&i, &j| error(&attempts[i]).total_cmp(&error(&attempts[j])))
+        })
+        .or_else(|| {
+            (0..attempts.len())
+                .filter(|&i| made(&attempts[i]))
+                .min_by(|&i, &j| error(&attempts[i]).total_cmp(&error(&attempts[j])))
+        })
+        .unwrap_or(0)
+}
+
+/// The warning of a chosen attempt `a` that does not reproduce p-k, after `tried` attempts.
+fn disagreement(a: &Attempt, tried: usize, refine: bool) -> String {
+    format!(
+        "the state space does NOT reproduce p-k: flutter speed {:.3} % and frequency {:.3} % \
+         off (tolerances {:.1} %, {:.1} %){}{}{}; its flutter speeds and responses are not to \
+         be trusted to better than that (use --method pk for flutter, or set rfa.lags / \
+         rfa.k_max / rfa.exact_at)",
+        100.0 * a.speed_error,
+        100.0 * a.frequency_error,
+        100.0 * SPEED_RTOL,
+        100.0 * FREQUENCY_RTOL,
+        a.worst_damping
+            .as_ref()
+            .map(|(m, u, d)| format!(
+                ", damping of `{m}` at U = {u:.4} off by {d:.4} (tolerance {DAMPING_ATOL})"
+            ))
+            .unwrap_or_default(),
+        match a.damping_unfollowed.as_slice() {
+            [] => String::new(),
+            [one, rest @ ..] => format!(
+                ", {} lightly damped p-k root(s) with no state-space root near (first: {one})",
+                rest.len() + 1
+            ),
+        },
+        if refine {
+            format!(" after {} refinement(s)", tried - 1)
+        } else {
+            " (rfa.refine = false)".to_string()
+        }
+    )
+}
+
 /// One refinement: a change to a spec.
 type Step = Box<dyn Fn(&mut RfaSpec) -> Result<(), FitError>>;
 
@@ -544,6 +550,22 @@ fn refinements(
     pk: &PkSweep,
 ) -> Vec<(String, Result<RfaSpec, FitError>)> {
     let k_table = base.k_max(system);
+    let ks = flutter_ks(base, pk, k_table);
+    let mut steps = fit_steps(base, system, &ks, k_table);
+    steps.extend(octave_step(base, system, &ks, k_table));
+    let mut spec = base.clone();
+    steps
+        .into_iter()
+        .map(|(label, apply)| {
+            let r = apply(&mut spec).map(|()| spec.clone());
+            (label, r)
+        })
+        .collect()
+}
+
+/// p-k's flutter reduced frequencies within the table (`k_table`), ascending and distinct, at
+/// most as many as the fit can be exact at.
+fn flutter_ks(base: &RfaSpec, pk: &PkSweep, k_table: f64) -> Vec<f64> {
     let mut ks: Vec<f64> = pk
         .flutter
         .iter()
@@ -554,11 +576,22 @@ fn refinements(
     ks.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs());
     // Each exact point takes two of the lags + 3 coefficients of an element; keep one free.
     ks.truncate(base.lags().div_ceil(2));
+    ks
+}
+
+/// The steps before the last, each from the one before: exact at the flutter `ks`, the k range
+/// from them, samples between knots, more lags.
+fn fit_steps(
+    base: &RfaSpec,
+    system: &AeroelasticSystem,
+    ks: &[f64],
+    k_table: f64,
+) -> Vec<(String, Step)> {
     let k_top = ks.last().copied();
     let mut steps: Vec<(String, Step)> = Vec::new();
     if !ks.is_empty() && base.method() == spec::RfaMethod::Roger {
         let label = format!("exact at the p-k flutter k = {ks:?}");
-        let ks = ks.clone();
+        let ks = ks.to_vec();
         steps.push((label, Box::new(move |s| s.set_exact_at(ks.clone()))));
     }
     if let Some(k) = k_top.map(|k| K_RANGE_FACTOR * k).filter(|&k| k < k_table) {
@@ -587,48 +620,51 @@ fn refinements(
         };
         steps.push((format!("{n} {what}"), Box::new(move |s| s.set_lags(n))));
     }
+    steps
+}
+
+/// The last step: Roger's lags an octave apart over the whole table, from the file's settings
+/// (exact at the flutter `ks`); `None` for minimum state or where [`octave_lags`] gives none.
+fn octave_step(
+    base: &RfaSpec,
+    system: &AeroelasticSystem,
+    ks: &[f64],
+    k_table: f64,
+) -> Option<(String, Step)> {
     // Over the whole table, whatever k_max the file set: a k range that stops below the
     // reduced frequencies the modes reach leaves their damping unfitted.
     let k_whole = system.aero().k_max().unwrap_or(k_table).max(k_table);
     // Roger's only: minimum state's roots spread so (11 on `dlm_free_wing`) fit to 21 %.
-    if base.method() == spec::RfaMethod::Roger {
-        if let Some(g) = octave_lags(base, system, k_whole) {
-            let label = format!(
-                "{} lags an octave apart ({:.4} .. {:.4}) over k up to {k_whole}{}, from the \
-                 file's settings",
-                g.len(),
-                g[0],
-                g[g.len() - 1],
-                if ks.is_empty() {
-                    ""
-                } else {
-                    ", exact at the flutter k"
-                }
-            );
-            let (from, ks) = (base.clone(), ks.clone());
-            steps.push((
-                label,
-                Box::new(move |s| {
-                    *s = from.clone();
-                    if k_whole > k_table {
-                        s.set_k_max(k_whole)?;
-                    }
-                    if !ks.is_empty() {
-                        s.set_exact_at(ks.clone())?;
-                    }
-                    s.set_gammas(g.clone())
-                }),
-            ));
-        }
+    if base.method() != spec::RfaMethod::Roger {
+        return None;
     }
-    let mut spec = base.clone();
-    steps
-        .into_iter()
-        .map(|(label, apply)| {
-            let r = apply(&mut spec).map(|()| spec.clone());
-            (label, r)
-        })
-        .collect()
+    let g = octave_lags(base, system, k_whole)?;
+    let label = format!(
+        "{} lags an octave apart ({:.4} .. {:.4}) over k up to {k_whole}{}, from the \
+         file's settings",
+        g.len(),
+        g[0],
+        g[g.len() - 1],
+        if ks.is_empty() {
+            ""
+        } else {
+            ", exact at the flutter k"
+        }
+    );
+    let (from, ks) = (base.clone(), ks.to_vec());
+    Some((
+        label,
+        Box::new(move |s| {
+            *s = from.clone();
+            if k_whole > k_table {
+                s.set_k_max(k_whole)?;
+            }
+            if !ks.is_empty() {
+                s.set_exact_at(ks.clone())?;
+            }
+            s.set_gammas(g.clone())
+        }),
+    ))
 }
 
 /// Lags an octave apart from the auto rule's lowest until one reaches [`OCTAVE_TOP`] × the
@@ -643,6 +679,75 @@ fn octave_lags(base: &RfaSpec, system: &AeroelasticSystem, k_top: f64) -> Option
     }
     let n = ((top / lo).log2().ceil() as usize + 1).min(OCTAVE_LAGS_MAX);
     (n > 8).then(|| (0..n).map(|i| lo * 2f64.powi(i as i32)).collect())
+}
+
+/// A root of the damping check: its row in the checked speeds, the speed, the mode and its
+/// start (p-k's root interpolated in U).
+type DampingTask<'p> = (usize, f64, &'p str, Complex64);
+
+/// The roots the damping check compares at `checked` ([`Reference::new`]): every checked speed,
+/// or every `stride`-th where that would be more than [`DAMPING_CHECKS`] roots, from the last,
+/// each lightly damped oscillatory mode with its start.
+fn damping_tasks<'p>(pk: &'p PkSweep, checked: &[f64]) -> Vec<DampingTask<'p>> {
+    let n = checked.len();
+    let stride = (n * pk.mode_names.len()).div_ceil(DAMPING_CHECKS).max(1);
+    let last = pk.speeds.len().saturating_sub(1);
+    let mut tasks: Vec<DampingTask> = Vec::new();
+    for i in (0..n).rev().step_by(stride) {
+        let u = checked[i];
+        // The sweep's interval [j, j1] around u (u is within the sweep: the same ends).
+        let j = pk
+            .speeds
+            .partition_point(|&s| s <= u)
+            .saturating_sub(1)
+            .min(last);
+        let j1 = (j + 1).min(last);
+        let t = if j1 > j {
+            (u - pk.speeds[j]) / (pk.speeds[j1] - pk.speeds[j])
+        } else {
+            0.0
+        };
+        for (m, mode) in pk.mode_names.iter().enumerate() {
+            let (p0, p1) = (pk.roots[j][m].p, pk.roots[j1][m].p);
+            let guess = p0 + (p1 - p0) * t;
+            // p-k's ζ is within a fifth of the first-order one: a margin of 1.5.
+            if guess.im <= 0.0 || damping_ratio(guess).abs() >= 1.5 * LIGHT_DAMPING {
+                continue;
+            }
+            tasks.push((i, u, mode, guess));
+        }
+    }
+    tasks
+}
+
+/// The first-order p-k root of each task with its shape, `None` for one that is not lightly
+/// damped, or why it could not be found (named).
+fn first_order_points(
+    system: &AeroelasticSystem,
+    tasks: &[DampingTask],
+) -> Result<Vec<Option<Result<DampingPoint, String>>>, StabilityError> {
+    let b = system.semichord();
+    let first = PkProblem::with_form(system, PkForm::FirstOrder)?;
+    let mut out = Vec::with_capacity(tasks.len());
+    for &(i, u, mode, guess) in tasks {
+        out.push(match first.solve(u, guess, mode) {
+            Ok(r) if r.damping().abs() < LIGHT_DAMPING && r.p.im > 0.0 => {
+                match first.try_shape(u, r.p.im * b / u, r.p) {
+                    Some(shape) => Some(Ok(DampingPoint {
+                        row: i,
+                        mode: mode.to_string(),
+                        speed: u,
+                        p: r.p,
+                        shape,
+                    })),
+                    None => Some(Err(format!("`{mode}` at U = {u:.4}: no mode shape"))),
+                }
+            }
+            Ok(_) => None,
+            Err(e) => Some(Err(format!("`{mode}` at U = {u:.4}: {e}"))),
+        });
+    }
+    Ok(out)
 }
 
 /// p-k's answers on the g-free system, against which fits are measured.
@@ -676,63 +781,10 @@ impl<'s> Reference<'s> {
         pk: &'s PkSweep,
         checked: &[f64],
     ) -> Result<Self, StabilityError> {
-        let b = system.semichord();
-        let n = checked.len();
-        // Every checked speed, or every `stride`-th where that would be more than
-        // DAMPING_CHECKS roots.
-        let stride = (n * pk.mode_names.len()).div_ceil(DAMPING_CHECKS).max(1);
-        let last = pk.speeds.len().saturating_sub(1);
-        // The roots to compare, each with its start: p-k's root interpolated in U.
-        let mut tasks: Vec<(usize, f64, &str, Complex64)> = Vec::new();
-        for i in (0..n).rev().step_by(stride) {
-            let u = checked[i];
-            // The sweep's interval [j, j1] around u (u is within the sweep: the same ends).
-            let j = pk
-                .speeds
-                .partition_point(|&s| s <= u)
-                .saturating_sub(1)
-                .min(last);
-            let j1 = (j + 1).min(last);
-            let t = if j1 > j {
-                (u - pk.speeds[j]) / (pk.speeds[j1] - pk.speeds[j])
-            } else {
-                0.0
-            };
-            for (m, mode) in pk.mode_names.iter().enumerate() {
-                let (p0, p1) = (pk.roots[j][m].p, pk.roots[j1][m].p);
-                let guess = p0 + (p1 - p0) * t;
-                // p-k's ζ is within a fifth of the first-order one: a margin of 1.5.
-                if guess.im <= 0.0 || damping_ratio(guess).abs() >= 1.5 * LIGHT_DAMPING {
-                    continue;
-                }
-                tasks.push((i, u, mode, guess));
-            }
-        }
+        let tasks = damping_tasks(pk, checked);
         // Each root alone (a problem per thread: the first-order σ̄ is per solve), so the two
         // halves on two threads give what one thread would, in the same order.
-        let solve = |tasks: &[(usize, f64, &str, Complex64)]| {
-            let first = PkProblem::with_form(system, PkForm::FirstOrder)?;
-            let mut out = Vec::with_capacity(tasks.len());
-            for &(i, u, mode, guess) in tasks {
-                out.push(match first.solve(u, guess, mode) {
-                    Ok(r) if r.damping().abs() < LIGHT_DAMPING && r.p.im > 0.0 => {
-                        match first.try_shape(u, r.p.im * b / u, r.p) {
-                            Some(shape) => Some(Ok(DampingPoint {
-                                row: i,
-                                mode: mode.to_string(),
-                                speed: u,
-                                p: r.p,
-                                shape,
-                            })),
-                            None => Some(Err(format!("`{mode}` at U = {u:.4}: no mode shape"))),
-                        }
-                    }
-                    Ok(_) => None,
-                    Err(e) => Some(Err(format!("`{mode}` at U = {u:.4}: {e}"))),
-                });
-            }
-            Ok::<_, StabilityError>(out)
-        };
+        let solve = |tasks: &[DampingTask]| first_order_points(system, tasks);
         let (lower, upper) = tasks.split_at(tasks.len().div_ceil(2));
         let (a, c) = std::thread::scope(|scope| {
             let h = scope.spawn(|| solve(upper));
@@ -870,3 +922,6 @@ impl<'s> Reference<'s> {
         (worst, unfollowed)
     }
 }
+
+#[cfg(test)]
+pub(crate) mod fixtures;

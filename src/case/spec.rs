@@ -679,6 +679,7 @@ mod tests {
     //! wind-tunnel section for the analytic (Theodorsen) branch.
 
     use super::*;
+    use crate::case::fixtures::section;
 
     /// The rules are exact arithmetic on the wind-off frequencies, which come from an
     /// eigensolution of `K` against `M`: a 2 × 2 solve whose round-off is a few machine
@@ -726,17 +727,6 @@ mod tests {
             [-1.0, -1.5, -2.0, -3.0],
             [-1.0, -2.0, -3.0, -4.0],
         )
-    }
-
-    /// The wind-tunnel section (the default model's numbers), Theodorsen's exact C(k).
-    fn section() -> crate::Model {
-        crate::Model::from_json_str(
-            r#"{"name": "s", "section": {"semichord": 0.127, "a": -0.5, "mass": 3.3843,
-            "static_moment": 0.0859, "inertia": 0.0135, "k_h": 2818.8, "k_theta": 37.3},
-            "air": {"density": 1.225}, "aero": {"theodorsen": "exact"}}"#,
-            "s.json",
-        )
-        .unwrap()
     }
 
     fn with_speed(u_top: f64) -> RfaSpec {

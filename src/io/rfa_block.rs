@@ -223,16 +223,7 @@ mod tests {
 
     use super::*;
 
-    /// The wind-tunnel section (2 coordinates), whose apparent mass `apparent_mass_a2` fixes.
-    fn section() -> crate::Model {
-        crate::Model::from_json_str(
-            r#"{"name": "s", "section": {"semichord": 0.127, "a": -0.5, "mass": 3.3843,
-            "static_moment": 0.0859, "inertia": 0.0135, "k_h": 2818.8, "k_theta": 37.3},
-            "air": {"density": 1.225}, "aero": {"theodorsen": "exact"}}"#,
-            "s.json",
-        )
-        .unwrap()
-    }
+    use crate::case::fixtures::section;
 
     fn raw(json: &str) -> RawRfa {
         serde_json::from_str(json).unwrap()
