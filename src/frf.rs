@@ -428,7 +428,6 @@ pub fn fft_points(
 /// The impulse response to a unit impulse on input `input` (an index into the system's inputs)
 /// by inverse FFT of the exact FRF; loads from `½ρU²Q(k)q(ω)`. `growth_rate` (σ < 0, 1/s) sets
 /// the record length.
-#[allow(non_snake_case)]
 pub fn impulse_response_fft(
     system: &AeroelasticSystem,
     speed: f64,
@@ -440,6 +439,32 @@ pub fn impulse_response_fft(
     let n = fft_points(system, speed, input, duration_s, dt_s, growth_rate)?;
     let t_total = n as f64 * dt_s;
     let dw = 2.0 * std::f64::consts::PI / t_total;
+    let mut spectra = half_spectra(system, speed, input, n, dw)?;
+    let a = -growth_rate;
+    let (terms, impulses) = remove_asymptotes(&mut spectra, dw, a);
+    let samples = ((duration_s / dt_s).round() as usize + 1).min(n);
+    let columns = inverse_columns(&mut spectra, &terms, n, dt_s, a, samples)?;
+    let outputs = (0..samples)
+        .map(|i| columns.iter().map(|c| c[i]).collect())
+        .collect();
+    Ok(FftImpulse {
+        dt_s,
+        points: n,
+        outputs,
+        impulses,
+    })
+}
+
+/// The half spectra (bins 0 … n/2, spaced `dw`) of every signal of
+/// [`impulse_response_fft`]: `[y, iω y, loads]`, each output's row.
+#[allow(non_snake_case)]
+fn half_spectra(
+    system: &AeroelasticSystem,
+    speed: f64,
+    input: usize,
+    n: usize,
+    dw: f64,
+) -> Result<Vec<Vec<Complex64>>, SimError> {
     let b = system.semichord();
     let io = system.io();
     let out = to_complex(io.output_map());
@@ -502,27 +527,35 @@ pub fn impulse_response_fft(
     });
     a?;
     c?;
-    let samples = ((duration_s / dt_s).round() as usize + 1).min(n);
-    let inverse = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
-    let mut real = inverse.make_output_vec();
-    let mut columns = Vec::with_capacity(signals);
-    // The impulse makes the displacements kink and the rates jump at t = 0, and the loads carry
-    // an impulse there (the apparent-mass reaction): Y(ω) → c + J/(iω) + S/(iω)² + O(ω⁻³).
-    // Left in the spectrum, cut at the Nyquist frequency, the jump rings over the first samples
-    // (9 % of J at Δt, decaying as 1/n) and t = 0 shows J/2 + c/Δt. All three are taken out of
-    // the spectrum, fitted to its real and imaginary parts at two high bins (to
-    // O((ω_mode/ω)²)): the jump as J e^{−at} and the kink as S' t e^{−at} (a = the decay rate,
-    // transforms J/(a + iω) and S'/(a + iω)², S' = S + aJ), added back exactly in time. t = 0
-    // is then the limit t → 0+ that a time integration records, and c is reported apart.
+    Ok(spectra)
+}
+
+/// Takes the asymptotes of each half spectrum out of it (bins spaced `dw`, decay rate `a` =
+/// −σ), returning each signal's `(jump, kink)` and its impulse `c`.
+///
+/// The impulse makes the displacements kink and the rates jump at t = 0, and the loads carry
+/// an impulse there (the apparent-mass reaction): Y(ω) → c + J/(iω) + S/(iω)² + O(ω⁻³).
+/// Left in the spectrum, cut at the Nyquist frequency, the jump rings over the first samples
+/// (9 % of J at Δt, decaying as 1/n) and t = 0 shows J/2 + c/Δt. All three are taken out of
+/// the spectrum, fitted to its real and imaginary parts at two high bins (to
+/// O((ω_mode/ω)²)): the jump as J e^{−at} and the kink as S' t e^{−at} (a = the decay rate,
+/// transforms J/(a + iω) and S'/(a + iω)², S' = S + aJ), added back exactly in time
+/// ([`inverse_columns`]). t = 0 is then the limit t → 0+ that a time integration records, and c
+/// is reported apart.
+fn remove_asymptotes(
+    spectra: &mut [Vec<Complex64>],
+    dw: f64,
+    a: f64,
+) -> (Vec<(f64, f64)>, Vec<f64>) {
+    let half = spectra.first().map_or(0, Vec::len);
+    let signals = spectra.len();
     let top = half.saturating_sub(2).max(2);
     let (k1, k2) = (top, top / 2);
     let (w1, w2) = (k1 as f64 * dw, k2 as f64 * dw);
-    let a = -growth_rate;
-    let wrap = 1.0 / (1.0 - (-a * t_total).exp());
     let mut terms = Vec::with_capacity(signals);
     let mut impulses = Vec::with_capacity(signals);
     let inv = |w: f64| 1.0 / (w * w);
-    for s in &mut spectra {
+    for s in spectra.iter_mut() {
         let (y1, y2) = (s[k1], s[k2]);
         // Re Y = c − S/ω², ω Im Y = −J + K/ω².
         let kink = (y1.re - y2.re) / (inv(w2) - inv(w1));
@@ -538,7 +571,27 @@ pub fn impulse_response_fft(
         terms.push((jump, kink));
         impulses.push(c);
     }
-    for (s, (jump, kink)) in spectra.iter_mut().zip(&terms) {
+    (terms, impulses)
+}
+
+/// The first `samples` of each signal in time: the inverse real FFT (length `n`, step `dt_s`)
+/// of its half spectrum without the asymptotes, with the jump and kink `terms` (decay rate
+/// `a`) added back ([`remove_asymptotes`]).
+fn inverse_columns(
+    spectra: &mut [Vec<Complex64>],
+    terms: &[(f64, f64)],
+    n: usize,
+    dt_s: f64,
+    a: f64,
+    samples: usize,
+) -> Result<Vec<Vec<f64>>, SimError> {
+    let half = n / 2 + 1;
+    let t_total = n as f64 * dt_s;
+    let wrap = 1.0 / (1.0 - (-a * t_total).exp());
+    let inverse = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
+    let mut real = inverse.make_output_vec();
+    let mut columns = Vec::with_capacity(spectra.len());
+    for (s, (jump, kink)) in spectra.iter_mut().zip(terms) {
         // The 0 and Nyquist bins of a real signal are real.
         s[0].im = 0.0;
         s[half - 1].im = 0.0;
@@ -560,15 +613,7 @@ pub fn impulse_response_fft(
                 .collect::<Vec<f64>>(),
         );
     }
-    let outputs = (0..samples)
-        .map(|i| columns.iter().map(|c| c[i]).collect())
-        .collect();
-    Ok(FftImpulse {
-        dt_s,
-        points: n,
-        outputs,
-        impulses,
-    })
+    Ok(columns)
 }
 
 /// A peak of an FRF magnitude at a structural mode.

@@ -86,49 +86,17 @@ fn run(args: Args) -> anyhow::Result<()> {
     let speed = args.speed;
     let io = system.io();
     let (kind, input) = impulse_input(&model, args.input.as_deref())?;
-    let fitted = model.case()?.fit(false).context("the linear model")?;
+    let at = LinearAt::new(&model, &args, input)?;
+    let tables = Tables::new(&args, system, &at, input)?;
+    let LinearAt {
+        fitted,
+        modes,
+        ss,
+        sigma,
+        duration,
+        dt,
+    } = at;
     let fit = &fitted.fit;
-    let modes =
-        job::modes_at(system, &fit.realization, speed).context("eigenvalues at the speed")?;
-    // The one time-domain model ([`fluttersim::case`]), as in `simulate` and `export`.
-    let ss = fitted.state_space(system, speed)?;
-    let sigma = eigenvalues_real(ss.a(), || format!("the state-space model at U = {speed}"))?
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::NEG_INFINITY, f64::max);
-    // The FFT's settings are checked before the FRF tables are computed.
-    let (dd, dt) = job::default_timing(&modes);
-    let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
-    fft_points(system, speed, input, duration, dt, sigma)
-        .context("impulse response by inverse FFT")?;
-    let omega_max = args.omega_max.unwrap_or_else(|| {
-        2.5 * modes
-            .iter()
-            .map(|m| m.frequency)
-            .fold(0.0, f64::max)
-            .max(1e-9)
-    });
-    let omegas: Vec<f64> = (0..args.points)
-        .map(|i| omega_max * i as f64 / (args.points - 1) as f64)
-        .collect();
-    // Only the entries of the pairs shown are computed (a 50-mode wing has 50 × 52 entries, of
-    // which 54 are shown): `pairs` indexes the compact tables, `units` were taken before.
-    let pairs = frf_pairs(io, input);
-    let units: Vec<String> = pairs
-        .iter()
-        .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
-        .collect();
-    let plot_units: Vec<bool> = pairs
-        .iter()
-        .map(|(_, r, _)| !io.outputs()[*r].unit.is_empty())
-        .collect();
-    let (rows, cols, pairs) = compact(pairs);
-    let exact = exact_frf_table(system, speed, &omegas, &rows, &cols)?;
-    let rfa_model = RfaFrf::selected(&ss, rows, cols);
-    let rfa: Vec<_> = omegas
-        .iter()
-        .map(|&w| rfa_model.at(w))
-        .collect::<Result<_, _>>()?;
 
     let fft = impulse_response_fft(system, speed, input, duration, dt, sigma)
         .context("impulse response by inverse FFT")?;
@@ -144,16 +112,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // The log, the CSV and the plot are staged and renamed together at the end: one that
     // fails leaves none of the others behind.
     let mut outputs = fluttersim::cli::Outputs::new();
-    let mut settings = BTreeMap::new();
-    settings.insert("speed".to_string(), speed.to_string());
-    settings.insert(
-        "method".to_string(),
-        "inverse FFT of the exact FRF".to_string(),
-    );
-    settings.insert("input".to_string(), kind.name());
-    settings.insert("dt_s".to_string(), dt.to_string());
-    settings.insert("duration_s".to_string(), duration.to_string());
-    settings.insert("fft_points".to_string(), fft.points.to_string());
+    let settings = fft_settings(speed, &kind, dt, duration, fft.points);
     let summary = write_fft_log(
         &outputs.stage(&out)?,
         &common_metadata(&model.info(), settings),
@@ -162,7 +121,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         system,
     )?;
 
-    let (peaks, other_maxima) = peaks(&omegas, &pairs, &exact, &modes)?;
+    let (peaks, other_maxima) = peaks(&tables.omegas, &tables.pairs, &tables.exact, &modes)?;
     // The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples.
     let impulses: serde_json::Map<String, serde_json::Value> = ss
         .outputs()
@@ -171,40 +130,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         .filter(|(o, _)| io.loads().iter().any(|l| l.name == o.name))
         .map(|(o, c)| (o.name.clone(), json!(c)))
         .collect();
-    if let Some(path) = &args.csv {
-        let s = csv_table(&omegas, &pairs, &exact, &rfa)?;
-        let tmp = outputs.stage(path)?;
-        write_atomically(&tmp, s.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    if let Some(path) = &args.plot {
-        let title = format!(
-            "{} at U = {speed}: FRF, exact and {}-lag RFA",
-            model.name(),
-            fit.realization.n_lags()
-        );
-        let tmp = outputs.stage(path)?;
-        // The physical outputs (with a unit) first, the modal coordinates after them.
-        let mut order: Vec<usize> = (0..pairs.len()).collect();
-        order.sort_by_key(|&i| !plot_units[i]);
-        let shown: Vec<_> = order.iter().map(|&i| pairs[i].clone()).collect();
-        let shown_units: Vec<String> = order.iter().map(|&i| units[i].clone()).collect();
-        plot::frf_plot(
-            &tmp,
-            &title,
-            &omegas,
-            &shown,
-            &shown_units,
-            &exact,
-            &rfa,
-            if args.unwrap_phase {
-                plot::PhaseDisplay::Unwrapped
-            } else {
-                plot::PhaseDisplay::Wrapped
-            },
-        )
-        .with_context(|| format!("drawing {}", path.display()))?;
-    }
+    stage_tables(&args, &mut outputs, &model, &fitted, &tables)?;
     let layout = fluttersim::cli::stage_layout(
         &mut outputs,
         &out,
@@ -235,6 +161,177 @@ fn run(args: Args) -> anyhow::Result<()> {
         text_report(&model, &fitted, &results)?
     };
     fluttersim::cli::emit(&text)?;
+    Ok(())
+}
+
+/// The linear model at the speed: the verified fit, the modes there, the state space, its
+/// largest real part and the FFT's duration and step (checked before anything else is
+/// computed).
+struct LinearAt {
+    fitted: LinearModel,
+    modes: Vec<job::CriticalMode>,
+    ss: StateSpace,
+    sigma: f64,
+    duration: f64,
+    dt: f64,
+}
+
+impl LinearAt {
+    fn new(model: &Model, args: &Args, input: usize) -> anyhow::Result<Self> {
+        let system = model.system();
+        let speed = args.speed;
+        let fitted = model.case()?.fit(false).context("the linear model")?;
+        let modes = job::modes_at(system, &fitted.fit.realization, speed)
+            .context("eigenvalues at the speed")?;
+        // The one time-domain model ([`fluttersim::case`]), as in `simulate` and `export`.
+        let ss = fitted.state_space(system, speed)?;
+        let sigma = eigenvalues_real(ss.a(), || format!("the state-space model at U = {speed}"))?
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        // The FFT's settings are checked before the FRF tables are computed.
+        let (dd, dt) = job::default_timing(&modes);
+        let (duration, dt) = (args.duration.unwrap_or(dd), args.dt.unwrap_or(dt));
+        fft_points(system, speed, input, duration, dt, sigma)
+            .context("impulse response by inverse FFT")?;
+        Ok(Self {
+            fitted,
+            modes,
+            ss,
+            sigma,
+            duration,
+            dt,
+        })
+    }
+}
+
+/// The FRF tables: the frequencies, the pairs shown (indexing the compact tables) with their
+/// units, and the exact and RFA FRFs of those pairs at each frequency.
+struct Tables {
+    omegas: Vec<f64>,
+    pairs: Pairs,
+    units: Vec<String>,
+    /// Whether each pair's output is physical (has a unit).
+    plot_units: Vec<bool>,
+    exact: Vec<nalgebra::DMatrix<num_complex::Complex64>>,
+    rfa: Vec<nalgebra::DMatrix<num_complex::Complex64>>,
+}
+
+impl Tables {
+    fn new(
+        args: &Args,
+        system: &fluttersim::system::AeroelasticSystem,
+        at: &LinearAt,
+        input: usize,
+    ) -> anyhow::Result<Self> {
+        let (speed, io) = (args.speed, system.io());
+        let omega_max = args.omega_max.unwrap_or_else(|| {
+            2.5 * at
+                .modes
+                .iter()
+                .map(|m| m.frequency)
+                .fold(0.0, f64::max)
+                .max(1e-9)
+        });
+        let omegas: Vec<f64> = (0..args.points)
+            .map(|i| omega_max * i as f64 / (args.points - 1) as f64)
+            .collect();
+        // Only the entries of the pairs shown are computed (a 50-mode wing has 50 × 52 entries,
+        // of which 54 are shown): `pairs` indexes the compact tables, `units` were taken before.
+        let pairs = frf_pairs(io, input);
+        let units: Vec<String> = pairs
+            .iter()
+            .map(|(_, r, c)| frf_unit(&io.outputs()[*r].unit, &io.inputs()[*c].unit))
+            .collect();
+        let plot_units: Vec<bool> = pairs
+            .iter()
+            .map(|(_, r, _)| !io.outputs()[*r].unit.is_empty())
+            .collect();
+        let (rows, cols, pairs) = compact(pairs);
+        let exact = exact_frf_table(system, speed, &omegas, &rows, &cols)?;
+        let rfa_model = RfaFrf::selected(&at.ss, rows, cols);
+        let rfa: Vec<_> = omegas
+            .iter()
+            .map(|&w| rfa_model.at(w))
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            omegas,
+            pairs,
+            units,
+            plot_units,
+            exact,
+            rfa,
+        })
+    }
+}
+
+/// The log's settings metadata.
+fn fft_settings(
+    speed: f64,
+    kind: &InputKind,
+    dt: f64,
+    duration: f64,
+    points: usize,
+) -> BTreeMap<String, String> {
+    let mut settings = BTreeMap::new();
+    settings.insert("speed".to_string(), speed.to_string());
+    settings.insert(
+        "method".to_string(),
+        "inverse FFT of the exact FRF".to_string(),
+    );
+    settings.insert("input".to_string(), kind.name());
+    settings.insert("dt_s".to_string(), dt.to_string());
+    settings.insert("duration_s".to_string(), duration.to_string());
+    settings.insert("fft_points".to_string(), points.to_string());
+    settings
+}
+
+/// `--csv` and `--plot`, staged in `outputs`.
+fn stage_tables(
+    args: &Args,
+    outputs: &mut fluttersim::cli::Outputs,
+    model: &Model,
+    fitted: &LinearModel,
+    t: &Tables,
+) -> anyhow::Result<()> {
+    let speed = args.speed;
+    let fit = &fitted.fit;
+    let (omegas, pairs, units, plot_units) = (&t.omegas, &t.pairs, &t.units, &t.plot_units);
+    let (exact, rfa) = (&t.exact, &t.rfa);
+    if let Some(path) = &args.csv {
+        let s = csv_table(omegas, pairs, exact, rfa)?;
+        let tmp = outputs.stage(path)?;
+        write_atomically(&tmp, s.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        let title = format!(
+            "{} at U = {speed}: FRF, exact and {}-lag RFA",
+            model.name(),
+            fit.realization.n_lags()
+        );
+        let tmp = outputs.stage(path)?;
+        // The physical outputs (with a unit) first, the modal coordinates after them.
+        let mut order: Vec<usize> = (0..pairs.len()).collect();
+        order.sort_by_key(|&i| !plot_units[i]);
+        let shown: Vec<_> = order.iter().map(|&i| pairs[i].clone()).collect();
+        let shown_units: Vec<String> = order.iter().map(|&i| units[i].clone()).collect();
+        plot::frf_plot(
+            &tmp,
+            &title,
+            omegas,
+            &shown,
+            &shown_units,
+            exact,
+            rfa,
+            if args.unwrap_phase {
+                plot::PhaseDisplay::Unwrapped
+            } else {
+                plot::PhaseDisplay::Wrapped
+            },
+        )
+        .with_context(|| format!("drawing {}", path.display()))?;
+    }
     Ok(())
 }
 
