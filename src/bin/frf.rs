@@ -122,14 +122,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     )?;
 
     let (peaks, other_maxima) = peaks(&tables.omegas, &tables.pairs, &tables.exact, &modes)?;
-    // The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples.
-    let impulses: serde_json::Map<String, serde_json::Value> = ss
-        .outputs()
-        .iter()
-        .zip(&fft.impulses)
-        .filter(|(o, _)| io.loads().iter().any(|l| l.name == o.name))
-        .map(|(o, c)| (o.name.clone(), json!(c)))
-        .collect();
+    let impulses = load_impulses(&ss, &fft, io);
     stage_tables(&args, &mut outputs, &model, &fitted, &tables)?;
     let layout = fluttersim::cli::stage_layout(
         &mut outputs,
@@ -162,6 +155,17 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     fluttersim::cli::emit(&text)?;
     Ok(())
+}
+
+/// The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples, by
+/// name.
+fn load_impulses(ss: &StateSpace, fft: &FftImpulse, io: &fluttersim::system::IoMaps) -> JsonMap {
+    ss.outputs()
+        .iter()
+        .zip(&fft.impulses)
+        .filter(|(o, _)| io.loads().iter().any(|l| l.name == o.name))
+        .map(|(o, c)| (o.name.clone(), json!(c)))
+        .collect()
 }
 
 /// The linear model at the speed: the verified fit, the modes there, the state space, its
