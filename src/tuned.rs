@@ -385,6 +385,47 @@ pub fn tuned_family(
         settings.speed,
         "the peaks grow with the length of the run and mean nothing",
     )?;
+    let (slowest, fastest) = oscillation_band(system, &eig)?;
+    let outputs = rows_without_rates(ss.outputs());
+    let names: Vec<String> = outputs
+        .iter()
+        .map(|&i| ss.outputs()[i].name.clone())
+        .collect();
+    let mut runner = Runner {
+        ss: &ss,
+        outputs: outputs.clone(),
+        settings,
+        slowest,
+        fastest,
+        evaluations: 0,
+    };
+    let (cases, table) = family_cases(&mut runner, &names)?;
+    let critical = critical_gusts(&mut runner, &names, &table)?;
+    Ok(TunedReport {
+        model: system.name().to_string(),
+        speed: settings.speed,
+        u_ref: settings.u_ref,
+        fg: settings.fg,
+        tas_per_eas: settings.tas_per_eas,
+        outputs: outputs
+            .iter()
+            .map(|&i| (ss.outputs()[i].name.clone(), ss.outputs()[i].unit.clone()))
+            .collect(),
+        cases,
+        critical,
+        rfa_max_rel_error: fit.report.max_rel_error,
+        gust_fit_max_rel_error: gust.report.max_rel_error,
+        trust,
+        warnings,
+    })
+}
+
+/// The slowest and fastest oscillation of a model at the gust's speed: its upper oscillatory
+/// roots and its wind-off frequencies, which set each gust's run length and step.
+fn oscillation_band(
+    system: &crate::system::AeroelasticSystem,
+    eig: &[num_complex::Complex64],
+) -> Result<(f64, f64), TunedError> {
     let wind_off: Vec<f64> = system
         .structure()
         .wind_off_modes()?
@@ -407,19 +448,16 @@ pub fn tuned_family(
             "at least one oscillating structural mode",
         ));
     }
-    let outputs = rows_without_rates(ss.outputs());
-    let names: Vec<String> = outputs
-        .iter()
-        .map(|&i| ss.outputs()[i].name.clone())
-        .collect();
-    let mut runner = Runner {
-        ss: &ss,
-        outputs: outputs.clone(),
-        settings,
-        slowest,
-        fastest,
-        evaluations: 0,
-    };
+    Ok((slowest, fastest))
+}
+
+/// Every gradient of the family run once: the cases of the report and the table of peaks
+/// (gradient × output) the critical gusts are picked from.
+fn family_cases(
+    runner: &mut Runner<'_>,
+    names: &[String],
+) -> Result<(Vec<TunedCase>, Vec<Vec<f64>>), TunedError> {
+    let settings = runner.settings;
     let mut cases = Vec::with_capacity(settings.gradients.len());
     let mut table = Vec::with_capacity(settings.gradients.len());
     for &h in &settings.gradients {
@@ -434,6 +472,17 @@ pub fn tuned_family(
         });
         table.push(p);
     }
+    Ok((cases, table))
+}
+
+/// The critical gust of every output: the family's largest peak, refined by a golden-section
+/// search between its neighbours unless it lies at an end of the range.
+fn critical_gusts(
+    runner: &mut Runner<'_>,
+    names: &[String],
+    table: &[Vec<f64>],
+) -> Result<BTreeMap<String, CriticalGust>, TunedError> {
+    let settings = runner.settings;
     let mut critical = BTreeMap::new();
     for (j, name) in names.iter().enumerate() {
         let best = (0..table.len())
@@ -460,23 +509,7 @@ pub fn tuned_family(
             },
         );
     }
-    Ok(TunedReport {
-        model: system.name().to_string(),
-        speed: settings.speed,
-        u_ref: settings.u_ref,
-        fg: settings.fg,
-        tas_per_eas: settings.tas_per_eas,
-        outputs: outputs
-            .iter()
-            .map(|&i| (ss.outputs()[i].name.clone(), ss.outputs()[i].unit.clone()))
-            .collect(),
-        cases,
-        critical,
-        rfa_max_rel_error: fit.report.max_rel_error,
-        gust_fit_max_rel_error: gust.report.max_rel_error,
-        trust,
-        warnings,
-    })
+    Ok(critical)
 }
 
 /// The maximum of `f` on `[lo, hi]` by golden-section search to [`H_RTOL`] of the bracket's

@@ -415,6 +415,88 @@ struct Panel {
     e: Vec<f64>,
 }
 
+/// The integrand of [`adaptive_moments`]: `h2` weighted by the spectrum, counted.
+struct Integrand<'a, E> {
+    spectrum: &'a Spectrum,
+    speed: f64,
+    h2: &'a mut dyn FnMut(f64) -> Result<Option<Vec<f64>>, E>,
+    evaluations: usize,
+}
+
+impl<E> Integrand<'_, E> {
+    /// The 2·outputs values `[|H|²Φ…, ω²|H|²Φ…]` at ω.
+    fn at(&mut self, w: f64) -> Result<Option<Vec<f64>>, E> {
+        self.evaluations += 1;
+        Ok((self.h2)(w)?.map(|h| {
+            let phi = self.spectrum.phi(w, self.speed);
+            let m0: Vec<f64> = h.iter().map(|v| v * phi).collect();
+            let m2: Vec<f64> = m0.iter().map(|v| v * w * w).collect();
+            [m0, m2].concat()
+        }))
+    }
+
+    /// The Gauss–Kronrod (7, 15) panel over `[a, b]` (in ω if `linear`, else in ln ω), with
+    /// the difference of the two rules as its error estimate; None to stop.
+    fn panel(&mut self, a: f64, b: f64, linear: bool) -> Result<Option<Panel>, E> {
+        let (c, h) = (0.5 * (a + b), 0.5 * (b - a));
+        let mut k: Vec<f64> = Vec::new();
+        let mut g: Vec<f64> = Vec::new();
+        for (i, &x) in GK_X.iter().enumerate() {
+            let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[-x, x] };
+            for &t in nodes {
+                let u = c + h * t;
+                let (w, jac) = if linear { (u, 1.0) } else { (u.exp(), u.exp()) };
+                let Some(v) = self.at(w)? else {
+                    return Ok(None);
+                };
+                if k.is_empty() {
+                    k = vec![0.0; v.len()];
+                    g = vec![0.0; v.len()];
+                }
+                for (j, &f) in v.iter().enumerate() {
+                    k[j] += GK_WK[i] * f * jac * h;
+                    if i % 2 == 1 {
+                        g[j] += GK_WG[i / 2] * f * jac * h;
+                    }
+                }
+            }
+        }
+        let e = k.iter().zip(&g).map(|(a, b)| (a - b).abs()).collect();
+        Ok(Some(Panel {
+            a,
+            b,
+            linear,
+            m: k,
+            e,
+        }))
+    }
+}
+
+/// The magnitude of every component's integral over `panels` (at least the smallest positive
+/// number, so that relative errors are defined).
+fn panel_totals(panels: &[Panel], components: usize) -> Vec<f64> {
+    (0..components)
+        .map(|j| {
+            panels
+                .iter()
+                .map(|p| p.m[j])
+                .sum::<f64>()
+                .abs()
+                .max(f64::MIN_POSITIVE)
+        })
+        .collect()
+}
+
+/// (m0, m2) of the integrals over `panels`: the first half of the components, then the second.
+fn panel_moments(panels: &[Panel], components: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = components / 2;
+    let sum = |j: usize| panels.iter().map(|p| p.m[j]).sum();
+    (
+        (0..n).map(sum).collect(),
+        (n..components).map(sum).collect(),
+    )
+}
+
 /// `∫|H_j|²Φ dω` and `∫ω²|H_j|²Φ dω` of every output j over `[0, ends.last]`, panels split at
 /// `ends` (ascending, > 0) and refined adaptively (module doc). `h2(ω)` gives `|H_j(ω)|²` of
 /// every output, None to stop (no gust column). Returns (m0, m2) and the quadrature's record.
@@ -426,94 +508,40 @@ pub fn adaptive_moments<E>(
     rtol: f64,
     h2: &mut dyn FnMut(f64) -> Result<Option<Vec<f64>>, E>,
 ) -> Result<Option<(Vec<f64>, Vec<f64>, Quadrature)>, E> {
-    let mut evaluations = 0;
-    // The 2·outputs values [|H|²Φ…, ω²|H|²Φ…] at ω.
-    let mut at = |w: f64, evaluations: &mut usize| -> Result<Option<Vec<f64>>, E> {
-        *evaluations += 1;
-        Ok(h2(w)?.map(|h| {
-            let phi = spectrum.phi(w, speed);
-            let m0: Vec<f64> = h.iter().map(|v| v * phi).collect();
-            let m2: Vec<f64> = m0.iter().map(|v| v * w * w).collect();
-            [m0, m2].concat()
-        }))
+    let mut f = Integrand {
+        spectrum,
+        speed,
+        h2,
+        evaluations: 0,
     };
-    let mut panel =
-        |a: f64, b: f64, linear: bool, evaluations: &mut usize| -> Result<Option<Panel>, E> {
-            let (c, h) = (0.5 * (a + b), 0.5 * (b - a));
-            let mut k: Vec<f64> = Vec::new();
-            let mut g: Vec<f64> = Vec::new();
-            for (i, &x) in GK_X.iter().enumerate() {
-                let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[-x, x] };
-                for &t in nodes {
-                    let u = c + h * t;
-                    let (w, jac) = if linear { (u, 1.0) } else { (u.exp(), u.exp()) };
-                    let Some(v) = at(w, evaluations)? else {
-                        return Ok(None);
-                    };
-                    if k.is_empty() {
-                        k = vec![0.0; v.len()];
-                        g = vec![0.0; v.len()];
-                    }
-                    for (j, &f) in v.iter().enumerate() {
-                        k[j] += GK_WK[i] * f * jac * h;
-                        if i % 2 == 1 {
-                            g[j] += GK_WG[i / 2] * f * jac * h;
-                        }
-                    }
-                }
-            }
-            let e = k.iter().zip(&g).map(|(a, b)| (a - b).abs()).collect();
-            Ok(Some(Panel {
-                a,
-                b,
-                linear,
-                m: k,
-                e,
-            }))
-        };
     let mut panels = Vec::new();
     let Some(first) = ends.first().copied() else {
         return Ok(None);
     };
-    let Some(p) = panel(0.0, first, true, &mut evaluations)? else {
+    let Some(p) = f.panel(0.0, first, true)? else {
         return Ok(None);
     };
     panels.push(p);
     for w in ends.windows(2) {
-        let Some(p) = panel(w[0].ln(), w[1].ln(), false, &mut evaluations)? else {
+        let Some(p) = f.panel(w[0].ln(), w[1].ln(), false)? else {
             return Ok(None);
         };
         panels.push(p);
     }
     let components = panels[0].m.len();
     loop {
-        let total: Vec<f64> = (0..components)
-            .map(|j| {
-                panels
-                    .iter()
-                    .map(|p| p.m[j])
-                    .sum::<f64>()
-                    .abs()
-                    .max(f64::MIN_POSITIVE)
-            })
-            .collect();
+        let total = panel_totals(&panels, components);
         let error: Vec<f64> = (0..components)
             .map(|j| panels.iter().map(|p| p.e[j]).sum::<f64>() / total[j])
             .collect();
         let achieved = error.iter().copied().fold(0.0, f64::max);
         if achieved <= rtol || panels.len() >= MAX_PANELS {
-            let n = components / 2;
-            let m0 = (0..n)
-                .map(|j| panels.iter().map(|p| p.m[j]).sum())
-                .collect();
-            let m2 = (n..components)
-                .map(|j| panels.iter().map(|p| p.m[j]).sum())
-                .collect();
+            let (m0, m2) = panel_moments(&panels, components);
             let record = Quadrature {
                 rtol,
                 achieved,
                 panels: panels.len(),
-                evaluations,
+                evaluations: f.evaluations,
             };
             return Ok(Some((m0, m2, record)));
         }
@@ -528,7 +556,7 @@ pub fn adaptive_moments<E>(
         let p = panels.swap_remove(worst);
         let mid = 0.5 * (p.a + p.b);
         for (a, b) in [(p.a, mid), (mid, p.b)] {
-            let Some(q) = panel(a, b, p.linear, &mut evaluations)? else {
+            let Some(q) = f.panel(a, b, p.linear)? else {
                 return Ok(None);
             };
             panels.push(q);
@@ -652,6 +680,140 @@ fn outputs_from(ss: &StateSpace, m0: &[f64], m2: &[f64], sigma: f64) -> Vec<Turb
         .collect()
 }
 
+/// `P X + X Qᵀ` as a matrix on column-major `vec(X)`: `I ⊗ P + Q ⊗ I`.
+fn kron_sum(p: &DMatrix<f64>, q: &DMatrix<f64>) -> DMatrix<f64> {
+    let (np, nq) = (p.nrows(), q.nrows());
+    DMatrix::from_fn(np * nq, np * nq, |r, c| {
+        let (i, j) = (r % np, r / np);
+        let (k, l) = (c % np, c / np);
+        let mut v = 0.0;
+        if j == l {
+            v += p[(i, k)];
+        }
+        if i == k {
+            v += q[(j, l)];
+        }
+        v
+    })
+}
+
+/// The state space augmented with the Dryden filter `(1 + √3 a s)/(1 + a s)²`, a = L/U, in
+/// controllable form (x1' = x2, x2' = −x1/a² − 2 x2/a + n/a², w = x1 + √3 a x2).
+struct DrydenAugmented {
+    /// The augmented matrix, (n + 2)².
+    a: DMatrix<f64>,
+    /// The white noise's input column.
+    b: DVector<f64>,
+    /// w = cf[0] x1 + cf[1] x2.
+    cf: [f64; 2],
+    /// The state space's own states.
+    n: usize,
+}
+
+impl DrydenAugmented {
+    fn new(ss: &StateSpace, a_f: f64) -> Self {
+        let n = ss.states();
+        let g = ss.b().ncols() - 1;
+        let na = n + 2;
+        let mut a = DMatrix::zeros(na, na);
+        a.view_mut((0, 0), (n, n)).copy_from(ss.a());
+        let bg = ss.b().column(g).into_owned();
+        let cf = [1.0, 3f64.sqrt() * a_f];
+        for i in 0..n {
+            a[(i, n)] = bg[i] * cf[0];
+            a[(i, n + 1)] = bg[i] * cf[1];
+        }
+        a[(n, n + 1)] = 1.0;
+        a[(n + 1, n)] = -1.0 / (a_f * a_f);
+        a[(n + 1, n + 1)] = -2.0 / a_f;
+        let mut b = DVector::zeros(na);
+        b[n + 1] = 1.0 / (a_f * a_f);
+        DrydenAugmented { a, b, cf, n }
+    }
+
+    /// The stationary covariance X of the augmented state for white noise of `intensity`.
+    /// The filter's double pole makes the augmented matrix defective: solve by blocks.
+    /// X = [[X11, X12], [X12ᵀ, X22]], A = [[A, G], [0, F]], B = [0; b_f]:
+    ///   F X22 + X22 Fᵀ + b_f W b_fᵀ = 0          (2×2, by Kronecker)
+    ///   A X12 + X12 Fᵀ + G X22 = 0               (Sylvester, by Kronecker, 2n unknowns)
+    ///   A X11 + X11 Aᵀ + G X12ᵀ + X12 Gᵀ = 0     (Lyapunov, A diagonalized)
+    fn covariance(
+        &self,
+        ss: &StateSpace,
+        intensity: f64,
+        speed: f64,
+    ) -> Result<DMatrix<f64>, LinalgError> {
+        let n = self.n;
+        let f = self.a.view((n, n), (2, 2)).into_owned();
+        let gm = self.a.view((0, n), (n, 2)).into_owned();
+        let bf = self.b.rows(n, 2).into_owned();
+        let singular = |what: &str| LinalgError::Singular {
+            what: what.into(),
+            context: format!("the Dryden Lyapunov equation at U = {speed}"),
+        };
+        let rhs22 = -(&bf * bf.transpose()) * intensity;
+        let x22v = kron_sum(&f, &f)
+            .lu()
+            .solve(&DVector::from_column_slice(rhs22.as_slice()))
+            .ok_or_else(|| singular("filter covariance"))?;
+        let x22 = DMatrix::from_column_slice(2, 2, x22v.as_slice());
+        let rhs12 = -(&gm * &x22);
+        let x12v = kron_sum(ss.a(), &f)
+            .lu()
+            .solve(&DVector::from_column_slice(rhs12.as_slice()))
+            .ok_or_else(|| singular("state-filter cross covariance"))?;
+        let x12 = DMatrix::from_column_slice(n, 2, x12v.as_slice());
+        let q = &gm * x12.transpose() + &x12 * gm.transpose();
+        let (lambda, v) = eigen_real(ss.a(), || format!("the state space at U = {speed}"))?;
+        let vinv = v
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| singular("eigenvector"))?;
+        let qm = &vinv * to_complex(&q) * vinv.adjoint();
+        let mut y = DMatrix::<Complex64>::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                y[(i, j)] = -qm[(i, j)] / (lambda[i] + lambda[j].conj());
+            }
+        }
+        let x11 = (&v * y * v.adjoint()).map(|z| z.re);
+        let mut x = DMatrix::zeros(n + 2, n + 2);
+        x.view_mut((0, 0), (n, n)).copy_from(&x11);
+        x.view_mut((0, n), (n, 2)).copy_from(&x12);
+        x.view_mut((n, 0), (2, n)).copy_from(&x12.transpose());
+        x.view_mut((n, n), (2, 2)).copy_from(&x22);
+        Ok(x)
+    }
+
+    /// Ā and N0 of output `o` from the covariance `x` (N0 NaN where the output has a
+    /// white-noise feedthrough).
+    fn output(&self, ss: &StateSpace, x: &DMatrix<f64>, o: usize, sigma: f64) -> TurbulenceOutput {
+        let n = self.n;
+        let dg = ss.d().column(ss.b().ncols() - 1);
+        let mut c = DVector::zeros(n + 2);
+        for s in 0..n {
+            c[s] = ss.c()[(o, s)];
+        }
+        c[n] = dg[o] * self.cf[0];
+        c[n + 1] = dg[o] * self.cf[1];
+        let var = (c.transpose() * x * &c)[(0, 0)];
+        let feedthrough = (c.transpose() * &self.b)[(0, 0)];
+        let n0 = if feedthrough.abs() > 1e-12 * c.norm() * self.b.norm() {
+            f64::NAN
+        } else {
+            let ca = self.a.transpose() * &c;
+            let var_rate = (ca.transpose() * x * &ca)[(0, 0)];
+            (var_rate / var).max(0.0).sqrt() / std::f64::consts::TAU
+        };
+        TurbulenceOutput {
+            name: ss.outputs()[o].name.clone(),
+            unit: ss.outputs()[o].unit.clone(),
+            abar: var.max(0.0).sqrt() / sigma,
+            n0,
+        }
+    }
+}
+
 /// Dryden turbulence through the state space exactly: Ā (and N0 where the output has no
 /// white-noise feedthrough, else NaN) from the Lyapunov equation of the model augmented with
 /// the Dryden filter.
@@ -661,112 +823,12 @@ pub fn dryden_lyapunov(
     sigma: f64,
     scale_length: f64,
 ) -> Result<Vec<TurbulenceOutput>, LinalgError> {
-    let n = ss.states();
-    let g = ss.b().ncols() - 1;
     let a_f = scale_length / speed;
-    // (1 + √3 a s)/(1 + a s)² in controllable form: x1' = x2, x2' = −x1/a² − 2 x2/a + n/a²,
-    // w = x1 + √3 a x2.
-    let na = n + 2;
-    let mut a = DMatrix::zeros(na, na);
-    a.view_mut((0, 0), (n, n)).copy_from(ss.a());
-    let bg = ss.b().column(g).into_owned();
-    let cf = [1.0, 3f64.sqrt() * a_f];
-    for i in 0..n {
-        a[(i, n)] = bg[i] * cf[0];
-        a[(i, n + 1)] = bg[i] * cf[1];
-    }
-    a[(n, n + 1)] = 1.0;
-    a[(n + 1, n)] = -1.0 / (a_f * a_f);
-    a[(n + 1, n + 1)] = -2.0 / a_f;
-    let mut b = DVector::zeros(na);
-    b[n + 1] = 1.0 / (a_f * a_f);
-    let intensity = sigma * sigma * a_f;
-    // The filter's double pole makes the augmented matrix defective: solve by blocks.
-    // X = [[X11, X12], [X12ᵀ, X22]], A = [[A, G], [0, F]], B = [0; b_f]:
-    //   F X22 + X22 Fᵀ + b_f W b_fᵀ = 0          (2×2, by Kronecker)
-    //   A X12 + X12 Fᵀ + G X22 = 0               (Sylvester, by Kronecker, 2n unknowns)
-    //   A X11 + X11 Aᵀ + G X12ᵀ + X12 Gᵀ = 0     (Lyapunov, A diagonalized)
-    let f = a.view((n, n), (2, 2)).into_owned();
-    let gm = a.view((0, n), (n, 2)).into_owned();
-    let bf = b.rows(n, 2).into_owned();
-    let singular = |what: &str| LinalgError::Singular {
-        what: what.into(),
-        context: format!("the Dryden Lyapunov equation at U = {speed}"),
-    };
-    let kron_sum = |p: &DMatrix<f64>, q: &DMatrix<f64>| {
-        // vec(P X + X Qᵀ) = (I ⊗ P + Q ⊗ I) vec(X), column-major vec
-        let (np, nq) = (p.nrows(), q.nrows());
-        DMatrix::from_fn(np * nq, np * nq, |r, c| {
-            let (i, j) = (r % np, r / np);
-            let (k, l) = (c % np, c / np);
-            let mut v = 0.0;
-            if j == l {
-                v += p[(i, k)];
-            }
-            if i == k {
-                v += q[(j, l)];
-            }
-            v
-        })
-    };
-    let rhs22 = -(&bf * bf.transpose()) * intensity;
-    let x22v = kron_sum(&f, &f)
-        .lu()
-        .solve(&DVector::from_column_slice(rhs22.as_slice()))
-        .ok_or_else(|| singular("filter covariance"))?;
-    let x22 = DMatrix::from_column_slice(2, 2, x22v.as_slice());
-    let rhs12 = -(&gm * &x22);
-    let x12v = kron_sum(ss.a(), &f)
-        .lu()
-        .solve(&DVector::from_column_slice(rhs12.as_slice()))
-        .ok_or_else(|| singular("state-filter cross covariance"))?;
-    let x12 = DMatrix::from_column_slice(n, 2, x12v.as_slice());
-    let q = &gm * x12.transpose() + &x12 * gm.transpose();
-    let (lambda, v) = eigen_real(ss.a(), || format!("the state space at U = {speed}"))?;
-    let vinv = v
-        .clone()
-        .try_inverse()
-        .ok_or_else(|| singular("eigenvector"))?;
-    let qm = &vinv * to_complex(&q) * vinv.adjoint();
-    let mut y = DMatrix::<Complex64>::zeros(n, n);
-    for i in 0..n {
-        for j in 0..n {
-            y[(i, j)] = -qm[(i, j)] / (lambda[i] + lambda[j].conj());
-        }
-    }
-    let x11 = (&v * y * v.adjoint()).map(|z| z.re);
-    let mut x = DMatrix::zeros(na, na);
-    x.view_mut((0, 0), (n, n)).copy_from(&x11);
-    x.view_mut((0, n), (n, 2)).copy_from(&x12);
-    x.view_mut((n, 0), (2, n)).copy_from(&x12.transpose());
-    x.view_mut((n, n), (2, 2)).copy_from(&x22);
-    let dg = ss.d().column(g).into_owned();
-    let outputs = reported(ss);
-    Ok(outputs
+    let augmented = DrydenAugmented::new(ss, a_f);
+    let x = augmented.covariance(ss, sigma * sigma * a_f, speed)?;
+    Ok(reported(ss)
         .iter()
-        .map(|&o| {
-            let mut c = DVector::zeros(na);
-            for s in 0..n {
-                c[s] = ss.c()[(o, s)];
-            }
-            c[n] = dg[o] * cf[0];
-            c[n + 1] = dg[o] * cf[1];
-            let var = (c.transpose() * &x * &c)[(0, 0)];
-            let feedthrough = (c.transpose() * &b)[(0, 0)];
-            let n0 = if feedthrough.abs() > 1e-12 * c.norm() * b.norm() {
-                f64::NAN
-            } else {
-                let ca = a.transpose() * &c;
-                let var_rate = (ca.transpose() * &x * &ca)[(0, 0)];
-                (var_rate / var).max(0.0).sqrt() / std::f64::consts::TAU
-            };
-            TurbulenceOutput {
-                name: ss.outputs()[o].name.clone(),
-                unit: ss.outputs()[o].unit.clone(),
-                abar: var.max(0.0).sqrt() / sigma,
-                n0,
-            }
-        })
+        .map(|&o| augmented.output(ss, &x, o, sigma))
         .collect())
 }
 
@@ -935,12 +997,9 @@ pub fn analyse_closed_loop(
     analyse_with(case, speed, spectrum, Some(closed))
 }
 
-fn analyse_with(
-    case: &crate::case::Case,
-    speed: f64,
-    spectrum: Spectrum,
-    closed: Option<ClosedLoop<'_>>,
-) -> Result<TurbulenceReport, TurbulenceError> {
+/// The settings a turbulence analysis refuses: a speed, σ and scale length that are not
+/// finite and positive.
+fn check_settings(speed: f64, spectrum: &Spectrum) -> Result<(), TurbulenceError> {
     let invalid = |field: &str, value: f64, expected: &str| TurbulenceError::InvalidSetting {
         field: field.into(),
         value: format!("{value:?}"),
@@ -967,38 +1026,129 @@ fn analyse_with(
             "a finite turbulence scale length > 0 (model length units; CS-25: 762 m)",
         ));
     }
+    Ok(())
+}
+
+const UNSTABLE: &str =
+    "a random response has no steady state; the numbers below are not meaningful";
+
+/// The state space the routes analyse: the open loop's, or the loop closed by `closed`, whose
+/// stability then replaces the open loop's in `warnings` (`eig`: the open loop's eigenvalues).
+fn analysed_state_space(
+    open_ss: &StateSpace,
+    closed: Option<ClosedLoop<'_>>,
+    eig: &[Complex64],
+    speed: f64,
+    warnings: &mut Vec<String>,
+) -> Result<StateSpace, TurbulenceError> {
+    let Some(l) = closed else {
+        return Ok(open_ss.clone());
+    };
+    let ss = crate::control::closed_state_space(open_ss, l.actuators, l.controller, l.source_name)?;
+    // What matters is the closed loop's stability, not the open loop's.
+    if eig.iter().any(|z| z.re >= 0.0) {
+        warnings.pop();
+    }
+    let closed_eig =
+        crate::linalg::eigenvalues_real(ss.a(), || format!("the closed loop at U = {speed}"))?;
+    if let Some(z) = closed_eig.iter().find(|z| z.re >= 0.0) {
+        warnings.push(format!(
+            "the closed loop is unstable at U = {speed} (eigenvalue {:.4} {:+.4}i): {UNSTABLE}",
+            z.re, z.im
+        ));
+    }
+    Ok(ss)
+}
+
+/// A warning for each route whose quadrature stopped short of its tolerance.
+fn quadrature_warnings(
+    exact: Option<Quadrature>,
+    statespace: Quadrature,
+    warnings: &mut Vec<String>,
+) {
+    for (route, q) in [("exact", exact), ("state-space", Some(statespace))] {
+        if let Some(q) = q.filter(|q| q.achieved > q.rtol) {
+            warnings.push(format!(
+                "the {route} quadrature stopped at {} panels with an estimated relative error of \
+                 {:.1e} (asked {:.0e})",
+                q.panels, q.achieved, q.rtol
+            ));
+        }
+    }
+}
+
+/// The PSD `|H_y|²Φ_w` of every reported output of `ss` on [`PSD_PLOT_POINTS`] frequencies
+/// spanning `grid`, by the exact gust FRF `gust_frf`.
+#[allow(clippy::type_complexity)]
+fn psd_curves(
+    ss: &StateSpace,
+    grid: &FrequencyGrid,
+    spectrum: &Spectrum,
+    speed: f64,
+    gust_frf: &dyn Fn(f64) -> Result<Option<DVector<Complex64>>, TurbulenceError>,
+) -> Result<Vec<(String, Vec<(f64, f64)>)>, TurbulenceError> {
+    let plot_grid = FrequencyGrid::log(
+        grid.omega[1],
+        grid.omega[grid.omega.len() - 1],
+        PSD_PLOT_POINTS,
+    );
+    let mut psd: Vec<(String, Vec<(f64, f64)>)> = reported(ss)
+        .iter()
+        .map(|&o| {
+            (
+                ss.outputs()[o].name.clone(),
+                Vec::with_capacity(PSD_PLOT_POINTS),
+            )
+        })
+        .collect();
+    for &w in &plot_grid.omega[1..] {
+        if let Some(h) = gust_frf(w)? {
+            for (curve, v) in psd.iter_mut().zip(h.iter()) {
+                curve.1.push((w, v.norm_sqr() * spectrum.phi(w, speed)));
+            }
+        }
+    }
+    Ok(psd)
+}
+
+/// Ā and N0 of every reported output by the exact gust FRF `gust_frf` (none without a gust
+/// column), with the adaptive quadrature's record.
+#[allow(clippy::type_complexity)]
+fn exact_route(
+    ss: &StateSpace,
+    ends: &[f64],
+    spectrum: &Spectrum,
+    speed: f64,
+    gust_frf: &dyn Fn(f64) -> Result<Option<DVector<Complex64>>, TurbulenceError>,
+) -> Result<(Vec<TurbulenceOutput>, Option<Quadrature>), TurbulenceError> {
+    let mut h2 = |w: f64| -> Result<Option<Vec<f64>>, TurbulenceError> {
+        Ok(gust_frf(w)?.map(|h| h.iter().map(|v| v.norm_sqr()).collect()))
+    };
+    Ok(
+        match adaptive_moments(ends, spectrum, speed, QUADRATURE_RTOL, &mut h2)? {
+            Some((m0, m2, q)) => (outputs_from(ss, &m0, &m2, spectrum.sigma()), Some(q)),
+            None => (Vec::new(), None),
+        },
+    )
+}
+
+fn analyse_with(
+    case: &crate::case::Case,
+    speed: f64,
+    spectrum: Spectrum,
+    closed: Option<ClosedLoop<'_>>,
+) -> Result<TurbulenceReport, TurbulenceError> {
+    check_settings(speed, &spectrum)?;
     let system = case.system();
-    const UNSTABLE: &str =
-        "a random response has no steady state; the numbers below are not meaningful";
     let GustStateSpace {
         fit,
         gust,
-        ss,
+        ss: open_ss,
         mut warnings,
         trust,
         eig,
     } = gust_state_space(case, speed, UNSTABLE)?;
-    let open_ss = ss;
-    let ss = match closed {
-        Some(l) => {
-            crate::control::closed_state_space(&open_ss, l.actuators, l.controller, l.source_name)?
-        }
-        None => open_ss.clone(),
-    };
-    if closed.is_some() {
-        // What matters is the closed loop's stability, not the open loop's.
-        if eig.iter().any(|z| z.re >= 0.0) {
-            warnings.pop();
-        }
-        let closed_eig =
-            crate::linalg::eigenvalues_real(ss.a(), || format!("the closed loop at U = {speed}"))?;
-        if let Some(z) = closed_eig.iter().find(|z| z.re >= 0.0) {
-            warnings.push(format!(
-                "the closed loop is unstable at U = {speed} (eigenvalue {:.4} {:+.4}i): {UNSTABLE}",
-                z.re, z.im
-            ));
-        }
-    }
+    let ss = analysed_state_space(&open_ss, closed, &eig, speed, &mut warnings)?;
     let rows = reported(&ss);
     // The exact gust FRF of the reported outputs, open or closed loop.
     let gust_frf = |w: f64| -> Result<Option<DVector<Complex64>>, TurbulenceError> {
@@ -1025,28 +1175,10 @@ fn analyse_with(
     };
     let grid = FrequencyGrid::for_system(system, speed, spectrum.scale_length())?;
     let ends = panel_ends(system, &ss, speed, spectrum.scale_length())?;
-    let mut h2 = |w: f64| -> Result<Option<Vec<f64>>, TurbulenceError> {
-        Ok(gust_frf(w)?.map(|h| h.iter().map(|v| v.norm_sqr()).collect()))
-    };
-    let (outputs, exact_quadrature) =
-        match adaptive_moments(&ends, &spectrum, speed, QUADRATURE_RTOL, &mut h2)? {
-            Some((m0, m2, q)) => (outputs_from(&ss, &m0, &m2, spectrum.sigma()), Some(q)),
-            None => (Vec::new(), None),
-        };
+    let (outputs, exact_quadrature) = exact_route(&ss, &ends, &spectrum, speed, &gust_frf)?;
     let (statespace, statespace_quadrature) =
         statespace_response_adaptive(system, &ss, speed, &spectrum, QUADRATURE_RTOL)?;
-    for (route, q) in [
-        ("exact", exact_quadrature),
-        ("state-space", Some(statespace_quadrature)),
-    ] {
-        if let Some(q) = q.filter(|q| q.achieved > q.rtol) {
-            warnings.push(format!(
-                "the {route} quadrature stopped at {} panels with an estimated relative error of \
-                 {:.1e} (asked {:.0e})",
-                q.panels, q.achieved, q.rtol
-            ));
-        }
-    }
+    quadrature_warnings(exact_quadrature, statespace_quadrature, &mut warnings);
     let lyapunov = match spectrum {
         Spectrum::Dryden {
             sigma,
@@ -1054,26 +1186,7 @@ fn analyse_with(
         } => Some(dryden_lyapunov(&ss, speed, sigma, scale_length)?),
         Spectrum::VonKarman { .. } => None,
     };
-    let plot_grid = FrequencyGrid::log(
-        grid.omega[1],
-        grid.omega[grid.omega.len() - 1],
-        PSD_PLOT_POINTS,
-    );
-    let names: Vec<String> = reported(&ss)
-        .iter()
-        .map(|&o| ss.outputs()[o].name.clone())
-        .collect();
-    let mut psd: Vec<(String, Vec<(f64, f64)>)> = names
-        .into_iter()
-        .map(|n| (n, Vec::with_capacity(PSD_PLOT_POINTS)))
-        .collect();
-    for &w in &plot_grid.omega[1..] {
-        if let Some(h) = gust_frf(w)? {
-            for (curve, v) in psd.iter_mut().zip(h.iter()) {
-                curve.1.push((w, v.norm_sqr() * spectrum.phi(w, speed)));
-            }
-        }
-    }
+    let psd = psd_curves(&ss, &grid, &spectrum, speed, &gust_frf)?;
     Ok(TurbulenceReport {
         psd,
         model: system.name().to_string(),
