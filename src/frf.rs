@@ -115,15 +115,10 @@ pub fn exact_frf_table(
         Ok(&out * x)
     };
     let (lower, upper) = omegas.split_at(omegas.len().div_ceil(2));
-    let (a, c) = std::thread::scope(|scope| {
-        let h = scope.spawn(|| upper.iter().map(|&w| one(w)).collect::<Result<Vec<_>, _>>());
-        let a = lower.iter().map(|&w| one(w)).collect::<Result<Vec<_>, _>>();
-        let c = match h.join() {
-            Ok(c) => c,
-            Err(panic) => std::panic::resume_unwind(panic),
-        };
-        (a, c)
-    });
+    let (a, c) = crate::parallel::join(
+        || lower.iter().map(|&w| one(w)).collect::<Result<Vec<_>, _>>(),
+        || upper.iter().map(|&w| one(w)).collect::<Result<Vec<_>, _>>(),
+    );
     let mut table = a?;
     table.extend(c?);
     Ok(table)
@@ -516,15 +511,7 @@ fn half_spectra(
     let split = half.div_ceil(2);
     let (lower, upper): (Vec<_>, Vec<_>) =
         spectra.iter_mut().map(|s| s.split_at_mut(split)).unzip();
-    let (a, c) = std::thread::scope(|scope| {
-        let h = scope.spawn(|| bins_from(split, upper));
-        let a = bins_from(0, lower);
-        let c = match h.join() {
-            Ok(c) => c,
-            Err(panic) => std::panic::resume_unwind(panic),
-        };
-        (a, c)
-    });
+    let (a, c) = crate::parallel::join(|| bins_from(0, lower), || bins_from(split, upper));
     a?;
     c?;
     Ok(spectra)

@@ -53,6 +53,7 @@ pub mod job;
 pub mod linalg;
 pub mod log;
 pub mod nonlinear;
+pub mod parallel;
 pub mod plot;
 pub mod rfa;
 pub mod roots;

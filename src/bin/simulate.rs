@@ -77,13 +77,7 @@ mod nonlinear {
                 )
             })?;
         }
-        report.layout = fluttersim::cli::stage_layout(
-            &mut outputs,
-            &out,
-            fluttersim::log::layout::Template::of(model.system().visual()),
-            &report.topics,
-            &[],
-        )?;
+        report.layout = super::stage_model_layout(&mut outputs, &out, model, &report.topics)?;
         outputs.commit()?;
         report.out = Some(out);
         if args.json {
@@ -695,6 +689,22 @@ fn run_job(
     Ok(report?)
 }
 
+/// The Foxglove layout of a simulation log of `model` with `topics`, staged beside `log`.
+fn stage_model_layout(
+    outputs: &mut fluttersim::cli::Outputs,
+    log: &std::path::Path,
+    model: &Model,
+    topics: &[String],
+) -> Result<Option<std::path::PathBuf>, fluttersim::cli::OutputError> {
+    fluttersim::cli::stage_layout(
+        outputs,
+        log,
+        fluttersim::log::layout::Template::of(model.system().visual()),
+        topics,
+        &[],
+    )
+}
+
 /// The plot (drawn to `plot_tmp`) and the Foxglove layout staged, then every staged file
 /// renamed into place: a plot that cannot be drawn leaves none behind.
 fn write_files(
@@ -716,13 +726,7 @@ fn write_files(
         _ => Ok(()),
     };
     written.and_then(|()| {
-        report.layout = fluttersim::cli::stage_layout(
-            &mut outputs,
-            &out,
-            fluttersim::log::layout::Template::of(model.system().visual()),
-            &report.topics,
-            &[],
-        )?;
+        report.layout = stage_model_layout(&mut outputs, &out, model, &report.topics)?;
         Ok(outputs.commit().map(|_| ())?)
     })
 }

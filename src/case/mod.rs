@@ -786,15 +786,7 @@ impl<'s> Reference<'s> {
         // halves on two threads give what one thread would, in the same order.
         let solve = |tasks: &[DampingTask]| first_order_points(system, tasks);
         let (lower, upper) = tasks.split_at(tasks.len().div_ceil(2));
-        let (a, c) = std::thread::scope(|scope| {
-            let h = scope.spawn(|| solve(upper));
-            let a = solve(lower);
-            let c = match h.join() {
-                Ok(c) => c,
-                Err(panic) => std::panic::resume_unwind(panic),
-            };
-            (a, c)
-        });
+        let (a, c) = crate::parallel::join(|| solve(lower), || solve(upper));
         let (mut damped, mut unchecked) = (Vec::new(), Vec::new());
         for outcome in a?.into_iter().chain(c?).flatten() {
             match outcome {

@@ -828,15 +828,8 @@ fn first_row(problems: &mut [PkProblem; 2], speed: f64) -> Result<Vec<PkRoot>, S
         let half = modes.len().div_ceil(2);
         let [p0, p1] = &mut *problems;
         let find = &find;
-        let (a, c) = std::thread::scope(|scope| {
-            let h = scope.spawn(move || find(p1, half, modes.len()));
-            let a = find(p0, 0, half);
-            let c = match h.join() {
-                Ok(c) => c,
-                Err(panic) => std::panic::resume_unwind(panic),
-            };
-            (a, c)
-        });
+        let (a, c) =
+            crate::parallel::join(|| find(p0, 0, half), move || find(p1, half, modes.len()));
         let mut all = a?;
         all.extend(c?);
         all
@@ -1091,15 +1084,7 @@ fn solve_row(
     let (m0, m1) = modes.split_at(half);
     let (g0, g1) = guesses.split_at(half);
     let [p0, p1] = problems;
-    let (a, b) = std::thread::scope(|scope| {
-        let h = scope.spawn(move || one(p1, m1, g1));
-        let a = one(p0, m0, g0);
-        let b = match h.join() {
-            Ok(b) => b,
-            Err(panic) => std::panic::resume_unwind(panic),
-        };
-        (a, b)
-    });
+    let (a, b) = crate::parallel::join(|| one(p0, m0, g0), move || one(p1, m1, g1));
     let mut row = a?;
     row.extend(b?);
     Ok(row)
