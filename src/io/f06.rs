@@ -28,6 +28,8 @@ use crate::stability::eigenvector::FlutterEigenvector;
 use crate::stability::kmethod::{KRoot, KSweep};
 use crate::stability::ModeTable;
 
+use super::fortran::e_format;
+
 /// The flight condition printed in each table's heading.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct F06Condition {
@@ -47,18 +49,6 @@ fn e7(x: f64) -> String {
 /// Nastran's eigenvector format, 6 decimals: `1.234568E-01`.
 fn e6(x: f64) -> String {
     e_format(x, 6)
-}
-
-/// E format with `decimals` decimals and a signed two-digit exponent.
-fn e_format(x: f64, decimals: usize) -> String {
-    let s = format!("{x:.decimals$E}");
-    let (mantissa, exp) = s.split_once('E').unwrap_or((&s, "0"));
-    let e: i32 = exp.parse().unwrap_or(0);
-    format!(
-        "{mantissa}E{}{:02}",
-        if e < 0 { '-' } else { '+' },
-        e.unsigned_abs()
-    )
 }
 
 /// Nastran's damping g = 2 Re p / Im p.

@@ -7,6 +7,7 @@ pub(crate) mod control_columns;
 pub mod controller_file;
 pub mod export;
 pub mod f06;
+pub(crate) mod fortran;
 pub mod model_export;
 pub mod model_file;
 pub mod nonlinear_block;

@@ -861,16 +861,7 @@ impl<'a> Binary<'a> {
 /// `x` as Fortran's 1PE23.16: `-1.2345678901234567E+00`, 17 significant digits (an f64
 /// round-trips), right-aligned in 23 characters.
 fn fortran_e(x: f64) -> String {
-    let digits = |d: usize| {
-        let s = format!("{:.*E}", d, x);
-        let (mantissa, exp) = s.split_once('E').unwrap_or((&s, "0"));
-        let e: i32 = exp.parse().unwrap_or(0);
-        format!(
-            "{mantissa}E{}{:02}",
-            if e < 0 { '-' } else { '+' },
-            e.unsigned_abs()
-        )
-    };
+    let digits = |d: usize| super::fortran::e_format(x, d);
     // A three-digit exponent of a negative number would need 24 characters: one digit less.
     let mut s = digits(16);
     if s.len() > 23 {
