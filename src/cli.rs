@@ -222,3 +222,56 @@ pub fn with_air(
     let system = model.system().with_density(rho)?;
     Ok((model.with_system(system), Some(note)))
 }
+
+/// A `--initial NAME=VALUE` argument that is not one.
+#[derive(Debug, thiserror::Error)]
+#[error("--initial {item}: expected {expected}")]
+pub struct InitialValueError {
+    /// The argument as given.
+    pub item: String,
+    /// What was expected instead.
+    pub expected: &'static str,
+}
+
+/// `--initial NAME=VALUE` arguments (`simulate`, `lco`) as (name, value), names and values
+/// trimmed.
+pub fn parse_initial(items: &[String]) -> Result<Vec<(String, f64)>, InitialValueError> {
+    items
+        .iter()
+        .map(|t| {
+            let refused = |expected| InitialValueError {
+                item: t.clone(),
+                expected,
+            };
+            let (name, value) = t
+                .split_once('=')
+                .ok_or_else(|| refused("NAME=VALUE, e.g. theta=0.05"))?;
+            let v: f64 = value
+                .trim()
+                .parse()
+                .map_err(|_| refused("a number after `=`"))?;
+            Ok((name.trim().to_string(), v))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn initial_values_parse_and_refuse_with_the_argument_named() {
+        let ok = parse_initial(&[" theta = 0.05".into(), "h=-1e-3".into()]).unwrap();
+        assert_eq!(ok, vec![("theta".into(), 0.05), ("h".into(), -1e-3)]);
+        let no_equals = parse_initial(&["theta".into()]).unwrap_err();
+        assert_eq!(
+            no_equals.to_string(),
+            "--initial theta: expected NAME=VALUE, e.g. theta=0.05"
+        );
+        let not_a_number = parse_initial(&["theta=abc".into()]).unwrap_err();
+        assert_eq!(
+            not_a_number.to_string(),
+            "--initial theta=abc: expected a number after `=`"
+        );
+    }
+}

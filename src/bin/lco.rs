@@ -87,7 +87,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         None => model.sweep(),
     };
     let speeds = range.speeds();
-    let initial = parse_initial(&args.initial)?;
+    let initial = fluttersim::cli::parse_initial(&args.initial)?;
     let controller = load_controller(args.controller.as_deref(), &model)?;
     let fitted = job::fit_for(&model, &InputKind::impulse_plunge()).context("the linear model")?;
     let (duration_s, dt_s) = match (args.duration, args.dt) {
@@ -132,23 +132,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         fluttersim::cli::emit(&nl::sweep_text(&report))?;
     }
     Ok(())
-}
-
-/// `--initial NAME=VALUE` arguments as (name, value).
-fn parse_initial(items: &[String]) -> anyhow::Result<Vec<(String, f64)>> {
-    items
-        .iter()
-        .map(|t| {
-            let (name, value) = t
-                .split_once('=')
-                .ok_or_else(|| anyhow!("--initial {t}: expected NAME=VALUE, e.g. theta=0.05"))?;
-            let v: f64 = value
-                .trim()
-                .parse()
-                .map_err(|_| anyhow!("--initial {t}: expected a number after `=`"))?;
-            Ok((name.trim().to_string(), v))
-        })
-        .collect()
 }
 
 /// The `--controller` file and its name, refused on a model without actuators.

@@ -29,7 +29,7 @@ mod nonlinear {
 
     pub(super) fn run(args: &super::Args, model: &Model, speed: f64) -> anyhow::Result<()> {
         check_options(args)?;
-        let initial = initial_values(args)?;
+        let initial = fluttersim::cli::parse_initial(&args.initial)?;
         let driven = args.input.is_some() || args.command.is_some();
         let kind = if driven {
             Some(super::input_kind(args, model, speed)?)
@@ -114,23 +114,6 @@ mod nonlinear {
             }
         }
         Ok(())
-    }
-
-    /// `--initial NAME=VALUE`, each as (name, value).
-    fn initial_values(args: &super::Args) -> anyhow::Result<Vec<(String, f64)>> {
-        args.initial
-            .iter()
-            .map(|t| {
-                let (name, value) = t.split_once('=').ok_or_else(|| {
-                    anyhow!("--initial {t}: expected NAME=VALUE, e.g. theta=0.05")
-                })?;
-                let v: f64 = value
-                    .trim()
-                    .parse()
-                    .map_err(|_| anyhow!("--initial {t}: expected a number after `=`"))?;
-                Ok((name.trim().to_string(), v))
-            })
-            .collect()
     }
 
     /// The impulse of an `--input impulse-*` as (the input's name, `--impulse`); the input of
