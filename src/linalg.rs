@@ -138,6 +138,19 @@ pub fn eigen_real(
     Ok((values, vectors))
 }
 
+/// The order of the pencil `(A, B)`, or the error for a non-finite entry of either.
+fn finite_pencil(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    context: &impl Fn() -> String,
+) -> Result<usize, LinalgError> {
+    let n = a.nrows();
+    if a.iter().chain(b.iter()).any(|z| !z.is_finite()) {
+        return Err(non_finite(n, context()));
+    }
+    Ok(n)
+}
+
 /// Generalized eigenvalues of the real pencil `(A, B)`: pairs `(α, β)` with
 /// `det(β A − α B) = 0`, so λ = α/β (β = 0: an infinite eigenvalue). faer's QZ.
 pub fn generalized_eigenvalues(
@@ -145,10 +158,7 @@ pub fn generalized_eigenvalues(
     b: &DMatrix<f64>,
     context: impl Fn() -> String,
 ) -> Result<Vec<(Complex64, Complex64)>, LinalgError> {
-    let n = a.nrows();
-    if a.iter().chain(b.iter()).any(|z| !z.is_finite()) {
-        return Err(non_finite(n, context()));
-    }
+    let n = finite_pencil(a, b, &context)?;
     let fa = Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)]);
     let fb = Mat::<f64>::from_fn(n, n, |i, j| b[(i, j)]);
     let g = fa
@@ -190,10 +200,7 @@ pub fn regular_generalized_eigenvalues(
     b: &DMatrix<f64>,
     context: impl Fn() -> String,
 ) -> Result<Vec<(Complex64, Complex64)>, LinalgError> {
-    let n = a.nrows();
-    if a.iter().chain(b.iter()).any(|z| !z.is_finite()) {
-        return Err(non_finite(n, context()));
-    }
+    let n = finite_pencil(a, b, &context)?;
     let (na, nb) = (a.norm(), b.norm());
     if n == 0 || na == 0.0 || nb == 0.0 {
         // A zero matrix: every pair is (0, β) or (α, 0) or undetermined; QZ says which.

@@ -47,6 +47,14 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
     Color { r, g, b, a }
 }
 
+/// The point indices `(a, b, c, d)` of strip `j`'s quad in a list of points stored two per
+/// station (leading and trailing edge, or hinge and flap edge): `a, b` at station j, `c, d`
+/// at j + 1.
+fn strip_quad(j: usize) -> (u32, u32, u32, u32) {
+    let a = 2 * j as u32;
+    (a, a + 1, a + 2, a + 3)
+}
+
 fn identity_pose() -> Pose {
     Pose {
         position: Some(Vector3 {
@@ -407,12 +415,7 @@ impl Deformed<'_> {
         }
         let strips = flap_tri.points.len() / 2;
         for k in 0..strips.saturating_sub(1) {
-            let (a, b, c, d) = (
-                2 * k as u32,
-                2 * k as u32 + 1,
-                2 * k as u32 + 2,
-                2 * k as u32 + 3,
-            );
+            let (a, b, c, d) = strip_quad(k);
             flap_tri.indices.extend_from_slice(&[a, b, c, b, d, c]);
         }
         flap_tri
@@ -425,12 +428,7 @@ impl Deformed<'_> {
         let on_flap = |j: usize| self.in_flap(j) && self.in_flap(j + 1);
         let hinge = |j: usize| (2 * ns + j) as u32;
         for j in 0..ns.saturating_sub(1) {
-            let (a, b, c, d) = (
-                2 * j as u32,
-                2 * j as u32 + 1,
-                2 * j as u32 + 2,
-                2 * j as u32 + 3,
-            );
+            let (a, b, c, d) = strip_quad(j);
             if on_flap(j) {
                 // Ahead of the hinge only: the flap is drawn aft of it.
                 tri.indices

@@ -198,34 +198,81 @@ fn reported(ss: &StateSpace) -> Vec<usize> {
     rows_without_rates(ss.outputs())
 }
 
+/// What the exact FRFs at ω share: the gust column of Q at |k| (conjugated for ω < 0, as
+/// Q(−k) = conj Q(k)), the dynamic pressure, and the solve of the dynamic stiffness H(ω).
+struct ExactGust<'a> {
+    system: &'a AeroelasticSystem,
+    speed: f64,
+    omega: f64,
+    /// The reduced frequency ωb/U (negative for ω < 0).
+    k: f64,
+    /// The gust column of Q(k) (a one-column matrix), conjugated for k < 0.
+    qg: DMatrix<Complex64>,
+    q_dyn: f64,
+}
+
+impl<'a> ExactGust<'a> {
+    /// `None` when the aerodynamics have no gust column.
+    fn new(system: &'a AeroelasticSystem, speed: f64, omega: f64) -> Option<Self> {
+        let k = omega * system.semichord() / speed;
+        let qg = system.aero().gust_column(k.abs())?;
+        let qg = if k < 0.0 { qg.map(|z| z.conj()) } else { qg };
+        let q_dyn = 0.5 * system.density() * speed * speed;
+        Some(Self {
+            system,
+            speed,
+            omega,
+            k,
+            qg,
+            q_dyn,
+        })
+    }
+
+    /// The gust's generalized force per unit gust velocity, `q_dyn Q_g / U` (n rows).
+    fn force(&self) -> DMatrix<Complex64> {
+        self.qg.rows(0, self.system.dof()) * Complex64::from(self.q_dyn / self.speed)
+    }
+
+    /// `H(ω)⁻¹ rhs`; `what` names the FRF in the error.
+    fn solve(
+        &self,
+        rhs: &DMatrix<Complex64>,
+        what: &str,
+    ) -> Result<DMatrix<Complex64>, LinalgError> {
+        let h = dynamic_stiffness(self.system, self.speed, self.omega);
+        h.lu().solve(rhs).ok_or_else(|| LinalgError::Singular {
+            what: "dynamic stiffness H(ω)".into(),
+            context: format!("ω = {:?}, U = {:?} ({what})", self.omega, self.speed),
+        })
+    }
+
+    /// The loads `L q_dyn (Q q + [0 … Q_g/U])` of the responses `q`, the gust's own force added
+    /// to column `gust` (the gust response's).
+    fn loads(&self, q: &DMatrix<Complex64>, gust: usize) -> DMatrix<Complex64> {
+        let k = self.k;
+        let mut aero = self
+            .system
+            .q_full(k.abs())
+            .map(|z| if k < 0.0 { z.conj() } else { z })
+            * q;
+        let mut gust_col = aero.column_mut(gust);
+        gust_col += &self.qg * Complex64::from(1.0 / self.speed);
+        to_complex(self.system.io().load_map()) * (aero * Complex64::from(self.q_dyn))
+    }
+}
+
 /// The exact gust FRF at ω of every reported output (displacements `O q`, then loads).
 pub fn exact_gust_frf(
     system: &AeroelasticSystem,
     speed: f64,
     omega: f64,
 ) -> Result<Option<DVector<Complex64>>, LinalgError> {
-    let b = system.semichord();
-    let k = omega * b / speed;
-    let Some(qg) = system.aero().gust_column(k.abs()) else {
+    let Some(gust) = ExactGust::new(system, speed, omega) else {
         return Ok(None);
     };
-    let qg = if k < 0.0 { qg.map(|z| z.conj()) } else { qg };
-    let q_dyn = 0.5 * system.density() * speed * speed;
-    let n = system.dof();
-    let force = qg.rows(0, n) * Complex64::from(q_dyn / speed);
-    let h = dynamic_stiffness(system, speed, omega);
-    let q = h.lu().solve(&force).ok_or_else(|| LinalgError::Singular {
-        what: "dynamic stiffness H(ω)".into(),
-        context: format!("ω = {omega:?}, U = {speed:?} (gust FRF)"),
-    })?;
+    let q = gust.solve(&gust.force(), "gust FRF")?;
     let disp = to_complex(system.io().output_map()) * &q;
-    let aero = (system
-        .q_full(k.abs())
-        .map(|z| if k < 0.0 { z.conj() } else { z })
-        * &q
-        + &qg * Complex64::from(1.0 / speed))
-        * Complex64::from(q_dyn);
-    let loads = to_complex(system.io().load_map()) * aero;
+    let loads = gust.loads(&q, 0);
     let mut out = DVector::zeros(disp.nrows() + loads.nrows());
     out.rows_mut(0, disp.nrows()).copy_from(&disp.column(0));
     out.rows_mut(disp.nrows(), loads.nrows())
@@ -242,32 +289,18 @@ pub fn exact_plant_frf(
     speed: f64,
     omega: f64,
 ) -> Result<Option<DMatrix<Complex64>>, LinalgError> {
-    let b = system.semichord();
-    let k = omega * b / speed;
-    let Some(qg) = system.aero().gust_column(k.abs()) else {
+    let Some(gust) = ExactGust::new(system, speed, omega) else {
         return Ok(None);
     };
-    let conj = |z: Complex64| if k < 0.0 { z.conj() } else { z };
-    let qg = qg.map(conj);
-    let q_dyn = 0.5 * system.density() * speed * speed;
     let (n, io) = (system.dof(), system.io());
     let m = io.input_map().ncols();
     let mut rhs = DMatrix::<Complex64>::zeros(n, m + 1);
     rhs.columns_mut(0, m).copy_from(&to_complex(io.input_map()));
-    rhs.column_mut(m)
-        .copy_from(&(qg.rows(0, n) * Complex64::from(q_dyn / speed)));
-    let h = dynamic_stiffness(system, speed, omega);
-    let q = h.lu().solve(&rhs).ok_or_else(|| LinalgError::Singular {
-        what: "dynamic stiffness H(ω)".into(),
-        context: format!("ω = {omega:?}, U = {speed:?} (plant FRF)"),
-    })?;
+    rhs.column_mut(m).copy_from(&gust.force());
+    let q = gust.solve(&rhs, "plant FRF")?;
     let disp = to_complex(io.output_map()) * &q;
     let rates = &disp * Complex64::new(0.0, omega);
-    let mut aero = system.q_full(k.abs()).map(conj) * &q;
-    let gust_force = &qg * Complex64::from(1.0 / speed);
-    let mut gust_col = aero.column_mut(m);
-    gust_col += &gust_force;
-    let loads = to_complex(io.load_map()) * (aero * Complex64::from(q_dyn));
+    let loads = gust.loads(&q, m);
     let (nd, nl) = (disp.nrows(), loads.nrows());
     let mut out = DMatrix::zeros(2 * nd + nl, m + 1);
     out.rows_mut(0, nd).copy_from(&disp);

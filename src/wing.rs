@@ -692,21 +692,15 @@ impl UniformWing {
     ) -> (DMatrix<f64>, Vec<Signal>) {
         let (nb, nt) = (self.bending_modes, self.torsion_modes);
         let n = names.len();
-        let l = self.semi_span;
         let mut O = DMatrix::zeros(n + 4, n);
-        for i in 0..n {
-            O[(i, i)] = 1.0;
-        }
+        O.view_mut((0, 0), (n, n)).fill_with_identity();
+        O.view_mut((n, 0), (2, n)).copy_from(&self.tip_shapes(s, n));
         for i in 0..nb {
-            let (tip, _, _) = self.phi_at(s, i, l);
             let (_, _, root2) = self.phi_at(s, i, 0.0);
-            O[(n, i)] = tip;
             O[(n + 2, i)] = -self.ei * root2;
         }
         for j in 0..nt {
-            let (tip, _) = self.psi_at(j, l);
             let (_, root1) = self.psi_at(j, 0.0);
-            O[(n + 1, nb + j)] = tip;
             O[(n + 3, nb + j)] = self.gj * root1;
         }
         let mut outputs: Vec<Signal> = names.iter().map(|m| Signal::new(m.clone(), "")).collect();
@@ -715,6 +709,21 @@ impl UniformWing {
         outputs.push(Signal::new("root_bending_moment", units.moment()));
         outputs.push(Signal::new("root_torque", units.moment()));
         (O, outputs)
+    }
+
+    /// The tip deflection (row 0) and tip twist (row 1) of each of the `n` coordinates' shapes
+    /// (zero for a coordinate that is neither a bending nor a torsion mode, as a flap's).
+    fn tip_shapes(&self, s: &Shapes, n: usize) -> DMatrix<f64> {
+        let (nb, nt) = (self.bending_modes, self.torsion_modes);
+        let l = self.semi_span;
+        let mut tip = DMatrix::zeros(2, n);
+        for i in 0..nb {
+            tip[(0, i)] = self.phi_at(s, i, l).0;
+        }
+        for j in 0..nt {
+            tip[(1, nb + j)] = self.psi_at(j, l).0;
+        }
+        tip
     }
 
     /// Inputs `B_f` (n × n + 2) and their signals: a generalized force on each coordinate, a
@@ -726,19 +735,13 @@ impl UniformWing {
         units: UnitSystem,
         names: &[String],
     ) -> (DMatrix<f64>, Vec<Signal>) {
-        let (nb, nt) = (self.bending_modes, self.torsion_modes);
         let n = names.len();
-        let l = self.semi_span;
         let mut B = DMatrix::zeros(n, n + 2);
-        for i in 0..n {
-            B[(i, i)] = 1.0;
-        }
-        for i in 0..nb {
-            B[(i, n)] = self.phi_at(s, i, l).0;
-        }
-        for j in 0..nt {
-            B[(nb + j, n + 1)] = self.psi_at(j, l).0;
-        }
+        B.view_mut((0, 0), (n, n)).fill_with_identity();
+        // A tip force does work on each mode through the mode's tip deflection (reciprocity):
+        // the tip columns are the tip outputs' rows, transposed.
+        B.view_mut((0, n), (n, 2))
+            .copy_from(&self.tip_shapes(s, n).transpose());
         let mut inputs: Vec<Signal> = names
             .iter()
             .map(|m| Signal::new(format!("force:{m}"), units.force()))

@@ -239,6 +239,17 @@ fn turbulence_csv(report: &TurbulenceReport) -> anyhow::Result<String> {
     Ok(csv)
 }
 
+/// The report's `rfa` and `check` lines: the fits' largest errors (motion, gust) and the
+/// verification's summary.
+fn fit_lines(t: &mut String, motion: f64, gust: f64, check: &str) -> std::fmt::Result {
+    writeln!(
+        t,
+        "rfa        largest fit error {:.2} % (motion), {:.2} % (gust)\ncheck      {check}\n",
+        100.0 * motion,
+        100.0 * gust,
+    )
+}
+
 /// The text report; `plotted`: the plot was drawn.
 fn turbulence_text(
     args: &Args,
@@ -279,12 +290,11 @@ fn turbulence_text(
         q.achieved,
         q.panels
     )?;
-    writeln!(
-        t,
-        "rfa        largest fit error {:.2} % (motion), {:.2} % (gust)\ncheck      {}\n",
-        100.0 * report.rfa_max_rel_error,
-        100.0 * report.gust_fit_max_rel_error,
-        report.trust.summary()
+    fit_lines(
+        &mut t,
+        report.rfa_max_rel_error,
+        report.gust_fit_max_rel_error,
+        &report.trust.summary(),
     )?;
     writeln!(
         t,
@@ -457,12 +467,11 @@ fn tuned_text(
         units.length(),
         report.cases.len()
     )?;
-    writeln!(
-        t,
-        "rfa        largest fit error {:.2} % (motion), {:.2} % (gust)\ncheck      {}\n",
-        100.0 * report.rfa_max_rel_error,
-        100.0 * report.gust_fit_max_rel_error,
-        report.trust.summary()
+    fit_lines(
+        &mut t,
+        report.rfa_max_rel_error,
+        report.gust_fit_max_rel_error,
+        &report.trust.summary(),
     )?;
     writeln!(
         t,

@@ -98,14 +98,7 @@ mod nonlinear {
             ));
         }
         let driven = args.input.is_some() || args.command.is_some();
-        for (given, option) in [
-            (args.gust_length.is_some(), "--gust-length"),
-            (args.gust_velocity.is_some(), "--gust-velocity"),
-            (args.gust_file.is_some(), "--gust-file"),
-            (args.sigma.is_some(), "--sigma"),
-            (args.scale_length.is_some(), "--scale-length"),
-            (args.seed.is_some(), "--seed"),
-        ] {
+        for (given, option) in super::gust_options(args) {
             if given && !driven {
                 return Err(anyhow!(
                     "{option} applies to an --input (gust-1cos, gust-file, turbulence-*): \
@@ -513,19 +506,24 @@ fn gust_file(args: &Args) -> anyhow::Result<InputKind> {
     )?))
 }
 
-/// `--command ACTUATOR=SHAPE`: the actuator must be the model's, and no --input option goes
-/// with it.
-fn command_kind(args: &Args, model: &Model, text: &str) -> anyhow::Result<InputKind> {
-    for (given, option) in [
-        (args.input.is_some(), "--input"),
+/// The options that shape an `--input` (a gust or turbulence), and whether each was given.
+fn gust_options(args: &Args) -> [(bool, &'static str); 6] {
+    [
         (args.gust_length.is_some(), "--gust-length"),
         (args.gust_velocity.is_some(), "--gust-velocity"),
         (args.gust_file.is_some(), "--gust-file"),
         (args.sigma.is_some(), "--sigma"),
         (args.scale_length.is_some(), "--scale-length"),
         (args.seed.is_some(), "--seed"),
-        ((args.impulse - 1.0).abs() > 0.0, "--impulse"),
-    ] {
+    ]
+}
+
+/// `--command ACTUATOR=SHAPE`: the actuator must be the model's, and no --input option goes
+/// with it.
+fn command_kind(args: &Args, model: &Model, text: &str) -> anyhow::Result<InputKind> {
+    let input = [(args.input.is_some(), "--input")];
+    let impulse = [((args.impulse - 1.0).abs() > 0.0, "--impulse")];
+    for (given, option) in input.into_iter().chain(gust_options(args)).chain(impulse) {
         if given {
             return Err(anyhow!(
                 "--command {text}: {option} does not go with it (the command is the input)"

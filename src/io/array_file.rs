@@ -307,26 +307,28 @@ fn column_major_to_row_major(shape: &[usize], data: &[f64]) -> Vec<f64> {
 
 // ---- .mat (level 5) -----------------------------------------------------------------------------
 
-const MI_INT8: u32 = 1;
-const MI_UINT8: u32 = 2;
-const MI_INT16: u32 = 3;
-const MI_UINT16: u32 = 4;
-const MI_INT32: u32 = 5;
-const MI_UINT32: u32 = 6;
-const MI_SINGLE: u32 = 7;
-const MI_DOUBLE: u32 = 9;
-const MI_INT64: u32 = 12;
-const MI_UINT64: u32 = 13;
-const MI_MATRIX: u32 = 14;
-const MI_COMPRESSED: u32 = 15;
-const MI_UTF8: u32 = 16;
-const MI_UTF16: u32 = 17;
-const MI_UTF32: u32 = 18;
+/// The MAT-file (level 5) data types (`MI_*`, Table 1-1) and array classes (`MX_*`, Table 1-3),
+/// which the writer in [`crate::io::export`] uses too.
+pub(crate) const MI_INT8: u32 = 1;
+pub(crate) const MI_UINT8: u32 = 2;
+pub(crate) const MI_INT16: u32 = 3;
+pub(crate) const MI_UINT16: u32 = 4;
+pub(crate) const MI_INT32: u32 = 5;
+pub(crate) const MI_UINT32: u32 = 6;
+pub(crate) const MI_SINGLE: u32 = 7;
+pub(crate) const MI_DOUBLE: u32 = 9;
+pub(crate) const MI_INT64: u32 = 12;
+pub(crate) const MI_UINT64: u32 = 13;
+pub(crate) const MI_MATRIX: u32 = 14;
+pub(crate) const MI_COMPRESSED: u32 = 15;
+pub(crate) const MI_UTF8: u32 = 16;
+pub(crate) const MI_UTF16: u32 = 17;
+pub(crate) const MI_UTF32: u32 = 18;
 
-const MX_CELL: u8 = 1;
-const MX_CHAR: u8 = 4;
-const MX_DOUBLE: u8 = 6;
-const MX_SINGLE: u8 = 7;
+pub(crate) const MX_CELL: u8 = 1;
+pub(crate) const MX_CHAR: u8 = 4;
+pub(crate) const MX_DOUBLE: u8 = 6;
+pub(crate) const MX_SINGLE: u8 = 7;
 
 /// The MATLAB class names (Table 1-3).
 fn class_name(class: u8) -> &'static str {

@@ -36,6 +36,9 @@ use std::path::Path;
 use nalgebra::DMatrix;
 
 use crate::error::LogError;
+use crate::io::array_file::{
+    MI_DOUBLE, MI_INT32, MI_INT8, MI_MATRIX, MI_UINT16, MI_UINT32, MX_CHAR, MX_DOUBLE,
+};
 use crate::io::model_file::Model;
 use crate::linalg::eigenvalues_real;
 use crate::rfa::Fit;
@@ -375,6 +378,16 @@ pub fn to_json(arrays: &[(String, Array)]) -> Vec<u8> {
     out
 }
 
+/// The width of a string array's fixed-width elements, in characters: its longest string's (at
+/// least 1), as NumPy's `<U` and MATLAB's char arrays store them.
+fn string_width(s: &[String]) -> usize {
+    s.iter()
+        .map(|x| x.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(1)
+}
+
 /// One `.npy` file (format 1.0).
 pub fn npy(a: &Array) -> Vec<u8> {
     let (descr, shape, payload): (String, Vec<usize>, Vec<u8>) = match a {
@@ -384,12 +397,7 @@ pub fn npy(a: &Array) -> Vec<u8> {
             data.iter().flat_map(|v| v.to_le_bytes()).collect(),
         ),
         Array::Str(s) => {
-            let width = s
-                .iter()
-                .map(|x| x.chars().count())
-                .max()
-                .unwrap_or(0)
-                .max(1);
+            let width = string_width(s);
             let mut bytes = Vec::with_capacity(s.len() * width * 4);
             for x in s {
                 let mut n = 0;
@@ -483,15 +491,9 @@ pub fn to_npz(arrays: &[(String, Array)]) -> Vec<u8> {
     out
 }
 
-/// MAT-file data types and classes.
-const MI_INT8: u32 = 1;
-const MI_UINT16: u32 = 4;
-const MI_INT32: u32 = 5;
-const MI_UINT32: u32 = 6;
-const MI_DOUBLE: u32 = 9;
-const MI_MATRIX: u32 = 14;
-const MX_CHAR_CLASS: u32 = 4;
-const MX_DOUBLE_CLASS: u32 = 6;
+/// The MAT-file array classes as the array-flags word holds them.
+const MX_CHAR_CLASS: u32 = MX_CHAR as u32;
+const MX_DOUBLE_CLASS: u32 = MX_DOUBLE as u32;
 
 /// A tagged data element, padded to 8 bytes.
 fn mat_element(kind: u32, data: &[u8]) -> Vec<u8> {
@@ -546,12 +548,7 @@ pub fn to_mat(arrays: &[(String, Array)], description: &str) -> Vec<u8> {
                 out.extend(mat_matrix(name, MX_DOUBLE_CLASS, &dims, MI_DOUBLE, &bytes));
             }
             Array::Str(s) => {
-                let width = s
-                    .iter()
-                    .map(|x| x.chars().count())
-                    .max()
-                    .unwrap_or(0)
-                    .max(1);
+                let width = string_width(s);
                 let rows = s.len();
                 let padded: Vec<Vec<u16>> = s
                     .iter()

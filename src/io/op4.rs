@@ -878,6 +878,22 @@ fn stored_rows(col: &[(f64, f64)]) -> Option<(usize, usize)> {
     Some((first, last))
 }
 
+/// Column `j`'s stored part, as both writers store it: its first stored row and its numbers
+/// from there to the last nonzero row (real and imaginary parts interleaved for a complex
+/// matrix); `None` for a column of zeros, which is not written.
+fn stored_column(m: &Op4Matrix, j: usize) -> Option<(usize, Vec<f64>)> {
+    let col = m.column(j);
+    let (first, last) = stored_rows(&col)?;
+    let mut numbers = Vec::with_capacity(2 * (last + 1 - first));
+    for v in &col[first..=last] {
+        numbers.push(v.0);
+        if m.is_complex() {
+            numbers.push(v.1);
+        }
+    }
+    Some((first, numbers))
+}
+
 /// The matrices as an ASCII OP4 file (double precision, 1P,3E23.16, dense columns with leading
 /// and trailing zeros trimmed), as Nastran's OUTPUT4 with a positive unit writes them.
 pub fn to_ascii(matrices: &[Op4Matrix]) -> String {
@@ -891,17 +907,9 @@ pub fn to_ascii(matrices: &[Op4Matrix]) -> String {
             m.name.chars().take(8).collect::<String>()
         ));
         for j in 0..ncol {
-            let col = m.column(j);
-            let Some((first, last)) = stored_rows(&col) else {
+            let Some((first, numbers)) = stored_column(m, j) else {
                 continue;
             };
-            let mut numbers = Vec::new();
-            for v in &col[first..=last] {
-                numbers.push(v.0);
-                if m.is_complex() {
-                    numbers.push(v.1);
-                }
-            }
             s.push_str(&format!("{:8}{:8}{:8}\n", j + 1, first + 1, numbers.len()));
             for line in numbers.chunks(3) {
                 for x in line {
@@ -958,16 +966,12 @@ pub fn to_binary(matrices: &[Op4Matrix], big_endian: bool) -> Vec<u8> {
             Precision::Double => 2,
         };
         for j in 0..ncol {
-            let col = m.column(j);
-            let Some((first, last)) = stored_rows(&col) else {
+            let Some((first, numbers)) = stored_column(m, j) else {
                 continue;
             };
             let mut values = Vec::new();
-            for v in &col[first..=last] {
-                push(v.0, &mut values);
-                if m.is_complex() {
-                    push(v.1, &mut values);
-                }
+            for x in numbers {
+                push(x, &mut values);
             }
             let mut payload = Vec::with_capacity(12 + values.len());
             for v in [j as i32 + 1, first as i32 + 1, (values.len() / 4) as i32] {

@@ -35,6 +35,15 @@ enum DampingArg {
     G,
 }
 
+impl From<DampingArg> for plot::DampingAxis {
+    fn from(d: DampingArg) -> Self {
+        match d {
+            DampingArg::Zeta => Self::Zeta,
+            DampingArg::G => Self::NastranG,
+        }
+    }
+}
+
 /// The p-k equation (module stability::pk).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PkFormArg {
@@ -825,10 +834,7 @@ fn write_outputs(args: &Args, model: &Model, outcome: &Outcome) -> anyhow::Resul
                 &outcome.flutter,
                 &outcome.divergence,
                 &plot::VgOptions {
-                    damping: match args.damping {
-                        DampingArg::Zeta => plot::DampingAxis::Zeta,
-                        DampingArg::G => plot::DampingAxis::NastranG,
-                    },
+                    damping: args.damping.into(),
                     g_limit: args.g_limit,
                     speed_label: format!("speed ({})", system.units().speed()),
                     dive_speed: model.dive_speed(),

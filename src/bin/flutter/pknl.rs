@@ -17,7 +17,7 @@ use fluttersim::stability::eigenvector::{self, FlutterEigenvector};
 use fluttersim::stability::{FlutterPoint, ModeTable};
 use fluttersim::{log, plot, Model};
 
-use super::{Args, DampingArg, Method};
+use super::{Args, Method};
 
 pub(crate) use fluttersim::flutter::pknl::Triplet;
 
@@ -409,10 +409,7 @@ pub(crate) fn write_outputs(
             flutter,
             &[],
             &plot::VgOptions {
-                damping: match args.damping {
-                    DampingArg::Zeta => plot::DampingAxis::Zeta,
-                    DampingArg::G => plot::DampingAxis::NastranG,
-                },
+                damping: args.damping.into(),
                 g_limit: None,
                 speed_label: format!("velocity of the point ({})", system.units().speed()),
                 dive_speed: model.dive_speed(),
