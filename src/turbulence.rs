@@ -168,6 +168,19 @@ pub struct TurbulenceOutput {
     pub n0: f64,
 }
 
+impl TurbulenceOutput {
+    /// Output `o` of the state space, named and with its unit, with its Ā and N0.
+    fn of(ss: &StateSpace, o: usize, abar: f64, n0: f64) -> Self {
+        let signal = &ss.outputs()[o];
+        Self {
+            name: signal.name.clone(),
+            unit: signal.unit.clone(),
+            abar,
+            n0,
+        }
+    }
+}
+
 /// `(Ā, N0)` of a response FRF sampled on `grid`.
 fn cvec(v: &DVector<f64>) -> DVector<Complex64> {
     v.map(|x| Complex64::new(x, 0.0))
@@ -378,12 +391,7 @@ fn summarize(
         .zip(h2)
         .map(|(&o, h)| {
             let (abar, n0) = integrate(grid, h, spectrum, speed);
-            TurbulenceOutput {
-                name: ss.outputs()[o].name.clone(),
-                unit: ss.outputs()[o].unit.clone(),
-                abar,
-                n0,
-            }
+            TurbulenceOutput::of(ss, o, abar, n0)
         })
         .collect()
 }
@@ -703,12 +711,7 @@ fn outputs_from(ss: &StateSpace, m0: &[f64], m2: &[f64], sigma: f64) -> Vec<Turb
         .zip(m0.iter().zip(m2))
         .map(|(&o, (&a, &b))| {
             let (abar, n0) = from_moments(a, b, sigma);
-            TurbulenceOutput {
-                name: ss.outputs()[o].name.clone(),
-                unit: ss.outputs()[o].unit.clone(),
-                abar,
-                n0,
-            }
+            TurbulenceOutput::of(ss, o, abar, n0)
         })
         .collect()
 }
@@ -838,12 +841,7 @@ impl DrydenAugmented {
             let var_rate = (ca.transpose() * x * &ca)[(0, 0)];
             (var_rate / var).max(0.0).sqrt() / std::f64::consts::TAU
         };
-        TurbulenceOutput {
-            name: ss.outputs()[o].name.clone(),
-            unit: ss.outputs()[o].unit.clone(),
-            abar: var.max(0.0).sqrt() / sigma,
-            n0,
-        }
+        TurbulenceOutput::of(ss, o, var.max(0.0).sqrt() / sigma, n0)
     }
 }
 

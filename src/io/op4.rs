@@ -210,7 +210,17 @@ struct Place<'a> {
     column: Option<usize>,
 }
 
-impl Place<'_> {
+impl<'a> Place<'a> {
+    /// Record `record` of `file`, before its matrix's name is read.
+    fn new(file: &'a Path, record: usize) -> Self {
+        Self {
+            file,
+            record,
+            name: String::new(),
+            column: None,
+        }
+    }
+
     fn err(&self, problem: impl Into<String>) -> Op4Error {
         Op4Error::Malformed {
             file: self.file.to_path_buf(),
@@ -400,13 +410,7 @@ impl<'a> Ascii<'a> {
             out.push(self.matrix(record)?);
         }
         if out.is_empty() {
-            return Err(Place {
-                file: self.file,
-                record: 1,
-                name: String::new(),
-                column: None,
-            }
-            .err("no matrix in the file (empty)"));
+            return Err(Place::new(self.file, 1).err("no matrix in the file (empty)"));
         }
         Ok(out)
     }
@@ -431,12 +435,7 @@ impl<'a> Ascii<'a> {
     }
 
     fn matrix(&mut self, record: usize) -> Result<Op4Matrix, Op4Error> {
-        let mut place = Place {
-            file: self.file,
-            record,
-            name: String::new(),
-            column: None,
-        };
+        let mut place = Place::new(self.file, record);
         let (h, per_line, width) = self.matrix_header(&mut place)?;
         let mut fill = Filler::new(&h);
         while self.column(&mut place, &h, (per_line, width), &mut fill)? {}
@@ -732,12 +731,7 @@ impl<'a> Binary<'a> {
     }
 
     fn matrix(&mut self, record: usize) -> Result<Op4Matrix, Op4Error> {
-        let mut place = Place {
-            file: self.file,
-            record,
-            name: String::new(),
-            column: None,
-        };
+        let mut place = Place::new(self.file, record);
         let h = self.matrix_header(&mut place)?;
         let mut fill = Filler::new(&h);
         while self.column(&mut place, &h, &mut fill)? {}
