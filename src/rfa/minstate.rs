@@ -656,8 +656,10 @@ fn checked_weights(
 /// Both starts, each followed by alternating steps: the better one, then `budget` iterations
 /// of `refine`. A problem with more than [`VARPRO_UNKNOWNS`] unknowns in D and E instead gets
 /// Karpel's start from the projected least squares ([`karpel_start_projected`]) and variable
-/// projection after the alternating steps of each start, the better result kept. `warm` (a D
-/// from nearby roots) replaces both starts. Both starts fail only when the projected Gram
+/// projection after the alternating steps of each start, the better result kept: the `svd`
+/// start first, then Karpel's against it ([`Projected::varpro`]: its refinement stops
+/// once its last step's rate could not bring it down to the `svd` result within its budget).
+/// `warm` (a D from nearby roots) replaces both starts. Both starts fail only when the projected Gram
 /// matrix is singular (and Roger's fit with it); E from a fixed D then still fits what it can.
 #[allow(clippy::too_many_arguments)]
 fn best_start(
@@ -671,12 +673,13 @@ fn best_start(
     warm: Option<&DMatrix<f64>>,
 ) -> Start {
     let large = (problem.rows + problem.cols) * problem.nl > VARPRO_UNKNOWNS;
-    let refine = if large { Projected::varpro } else { refine };
     let starts: Vec<(&'static str, Option<DMatrix<f64>>)> = match warm {
         Some(d) => vec![("warm", Some(d.clone()))],
+        // The start that won on the 50-mode wing with 8 to 16 roots first, so that the other's
+        // refinement can stop early ([`Projected::varpro`]).
         None if large => vec![
-            ("karpel", karpel_start_projected(problem)),
             ("svd", problem.svd_start()),
+            ("karpel", karpel_start_projected(problem)),
         ],
         None => vec![
             (
@@ -694,7 +697,9 @@ fn best_start(
         let mut iterations = problem.alternate(&mut d, &mut e, total, &mut history);
         let mut termination = Termination::IterationLimit;
         if large {
-            let (refined, why) = refine(problem, &mut d, &mut e, &mut history, budget);
+            let rival = best.as_ref().map(|b| b.objective);
+            let (refined, why) =
+                problem.varpro(&mut d, &mut e, &mut history, budget, rival);
             iterations += refined;
             termination = why;
         }
@@ -1154,6 +1159,16 @@ impl Projected {
     /// fresh Hessian. Returns the iterations (accepted or final steps) and why it stopped
     /// ([`Termination`], judged on steps with a fresh Hessian).
     ///
+    /// With a `rival` objective (another start's result), after every
+    /// accepted step the refinement stops when the objective is still above the rival by more
+    /// than that step's decrease times the iterations left, i.e. when at its present rate it
+    /// could not reach the rival within its budget (returned as
+    /// [`Termination::IterationLimit`]; such a start ends above its rival and is discarded).
+    /// Measured on the 50-mode wing (2026-12-25): Karpel's start, behind the `svd` start's
+    /// result, crawled through chord steps to the 1000-iteration budget with 12 and 16 roots
+    /// (half of the 16-root fit's CPU) and still lost; with 24 roots it wins and is not
+    /// stopped (docs/performance.md).
+    ///
     /// ## References
     /// - G. H. Golub, V. Pereyra, "Separable nonlinear least squares: the variable projection
     ///   method and its applications", *Inverse Problems* 19(2), 2003.
@@ -1165,7 +1180,11 @@ impl Projected {
         e: &mut DMatrix<f64>,
         history: &mut Vec<f64>,
         budget: usize,
+        rival: Option<f64>,
     ) -> (usize, Termination) {
+        let behind = |before: f64, now: f64, iterations: usize| {
+            rival.is_some_and(|r| now - r > (before - now) * (budget - iterations) as f64)
+        };
         let (e0, mut ws) = self.eliminate(d);
         *e = e0;
         let mut now = self.objective(d, e);
@@ -1183,8 +1202,12 @@ impl Projected {
                 let predicted = -dot(&g, &step);
                 if trial.is_finite() && trial < now && now - trial >= VARPRO_REUSE_RATIO * predicted
                 {
+                    let before = now;
                     (*d, *e, ws, now) = (d_new, e_new, ws_new, trial);
                     history.push(self.rms(now));
+                    if behind(before, now, iterations) {
+                        break;
+                    }
                     continue;
                 }
             }
@@ -1193,6 +1216,7 @@ impl Projected {
             g = self.gradient_d(d, e);
             let mut f = self.fresh_factor(d, e, &ws, mu);
             let mut stop = Some(Termination::NoDescent);
+            let before = now;
             for _ in 0..MINSTATE_DAMPING_TRIES {
                 // A matrix not positive definite by round-off is treated as a step that does
                 // not descend: more damping.
@@ -1215,6 +1239,9 @@ impl Projected {
             if let Some(t) = stop {
                 balance_with(d, e, &mut ws);
                 return (iterations, t);
+            }
+            if behind(before, now, iterations) {
+                break;
             }
         }
         balance_with(d, e, &mut ws);
@@ -1575,6 +1602,39 @@ mod tests {
         assert!(worst < GRADIENT_RTOL, "{worst:e}");
     }
 
+    /// Variable projection racing a rival objective ([`Projected::varpro`] with `rival`, as
+    /// Karpel's start races the `svd` start's result on large problems): a rival the start
+    /// reaches (its own minimum plus 1e-9 of it) never stops it, the same iterations and the
+    /// same D bit for bit as alone; a rival it cannot reach (half its minimum: the data are
+    /// not of minimum-state form with these roots, so no D gets there) stops it before it
+    /// converges, above the rival, reported as the iteration limit.
+    #[test]
+    fn a_start_that_cannot_reach_its_rival_stops_early() {
+        let (samples, settings, gammas) = inexact_data();
+        let problem = projected(&samples, &settings, &gammas);
+        let run = |rival: Option<f64>| {
+            let mut d = away_d();
+            let mut e = DMatrix::zeros(gammas.len(), problem.cols);
+            let mut history = Vec::new();
+            let (iterations, why) = problem.varpro(&mut d, &mut e, &mut history, 1000, rival);
+            (problem.objective(&d, &e), iterations, why, d)
+        };
+        let (alone, n_alone, why_alone, d_alone) = run(None);
+        assert!(why_alone.converged(), "{why_alone:?}");
+        let (reached, n_reached, why_reached, d_reached) = run(Some(alone * (1.0 + 1e-9)));
+        assert_eq!((n_reached, why_reached), (n_alone, why_alone));
+        assert_eq!(reached, alone);
+        assert_eq!(d_reached, d_alone);
+        let (stopped, n_stopped, why_stopped, _) = run(Some(0.5 * alone));
+        println!(
+            "alone: {alone:.6e} in {n_alone} iterations ({why_alone:?}); against half of it: \
+             {stopped:.6e} in {n_stopped} ({why_stopped:?})"
+        );
+        assert_eq!(why_stopped, Termination::IterationLimit);
+        assert!(n_stopped < n_alone, "{n_stopped} {n_alone}");
+        assert!(stopped > 0.5 * alone);
+    }
+
     /// Data that is exactly of minimum-state form is recovered.
     #[test]
     fn exact_minimum_state_data_is_recovered() {
@@ -1608,7 +1668,7 @@ mod tests {
         let fit = |refine: Refine| {
             fit_roots(&samples, &settings, gammas.to_vec(), 100_000, refine, None).unwrap()
         };
-        let (fast, fast_objective) = fit(Projected::varpro);
+        let (fast, fast_objective) = fit(|p, d, e, h, b| p.varpro(d, e, h, b, None));
         let (slow, slow_objective) = fit(Projected::levenberg_marquardt);
         println!(
             "terminations: {:?}, {:?}",
@@ -1688,7 +1748,10 @@ mod tests {
         };
         // A start away from the optimum, so that one refinement step cannot finish.
         let warm = DMatrix::from_fn(3, 3, |i, l| 0.7 + (1.1 * i as f64 - 0.6 * l as f64).sin());
-        for refine in [Projected::levenberg_marquardt as Refine, Projected::varpro] {
+        for refine in [
+            Projected::levenberg_marquardt as Refine,
+            |p, d, e, h, b| p.varpro(d, e, h, b, None),
+        ] {
             let fit = |budget| {
                 fit_roots(
                     &samples,
