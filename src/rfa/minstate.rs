@@ -698,8 +698,7 @@ fn best_start(
         let mut termination = Termination::IterationLimit;
         if large {
             let rival = best.as_ref().map(|b| b.objective);
-            let (refined, why) =
-                problem.varpro(&mut d, &mut e, &mut history, budget, rival);
+            let (refined, why) = problem.varpro(&mut d, &mut e, &mut history, budget, rival);
             iterations += refined;
             termination = why;
         }
@@ -1748,10 +1747,9 @@ mod tests {
         };
         // A start away from the optimum, so that one refinement step cannot finish.
         let warm = DMatrix::from_fn(3, 3, |i, l| 0.7 + (1.1 * i as f64 - 0.6 * l as f64).sin());
-        for refine in [
-            Projected::levenberg_marquardt as Refine,
-            |p, d, e, h, b| p.varpro(d, e, h, b, None),
-        ] {
+        for refine in [Projected::levenberg_marquardt as Refine, |p, d, e, h, b| {
+            p.varpro(d, e, h, b, None)
+        }] {
             let fit = |budget| {
                 fit_roots(
                     &samples,
