@@ -1622,7 +1622,7 @@ mod tests {
         assert!(why_alone.converged(), "{why_alone:?}");
         let (reached, n_reached, why_reached, d_reached) = run(Some(alone * (1.0 + 1e-9)));
         assert_eq!((n_reached, why_reached), (n_alone, why_alone));
-        assert_eq!(reached, alone);
+        assert_eq!(reached.to_bits(), alone.to_bits());
         assert_eq!(d_reached, d_alone);
         let (stopped, n_stopped, why_stopped, _) = run(Some(0.5 * alone));
         println!(
