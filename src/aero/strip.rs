@@ -184,16 +184,25 @@ impl StripAero {
         let b = self.section.semichord;
         let s = self.section.q(k);
         let (hh, ht, th, tt) = (s[(0, 0)] / (b * b), s[(0, 1)] / b, s[(1, 0)] / b, s[(1, 1)]);
-        let c = |m: &DMatrix<f64>, f: Complex64| m.map(|v| f * v);
+        // Built in place, block by block (one allocation, no transposed copy of (φψ)): the same
+        // products as scaling each overlap matrix.
         let mut q = DMatrix::zeros(n + LOAD_ROWS.len(), n);
-        q.view_mut((0, 0), (nb, nb))
-            .copy_from(&c(&self.phi_phi, hh));
-        q.view_mut((0, nb), (nb, nt))
-            .copy_from(&c(&self.phi_psi, ht));
-        q.view_mut((nb, 0), (nt, nb))
-            .copy_from(&c(&self.phi_psi.transpose(), th));
-        q.view_mut((nb, nb), (nt, nt))
-            .copy_from(&c(&self.psi_psi, tt));
+        for j in 0..nb {
+            for i in 0..nb {
+                q[(i, j)] = hh * self.phi_phi[(i, j)];
+            }
+            for i in 0..nt {
+                q[(nb + i, j)] = th * self.phi_psi[(j, i)];
+            }
+        }
+        for j in 0..nt {
+            for i in 0..nb {
+                q[(i, nb + j)] = ht * self.phi_psi[(i, j)];
+            }
+            for i in 0..nt {
+                q[(nb + i, nb + j)] = tt * self.psi_psi[(i, j)];
+            }
+        }
         // Lift L = −(F_h)/b per strip, F_h = ½ρU²(Q_hh h/b + Q_hθ θ).
         for i in 0..nb {
             q[(n, i)] = -hh * self.int_phi[i];
