@@ -356,11 +356,18 @@ impl<'a> Case<'a> {
     }
 
     fn verified_fit(&self) -> Result<(Fit, RfaSpec, Trust), CaseError> {
-        let first = self.spec.fit_unwarned(self.system)?;
         let bare = self.system.without_hysteretic_damping();
         let n = self.system.structure().mass().nrows().max(1);
         let checked = subsample(&self.speeds, VERIFY_SPEEDS.max(VERIFY_ROOTS / n));
-        let pk = match pk_sweep(&bare, &subsample(&self.speeds, VERIFY_SPEEDS)) {
+        // The first fit and the p-k sweep are independent: side by side on two threads (each
+        // computed alone, so the results are those of one thread; the fit's error is reported
+        // first, as when it ran first).
+        let (first, pk) = crate::parallel::join(
+            || self.spec.fit_unwarned(self.system),
+            || pk_sweep(&bare, &subsample(&self.speeds, VERIFY_SPEEDS)),
+        );
+        let first = first?;
+        let pk = match pk {
             Ok(pk) => pk,
             Err(e) => {
                 let trust = not_checked(format!("p-k over the case's speeds failed: {e}"));
