@@ -153,9 +153,11 @@ pub struct PkProblem<'a> {
     /// σ̄ of the first-order form at the current solve.
     sigma_bar: std::cell::Cell<f64>,
     M: DMatrix<Complex64>,
+    /// The mass and the damping, real (they are), for [`Self::nearest_eigenvalue`]'s products.
+    M_re: DMatrix<f64>,
+    C_re: DMatrix<f64>,
     Minv: DMatrix<Complex64>,
     K: DMatrix<Complex64>,
-    C: DMatrix<Complex64>,
     omega_ref: f64,
 }
 
@@ -173,15 +175,10 @@ impl TLu {
     /// The LU of T(s) = s²M + sC + K, built entry by entry straight into the factorization's
     /// matrix.
     #[allow(non_snake_case)]
-    fn new(
-        M: &DMatrix<Complex64>,
-        C: &DMatrix<Complex64>,
-        K: &DMatrix<Complex64>,
-        s: Complex64,
-    ) -> Self {
+    fn new(M: &DMatrix<f64>, C: &DMatrix<f64>, K: &DMatrix<Complex64>, s: Complex64) -> Self {
         let n = K.nrows();
         let s2 = s * s;
-        let t = |i: usize, j: usize| M[(i, j)] * s2 + C[(i, j)] * s + K[(i, j)];
+        let t = |i: usize, j: usize| s2 * M[(i, j)] + s * C[(i, j)] + K[(i, j)];
         if n > FAER_LU_ABOVE {
             Self::Faer(ComplexLu::new(faer::Mat::<Complex64>::from_fn(n, n, t)))
         } else {
@@ -199,6 +196,19 @@ impl TLu {
             .all(|z| z.re.is_finite() && z.im.is_finite())
             .then_some(x)
     }
+}
+
+/// `m x` for a real `m` and a complex `x`: the real and imaginary parts of `x` each multiplied
+/// by `m`, column by column (the order of nalgebra's product: the same sums).
+fn real_mat_vec(m: &DMatrix<f64>, x: &DVector<Complex64>) -> DVector<Complex64> {
+    let mut y = DVector::from_element(m.nrows(), Complex64::new(0.0, 0.0));
+    for (j, col) in m.column_iter().enumerate() {
+        let xj = x[j];
+        for (yi, &mij) in y.iter_mut().zip(col.iter()) {
+            *yi += xj * mij;
+        }
+    }
+    y
 }
 
 /// Coordinates above which [`TLu`] is faer's.
@@ -273,27 +283,35 @@ impl<'a> PkProblem<'a> {
             form,
             sigma_bar: std::cell::Cell::new(0.0),
             M: to_complex(s.mass()),
+            M_re: s.mass().clone(),
+            C_re: s.damping().clone(),
             Minv: to_complex(&Minv),
             K: to_complex(s.stiffness()),
-            C: to_complex(s.damping()),
             omega_ref,
         })
     }
 
     /// `p²M + pC_e + K − ½ρU²Q(k)` at (U, k), for shapes.
-    #[allow(non_snake_case)]
     fn matrices(&self, speed: f64, k: f64) -> (DMatrix<Complex64>, DMatrix<Complex64>) {
+        let (keff, ceff) = self.matrices_real_c(speed, k);
+        (keff, to_complex(&ceff))
+    }
+
+    /// [`Self::matrices`] with `C_e` real, as it is in every form (the structural damping, the
+    /// hysteretic `K g/ω`, Nastran's `Im Q/k`): the same numbers, half the cost of its products.
+    #[allow(non_snake_case)]
+    fn matrices_real_c(&self, speed: f64, k: f64) -> (DMatrix<Complex64>, DMatrix<f64>) {
         let b = self.system.semichord();
         let q = 0.5 * self.system.density() * speed * speed;
         let omega = k * speed / b;
         let s = self.system.structure();
         let g = s.hysteretic_g();
         let mut Ceff = if omega > 0.0 && g > 0.0 {
-            &self.C + &self.K * Complex64::from(g / omega)
+            &self.C_re + s.stiffness() * (g / omega)
         } else if omega > 0.0 && s.hysteretic_stiffness().is_some() {
-            &self.C + to_complex(&s.hysteretic_at(omega))
+            &self.C_re + s.hysteretic_at(omega)
         } else {
-            self.C.clone()
+            self.C_re.clone()
         };
         let Keff = match self.form {
             PkForm::Complex => &self.K - self.system.q(k) * Complex64::from(q),
@@ -308,12 +326,12 @@ impl<'a> PkProblem<'a> {
             PkForm::Nastran => {
                 let qk = self.system.q(k);
                 let qi = if k >= NASTRAN_K_FLOOR {
-                    qk.map(|z| Complex64::from(z.im / k))
+                    qk.map(|z| z.im / k)
                 } else {
                     let q0 = self.system.q(NASTRAN_K_FLOOR);
-                    q0.map(|z| Complex64::from(z.im / NASTRAN_K_FLOOR))
+                    q0.map(|z| z.im / NASTRAN_K_FLOOR)
                 };
-                Ceff -= qi * Complex64::from(q * b / speed);
+                Ceff -= qi * (q * b / speed);
                 &self.K - qk.map(|z| Complex64::from(z.re * q))
             }
         };
@@ -355,11 +373,13 @@ impl<'a> PkProblem<'a> {
         rayleigh: bool,
     ) -> Option<Complex64> {
         let n = self.K.nrows();
-        let (Keff, Ceff) = self.matrices(speed, k);
-        let M = &self.M;
+        let (Keff, Ceff) = self.matrices_real_c(speed, k);
+        let M = &self.M_re;
         let norms = (M.norm(), Ceff.norm(), Keff.norm());
         let scale = |l: Complex64| l.norm_sqr() * norms.0 + l.norm() * norms.1 + norms.2;
         let factor = |s: Complex64| TLu::new(M, &Ceff, &Keff, s);
+        // M and C_e are real: their products with a complex vector as two real ones.
+        let real_times = |m: &DMatrix<f64>, x: &DVector<Complex64>| real_mat_vec(m, x);
         let solve = |lu: &TLu, r: &DVector<Complex64>| lu.solve(r);
         let mut sigma = near;
         let mut lu = factor(sigma);
@@ -367,8 +387,8 @@ impl<'a> PkProblem<'a> {
         let mut b = DVector::from_fn(n, |i, _| a[i] * sigma);
         // M a, C a and M b of the current iterate: the right-hand side of the next solve and
         // the residual share them (three products with n×n matrices per iteration).
-        let mut ma = M * &a;
-        let mut ca = &Ceff * &a;
+        let mut ma = real_times(M, &a);
+        let mut ca = real_times(&Ceff, &a);
         let mut mb = &ma * sigma;
         let mut polishing = false;
         let mut last_residual = f64::INFINITY;
@@ -391,8 +411,8 @@ impl<'a> PkProblem<'a> {
             // The new a = u/‖·‖, b = (a + σu)/‖·‖, so M b = (M a_old)/‖·‖ + σ M a.
             let ma_old = ma;
             (a, b) = (u * inv, v * inv);
-            ma = M * &a;
-            ca = &Ceff * &a;
+            ma = real_times(M, &a);
+            ca = real_times(&Ceff, &a);
             mb = ma_old * inv + &ma * sigma;
             let ka = &Keff * &a;
             let residual =
