@@ -148,6 +148,9 @@ struct DynamicStiffness {
     g: f64,
     /// K_g of per-mode hysteretic damping (`K + i sign(ω) K_g`).
     k_g: Option<DMatrix<Complex64>>,
+    /// M, C, K and K_g real (they are), for [`Self::faer_at`].
+    real: [DMatrix<f64>; 3],
+    k_g_re: Option<DMatrix<f64>>,
     qd: f64,
 }
 
@@ -160,6 +163,8 @@ impl DynamicStiffness {
             k: to_complex(s.stiffness()),
             g: s.hysteretic_g(),
             k_g: s.hysteretic_stiffness().map(to_complex),
+            real: [s.mass().clone(), s.damping().clone(), s.stiffness().clone()],
+            k_g_re: s.hysteretic_stiffness().cloned(),
             qd: 0.5 * system.density() * speed * speed,
         }
     }
@@ -180,19 +185,21 @@ impl DynamicStiffness {
     }
 
     /// [`Self::at`] entry by entry into faer's matrix, for its LU (the same sums, one matrix
-    /// built instead of five).
+    /// built instead of five), with the real matrices' products taken in real arithmetic: the
+    /// real part `−ω²M + K − ½ρU² Re Q`, the imaginary part `ωC + gK − ½ρU² Im Q (+ K_g)`, the
+    /// values of the complex products (whose other terms are zeros).
     fn faer_at(&self, omega: f64, q: &DMatrix<Complex64>) -> faer::Mat<Complex64> {
         let n = self.m.nrows();
         let sign = omega.signum();
-        let (w2, iw) = (Complex64::from(-omega * omega), Complex64::new(0.0, omega));
-        let (kf, qd) = (Complex64::new(1.0, self.g * sign), Complex64::from(self.qd));
-        let ig = Complex64::new(0.0, sign);
+        let (w2, g) = (-omega * omega, self.g * sign);
+        let [m, c, k] = &self.real;
         faer::Mat::from_fn(n, n, |i, j| {
-            let h =
-                self.m[(i, j)] * w2 + self.c[(i, j)] * iw + self.k[(i, j)] * kf - q[(i, j)] * qd;
-            match &self.k_g {
-                Some(k_g) => h + k_g[(i, j)] * ig,
-                None => h,
+            let (kij, qij) = (k[(i, j)], q[(i, j)]);
+            let re = m[(i, j)] * w2 + kij - qij.re * self.qd;
+            let im = c[(i, j)] * omega + kij * g - qij.im * self.qd;
+            match &self.k_g_re {
+                Some(k_g) => Complex64::new(re, im + k_g[(i, j)] * sign),
+                None => Complex64::new(re, im),
             }
         })
     }

@@ -87,7 +87,14 @@ fn run(args: Args) -> anyhow::Result<()> {
     let io = system.io();
     let (kind, input) = impulse_input(&model, args.input.as_deref())?;
     let at = LinearAt::new(&model, &args, input)?;
-    let tables = Tables::new(&args, system, &at, input)?;
+    // The FRF tables and the impulse response are independent: side by side (each computed
+    // alone, so the results are those of one thread; the tables' error is reported first).
+    let (tables, fft) = fluttersim::parallel::join(
+        || Tables::new(&args, system, &at, input),
+        || impulse_response_fft(system, speed, input, at.duration, at.dt, at.sigma),
+    );
+    let tables = tables?;
+    let fft = fft.context("impulse response by inverse FFT")?;
     let LinearAt {
         fitted,
         modes,
@@ -98,8 +105,6 @@ fn run(args: Args) -> anyhow::Result<()> {
     } = at;
     let fit = &fitted.fit;
 
-    let fft = impulse_response_fft(system, speed, input, duration, dt, sigma)
-        .context("impulse response by inverse FFT")?;
     let out = fluttersim::cli::output_path(
         args.out.as_deref(),
         PathBuf::from(format!(
