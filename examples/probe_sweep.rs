@@ -48,13 +48,15 @@ fn main() -> anyhow::Result<()> {
             solver,
             &mut |_, _| {},
         )?;
+        let st = s.statistics;
         println!(
-            "{solver:?}: {} speeds in {:.3} s ({:.3} s CPU), {:?}, fallbacks {}, status: {}, \
-             flutter {:?}",
+            "{solver:?}: {} speeds in {:.3} s ({:.3} s CPU), {:?} ({:.2} iterations a continued \
+             root), fallbacks {}, status: {}, flutter {:?}",
             speeds.len(),
             t.elapsed().as_secs_f64(),
             cpu_s() - c,
-            s.statistics,
+            st,
+            st.continuation_iterations as f64 / st.continued_roots.max(1) as f64,
             s.continuation_fallbacks,
             s.status,
             s.flutter

@@ -377,6 +377,112 @@ fn follow_splits(
     split
 }
 
+/// One state of a sweep's [`History`]: its speed, roots and shapes.
+#[derive(Debug, Clone)]
+struct Snapshot {
+    speed: f64,
+    lambdas: Vec<Complex64>,
+    shapes: Vec<Vec<Complex64>>,
+}
+
+impl Snapshot {
+    fn of(s: &State) -> Self {
+        Self {
+            speed: s.speed,
+            lambdas: s.modes.iter().map(|m| m.lambda).collect(),
+            shapes: s.modes.iter().map(|m| m.shape.clone()).collect(),
+        }
+    }
+
+    /// Whether it is the state `s` (its speed and roots bit for bit).
+    fn is(&self, s: &State) -> bool {
+        let same = |a: Complex64, b: Complex64| {
+            a.re.to_bits() == b.re.to_bits() && a.im.to_bits() == b.im.to_bits()
+        };
+        self.speed.to_bits() == s.speed.to_bits()
+            && self.lambdas.len() == s.modes.len()
+            && self
+                .lambdas
+                .iter()
+                .zip(&s.modes)
+                .all(|(&a, m)| same(a, m.lambda))
+    }
+}
+
+/// States a [`History`] keeps: the last two give the shapes' differences.
+const HISTORY_STATES: usize = 2;
+/// The shapes are extrapolated over a step at most this many times the last one, and from a
+/// last step at most this many times the new one: beyond, the difference of a short step would
+/// be amplified into a poor start (after a step halved for the tracking or the 16 short steps
+/// of a re-tracking), and the previous shape serves as before.
+const PREDICTOR_STEP_RATIO: f64 = 2.0;
+
+/// The last states of a sweep, each the step from the one before (oldest first), from which a
+/// continued step's start shapes are extrapolated ([`History::shapes`]).
+#[derive(Debug, Default)]
+struct History {
+    chain: Vec<Snapshot>,
+}
+
+impl History {
+    /// Records the step `from → to`: the chain is cut back to `from` (a halved or refined step
+    /// leaves from an earlier state; a state not in it starts the chain afresh).
+    fn record(&mut self, from: &State, to: &State) {
+        while self.chain.last().is_some_and(|s| !s.is(from)) {
+            self.chain.pop();
+        }
+        if self.chain.is_empty() {
+            self.chain.push(Snapshot::of(from));
+        }
+        self.chain.push(Snapshot::of(to));
+        if self.chain.len() > HISTORY_STATES {
+            self.chain.remove(0);
+        }
+    }
+
+    /// The start shape of each root at `speed` from `from` (the chain's last state), extrapolated
+    /// linearly from the last two states' shapes, `x₀ + (x₀ − e^{iφ}x₁)(U − U₀)/(U₀ − U₁)`, the
+    /// older one turned to the newer one's phase first (`e^{iφ} = x₁ᴴx₀/|x₁ᴴx₀|`: each shape is
+    /// normalized on its own largest entry). The shape's error in the step is then second order
+    /// in it instead of first, which the residual inverse iteration needs fewer iterations to
+    /// remove. None when `from` is not the chain's last state or the steps differ too much in
+    /// length ([`PREDICTOR_STEP_RATIO`]): the previous shapes serve.
+    fn shapes(&self, from: &State, speed: f64) -> Option<Vec<Vec<Complex64>>> {
+        let k = self.chain.len();
+        if k < 2 || !self.chain[k - 1].is(from) {
+            return None;
+        }
+        let (p0, p1) = (&self.chain[k - 1], &self.chain[k - 2]);
+        let (du, last) = (speed - p0.speed, p0.speed - p1.speed);
+        let r = du / last;
+        let similar = last.abs() > 1e-9 * speed.abs()
+            && r > 0.0
+            && r <= PREDICTOR_STEP_RATIO
+            && 1.0 / r <= PREDICTOR_STEP_RATIO;
+        if !similar {
+            return None;
+        }
+        let shapes = p0
+            .shapes
+            .iter()
+            .zip(&p1.shapes)
+            .map(|(x0, x1)| {
+                let d: Complex64 = x1.iter().zip(x0).map(|(a, b)| a.conj() * b).sum();
+                let dn = d.norm();
+                if x0.len() != x1.len() || !(dn.is_finite() && dn > 0.0) {
+                    return x0.clone();
+                }
+                let phase = d / dn;
+                x0.iter()
+                    .zip(x1)
+                    .map(|(&a, &b)| a + (a - phase * b) * r)
+                    .collect()
+            })
+            .collect();
+        Some(shapes)
+    }
+}
+
 struct Tracker<'a> {
     system: &'a AeroelasticSystem,
     realization: &'a Realization,
@@ -408,6 +514,11 @@ struct Tracker<'a> {
     keep: std::cell::Cell<bool>,
     /// The factorization of T kept for each mode (continued steps while `keep`).
     factors: std::cell::RefCell<Vec<Option<super::continuation::Factor>>>,
+    /// Continued steps start from [`History::shapes`]' extrapolated shapes (large models'
+    /// sweeps; else from the previous shapes).
+    predict: bool,
+    /// The last steps' states, for the predictor.
+    history: std::cell::RefCell<History>,
 }
 
 impl<'a> Tracker<'a> {
@@ -436,6 +547,8 @@ impl<'a> Tracker<'a> {
             critical_lag: std::cell::Cell::new(false),
             keep: std::cell::Cell::new(false),
             factors: std::cell::RefCell::new(Vec::new()),
+            predict: false,
+            history: std::cell::RefCell::new(History::default()),
         })
     }
 
@@ -523,6 +636,20 @@ impl<'a> Tracker<'a> {
         speed: f64,
         h: Hysteretic,
     ) -> Result<(State, bool), StabilityError> {
+        let out = self.step_solved(from, speed, h)?;
+        if self.predict {
+            self.history.borrow_mut().record(from, &out.0);
+        }
+        Ok(out)
+    }
+
+    /// [`Tracker::step`] without the record of the predictor's history.
+    fn step_solved(
+        &self,
+        from: &State,
+        speed: f64,
+        h: Hysteretic,
+    ) -> Result<(State, bool), StabilityError> {
         if self.continued && !self.critical_lag.get() {
             if let Some(s) = self.step_continued(from, speed, h)? {
                 if !self.check {
@@ -597,12 +724,26 @@ impl<'a> Tracker<'a> {
         let floor = 1e-3 * self.omega_ref;
         let predicted: Vec<Complex64> =
             from.modes.iter().map(|m| m.lambda + m.slope * du).collect();
-        let starts: Vec<(Complex64, &[Complex64])> = from
-            .modes
-            .iter()
-            .zip(&predicted)
-            .map(|(m, &p)| (p, m.shape.as_slice()))
-            .collect();
+        // The shapes extrapolated from the last two states where the history has them (a
+        // quadratic prediction of λ as well was measured not to pay: docs/performance.md).
+        let extrapolated = if self.predict {
+            self.history.borrow().shapes(from, speed)
+        } else {
+            None
+        };
+        let starts: Vec<(Complex64, &[Complex64])> = match &extrapolated {
+            Some(shapes) => predicted
+                .iter()
+                .zip(shapes)
+                .map(|(&p, x)| (p, x.as_slice()))
+                .collect(),
+            None => from
+                .modes
+                .iter()
+                .zip(&predicted)
+                .map(|(m, &p)| (p, m.shape.as_slice()))
+                .collect(),
+        };
         let continued = if self.keep.get() {
             let mut factors = self.factors.borrow_mut();
             factors.resize(starts.len(), None);
@@ -898,14 +1039,24 @@ fn sweep_within(
         .iter()
         .map(|m| m.name.clone())
         .collect();
-    let inert = system.aero_inert_modes(&super::pk::inert_probe(system));
     let mut tracker = Tracker::new(system, realization, budget)?;
     let large = continues(
         solver,
         2 * system.dof() + realization.aero_states(),
         system.dof(),
     );
-    let mut track = march(&mut tracker, large, speeds, progress)?;
+    tracker.predict = large;
+    // The modes without aerodynamic coupling are wanted only by the crossings: a large model's
+    // are found on a thread of their own while the sweep marches (Q(k) at five k, about 0.1 s
+    // of the 50-mode wing's sweep).
+    let probe = super::pk::inert_probe(system);
+    let inert_modes = || system.aero_inert_modes(&probe);
+    let (track, inert) = if large {
+        crate::parallel::join(|| march(&mut tracker, large, speeds, progress), inert_modes)
+    } else {
+        (march(&mut tracker, large, speeds, progress), inert_modes())
+    };
+    let mut track = track?;
     let (flutter, mut warnings) =
         crossings_retracked(&mut tracker, &mut track, large, (&names, &inert), speeds)?;
     tracker.continued = large;
@@ -1262,6 +1413,58 @@ mod tests {
         let model = crate::Model::from_path(&path).expect("a shipped model");
         let speeds: Vec<f64> = (0..10).map(|i| 1.0 + 40.0 * i as f64).collect();
         (model, speeds)
+    }
+
+    /// A state at `speed` of one mode with the shape `e^{iθ}(a + U b)` (a, b real) and a root
+    /// that tells the states apart.
+    fn linear_shape_state(speed: f64, theta: f64) -> State {
+        let (a, b) = ([1.0, -0.5, 0.25], [0.1, 0.3, -0.2]);
+        let turn = Complex64::from_polar(1.0, theta);
+        State {
+            speed,
+            modes: vec![ModeState {
+                lambda: Complex64::new(-speed, 10.0 + speed),
+                shape: (0..3).map(|i| turn * (a[i] + speed * b[i])).collect(),
+                slope: Complex64::new(0.0, 0.0),
+            }],
+            lag_roots: Vec::new(),
+        }
+    }
+
+    /// The history's shapes: a shape linear in U whose phase turns arbitrarily from state to
+    /// state is extrapolated exactly (to round-off) in the newest state's phase; a halved step
+    /// cuts the chain back to the state it leaves from; a step more than PREDICTOR_STEP_RATIO
+    /// times the last one, or from a state not in the chain, gets no extrapolation.
+    #[test]
+    fn the_history_extrapolates_shapes_in_phase() {
+        const ROUND_OFF: f64 = 1e-14;
+        let close = |x: &[Complex64], y: &[Complex64]| {
+            x.iter().zip(y).all(|(p, q)| (p - q).norm() <= ROUND_OFF)
+        };
+        let (s0, s1) = (linear_shape_state(1.0, 0.3), linear_shape_state(1.2, -2.0));
+        let mut h = History::default();
+        h.record(&s0, &s1);
+        let want = linear_shape_state(1.4, -2.0);
+        let got = h.shapes(&s1, 1.4).expect("two states");
+        assert!(close(&got[0], &want.modes[0].shape), "{got:?}");
+        // Without the phase turned, the extrapolation would be far off.
+        assert!(!close(&s1.modes[0].shape, &want.modes[0].shape));
+        assert!(h
+            .shapes(&s1, 1.2 + 0.2 * PREDICTOR_STEP_RATIO * 1.01)
+            .is_none());
+        assert!(h.shapes(&s0, 1.4).is_none(), "not the chain's last state");
+        // A halved step: 1.0 → 1.2 refused, 1.0 → 1.1 taken; the next extrapolates from 1.0.
+        let half = linear_shape_state(1.1, 1.0);
+        h.record(&s0, &half);
+        let got = h.shapes(&half, 1.2).expect("the chain cut back to 1.0");
+        assert!(close(&got[0], &linear_shape_state(1.2, 1.0).modes[0].shape));
+        // A state from elsewhere starts the chain afresh: nothing to extrapolate from.
+        let other = linear_shape_state(5.0, 0.0);
+        h.record(&other, &s1);
+        assert!(
+            h.shapes(&s1, 1.4).is_none(),
+            "s1 reached from 5.0: a backward step"
+        );
     }
 
     /// A sweep 40 m/s apart on Dimitriadis' wing has ambiguous steps, which the default budget
