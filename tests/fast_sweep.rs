@@ -161,7 +161,9 @@ fn goland_50_modes_fine_steps_keep_their_factorizations() {
 /// solve's), the flutter speed and frequency to 1e-6 as the issue asks (measured 5.3e-9 and
 /// 2.2e-9), the same divergence points (from det(K − qA₀) = 0, none below 200 m/s); no fallback,
 /// every iteration converged, and T factored for at most a tenth of the continued roots
-/// (measured 2 377 of 51 400: a performance tripwire).
+/// (measured 1 667 of 51 350: a performance tripwire), in at most 2.5 iterations a root
+/// (measured 2.06 with the start shapes extrapolated from the last two speeds, 2.93 from the
+/// previous shape alone).
 #[test]
 fn goland_50_modes_whole_command_sweep_equals_full() {
     const ROOTS_RTOL: f64 = 1e-6;
@@ -175,6 +177,10 @@ fn goland_50_modes_whole_command_sweep_equals_full() {
     let s = a.statistics;
     assert!(s.continued_roots >= 50 * (speeds.len() - 3), "{s:?}");
     assert!(s.factorizations * 10 <= s.continued_roots, "{s:?}");
+    assert!(
+        s.continuation_iterations * 2 <= s.continued_roots * 5,
+        "{s:?}: iterations a root"
+    );
 }
 
 /// The same on a 2-DOF section (Hodges & Pierce's, 1000 speeds 3 mm/s apart through its
