@@ -241,6 +241,28 @@ struct Candidate {
     shape: Vec<Complex64>,
 }
 
+/// Each root's start `(σ, x₀)`: its prediction `predicted[i]` with the `extrapolated` shape
+/// when there is one, else `from`'s.
+fn start_pairs<'s>(
+    from: &'s State,
+    predicted: &[Complex64],
+    extrapolated: Option<&'s [Vec<Complex64>]>,
+) -> Vec<(Complex64, &'s [Complex64])> {
+    match extrapolated {
+        Some(shapes) => predicted
+            .iter()
+            .zip(shapes)
+            .map(|(&p, x)| (p, x.as_slice()))
+            .collect(),
+        None => from
+            .modes
+            .iter()
+            .zip(predicted)
+            .map(|(m, &p)| (p, m.shape.as_slice()))
+            .collect(),
+    }
+}
+
 /// The state space of `system` with `realization` at `speed`, its errors as the stability
 /// analysis reports them.
 pub(super) fn assemble(
@@ -731,19 +753,7 @@ impl<'a> Tracker<'a> {
         } else {
             None
         };
-        let starts: Vec<(Complex64, &[Complex64])> = match &extrapolated {
-            Some(shapes) => predicted
-                .iter()
-                .zip(shapes)
-                .map(|(&p, x)| (p, x.as_slice()))
-                .collect(),
-            None => from
-                .modes
-                .iter()
-                .zip(&predicted)
-                .map(|(m, &p)| (p, m.shape.as_slice()))
-                .collect(),
-        };
+        let starts = start_pairs(from, &predicted, extrapolated.as_deref());
         let continued = if self.keep.get() {
             let mut factors = self.factors.borrow_mut();
             factors.resize(starts.len(), None);
@@ -1046,16 +1056,7 @@ fn sweep_within(
         system.dof(),
     );
     tracker.predict = large;
-    // The modes without aerodynamic coupling are wanted only by the crossings: a large model's
-    // are found on a thread of their own while the sweep marches (Q(k) at five k, about 0.1 s
-    // of the 50-mode wing's sweep).
-    let probe = super::pk::inert_probe(system);
-    let inert_modes = || system.aero_inert_modes(&probe);
-    let (track, inert) = if large {
-        crate::parallel::join(|| march(&mut tracker, large, speeds, progress), inert_modes)
-    } else {
-        (march(&mut tracker, large, speeds, progress), inert_modes())
-    };
+    let (track, inert) = march_and_inert(&mut tracker, large, speeds, progress);
     let mut track = track?;
     let (flutter, mut warnings) =
         crossings_retracked(&mut tracker, &mut track, large, (&names, &inert), speeds)?;
@@ -1106,6 +1107,25 @@ fn sweep_within(
         continuation_fallbacks: tracker.fallbacks.get(),
         statistics: tracker.statistics.get(),
     })
+}
+
+/// [`march`] and the modes without aerodynamic coupling (`aero_inert_modes`), which only the
+/// crossings want: a large model's are found on a thread of their own while the sweep marches
+/// (Q(k) at five k, 6–9 % of the 50-mode wing's sweep, docs/performance.md).
+fn march_and_inert(
+    tracker: &mut Tracker,
+    large: bool,
+    speeds: &[f64],
+    progress: &mut dyn FnMut(usize, usize),
+) -> (Result<Track, StabilityError>, Vec<bool>) {
+    let system = tracker.system;
+    let probe = super::pk::inert_probe(system);
+    let inert_modes = || system.aero_inert_modes(&probe);
+    if large {
+        crate::parallel::join(|| march(tracker, large, speeds, progress), inert_modes)
+    } else {
+        (march(tracker, large, speeds, progress), inert_modes())
+    }
 }
 
 /// Tracks every requested speed of `speeds` from the first state. Large models (`large`):
