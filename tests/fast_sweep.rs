@@ -133,10 +133,11 @@ fn goland_50_modes_continued_equals_full() {
 /// The kept factorizations (issue 29: each continued root iterates with the LU of T(σ) from an
 /// earlier speed while that converges in a few iterations) on the fine grid of the 1000-speed
 /// command, 0.2 m/s, through the 50-mode wing's flutter at 136.79 m/s: the roots equal the
-/// full solves' at every speed to the full solve's accuracy (see above; measured 1.5e-8), the
-/// flutter speed and frequency to 1e-6 as the issue asks (measured 5.3e-9 and 2.2e-9), and T is
-/// factored for 1604 of 8950 continued roots (asserted: at most a quarter; without the kept
-/// factorizations every continued root factors).
+/// full solves' at every speed to the full solve's accuracy (see above; measured 2.44e-8 with
+/// the extrapolated start shapes, 1.5e-8 before), the flutter speed and frequency to 1e-6 as
+/// the issue asks (measured 5.3e-9 and 2.2e-9), and T is factored for 1571 of 8950 continued
+/// roots (1604 before; asserted: at most a quarter; without the kept factorizations every
+/// continued root factors).
 #[test]
 fn goland_50_modes_fine_steps_keep_their_factorizations() {
     const ROOTS_RTOL: f64 = 2e-7;
