@@ -162,9 +162,9 @@ fn goland_50_modes_fine_steps_keep_their_factorizations() {
 /// solve's), the flutter speed and frequency to 1e-6 as the issue asks (measured 5.3e-9 and
 /// 2.2e-9), the same divergence points (from det(K − qA₀) = 0, none below 200 m/s); no fallback,
 /// every iteration converged, and T factored for at most a tenth of the continued roots
-/// (measured 1 667 of 51 350: a performance tripwire), in at most 2.5 iterations a root
-/// (measured 2.06 with the start shapes extrapolated from the last two speeds, 2.93 from the
-/// previous shape alone).
+/// (measured 1 660 of 51 350: a performance tripwire), in at most 2.5 iterations a root
+/// (measured 2.06, 105 640 iterations, with the start shapes extrapolated from the last two
+/// speeds; 2.93 from the previous shape alone).
 #[test]
 fn goland_50_modes_whole_command_sweep_equals_full() {
     const ROOTS_RTOL: f64 = 1e-6;
