@@ -34,7 +34,7 @@ fn bench_fit(c: &mut Criterion) {
     let m = model("hodges_pierce");
     let k = m.rfa().sample_k(m.system());
     let samples = fluttersim::rfa::Samples::from_fn(k.clone(), |k| m.system().q(k)).unwrap();
-    let settings = m.rfa().fit_settings(m.system(), &k);
+    let settings = m.rfa().fit_settings(m.system(), &k).unwrap();
     c.bench_function("rfa_fit_2dof_4lags_40k", |b| {
         b.iter(|| fluttersim::rfa::fit(std::hint::black_box(&samples), &settings).unwrap())
     });

@@ -1031,19 +1031,13 @@ fn job_report(
 
 /// Every warning of the fits and of the trust check, in that order.
 fn rfa_warnings(linear: &Linear) -> Vec<String> {
-    linear
-        .fit
-        .report
-        .warnings
+    let fit = linear.fit.report.warnings.iter().map(ToString::to_string);
+    let gust = linear
+        .gust_fit
         .iter()
-        .chain(&linear.trust.warnings)
-        .chain(
-            linear
-                .gust_fit
-                .iter()
-                .flat_map(|g| g.report.warnings.iter()),
-        )
-        .cloned()
+        .flat_map(|g| g.report.warnings.iter().map(ToString::to_string));
+    fit.chain(linear.trust.warnings.iter().cloned())
+        .chain(gust)
         .collect()
 }
 

@@ -953,8 +953,8 @@ pub fn gust_state_space(
         .warnings
         .iter()
         .chain(&gust.report.warnings)
-        .chain(&trust.warnings)
-        .cloned()
+        .map(ToString::to_string)
+        .chain(trust.warnings.iter().cloned())
         .chain(trust.outside(speed))
         .collect();
     if let Some(z) = eig.iter().find(|z| z.re >= 0.0) {

@@ -8,7 +8,7 @@ mod common;
 use common::{model_edited, within};
 use fluttersim::job::nonlinear::{feedbacks, run, sweep, NonlinearSettings, SweepSettings};
 use fluttersim::job::{self, InputKind};
-use fluttersim::nonlinear::balance::{refine_several, solve, solve_several};
+use fluttersim::nonlinear::balance::{refine_several, solve, solve_several, RefineStop};
 use fluttersim::nonlinear::Method;
 use fluttersim::Model;
 use serde_json::json;
@@ -74,6 +74,13 @@ fn several_laws_harmonic_balance_matches_time_integration() {
         assert_eq!(sols.len(), 1, "one cycle at U* = {speed}");
         assert!(sols[0].stable);
         let refined = refine_several(&ss, &fbs, &sols[0], 3).expect("Newton converges");
+        // A start that does not match the nonlinearities says so (typed), not `None`.
+        for wrong in [&fbs[..0], &fbs[..1]] {
+            assert_eq!(
+                refine_several(&ss, wrong, &sols[0], 3).unwrap_err(),
+                RefineStop::MismatchedStart
+            );
+        }
         let settings = NonlinearSettings {
             speed,
             duration_s: 1500.0,

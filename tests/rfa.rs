@@ -7,7 +7,9 @@ use std::f64::consts::PI;
 
 use common::{model, within};
 use fluttersim::aero::RationalApprox;
-use fluttersim::rfa::{default_lags, fit, fit_minimum_state, FitSettings, Lags, Samples};
+use fluttersim::rfa::{
+    default_lags, fit, fit_minimum_state, FitSettings, FitWarning, Lags, Samples,
+};
 use fluttersim::FitError;
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -374,7 +376,8 @@ fn close_lags_warn_about_conditioning() {
         f.report
             .warnings
             .iter()
-            .any(|w| w.contains("ill-conditioned")),
+            .any(|w| matches!(w, FitWarning::IllConditioned { .. })
+                && w.to_string().contains("ill-conditioned")),
         "{:?}",
         f.report.warnings
     );
@@ -382,7 +385,11 @@ fn close_lags_warn_about_conditioning() {
     // status, and a warning, never silent.
     assert_eq!(f.report.status, fluttersim::rfa::FitStatus::AlmostSolved);
     assert!(
-        f.report.warnings.iter().any(|w| w.contains("AlmostSolved")),
+        f.report
+            .warnings
+            .iter()
+            .any(|w| matches!(w, FitWarning::AlmostSolved { .. })
+                && w.to_string().contains("AlmostSolved")),
         "{:?}",
         f.report.warnings
     );
@@ -408,7 +415,7 @@ fn q_samples_and_settings() -> (Samples, FitSettings) {
     let m = model("hodges_pierce");
     let k = m.rfa().sample_k(m.system());
     let samples = Samples::from_fn(k.clone(), |k| m.system().q(k)).unwrap();
-    (samples, m.rfa().fit_settings(m.system(), &k))
+    (samples, m.rfa().fit_settings(m.system(), &k).unwrap())
 }
 
 fn q_samples() -> Samples {
@@ -631,7 +638,7 @@ fn qp_is_least_squares(name: &str, rtol: f64) {
     let m = model(name);
     let k = m.rfa().sample_k(m.system());
     let samples = Samples::from_fn(k.clone(), |k| m.system().q(k)).unwrap();
-    let settings = m.rfa().fit_settings(m.system(), &k);
+    let settings = m.rfa().fit_settings(m.system(), &k).unwrap();
     assert!(settings.exact_at_zero && settings.exact_at.is_empty() && settings.bound.is_none());
     // The model's weights per sample (1/|Q(k)|, the error made relative) scale its two rows.
     let w = settings.weights.clone().unwrap();

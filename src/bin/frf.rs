@@ -132,7 +132,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         &[],
     )?;
     outputs.commit()?;
-    for w in fit.report.warnings.iter().chain(&fitted.trust.warnings) {
+    let fit_warnings = fit.report.warnings.iter().map(ToString::to_string);
+    for w in fit_warnings.chain(fitted.trust.warnings.iter().cloned()) {
         eprintln!("warning: {w}");
     }
     let results = Results {

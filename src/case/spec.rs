@@ -32,8 +32,8 @@ use crate::error::FitError;
 use crate::system::AeroelasticSystem;
 
 use crate::rfa::{
-    default_lags, fit, fit_minimum_state, Fit, FitSettings, Lags, Realization, Samples,
-    K_DISTINCT_ATOL,
+    default_lags, fit, fit_minimum_state, Fit, FitSettings, FitSettingsBuilder, FitWarning,
+    Realization, Samples, K_DISTINCT_ATOL,
 };
 
 /// Most samples a fit may ask for (each is a QP row pair; 1e5 keeps a fit under a second).
@@ -178,25 +178,13 @@ pub struct RfaSpec {
 /// The warning for a fit whose largest error is above [`FIT_ERROR_WARNING`]; `checked`: the
 /// state space was found to reproduce p-k (with this description), so only responses near the
 /// worst k are in doubt.
-pub fn fit_error_warning(f: &Fit, checked: Option<&str>) -> String {
-    let (r, c) = f.report.worst_element;
-    let head = format!(
-        "the RFA fit's largest error is {:.1} % (element ({r}, {c}) at k = {:.4}), above the {:.0} % \
-         this program trusts",
-        100.0 * f.report.max_rel_error,
-        f.report.worst_k,
-        100.0 * FIT_ERROR_WARNING
-    );
-    match checked {
-        None => format!(
-            "{head}: the state space's flutter speeds and responses can be off by as much (check \
-             with --method pk; try more lags, a k_max that covers the modes, no coefficient bound)"
-        ),
-        Some(how) => format!(
-            "{head}; the state space reproduces p-k ({how}), but responses at reduced frequencies \
-             near k = {:.4} can be off by as much",
-            f.report.worst_k
-        ),
+pub fn fit_error_warning(f: &Fit, checked: Option<&str>) -> FitWarning {
+    FitWarning::LargeError {
+        max_rel_error: f.report.max_rel_error,
+        worst_element: f.report.worst_element,
+        worst_k: f.report.worst_k,
+        threshold: FIT_ERROR_WARNING,
+        reproduces_pk: checked.map(str::to_string),
     }
 }
 
@@ -527,21 +515,42 @@ impl RfaSpec {
         self.with_exact_points((0..n).map(|i| k_max * i as f64 / (n - 1) as f64).collect())
     }
 
-    /// The fitter settings on `system` (weights for the given samples).
-    pub fn fit_settings(&self, system: &AeroelasticSystem, k: &[f64]) -> FitSettings {
-        FitSettings {
-            lags: Lags::Given(self.lags_for(system).0),
-            k_max: self.k_max(system),
-            exact_at_zero: self.exact_at_zero,
-            exact_at: self.exact_at.clone(),
-            fixed_a1: self.fixed_a1.clone(),
-            fixed_a2: self.fixed_a2.clone(),
-            bound: self.bound,
-            optimize_lags: self.optimize_lags,
-            weights: match self.weighting {
+    /// The fitter settings on `system` (weights for the given samples), validated by the rules
+    /// of the spec's method ([`FitSettingsBuilder::build`], `build_minimum_state`).
+    pub fn fit_settings(
+        &self,
+        system: &AeroelasticSystem,
+        k: &[f64],
+    ) -> Result<FitSettings, FitError> {
+        self.build(self.settings_builder(system, k))
+    }
+
+    /// The fitter settings on `system`, to be validated (weights for the samples at `k`).
+    fn settings_builder(
+        &self,
+        system: &AeroelasticSystem,
+        k: &[f64],
+    ) -> FitSettingsBuilder<'static> {
+        FitSettings::builder()
+            .gammas(self.lags_for(system).0)
+            .k_max(self.k_max(system))
+            .exact_at_zero(self.exact_at_zero)
+            .exact_at(self.exact_at.clone())
+            .fixed_a1(self.fixed_a1.clone())
+            .fixed_a2(self.fixed_a2.clone())
+            .bound(self.bound)
+            .optimize_lags(self.optimize_lags)
+            .weights(match self.weighting {
                 Weighting::Uniform => None,
                 Weighting::Relative => Some(relative_weights(system, k)),
-            },
+            })
+    }
+
+    /// `builder` validated by the rules of the spec's method.
+    fn build(&self, builder: FitSettingsBuilder) -> Result<FitSettings, FitError> {
+        match self.method {
+            RfaMethod::Roger => builder.build(),
+            RfaMethod::MinimumState => builder.build_minimum_state(),
         }
     }
 
@@ -570,7 +579,7 @@ impl RfaSpec {
         }
         let k = self.sample_k(system);
         let samples = Samples::from_fn(k.clone(), |k| system.q_full(k))?;
-        let settings = self.fit_settings(system, &k);
+        let settings = self.build(self.settings_builder(system, &k).samples(&samples))?;
         let mut f = match self.method {
             RfaMethod::Roger => fit(&samples, &settings)?,
             RfaMethod::MinimumState => fit_minimum_state(&samples, &settings)?,
@@ -614,17 +623,14 @@ impl RfaSpec {
                 .gust_column(k)
                 .unwrap_or_else(|| DMatrix::zeros(rows, 1))
         })?;
-        let settings = FitSettings {
-            lags: Lags::Given(motion.lags().to_vec()),
-            k_max,
-            exact_at_zero: true,
-            exact_at: Vec::new(),
-            fixed_a1: Some(DMatrix::zeros(rows, 1)),
-            fixed_a2: Some(DMatrix::zeros(rows, 1)),
-            bound: None,
-            optimize_lags: false,
-            weights: None,
-        };
+        let settings = FitSettings::builder()
+            .gammas(motion.lags().to_vec())
+            .k_max(k_max)
+            .exact_at_zero(true)
+            .fixed_a1(Some(DMatrix::zeros(rows, 1)))
+            .fixed_a2(Some(DMatrix::zeros(rows, 1)))
+            .samples(&samples)
+            .build()?;
         fit(&samples, &settings)
     }
 }
@@ -681,6 +687,7 @@ mod tests {
 
     use super::*;
     use crate::case::fixtures::section;
+    use crate::rfa::Lags;
 
     /// The rules are exact arithmetic on the wind-off frequencies, which come from an
     /// eigensolution of `K` against `M`: a 2 × 2 solve whose round-off is a few machine
@@ -932,12 +939,12 @@ mod tests {
         let m = two_modes();
         let mut s = with_speed(50.0);
         let k = s.sample_k(m.system());
-        let f = s.fit_settings(m.system(), &k);
+        let f = s.fit_settings(m.system(), &k).unwrap();
         assert!(matches!(&f.lags, Lags::Given(g) if all_close(g, &[0.025, 0.1, 0.4, 1.6])));
         assert_eq!(f.k_max, 2.0);
         assert_eq!(f.weights.map(|w| w.len()), Some(4));
         s.set_weighting(Weighting::Uniform);
-        assert!(s.fit_settings(m.system(), &k).weights.is_none());
+        assert!(s.fit_settings(m.system(), &k).unwrap().weights.is_none());
     }
 
     /// An exact point above k_max is refused when fitting, by name.

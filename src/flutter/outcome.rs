@@ -212,9 +212,9 @@ pub fn statespace_outcome(
         .report
         .warnings
         .iter()
-        .chain(&fitted.trust.warnings)
-        .chain(&result.warnings)
-        .cloned()
+        .map(ToString::to_string)
+        .chain(fitted.trust.warnings.iter().cloned())
+        .chain(result.warnings.iter().cloned())
         .collect();
     warnings.extend(crate::stability::check::warnings(&pk_check));
     if !result.ambiguous.is_empty() {

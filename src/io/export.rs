@@ -159,7 +159,8 @@ pub fn contents_with_trust(
     let mut trust = fitted.trust;
     trust.warnings.extend(trust.outside(speed));
     let mut lines = vec![trust.summary()];
-    lines.extend(fit.report.warnings.iter().chain(&trust.warnings).cloned());
+    lines.extend(fit.report.warnings.iter().map(ToString::to_string));
+    lines.extend(trust.warnings.iter().cloned());
     out.push(("trust".into(), Array::Str(lines)));
     Ok((out, trust))
 }

@@ -191,6 +191,51 @@ pub fn solve(
 const SAMPLES_PER_PERIOD: usize = 64;
 /// Newton's iteration of [`refine`] stops at this relative residual.
 const REFINE_RTOL: f64 = 1e-11;
+/// Newton steps [`refine`] and [`refine_several`] take before they give up
+/// ([`RefineStop::IterationLimit`]).
+pub const REFINE_MAX_ITERATIONS: usize = 50;
+
+/// Why a harmonic-balance Newton iteration ([`refine`], [`refine_several`]) found no cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[non_exhaustive]
+pub enum RefineStop {
+    /// The residual was still `residual` (relative to the start's amplitude) after
+    /// [`REFINE_MAX_ITERATIONS`] steps.
+    IterationLimit { residual: f64 },
+    /// The residual could not be evaluated at step `iteration`: `(ihωI − A)` is singular at a
+    /// harmonic, or the residual is not finite.
+    SingularResponse { iteration: usize },
+    /// The finite-difference Jacobian is singular at step `iteration`.
+    SingularJacobian { iteration: usize },
+    /// The start has no nonlinearity, or not one amplitude and phase per nonlinearity.
+    MismatchedStart,
+}
+
+impl std::fmt::Display for RefineStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RefineStop::IterationLimit { residual } => write!(
+                f,
+                "the harmonic balance's Newton iteration stopped at its budget of \
+                 {REFINE_MAX_ITERATIONS} steps with a relative residual of {residual:.2e} \
+                 (> {REFINE_RTOL:.0e})"
+            ),
+            RefineStop::SingularResponse { iteration } => write!(
+                f,
+                "the harmonic-balance residual could not be evaluated at Newton step {iteration} \
+                 (a singular frequency response at a harmonic)"
+            ),
+            RefineStop::SingularJacobian { iteration } => write!(
+                f,
+                "the harmonic balance's Jacobian is singular at Newton step {iteration}"
+            ),
+            RefineStop::MismatchedStart => f.write_str(
+                "the harmonic balance's start has no nonlinearity, or not one amplitude and phase \
+                 per nonlinearity",
+            ),
+        }
+    }
+}
 
 /// A limit cycle with several harmonics.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -260,21 +305,22 @@ fn residual(ss: &StateSpace, f: &Feedback, p: &[f64]) -> Option<Vec<f64>> {
 
 /// Refines a one-harmonic limit cycle with the odd harmonics up to `2·harmonics − 1` by
 /// Newton's method on the harmonic-balance residual (a finite-difference Jacobian), from the
-/// one-harmonic `start`. `None` when the iteration does not converge.
+/// one-harmonic `start`; `Err` says why the iteration found no cycle.
 pub fn refine(
     ss: &StateSpace,
     f: &Feedback,
     start: &HarmonicSolution,
     harmonics: usize,
-) -> Option<MultiHarmonic> {
+) -> Result<MultiHarmonic, RefineStop> {
     let m = 2 * harmonics.max(1);
     let mut p = vec![0.0; m];
     p[0] = start.amplitude;
     p[1] = start.omega;
     let scale = start.amplitude;
-    for it in 0..50 {
-        let r = residual(ss, f, &p)?;
-        let norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut norm = f64::INFINITY;
+    for it in 0..REFINE_MAX_ITERATIONS {
+        let r = residual(ss, f, &p).ok_or(RefineStop::SingularResponse { iteration: it })?;
+        norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
         if norm <= REFINE_RTOL * scale {
             let harm: Vec<f64> = (0..harmonics)
                 .map(|h| {
@@ -297,7 +343,7 @@ pub fn refine(
                     y.abs()
                 })
                 .fold(0.0, f64::max);
-            return Some(MultiHarmonic {
+            return Ok(MultiHarmonic {
                 amplitude: p[0].abs(),
                 omega: p[1],
                 peak,
@@ -305,36 +351,42 @@ pub fn refine(
                 iterations: it,
             });
         }
-        newton_step(&mut p, r, scale, |q| residual(ss, f, q))?;
+        newton_step(&mut p, r, scale, |q| residual(ss, f, q), it)?;
     }
-    None
+    Err(RefineStop::IterationLimit {
+        residual: norm / scale,
+    })
 }
 
 /// One Newton step `p ← p − J⁻¹ r` on the harmonic-balance unknowns (`p[1]` the frequency), the
 /// Jacobian by forward differences of `residual` (steps 1e-7 of `scale`, or of the frequency);
-/// `None` when a residual or the solve fails.
+/// `Err` when a residual or the solve of step `iteration` fails.
 fn newton_step(
     p: &mut [f64],
     r: Vec<f64>,
     scale: f64,
     residual: impl Fn(&[f64]) -> Option<Vec<f64>>,
-) -> Option<()> {
+    iteration: usize,
+) -> Result<(), RefineStop> {
     let m = p.len();
     let mut jac = DMatrix::<f64>::zeros(m, m);
     for k in 0..m {
         let step = 1e-7 * if k == 1 { p[1].abs() } else { scale };
         let mut q = p.to_vec();
         q[k] += step;
-        let rq = residual(&q)?;
+        let rq = residual(&q).ok_or(RefineStop::SingularResponse { iteration })?;
         for i in 0..m {
             jac[(i, k)] = (rq[i] - r[i]) / step;
         }
     }
-    let dp = jac.lu().solve(&nalgebra::DVector::from_vec(r))?;
+    let dp = jac
+        .lu()
+        .solve(&nalgebra::DVector::from_vec(r))
+        .ok_or(RefineStop::SingularJacobian { iteration })?;
     for k in 0..m {
         p[k] -= dp[k];
     }
-    Some(())
+    Ok(())
 }
 
 // ---- several nonlinearities ------------------------------------------------------------------
@@ -656,16 +708,16 @@ pub struct SeveralHarmonics {
 /// Refines a one-harmonic cycle of several nonlinearities ([`solve_several`]) with the odd
 /// harmonics up to `2·harmonics − 1` of every coordinate, by Newton's method on the residual
 /// `Y_ih − Σ_j G_ij(i(2h+1)ω) Φ_jh` (a finite-difference Jacobian; the first coordinate's first
-/// harmonic real fixes the phase). `None` when the iteration does not converge.
+/// harmonic real fixes the phase); `Err` says why the iteration found no cycle.
 pub fn refine_several(
     ss: &StateSpace,
     fbs: &[Feedback],
     start: &SeveralSolution,
     harmonics: usize,
-) -> Option<SeveralHarmonics> {
+) -> Result<SeveralHarmonics, RefineStop> {
     let (m, harmonics) = (fbs.len(), harmonics.max(1));
     if m == 0 || start.amplitudes.len() != m || start.phases.len() != m {
-        return None;
+        return Err(RefineStop::MismatchedStart);
     }
     let size = 2 * m * harmonics;
     let mut p = vec![0.0; size];
@@ -678,12 +730,14 @@ pub fn refine_several(
     p[0] = start.amplitudes[0];
     p[1] = start.omega;
     let scale = start.amplitudes.iter().copied().fold(0.0, f64::max);
-    for it in 0..50 {
-        let r = residual_several(fbs, ss, &p, harmonics)?;
-        let norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut norm = f64::INFINITY;
+    for it in 0..REFINE_MAX_ITERATIONS {
+        let r = residual_several(fbs, ss, &p, harmonics)
+            .ok_or(RefineStop::SingularResponse { iteration: it })?;
+        norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
         if norm <= REFINE_RTOL * scale {
             let y = unpack(&p, m, harmonics);
-            return Some(SeveralHarmonics {
+            return Ok(SeveralHarmonics {
                 amplitudes: y.iter().map(|yi| yi[0].norm()).collect(),
                 omega: p[1],
                 harmonics: y
@@ -693,9 +747,15 @@ pub fn refine_several(
                 iterations: it,
             });
         }
-        newton_step(&mut p, r, scale, |q| {
-            residual_several(fbs, ss, q, harmonics)
-        })?;
+        newton_step(
+            &mut p,
+            r,
+            scale,
+            |q| residual_several(fbs, ss, q, harmonics),
+            it,
+        )?;
     }
-    None
+    Err(RefineStop::IterationLimit {
+        residual: norm / scale,
+    })
 }

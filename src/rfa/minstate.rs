@@ -41,8 +41,8 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use super::{
-    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, FitStatus, LagForm,
-    LagOptimization, Lags, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, FitStatus, FitWarning,
+    LagForm, LagOptimization, Lags, Samples,
 };
 use crate::error::FitError;
 
@@ -267,7 +267,7 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
     )?;
     let mut lag_optimization = None;
     if settings.optimize_lags {
-        let (best, evaluations) = optimize_roots(samples, settings, &gammas)?;
+        let (best, evaluations, stop) = optimize_roots(samples, settings, &gammas)?;
         let (candidate, after) = fit_roots(
             samples,
             settings,
@@ -287,6 +287,7 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
             objective_after: after,
             improved,
             evaluations,
+            stop,
         });
     }
     let mut report = report(samples, &approx);
@@ -299,7 +300,7 @@ pub fn fit_minimum_state(samples: &Samples, settings: &FitSettings) -> Result<Fi
 
 /// The roots of `settings` after checking the settings the minimum-state fit supports (a
 /// finite k_max > 0, no exact fits at k > 0, no coefficient bound, 1 to 64 roots).
-fn checked_roots(settings: &FitSettings) -> Result<Vec<f64>, FitError> {
+pub(super) fn checked_roots(settings: &FitSettings) -> Result<Vec<f64>, FitError> {
     let invalid = |field: &str, value: String, expected: &str| FitError::InvalidSetting {
         field: field.into(),
         value,
@@ -358,7 +359,7 @@ fn optimize_roots(
     samples: &Samples,
     settings: &FitSettings,
     start: &[f64],
-) -> Result<(Vec<f64>, usize), FitError> {
+) -> Result<(Vec<f64>, usize, super::SimplexStop), FitError> {
     let mut best: Option<(f64, DMatrix<f64>)> = None;
     super::roger::optimize_log_lags(
         start,
@@ -596,7 +597,7 @@ impl Projected {
 /// The sample weights (all 1 when none are given) and the index of the sample at k = 0, after
 /// checking the weights, the fixed matrices and that there are enough equations for `nl`
 /// roots and the free polynomial terms.
-fn checked_weights(
+pub(super) fn checked_weights(
     samples: &Samples,
     settings: &FitSettings,
     nl: usize,
@@ -1398,15 +1399,8 @@ fn report(samples: &Samples, approx: &MinimumState) -> FitReport {
     let iterations = approx.iterations;
     let mut warnings = Vec::new();
     match approx.termination {
-        Termination::IterationLimit => warnings.push(format!(
-            "the minimum-state iteration stopped at its budget of {iterations} iterations \
-             before converging to {MINSTATE_TOLERANCE:.0e}"
-        )),
-        Termination::NoStart => warnings.push(
-            "the minimum-state fit found no start (the projected lag functions are singular): \
-             E is fitted to a fixed D, nothing was iterated"
-                .to_string(),
-        ),
+        Termination::IterationLimit => warnings.push(FitWarning::MinimumStateBudget { iterations }),
+        Termination::NoStart => warnings.push(FitWarning::MinimumStateNoStart),
         _ => {}
     }
     FitReport {
@@ -1706,7 +1700,9 @@ mod tests {
             let r = report(&samples, &short);
             assert_eq!(r.status, FitStatus::MaxIterations);
             assert!(
-                r.warnings.iter().any(|w| w.contains("budget")),
+                r.warnings
+                    .iter()
+                    .any(|w| matches!(w, FitWarning::MinimumStateBudget { .. })),
                 "{:?}",
                 r.warnings
             );

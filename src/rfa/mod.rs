@@ -293,6 +293,117 @@ impl Default for FitSettings {
     }
 }
 
+impl FitSettings {
+    /// A builder from [`FitSettings::default`] whose `build` validates the settings once
+    /// (Clarabel's `DefaultSettingsBuilder` style).
+    ///
+    /// ```
+    /// use fluttersim::rfa::{FitSettings, Lags};
+    /// let s = FitSettings::builder().gammas(vec![0.1, 0.4]).k_max(0.8).build().unwrap();
+    /// assert_eq!(s.lags, Lags::Given(vec![0.1, 0.4]));
+    /// // A lag count that the minimum-state form lacks (no roots) is refused at build time.
+    /// assert!(FitSettings::builder().lag_count(0).build_minimum_state().is_err());
+    /// ```
+    pub fn builder() -> FitSettingsBuilder<'static> {
+        FitSettingsBuilder {
+            settings: FitSettings::default(),
+            samples: None,
+        }
+    }
+}
+
+/// Builds [`FitSettings`] and validates them in one step: [`Self::build`] by the rules of
+/// Roger's fit ([`fit`]), [`Self::build_minimum_state`] by those of the minimum-state fit
+/// ([`fit_minimum_state`]), which refuses what that form lacks (exact fits at k > 0, a
+/// coefficient bound). Given the samples to be fitted ([`Self::samples`]) they check
+/// everything the fit would (weights per sample, exact points among the samples, fixed
+/// matrices of their shape, enough equations); without, what does not depend on them. The
+/// refusals are the fits' own, with their messages.
+#[derive(Debug, Clone)]
+pub struct FitSettingsBuilder<'a> {
+    settings: FitSettings,
+    samples: Option<&'a Samples>,
+}
+
+impl<'a> FitSettingsBuilder<'a> {
+    /// How the lags are chosen.
+    pub fn lags(mut self, lags: Lags) -> Self {
+        self.settings.lags = lags;
+        self
+    }
+    /// `n` lags by the rule [`default_lags`].
+    pub fn lag_count(self, n: usize) -> Self {
+        self.lags(Lags::Count(n))
+    }
+    /// Given lags (> 0, distinct).
+    pub fn gammas(self, gammas: Vec<f64>) -> Self {
+        self.lags(Lags::Given(gammas))
+    }
+    /// Largest reduced frequency of interest (finite, > 0).
+    pub fn k_max(mut self, k_max: f64) -> Self {
+        self.settings.k_max = k_max;
+        self
+    }
+    /// `A0 = H(0)` exactly (needs a sample at k = 0).
+    pub fn exact_at_zero(mut self, on: bool) -> Self {
+        self.settings.exact_at_zero = on;
+        self
+    }
+    /// Reduced frequencies (> 0, distinct, each one of the samples) matched exactly.
+    pub fn exact_at(mut self, k: Vec<f64>) -> Self {
+        self.settings.exact_at = k;
+        self
+    }
+    /// A fixed A1 (finite, of the sample shape).
+    pub fn fixed_a1(mut self, a1: Option<DMatrix<f64>>) -> Self {
+        self.settings.fixed_a1 = a1;
+        self
+    }
+    /// A fixed A2 (finite, of the sample shape).
+    pub fn fixed_a2(mut self, a2: Option<DMatrix<f64>>) -> Self {
+        self.settings.fixed_a2 = a2;
+        self
+    }
+    /// A bound on every free coefficient (finite, > 0).
+    pub fn bound(mut self, bound: Option<f64>) -> Self {
+        self.settings.bound = bound;
+        self
+    }
+    /// Optimize the lags from the chosen ones.
+    pub fn optimize_lags(mut self, on: bool) -> Self {
+        self.settings.optimize_lags = on;
+        self
+    }
+    /// One weight per sample (finite, > 0); `None`: all 1.
+    pub fn weights(mut self, weights: Option<Vec<f64>>) -> Self {
+        self.settings.weights = weights;
+        self
+    }
+    /// The samples the settings will fit, to check them against.
+    pub fn samples<'b>(self, samples: &'b Samples) -> FitSettingsBuilder<'b> {
+        FitSettingsBuilder {
+            settings: self.settings,
+            samples: Some(samples),
+        }
+    }
+
+    /// The settings, checked by Roger's fit's rules.
+    pub fn build(self) -> Result<FitSettings, FitError> {
+        roger::validate(self.samples, &self.settings)?;
+        Ok(self.settings)
+    }
+
+    /// The settings, checked by the minimum-state fit's rules (1 to 64 roots, no exact fits at
+    /// k > 0, no coefficient bound).
+    pub fn build_minimum_state(self) -> Result<FitSettings, FitError> {
+        let roots = minstate::checked_roots(&self.settings)?;
+        if let Some(samples) = self.samples {
+            minstate::checked_weights(samples, &self.settings, roots.len())?;
+        }
+        Ok(self.settings)
+    }
+}
+
 /// The seed lecture's lag rule `γ_n = 1.7 k_max n²/(n_l + 1)²`, n = 1..n_l.
 ///
 /// ```
@@ -338,6 +449,21 @@ pub struct LagOptimization {
     pub improved: bool,
     /// Objective evaluations (each one QP per element).
     pub evaluations: usize,
+    /// How the simplex stopped (not in the JSON report, which predates it).
+    #[serde(skip)]
+    pub stop: SimplexStop,
+}
+
+/// How a Nelder–Mead search of the lags (or minimum-state roots) ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
+pub enum SimplexStop {
+    /// The simplex's values agree to the search's relative tolerance.
+    Converged,
+    /// The evaluation budget ran out before they did (the best vertex so far is returned).
+    EvaluationLimit,
+    /// No vertex was feasible when the budget ran out: the start is returned, unimproved.
+    NoFeasiblePoint,
 }
 
 /// How a fit's solver ended (serialized as its name).
@@ -358,6 +484,99 @@ pub enum FitStatus {
 impl std::fmt::Display for FitStatus {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         std::fmt::Debug::fmt(self, f)
+    }
+}
+
+/// Something a fit warns of. `Display` is the warning's text, and a report serializes each
+/// warning as that text.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum FitWarning {
+    /// Clarabel stopped at `AlmostSolved` on `elements` elements, the first `first`.
+    AlmostSolved {
+        elements: usize,
+        first: (usize, usize),
+    },
+    /// The column-scaled design matrix's condition number is above
+    /// [`roger::CONDITION_WARNING`].
+    IllConditioned { condition_number: f64 },
+    /// The minimum-state iteration stopped at its budget of `iterations`
+    /// ([`minstate::Termination::IterationLimit`]).
+    MinimumStateBudget { iterations: usize },
+    /// The minimum-state fit found no start ([`minstate::Termination::NoStart`]).
+    MinimumStateNoStart,
+    /// The largest error `max_rel_error` (element `worst_element` at `worst_k`) is above
+    /// `threshold`; `reproduces_pk` says what the p-k verification found the state space
+    /// reproduces, when it did.
+    LargeError {
+        max_rel_error: f64,
+        worst_element: (usize, usize),
+        worst_k: f64,
+        threshold: f64,
+        reproduces_pk: Option<String>,
+    },
+}
+
+impl std::fmt::Display for FitWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FitWarning::AlmostSolved { elements, first } => write!(
+                f,
+                "Clarabel stopped at AlmostSolved (its reduced tolerances) on {elements} \
+                 element(s), first ({}, {}): the fit's constraints hold only to those tolerances",
+                first.0, first.1
+            ),
+            FitWarning::IllConditioned { condition_number } => write!(
+                f,
+                "the design matrix is ill-conditioned (condition number {condition_number:.2e} > \
+                 {:.0e}): lags close together or far above k_max; the coefficients may be large \
+                 and cancel",
+                roger::CONDITION_WARNING
+            ),
+            FitWarning::MinimumStateBudget { iterations } => write!(
+                f,
+                "the minimum-state iteration stopped at its budget of {iterations} iterations \
+                 before converging to {:.0e}",
+                minstate::MINSTATE_TOLERANCE
+            ),
+            FitWarning::MinimumStateNoStart => f.write_str(
+                "the minimum-state fit found no start (the projected lag functions are \
+                 singular): E is fitted to a fixed D, nothing was iterated",
+            ),
+            FitWarning::LargeError {
+                max_rel_error,
+                worst_element: (r, c),
+                worst_k,
+                threshold,
+                reproduces_pk,
+            } => {
+                write!(
+                    f,
+                    "the RFA fit's largest error is {:.1} % (element ({r}, {c}) at k = \
+                     {worst_k:.4}), above the {:.0} % this program trusts",
+                    100.0 * max_rel_error,
+                    100.0 * threshold
+                )?;
+                match reproduces_pk {
+                    None => f.write_str(
+                        ": the state space's flutter speeds and responses can be off by as \
+                         much (check with --method pk; try more lags, a k_max that covers the \
+                         modes, no coefficient bound)",
+                    ),
+                    Some(how) => write!(
+                        f,
+                        "; the state space reproduces p-k ({how}), but responses at reduced \
+                         frequencies near k = {worst_k:.4} can be off by as much"
+                    ),
+                }
+            }
+        }
+    }
+}
+
+impl Serialize for FitWarning {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
     }
 }
 
@@ -385,7 +604,8 @@ pub struct FitReport {
     pub elements: Vec<ElementError>,
     /// Condition number of the column-scaled design matrix.
     pub condition_number: f64,
-    pub warnings: Vec<String>,
+    /// What the fit warns of (serialized as each warning's text).
+    pub warnings: Vec<FitWarning>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lag_optimization: Option<LagOptimization>,
 }
@@ -589,5 +809,218 @@ mod tests {
         }
         let zero = Samples::from_fn(vec![0.0], |_| DMatrix::zeros(2, 2)).unwrap();
         assert_eq!(element_scales(&zero, &[1.0]), vec![1.0; 4]);
+    }
+
+    /// Each warning's text is the one the fitters wrote before it was typed (the format
+    /// strings copied from the code it replaced), and it serializes as that text.
+    #[test]
+    fn fit_warnings_read_as_the_old_text() {
+        let (n, first, cond, iterations) = (3, (1, 2), 2.5e7, 1000);
+        let cases = [
+            (
+                FitWarning::AlmostSolved { elements: n, first },
+                format!(
+                    "Clarabel stopped at AlmostSolved (its reduced tolerances) on {} element(s), first \
+                     ({}, {}): the fit's constraints hold only to those tolerances",
+                    n, first.0, first.1
+                ),
+            ),
+            (
+                FitWarning::IllConditioned { condition_number: cond },
+                format!(
+                    "the design matrix is ill-conditioned (condition number {cond:.2e} > \
+                     {CONDITION_WARNING:.0e}): lags close together or far above k_max; the coefficients \
+                     may be large and cancel"
+                ),
+            ),
+            (
+                FitWarning::MinimumStateBudget { iterations },
+                format!(
+                    "the minimum-state iteration stopped at its budget of {iterations} iterations \
+                     before converging to {:.0e}",
+                    minstate::MINSTATE_TOLERANCE
+                ),
+            ),
+            (
+                FitWarning::MinimumStateNoStart,
+                "the minimum-state fit found no start (the projected lag functions are singular): \
+                 E is fitted to a fixed D, nothing was iterated"
+                    .to_string(),
+            ),
+        ];
+        let (e, (r, c), k, limit) = (0.0734, (0, 1), 0.41234, 0.05);
+        let head = format!(
+            "the RFA fit's largest error is {:.1} % (element ({r}, {c}) at k = {:.4}), above the {:.0} % \
+             this program trusts",
+            100.0 * e,
+            k,
+            100.0 * limit
+        );
+        let large = |how: Option<&str>| FitWarning::LargeError {
+            max_rel_error: e,
+            worst_element: (r, c),
+            worst_k: k,
+            threshold: limit,
+            reproduces_pk: how.map(str::to_string),
+        };
+        let large_cases = [
+            (
+                large(None),
+                format!(
+                    "{head}: the state space's flutter speeds and responses can be off by as much (check \
+                     with --method pk; try more lags, a k_max that covers the modes, no coefficient bound)"
+                ),
+            ),
+            (
+                large(Some("flutter")),
+                format!(
+                    "{head}; the state space reproduces p-k (flutter), but responses at reduced frequencies \
+                     near k = {k:.4} can be off by as much"
+                ),
+            ),
+        ];
+        for (w, text) in cases.into_iter().chain(large_cases) {
+            assert_eq!(w.to_string(), text);
+            assert_eq!(
+                serde_json::to_string(&w).unwrap(),
+                serde_json::to_string(&text).unwrap()
+            );
+        }
+    }
+
+    /// A 1×1 function sampled at k = 0, 0.1, …, 0.9 (10 samples, 19 real equations).
+    fn ten_samples() -> Samples {
+        Samples::from_fn((0..10).map(|i| 0.1 * i as f64).collect(), |k| {
+            let s = Complex64::new(0.0, k);
+            DMatrix::from_element(1, 1, 1.0 + s / (s + 0.3))
+        })
+        .unwrap()
+    }
+
+    /// The field a refusal names.
+    fn field_of(r: Result<FitSettings, FitError>) -> String {
+        match r {
+            Err(FitError::InvalidSetting { field, .. }) => field,
+            Err(FitError::TooFewSamples { .. }) => "too few samples".into(),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+    }
+
+    /// Every refusal of Roger's fit at the builder, at its boundary: the builder with the
+    /// samples refuses by the same field and the same message as [`fit`] does with those
+    /// settings (the independent route), and the last valid value passes.
+    #[test]
+    fn the_builder_refuses_what_roger_refuses() {
+        let samples = ten_samples();
+        let b = FitSettings::builder;
+        let nan = f64::NAN;
+        let cases: Vec<(FitSettingsBuilder, &str)> = vec![
+            (b().k_max(0.0), "k_max"),
+            (b().k_max(nan), "k_max"),
+            (b().k_max(f64::INFINITY), "k_max"),
+            (b().lag_count(65), "lags"),
+            (b().gammas(vec![0.1, 0.0]), "gammas[1]"),
+            (b().gammas(vec![0.1, 0.1]), "gammas[1]"),
+            (b().bound(Some(0.0)), "bound"),
+            (b().bound(Some(nan)), "bound"),
+            (b().weights(Some(vec![1.0; 9])), "weights"),
+            (
+                b().weights(Some([vec![1.0; 9], vec![0.0]].concat())),
+                "weights[9]",
+            ),
+            (b().exact_at(vec![0.0]), "exact_at[0]"),
+            (b().exact_at(vec![0.55]), "exact_at[0]"),
+            (b().exact_at(vec![0.5, 0.5]), "exact_at[1]"),
+            (b().exact_at(vec![0.2, 0.4, 0.6, 0.8]), "exact_at"),
+            (b().lag_count(17), "too few samples"),
+            (b().fixed_a1(Some(DMatrix::zeros(2, 1))), "fixed_a1"),
+            (
+                b().fixed_a2(Some(DMatrix::from_element(1, 1, nan))),
+                "fixed_a2",
+            ),
+        ];
+        for (builder, field) in cases {
+            let settings = builder.settings.clone();
+            let at_fit = fit(&samples, &settings).unwrap_err().to_string();
+            let built = builder.samples(&samples).build();
+            let message = built.as_ref().map(|_| ()).unwrap_err().to_string();
+            assert_eq!(message, at_fit, "{field}");
+            assert_eq!(field_of(built), field);
+        }
+        let no_zero = Samples::from_fn(vec![0.1, 0.2, 0.3, 0.4], |_| DMatrix::identity(1, 1));
+        assert_eq!(
+            field_of(b().lag_count(1).samples(&no_zero.unwrap()).build()),
+            "exact_at_zero"
+        );
+        // The last valid values pass, with and without the samples.
+        let edge = || {
+            b().k_max(f64::MIN_POSITIVE)
+                .gammas(vec![0.1, 0.2])
+                .bound(Some(f64::MIN_POSITIVE))
+                .weights(Some(vec![f64::MIN_POSITIVE; 10]))
+                .exact_at(vec![0.2])
+                .fixed_a1(Some(DMatrix::zeros(1, 1)))
+        };
+        assert!(edge().build().is_ok());
+        assert!(edge().samples(&samples).build().is_ok());
+        assert!(b().lag_count(64).build().is_ok());
+        assert!(b().lag_count(8).samples(&samples).build().is_ok());
+    }
+
+    /// Without the samples the builder refuses what does not depend on them and leaves the
+    /// rest (weights per sample, exact points among the samples, shapes) to the fit.
+    #[test]
+    fn without_samples_the_builder_checks_what_it_can() {
+        let b = FitSettings::builder;
+        assert_eq!(
+            field_of(b().exact_at(vec![0.5, 0.5]).build()),
+            "exact_at[1]"
+        );
+        assert_eq!(
+            field_of(b().weights(Some(vec![1.0, -1.0])).build()),
+            "weights[1]"
+        );
+        let nan = DMatrix::from_element(1, 1, f64::NAN);
+        assert_eq!(field_of(b().fixed_a2(Some(nan)).build()), "fixed_a2");
+        assert!(b().exact_at(vec![0.55]).build().is_ok());
+        assert!(b().weights(Some(vec![1.0; 3])).build().is_ok());
+        assert!(b().fixed_a1(Some(DMatrix::zeros(2, 1))).build().is_ok());
+        assert!(b().exact_at_zero(true).build().is_ok());
+    }
+
+    /// The minimum-state form refuses, at the builder, the options it lacks, with the fit's
+    /// messages (checked against `fit_minimum_state` itself).
+    #[test]
+    fn the_minimum_state_builder_refuses_what_that_form_lacks() {
+        let samples = ten_samples();
+        let b = FitSettings::builder;
+        let cases: Vec<(FitSettingsBuilder, &str)> = vec![
+            (b().lag_count(2).exact_at(vec![0.5]), "exact_at"),
+            (b().lag_count(2).bound(Some(1.0)), "bound"),
+            (b().lag_count(0), "lags"),
+            (b().lag_count(65), "lags"),
+            (b().gammas(Vec::new()), "gammas"),
+            (b().lag_count(2).k_max(0.0), "k_max"),
+            (b().lag_count(2).weights(Some(vec![1.0; 9])), "weights"),
+            (b().lag_count(18), "too few samples"),
+        ];
+        for (builder, field) in cases {
+            let at_fit = fit_minimum_state(&samples, &builder.settings)
+                .unwrap_err()
+                .to_string();
+            let built = builder.samples(&samples).build_minimum_state();
+            let message = built.as_ref().map(|_| ()).unwrap_err().to_string();
+            assert_eq!(message, at_fit, "{field}");
+            assert_eq!(field_of(built), field);
+        }
+        // Roger's builder takes what minimum state refuses.
+        assert!(b()
+            .lag_count(2)
+            .exact_at(vec![0.5])
+            .bound(Some(1.0))
+            .build()
+            .is_ok());
+        assert!(b().lag_count(1).build_minimum_state().is_ok());
+        assert!(b().lag_count(64).build_minimum_state().is_ok());
     }
 }

@@ -38,8 +38,8 @@ use crate::aero::RationalApprox;
 use crate::error::FitError;
 
 use super::{
-    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, FitStatus, LagForm,
-    LagOptimization, Lags, Realization, Samples,
+    default_lags, validate_lags, Fit, FitErrors, FitReport, FitSettings, FitStatus, FitWarning,
+    LagForm, LagOptimization, Lags, Realization, Samples, SimplexStop,
 };
 
 /// `Problem::fit_all`'s result: the fit, the worst status, the elements almost solved, the iterations.
@@ -108,13 +108,14 @@ fn basis(k: f64, gammas: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (re, im)
 }
 
+/// A fixed A1 or A2: of the sample shape (when the samples are known) and finite.
 fn check_fixed(
     name: &str,
     m: &Option<DMatrix<f64>>,
-    shape: (usize, usize),
+    shape: Option<(usize, usize)>,
 ) -> Result<(), FitError> {
     if let Some(m) = m {
-        if m.shape() != shape {
+        if let Some(shape) = shape.filter(|&shape| m.shape() != shape) {
             return Err(FitError::InvalidSetting {
                 field: name.into(),
                 value: format!("a {:?} matrix", m.shape()),
@@ -415,8 +416,8 @@ impl Problem<'_> {
 /// assert_eq!(f.report.status, fluttersim::rfa::FitStatus::Solved);
 /// ```
 pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
-    let gammas = checked_lags(samples, settings)?;
-    let (zero_index, exact_index) = exact_indices(samples, settings)?;
+    let gammas = checked_lags(Some(samples), settings)?;
+    let (zero_index, exact_index) = exact_indices(Some(samples), settings)?;
     check_counts(samples, settings, gammas.len(), zero_index, &exact_index)?;
     let problem = Problem {
         samples,
@@ -441,20 +442,13 @@ pub fn fit(samples: &Samples, settings: &FitSettings) -> Result<Fit, FitError> {
     let condition_number = problem.condition_number(&gammas);
     let mut warnings = Vec::new();
     if let [first, ..] = almost.as_slice() {
-        warnings.push(format!(
-            "Clarabel stopped at AlmostSolved (its reduced tolerances) on {} element(s), first \
-             ({}, {}): the fit's constraints hold only to those tolerances",
-            almost.len(),
-            first.0,
-            first.1
-        ));
+        warnings.push(FitWarning::AlmostSolved {
+            elements: almost.len(),
+            first: *first,
+        });
     }
     if condition_number > CONDITION_WARNING {
-        warnings.push(format!(
-            "the design matrix is ill-conditioned (condition number {condition_number:.2e} > \
-             {CONDITION_WARNING:.0e}): lags close together or far above k_max; the coefficients \
-             may be large and cancel"
-        ));
+        warnings.push(FitWarning::IllConditioned { condition_number });
     }
     Ok(Fit {
         realization: Realization::Roger(approx),
@@ -484,9 +478,20 @@ fn invalid(field: &str, value: String, expected: &str) -> FitError {
     }
 }
 
-/// The settings checked against the samples; the lags to fit with (given, or
+/// Roger's checks of `settings` ([`super::FitSettingsBuilder::build`]): all of [`fit`]'s when
+/// the samples are given, those that do not depend on them otherwise.
+pub(super) fn validate(samples: Option<&Samples>, settings: &FitSettings) -> Result<(), FitError> {
+    let gammas = checked_lags(samples, settings)?;
+    let (zero_index, exact_index) = exact_indices(samples, settings)?;
+    if let Some(samples) = samples {
+        check_counts(samples, settings, gammas.len(), zero_index, &exact_index)?;
+    }
+    Ok(())
+}
+
+/// The settings checked (against the samples, when given); the lags to fit with (given, or
 /// [`default_lags`] for a count).
-fn checked_lags(samples: &Samples, settings: &FitSettings) -> Result<Vec<f64>, FitError> {
+fn checked_lags(samples: Option<&Samples>, settings: &FitSettings) -> Result<Vec<f64>, FitError> {
     if !(settings.k_max.is_finite() && settings.k_max > 0.0) {
         return Err(invalid(
             "k_max",
@@ -512,11 +517,11 @@ fn checked_lags(samples: &Samples, settings: &FitSettings) -> Result<Vec<f64>, F
         }
     }
     if let Some(w) = &settings.weights {
-        if w.len() != samples.k().len() {
+        if let Some(n) = samples.map(|s| s.k().len()).filter(|&n| w.len() != n) {
             return Err(invalid(
                 "weights",
                 format!("{} weights", w.len()),
-                &format!("one weight per sample ({})", samples.k().len()),
+                &format!("one weight per sample ({n})"),
             ));
         }
         if let Some(i) = w.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
@@ -527,18 +532,36 @@ fn checked_lags(samples: &Samples, settings: &FitSettings) -> Result<Vec<f64>, F
             ));
         }
     }
-    let shape = samples.shape();
+    let shape = samples.map(Samples::shape);
     check_fixed("fixed_a1", &settings.fixed_a1, shape)?;
     check_fixed("fixed_a2", &settings.fixed_a2, shape)?;
     Ok(gammas)
 }
 
 /// The samples held exact: k = 0 (when `exact_at_zero`) and each of `exact_at`, which must be
-/// distinct sampled reduced frequencies > 0.
+/// distinct sampled reduced frequencies > 0. Without the samples, only that each of
+/// `exact_at` is > 0 and distinct (and no indices).
 fn exact_indices(
-    samples: &Samples,
+    samples: Option<&Samples>,
     settings: &FitSettings,
 ) -> Result<(Option<usize>, Vec<usize>), FitError> {
+    let Some(samples) = samples else {
+        for (i, &k) in settings.exact_at.iter().enumerate() {
+            exact_point(i, k)?;
+            let seen = &settings.exact_at[..i];
+            if seen
+                .iter()
+                .any(|&x| (x - k).abs() <= super::K_DISTINCT_ATOL)
+            {
+                return Err(invalid(
+                    &format!("exact_at[{i}]"),
+                    format!("{k:?}"),
+                    "distinct reduced frequencies",
+                ));
+            }
+        }
+        return Ok((None, Vec::new()));
+    };
     let zero_index = if settings.exact_at_zero {
         Some(samples.index_of(0.0).ok_or_else(|| {
             invalid(
@@ -552,13 +575,7 @@ fn exact_indices(
     };
     let mut exact_index = Vec::new();
     for (i, &k) in settings.exact_at.iter().enumerate() {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(invalid(
-                &format!("exact_at[{i}]"),
-                format!("{k:?}"),
-                "a reduced frequency > 0 (k = 0 is exact_at_zero)",
-            ));
-        }
+        exact_point(i, k)?;
         let m = samples.index_of(k).ok_or_else(|| {
             invalid(
                 &format!("exact_at[{i}]"),
@@ -576,6 +593,19 @@ fn exact_indices(
         exact_index.push(m);
     }
     Ok((zero_index, exact_index))
+}
+
+/// `exact_at[i] = k` is a reduced frequency > 0.
+fn exact_point(i: usize, k: f64) -> Result<(), FitError> {
+    if k.is_finite() && k > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            &format!("exact_at[{i}]"),
+            format!("{k:?}"),
+            "a reduced frequency > 0 (k = 0 is exact_at_zero)",
+        ))
+    }
 }
 
 /// Enough equations for the coefficients of each element, and no more equality constraints
@@ -622,7 +652,7 @@ fn optimized_lags(
     k_max: f64,
 ) -> Result<(Vec<f64>, LagOptimization), FitError> {
     let before = objective_of(problem, &gammas)?;
-    let (best, evaluations) = optimize_lags(problem, &gammas, k_max)?;
+    let (best, evaluations, stop) = optimize_lags(problem, &gammas, k_max)?;
     let after = objective_of(problem, &best)?;
     let improved = after < before;
     let chosen = if improved { best } else { gammas.clone() };
@@ -634,6 +664,7 @@ fn optimized_lags(
             objective_after: after,
             improved,
             evaluations,
+            stop,
         },
     ))
 }
@@ -657,7 +688,7 @@ fn optimize_lags(
     problem: &Problem,
     start: &[f64],
     k_max: f64,
-) -> Result<(Vec<f64>, usize), FitError> {
+) -> Result<(Vec<f64>, usize, SimplexStop), FitError> {
     optimize_log_lags(
         start,
         k_max,
@@ -673,15 +704,15 @@ fn optimize_lags(
 
 /// Nelder–Mead over `log γ` of `objective` (given the lags) from `start`, within
 /// `[1e-3, 10]·k_max` and with lags at least 1 % apart (outside: +∞, not evaluated): the best
-/// lags, sorted, and the evaluations done. Shared by Roger's lag optimization and the
-/// minimum-state root optimization.
+/// lags, sorted, the evaluations done and how the simplex stopped. Shared by Roger's lag
+/// optimization and the minimum-state root optimization.
 pub(crate) fn optimize_log_lags(
     start: &[f64],
     k_max: f64,
     max_evaluations: usize,
     ftol: f64,
     mut objective: impl FnMut(&[f64]) -> Result<f64, FitError>,
-) -> Result<(Vec<f64>, usize), FitError> {
+) -> Result<(Vec<f64>, usize, SimplexStop), FitError> {
     let evaluations = std::cell::Cell::new(0usize);
     let bounded = |x: &[f64]| -> Result<f64, FitError> {
         evaluations.set(evaluations.get() + 1);
@@ -699,7 +730,7 @@ pub(crate) fn optimize_log_lags(
         objective(&g)
     };
     let x0: Vec<f64> = start.iter().map(|g| g.ln()).collect();
-    let (best, _) = nelder_mead(
+    let (best, _, stop) = nelder_mead(
         bounded,
         &x0,
         NelderMead {
@@ -711,7 +742,7 @@ pub(crate) fn optimize_log_lags(
     )?;
     let mut g: Vec<f64> = best.iter().map(|v| v.exp()).collect();
     g.sort_by(f64::total_cmp);
-    Ok((g, evaluations.get()))
+    Ok((g, evaluations.get(), stop))
 }
 
 /// Settings of [`nelder_mead`].
@@ -726,15 +757,16 @@ struct NelderMead {
 }
 
 /// The Nelder–Mead simplex method (reflection 1, expansion 2, contractions ½, shrink ½)
-/// minimizing `objective` from `x0`: the best vertex and its value. An infinite value marks an
-/// infeasible point; the method moves away from it (from an infeasible start it returns the
-/// start, with an infinite value, when no vertex becomes feasible).
+/// minimizing `objective` from `x0`: the best vertex, its value and how it stopped. An
+/// infinite value marks an infeasible point; the method moves away from it (from an infeasible
+/// start it returns the start, with an infinite value and [`SimplexStop::NoFeasiblePoint`],
+/// when no vertex becomes feasible).
 fn nelder_mead<E>(
     mut objective: impl FnMut(&[f64]) -> Result<f64, E>,
     x0: &[f64],
     settings: NelderMead,
     evaluations: &std::cell::Cell<usize>,
-) -> Result<(Vec<f64>, f64), E> {
+) -> Result<(Vec<f64>, f64, SimplexStop), E> {
     let n = x0.len();
     let mut simplex: Vec<Vec<f64>> = vec![x0.to_vec()];
     for i in 0..n {
@@ -746,6 +778,7 @@ fn nelder_mead<E>(
     for x in &simplex {
         values.push(objective(x)?);
     }
+    let mut stop = SimplexStop::EvaluationLimit;
     while evaluations.get() < settings.max_evaluations {
         let mut order: Vec<usize> = (0..=n).collect();
         order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
@@ -754,6 +787,7 @@ fn nelder_mead<E>(
         let (best, worst) = (values[0], values[n]);
         if worst.is_finite() && (worst - best) <= settings.ftol * best.abs().max(f64::MIN_POSITIVE)
         {
+            stop = SimplexStop::Converged;
             break;
         }
         let centroid: Vec<f64> = (0..n)
@@ -803,7 +837,10 @@ fn nelder_mead<E>(
     let best = (0..=n)
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .unwrap_or(0);
-    Ok((simplex[best].clone(), values[best]))
+    if values[best].is_infinite() {
+        stop = SimplexStop::NoFeasiblePoint;
+    }
+    Ok((simplex[best].clone(), values[best], stop))
 }
 
 #[cfg(test)]
@@ -828,7 +865,7 @@ mod tests {
     fn nelder_mead_finds_the_minimum_of_a_bowl() {
         const X_TOL: f64 = 5e-6;
         let count = Cell::new(0);
-        let (x, f) = nelder_mead(
+        let (x, f, stop) = nelder_mead(
             |x: &[f64]| -> Result<f64, ()> {
                 count.set(count.get() + 1);
                 Ok(quadratic(x))
@@ -844,6 +881,7 @@ mod tests {
             "{x:?}"
         );
         assert!((f - 1.0).abs() < 1e-10);
+        assert_eq!(stop, SimplexStop::Converged);
         assert!(count.get() <= MEASURED_EVALUATIONS + 10, "{}", count.get());
     }
     /// Evaluations the bowl took (measured).
@@ -863,7 +901,8 @@ mod tests {
                 quadratic(x)
             })
         };
-        let (x, f) = nelder_mead(feasible, &[-0.1, 0.0], SETTINGS, &count).unwrap();
+        let (x, f, stop) = nelder_mead(feasible, &[-0.1, 0.0], SETTINGS, &count).unwrap();
+        assert_eq!(stop, SimplexStop::Converged);
         assert!(
             (x[0] - 2.0).abs() < 1e-4 && (x[1] + 1.0).abs() < 1e-4,
             "{x:?} {f}"
@@ -873,10 +912,38 @@ mod tests {
             count.set(count.get() + 1);
             Ok(f64::INFINITY)
         };
-        let (x, f) = nelder_mead(nowhere, &[0.5, 0.5], SETTINGS, &count).unwrap();
+        let (x, f, stop) = nelder_mead(nowhere, &[0.5, 0.5], SETTINGS, &count).unwrap();
+        assert_eq!(stop, SimplexStop::NoFeasiblePoint);
         assert_eq!(x, vec![0.5, 0.5]);
         assert!(f.is_infinite());
         assert!(count.get() >= SETTINGS.max_evaluations);
+    }
+
+    /// A budget too small for the bowl ends at the limit, with the best vertex so far (finite);
+    /// one evaluation more than the bowl needed (measured) converges.
+    #[test]
+    fn nelder_mead_says_when_its_budget_ran_out() {
+        for (budget, want) in [
+            (20, SimplexStop::EvaluationLimit),
+            (MEASURED_EVALUATIONS + 10, SimplexStop::Converged),
+        ] {
+            let count = Cell::new(0);
+            let (_, f, stop) = nelder_mead(
+                |x: &[f64]| -> Result<f64, ()> {
+                    count.set(count.get() + 1);
+                    Ok(quadratic(x))
+                },
+                &[0.0, 0.0],
+                NelderMead {
+                    max_evaluations: budget,
+                    ..SETTINGS
+                },
+                &count,
+            )
+            .unwrap();
+            assert_eq!(stop, want, "budget {budget}");
+            assert!(f.is_finite());
+        }
     }
 
     /// An error of the objective stops the method and is returned.

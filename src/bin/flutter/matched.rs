@@ -125,8 +125,8 @@ fn warnings(m: &Matched, points: &[Point]) -> Vec<String> {
                 .report
                 .warnings
                 .iter()
-                .chain(&f.trust.warnings)
-                .cloned()
+                .map(ToString::to_string)
+                .chain(f.trust.warnings.iter().cloned())
         })
         .chain(points.iter().flat_map(|p| {
             p.warnings
