@@ -837,10 +837,17 @@ fn nelder_mead<E>(
     let best = (0..=n)
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .unwrap_or(0);
-    if values[best].is_infinite() {
-        stop = SimplexStop::NoFeasiblePoint;
-    }
+    let stop = unless_infeasible(stop, values[best]);
     Ok((simplex[best].clone(), values[best], stop))
+}
+
+/// `stop`, or [`SimplexStop::NoFeasiblePoint`] when the best value found is infinite.
+fn unless_infeasible(stop: SimplexStop, best: f64) -> SimplexStop {
+    if best.is_infinite() {
+        SimplexStop::NoFeasiblePoint
+    } else {
+        stop
+    }
 }
 
 #[cfg(test)]
