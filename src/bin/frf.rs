@@ -105,15 +105,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     } = at;
     let fit = &fitted.fit;
 
-    let out = fluttersim::cli::output_path(
-        args.out.as_deref(),
-        PathBuf::from(format!(
-            "{}_fft.mcap",
-            job::default_log_path(&model, speed, &kind.name())
-                .with_extension("")
-                .display()
-        )),
-    )?;
+    let out = log_path(&args, &model, &kind)?;
     // The log, the CSV and the plot are staged and renamed together at the end: one that
     // fails leaves none of the others behind.
     let mut outputs = fluttersim::cli::Outputs::new();
@@ -161,6 +153,20 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     fluttersim::cli::emit(&text)?;
     Ok(())
+}
+
+/// The log's path: `--out`, or the simulate log's default name with `_fft` before `.mcap`.
+fn log_path(args: &Args, model: &Model, kind: &InputKind) -> anyhow::Result<PathBuf> {
+    fluttersim::cli::output_path(
+        args.out.as_deref(),
+        PathBuf::from(format!(
+            "{}_fft.mcap",
+            job::default_log_path(model, args.speed, &kind.name())
+                .with_extension("")
+                .display()
+        )),
+    )
+    .map_err(Into::into)
 }
 
 /// The loads' impulse c·δ(t) at t = 0 (the apparent-mass reaction), beside the samples, by
