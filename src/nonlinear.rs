@@ -437,7 +437,7 @@ impl Feedback {
             .input_names()
             .iter()
             .enumerate()
-            .filter(|(_, s)| s.as_str() != "gust_velocity")
+            .filter(|(_, s)| s.as_str() != crate::statespace::GUST_INPUT)
             .map(|(j, _)| j)
             .collect();
         // M̄⁻¹ B_f u = M̄⁻¹ rᵀ over the force inputs (the top block of B is M̄⁻¹ B_f).

@@ -1387,6 +1387,33 @@ mod tests {
 
     use crate::case::fixtures::section;
 
+    /// `real_mat_vec` is the complex product with the real matrix promoted, bit for bit (the
+    /// same products in nalgebra's column order, only the multiplications by zero dropped):
+    /// p-k's roots depend on it being so.
+    #[test]
+    fn real_mat_vec_is_nalgebras_product_bit_for_bit() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for (rows, cols) in [(1, 1), (3, 5), (12, 12), (50, 50)] {
+            let m = DMatrix::from_fn(rows, cols, |_, _| next() * 1e3);
+            let x = DVector::from_fn(cols, |_, _| Complex64::new(next(), next() * 1e-4));
+            let ours = real_mat_vec(&m, &x);
+            let nalgebra = m.map(|v| Complex64::new(v, 0.0)) * &x;
+            for (a, b) in ours.iter().zip(nalgebra.iter()) {
+                assert_eq!(
+                    (a.re.to_bits(), a.im.to_bits()),
+                    (b.re.to_bits(), b.im.to_bits()),
+                    "{rows}×{cols}: {a} vs {b}"
+                );
+            }
+        }
+    }
+
     /// Nastran's form crosses where the complex form does (at p = iω the two equations are
     /// one), and off the boundary it is a different answer: on the default section at 15 m/s
     /// the dampings differ (measured: 3.5e-4 at most, in ζ; compared at 1e-4).
