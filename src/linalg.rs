@@ -400,6 +400,18 @@ pub fn assignment(cost: &DMatrix<f64>) -> Vec<usize> {
     out
 }
 
+/// A reproducible sequence of numbers in [0, 1) (xorshift64 from `seed`, 53 bits), for the
+/// unit tests' random matrices.
+#[cfg(test)]
+pub(crate) fn uniform_sequence(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -425,13 +437,7 @@ mod tests {
 
     #[test]
     fn assignment_is_optimal_on_random_matrices() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform_sequence(0x9e37_79b9_7f4a_7c15);
         for (n, m) in [(1, 1), (2, 3), (3, 3), (4, 6), (5, 5), (6, 7)] {
             for _ in 0..20 {
                 let cost = DMatrix::from_fn(n, m, |_, _| rnd());
@@ -455,13 +461,8 @@ mod tests {
     #[test]
     fn faer_and_nalgebra_agree_on_eigenvalues() {
         let n = FAER_ABOVE + 4;
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let m = DMatrix::from_fn(n, n, |_, _| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        });
+        let mut uniform = uniform_sequence(0x2545_f491_4f6c_dd1d);
+        let m = DMatrix::from_fn(n, n, |_, _| uniform() - 0.5);
         let mut fa = eigenvalues_real(&m, String::new).unwrap();
         let schur = Schur::try_new(m.clone(), f64::EPSILON, 60 * n).expect("converges");
         let mut na: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();

@@ -459,16 +459,8 @@ impl<'a> PkProblem<'a> {
         guess: Complex64,
         mode: &str,
     ) -> Result<PkRoot, StabilityError> {
-        let once = |guess: Complex64| {
-            self.solve_with(
-                speed,
-                guess,
-                mode,
-                &|eigs: &[Complex64], near: Complex64| nearest(eigs, near).unwrap_or(0),
-                PK_MAX_ITERATIONS,
-                self.K.nrows() > FAST_ROOT_MIN_DOF,
-            )
-        };
+        let fast = self.K.nrows() > FAST_ROOT_MIN_DOF;
+        let once = |guess: Complex64| self.match_frequency(speed, guess, mode, fast);
         if self.form != PkForm::FirstOrder {
             return once(guess);
         }
@@ -526,13 +518,25 @@ impl<'a> PkProblem<'a> {
                     .into(),
             });
         }
+        self.match_frequency(speed, guess, mode, false)
+    }
+
+    /// Frequency matching from `guess` with the eigenvalue nearest the last iterate picked at
+    /// every k, by n×n inverse iteration when `fast` (else the full 2n×2n eigenproblem).
+    fn match_frequency(
+        &self,
+        speed: f64,
+        guess: Complex64,
+        mode: &str,
+        fast: bool,
+    ) -> Result<PkRoot, StabilityError> {
         self.solve_with(
             speed,
             guess,
             mode,
             &|eigs: &[Complex64], near: Complex64| nearest(eigs, near).unwrap_or(0),
             PK_MAX_ITERATIONS,
-            false,
+            fast,
         )
     }
 
@@ -1392,13 +1396,8 @@ mod tests {
     /// p-k's roots depend on it being so.
     #[test]
     fn real_mat_vec_is_nalgebras_product_bit_for_bit() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut uniform = crate::linalg::uniform_sequence(0x9e37_79b9_7f4a_7c15);
+        let mut next = || uniform() - 0.5;
         for (rows, cols) in [(1, 1), (3, 5), (12, 12), (50, 50)] {
             let m = DMatrix::from_fn(rows, cols, |_, _| next() * 1e3);
             let x = DVector::from_fn(cols, |_, _| Complex64::new(next(), next() * 1e-4));
