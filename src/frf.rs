@@ -140,17 +140,13 @@ fn dynamic_stiffness_with(
     DynamicStiffness::new(system, speed).at(omega, q)
 }
 
-/// The structural matrices of `H(ω)` in complex form, converted once for many frequencies.
+/// The structural matrices of `H(ω)`, kept once for many frequencies.
 struct DynamicStiffness {
-    m: DMatrix<Complex64>,
-    c: DMatrix<Complex64>,
-    k: DMatrix<Complex64>,
+    /// M, C, K (real).
+    real: [DMatrix<f64>; 3],
     g: f64,
     /// K_g of per-mode hysteretic damping (`K + i sign(ω) K_g`).
-    k_g: Option<DMatrix<Complex64>>,
-    /// M, C, K and K_g real (they are), for [`Self::faer_at`].
-    real: [DMatrix<f64>; 3],
-    k_g_re: Option<DMatrix<f64>>,
+    k_g: Option<DMatrix<f64>>,
     qd: f64,
 }
 
@@ -158,50 +154,40 @@ impl DynamicStiffness {
     fn new(system: &AeroelasticSystem, speed: f64) -> Self {
         let s = system.structure();
         Self {
-            m: to_complex(s.mass()),
-            c: to_complex(s.damping()),
-            k: to_complex(s.stiffness()),
-            g: s.hysteretic_g(),
-            k_g: s.hysteretic_stiffness().map(to_complex),
             real: [s.mass().clone(), s.damping().clone(), s.stiffness().clone()],
-            k_g_re: s.hysteretic_stiffness().cloned(),
+            g: s.hysteretic_g(),
+            k_g: s.hysteretic_stiffness().cloned(),
             qd: 0.5 * system.density() * speed * speed,
         }
     }
 
     /// `H(ω)` with `q` = Q(ωb/U) (its first n rows).
     fn at(&self, omega: f64, q: &DMatrix<Complex64>) -> DMatrix<Complex64> {
-        let q = q.rows(0, self.m.nrows());
-        let g = self.g * omega.signum();
-        let i = Complex64::i();
-        let h = &self.m * Complex64::from(-omega * omega)
-            + &self.c * (i * omega)
-            + &self.k * Complex64::new(1.0, g)
-            - q * Complex64::from(self.qd);
-        match &self.k_g {
-            Some(k_g) => h + k_g * Complex64::new(0.0, omega.signum()),
-            None => h,
-        }
+        let n = self.real[0].nrows();
+        DMatrix::from_fn(n, n, |i, j| self.entry(omega, q, i, j))
     }
 
-    /// [`Self::at`] entry by entry into faer's matrix, for its LU (the same sums, one matrix
-    /// built instead of five), with the real matrices' products taken in real arithmetic: the
-    /// real part `−ω²M + K − ½ρU² Re Q`, the imaginary part `ωC + gK − ½ρU² Im Q (+ K_g)`, the
-    /// values of the complex products (whose other terms are zeros).
+    /// [`Self::at`] into faer's matrix, for its LU.
     fn faer_at(&self, omega: f64, q: &DMatrix<Complex64>) -> faer::Mat<Complex64> {
-        let n = self.m.nrows();
+        let n = self.real[0].nrows();
+        faer::Mat::from_fn(n, n, |i, j| self.entry(omega, q, i, j))
+    }
+
+    /// Entry (i, j) of `H(ω) = −ω²M + iωC + (1 + i g sign ω)K (+ i sign ω K_g) − ½ρU² Q`, the
+    /// real matrices' products taken in real arithmetic: the real part `−ω²M + K − ½ρU² Re Q`,
+    /// the imaginary part `ωC + gK − ½ρU² Im Q (+ K_g)` (the values of the complex products,
+    /// whose other terms are zeros).
+    fn entry(&self, omega: f64, q: &DMatrix<Complex64>, i: usize, j: usize) -> Complex64 {
         let sign = omega.signum();
         let (w2, g) = (-omega * omega, self.g * sign);
         let [m, c, k] = &self.real;
-        faer::Mat::from_fn(n, n, |i, j| {
-            let (kij, qij) = (k[(i, j)], q[(i, j)]);
-            let re = m[(i, j)] * w2 + kij - qij.re * self.qd;
-            let im = c[(i, j)] * omega + kij * g - qij.im * self.qd;
-            match &self.k_g_re {
-                Some(k_g) => Complex64::new(re, im + k_g[(i, j)] * sign),
-                None => Complex64::new(re, im),
-            }
-        })
+        let (kij, qij) = (k[(i, j)], q[(i, j)]);
+        let re = m[(i, j)] * w2 + kij - qij.re * self.qd;
+        let im = c[(i, j)] * omega + kij * g - qij.im * self.qd;
+        match &self.k_g {
+            Some(k_g) => Complex64::new(re, im + k_g[(i, j)] * sign),
+            None => Complex64::new(re, im),
+        }
     }
 }
 
